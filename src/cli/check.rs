@@ -1,0 +1,110 @@
+//! `bimanual check`: the kinematic consistency report of a model.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use bimanual::robot::{check_dual_arm, check_model, CheckReport, DualArm, RobotModel};
+
+use super::CliError;
+
+#[derive(Debug, clap::Args)]
+#[command(group = clap::ArgGroup::new("model").required(true).args(["urdf", "robot"]))]
+pub(crate) struct CheckArgs {
+    /// A URDF file: every root-to-leaf chain is checked.
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    /// A dual-arm TOML configuration: both arms and the rest posture are checked.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Random configurations per chain.
+    #[arg(long, default_value_t = 200)]
+    samples: usize,
+    /// Seed of the random configurations.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+pub(crate) fn run(a: CheckArgs) -> Result<ExitCode, CliError> {
+    let report = match (&a.robot, &a.urdf) {
+        (Some(toml), _) => check_dual_arm(&DualArm::from_config_file(toml)?, a.samples, a.seed)?,
+        (None, Some(urdf)) => check_model(&RobotModel::from_file(urdf)?, a.samples, a.seed)?,
+        (None, None) => return Err(CliError::Usage("give --urdf FILE or --robot FILE.toml".into())),
+    };
+    let mut out = std::io::stdout().lock();
+    if a.json {
+        serde_json::to_writer_pretty(&mut out, &report).map_err(std::io::Error::other)?;
+        writeln!(out)?;
+    } else {
+        print_report(&mut out, &report)?;
+    }
+    Ok(if report.ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.4}"))
+}
+
+fn print_report(out: &mut impl Write, r: &CheckReport) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "robot {} ({}): {} links, {} joints",
+        r.robot, r.urdf, r.links, r.joints
+    )?;
+    for c in &r.chains {
+        writeln!(out, "\nchain {}: {} → {}, {} DoF", c.name, c.base, c.tip, c.dof)?;
+        writeln!(
+            out,
+            "  {:<28} {:<10} {:>9} {:>9} {:>8} {:>8}",
+            "joint", "type", "lower", "upper", "vel", "effort"
+        )?;
+        for j in &c.joints {
+            writeln!(
+                out,
+                "  {:<28} {:<10} {:>9} {:>9} {:>8} {:>8}",
+                j.name,
+                j.kind,
+                fmt_opt(j.lower),
+                fmt_opt(j.upper),
+                fmt_opt(j.velocity),
+                fmt_opt(j.effort)
+            )?;
+        }
+        writeln!(
+            out,
+            "  Jacobian vs finite differences: max |ΔJ| = {:.2e}  (tolerance {:.0e}, {} configurations)",
+            c.jacobian_max_error, r.tolerances.jacobian, r.samples
+        )?;
+        writeln!(
+            out,
+            "  compiled chain vs k: {:.2e} m, {:.2e} rad",
+            c.k_position_max_error, c.k_rotation_max_error
+        )?;
+    }
+    writeln!(
+        out,
+        "\ntree walk vs k, every link: {:.2e} m, {:.2e} rad",
+        r.tree_position_max_error, r.tree_rotation_max_error
+    )?;
+    writeln!(out, "collision bodies: {}", r.collision_bodies)?;
+    if let Some(d) = r.rest_min_arm_distance {
+        writeln!(out, "arm–arm distance at rest: {d:.4} m")?;
+    }
+    if r.rest_collisions.is_empty() {
+        writeln!(out, "self-collision at rest: none")?;
+    }
+    for w in &r.warnings {
+        writeln!(out, "warning: {w}")?;
+    }
+    for f in &r.failures {
+        writeln!(out, "FAIL: {f}")?;
+    }
+    writeln!(out, "{}", if r.ok { "consistent" } else { "INCONSISTENT" })
+}

@@ -1,0 +1,58 @@
+//! Subcommands. Each lives in its own file and returns an exit code or a [`CliError`].
+
+mod bench;
+mod check;
+mod fk;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// What went wrong, as the user is told it.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum CliError {
+    #[error(transparent)]
+    Robot(#[from] bimanual::robot::RobotError),
+    #[error("cannot read {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {message}")]
+    Input { path: PathBuf, message: String },
+    #[error("{0}")]
+    Usage(String),
+    #[error("cannot write output: {0}")]
+    Write(#[from] std::io::Error),
+}
+
+/// Constrained DMPs for two-arm Kinect demonstrations, retargeted to dual-arm URDF robots.
+#[derive(Debug, Parser)]
+#[command(name = "bimanual", version, about, long_about = None)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Pose (and Jacobian) of a link for each joint map of a JSON file.
+    Fk(fk::FkArgs),
+    /// Kinematic consistency of a robot model.
+    Check(check::CheckArgs),
+    /// Speed figures on this machine, as medians in microseconds.
+    Bench(bench::BenchArgs),
+}
+
+pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
+    match cli.command {
+        Command::Fk(a) => fk::run(a),
+        Command::Check(a) => check::run(a),
+        Command::Bench(a) => bench::run(a),
+    }
+}
+
+/// The bundled robot configuration used when `--robot` is not given.
+pub(crate) fn default_robot() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("robots")
+        .join("dual_panda.toml")
+}

@@ -1,0 +1,390 @@
+//! Collision shapes (parry3d) of a dual-arm robot, placed by forward kinematics, and the
+//! minimum distance between the two arms with its witness points and link pair.
+//!
+//! Shapes come from the URDF collision elements: box, cylinder, sphere and capsule as parry
+//! primitives; meshes (STL or OBJ) only when the file is on disk, as the convex hull of their
+//! vertices (conservative: never smaller than the mesh). parry 0.31 speaks glam, not nalgebra:
+//! every pose crosses over in [`to_pose`], the one place that converts (mind the quaternion
+//! order: nalgebra stores (i, j, k, w) and builds with `new(w, i, j, k)`; glam builds with
+//! `from_xyzw`).
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use parry3d_f64::math::{Pose, Vector as GVector};
+use parry3d_f64::shape::SharedShape;
+
+use crate::robot::chain::{ChainState, LinkAnchor};
+use crate::robot::config::{DualArm, Side};
+use crate::robot::model::{CollisionGeometry, RobotModel};
+use crate::{Isometry3, Point3, Real, UnitQuaternion, Vector3};
+
+/// Converts a nalgebra isometry to a parry pose.
+pub fn to_pose(iso: &Isometry3) -> Pose {
+    let t = iso.translation.vector;
+    let q = iso.rotation.quaternion().coords; // (i, j, k, w)
+    Pose::from_parts(
+        GVector::new(t.x, t.y, t.z),
+        parry3d_f64::glamx::DQuat::from_xyzw(q.x, q.y, q.z, q.w),
+    )
+}
+
+fn from_gvec(v: GVector) -> Point3 {
+    Point3::new(v.x, v.y, v.z)
+}
+
+/// Who moves a collision body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Owner {
+    /// Carried by an arm's chain.
+    Arm(Side),
+    /// Fixed to the robot's base (torso, table, ...).
+    Fixed,
+}
+
+/// One link's collision shapes.
+#[derive(Debug, Clone)]
+struct Body {
+    link: usize,
+    owner: Owner,
+    anchor: Option<usize>,
+    /// Pose of the link in its anchor frame (or in the world, for fixed bodies).
+    offset: Isometry3,
+    /// The nearest movable joint above the link (`None`: rigid with the root). Two bodies of the
+    /// same group never move relative to each other and are not checked.
+    group: Option<usize>,
+    shapes: Vec<(SharedShape, Isometry3)>,
+}
+
+/// The closest pair between two bodies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkDistance {
+    /// Signed distance: negative when the shapes overlap (minus the penetration depth).
+    pub distance: Real,
+    /// First link's name (the left arm's, for the arm–arm distance).
+    pub link_a: String,
+    /// Second link's name.
+    pub link_b: String,
+    /// Witness point on the first link, in the world frame.
+    pub point_a: Point3,
+    /// Witness point on the second link, in the world frame.
+    pub point_b: Point3,
+}
+
+/// Collision shapes of a dual-arm robot.
+#[derive(Debug, Clone)]
+pub struct CollisionModel {
+    bodies: Vec<Body>,
+    link_names: Vec<String>,
+    ignore: HashSet<(usize, usize)>,
+    /// Problems met while building the shapes (unreadable meshes, ...).
+    pub warnings: Vec<String>,
+}
+
+fn pair(a: usize, b: usize) -> (usize, usize) {
+    (a.min(b), a.max(b))
+}
+
+impl CollisionModel {
+    /// Builds the shapes of every link of the robot: each arm's links (placed by its chain),
+    /// and the others fixed where the held posture puts them.
+    pub fn new(robot: &DualArm) -> Self {
+        let model = &robot.model;
+        let mut warnings = Vec::new();
+        let mut owned = vec![None; model.links.len()];
+        let mut anchors: Vec<(Owner, LinkAnchor)> = Vec::new();
+        for side in Side::BOTH {
+            for a in robot.arm(side).chain.anchors(model, |j| robot.held_value(j)) {
+                owned[a.link] = Some(side);
+                anchors.push((Owner::Arm(side), a));
+            }
+        }
+        for (l, o) in owned.iter().enumerate() {
+            if o.is_none() {
+                if let Ok(pose) = model.pose_between(model.root, l, |j| robot.held_value(j)) {
+                    anchors.push((
+                        Owner::Fixed,
+                        LinkAnchor {
+                            link: l,
+                            segment: None,
+                            offset: pose,
+                        },
+                    ));
+                }
+            }
+        }
+        let mut bodies = Vec::new();
+        for (owner, a) in anchors {
+            let shapes = link_shapes(model, a.link, &mut warnings);
+            if !shapes.is_empty() {
+                bodies.push(Body {
+                    link: a.link,
+                    owner,
+                    anchor: a.segment,
+                    offset: a.offset,
+                    group: rigid_group(model, a.link),
+                    shapes,
+                });
+            }
+        }
+        let ignore_names: Vec<(&str, &str)> = robot
+            .config
+            .collision
+            .ignore
+            .iter()
+            .map(|[a, b]| (a.as_str(), b.as_str()))
+            .collect();
+        Self::finish(model, bodies, &ignore_names, warnings)
+    }
+
+    /// Shapes of every link of a URDF tree, all fixed at the posture `held(joint)`: for checking
+    /// a model that has no arm configuration.
+    pub fn for_model(model: &RobotModel, held: impl Fn(usize) -> Real) -> Self {
+        let mut warnings = Vec::new();
+        let mut bodies = Vec::new();
+        for l in 0..model.links.len() {
+            let Ok(pose) = model.pose_between(model.root, l, &held) else {
+                continue;
+            };
+            let shapes = link_shapes(model, l, &mut warnings);
+            if !shapes.is_empty() {
+                bodies.push(Body {
+                    link: l,
+                    owner: Owner::Fixed,
+                    anchor: None,
+                    offset: pose,
+                    group: rigid_group(model, l),
+                    shapes,
+                });
+            }
+        }
+        Self::finish(model, bodies, &[], warnings)
+    }
+
+    fn finish(
+        model: &RobotModel,
+        bodies: Vec<Body>,
+        ignore_names: &[(&str, &str)],
+        warnings: Vec<String>,
+    ) -> Self {
+        let mut ignore = HashSet::new();
+        for (a, b) in ignore_names {
+            if let (Ok(a), Ok(b)) = (model.link(a), model.link(b)) {
+                ignore.insert(pair(a, b));
+            }
+        }
+        // Links joined by one joint touch by construction of most models.
+        for j in &model.joints {
+            ignore.insert(pair(j.parent, j.child));
+        }
+        Self {
+            bodies,
+            link_names: model.links.iter().map(|l| l.name.clone()).collect(),
+            ignore,
+            warnings,
+        }
+    }
+
+    /// Whether any arm link has a collision shape.
+    pub fn has_arm_shapes(&self, side: Side) -> bool {
+        self.bodies.iter().any(|b| b.owner == Owner::Arm(side))
+    }
+
+    fn body_pose(&self, b: &Body, left: &ChainState, right: &ChainState) -> Isometry3 {
+        match (b.owner, b.anchor) {
+            (Owner::Arm(side), Some(seg)) => {
+                let st = match side {
+                    Side::Left => left,
+                    Side::Right => right,
+                };
+                st.segment_pose(seg) * b.offset
+            }
+            _ => b.offset,
+        }
+    }
+
+    fn distance(&self, a: &Body, pa: &Isometry3, b: &Body, pb: &Isometry3) -> Option<LinkDistance> {
+        let mut best: Option<LinkDistance> = None;
+        for (sa, la) in &a.shapes {
+            for (sb, lb) in &b.shapes {
+                let (ga, gb) = (to_pose(&(pa * la)), to_pose(&(pb * lb)));
+                // A large prediction distance makes parry report the closest pair however far.
+                let Ok(Some(c)) = parry3d_f64::query::contact(&ga, sa.as_ref(), &gb, sb.as_ref(), 1.0e3)
+                else {
+                    continue;
+                };
+                if best.as_ref().is_none_or(|d| c.dist < d.distance) {
+                    best = Some(LinkDistance {
+                        distance: c.dist,
+                        link_a: self.link_names[a.link].clone(),
+                        link_b: self.link_names[b.link].clone(),
+                        point_a: from_gvec(c.point1),
+                        point_b: from_gvec(c.point2),
+                    });
+                }
+            }
+        }
+        best
+    }
+
+    /// The minimum distance between any link of the left arm and any link of the right arm
+    /// (ignored pairs excluded), with the chains' states from forward kinematics. `None` when
+    /// either arm has no collision shape.
+    pub fn min_arm_distance(&self, left: &ChainState, right: &ChainState) -> Option<LinkDistance> {
+        let mut best: Option<LinkDistance> = None;
+        for a in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Left)) {
+            let pa = self.body_pose(a, left, right);
+            for b in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Right)) {
+                if self.ignore.contains(&pair(a.link, b.link)) {
+                    continue;
+                }
+                let pb = self.body_pose(b, left, right);
+                if let Some(d) = self.distance(a, &pa, b, &pb) {
+                    if best.as_ref().is_none_or(|x| d.distance < x.distance) {
+                        best = Some(d);
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Every pair of bodies in contact (distance ≤ `tolerance`), among pairs that can move
+    /// relative to each other (not two links joined only by fixed joints, not links joined by
+    /// one joint, not ignored pairs).
+    pub fn collisions(&self, left: &ChainState, right: &ChainState, tolerance: Real) -> Vec<LinkDistance> {
+        let poses: Vec<Isometry3> = self
+            .bodies
+            .iter()
+            .map(|b| self.body_pose(b, left, right))
+            .collect();
+        let mut out = Vec::new();
+        for i in 0..self.bodies.len() {
+            for k in i + 1..self.bodies.len() {
+                let (a, b) = (&self.bodies[i], &self.bodies[k]);
+                let rigid = a.group == b.group;
+                if rigid || self.ignore.contains(&pair(a.link, b.link)) {
+                    continue;
+                }
+                if let Some(d) = self.distance(a, &poses[i], b, &poses[k]) {
+                    if d.distance <= tolerance {
+                        out.push(d);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Number of bodies with shapes.
+    pub fn body_count(&self) -> usize {
+        self.bodies.len()
+    }
+}
+
+/// The nearest movable joint above `link`, or `None` when only fixed joints join it to the root.
+fn rigid_group(model: &RobotModel, link: usize) -> Option<usize> {
+    let mut l = link;
+    while let Some(j) = model.links[l].parent_joint {
+        if model.joints[j].kind.is_movable() {
+            return Some(j);
+        }
+        l = model.joints[j].parent;
+    }
+    None
+}
+
+fn link_shapes(model: &RobotModel, link: usize, warnings: &mut Vec<String>) -> Vec<(SharedShape, Isometry3)> {
+    model.links[link]
+        .collisions
+        .iter()
+        .filter_map(|c| shape_of(&c.geometry, warnings).map(|(s, local)| (s, c.origin * local)))
+        .collect()
+}
+
+/// A parry shape for a URDF geometry, with the pose of the parry shape in the URDF shape's
+/// frame (parry's cylinder runs along y, URDF's along z).
+fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(SharedShape, Isometry3)> {
+    let positive = |v: Real| v.is_finite() && v > 0.0;
+    match g {
+        CollisionGeometry::Box { size } if size.iter().all(|&v| positive(v)) => Some((
+            SharedShape::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
+            Isometry3::identity(),
+        )),
+        CollisionGeometry::Cylinder { radius, length } if positive(*radius) && positive(*length) => Some((
+            SharedShape::cylinder(length / 2.0, *radius),
+            // Rx(+90°) takes parry's y axis onto URDF's z axis.
+            Isometry3::from_parts(
+                crate::Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+            ),
+        )),
+        CollisionGeometry::Capsule { radius, length } if positive(*radius) && *length >= 0.0 => Some((
+            SharedShape::capsule_z(length / 2.0, *radius),
+            Isometry3::identity(),
+        )),
+        CollisionGeometry::Sphere { radius } if positive(*radius) => {
+            Some((SharedShape::ball(*radius), Isometry3::identity()))
+        }
+        CollisionGeometry::Mesh {
+            resolved: Some(path),
+            scale,
+            filename,
+        } => match mesh_vertices(path) {
+            Ok(points) => {
+                let scaled: Vec<GVector> = points
+                    .iter()
+                    .map(|p| GVector::new(p[0] * scale.x, p[1] * scale.y, p[2] * scale.z))
+                    .collect();
+                let hull = SharedShape::convex_hull(&scaled);
+                if hull.is_none() {
+                    warnings.push(format!("mesh `{filename}` is degenerate: no collision shape"));
+                }
+                hull.map(|s| (s, Isometry3::identity()))
+            }
+            Err(e) => {
+                warnings.push(format!(
+                    "mesh `{filename}` cannot be read ({e}): no collision shape"
+                ));
+                None
+            }
+        },
+        CollisionGeometry::Mesh { resolved: None, .. } => None, // warned about on load
+        other => {
+            warnings.push(format!("degenerate collision geometry {other:?} skipped"));
+            None
+        }
+    }
+}
+
+/// The vertices of an STL (binary or ASCII) or OBJ mesh.
+fn mesh_vertices(path: &Path) -> Result<Vec<[Real; 3]>, String> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "stl" => {
+            let mut f = std::fs::File::open(path).map_err(|e| e.to_string())?;
+            let mesh = stl_io::read_stl(&mut f).map_err(|e| e.to_string())?;
+            Ok(mesh
+                .vertices
+                .iter()
+                .map(|v| [Real::from(v.0[0]), Real::from(v.0[1]), Real::from(v.0[2])])
+                .collect())
+        }
+        "obj" => {
+            let (models, _) =
+                tobj::load_obj(path, &tobj::LoadOptions::default()).map_err(|e| e.to_string())?;
+            Ok(models
+                .iter()
+                .flat_map(|m| m.mesh.positions.chunks_exact(3))
+                .map(|p| [Real::from(p[0]), Real::from(p[1]), Real::from(p[2])])
+                .collect())
+        }
+        other => Err(format!(
+            "unsupported mesh format `.{other}` (STL and OBJ are read)"
+        )),
+    }
+}

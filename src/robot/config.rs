@@ -1,0 +1,263 @@
+//! The arm configuration (TOML) beside a URDF, and the dual-arm robot built from it.
+//!
+//! ```toml
+//! name = "dual_panda"
+//! urdf = "dual_panda.urdf"      # relative to this file, or absolute
+//! [left]
+//! base = "torso"                # link where the arm's chain starts
+//! tip = "left_hand"             # end-effector link
+//! shoulder = "left_link2"       # optional: the link that plays the human shoulder
+//! rest = { left_joint4 = -1.5 } # optional: rest posture, joints not named are 0
+//! [right]
+//! base = "torso"
+//! tip = "right_hand"
+//! [collision]
+//! ignore = [["left_link0", "right_link0"]]   # optional: link pairs never checked
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::robot::chain::KinematicChain;
+use crate::robot::error::RobotError;
+use crate::robot::model::RobotModel;
+use crate::Real;
+
+/// One arm of the configuration.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ArmConfig {
+    /// Link where the arm's chain starts.
+    pub base: String,
+    /// End-effector link.
+    pub tip: String,
+    /// The link that plays the human shoulder (optional; default: the child link of the arm's
+    /// first movable joint).
+    #[serde(default)]
+    pub shoulder: Option<String>,
+    /// The link that plays the human elbow (optional).
+    #[serde(default)]
+    pub elbow: Option<String>,
+    /// Rest posture, joint name → value (radians or metres); joints not named are 0.
+    #[serde(default)]
+    pub rest: BTreeMap<String, Real>,
+    /// The tip's tool axis in the tip frame (optional; used for orientation targets).
+    #[serde(default)]
+    pub tool_axis: Option<[Real; 3]>,
+}
+
+/// Collision settings.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CollisionConfig {
+    /// Link pairs that are never checked against each other.
+    #[serde(default)]
+    pub ignore: Vec<[String; 2]>,
+}
+
+/// The TOML arm configuration.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Robot name.
+    pub name: String,
+    /// URDF path, relative to the TOML file or absolute.
+    pub urdf: PathBuf,
+    /// Left arm.
+    pub left: ArmConfig,
+    /// Right arm.
+    pub right: ArmConfig,
+    /// Collision settings.
+    #[serde(default)]
+    pub collision: CollisionConfig,
+}
+
+impl RobotConfig {
+    /// Reads a configuration; the URDF path is resolved against the TOML's folder.
+    ///
+    /// # Errors
+    /// A missing file or malformed TOML.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, RobotError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut cfg: RobotConfig = toml::from_str(&text).map_err(|e| RobotError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        if cfg.urdf.is_relative() {
+            cfg.urdf = path.parent().unwrap_or(Path::new(".")).join(&cfg.urdf);
+        }
+        Ok(cfg)
+    }
+}
+
+/// Which arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// The left arm.
+    Left,
+    /// The right arm.
+    Right,
+}
+
+impl Side {
+    /// Both sides, left first.
+    pub const BOTH: [Side; 2] = [Side::Left, Side::Right];
+
+    /// "left" or "right".
+    pub fn name(self) -> &'static str {
+        match self {
+            Side::Left => "left",
+            Side::Right => "right",
+        }
+    }
+}
+
+/// One arm of a dual-arm robot: its compiled chain and its rest posture.
+#[derive(Debug, Clone)]
+pub struct Arm {
+    /// The compiled chain, base → tip, in the world (root) frame.
+    pub chain: KinematicChain,
+    /// Rest posture, one value per chain joint.
+    pub rest: Vec<Real>,
+    /// The configuration it was built from.
+    pub config: ArmConfig,
+}
+
+/// A dual-arm robot: the URDF tree, the two arms and the configuration.
+#[derive(Debug, Clone)]
+pub struct DualArm {
+    /// The URDF tree.
+    pub model: RobotModel,
+    /// The configuration.
+    pub config: RobotConfig,
+    /// The left arm.
+    pub left: Arm,
+    /// The right arm.
+    pub right: Arm,
+}
+
+impl DualArm {
+    /// Loads the configuration, its URDF, and compiles both arms.
+    ///
+    /// # Errors
+    /// Any loading error, an unknown link or joint in the configuration, arms that share a
+    /// joint, or a rest posture outside the joint limits.
+    pub fn from_config_file(path: impl AsRef<Path>) -> Result<Self, RobotError> {
+        let path = path.as_ref();
+        let config = RobotConfig::from_file(path)?;
+        let model = RobotModel::from_file(&config.urdf)?;
+        Self::new(model, config, path)
+    }
+
+    /// Builds from a loaded model and configuration (`config_path` is for messages).
+    ///
+    /// # Errors
+    /// As [`Self::from_config_file`].
+    pub fn new(model: RobotModel, config: RobotConfig, config_path: &Path) -> Result<Self, RobotError> {
+        let bad = |message: String| RobotError::Config {
+            path: config_path.to_path_buf(),
+            message,
+        };
+        // Joints named in either rest posture hold those values everywhere (for instance a
+        // torso joint above both bases); others are 0.
+        let mut held = vec![0.0; model.joints.len()];
+        for arm in [&config.left, &config.right] {
+            for (name, &v) in &arm.rest {
+                let j = model.joint(name).ok_or_else(|| RobotError::UnknownJoint {
+                    joint: name.clone(),
+                    known: crate::robot::error::short_list(
+                        model.independent_joints().map(|j| model.joints[j].name.as_str()),
+                    ),
+                })?;
+                if !v.is_finite() {
+                    return Err(RobotError::NonFinite {
+                        joint: name.clone(),
+                        value: v,
+                    });
+                }
+                held[j] = v;
+            }
+        }
+        let build = |side: Side, arm: &ArmConfig| -> Result<Arm, RobotError> {
+            let chain = KinematicChain::new(&model, &arm.base, &arm.tip, |j| held[j])?;
+            if chain.dof() == 0 {
+                return Err(bad(format!(
+                    "the {} arm `{}` → `{}` has no movable joint",
+                    side.name(),
+                    arm.base,
+                    arm.tip
+                )));
+            }
+            for link in arm.shoulder.iter().chain(arm.elbow.iter()) {
+                model.link(link)?;
+            }
+            let rest: Vec<Real> = chain.joints().iter().map(|j| held[j.model_index]).collect();
+            for (j, &v) in chain.joints().iter().zip(&rest) {
+                if let (Some(lo), Some(hi)) = (j.limits.lower, j.limits.upper) {
+                    if v < lo || v > hi {
+                        return Err(bad(format!(
+                            "rest position {v} of joint `{}` is outside its limits [{lo}, {hi}]",
+                            j.name
+                        )));
+                    }
+                }
+            }
+            Ok(Arm {
+                chain,
+                rest,
+                config: arm.clone(),
+            })
+        };
+        let left = build(Side::Left, &config.left)?;
+        let right = build(Side::Right, &config.right)?;
+        if let Some(shared) = left
+            .chain
+            .joints()
+            .iter()
+            .find(|j| right.chain.joint_index(&j.name).is_ok())
+        {
+            return Err(bad(format!(
+                "joint `{}` is on both arms; choose bases below the shared part (a torso joint belongs to neither arm)",
+                shared.name
+            )));
+        }
+        for pair in &config.collision.ignore {
+            for l in pair {
+                model.link(l)?;
+            }
+        }
+        Ok(Self {
+            model,
+            config,
+            left,
+            right,
+        })
+    }
+
+    /// One arm.
+    pub fn arm(&self, side: Side) -> &Arm {
+        match side {
+            Side::Left => &self.left,
+            Side::Right => &self.right,
+        }
+    }
+
+    /// The value at which joint `j` of the model is held when it is on neither arm.
+    pub fn held_value(&self, j: usize) -> Real {
+        let name = &self.model.joints[j].name;
+        self.config
+            .left
+            .rest
+            .get(name)
+            .or_else(|| self.config.right.rest.get(name))
+            .copied()
+            .unwrap_or(0.0)
+    }
+}

@@ -1,0 +1,26 @@
+//! The robot layer: URDF loading (urdf-rs), the two arm chains compiled for fast forward
+//! kinematics and Jacobians, joint limits, collision shapes (parry3d) and the consistency check.
+//!
+//! Entry points: [`DualArm::from_config_file`] (a TOML arm configuration and its URDF),
+//! [`RobotModel::from_file`] (any URDF), [`KinematicChain`] with its [`ChainState`] workspace,
+//! [`CollisionModel`], and [`check_dual_arm`] / [`check_model`]. It hands the IK the chains,
+//! their limits and the arm–arm distance.
+
+mod chain;
+mod check;
+mod collision;
+mod config;
+mod error;
+mod model;
+
+pub use chain::{ChainJoint, ChainState, KinematicChain, LinkAnchor};
+pub use check::{
+    check_dual_arm, check_model, jacobian_fd_error, random_joint_value, rotation_vector, ChainReport,
+    CheckReport, CheckTolerances, JointReport,
+};
+pub use collision::{to_pose, CollisionModel, LinkDistance, Owner};
+pub use config::{Arm, ArmConfig, CollisionConfig, DualArm, RobotConfig, Side};
+pub use error::RobotError;
+pub use model::{
+    CollisionElement, CollisionGeometry, JointData, JointKind, JointLimits, LinkData, Mimic, RobotModel,
+};
