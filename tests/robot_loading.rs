@@ -1,0 +1,196 @@
+//! Loading real-world URDF mess: gazebo/transmission blocks, missing meshes, empty textures,
+//! mimic and continuous joints, joints out of order, xacro, bad names.
+
+mod common;
+
+use approx::assert_relative_eq;
+use bimanual::robot::{JointKind, KinematicChain, RobotError, RobotModel};
+use bimanual::Vector3;
+
+/// A 3-link arm written by hand: j1 (revolute z) at 0.1 up, j2 (continuous y) 0.3 up,
+/// a prismatic slider j3 along x, a finger that mimics j1 (x2, +0.1), listed out of order and
+/// wrapped in the tags real files carry.
+const MESSY: &str = r#"<?xml version="1.0"?>
+<robot name="messy" xmlns:xacro="http://www.ros.org/wiki/xacro">
+  <material name="grey"><color rgba="0.5 0.5 0.5 1"/><texture/></material>
+  <link name="base"/>
+  <link name="l1">
+    <visual><geometry><mesh filename="package://nowhere/meshes/l1.dae"/></geometry><material name="grey"/></visual>
+    <collision><geometry><mesh filename="package://nowhere/meshes/l1.stl"/></geometry></collision>
+  </link>
+  <link name="l2"><collision><origin xyz="0 0 0.1"/><geometry><cylinder radius="0.02" length="0.2"/></geometry></collision></link>
+  <link name="l3"/>
+  <link name="finger"/>
+  <joint name="j3" type="prismatic">
+    <parent link="l2"/><child link="l3"/><origin xyz="0 0 0.2"/><axis xyz="1 0 0"/>
+    <limit lower="-0.1" upper="0.1" effort="10" velocity="0.5"/>
+  </joint>
+  <joint name="finger_joint" type="revolute">
+    <parent link="l3"/><child link="finger"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/>
+    <mimic joint="j1" multiplier="2" offset="0.1"/>
+  </joint>
+  <joint name="j2" type="continuous">
+    <parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>
+  </joint>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="2"/>
+  </joint>
+  <transmission name="t1"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="j1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="m1"><mechanicalReduction>1</mechanicalReduction></actuator></transmission>
+  <gazebo reference="l1"><material>Gazebo/Grey</material></gazebo>
+  <gazebo><plugin name="ros_control" filename="libgazebo_ros_control.so"/></gazebo>
+</robot>
+"#;
+
+fn messy() -> RobotModel {
+    let (_dir, path) = common::temp_file("messy.urdf", MESSY);
+    RobotModel::from_file(&path).expect("messy URDF loads")
+}
+
+#[test]
+fn messy_urdf_loads_with_a_warning_for_the_missing_mesh() {
+    let m = messy();
+    assert_eq!(m.links[m.root].name, "base");
+    assert!(
+        m.warnings
+            .iter()
+            .any(|w| w.contains("l1.stl") && w.contains("not on disk")),
+        "{:?}",
+        m.warnings
+    );
+    let j2 = m.joint("j2").expect("j2");
+    assert_eq!(m.joints[j2].kind, JointKind::Continuous);
+    assert_eq!(
+        m.joints[j2].limits.lower, None,
+        "continuous joints have no position limits"
+    );
+    let j3 = m.joint("j3").expect("j3");
+    assert_eq!(m.joints[j3].limits.velocity, Some(0.5));
+}
+
+#[test]
+fn chain_follows_the_tree_and_resolves_mimic_joints() {
+    let m = messy();
+    let chain = KinematicChain::new(&m, "base", "finger", |_| 0.0).expect("chain");
+    // File order is j3, finger_joint, j2, j1; the chain is j1, j2, j3 and the finger adds
+    // 2 x (its leader j1) to j1's column: no variable of its own.
+    assert_eq!(chain.joint_names().collect::<Vec<_>>(), ["j1", "j2", "j3"]);
+    let (q1, q2, q3) = (0.4, 0.7, 0.05);
+    let mut st = chain.state();
+    chain.forward_with_jacobian(&[q1, q2, q3], &mut st).expect("fk");
+    // By hand: j1 turns about z at (0,0,0.1); j2 about y at (0,0,0.4) in l1's frame; the slider
+    // moves 0.05 along l2's x, 0.2 up l2's z. The finger turns about z by 2 q1 + 0.1.
+    let (c1, s1, c2, s2) = (q1.cos(), q1.sin(), q2.cos(), q2.sin());
+    let p_l2 = Vector3::new(q3 * c2 + 0.2 * s2, 0.0, -q3 * s2 + 0.2 * c2); // in l2's parent (l1) axes
+    let p = Vector3::new(c1 * p_l2.x - s1 * p_l2.y, s1 * p_l2.x + c1 * p_l2.y, 0.4 + p_l2.z);
+    // Exact formulas on both sides: agreement to round-off.
+    assert_relative_eq!(st.tip_position(), p, epsilon = 1e-14);
+    // The finger's z axis is l2's z: tilted by q2 about y, then yawed by q1.
+    let z_axis = st.tip_rotation().column(2).into_owned();
+    assert_relative_eq!(z_axis, Vector3::new(c1 * s2, s1 * s2, c2), epsilon = 1e-14);
+    // Angular Jacobian column of j1 = (1 + 2) z: j1 and, through the mimic, the finger.
+    // The finger's axis is l3's z = (c1 s2, s1 s2, c2).
+    let w1 = st.jacobian.fixed_slice::<3, 1>(3, 0).into_owned();
+    assert_relative_eq!(
+        w1,
+        Vector3::z() + 2.0 * Vector3::new(c1 * s2, s1 * s2, c2),
+        epsilon = 1e-14
+    );
+}
+
+#[test]
+fn xacro_is_rejected_with_a_hint() {
+    let (_d, p) = common::temp_file("arm.urdf.xacro", "<robot name='x'><link name='a'/></robot>");
+    let e = RobotModel::from_file(&p).expect_err("xacro file name");
+    assert!(matches!(e, RobotError::Xacro { .. }));
+    assert!(e.to_string().contains("expand it first"), "{e}");
+    let (_d, p) = common::temp_file(
+        "arm.urdf",
+        "<robot name='x' xmlns:xacro='http://www.ros.org/wiki/xacro'><xacro:include filename='a.xacro'/><link name='a'/></robot>",
+    );
+    assert!(matches!(RobotModel::from_file(&p), Err(RobotError::Xacro { .. })));
+}
+
+#[test]
+fn bad_names_and_trees_are_clear_errors() {
+    let m = messy();
+    let e = KinematicChain::new(&m, "base", "no_such_link", |_| 0.0).expect_err("unknown link");
+    assert!(
+        matches!(e, RobotError::UnknownLink { ref link, .. } if link == "no_such_link"),
+        "{e}"
+    );
+    let e = KinematicChain::new(&m, "l3", "l1", |_| 0.0).expect_err("base below tip");
+    assert!(matches!(e, RobotError::NotAncestor { .. }), "{e}");
+    let chain = KinematicChain::new(&m, "base", "l3", |_| 0.0).expect("chain");
+    assert!(matches!(
+        chain.joint_index("nope"),
+        Err(RobotError::UnknownJoint { .. })
+    ));
+    let mut st = chain.state();
+    assert!(matches!(
+        chain.forward(&[0.0], &mut st),
+        Err(RobotError::Dimension { expected: 3, got: 1 })
+    ));
+
+    let two_parents = "<robot name='x'><link name='a'/><link name='b'/><link name='c'/>\
+        <joint name='j1' type='fixed'><parent link='a'/><child link='c'/></joint>\
+        <joint name='j2' type='fixed'><parent link='b'/><child link='c'/></joint></robot>";
+    let (_d, p) = common::temp_file("t.urdf", two_parents);
+    let e = RobotModel::from_file(&p).expect_err("two parents");
+    assert!(e.to_string().contains("child of two joints"), "{e}");
+    let dangling = "<robot name='x'><link name='a'/>\
+        <joint name='j1' type='fixed'><parent link='a'/><child link='zz'/></joint></robot>";
+    let (_d, p) = common::temp_file("t.urdf", dangling);
+    assert!(RobotModel::from_file(&p)
+        .expect_err("dangling")
+        .to_string()
+        .contains("`zz`"));
+    let bad_mimic = "<robot name='x'><link name='a'/><link name='b'/>\
+        <joint name='j1' type='revolute'><parent link='a'/><child link='b'/>\
+        <limit lower='-1' upper='1' effort='1' velocity='1'/><mimic joint='ghost'/></joint></robot>";
+    let (_d, p) = common::temp_file("t.urdf", bad_mimic);
+    assert!(RobotModel::from_file(&p)
+        .expect_err("mimic")
+        .to_string()
+        .contains("ghost"));
+    let (_d, p) = common::temp_file("t.urdf", "<robot name='x'><link name='a'>");
+    assert!(matches!(
+        RobotModel::from_file(&p),
+        Err(RobotError::UrdfParse { .. })
+    ));
+    assert!(matches!(
+        RobotModel::from_file("/nonexistent/robot.urdf"),
+        Err(RobotError::Io { .. })
+    ));
+}
+
+#[test]
+fn dual_arm_config_errors_name_the_problem() {
+    let robots = common::root().join("robots");
+    let cfg = std::fs::read_to_string(robots.join("dual_panda.toml")).expect("toml");
+    let urdf = robots.join("dual_panda.urdf");
+    let with = |from: &str, to: &str| {
+        let text = cfg
+            .replace(from, to)
+            .replace("urdf = \"dual_panda.urdf\"", &format!("urdf = {:?}", urdf));
+        let (d, p) = common::temp_file("r.toml", &text);
+        let r = bimanual::robot::DualArm::from_config_file(&p);
+        drop(d);
+        r
+    };
+    let e = with("tip = \"left_hand\"", "tip = \"left_paw\"").expect_err("unknown tip");
+    assert!(e.to_string().contains("left_paw"), "{e}");
+    let e = with("left_joint4 = -2.2", "left_joint4 = 0.5").expect_err("rest outside limits");
+    assert!(e.to_string().contains("outside its limits"), "{e}");
+    let e = with("left_joint4 = -2.2", "left_elbow = -2.2").expect_err("unknown joint");
+    assert!(e.to_string().contains("left_elbow"), "{e}");
+    let e = with(
+        "base = \"torso\"\ntip = \"right_hand\"",
+        "base = \"right_hand\"\ntip = \"torso\"",
+    )
+    .expect_err("base below tip");
+    assert!(e.to_string().contains("not an ancestor"), "{e}");
+}
