@@ -227,3 +227,37 @@ fn check_passes_on_project_robots_and_real_urdfs() {
         assert_eq!(report.chains.len(), 4, "{rel}: two fingers per arm");
     }
 }
+
+#[test]
+fn real_dual_arm_urdfs_load_as_dual_arms() {
+    for (rel, base, tips, ndof) in [
+        (
+            "urdf/urdf_yumi/yumi.urdf",
+            "yumi_body",
+            ["yumi_link_7_l", "yumi_link_7_r"],
+            7,
+        ),
+        (
+            "urdf/urdf_dual_panda/dual_panda.urdf",
+            "base",
+            ["panda_left_hand", "panda_right_hand"],
+            7,
+        ),
+    ] {
+        let Some(urdf) = common::shared_data(rel) else {
+            continue;
+        };
+        let toml = format!(
+            "name = \"real\"\nurdf = {:?}\n[left]\nbase = \"{base}\"\ntip = \"{}\"\n[right]\nbase = \"{base}\"\ntip = \"{}\"\n",
+            urdf, tips[0], tips[1]
+        );
+        let (_d, cfg) = common::temp_file("real.toml", &toml);
+        let r = DualArm::from_config_file(&cfg).expect("real dual arm");
+        assert_eq!((r.left.chain.dof(), r.right.chain.dof()), (ndof, ndof), "{rel}");
+        let report = bimanual::robot::check_dual_arm(&r, 20, 2).expect("check runs");
+        assert!(report.ok, "{rel}: {:?}", report.failures);
+        // Meshes are not shipped with these files: no arm-arm distance, said as a warning.
+        assert!(report.rest_min_arm_distance.is_none());
+        assert!(report.warnings.iter().any(|w| w.contains("no collision shapes")));
+    }
+}

@@ -100,8 +100,21 @@ fn print_report(out: &mut impl Write, r: &CheckReport) -> std::io::Result<()> {
     if r.rest_collisions.is_empty() {
         writeln!(out, "self-collision at rest: none")?;
     }
-    for w in &r.warnings {
+    // Missing meshes come by the dozen in real URDFs: name a few, count the rest.
+    let (meshes, others): (Vec<&String>, Vec<&String>) =
+        r.warnings.iter().partition(|w| w.contains("not on disk"));
+    for w in others {
         writeln!(out, "warning: {w}")?;
+    }
+    for w in meshes.iter().take(3) {
+        writeln!(out, "warning: {w}")?;
+    }
+    if meshes.len() > 3 {
+        writeln!(
+            out,
+            "warning: ... and {} more collision meshes not on disk (--json lists them)",
+            meshes.len() - 3
+        )?;
     }
     for f in &r.failures {
         writeln!(out, "FAIL: {f}")?;

@@ -40,7 +40,8 @@ pub struct ArmConfig {
     /// The link that plays the human elbow (optional).
     #[serde(default)]
     pub elbow: Option<String>,
-    /// Rest posture, joint name → value (radians or metres); joints not named are 0.
+    /// Rest posture, joint name → value (radians or metres); joints not named are 0, or the
+    /// nearer limit when 0 is outside their limits.
     #[serde(default)]
     pub rest: BTreeMap<String, Real>,
     /// The tip's tool axis in the tip frame (optional; used for orientation targets).
@@ -141,6 +142,7 @@ pub struct DualArm {
     pub left: Arm,
     /// The right arm.
     pub right: Arm,
+    held: Vec<Real>,
 }
 
 impl DualArm {
@@ -166,8 +168,16 @@ impl DualArm {
             message,
         };
         // Joints named in either rest posture hold those values everywhere (for instance a
-        // torso joint above both bases); others are 0.
-        let mut held = vec![0.0; model.joints.len()];
+        // torso joint above both bases); others are 0, or the nearer limit when 0 is outside
+        // them (a Panda's joint 4 cannot be straight).
+        let mut held: Vec<Real> = model
+            .joints
+            .iter()
+            .map(|j| match (j.limits.lower, j.limits.upper) {
+                (Some(lo), Some(hi)) => 0.0_f64.clamp(lo, hi),
+                _ => 0.0,
+            })
+            .collect();
         for arm in [&config.left, &config.right] {
             for (name, &v) in &arm.rest {
                 let j = model.joint(name).ok_or_else(|| RobotError::UnknownJoint {
@@ -238,6 +248,7 @@ impl DualArm {
             config,
             left,
             right,
+            held,
         })
     }
 
@@ -249,15 +260,9 @@ impl DualArm {
         }
     }
 
-    /// The value at which joint `j` of the model is held when it is on neither arm.
+    /// The value at which joint `j` of the model is held when it is on neither arm (and the
+    /// rest value of arm joints).
     pub fn held_value(&self, j: usize) -> Real {
-        let name = &self.model.joints[j].name;
-        self.config
-            .left
-            .rest
-            .get(name)
-            .or_else(|| self.config.right.rest.get(name))
-            .copied()
-            .unwrap_or(0.0)
+        self.held[j]
     }
 }
