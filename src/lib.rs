@@ -26,3 +26,5 @@ pub type Rotation3 = nalgebra::Rotation3<Real>;
 pub type Translation3 = nalgebra::Translation3<Real>;
 /// Unit-norm wrapper.
 pub type Unit<T> = nalgebra::Unit<T>;
+pub mod blf;
+pub mod dmp;
