@@ -9,6 +9,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use bimanual::blf::{
+    constrained_rollout, BlfGains, BlfWorkspace, Constraint, CubicSpline, PathReference, SplineEnds,
+};
+use bimanual::dmp::{Demo, Dmp, DmpSettings, RolloutWorkspace, Trajectory};
 use bimanual::robot::{random_joint_value, DualArm, Side};
 use rand::SeedableRng;
 use serde_json::{Map, Value};
@@ -86,6 +90,8 @@ pub(crate) fn run(a: BenchArgs) -> Result<ExitCode, CliError> {
         Value::from(format!("{}+{}", robot.left.chain.dof(), robot.right.chain.dof())),
     );
 
+    dmp_figures(&mut figures)?;
+
     let mut out = std::io::stdout().lock();
     if a.json {
         serde_json::to_writer(&mut out, &Value::Object(figures)).map_err(std::io::Error::other)?;
@@ -97,4 +103,87 @@ pub(crate) fn run(a: BenchArgs) -> Result<ExitCode, CliError> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A smooth demonstration of `dim` dimensions, 200 samples at dt = 0.01 (the figures quoted for
+/// movement_primitives are for this size).
+fn bench_demo(dim: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = 200;
+    let times: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+    let big_t = times[n - 1];
+    let mut pos = Vec::with_capacity(n * dim);
+    for &t in &times {
+        let u = t / big_t;
+        let s = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
+        for q in 0..dim {
+            pos.push(0.1 * q as f64 + 0.4 * s + 0.05 * (2.0 * std::f64::consts::PI * u + q as f64).sin());
+        }
+    }
+    (times, pos)
+}
+
+fn dmp_figures(figures: &mut Map<String, Value>) -> Result<(), CliError> {
+    let settings = DmpSettings {
+        n_basis: 50,
+        ..DmpSettings::default()
+    };
+    let dmp_err = |e: bimanual::dmp::DmpError| CliError::Usage(format!("bench DMP: {e}"));
+    for (dim, suffix) in [(3, ""), (27, "_27d")] {
+        let (times, pos) = bench_demo(dim);
+        let demo = [Demo {
+            times: &times,
+            positions: &pos,
+            weights: None,
+        }];
+        let mut failed = None;
+        let learn = median_us(200, 20, || {
+            if let Err(e) = Dmp::learn(black_box(&demo), dim, settings) {
+                failed = Some(e);
+            }
+        });
+        let dmp = Dmp::learn(&demo, dim, settings).map_err(dmp_err)?;
+        let plan = dmp.plan(0.01);
+        let mut ws = RolloutWorkspace::new(&dmp);
+        let mut out = Trajectory::default();
+        let rollout = median_us(200, 20, || {
+            if let Err(e) = dmp.rollout_into(black_box(&plan), &mut ws, &mut out) {
+                failed = Some(e);
+            }
+            black_box(&out);
+        });
+        if let Some(e) = failed {
+            return Err(dmp_err(e));
+        }
+        figures.insert(format!("dmp_learn{suffix}_us"), Value::from(learn));
+        figures.insert(format!("dmp_rollout{suffix}_us"), Value::from(rollout));
+        if dim == 3 {
+            // The BLF-constrained rollout: the plain rollout shifted by 5 mm as the referring
+            // path, margin 1 cm, active on the middle half.
+            let plain = dmp.rollout(&plan).map_err(dmp_err)?;
+            let shifted: Vec<f64> = plain.positions.iter().map(|v| v + 0.005).collect();
+            let path = CubicSpline::new(&plain.times, &shifted, dim, &SplineEnds::Natural)
+                .map_err(|e| CliError::Usage(format!("bench spline: {e}")))?;
+            let mut reference = PathReference {
+                path,
+                active: vec![(0.5, 1.5)],
+            };
+            let mut bws = BlfWorkspace::new(&dmp);
+            let constraint = Constraint::within(0.01);
+            let gains = BlfGains::default();
+            let mut blf_failed = None;
+            let blf = median_us(200, 10, || {
+                match constrained_rollout(&dmp, &plan, &constraint, &mut reference, &gains, &mut bws) {
+                    Ok(r) => {
+                        black_box(r);
+                    }
+                    Err(e) => blf_failed = Some(e),
+                }
+            });
+            if let Some(e) = blf_failed {
+                return Err(CliError::Usage(format!("bench BLF: {e}")));
+            }
+            figures.insert("blf_rollout_us".into(), Value::from(blf));
+        }
+    }
+    Ok(())
 }

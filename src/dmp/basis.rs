@@ -14,6 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::dmp::fastexp::exp_in_place;
 use crate::Real;
 
 /// Exponent difference past which a Gaussian is negligible: e^-37 ≈ 8.5e-17 < f64 epsilon/2.
@@ -63,60 +64,138 @@ impl Basis {
             return n - 1;
         }
         let u = -s.ln() / self.gamma * (n - 1) as Real;
-        (u.round().max(0.0) as usize).min(n - 1)
+        // u ≥ 0 here: adding ½ and truncating rounds to nearest without a libm call.
+        ((u + 0.5) as usize).min(n - 1)
     }
 
     fn exponent(&self, i: usize, s: Real) -> Real {
         self.widths[i] * (s - self.centres[i]).powi(2)
     }
 
-    /// The range of basis indices that matter at phase `s`, and the smallest exponent.
-    fn window(&self, s: Real) -> (usize, usize, Real) {
+    /// Writes the exponents `h_i (s − c_i)²` of the basis functions that matter at phase `s`
+    /// into `out[lo..hi]` and returns `(lo, hi, min exponent)`.
+    fn window(&self, s: Real, out: &mut [Real]) -> (usize, usize, Real) {
         let n = self.centres.len();
         let c = self.nearest(s);
-        // The nearest centre in index is within one of the smallest exponent.
-        let mut best = c;
-        for i in c.saturating_sub(1)..=(c + 1).min(n - 1) {
-            if self.exponent(i, s) < self.exponent(best, s) {
-                best = i;
+        // The smallest exponent is at the nearest centre or a neighbour.
+        let (a, b) = (c.saturating_sub(1), (c + 1).min(n - 1));
+        let mut m = Real::INFINITY;
+        for i in a..=b {
+            let e = self.exponent(i, s);
+            out[i] = e;
+            m = m.min(e);
+        }
+        let mut lo = a;
+        while lo > 0 {
+            let e = self.exponent(lo - 1, s);
+            if e - m >= NEGLIGIBLE_EXPONENT {
+                break;
             }
-        }
-        let m = self.exponent(best, s);
-        let mut lo = best;
-        while lo > 0 && self.exponent(lo - 1, s) - m < NEGLIGIBLE_EXPONENT {
             lo -= 1;
+            out[lo] = e;
         }
-        let mut hi = best;
-        while hi + 1 < n && self.exponent(hi + 1, s) - m < NEGLIGIBLE_EXPONENT {
+        let mut hi = b + 1;
+        while hi < n {
+            let e = self.exponent(hi, s);
+            if e - m >= NEGLIGIBLE_EXPONENT {
+                break;
+            }
+            out[hi] = e;
             hi += 1;
         }
-        (lo, hi + 1, m)
+        (lo, hi, m)
     }
 
-    /// Writes the normalised activations `ψ_i(s)/Σψ` at phase `s` into `out` (all `n` entries)
-    /// and returns the index range that is non-zero.
+    /// Writes the normalised activations `ψ_i(s)/Σψ` at phase `s` into `out[lo..hi]` and
+    /// returns `(lo, hi)`: the basis functions outside that range are negligible (below 1e-16
+    /// of the sum) and their entries of `out` are left as they were.
     pub fn normalised(&self, s: Real, out: &mut [Real]) -> (usize, usize) {
-        let (lo, hi, m) = self.window(s);
-        out.iter_mut().for_each(|v| *v = 0.0);
-        let mut sum = 0.0;
-        for i in lo..hi {
-            let v = (m - self.exponent(i, s)).exp();
-            out[i] = v;
-            sum += v;
-        }
+        let (lo, hi, m) = self.window(s, out);
         for v in &mut out[lo..hi] {
-            *v /= sum;
+            *v = m - *v;
+        }
+        exp_in_place(&mut out[lo..hi]);
+        let sum: Real = out[lo..hi].iter().sum();
+        let inv = 1.0 / sum;
+        for v in &mut out[lo..hi] {
+            *v *= inv;
         }
         (lo, hi)
     }
 
-    /// Calls `f(i, φ_i(s))` for every basis whose (unnormalised) activation is not negligible
-    /// against 1. Used by locally weighted regression, whose local fits need the raw weights.
-    pub fn for_each_raw(&self, s: Real, mut f: impl FnMut(usize, Real)) {
-        let (lo, hi, _) = self.window(s);
-        for i in lo..hi {
-            f(i, (-self.exponent(i, s)).exp());
+    /// Writes the raw activations `φ_i(s) = exp(−h_i (s − c_i)²)` of the basis functions that
+    /// matter at `s` into `out[lo..hi]` and returns `(lo, hi)`. Used by locally weighted
+    /// regression, whose local fits need the raw weights.
+    pub fn raw(&self, s: Real, out: &mut [Real]) -> (usize, usize) {
+        let (lo, hi, _) = self.window(s, out);
+        for v in &mut out[lo..hi] {
+            *v = -*v;
         }
+        exp_in_place(&mut out[lo..hi]);
+        (lo, hi)
+    }
+}
+
+/// The activations of a basis at many phases at once, stored window by window. Filling the
+/// table computes every exponential in one pass over one buffer, which pipelines far better
+/// than a dozen exponentials per phase.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ActivationTable {
+    /// Per phase: first basis index of its window.
+    lo: Vec<usize>,
+    /// Per phase: offset of its window in `values`; one more entry at the end.
+    offsets: Vec<usize>,
+    /// Activations, window after window.
+    values: Vec<Real>,
+}
+
+impl ActivationTable {
+    /// Fills the table with the activations of `basis` at every phase of `phases`: normalised
+    /// (`ψ_i/Σψ`) or raw (`φ_i`). Reuses the table's buffers.
+    pub fn fill(&mut self, basis: &Basis, phases: &[Real], normalised: bool) {
+        self.lo.clear();
+        self.offsets.clear();
+        self.values.clear();
+        let n = basis.len();
+        let mut scratch = [0.0; 64];
+        let mut big = Vec::new();
+        for &s in phases {
+            let buf: &mut [Real] = if n <= scratch.len() {
+                &mut scratch[..n]
+            } else {
+                big.resize(n, 0.0);
+                &mut big[..]
+            };
+            let (lo, hi, m) = basis.window(s, buf);
+            self.lo.push(lo);
+            self.offsets.push(self.values.len());
+            let shift = if normalised { m } else { 0.0 };
+            self.values.extend(buf[lo..hi].iter().map(|e| shift - e));
+        }
+        self.offsets.push(self.values.len());
+        exp_in_place(&mut self.values);
+        if normalised {
+            for k in 0..phases.len() {
+                let w = &mut self.values[self.offsets[k]..self.offsets[k + 1]];
+                let inv = 1.0 / w.iter().sum::<Real>();
+                w.iter_mut().for_each(|v| *v *= inv);
+            }
+        }
+    }
+
+    /// Number of phases.
+    pub fn len(&self) -> usize {
+        self.lo.len()
+    }
+
+    /// Whether the table is empty.
+    pub fn is_empty(&self) -> bool {
+        self.lo.is_empty()
+    }
+
+    /// The first basis index and the activations of phase `k`'s window.
+    pub fn get(&self, k: usize) -> (usize, &[Real]) {
+        (self.lo[k], &self.values[self.offsets[k]..self.offsets[k + 1]])
     }
 }
 
@@ -130,6 +209,7 @@ mod tests {
         let mut out = vec![0.0; 50];
         for k in 0..=200 {
             let s = (-0.7 * k as Real / 200.0 * 1.3).exp();
+            out.iter_mut().for_each(|v| *v = 0.0);
             b.normalised(s, &mut out);
             let total: Real = out.iter().sum();
             // A sum of ≤ 50 terms each rounded once: within a few ulps of 1.
@@ -145,8 +225,22 @@ mod tests {
                 }
             }
         }
+        // The table gives the same values, phase by phase.
+        let phases: Vec<Real> = (0..=200)
+            .map(|k| (-0.7 * k as Real / 200.0 * 1.3).exp())
+            .collect();
+        let mut table = ActivationTable::default();
+        table.fill(&b, &phases, true);
+        for (k, &s) in phases.iter().enumerate() {
+            out.iter_mut().for_each(|v| *v = 0.0);
+            let (lo, hi) = b.normalised(s, &mut out);
+            let (tlo, vals) = table.get(k);
+            assert_eq!((tlo, tlo + vals.len()), (lo, hi));
+            assert_eq!(vals, &out[lo..hi]);
+        }
         // Far past the last centre every plain exp underflows; the shifted form still works
         // and gives all weight to the last basis.
+        out.iter_mut().for_each(|v| *v = 0.0);
         b.normalised(1e-6, &mut out);
         assert!((out[49] - 1.0).abs() < 1e-12);
     }

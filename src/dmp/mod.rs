@@ -32,11 +32,12 @@
 //! term.
 
 mod basis;
+mod fastexp;
 mod integrate;
 
 use serde::{Deserialize, Serialize};
 
-pub use basis::Basis;
+pub use basis::{ActivationTable, Basis};
 pub use integrate::StepMatrices;
 
 use crate::Real;
@@ -330,8 +331,8 @@ impl Dmp {
         let mut num = vec![0.0; nb * dim];
         let mut den = vec![0.0; nb * dim];
         let (mut tau_sum, mut start, mut goal) = (0.0, vec![0.0; dim], vec![0.0; dim]);
-        let mut vel = Vec::new();
-        let mut acc = Vec::new();
+        let (mut vel, mut acc, mut target) = (Vec::new(), Vec::new(), vec![0.0; dim]);
+        let (mut phases, mut table) = (Vec::new(), ActivationTable::default());
         let (a, b) = (settings.alpha_z, settings.beta_z);
         for (j, d) in demos.iter().enumerate() {
             let n = check_demo(j, d, dim)?;
@@ -352,20 +353,31 @@ impl Dmp {
             acc.resize(n * dim, 0.0);
             differentiate(d.times, d.positions, dim, &mut vel);
             differentiate(d.times, &vel, dim, &mut acc);
+            phases.clear();
+            phases.extend(d.times.iter().map(|t| (-settings.gamma * (t - t0) / tau).exp()));
+            table.fill(&basis, &phases, false);
             for k in 0..n {
-                let s = (-settings.gamma * (d.times[k] - t0) / tau).exp();
+                let s = phases[k];
                 let c = d.weights.map_or(1.0, |w| w[k]);
                 let x = &d.positions[k * dim..(k + 1) * dim];
-                basis.for_each_raw(s, |i, phi| {
+                // f_tar = τ v̇ − α(β(g − x) − v) with v = τ ẋ, τ v̇ = τ² ẍ, weighted by c ξ
+                // (ξ = s, or s (g − x0) when scaled): the numerator's per-sample factor.
+                for q in 0..dim {
+                    let v = tau * vel[k * dim + q];
+                    let f_tar = tau * tau * acc[k * dim + q] - a * (b * (g[q] - x[q]) - v);
+                    target[q] = c * s * scale[q] * f_tar;
+                }
+                let (lo, phi) = table.get(k);
+                let num = &mut num[lo * dim..(lo + phi.len()) * dim];
+                let den = &mut den[lo * dim..(lo + phi.len()) * dim];
+                let cs2 = c * s * s;
+                for (j, &p) in phi.iter().enumerate() {
+                    let (nrow, drow) = (&mut num[j * dim..(j + 1) * dim], &mut den[j * dim..(j + 1) * dim]);
                     for q in 0..dim {
-                        // v = τ ẋ, τ v̇ = τ² ẍ.
-                        let v = tau * vel[k * dim + q];
-                        let f_tar = tau * tau * acc[k * dim + q] - a * (b * (g[q] - x[q]) - v);
-                        let xi = s * scale[q];
-                        num[i * dim + q] += c * phi * xi * f_tar;
-                        den[i * dim + q] += c * phi * xi * xi;
+                        nrow[q] += p * target[q];
+                        drow[q] += p * cs2 * scale[q] * scale[q];
                     }
-                });
+                }
             }
             tau_sum += tau;
             for q in 0..dim {
@@ -426,6 +438,32 @@ impl Dmp {
         }
     }
 
+    /// Forcing term at phase `s` from row `k` of an activation table (normalised).
+    pub fn forcing_from(
+        &self,
+        table: &ActivationTable,
+        k: usize,
+        s: Real,
+        x0: &[Real],
+        g: &[Real],
+        out: &mut [Real],
+    ) {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        let (lo, psi) = table.get(k);
+        for (j, &p) in psi.iter().enumerate() {
+            let p = p * s;
+            let w = &self.weights[(lo + j) * self.dim..(lo + j + 1) * self.dim];
+            for q in 0..self.dim {
+                out[q] += w[q] * p;
+            }
+        }
+        if self.settings.scale_forcing {
+            for q in 0..self.dim {
+                out[q] *= g[q] - x0[q];
+            }
+        }
+    }
+
     /// A rollout plan with this DMP's defaults: its mean start and goal, `τ`, `dt`, lasting `τ`.
     pub fn plan(&self, dt: Real) -> Rollout {
         Rollout {
@@ -471,8 +509,15 @@ impl Dmp {
         let mut state = DmpState::new(self, plan);
         ws.ensure(self);
         let decay = (-self.settings.gamma * plan.dt / plan.tau).exp();
-        let range = self.basis.normalised(state.s, &mut ws.psi);
-        self.forcing(state.s, &ws.psi, range, &plan.start, &plan.goal, &mut ws.f);
+        // The activations along the rollout depend only on the phases: all of them at once.
+        ws.phases.clear();
+        let mut s = state.s;
+        for _ in 0..=steps {
+            ws.phases.push(s);
+            s *= decay;
+        }
+        ws.table.fill(&self.basis, &ws.phases, true);
+        self.forcing_from(&ws.table, 0, ws.phases[0], &plan.start, &plan.goal, &mut ws.f);
         for k in 0..=steps {
             out.times.push(state.t);
             for q in 0..dim {
@@ -485,10 +530,14 @@ impl Dmp {
                 out.accelerations.push(vdot / plan.tau);
             }
             if k < steps {
-                // The activations are computed once per sample, shared by all dimensions.
-                let s1 = state.s * decay;
-                let range = self.basis.normalised(s1, &mut ws.psi);
-                self.forcing(s1, &ws.psi, range, &plan.start, &plan.goal, &mut ws.f_next);
+                self.forcing_from(
+                    &ws.table,
+                    k + 1,
+                    ws.phases[k + 1],
+                    &plan.start,
+                    &plan.goal,
+                    &mut ws.f_next,
+                );
                 m.advance(&mut state, &plan.goal, &ws.f, &ws.f_next, None);
                 std::mem::swap(&mut ws.f, &mut ws.f_next);
             }
@@ -612,6 +661,10 @@ pub struct RolloutWorkspace {
     pub f: Vec<Real>,
     /// Forcing term at the next sample.
     pub f_next: Vec<Real>,
+    /// Phases of the current rollout.
+    pub phases: Vec<Real>,
+    /// Activations at those phases.
+    pub table: ActivationTable,
 }
 
 impl RolloutWorkspace {
