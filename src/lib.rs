@@ -28,3 +28,5 @@ pub type Translation3 = nalgebra::Translation3<Real>;
 pub type Unit<T> = nalgebra::Unit<T>;
 pub mod blf;
 pub mod dmp;
+pub mod obstacle;
+pub mod report;

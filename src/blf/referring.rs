@@ -39,8 +39,9 @@ impl RefSample {
 pub trait Reference {
     /// Its dimension.
     fn dim(&self) -> usize;
-    /// Writes `x^c`, `ẋ^c`, `ẍ^c` at time `t` (the rollout's state is given, for references
-    /// computed online) and returns whether the constraint is active at `t`.
+    /// Writes `x^c`, `ẋ^c`, `ẍ^c` at time `t` and returns whether the constraint is active at
+    /// `t`. `state` is the latest state the rollout knows, for references computed online: its
+    /// time `state.t` is `t` or one step before it, and its `x`, `v` are consistent with it.
     fn sample(&mut self, t: Real, state: &DmpState, out: &mut RefSample) -> bool;
 }
 

@@ -577,10 +577,18 @@ pub fn constrained_rollout(
     let mut state = DmpState::new(dmp, plan);
     let mut active = false;
     let settings = dmp.settings;
+    // Activity of the sample already taken for the coming time (at the end of an active step).
+    let mut pending: Option<bool> = None;
     for k in 0..=steps {
         let t = state.t;
-        let now_active = reference.sample(t, &state, &mut ws.sample);
-        check_sample(&ws.sample, t)?;
+        let now_active = match pending.take() {
+            Some(a) => a,
+            None => {
+                let a = reference.sample(t, &state, &mut ws.sample);
+                check_sample(&ws.sample, t)?;
+                a
+            }
+        };
         if now_active && !active {
             for q in 0..dim {
                 ws.e[q] = ws.sample.pos[q] - state.x[q];
@@ -696,13 +704,15 @@ pub fn constrained_rollout(
                     &mut out.stats,
                 )?;
             }
-            state.s *= (-settings.gamma * plan.dt / tau).exp();
-            state.t += plan.dt;
-            // (x, v) are rebuilt from (e, w) and the reference at the next sample; if the
+            // The reference at the next sample, asked with the state at this one (consistent:
+            // (x, v) were rebuilt above), then (x, v) are rebuilt from (e, w) there; if the
             // constraint ends there, the nominal DMP continues from that state.
-            let t1 = state.t;
+            let t1 = t + plan.dt;
             let still = reference.sample(t1, &state, &mut ws.sample);
             check_sample(&ws.sample, t1)?;
+            state.s *= (-settings.gamma * plan.dt / tau).exp();
+            state.t = t1;
+            pending = Some(still);
             if !still {
                 for ch in &ws.channels {
                     let r = ch.start..ch.start + ch.len;

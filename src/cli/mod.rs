@@ -3,6 +3,7 @@
 mod bench;
 mod check;
 mod fk;
+mod obstacle;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -22,6 +23,10 @@ pub(crate) enum CliError {
     Usage(String),
     #[error("cannot write output: {0}")]
     Write(#[from] std::io::Error),
+    #[error("cannot create output folder {0}: {1}")]
+    Output(PathBuf, std::io::Error),
+    #[error(transparent)]
+    Report(#[from] bimanual::report::ReportError),
 }
 
 /// Constrained DMPs for two-arm Kinect demonstrations, retargeted to dual-arm URDF robots.
@@ -40,6 +45,8 @@ enum Command {
     Check(check::CheckArgs),
     /// Speed figures on this machine, as medians in microseconds.
     Bench(bench::BenchArgs),
+    /// The paper's obstacle experiments (static: Exp. A, moving: Exp. B) with plots.
+    Obstacle(obstacle::ObstacleArgs),
 }
 
 pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
@@ -47,6 +54,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Fk(a) => fk::run(a),
         Command::Check(a) => check::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Obstacle(a) => obstacle::run(a),
     }
 }
 

@@ -14,8 +14,8 @@ use crate::Real;
 
 const LOG2E: Real = std::f64::consts::LOG2_E;
 // ln 2 = LN2_HI + LN2_LO, LN2_HI with its low 32 bits zero so that k·LN2_HI is exact.
-const LN2_HI: Real = 6.931_471_803_691_238_2e-1;
-const LN2_LO: Real = 1.908_214_929_270_587_7e-10;
+const LN2_HI: Real = Real::from_bits(0x3fe6_2e42_fee0_0000);
+const LN2_LO: Real = Real::from_bits(0x3dea_39ef_3579_3c76);
 const SHIFTER: Real = 6_755_399_441_055_744.0; // 1.5 · 2^52
 
 /// Replaces every `x` in `v` by `e^x`.
@@ -51,7 +51,7 @@ unsafe fn exp_avx2(v: &mut [Real]) {
 /// polynomial split in two halves (Estrin) to shorten the dependency chain.
 #[inline(always)]
 fn exp1_fused(x: Real) -> Real {
-    let xc = x.max(-708.0).min(709.0);
+    let xc = x.clamp(-708.0, 709.0);
     let shifted = xc.mul_add(LOG2E, SHIFTER);
     let k = shifted - SHIFTER;
     let r = k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, xc));
@@ -82,7 +82,7 @@ fn exp1_fused(x: Real) -> Real {
 
 #[inline(always)]
 fn exp1(x: Real) -> Real {
-    let xc = x.max(-708.0).min(709.0);
+    let xc = x.clamp(-708.0, 709.0);
     // Round to nearest by adding and subtracting 1.5·2^52 (no libm call, vectorises). The
     // shifted value's low mantissa bits hold 2^51 + k, from which 2^k is built below.
     let shifted = xc * LOG2E + SHIFTER;

@@ -1,0 +1,284 @@
+//! The paper's obstacle experiments (section V.A and V.B), in 2-D and in centimetres like the
+//! paper's map (20 × 16 cm, start [17, 3], goal [5, 13]).
+//!
+//! The paper's Phantom Omni demonstrations are not public: [`synthetic_demos`] makes smooth
+//! human-like ones (minimum-jerk timing along curved paths, a little noise, seeded), segmented
+//! into the two sub-skills the paper describes. Entry points: [`static_scenario`] (Exp. A:
+//! a triangular block added on the demonstrated route, a preferred arc around its corner as the
+//! referring path, margin 0.5) and [`moving_scenario`] (Exp. B: a static and a moving convex
+//! obstacle, prediction of the DMP over the next 10 steps, margin 0.8). Both return an
+//! [`ObstacleRun`] that the report layer turns into JSON and plots.
+//!
+//! Units: centimetres and seconds. The BLF gains' barrier term scales with `1/h²`, so results
+//! depend on the unit; the paper's gains were used with this map in centimetres.
+
+mod moving;
+mod scenes;
+
+use parry2d_f64::math::Vector as V2;
+use parry2d_f64::query::PointQuery;
+use parry2d_f64::shape::ConvexPolygon;
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+
+pub use moving::{
+    moving_obstacles, moving_scenario, CLEARANCE, DETECTION_RADIUS, HORIZON, MOVING_MARGIN, STEPS,
+    STEP_VELOCITY,
+};
+pub use scenes::{static_obstacles, static_scenario, ARC_RADIUS, FINAL_PHASE, STATIC_MARGIN};
+
+use crate::blf::{BlfError, SplineError};
+use crate::dmp::DmpError;
+use crate::Real;
+
+/// Start of the paper's map (cm).
+pub const START: [Real; 2] = [17.0, 3.0];
+/// Goal of the paper's map (cm).
+pub const GOAL: [Real; 2] = [5.0, 13.0];
+/// Via point where the demonstrations switch from the first sub-skill to the second (cm).
+pub const VIA: [Real; 2] = [12.0, 5.0];
+
+/// Sample noise of the synthetic demonstrations (cm): a Phantom Omni stylus is smooth; twice
+/// differentiated at 100 samples per sub-skill, more noise than this would dominate the
+/// learned forcing term.
+const NOISE: Real = 0.005;
+
+/// Why an experiment could not run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ObstacleError {
+    /// DMP learning or rollout failed.
+    #[error(transparent)]
+    Dmp(#[from] DmpError),
+    /// The constrained rollout failed.
+    #[error(transparent)]
+    Blf(#[from] BlfError),
+    /// A referring path could not be built.
+    #[error(transparent)]
+    Spline(#[from] SplineError),
+    /// The scene is not what the experiment needs (e.g. the demonstrated path misses the block).
+    #[error("scene: {0}")]
+    Scene(String),
+}
+
+/// A convex polygon obstacle, optionally moving at constant velocity.
+#[derive(Debug, Clone)]
+pub struct Obstacle {
+    /// Name, for reports.
+    pub name: String,
+    /// Vertices at `t = 0` (cm), counter-clockwise.
+    pub vertices: Vec<[Real; 2]>,
+    /// Velocity (cm/s).
+    pub velocity: [Real; 2],
+    shape: ConvexPolygon,
+}
+
+impl Obstacle {
+    /// A polygon from its vertices (their convex hull).
+    ///
+    /// # Errors
+    /// Fewer than three non-collinear points.
+    pub fn new(name: &str, vertices: &[[Real; 2]], velocity: [Real; 2]) -> Result<Self, ObstacleError> {
+        let pts: Vec<V2> = vertices.iter().map(|p| V2::new(p[0], p[1])).collect();
+        let shape = ConvexPolygon::from_convex_hull(&pts)
+            .ok_or_else(|| ObstacleError::Scene(format!("obstacle {name} is degenerate")))?;
+        let vertices = shape.points().iter().map(|p| [p.x, p.y]).collect();
+        Ok(Self {
+            name: name.to_owned(),
+            vertices,
+            velocity,
+            shape,
+        })
+    }
+
+    /// The offset of the obstacle at time `t`.
+    pub fn offset(&self, t: Real) -> [Real; 2] {
+        [self.velocity[0] * t, self.velocity[1] * t]
+    }
+
+    /// Signed distance from `p` to the obstacle at time `t` (negative inside) and the nearest
+    /// point of its boundary.
+    pub fn distance(&self, p: [Real; 2], t: Real) -> (Real, [Real; 2]) {
+        let o = self.offset(t);
+        let local = V2::new(p[0] - o[0], p[1] - o[1]);
+        let proj = self.shape.project_local_point(local, false);
+        let q = [proj.point.x + o[0], proj.point.y + o[1]];
+        let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+        (if proj.is_inside { -d } else { d }, q)
+    }
+
+    /// Vertices at time `t`.
+    pub fn vertices_at(&self, t: Real) -> Vec<[Real; 2]> {
+        let o = self.offset(t);
+        self.vertices.iter().map(|v| [v[0] + o[0], v[1] + o[1]]).collect()
+    }
+}
+
+/// One synthetic demonstration: both sub-skills, each with its own time stamps from 0.
+#[derive(Debug, Clone)]
+pub struct SyntheticDemo {
+    /// Times of sub-skill 1 (s).
+    pub times1: Vec<Real>,
+    /// Positions of sub-skill 1, `n × 2` (cm).
+    pub path1: Vec<Real>,
+    /// Times of sub-skill 2 (s).
+    pub times2: Vec<Real>,
+    /// Positions of sub-skill 2, `n × 2` (cm).
+    pub path2: Vec<Real>,
+}
+
+fn min_jerk(u: Real) -> Real {
+    let u = u.clamp(0.0, 1.0);
+    10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5)
+}
+
+fn bezier(p0: [Real; 2], c: [Real; 2], p1: [Real; 2], u: Real) -> [Real; 2] {
+    let a = (1.0 - u) * (1.0 - u);
+    let b = 2.0 * u * (1.0 - u);
+    let d = u * u;
+    [a * p0[0] + b * c[0] + d * p1[0], a * p0[1] + b * c[1] + d * p1[1]]
+}
+
+/// `count` synthetic demonstrations (seeded): sub-skill 1 from [`START`] to [`VIA`] and
+/// sub-skill 2 from [`VIA`] to [`GOAL`], each a quadratic Bézier curve traversed with
+/// minimum-jerk timing, 100 samples per sub-skill (as the paper resamples), with the curve's
+/// control point jittered by ±0.3 cm, durations by ±5 %, and 0.005 cm of sample noise — smooth
+/// and human-like, and different from one another.
+pub fn synthetic_demos(count: usize, seed: u64) -> Vec<SyntheticDemo> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let noise = |rng: &mut rand_chacha::ChaCha8Rng, s: Real| rng.random_range(-s..=s);
+    (0..count)
+        .map(|_| {
+            let mut sub = |p0: [Real; 2], c: [Real; 2], p1: [Real; 2], duration: Real| {
+                let c = [c[0] + noise(&mut rng, 0.3), c[1] + noise(&mut rng, 0.3)];
+                let duration = duration * (1.0 + noise(&mut rng, 0.05));
+                let n = 100;
+                let times: Vec<Real> = (0..n).map(|k| duration * k as Real / (n - 1) as Real).collect();
+                let mut path = Vec::with_capacity(2 * n);
+                for (k, &t) in times.iter().enumerate() {
+                    let p = bezier(p0, c, p1, min_jerk(t / duration));
+                    // The ends are where the sub-skills join: kept exact.
+                    let s = if k == 0 || k == n - 1 { 0.0 } else { NOISE };
+                    path.push(p[0] + noise(&mut rng, s));
+                    path.push(p[1] + noise(&mut rng, s));
+                }
+                (times, path)
+            };
+            let (times1, path1) = sub(START, [14.8, 3.2], VIA, 1.0);
+            let (times2, path2) = sub(VIA, [7.5, 6.5], GOAL, 1.5);
+            SyntheticDemo {
+                times1,
+                path1,
+                times2,
+                path2,
+            }
+        })
+        .collect()
+}
+
+/// A sampled 2-D path for reports.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Path2 {
+    /// Time stamps (s).
+    pub t: Vec<Real>,
+    /// Points (cm).
+    pub xy: Vec<[Real; 2]>,
+}
+
+impl Path2 {
+    /// From a `n × 2` trajectory.
+    pub fn from_trajectory(tr: &crate::dmp::Trajectory) -> Self {
+        Self {
+            t: tr.times.clone(),
+            xy: (0..tr.len())
+                .map(|k| [tr.position(k)[0], tr.position(k)[1]])
+                .collect(),
+        }
+    }
+}
+
+/// The figures of one experiment, as `report.json` lists them.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObstacleFigures {
+    /// "static" or "moving".
+    pub scenario: String,
+    /// Always "cm".
+    pub units: String,
+    /// Margin `h` of eq. (22).
+    pub margin: Real,
+    /// Largest `‖x^c − x‖` over constrained samples.
+    pub max_deviation: Real,
+    /// Smallest distance from the path to any obstacle over all samples (moving obstacles at
+    /// their position at that sample).
+    pub min_obstacle_distance: Real,
+    /// The obstacle nearest at that point.
+    pub nearest_obstacle: String,
+    /// `‖x(end) − goal‖`.
+    pub goal_error: Real,
+    /// Samples of the final path.
+    pub samples: usize,
+    /// Samples where the constraint was active.
+    pub constrained_samples: usize,
+    /// Constrained samples outside the margin (recomputed from the path and the reference).
+    pub violations: usize,
+    /// Smallest distance of the plain DMP path to the obstacles (negative: it collides).
+    pub plain_min_obstacle_distance: Real,
+    /// The canonical system's γ used (chosen from the duration, see [`FINAL_PHASE`]).
+    pub gamma: Real,
+}
+
+/// The result of an experiment: figures, paths and obstacles for plotting.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObstacleRun {
+    /// The figures.
+    pub figures: ObstacleFigures,
+    /// The demonstrations (whole path each).
+    pub demos: Vec<Path2>,
+    /// The plain DMP reproduction.
+    pub plain: Path2,
+    /// The constrained result.
+    pub constrained: Path2,
+    /// The referring path used (interpolation), over the constrained samples.
+    pub reference: Path2,
+    /// The constraint points (preferred route), if any.
+    pub constraint_points: Vec<[Real; 2]>,
+    /// The extended-DMP referring path (static scenario).
+    pub extended: Option<Path2>,
+    /// Whether each constrained-path sample was constrained.
+    pub active: Vec<bool>,
+    /// Obstacles: name, vertices at t = 0, velocity.
+    pub obstacles: Vec<(String, Vec<[Real; 2]>, [Real; 2])>,
+    /// Snapshots of moving obstacles for the plot: (time, vertices).
+    pub snapshots: Vec<(Real, Vec<[Real; 2]>)>,
+}
+
+/// Smallest signed distance from a path to a set of obstacles, and the obstacle's name.
+pub fn min_distance(path: &Path2, obstacles: &[Obstacle]) -> (Real, String) {
+    let mut best = (Real::INFINITY, String::new());
+    for (k, p) in path.xy.iter().enumerate() {
+        for o in obstacles {
+            let (d, _) = o.distance(*p, path.t[k]);
+            if d < best.0 {
+                best = (d, o.name.clone());
+            }
+        }
+    }
+    best
+}
+
+/// Constrained samples whose `‖x^c − x‖` is not below the margin, recomputed from the paths.
+fn count_violations(path: &Path2, reference: &[Real], active: &[bool], margin: Real) -> (usize, Real) {
+    let mut n = 0;
+    let mut worst: Real = 0.0;
+    for (k, p) in path.xy.iter().enumerate() {
+        if !active[k] {
+            continue;
+        }
+        let d = ((reference[2 * k] - p[0]).powi(2) + (reference[2 * k + 1] - p[1]).powi(2)).sqrt();
+        worst = worst.max(d);
+        if d >= margin {
+            n += 1;
+        }
+    }
+    (n, worst)
+}

@@ -1,0 +1,269 @@
+//! Experiment B: a static and a moving convex obstacle, avoided online.
+//!
+//! At every step the plain DMP is predicted over the next 10 steps from the latest state. If an
+//! obstacle (where it will be at those steps) comes within the detection radius of the current
+//! position, the nearest one sets the referring point: the predicted position pushed out of the
+//! obstacle to `h + c` from its nearest edge (`h` the margin, `c` a clearance), so that
+//! anything within `h` of `x^c` stays at least `c` from that obstacle (the distance to a convex
+//! set is 1-Lipschitz). `ẋ^c` and `ẍ^c` come from second-order differences along the predicted
+//! referring points. With no obstacle in range, the plain DMP runs.
+
+use crate::blf::{constrained_rollout, BlfGains, BlfWorkspace, Constraint, RefSample, Reference};
+use crate::dmp::{Demo, Dmp, DmpState, Rollout, RolloutWorkspace};
+use crate::obstacle::scenes::settings;
+use crate::obstacle::{
+    count_violations, min_distance, synthetic_demos, Obstacle, ObstacleError, ObstacleFigures, ObstacleRun,
+    Path2, GOAL, START,
+};
+use crate::Real;
+
+/// Margin of Exp. B (cm).
+pub const MOVING_MARGIN: Real = 0.8;
+/// Clearance kept beyond the margin (cm).
+pub const CLEARANCE: Real = 0.25;
+/// Detection radius around the current position (cm).
+pub const DETECTION_RADIUS: Real = 2.0;
+/// Prediction horizon (steps).
+pub const HORIZON: usize = 10;
+/// Number of steps of the experiment.
+pub const STEPS: usize = 200;
+/// Motion of the moving obstacle per step (cm), as in the paper.
+pub const STEP_VELOCITY: [Real; 2] = [0.005, 0.006];
+
+/// The online referring path of Exp. B.
+struct Predictor<'a> {
+    dmp: &'a Dmp,
+    plan: &'a Rollout,
+    obstacles: &'a [Obstacle],
+    ws: RolloutWorkspace,
+    /// Predicted referring points at t, t + dt, t + 2 dt.
+    pts: [[Real; 2]; 3],
+}
+
+impl Predictor<'_> {
+    /// The predicted position pushed out of the nearest obstacle (at time `t`) to `h + c` from
+    /// its edge; unchanged when that obstacle is farther than `h + c`.
+    fn push_out(&self, p: [Real; 2], t: Real) -> [Real; 2] {
+        let reach = MOVING_MARGIN + CLEARANCE;
+        let nearest = self
+            .obstacles
+            .iter()
+            .map(|o| o.distance(p, t))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match nearest {
+            Some((d, q)) if d < reach => {
+                // Outward normal: from the edge point to p (reversed when p is inside).
+                let (nx, ny) = (p[0] - q[0], p[1] - q[1]);
+                let n = (nx * nx + ny * ny).sqrt();
+                if n < 1e-12 {
+                    return p;
+                }
+                let s = if d < 0.0 { -1.0 } else { 1.0 } * reach / n;
+                [q[0] + s * nx, q[1] + s * ny]
+            }
+            _ => p,
+        }
+    }
+}
+
+impl Reference for Predictor<'_> {
+    fn dim(&self) -> usize {
+        2
+    }
+
+    fn sample(&mut self, t: Real, state: &DmpState, out: &mut RefSample) -> bool {
+        let dt = self.plan.dt;
+        let ahead = ((t - state.t) / dt).round().max(0.0) as usize;
+        let mut s = state.clone();
+        let mut active = false;
+        for j in 0..=ahead + HORIZON {
+            if j >= ahead {
+                let i = j - ahead;
+                let tj = state.t + j as Real * dt;
+                let p = [s.x[0], s.x[1]];
+                if i < 3 {
+                    self.pts[i] = self.push_out(p, tj);
+                }
+                // Detection: an obstacle, where it will be, within the radius of a predicted
+                // position over the horizon.
+                if self
+                    .obstacles
+                    .iter()
+                    .any(|o| o.distance(p, tj).0 < DETECTION_RADIUS)
+                {
+                    active = true;
+                }
+            }
+            if j < ahead + HORIZON {
+                self.dmp.step(&mut s, dt, None, &mut self.ws);
+            }
+        }
+        let [p0, p1, p2] = self.pts;
+        for q in 0..2 {
+            out.pos[q] = p0[q];
+            out.vel[q] = (-3.0 * p0[q] + 4.0 * p1[q] - p2[q]) / (2.0 * dt);
+            out.acc[q] = (p0[q] - 2.0 * p1[q] + p2[q]) / (dt * dt);
+        }
+        active
+    }
+}
+
+/// A regular polygon of `sides` vertices on a circle of `radius` around `centre`.
+fn regular(centre: [Real; 2], radius: Real, sides: usize, turn: Real) -> Vec<[Real; 2]> {
+    (0..sides)
+        .map(|i| {
+            let a = turn + 2.0 * std::f64::consts::PI * i as Real / sides as Real;
+            [centre[0] + radius * a.cos(), centre[1] + radius * a.sin()]
+        })
+        .collect()
+}
+
+/// The obstacles of Exp. B, placed on the plain DMP's route so that it would run into each:
+/// a static pentagon where a quarter of the route is done, and a quadrangle moving at
+/// [`STEP_VELOCITY`] per step that reaches the route at two thirds, each centred 0.4 cm to the
+/// side of the route with a 0.8 cm circumradius (the plain path cuts about 0.3 cm into them).
+pub fn moving_obstacles(plain: &crate::dmp::Trajectory, dt: Real) -> Result<Vec<Obstacle>, ObstacleError> {
+    let n = plain.len();
+    let beside = |k: usize, offset: Real| {
+        let (a, b) = (plain.position(k - 1), plain.position(k + 1));
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l = (dx * dx + dy * dy).sqrt().max(1e-12);
+        let p = plain.position(k);
+        [p[0] - offset * dy / l, p[1] + offset * dx / l]
+    };
+    // Where along the route: by arc length, since the DMP lingers near the via point and goal.
+    let mut arc = vec![0.0; n];
+    for k in 1..n {
+        let (a, b) = (plain.position(k - 1), plain.position(k));
+        arc[k] = arc[k - 1] + ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    }
+    let at = |f: Real| {
+        arc.iter()
+            .position(|&s| s >= f * arc[n - 1])
+            .unwrap_or(n / 2)
+            .clamp(1, n - 2)
+    };
+    let (k1, k2) = (at(0.25), at(0.68));
+    let v = [STEP_VELOCITY[0] / dt, STEP_VELOCITY[1] / dt];
+    let c2 = beside(k2, -0.4);
+    let t2 = plain.times[k2];
+    Ok(vec![
+        Obstacle::new("static", &regular(beside(k1, 0.4), 0.8, 5, 0.3), [0.0; 2])?,
+        // Centred at c2 when the plain DMP passes, so at c2 − v t2 at the start.
+        Obstacle::new(
+            "moving",
+            &regular([c2[0] - v[0] * t2, c2[1] - v[1] * t2], 0.8, 4, 0.2),
+            v,
+        )?,
+    ])
+}
+
+/// Runs Exp. B with demonstrations generated from `seed`.
+///
+/// # Errors
+/// DMP or BLF failures.
+pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
+    let demos = synthetic_demos(5, seed);
+    // One DMP over the whole route: sub-skill 2 follows sub-skill 1 in time.
+    let whole: Vec<(Vec<Real>, Vec<Real>)> = demos
+        .iter()
+        .map(|d| {
+            let mut t = d.times1.clone();
+            let t1 = t[t.len() - 1];
+            t.extend(d.times2.iter().skip(1).map(|x| x + t1));
+            let mut p = d.path1.clone();
+            p.extend(d.path2.iter().skip(2));
+            (t, p)
+        })
+        .collect();
+    let d: Vec<Demo<'_>> = whole
+        .iter()
+        .map(|(t, p)| Demo {
+            times: t,
+            positions: p,
+            weights: None,
+        })
+        .collect();
+    let dmp = Dmp::learn(&d, 2, settings())?;
+    // 200 steps over 2 τ: the route, then as long again to settle on the goal.
+    let duration = 2.0 * dmp.tau;
+    let plan = Rollout {
+        start: START.to_vec(),
+        goal: GOAL.to_vec(),
+        tau: dmp.tau,
+        dt: duration / STEPS as Real,
+        duration,
+    };
+    let plain_tr = dmp.rollout(&plan)?;
+    let obstacles = moving_obstacles(&plain_tr, plan.dt)?;
+    let mut reference = Predictor {
+        dmp: &dmp,
+        plan: &plan,
+        obstacles: &obstacles,
+        ws: RolloutWorkspace::new(&dmp),
+        pts: [[0.0; 2]; 3],
+    };
+    let mut ws = BlfWorkspace::new(&dmp);
+    let out = constrained_rollout(
+        &dmp,
+        &plan,
+        &Constraint::within(MOVING_MARGIN),
+        &mut reference,
+        &BlfGains::default(),
+        &mut ws,
+    )?;
+    let constrained = Path2::from_trajectory(&out.trajectory);
+    let plain = Path2::from_trajectory(&plain_tr);
+    let (min_d, nearest) = min_distance(&constrained, &obstacles);
+    let (plain_min, _) = min_distance(&plain, &obstacles);
+    let (violations, max_dev) =
+        count_violations(&constrained, &out.reference, &out.constrained, MOVING_MARGIN);
+    let last = constrained.xy[constrained.xy.len() - 1];
+    let reference_path = Path2 {
+        t: out.trajectory.times.clone(),
+        xy: (0..out.trajectory.len())
+            .map(|k| [out.reference[2 * k], out.reference[2 * k + 1]])
+            .collect(),
+    };
+    let snapshots = [0.0, 0.5, 1.0]
+        .iter()
+        .map(|f| {
+            let t = f * duration;
+            (t, obstacles[1].vertices_at(t))
+        })
+        .collect();
+    Ok(ObstacleRun {
+        figures: ObstacleFigures {
+            scenario: "moving".into(),
+            units: "cm".into(),
+            margin: MOVING_MARGIN,
+            max_deviation: max_dev,
+            min_obstacle_distance: min_d,
+            nearest_obstacle: nearest,
+            goal_error: ((last[0] - GOAL[0]).powi(2) + (last[1] - GOAL[1]).powi(2)).sqrt(),
+            samples: constrained.xy.len(),
+            constrained_samples: out.constrained.iter().filter(|c| **c).count(),
+            violations,
+            plain_min_obstacle_distance: plain_min,
+            gamma: dmp.settings.gamma,
+        },
+        demos: whole
+            .iter()
+            .map(|(t, p)| Path2 {
+                t: t.clone(),
+                xy: p.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+            })
+            .collect(),
+        plain,
+        constrained,
+        reference: reference_path,
+        constraint_points: Vec::new(),
+        extended: None,
+        active: out.constrained.clone(),
+        obstacles: obstacles
+            .iter()
+            .map(|o| (o.name.clone(), o.vertices.clone(), o.velocity))
+            .collect(),
+        snapshots,
+    })
+}

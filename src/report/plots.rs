@@ -1,0 +1,248 @@
+//! The obstacle experiments' figures (analogues of the paper's Figs. 3 and 4).
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+
+use crate::obstacle::{ObstacleRun, Path2};
+use crate::report::{png_atomic, ReportError};
+use crate::Real;
+
+static FONTS: Once = Once::new();
+
+/// Registers DejaVu Sans as plotters' "sans-serif" (once per process).
+pub(crate) fn register_fonts() {
+    FONTS.call_once(|| {
+        // The bytes are a valid TrueType font shipped by the dejavu crate; if registration
+        // failed anyway, drawing text reports FontUnavailable, which png_atomic returns.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+fn map_chart<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+) -> Result<Chart<'a, 'b>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 18))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(32)
+        .build_cartesian_2d(0.0..20.0, 0.0..16.0)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (cm)")
+        .y_desc("y (cm)")
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
+fn draw_obstacles(chart: &mut Chart<'_, '_>, run: &ObstacleRun) -> Result<(), String> {
+    for (name, vertices, velocity) in &run.obstacles {
+        let colour = if name == "added_triangle" {
+            RGBColor(70, 110, 220)
+        } else if velocity[0] != 0.0 || velocity[1] != 0.0 {
+            RGBColor(240, 150, 40)
+        } else if run.figures.scenario == "moving" {
+            RGBColor(70, 110, 220)
+        } else {
+            RGBColor(240, 150, 40)
+        };
+        let pts: Vec<(Real, Real)> = vertices.iter().map(|v| (v[0], v[1])).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(pts, colour.mix(0.55).filled())))
+            .map_err(err)?;
+    }
+    for (i, (_, vertices)) in run.snapshots.iter().enumerate() {
+        let mut pts: Vec<(Real, Real)> = vertices.iter().map(|v| (v[0], v[1])).collect();
+        pts.push(pts[0]);
+        let alpha = 0.3 + 0.35 * i as f64;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                pts,
+                RGBColor(200, 100, 20).mix(alpha).stroke_width(2),
+            )))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+fn line(
+    chart: &mut Chart<'_, '_>,
+    p: &Path2,
+    colour: RGBColor,
+    width: u32,
+    label: &str,
+) -> Result<(), String> {
+    let s = chart
+        .draw_series(LineSeries::new(
+            p.xy.iter().map(|q| (q[0], q[1])),
+            colour.stroke_width(width),
+        ))
+        .map_err(err)?;
+    if !label.is_empty() {
+        s.label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2)));
+    }
+    Ok(())
+}
+
+fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 12))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)
+}
+
+fn sub(p: &Path2, keep: impl Fn(usize) -> bool) -> Path2 {
+    let idx: Vec<usize> = (0..p.xy.len()).filter(|&k| keep(k)).collect();
+    Path2 {
+        t: idx.iter().map(|&k| p.t[k]).collect(),
+        xy: idx.iter().map(|&k| p.xy[k]).collect(),
+    }
+}
+
+/// Fig. 3 analogue: (a) demonstrations and the plain DMP, (b) the interpolated referring path,
+/// (c) the extended-DMP referring path, (d) the constrained result with its margin.
+///
+/// # Errors
+/// [`ReportError`].
+pub fn plot_static(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
+    png_atomic(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (1200, 1000)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let panels = root.split_evenly((2, 2));
+        let red = RGBColor(220, 40, 40);
+        let blue = RGBColor(30, 80, 200);
+        let green = RGBColor(30, 160, 60);
+        let grey = RGBColor(120, 120, 120);
+        // The demonstrations' first half is sub-skill 1 (100 of 199 points); the plain path's
+        // sub-skill 1 ends where its sub-skill-2 samples (the active flags' range) begin.
+        let n1 = run.plain.xy.len() - run.reference.xy.len() + 1;
+        let first_sub: Vec<bool> = (0..run.plain.xy.len()).map(|k| k < n1).collect();
+        // (a)
+        let mut c = map_chart(&panels[0], "(a) demonstrations and plain DMP")?;
+        draw_obstacles(&mut c, run)?;
+        for (i, d) in run.demos.iter().enumerate() {
+            line(&mut c, d, grey, 1, if i == 0 { "demonstrations" } else { "" })?;
+        }
+        line(
+            &mut c,
+            &sub(&run.plain, |k| first_sub.get(k).copied().unwrap_or(false)),
+            blue,
+            2,
+            "DMP sub-skill 1",
+        )?;
+        line(
+            &mut c,
+            &sub(&run.plain, |k| !first_sub.get(k).copied().unwrap_or(false)),
+            red,
+            2,
+            "DMP sub-skill 2",
+        )?;
+        legend(&mut c)?;
+        // (b)
+        let mut c = map_chart(&panels[1], "(b) referring path by interpolation")?;
+        draw_obstacles(&mut c, run)?;
+        line(&mut c, &run.plain, red, 1, "plain DMP")?;
+        line(&mut c, &run.reference, BLACK, 2, "referring path")?;
+        c.draw_series(
+            run.constraint_points
+                .iter()
+                .map(|p| Circle::new((p[0], p[1]), 3, blue.filled())),
+        )
+        .map_err(err)?;
+        legend(&mut c)?;
+        // (c)
+        let mut c = map_chart(&panels[2], "(c) referring path by extended DMPs")?;
+        draw_obstacles(&mut c, run)?;
+        if let Some(e) = &run.extended {
+            line(&mut c, e, blue, 2, "extended DMPs")?;
+        }
+        c.draw_series(
+            run.constraint_points
+                .iter()
+                .map(|p| Circle::new((p[0], p[1]), 3, blue.filled())),
+        )
+        .map_err(err)?;
+        legend(&mut c)?;
+        // (d)
+        let mut c = map_chart(&panels[3], "(d) constrained DMP, margin h = 0.5 cm")?;
+        draw_obstacles(&mut c, run)?;
+        let h = run.figures.margin;
+        // The margin as a band of discs of radius h around the active referring points.
+        let area = c.plotting_area();
+        let offset = run.active.len() - run.reference.xy.len();
+        for (k, p) in run.reference.xy.iter().enumerate() {
+            if run.active.get(k + offset).copied().unwrap_or(false) {
+                let (x0, _) = area.map_coordinate(&(p[0], p[1]));
+                let (x1, _) = area.map_coordinate(&(p[0] + h, p[1]));
+                let r = (x1 - x0).unsigned_abs();
+                area.draw(&Circle::new((p[0], p[1]), r, grey.mix(0.25).filled()))
+                    .map_err(err)?;
+            }
+        }
+        line(&mut c, &run.plain, RGBColor(240, 140, 140), 1, "plain DMP")?;
+        line(
+            &mut c,
+            &sub(&run.reference, |k| {
+                run.active.get(k + offset).copied().unwrap_or(false)
+            }),
+            BLACK,
+            1,
+            "referring path",
+        )?;
+        line(&mut c, &run.constrained, green, 2, "constrained DMP")?;
+        legend(&mut c)?;
+        root.present().map_err(err)
+    })
+}
+
+/// Fig. 4 analogue: the static and moving obstacles (snapshots), the plain and the constrained
+/// paths and the referring points.
+///
+/// # Errors
+/// [`ReportError`].
+pub fn plot_moving(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
+    png_atomic(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (900, 760)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut c = map_chart(&root, "moving convex obstacle, margin h = 0.8 cm")?;
+        draw_obstacles(&mut c, run)?;
+        line(&mut c, &run.plain, RGBColor(220, 40, 40), 1, "plain DMP")?;
+        line(
+            &mut c,
+            &sub(&run.reference, |k| run.active[k]),
+            BLACK,
+            1,
+            "referring points (active)",
+        )?;
+        line(
+            &mut c,
+            &run.constrained,
+            RGBColor(30, 160, 60),
+            2,
+            "constrained DMP",
+        )?;
+        legend(&mut c)?;
+        root.present().map_err(err)
+    })
+}
