@@ -329,7 +329,8 @@ impl Dmp {
         let basis = Basis::new(settings.n_basis, settings.gamma);
         let nb = basis.len();
         let mut num = vec![0.0; nb * dim];
-        let mut den = vec![0.0; nb * dim];
+        let mut den = vec![0.0; nb];
+        let mut den_scaled = vec![0.0; if settings.scale_forcing { nb * dim } else { 0 }];
         let (mut tau_sum, mut start, mut goal) = (0.0, vec![0.0; dim], vec![0.0; dim]);
         let (mut vel, mut acc, mut target) = (Vec::new(), Vec::new(), vec![0.0; dim]);
         let (mut phases, mut table) = (Vec::new(), ActivationTable::default());
@@ -369,13 +370,17 @@ impl Dmp {
                 }
                 let (lo, phi) = table.get(k);
                 let num = &mut num[lo * dim..(lo + phi.len()) * dim];
-                let den = &mut den[lo * dim..(lo + phi.len()) * dim];
                 let cs2 = c * s * s;
                 for (j, &p) in phi.iter().enumerate() {
-                    let (nrow, drow) = (&mut num[j * dim..(j + 1) * dim], &mut den[j * dim..(j + 1) * dim]);
-                    for q in 0..dim {
-                        nrow[q] += p * target[q];
-                        drow[q] += p * cs2 * scale[q] * scale[q];
+                    for (n, t) in num[j * dim..(j + 1) * dim].iter_mut().zip(&target[..dim]) {
+                        *n += p * t;
+                    }
+                    // Without scaling the denominator is the same in every dimension.
+                    den[lo + j] += p * cs2;
+                    if settings.scale_forcing {
+                        for q in 0..dim {
+                            den_scaled[(lo + j) * dim + q] += p * cs2 * scale[q] * scale[q];
+                        }
                     }
                 }
             }
@@ -390,10 +395,19 @@ impl Dmp {
         goal.iter_mut().for_each(|v| *v /= m);
         // A basis that no sample reaches gets weight 0 (it then never acts either, bar
         // extrapolation far outside the demonstrated phase range).
-        let weights = num
-            .iter()
-            .zip(&den)
-            .map(|(n, d)| if *d > 1e-300 { n / d } else { 0.0 })
+        let weights = (0..nb * dim)
+            .map(|iq| {
+                let d = if settings.scale_forcing {
+                    den_scaled[iq]
+                } else {
+                    den[iq / dim]
+                };
+                if d > 1e-300 {
+                    num[iq] / d
+                } else {
+                    0.0
+                }
+            })
             .collect();
         Ok(Self {
             settings,
