@@ -194,3 +194,72 @@ fn dual_arm_config_errors_name_the_problem() {
     .expect_err("base below tip");
     assert!(e.to_string().contains("not an ancestor"), "{e}");
 }
+
+/// A unit cube as OBJ text, centred at the origin.
+fn cube_obj() -> String {
+    let mut s = String::new();
+    for x in [-0.5, 0.5] {
+        for y in [-0.5, 0.5] {
+            for z in [-0.5, 0.5] {
+                s.push_str(&format!("v {x} {y} {z}\n"));
+            }
+        }
+    }
+    s.push_str("f 1 2 4 3\nf 5 6 8 7\nf 1 2 6 5\nf 3 4 8 7\nf 1 3 7 5\nf 2 4 8 6\n");
+    s
+}
+
+/// A binary STL of one triangle per face of a tetrahedron with vertices `v`.
+fn tetra_stl(v: [[f32; 3]; 4]) -> Vec<u8> {
+    let faces = [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]];
+    let mut b = vec![0u8; 80];
+    b.extend_from_slice(&(faces.len() as u32).to_le_bytes());
+    for f in faces {
+        b.extend_from_slice(&[0u8; 12]); // normal (unused)
+        for &i in &f {
+            for c in v[i] {
+                b.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        b.extend_from_slice(&[0u8; 2]);
+    }
+    b
+}
+
+#[test]
+fn meshes_on_disk_become_convex_hull_shapes() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(dir.path().join("meshes")).unwrap();
+    std::fs::write(dir.path().join("meshes/cube.obj"), cube_obj()).unwrap();
+    // A tetrahedron whose vertex (0, 0, 0) is the point nearest the cube.
+    std::fs::write(
+        dir.path().join("meshes/tetra.stl"),
+        tetra_stl([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+    )
+    .unwrap();
+    let urdf = r#"<robot name="m"><link name="base"><collision><geometry><mesh filename="meshes/cube.obj"/></geometry></collision></link>
+      <link name="arm"><collision><geometry><mesh filename="package://pkg/meshes/tetra.stl" scale="1 1 1"/></geometry></collision></link>
+      <link name="mid"/><joint name="f" type="fixed"><parent link="base"/><child link="mid"/></joint>
+      <joint name="j" type="prismatic"><parent link="mid"/><child link="arm"/><origin xyz="1.5 0 0"/><axis xyz="1 0 0"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#;
+    let path = dir.path().join("m.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    let model = RobotModel::from_file(&path).unwrap();
+    assert!(
+        model.warnings.is_empty(),
+        "both meshes are found: {:?}",
+        model.warnings
+    );
+    let shapes = bimanual::robot::CollisionModel::for_model(&model, |_| 0.0);
+    assert_eq!(shapes.body_count(), 2);
+    let base = KinematicChain::new(&model, "base", "base", |_| 0.0)
+        .unwrap()
+        .state();
+    // (Links joined by a single joint are never checked; `mid` separates these two.)
+    // Within 10 m every pair is reported: the cube's face x = 0.5 and the tetrahedron's vertex
+    // at x = 1.5 are 1.0 apart (hand-derived; GJK converges to ~1e-10 on polytopes).
+    let pairs = shapes.collisions(&base, &base, 10.0);
+    assert_eq!(pairs.len(), 1);
+    assert!((pairs[0].distance - 1.0).abs() < 1e-9, "{:?}", pairs[0]);
+    assert!((pairs[0].point_b - bimanual::Point3::new(1.5, 0.0, 0.0)).norm() < 1e-9);
+}
