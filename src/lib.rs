@@ -30,3 +30,4 @@ pub mod blf;
 pub mod dmp;
 pub mod obstacle;
 pub mod report;
+pub mod skeleton;

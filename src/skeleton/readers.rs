@@ -1,0 +1,563 @@
+//! Readers for the real Kinect formats (documented in each sample's PROVENANCE.txt and by the
+//! datasets' authors), and format detection.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::skeleton::{malformed, ArmJoint, Frame, JointSample, Recording, SkeletonError, Tracking};
+use crate::Real;
+
+/// A recording format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    /// NTU RGB+D `.skeleton` (Kinect v2, 25 joints, tracking states).
+    Ntu,
+    /// MSRC-12 gesture files (Kinect v1, 20 joints, timestamp per line).
+    Msrc12,
+    /// MSR Daily Activity 3D skeleton text (Kinect v1, 20 joints, two rows per joint).
+    MsrDaily,
+    /// PKU-MMD skeleton text (Kinect v2 joint order, two persons per line).
+    Pku,
+    /// Azure Kinect Body Tracking JSON (offline processor; 32 joints, millimetres).
+    Azure,
+    /// Plain CSV, long or wide.
+    Csv,
+}
+
+/// Kinect v2 (NTU, PKU) joint indices of the arm joints, in [`ArmJoint::ALL`] order.
+const KINECT2: [usize; 8] = [4, 5, 6, 7, 8, 9, 10, 11];
+/// Kinect v1 (MSRC-12, MSR Daily): the same indices.
+const KINECT1: [usize; 8] = [4, 5, 6, 7, 8, 9, 10, 11];
+/// Azure Kinect (k4abt) indices: SHOULDER/ELBOW/WRIST/HAND, left then right.
+const AZURE: [usize; 8] = [5, 6, 7, 8, 12, 13, 14, 15];
+/// Nominal Kinect frame rate for formats without time stamps.
+const KINECT_HZ: Real = 30.0;
+
+impl Format {
+    /// Detects the format from the extension and the first line.
+    ///
+    /// # Errors
+    /// [`SkeletonError::UnknownFormat`].
+    pub fn detect(path: &Path, text: &str) -> Result<Self, SkeletonError> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim();
+        let numbers: Vec<&str> = first.split_whitespace().collect();
+        let all_numeric = !numbers.is_empty() && numbers.iter().all(|t| t.parse::<f64>().is_ok());
+        let unknown = |why: String| SkeletonError::UnknownFormat {
+            path: path.to_path_buf(),
+            why,
+        };
+        match ext.as_str() {
+            "skeleton" => Ok(Format::Ntu),
+            "json" => Ok(Format::Azure),
+            _ if first.starts_with('{') => Ok(Format::Azure),
+            _ if first.contains(',') && first.chars().any(|c| c.is_ascii_alphabetic()) => Ok(Format::Csv),
+            _ if all_numeric && numbers.len() == 81 => Ok(Format::Msrc12),
+            _ if all_numeric && numbers.len() == 150 => Ok(Format::Pku),
+            _ if all_numeric && numbers.len() == 2 => Ok(Format::MsrDaily),
+            _ if all_numeric && numbers.len() == 1 => Ok(Format::Ntu),
+            _ => Err(unknown(format!("first line has {} fields", numbers.len()))),
+        }
+    }
+}
+
+/// Reads a recording; `format` forces the format, `body` picks a body (NTU: body id; PKU:
+/// person 0 or 1) instead of the main one.
+///
+/// The main body is the one present in the most frames (NTU bodies are told apart by id;
+/// ties go to the one with more tracked arm joints).
+///
+/// # Errors
+/// A missing file, an unknown format, a malformed file, or no tracked arm joint at all.
+pub fn read_recording(
+    path: &Path,
+    format: Option<Format>,
+    body: Option<u64>,
+) -> Result<Recording, SkeletonError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SkeletonError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let format = match format {
+        Some(f) => f,
+        None => Format::detect(path, &text)?,
+    };
+    let (times, frames) = match format {
+        Format::Ntu => ntu(path, &text, body)?,
+        Format::Msrc12 => msrc12(path, &text)?,
+        Format::MsrDaily => msr_daily(path, &text)?,
+        Format::Pku => pku(path, &text, body)?,
+        Format::Azure => azure(path, &text, body)?,
+        Format::Csv => csv_table(path, &text)?,
+    };
+    if !frames.iter().any(|f| f.joints.iter().any(Option::is_some)) {
+        return Err(SkeletonError::NoArmFrames {
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(Recording {
+        source: path.to_path_buf(),
+        format,
+        times,
+        frames,
+    })
+}
+
+/// Whitespace tokens with their line numbers.
+struct Tokens<'a> {
+    path: &'a Path,
+    iter: Box<dyn Iterator<Item = (usize, &'a str)> + 'a>,
+    line: usize,
+}
+
+impl<'a> Tokens<'a> {
+    fn new(path: &'a Path, text: &'a str) -> Self {
+        let iter = text
+            .lines()
+            .enumerate()
+            .flat_map(|(i, l)| l.split_whitespace().map(move |t| (i + 1, t)));
+        Self {
+            path,
+            iter: Box::new(iter),
+            line: 1,
+        }
+    }
+
+    fn next<T: std::str::FromStr>(&mut self, what: &str) -> Result<T, SkeletonError> {
+        match self.iter.next() {
+            Some((l, t)) => {
+                self.line = l;
+                t.parse()
+                    .map_err(|_| malformed(self.path, l, format!("expected {what}, found `{t}`")))
+            }
+            None => Err(malformed(
+                self.path,
+                self.line,
+                format!("file ends where {what} was expected"),
+            )),
+        }
+    }
+
+    fn finite(&mut self, what: &str) -> Result<Real, SkeletonError> {
+        let v: Real = self.next(what)?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(malformed(self.path, self.line, format!("{what} is not finite")))
+        }
+    }
+}
+
+fn sample(p: [Real; 3], tracking: Tracking) -> Option<JointSample> {
+    // An all-zero position is how every Kinect format writes "no joint".
+    (p != [0.0; 3]).then_some(JointSample {
+        position: p,
+        tracking,
+    })
+}
+
+fn nominal_times(n: usize) -> Vec<Real> {
+    (0..n).map(|k| k as Real / KINECT_HZ).collect()
+}
+
+fn ntu(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<Frame>), SkeletonError> {
+    let mut tok = Tokens::new(path, text);
+    let n_frames: usize = tok.next("the frame count")?;
+    // Per frame: the bodies with their id, arm joints, and tracked-joint count.
+    let mut per_frame: Vec<Vec<(u64, Frame, usize)>> = Vec::with_capacity(n_frames);
+    for _ in 0..n_frames {
+        let n_bodies: usize = tok.next("a body count")?;
+        let mut bodies = Vec::with_capacity(n_bodies);
+        for _ in 0..n_bodies {
+            let id: u64 = tok.next("a body id")?;
+            for _ in 0..9 {
+                tok.finite("a body header field")?;
+            }
+            let n_joints: usize = tok.next("a joint count")?;
+            let mut frame = Frame::default();
+            let mut tracked = 0;
+            for j in 0..n_joints {
+                let p = [tok.finite("x")?, tok.finite("y")?, tok.finite("z")?];
+                for _ in 0..8 {
+                    tok.finite("a joint field")?;
+                }
+                let state: u8 = tok.next("a tracking state (0, 1 or 2)")?;
+                if let Some(k) = KINECT2.iter().position(|&i| i == j) {
+                    let tracking = match state {
+                        2 => Some(Tracking::Tracked),
+                        1 => Some(Tracking::Inferred),
+                        0 => None,
+                        _ => {
+                            return Err(malformed(
+                                path,
+                                tok.line,
+                                format!("tracking state {state} is not 0, 1 or 2"),
+                            ))
+                        }
+                    };
+                    frame.joints[k] = tracking.and_then(|t| sample(p, t));
+                    tracked += usize::from(tracking == Some(Tracking::Tracked));
+                }
+            }
+            bodies.push((id, frame, tracked));
+        }
+        per_frame.push(bodies);
+    }
+    let chosen = match want {
+        Some(id) => id,
+        None => {
+            let mut score: HashMap<u64, (usize, usize)> = HashMap::new();
+            for bodies in &per_frame {
+                for (id, _, tracked) in bodies {
+                    let e = score.entry(*id).or_default();
+                    e.0 += 1;
+                    e.1 += tracked;
+                }
+            }
+            score
+                .into_iter()
+                .max_by_key(|(id, s)| (*s, u64::MAX - id))
+                .map_or(0, |(id, _)| id)
+        }
+    };
+    let frames: Vec<Frame> = per_frame
+        .iter()
+        .map(|bodies| {
+            bodies
+                .iter()
+                .find(|b| b.0 == chosen)
+                .map(|b| b.1)
+                .unwrap_or_default()
+        })
+        .collect();
+    if want.is_some() && frames.iter().all(|f| f.joints.iter().all(Option::is_none)) {
+        return Err(malformed(path, 0, format!("no body with id {chosen}")));
+    }
+    Ok((nominal_times(frames.len()), frames))
+}
+
+/// Kinect v1 joints from a flat row of 20 × (x, y, z, w).
+fn kinect1_frame(vals: &[Real]) -> Frame {
+    let mut f = Frame::default();
+    for (k, &j) in KINECT1.iter().enumerate() {
+        let b = 4 * j;
+        f.joints[k] = sample([vals[b], vals[b + 1], vals[b + 2]], Tracking::Tracked);
+    }
+    f
+}
+
+fn numeric_line(path: &Path, line_no: usize, line: &str) -> Result<Vec<Real>, SkeletonError> {
+    line.split_whitespace()
+        .map(|t| match t.parse::<Real>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(malformed(path, line_no, format!("`{t}` is not a finite number"))),
+        })
+        .collect()
+}
+
+fn msrc12(path: &Path, text: &str) -> Result<(Vec<Real>, Vec<Frame>), SkeletonError> {
+    let (mut times, mut frames) = (Vec::new(), Vec::new());
+    let mut t0 = None;
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let vals = numeric_line(path, i + 1, line)?;
+        if vals.len() != 81 {
+            return Err(malformed(
+                path,
+                i + 1,
+                format!("expected 81 numbers (time + 20 × 4), found {}", vals.len()),
+            ));
+        }
+        // Leading all-zero rows: no skeleton yet.
+        if frames.is_empty() && vals[1..].iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        let t = vals[0];
+        let start = *t0.get_or_insert(t);
+        // Time stamps count microseconds (~33,170 per frame at 30 Hz).
+        let ts = (t - start) * 1e-6;
+        if let Some(&last) = times.last() {
+            if ts <= last {
+                return Err(malformed(path, i + 1, "time stamps do not increase"));
+            }
+        }
+        times.push(ts);
+        frames.push(kinect1_frame(&vals[1..]));
+    }
+    Ok((times, frames))
+}
+
+fn msr_daily(path: &Path, text: &str) -> Result<(Vec<Real>, Vec<Frame>), SkeletonError> {
+    let mut tok = Tokens::new(path, text);
+    let n_frames: usize = tok.next("the frame count")?;
+    let n_joints: usize = tok.next("the joint count")?;
+    if n_joints != 20 {
+        return Err(malformed(
+            path,
+            1,
+            format!("expected 20 joints (Kinect v1), found {n_joints}"),
+        ));
+    }
+    let mut frames = Vec::with_capacity(n_frames);
+    for _ in 0..n_frames {
+        let rows: usize = tok.next("a row count")?;
+        let mut vals = vec![0.0; 80];
+        for r in 0..rows {
+            let row = [
+                tok.finite("x")?,
+                tok.finite("y")?,
+                tok.finite("z")?,
+                tok.finite("c")?,
+            ];
+            // Rows alternate world (x y z c) and screen (u v d c); the first skeleton only.
+            if r % 2 == 0 && r / 2 < 20 {
+                vals[4 * (r / 2)..4 * (r / 2) + 4].copy_from_slice(&row);
+            }
+        }
+        frames.push(kinect1_frame(&vals));
+    }
+    Ok((nominal_times(frames.len()), frames))
+}
+
+fn pku(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<Frame>), SkeletonError> {
+    let mut people: [Vec<Frame>; 2] = [Vec::new(), Vec::new()];
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let vals = numeric_line(path, i + 1, line)?;
+        if vals.len() != 150 {
+            return Err(malformed(
+                path,
+                i + 1,
+                format!("expected 150 numbers (2 × 25 × xyz), found {}", vals.len()),
+            ));
+        }
+        for (p, person) in people.iter_mut().enumerate() {
+            let mut f = Frame::default();
+            for (k, &j) in KINECT2.iter().enumerate() {
+                let b = 75 * p + 3 * j;
+                f.joints[k] = sample([vals[b], vals[b + 1], vals[b + 2]], Tracking::Tracked);
+            }
+            person.push(f);
+        }
+    }
+    let present = |fs: &[Frame]| fs.iter().filter(|f| f.joints.iter().any(Option::is_some)).count();
+    let pick = match want {
+        Some(p) if p < 2 => p as usize,
+        Some(p) => {
+            return Err(malformed(
+                path,
+                0,
+                format!("PKU-MMD has persons 0 and 1, not {p}"),
+            ))
+        }
+        None => usize::from(present(&people[1]) > present(&people[0])),
+    };
+    let frames = std::mem::take(&mut people[pick]);
+    Ok((nominal_times(frames.len()), frames))
+}
+
+fn azure(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<Frame>), SkeletonError> {
+    let v: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| malformed(path, e.line(), format!("not valid JSON: {e}")))?;
+    let frames_v = v
+        .get("frames")
+        .and_then(|f| f.as_array())
+        .ok_or_else(|| malformed(path, 0, "no `frames` array (Azure Kinect offline-processor JSON)"))?;
+    // Joint indices from `joint_names` when present, else the k4abt order.
+    let index: [usize; 8] = match v.get("joint_names").and_then(|n| n.as_array()) {
+        Some(names) => {
+            let mut idx = AZURE;
+            for (k, j) in ArmJoint::ALL.iter().enumerate() {
+                if let Some(i) = names
+                    .iter()
+                    .position(|n| n.as_str().and_then(ArmJoint::parse) == Some(*j))
+                {
+                    idx[k] = i;
+                }
+            }
+            idx
+        }
+        None => AZURE,
+    };
+    let mut count: HashMap<u64, usize> = HashMap::new();
+    for f in frames_v {
+        for b in f.get("bodies").and_then(|b| b.as_array()).into_iter().flatten() {
+            *count
+                .entry(b.get("body_id").and_then(|i| i.as_u64()).unwrap_or(0))
+                .or_default() += 1;
+        }
+    }
+    let chosen = want.unwrap_or_else(|| {
+        count
+            .iter()
+            .max_by_key(|(id, c)| (**c, u64::MAX - **id))
+            .map_or(0, |(id, _)| *id)
+    });
+    let (mut times, mut frames) = (Vec::new(), Vec::new());
+    let mut t0 = None;
+    for (fi, f) in frames_v.iter().enumerate() {
+        let ts = f
+            .get("timestamp_usec")
+            .and_then(|t| t.as_f64())
+            .ok_or_else(|| malformed(path, 0, format!("frame {fi} has no timestamp_usec")))?;
+        let start = *t0.get_or_insert(ts);
+        let mut frame = Frame::default();
+        let body = f.get("bodies").and_then(|b| b.as_array()).and_then(|bs| {
+            bs.iter()
+                .find(|b| b.get("body_id").and_then(|i| i.as_u64()).unwrap_or(0) == chosen)
+        });
+        if let Some(b) = body {
+            let pos = b
+                .get("joint_positions")
+                .and_then(|p| p.as_array())
+                .ok_or_else(|| malformed(path, 0, format!("frame {fi}: body without joint_positions")))?;
+            let conf = b
+                .get("joint_confidence_levels")
+                .or_else(|| b.get("confidence_level"))
+                .and_then(|c| c.as_array());
+            for (k, &j) in index.iter().enumerate() {
+                let p = pos.get(j).and_then(|p| p.as_array()).filter(|p| p.len() == 3);
+                let Some(p) = p else {
+                    return Err(malformed(
+                        path,
+                        0,
+                        format!("frame {fi}: joint {j} is not [x, y, z]"),
+                    ));
+                };
+                let mut xyz = [0.0; 3];
+                for (c, v) in xyz.iter_mut().zip(p) {
+                    *c =
+                        v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                            malformed(path, 0, format!("frame {fi}: joint {j} is not numeric"))
+                        })? / 1000.0; // millimetres
+                }
+                // k4abt confidence: 0 none, 1 low (predicted), 2 medium, 3 high.
+                let tracking = match conf.and_then(|c| c.get(j)).and_then(|c| c.as_u64()) {
+                    Some(0) => None,
+                    Some(1) => Some(Tracking::Inferred),
+                    _ => Some(Tracking::Tracked),
+                };
+                frame.joints[k] = tracking.and_then(|t| sample(xyz, t));
+            }
+        }
+        times.push((ts - start) * 1e-6);
+        frames.push(frame);
+    }
+    Ok((times, frames))
+}
+
+/// CSV, long (`time,joint,x,y,z[,confidence]`) or wide (`time,<joint>_x,<joint>_y,<joint>_z,...`).
+/// Confidence: if any value exceeds 1 the column holds Kinect tracking states (0 gap,
+/// 1 inferred, 2 tracked); otherwise confidences in [0, 1] (0 gap, below 0.5 inferred).
+fn csv_table(path: &Path, text: &str) -> Result<(Vec<Real>, Vec<Frame>), SkeletonError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let headers: Vec<String> = rdr
+        .headers()
+        .map_err(|e| malformed(path, 1, format!("bad CSV header: {e}")))?
+        .iter()
+        .map(|h| h.to_ascii_lowercase())
+        .collect();
+    let col = |name: &str| headers.iter().position(|h| h == name);
+    let time_col = col("time")
+        .or_else(|| col("t"))
+        .or_else(|| col("time_s"))
+        .ok_or_else(|| malformed(path, 1, "no `time` column"))?;
+    let num = |rec: &csv::StringRecord, c: usize, line: usize| -> Result<Real, SkeletonError> {
+        let s = rec.get(c).unwrap_or("");
+        match s.parse::<Real>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(malformed(
+                path,
+                line,
+                format!("`{s}` in column `{}` is not a finite number", headers[c]),
+            )),
+        }
+    };
+    let records: Vec<csv::StringRecord> = rdr.records().collect::<Result<_, _>>().map_err(|e| {
+        malformed(
+            path,
+            e.position().map_or(0, |p| p.line() as usize),
+            format!("bad CSV row: {e}"),
+        )
+    })?;
+    let mut rows: Vec<(Real, ArmJoint, [Real; 3], Option<Real>)> = Vec::new();
+    if let (Some(jc), Some(xc), Some(yc), Some(zc)) = (col("joint"), col("x"), col("y"), col("z")) {
+        let cc = col("confidence");
+        for (i, r) in records.iter().enumerate() {
+            let line = i + 2;
+            let name = r.get(jc).unwrap_or("");
+            let Some(j) = ArmJoint::parse(name) else { continue }; // other joints are not arm joints
+            let c = cc.map(|c| num(r, c, line)).transpose()?;
+            rows.push((
+                num(r, time_col, line)?,
+                j,
+                [num(r, xc, line)?, num(r, yc, line)?, num(r, zc, line)?],
+                c,
+            ));
+        }
+    } else {
+        let mut found = false;
+        for j in ArmJoint::ALL {
+            let find = |axis: &str| {
+                headers.iter().position(|h| {
+                    h.strip_suffix(axis).is_some_and(|stem| {
+                        ArmJoint::parse(stem.trim_end_matches(['_', '.', ' '])) == Some(j)
+                    })
+                })
+            };
+            if let (Some(xc), Some(yc), Some(zc)) = (find("x"), find("y"), find("z")) {
+                found = true;
+                let cc = find("confidence");
+                for (i, r) in records.iter().enumerate() {
+                    let line = i + 2;
+                    let c = cc.map(|c| num(r, c, line)).transpose()?;
+                    rows.push((
+                        num(r, time_col, line)?,
+                        j,
+                        [num(r, xc, line)?, num(r, yc, line)?, num(r, zc, line)?],
+                        c,
+                    ));
+                }
+            }
+        }
+        if !found {
+            return Err(malformed(
+                path,
+                1,
+                "neither long (time,joint,x,y,z) nor wide (time,<joint>_x,...) columns",
+            ));
+        }
+    }
+    let states = rows.iter().any(|r| r.3.is_some_and(|c| c > 1.0));
+    let mut times: Vec<Real> = rows.iter().map(|r| r.0).collect();
+    times.sort_by(Real::total_cmp);
+    times.dedup();
+    let mut frames = vec![Frame::default(); times.len()];
+    for (t, j, p, c) in rows {
+        let k = times.partition_point(|&x| x < t);
+        let tracking = match (c, states) {
+            (None, _) => Some(Tracking::Tracked),
+            (Some(c), true) if c >= 2.0 => Some(Tracking::Tracked),
+            (Some(c), true) if c >= 1.0 => Some(Tracking::Inferred),
+            (Some(c), false) if c >= 0.5 => Some(Tracking::Tracked),
+            (Some(c), false) if c > 0.0 => Some(Tracking::Inferred),
+            _ => None,
+        };
+        frames[k].joints[j.index()] = tracking.and_then(|tr| sample(p, tr));
+    }
+    let t0 = times.first().copied().unwrap_or(0.0);
+    Ok((times.iter().map(|t| t - t0).collect(), frames))
+}
