@@ -27,6 +27,7 @@ pub type Translation3 = nalgebra::Translation3<Real>;
 /// Unit-norm wrapper.
 pub type Unit<T> = nalgebra::Unit<T>;
 pub mod blf;
+pub mod correction;
 pub mod dmp;
 pub mod obstacle;
 pub mod report;

@@ -2,6 +2,8 @@
 
 mod bench;
 mod check;
+mod correct;
+mod demo;
 mod fk;
 mod obstacle;
 
@@ -45,6 +47,10 @@ enum Command {
     Check(check::CheckArgs),
     /// Speed figures on this machine, as medians in microseconds.
     Bench(bench::BenchArgs),
+    /// Writes the bundled synthetic demonstrations (seeded).
+    Demo(demo::DemoArgs),
+    /// The human side: readers, alignment and the two-loop correction (paper Figs. 8–10).
+    Correct(correct::CorrectArgs),
     /// The paper's obstacle experiments (static: Exp. A, moving: Exp. B) with plots.
     Obstacle(obstacle::ObstacleArgs),
 }
@@ -55,6 +61,8 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Check(a) => check::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Obstacle(a) => obstacle::run(a),
+        Command::Demo(a) => demo::run(a),
+        Command::Correct(a) => correct::run(a),
     }
 }
 

@@ -246,3 +246,85 @@ pub fn plot_moving(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
         root.present().map_err(err)
     })
 }
+
+/// Fig. 9–10 analogue: each link length and the wrist distance over normalised time — plain
+/// DMP (dashed red), constrained (green) — with the margin band.
+///
+/// # Errors
+/// [`ReportError`].
+pub fn plot_links(
+    result: &crate::correction::Corrected,
+    raw: &[Vec<Real>; 5],
+    path: &Path,
+) -> Result<(), ReportError> {
+    let _ = raw;
+    let s = &result.settings;
+    let mut panels: Vec<(&str, usize, usize, Real)> = vec![
+        ("left upper arm", 0, 1, s.upper_arm[0]),
+        ("left forearm", 1, 2, s.forearm[0]),
+        ("right upper arm", 3, 4, s.upper_arm[1]),
+        ("right forearm", 4, 5, s.forearm[1]),
+    ];
+    if let Some(d) = s.box_width {
+        panels.push(("wrist distance", 2, 5, d));
+    }
+    png_atomic(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (1000, 260 * panels.len() as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let areas = root.split_evenly((panels.len(), 1));
+        for (area, (name, a, b, target)) in areas.iter().zip(&panels) {
+            let plain = crate::correction::distances(&result.plain[*a], &result.plain[*b]);
+            let cons = crate::correction::distances(&result.corrected[*a], &result.corrected[*b]);
+            let t = &result.corrected[*a].times;
+            let tmax = t.last().copied().unwrap_or(1.0);
+            let lo = plain
+                .iter()
+                .chain(&cons)
+                .copied()
+                .fold(target - 2.0 * s.margin, Real::min)
+                - 0.01;
+            let hi = plain
+                .iter()
+                .chain(&cons)
+                .copied()
+                .fold(target + 2.0 * s.margin, Real::max)
+                + 0.01;
+            let mut c = ChartBuilder::on(area)
+                .caption(
+                    format!("{name}: target {target:.3} m ± {:.3}", s.margin),
+                    ("sans-serif", 16),
+                )
+                .margin(6)
+                .x_label_area_size(26)
+                .y_label_area_size(50)
+                .build_cartesian_2d(0.0..tmax, lo..hi)
+                .map_err(err)?;
+            c.configure_mesh()
+                .x_desc("t (s)")
+                .y_desc("m")
+                .draw()
+                .map_err(err)?;
+            c.draw_series(std::iter::once(Rectangle::new(
+                [(0.0, target - s.margin), (tmax, target + s.margin)],
+                RGBColor(120, 200, 120).mix(0.25).filled(),
+            )))
+            .map_err(err)?;
+            c.draw_series(LineSeries::new(
+                t.iter().copied().zip(plain.iter().copied()),
+                RGBColor(220, 40, 40).stroke_width(1),
+            ))
+            .map_err(err)?
+            .label("plain DMP")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RGBColor(220, 40, 40)));
+            c.draw_series(LineSeries::new(
+                t.iter().copied().zip(cons.iter().copied()),
+                RGBColor(30, 140, 50).stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("constrained DMP")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RGBColor(30, 140, 50)));
+            legend(&mut c)?;
+        }
+        root.present().map_err(err)
+    })
+}

@@ -16,7 +16,9 @@
 //! less), and not tracked (0: a gap, stored as `None`). Formats without tracking states give
 //! `Tracked` for every joint they hold; all-zero positions are gaps.
 
+pub mod prep;
 mod readers;
+pub mod synth;
 
 use std::path::{Path, PathBuf};
 
