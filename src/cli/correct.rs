@@ -40,7 +40,7 @@ pub(crate) struct CorrectArgs {
     out: PathBuf,
 }
 
-pub(crate) fn bundled_demos() -> Vec<PathBuf> {
+fn bundled_demos() -> Vec<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("examples")
         .join("data");
