@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bimanual::correction::{correct, CorrectionSettings};
-use bimanual::report::{plot_links, write_atomic, write_json};
+use bimanual::report::{plot_links, plot_paths, write_atomic, write_json};
 use bimanual::skeleton::prep::{
     complete_stretch, estimate_lengths, resample, segment_repetitions, PrepSettings, SIX,
 };
@@ -170,6 +170,7 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
     });
     write_json(&a.out.join("report.json"), &report)?;
     plot_links(&result, &raw, &a.out.join("links.png"))?;
+    plot_paths(&result, &a.out.join("paths.png"))?;
     for (name, l) in &human.links {
         println!(
             "{name:<16} target {:.3} m  raw [{:.3}, {:.3}]  plain [{:.3}, {:.3}]  constrained [{:.4}, {:.4}]  within ±h {:.1} %",
@@ -197,7 +198,7 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
         );
     }
     println!(
-        "wrote {}/skeleton_corrected.csv, report.json, links.png",
+        "wrote {}/skeleton_corrected.csv, report.json, links.png, paths.png",
         a.out.display()
     );
     Ok(ExitCode::SUCCESS)

@@ -328,3 +328,65 @@ pub fn plot_links(
         root.present().map_err(err)
     })
 }
+
+/// Fig. 8 analogue: the six joints' paths seen from the sensor (camera x across, y up) and from
+/// above (x across, z depth): plain DMP (thin) and corrected (thick); left arm blue, right red.
+///
+/// # Errors
+/// [`ReportError`].
+pub fn plot_paths(result: &crate::correction::Corrected, path: &Path) -> Result<(), ReportError> {
+    png_atomic(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (1200, 560)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let halves = root.split_evenly((1, 2));
+        for (area, (title, axis)) in halves
+            .iter()
+            .zip([("front view (x, y)", 1usize), ("top view (x, z)", 2usize)])
+        {
+            let all = result.plain.iter().chain(&result.corrected);
+            let (mut x0, mut x1, mut y0, mut y1) = (
+                Real::INFINITY,
+                Real::NEG_INFINITY,
+                Real::INFINITY,
+                Real::NEG_INFINITY,
+            );
+            for tr in all {
+                for k in 0..tr.len() {
+                    let p = tr.position(k);
+                    x0 = x0.min(p[0]);
+                    x1 = x1.max(p[0]);
+                    y0 = y0.min(p[axis]);
+                    y1 = y1.max(p[axis]);
+                }
+            }
+            let pad = 0.05;
+            let mut c = ChartBuilder::on(area)
+                .caption(title, ("sans-serif", 16))
+                .margin(8)
+                .x_label_area_size(26)
+                .y_label_area_size(44)
+                .build_cartesian_2d(x0 - pad..x1 + pad, y0 - pad..y1 + pad)
+                .map_err(err)?;
+            c.configure_mesh()
+                .x_desc("x (m)")
+                .y_desc(if axis == 1 { "y (m)" } else { "z (m)" })
+                .draw()
+                .map_err(err)?;
+            for q in 0..6 {
+                let colour = if q < 3 {
+                    RGBColor(30, 80, 200)
+                } else {
+                    RGBColor(210, 40, 40)
+                };
+                for (tr, width, alpha) in [(&result.plain[q], 1, 0.45), (&result.corrected[q], 2, 1.0)] {
+                    c.draw_series(LineSeries::new(
+                        (0..tr.len()).map(|k| (tr.position(k)[0], tr.position(k)[axis])),
+                        colour.mix(alpha).stroke_width(width),
+                    ))
+                    .map_err(err)?;
+                }
+            }
+        }
+        root.present().map_err(err)
+    })
+}
