@@ -8,9 +8,9 @@ use std::process::ExitCode;
 use bimanual::correction::{correct, CorrectionSettings};
 use bimanual::report::{plot_links, plot_paths, write_atomic, write_json};
 use bimanual::skeleton::prep::{
-    complete_stretch, estimate_lengths, resample, segment_repetitions, PrepSettings, SIX,
+    complete_stretch, estimate_lengths, resample, segment_repetitions, PrepSettings, LINK_PAIRS, SIX,
 };
-use bimanual::skeleton::{read_recording, ArmJoint, Format};
+use bimanual::skeleton::{read_recording, Format};
 use serde_json::json;
 
 use super::CliError;
@@ -136,14 +136,8 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
         recordings.len()
     );
     let result = correct(&demos, &settings).map_err(|e| usage(e.to_string()))?;
-    let pairs = [
-        (ArmJoint::ShoulderLeft, ArmJoint::ElbowLeft),
-        (ArmJoint::ElbowLeft, ArmJoint::WristLeft),
-        (ArmJoint::ShoulderRight, ArmJoint::ElbowRight),
-        (ArmJoint::ElbowRight, ArmJoint::WristRight),
-        (ArmJoint::WristLeft, ArmJoint::WristRight),
-    ];
-    let raw: [Vec<f64>; 5] = pairs.map(|(x, y)| recordings.iter().flat_map(|r| r.distances(x, y)).collect());
+    let raw: [Vec<f64>; 5] =
+        LINK_PAIRS.map(|(x, y)| recordings.iter().flat_map(|r| r.distances(x, y)).collect());
     let human = result.report(&raw);
     std::fs::create_dir_all(&a.out).map_err(|e| CliError::Output(a.out.clone(), e))?;
     let mut csv = String::from("time");
@@ -171,29 +165,23 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
     write_json(&a.out.join("report.json"), &report)?;
     plot_links(&result, &raw, &a.out.join("links.png"))?;
     plot_paths(&result, &a.out.join("paths.png"))?;
-    for (name, l) in &human.links {
+    for (name, l) in human
+        .links
+        .iter()
+        .map(|(n, l)| (n.as_str(), l))
+        .chain(human.wrist_distance.iter().map(|l| ("wrist_distance", l)))
+    {
+        let r = |x: Option<bimanual::correction::Range>| x.map_or((f64::NAN, f64::NAN), |r| (r.min, r.max));
+        let (raw, plain, cons) = (r(l.raw), r(l.plain), r(l.constrained));
         println!(
             "{name:<16} target {:.3} m  raw [{:.3}, {:.3}]  plain [{:.3}, {:.3}]  constrained [{:.4}, {:.4}]  within ±h {:.1} %",
             l.target,
-            l.raw.map_or(f64::NAN, |r| r.min),
-            l.raw.map_or(f64::NAN, |r| r.max),
-            l.plain.map_or(f64::NAN, |r| r.min),
-            l.plain.map_or(f64::NAN, |r| r.max),
-            l.constrained.map_or(f64::NAN, |r| r.min),
-            l.constrained.map_or(f64::NAN, |r| r.max),
-            100.0 * l.constrained_within_margin
-        );
-    }
-    if let Some(l) = &human.wrist_distance {
-        println!(
-            "wrist_distance   target {:.3} m  raw [{:.3}, {:.3}]  plain [{:.3}, {:.3}]  constrained [{:.4}, {:.4}]  within ±h {:.1} %",
-            l.target,
-            l.raw.map_or(f64::NAN, |r| r.min),
-            l.raw.map_or(f64::NAN, |r| r.max),
-            l.plain.map_or(f64::NAN, |r| r.min),
-            l.plain.map_or(f64::NAN, |r| r.max),
-            l.constrained.map_or(f64::NAN, |r| r.min),
-            l.constrained.map_or(f64::NAN, |r| r.max),
+            raw.0,
+            raw.1,
+            plain.0,
+            plain.1,
+            cons.0,
+            cons.1,
             100.0 * l.constrained_within_margin
         );
     }

@@ -273,19 +273,22 @@ pub fn median(v: &[Real]) -> Option<Real> {
     })
 }
 
+/// The joint pairs of the four links and of the wrist distance, in report order:
+/// left upper arm, left forearm, right upper arm, right forearm, wrists.
+pub const LINK_PAIRS: [(ArmJoint, ArmJoint); 5] = [
+    (ArmJoint::ShoulderLeft, ArmJoint::ElbowLeft),
+    (ArmJoint::ElbowLeft, ArmJoint::WristLeft),
+    (ArmJoint::ShoulderRight, ArmJoint::ElbowRight),
+    (ArmJoint::ElbowRight, ArmJoint::WristRight),
+    (ArmJoint::WristLeft, ArmJoint::WristRight),
+];
+
 /// Medians of the link lengths and the wrist distance over frames where both joints are
 /// tracked (over frames where both are at least inferred, when no frame has both tracked — as
 /// for the left forearm of NTU A001): `[L_se left, L_ew left, L_se right, L_ew right, wrist
 /// distance]`.
 pub fn estimate_lengths(recs: &[&Recording]) -> [Option<Real>; 5] {
-    let pairs = [
-        (ArmJoint::ShoulderLeft, ArmJoint::ElbowLeft),
-        (ArmJoint::ElbowLeft, ArmJoint::WristLeft),
-        (ArmJoint::ShoulderRight, ArmJoint::ElbowRight),
-        (ArmJoint::ElbowRight, ArmJoint::WristRight),
-        (ArmJoint::WristLeft, ArmJoint::WristRight),
-    ];
-    pairs.map(|(a, b)| {
+    LINK_PAIRS.map(|(a, b)| {
         let lengths = |tracked_only: bool| -> Vec<Real> {
             recs.iter()
                 .flat_map(|r| {
