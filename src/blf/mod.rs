@@ -44,7 +44,10 @@ use serde::{Deserialize, Serialize};
 pub use referring::{
     extended_dmp_path, interpolation_path, ConstantReference, PathReference, RefSample, Reference,
 };
-pub use rollout::{constrained_rollout, delta_u, BlfWorkspace, ConstrainedTrajectory, IntegratorStats};
+pub use rollout::{
+    constrained_rollout, constrained_rollout_into, delta_u, BlfWorkspace, ConstrainedTrajectory,
+    IntegratorStats,
+};
 pub use spline::{CubicSpline, SplineEnds, SplineError};
 
 use crate::dmp::DmpError;

@@ -541,6 +541,25 @@ pub fn constrained_rollout(
     gains: &BlfGains,
     ws: &mut BlfWorkspace,
 ) -> Result<ConstrainedTrajectory, BlfError> {
+    let mut out = ConstrainedTrajectory::default();
+    constrained_rollout_into(dmp, plan, constraint, reference, gains, ws, &mut out)?;
+    Ok(out)
+}
+
+/// As [`constrained_rollout`], into `out`, reusing its buffers: no allocation once they (and
+/// `ws`) have grown to the rollout's size.
+///
+/// # Errors
+/// As [`constrained_rollout`].
+pub fn constrained_rollout_into(
+    dmp: &Dmp,
+    plan: &Rollout,
+    constraint: &Constraint,
+    reference: &mut dyn Reference,
+    gains: &BlfGains,
+    ws: &mut BlfWorkspace,
+    out: &mut ConstrainedTrajectory,
+) -> Result<(), BlfError> {
     gains.validate()?;
     plan.validate(dmp.dim)?;
     if reference.dim() != dmp.dim {
@@ -566,13 +585,17 @@ pub fn constrained_rollout(
         g: *gains,
     };
     let steps = plan.steps();
-    let mut out = ConstrainedTrajectory {
-        trajectory: Trajectory {
-            dim,
-            ..Trajectory::default()
-        },
-        ..ConstrainedTrajectory::default()
-    };
+    out.trajectory.dim = dim;
+    out.trajectory.times.clear();
+    out.trajectory.positions.clear();
+    out.trajectory.velocities.clear();
+    out.trajectory.accelerations.clear();
+    out.constrained.clear();
+    out.deviation.clear();
+    out.reference.clear();
+    out.margin.clear();
+    out.violations = 0;
+    out.stats = IntegratorStats::default();
     let m = StepMatrices::new(&dmp.settings, tau, plan.dt);
     let mut state = DmpState::new(dmp, plan);
     let mut active = false;
@@ -739,7 +762,7 @@ pub fn constrained_rollout(
             m.advance(&mut state, &plan.goal, &ws.dmp.f, &ws.dmp.f_next, None);
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The additional acceleration Δu of eq. (12) at one DMP state, for a vector-form

@@ -10,7 +10,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use bimanual::blf::{
-    constrained_rollout, BlfGains, BlfWorkspace, Constraint, CubicSpline, PathReference, SplineEnds,
+    constrained_rollout_into, BlfGains, BlfWorkspace, ConstrainedTrajectory, Constraint, CubicSpline,
+    PathReference, SplineEnds,
 };
 use bimanual::dmp::{Demo, Dmp, DmpSettings, RolloutWorkspace, Trajectory};
 use bimanual::robot::{random_joint_value, DualArm, Side};
@@ -171,13 +172,20 @@ fn dmp_figures(figures: &mut Map<String, Value>) -> Result<(), CliError> {
             let constraint = Constraint::within(0.01);
             let gains = BlfGains::default();
             let mut blf_failed = None;
+            let mut traj = ConstrainedTrajectory::default();
             let blf = median_us(200, 10, || {
-                match constrained_rollout(&dmp, &plan, &constraint, &mut reference, &gains, &mut bws) {
-                    Ok(r) => {
-                        black_box(r);
-                    }
-                    Err(e) => blf_failed = Some(e),
+                if let Err(e) = constrained_rollout_into(
+                    &dmp,
+                    &plan,
+                    &constraint,
+                    &mut reference,
+                    &gains,
+                    &mut bws,
+                    &mut traj,
+                ) {
+                    blf_failed = Some(e);
                 }
+                black_box(&traj);
             });
             if let Some(e) = blf_failed {
                 return Err(CliError::Usage(format!("bench BLF: {e}")));

@@ -22,7 +22,7 @@ pub(crate) struct CorrectArgs {
     demos: Vec<PathBuf>,
     /// Force the format instead of detecting it.
     #[arg(long, value_enum)]
-    format: Option<Format>,
+    format: Option<FormatArg>,
     /// Body to read (NTU body id, PKU person 0/1) instead of the main one.
     #[arg(long)]
     body: Option<u64>,
@@ -47,6 +47,36 @@ fn bundled_demos() -> Vec<PathBuf> {
     (0..10).map(|i| dir.join(super::demo::demo_name(i))).collect()
 }
 
+/// The recording formats, as `--format` spells them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FormatArg {
+    /// NTU RGB+D `.skeleton`.
+    Ntu,
+    /// MSRC-12.
+    Msrc12,
+    /// MSR Daily Activity 3D.
+    MsrDaily,
+    /// PKU-MMD.
+    Pku,
+    /// Azure Kinect Body Tracking JSON.
+    Azure,
+    /// CSV, long or wide.
+    Csv,
+}
+
+impl From<FormatArg> for Format {
+    fn from(f: FormatArg) -> Self {
+        match f {
+            FormatArg::Ntu => Format::Ntu,
+            FormatArg::Msrc12 => Format::Msrc12,
+            FormatArg::MsrDaily => Format::MsrDaily,
+            FormatArg::Pku => Format::Pku,
+            FormatArg::Azure => Format::Azure,
+            FormatArg::Csv => Format::Csv,
+        }
+    }
+}
+
 pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
     let files = if a.demos.is_empty() {
         bundled_demos()
@@ -63,7 +93,7 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
     };
     let mut recordings = Vec::new();
     for f in &files {
-        let r = read_recording(f, a.format, a.body).map_err(|e| usage(e.to_string()))?;
+        let r = read_recording(f, a.format.map(Format::from), a.body).map_err(|e| usage(e.to_string()))?;
         eprintln!("read {} ({:?}, {} frames)", f.display(), r.format, r.len());
         recordings.push(r);
     }

@@ -10,7 +10,7 @@ use crate::skeleton::{malformed, ArmJoint, Frame, JointSample, Recording, Skelet
 use crate::Real;
 
 /// A recording format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Format {
     /// NTU RGB+D `.skeleton` (Kinect v2, 25 joints, tracking states).
