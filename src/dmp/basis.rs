@@ -6,9 +6,8 @@
 //! (the last reuses its neighbour's), so neighbouring Gaussians cross at `exp(−1/4)` of their
 //! peaks and each basis reaches `e^{-1}` at its neighbour's centre.
 //!
-//! Activations are evaluated only where they matter: a Gaussian whose exponent exceeds the
-//! largest one by more than 37 contributes less than 1e-16 of the sum and is skipped, which is
-//! exact to f64 rounding. The normalised activations are computed with the smallest exponent
+//! Activations are evaluated only where they matter: the 15 Gaussians nearest the phase; the
+//! others are below 4e-28 of the largest and are skipped, which is exact to f64 rounding. The normalised activations are computed with the smallest exponent
 //! subtracted first, so they stay defined for any phase, also far past the last centre (where
 //! plain `exp` would underflow every basis to zero and the ratio would be 0/0).
 
@@ -17,8 +16,10 @@ use serde::{Deserialize, Serialize};
 use crate::dmp::fastexp::exp_in_place;
 use crate::Real;
 
-/// Exponent difference past which a Gaussian is negligible: e^-37 ≈ 8.5e-17 < f64 epsilon/2.
-const NEGLIGIBLE_EXPONENT: Real = 37.0;
+/// Half-width of the activation window in basis indices: a Gaussian 8 or more indices from the
+/// nearest centre has an exponent at least 8² − 1 = 63 above the smallest, i.e. it is below
+/// e^-63 ≈ 4e-28 of the largest activation, far under f64's resolution of the sum.
+const HALF_WINDOW: usize = 7;
 
 /// Gaussian basis functions over the phase.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -74,34 +75,20 @@ impl Basis {
 
     /// Writes the exponents `h_i (s − c_i)²` of the basis functions that matter at phase `s`
     /// into `out[lo..hi]` and returns `(lo, hi, min exponent)`.
+    ///
+    /// With centres evenly spaced in time the widths satisfy `h_i (c_{i+1} − c_i)² = 1`, so the
+    /// basis `j` indices away from the nearest has an exponent of about `j²` more: a fixed window
+    /// of ±[`HALF_WINDOW`] indices holds every basis that matters (the tests check this against
+    /// the full sum), with no branch per basis.
     fn window(&self, s: Real, out: &mut [Real]) -> (usize, usize, Real) {
         let n = self.centres.len();
         let c = self.nearest(s);
-        // The smallest exponent is at the nearest centre or a neighbour.
-        let (a, b) = (c.saturating_sub(1), (c + 1).min(n - 1));
+        let (lo, hi) = (c.saturating_sub(HALF_WINDOW), (c + HALF_WINDOW + 1).min(n));
         let mut m = Real::INFINITY;
-        for i in a..=b {
-            let e = self.exponent(i, s);
+        for i in lo..hi {
+            let e = self.widths[i] * (s - self.centres[i]) * (s - self.centres[i]);
             out[i] = e;
             m = m.min(e);
-        }
-        let mut lo = a;
-        while lo > 0 {
-            let e = self.exponent(lo - 1, s);
-            if e - m >= NEGLIGIBLE_EXPONENT {
-                break;
-            }
-            lo -= 1;
-            out[lo] = e;
-        }
-        let mut hi = b + 1;
-        while hi < n {
-            let e = self.exponent(hi, s);
-            if e - m >= NEGLIGIBLE_EXPONENT {
-                break;
-            }
-            out[hi] = e;
-            hi += 1;
         }
         (lo, hi, m)
     }
