@@ -17,8 +17,8 @@ use crate::dmp::fastexp::exp_in_place;
 use crate::Real;
 
 /// Half-width of the activation window in basis indices: a Gaussian 8 or more indices from the
-/// nearest centre has an exponent at least 8² − 1 = 63 above the smallest, i.e. it is below
-/// e^-63 ≈ 4e-28 of the largest activation, far under f64's resolution of the sum.
+/// nearest centre has an exponent about (8 − ½)² ≈ 56 above the smallest, i.e. it is below
+/// e^-56 ≈ 5e-25 of the largest activation, far under f64's resolution of the sum.
 const HALF_WINDOW: usize = 7;
 
 /// Gaussian basis functions over the phase.
@@ -67,10 +67,6 @@ impl Basis {
         let u = -s.ln() / self.gamma * (n - 1) as Real;
         // u ≥ 0 here: adding ½ and truncating rounds to nearest without a libm call.
         ((u + 0.5) as usize).min(n - 1)
-    }
-
-    fn exponent(&self, i: usize, s: Real) -> Real {
-        self.widths[i] * (s - self.centres[i]).powi(2)
     }
 
     /// Writes the exponents `h_i (s − c_i)²` of the basis functions that matter at phase `s`
