@@ -36,6 +36,8 @@ struct Predictor<'a> {
     plan: &'a Rollout,
     obstacles: &'a [Obstacle],
     ws: RolloutWorkspace,
+    /// Scratch state for the prediction (reused: no allocation per step).
+    scratch: DmpState,
     /// Predicted referring points at t, t + dt, t + 2 dt.
     pts: [[Real; 2]; 3],
 }
@@ -74,13 +76,13 @@ impl Reference for Predictor<'_> {
     fn sample(&mut self, t: Real, state: &DmpState, out: &mut RefSample) -> bool {
         let dt = self.plan.dt;
         let ahead = ((t - state.t) / dt).round().max(0.0) as usize;
-        let mut s = state.clone();
+        self.scratch.clone_from(state);
         let mut active = false;
         for j in 0..=ahead + HORIZON {
             if j >= ahead {
                 let i = j - ahead;
                 let tj = state.t + j as Real * dt;
-                let p = [s.x[0], s.x[1]];
+                let p = [self.scratch.x[0], self.scratch.x[1]];
                 if i < 3 {
                     self.pts[i] = self.push_out(p, tj);
                 }
@@ -95,7 +97,7 @@ impl Reference for Predictor<'_> {
                 }
             }
             if j < ahead + HORIZON {
-                self.dmp.step(&mut s, dt, None, &mut self.ws);
+                self.dmp.step(&mut self.scratch, dt, None, &mut self.ws);
             }
         }
         let [p0, p1, p2] = self.pts;
@@ -201,6 +203,7 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         plan: &plan,
         obstacles: &obstacles,
         ws: RolloutWorkspace::new(&dmp),
+        scratch: DmpState::new(&dmp, &plan),
         pts: [[0.0; 2]; 3],
     };
     let mut ws = BlfWorkspace::new(&dmp);
