@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+pub mod numeric;
 pub mod robot;
 
 /// The nalgebra of `k` (0.30), re-exported: it is the math of this crate's public API.
@@ -32,3 +33,4 @@ pub mod dmp;
 pub mod obstacle;
 pub mod report;
 pub mod skeleton;
+pub mod trajectory;

@@ -1,0 +1,30 @@
+//! Small numerical helpers shared by several pipeline stages.
+
+use crate::Real;
+
+/// Derivative of `values` (`n × dim`, row-major) over `times` by three-point Lagrange
+/// differences: central in the interior, second-order one-sided at the ends.
+pub fn differentiate(times: &[Real], values: &[Real], dim: usize, out: &mut [Real]) {
+    let n = times.len();
+    debug_assert!(n >= 3 && values.len() == n * dim && out.len() == n * dim);
+    // Weights of the derivative at t_j of the parabola through (t_a, t_b, t_c).
+    let weights = |ta: Real, tb: Real, tc: Real, t: Real| {
+        let wa = ((t - tb) + (t - tc)) / ((ta - tb) * (ta - tc));
+        let wb = ((t - ta) + (t - tc)) / ((tb - ta) * (tb - tc));
+        let wc = ((t - ta) + (t - tb)) / ((tc - ta) * (tc - tb));
+        (wa, wb, wc)
+    };
+    for k in 0..n {
+        let (a, b, c) = if k == 0 {
+            (0, 1, 2)
+        } else if k == n - 1 {
+            (n - 3, n - 2, n - 1)
+        } else {
+            (k - 1, k, k + 1)
+        };
+        let (wa, wb, wc) = weights(times[a], times[b], times[c], times[k]);
+        for d in 0..dim {
+            out[k * dim + d] = wa * values[a * dim + d] + wb * values[b * dim + d] + wc * values[c * dim + d];
+        }
+    }
+}

@@ -1,0 +1,257 @@
+//! Joint trajectories: time stamps, positions, velocities and accelerations per joint, checked
+//! against velocity limits (with uniform time scaling to meet them), exported as CSV and as
+//! JSON with the fields of ROS `trajectory_msgs/JointTrajectory`.
+//!
+//! Velocities and accelerations come from positions by the three-point differences of
+//! [`crate::numeric::differentiate`] (second order, ends included).
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use crate::numeric::differentiate;
+use crate::Real;
+
+/// Why a trajectory could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrajectoryError {
+    /// Arrays of the wrong size, fewer than 3 samples, or times not increasing.
+    #[error("invalid trajectory: {0}")]
+    Invalid(String),
+}
+
+/// A joint trajectory, `samples × joints` row-major arrays.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JointTrajectory {
+    /// Joint names, in column order.
+    pub joint_names: Vec<String>,
+    /// Time stamps (s) from 0.
+    pub times: Vec<Real>,
+    /// Positions (rad or m).
+    pub positions: Vec<Real>,
+    /// Velocities.
+    pub velocities: Vec<Real>,
+    /// Accelerations.
+    pub accelerations: Vec<Real>,
+}
+
+/// A sample whose velocity exceeds its joint's limit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VelocityViolation {
+    /// Joint.
+    pub joint: String,
+    /// Time (s).
+    pub time: Real,
+    /// |velocity|.
+    pub speed: Real,
+    /// The limit.
+    pub limit: Real,
+}
+
+impl JointTrajectory {
+    /// From names, time stamps and positions; velocities and accelerations by differences.
+    ///
+    /// # Errors
+    /// [`TrajectoryError::Invalid`].
+    pub fn from_positions(
+        joint_names: Vec<String>,
+        times: Vec<Real>,
+        positions: Vec<Real>,
+    ) -> Result<Self, TrajectoryError> {
+        let (n, m) = (times.len(), joint_names.len());
+        if n < 3 || positions.len() != n * m {
+            return Err(TrajectoryError::Invalid(format!(
+                "{n} samples of {m} joints need {} positions, got {} (and at least 3 samples)",
+                n * m,
+                positions.len()
+            )));
+        }
+        if let Some(k) = (1..n).find(|&k| !(times[k] > times[k - 1])) {
+            return Err(TrajectoryError::Invalid(format!(
+                "time stamps must increase (sample {k})"
+            )));
+        }
+        if positions.iter().chain(&times).any(|v| !v.is_finite()) {
+            return Err(TrajectoryError::Invalid("non-finite time or position".into()));
+        }
+        let mut velocities = vec![0.0; n * m];
+        let mut accelerations = vec![0.0; n * m];
+        differentiate(&times, &positions, m, &mut velocities);
+        differentiate(&times, &velocities, m, &mut accelerations);
+        Ok(Self {
+            joint_names,
+            times,
+            positions,
+            velocities,
+            accelerations,
+        })
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.times.len()
+    }
+
+    /// Whether there is no sample.
+    pub fn is_empty(&self) -> bool {
+        self.times.is_empty()
+    }
+
+    /// Samples over their joint's velocity limit (`None`: no limit).
+    pub fn velocity_violations(&self, limits: &[Option<Real>]) -> Vec<VelocityViolation> {
+        let m = self.joint_names.len();
+        let mut out = Vec::new();
+        for k in 0..self.len() {
+            for (j, lim) in limits.iter().enumerate().take(m) {
+                if let Some(l) = lim {
+                    let v = self.velocities[k * m + j].abs();
+                    if v > *l {
+                        out.push(VelocityViolation {
+                            joint: self.joint_names[j].clone(),
+                            time: self.times[k],
+                            speed: v,
+                            limit: *l,
+                        });
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Slows time uniformly by the smallest factor `≥ 1` that brings every velocity within its
+    /// limit (times × f, velocities / f, accelerations / f²) and returns the factor.
+    pub fn scale_to_velocity_limits(&mut self, limits: &[Option<Real>]) -> Real {
+        let m = self.joint_names.len();
+        let mut f: Real = 1.0;
+        for k in 0..self.len() {
+            for (j, lim) in limits.iter().enumerate().take(m) {
+                if let Some(l) = lim {
+                    f = f.max(self.velocities[k * m + j].abs() / l);
+                }
+            }
+        }
+        if f > 1.0 {
+            self.times.iter_mut().for_each(|t| *t *= f);
+            self.velocities.iter_mut().for_each(|v| *v /= f);
+            self.accelerations.iter_mut().for_each(|a| *a /= f * f);
+        }
+        f
+    }
+
+    fn table(&self, values: &[Real]) -> String {
+        let m = self.joint_names.len();
+        let mut s = String::from("time");
+        for n in &self.joint_names {
+            s.push(',');
+            s.push_str(n);
+        }
+        s.push('\n');
+        for k in 0..self.len() {
+            let _ = write!(s, "{}", self.times[k]);
+            for v in &values[k * m..(k + 1) * m] {
+                let _ = write!(s, ",{v}");
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    /// CSV of positions: `time` then one column per joint.
+    pub fn positions_csv(&self) -> String {
+        self.table(&self.positions)
+    }
+
+    /// CSV of velocities, same layout.
+    pub fn velocities_csv(&self) -> String {
+        self.table(&self.velocities)
+    }
+
+    /// CSV of accelerations, same layout.
+    pub fn accelerations_csv(&self) -> String {
+        self.table(&self.accelerations)
+    }
+
+    /// JSON with the fields of ROS `trajectory_msgs/JointTrajectory`: `joint_names` and
+    /// `points[]` of `positions`, `velocities`, `accelerations` and `time_from_start` as
+    /// `{sec, nanosec}` (builtin_interfaces/Duration).
+    pub fn to_ros_json(&self) -> serde_json::Value {
+        let m = self.joint_names.len();
+        let points: Vec<serde_json::Value> = (0..self.len())
+            .map(|k| {
+                let t = self.times[k];
+                let sec = t.floor();
+                let nanosec = ((t - sec) * 1e9).round().min(999_999_999.0);
+                serde_json::json!({
+                    "positions": &self.positions[k * m..(k + 1) * m],
+                    "velocities": &self.velocities[k * m..(k + 1) * m],
+                    "accelerations": &self.accelerations[k * m..(k + 1) * m],
+                    "time_from_start": {"sec": sec as i64, "nanosec": nanosec as u32},
+                })
+            })
+            .collect();
+        serde_json::json!({"joint_names": self.joint_names, "points": points})
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cubic() -> JointTrajectory {
+        // q0 = t³ − t, q1 = 0.5 t² on uneven time stamps.
+        let times = vec![0.0, 0.1, 0.25, 0.3, 0.5, 0.8, 1.0];
+        let positions = times
+            .iter()
+            .flat_map(|&t: &f64| [t * t * t - t, 0.5 * t * t])
+            .collect();
+        JointTrajectory::from_positions(vec!["a".into(), "b".into()], times, positions).unwrap()
+    }
+
+    #[test]
+    fn derivatives_are_exact_for_quadratics_and_second_order_for_cubics() {
+        let tr = cubic();
+        for k in 0..tr.len() {
+            let t = tr.times[k];
+            // q1 is quadratic: three-point differences are exact.
+            assert!((tr.velocities[2 * k + 1] - t).abs() < 1e-12);
+            assert!((tr.accelerations[2 * k + 1] - 1.0).abs() < 1e-9);
+            // q0 is cubic: a three-point derivative at node t_k misses q'(t_k) by exactly
+            // q'''/6 times the product of (t_k - t_i) over the two other nodes; q''' = 6.
+            let n = tr.len();
+            let (a, b) = if k == 0 {
+                (1, 2)
+            } else if k == n - 1 {
+                (n - 3, n - 2)
+            } else {
+                (k - 1, k + 1)
+            };
+            let error = (t - tr.times[a]) * (t - tr.times[b]);
+            assert!(
+                (tr.velocities[2 * k] - (3.0 * t * t - 1.0 - error)).abs() < 1e-12,
+                "k {k}"
+            );
+        }
+    }
+
+    #[test]
+    fn time_scaling_meets_velocity_limits_and_ros_json_has_its_fields() {
+        let mut tr = cubic();
+        let limits = [Some(1.0), None];
+        assert!(!tr.velocity_violations(&limits).is_empty());
+        let f = tr.scale_to_velocity_limits(&limits);
+        assert!(f > 1.0);
+        assert!(tr.velocity_violations(&limits).is_empty());
+        let j = tr.to_ros_json();
+        assert_eq!(j["joint_names"][1], "b");
+        assert_eq!(j["points"].as_array().unwrap().len(), 7);
+        let last = &j["points"][6]["time_from_start"];
+        let t = last["sec"].as_f64().unwrap() + last["nanosec"].as_f64().unwrap() * 1e-9;
+        assert!((t - f).abs() < 1e-9, "{t} vs {f}");
+        assert!(tr.positions_csv().starts_with("time,a,b\n0,0,0\n"));
+        assert!(
+            JointTrajectory::from_positions(vec!["a".into()], vec![0.0, 0.0, 1.0], vec![0.0; 3]).is_err()
+        );
+    }
+}
