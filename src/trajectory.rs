@@ -67,13 +67,13 @@ impl JointTrajectory {
                 positions.len()
             )));
         }
-        if let Some(k) = (1..n).find(|&k| !(times[k] > times[k - 1])) {
+        if positions.iter().chain(&times).any(|v| !v.is_finite()) {
+            return Err(TrajectoryError::Invalid("non-finite time or position".into()));
+        }
+        if let Some(k) = (1..n).find(|&k| times[k] <= times[k - 1]) {
             return Err(TrajectoryError::Invalid(format!(
                 "time stamps must increase (sample {k})"
             )));
-        }
-        if positions.iter().chain(&times).any(|v| !v.is_finite()) {
-            return Err(TrajectoryError::Invalid("non-finite time or position".into()));
         }
         let mut velocities = vec![0.0; n * m];
         let mut accelerations = vec![0.0; n * m];
