@@ -263,3 +263,23 @@ fn meshes_on_disk_become_convex_hull_shapes() {
     assert!((pairs[0].distance - 1.0).abs() < 1e-9, "{:?}", pairs[0]);
     assert!((pairs[0].point_b - bimanual::Point3::new(1.5, 0.0, 0.0)).norm() < 1e-9);
 }
+
+#[test]
+fn check_skips_chains_through_floating_joints() {
+    let urdf = "<robot name='f'><link name='world'/><link name='base'/><link name='arm'/>\
+        <joint name='free' type='floating'><parent link='world'/><child link='base'/></joint>\
+        <joint name='j' type='revolute'><parent link='base'/><child link='arm'/><origin xyz='0 0 0.5'/>\
+        <limit lower='-1' upper='1' effort='1' velocity='1'/></joint></robot>";
+    let (_d, p) = common::temp_file("f.urdf", urdf);
+    let model = RobotModel::from_file(&p).unwrap();
+    let report = bimanual::robot::check_model(&model, 5, 1).expect("no error for a floating base");
+    assert!(report.chains.is_empty());
+    assert!(
+        report.warnings.iter().any(|w| w.contains("floating")),
+        "{:?}",
+        report.warnings
+    );
+    // A chain that starts below the floating joint is fine.
+    let chain = KinematicChain::new(&model, "base", "arm", |_| 0.0).unwrap();
+    assert_eq!(chain.dof(), 1);
+}

@@ -413,11 +413,22 @@ pub fn check_model(model: &RobotModel, samples: usize, seed: u64) -> Result<Chec
     let zero = |_: usize| 0.0;
     let root = &model.links[model.root].name;
     let mut chains = Vec::new();
+    let mut skipped = Vec::new();
     for (l, link) in model.links.iter().enumerate() {
         if !link.child_joints.is_empty() {
             continue;
         }
-        let chain = KinematicChain::new(model, root, &link.name, zero)?;
+        let chain = match KinematicChain::new(model, root, &link.name, zero) {
+            Ok(c) => c,
+            Err(RobotError::UnsupportedJoint { joint, kind, .. }) => {
+                skipped.push(format!(
+                    "chain to `{}` skipped: it passes the {kind} joint `{joint}`",
+                    link.name
+                ));
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
         if chain.dof() > 0 && model.path(model.root, l).is_ok() {
             chains.push(check_chain(
                 model,
@@ -434,6 +445,7 @@ pub fn check_model(model: &RobotModel, samples: usize, seed: u64) -> Result<Chec
     let collision = CollisionModel::for_model(model, zero);
     let none = KinematicChain::new(model, root, root, zero)?.state();
     let mut warnings = model.warnings.clone();
+    warnings.extend(skipped);
     warnings.extend(collision.warnings.iter().cloned());
     Ok(finish(CheckReport {
         robot: model.name.clone(),
