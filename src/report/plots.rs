@@ -257,22 +257,21 @@ pub fn plot_links(
     raw: &[Vec<Real>; 5],
     path: &Path,
 ) -> Result<(), ReportError> {
-    let _ = raw;
     let s = &result.settings;
-    let mut panels: Vec<(&str, usize, usize, Real)> = vec![
-        ("left upper arm", 0, 1, s.upper_arm[0]),
-        ("left forearm", 1, 2, s.forearm[0]),
-        ("right upper arm", 3, 4, s.upper_arm[1]),
-        ("right forearm", 4, 5, s.forearm[1]),
+    let mut panels: Vec<(&str, usize, usize, Real, &[Real])> = vec![
+        ("left upper arm", 0, 1, s.upper_arm[0], &raw[0]),
+        ("left forearm", 1, 2, s.forearm[0], &raw[1]),
+        ("right upper arm", 3, 4, s.upper_arm[1], &raw[2]),
+        ("right forearm", 4, 5, s.forearm[1], &raw[3]),
     ];
     if let Some(d) = s.box_width {
-        panels.push(("wrist distance", 2, 5, d));
+        panels.push(("wrist distance", 2, 5, d, &raw[4]));
     }
     png_atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, (1000, 260 * panels.len() as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let areas = root.split_evenly((panels.len(), 1));
-        for (area, (name, a, b, target)) in areas.iter().zip(&panels) {
+        for (area, (name, a, b, target, raw)) in areas.iter().zip(&panels) {
             let plain = crate::correction::distances(&result.plain[*a], &result.plain[*b]);
             let cons = crate::correction::distances(&result.corrected[*a], &result.corrected[*b]);
             let t = &result.corrected[*a].times;
@@ -280,12 +279,14 @@ pub fn plot_links(
             let lo = plain
                 .iter()
                 .chain(&cons)
+                .chain(raw.iter())
                 .copied()
                 .fold(target - 2.0 * s.margin, Real::min)
                 - 0.01;
             let hi = plain
                 .iter()
                 .chain(&cons)
+                .chain(raw.iter())
                 .copied()
                 .fold(target + 2.0 * s.margin, Real::max)
                 + 0.01;
@@ -309,6 +310,28 @@ pub fn plot_links(
                 RGBColor(120, 200, 120).mix(0.25).filled(),
             )))
             .map_err(err)?;
+            // The recordings' range of this distance (their frames are not on the DMP's grid).
+            let (rmin, rmax) = raw
+                .iter()
+                .fold((Real::INFINITY, Real::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
+            if rmin.is_finite() {
+                let grey = RGBColor(110, 110, 110);
+                for y in [rmin, rmax] {
+                    c.draw_series(DashedLineSeries::new(
+                        [(0.0, y), (tmax, y)],
+                        6,
+                        4,
+                        grey.stroke_width(1),
+                    ))
+                    .map_err(err)?;
+                }
+                c.draw_series(std::iter::empty::<Circle<(Real, Real), i32>>())
+                    .map_err(err)?
+                    .label("raw range (recordings)")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], grey));
+            }
             c.draw_series(LineSeries::new(
                 t.iter().copied().zip(plain.iter().copied()),
                 RGBColor(220, 40, 40).stroke_width(1),
