@@ -32,5 +32,6 @@ pub mod correction;
 pub mod dmp;
 pub mod obstacle;
 pub mod report;
+pub mod retarget;
 pub mod skeleton;
 pub mod trajectory;

@@ -1,0 +1,202 @@
+//! Retargeting: corrected human arm paths (camera frame) to robot-frame targets for both tips
+//! and elbows (groundwork of the main job; the IK that consumes the targets is still to come).
+//!
+//! Per sample:
+//! 1. a body frame from the skeleton: origin between the shoulders, lateral axis `y` from the
+//!    right shoulder to the left, `z` the camera's vertical made orthogonal to it, `x = y × z`
+//!    (forward, towards the sensor for a subject facing it) — the robot convention (REP-103:
+//!    x forward, y left, z up);
+//! 2. each arm's elbow and wrist relative to its shoulder, in that frame, scaled by the ratio of
+//!    the robot arm's length to the human's (per arm) and placed at the robot arm's shoulder;
+//! 3. cooperative carrying: the two wrist targets are put back at the object's real width
+//!    along their own axis around their midpoint (the object is not scaled);
+//! 4. orientation (optional): palms facing each other — each tip's tool axis along the line to
+//!    the other tip, turned from the rest orientation by the smallest rotation.
+
+use serde::Serialize;
+
+use crate::dmp::Trajectory;
+use crate::{Isometry3, Matrix3, Real, UnitQuaternion, Vector3};
+
+/// Where the robot's arms are and how long they are, in its world (root) frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotArmGeometry {
+    /// Position of the link that plays the shoulder.
+    pub shoulder: Vector3,
+    /// Shoulder-to-elbow plus elbow-to-tip length at rest (m).
+    pub length: Real,
+    /// The tip's rest orientation.
+    pub rest_rotation: UnitQuaternion,
+    /// The tool axis in the tip frame (the palm normal for carrying).
+    pub tool_axis: Vector3,
+}
+
+/// Targets for one arm at one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ArmTarget {
+    /// Tip position.
+    pub tip: [Real; 3],
+    /// Tip orientation as a quaternion `[w, x, y, z]`, when orientation is tracked.
+    pub orientation: Option<[Real; 4]>,
+    /// Elbow position (a low-weight task).
+    pub elbow: [Real; 3],
+}
+
+/// Retargeting settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RetargetSettings {
+    /// Object width kept between the tips (m); `None` for no object.
+    pub box_width: Option<Real>,
+    /// Track the palms-facing orientation (else position only).
+    pub facing: bool,
+    /// Scale per arm (left, right); `None` = robot arm length / human arm length.
+    pub scale: [Option<Real>; 2],
+}
+
+/// The body frame of one sample: rotation (columns x, y, z in camera coordinates) and origin.
+pub fn body_frame(shoulder_left: &[Real], shoulder_right: &[Real]) -> Option<(Matrix3, Vector3)> {
+    let sl = Vector3::new(shoulder_left[0], shoulder_left[1], shoulder_left[2]);
+    let sr = Vector3::new(shoulder_right[0], shoulder_right[1], shoulder_right[2]);
+    let y = (sl - sr).try_normalize(1e-9)?;
+    let up = Vector3::y();
+    let z = (up - y * up.dot(&y)).try_normalize(1e-9)?;
+    let x = y.cross(&z);
+    Some((Matrix3::from_columns(&[x, y, z]), (sl + sr) * 0.5))
+}
+
+/// The rotation closest to `rest` that takes `tool` (tip frame) onto `direction` (world).
+pub fn facing_rotation(rest: &UnitQuaternion, tool: &Vector3, direction: &Vector3) -> UnitQuaternion {
+    let now = rest * tool;
+    let turn = UnitQuaternion::rotation_between(&now, direction).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&(rest * Vector3::x_axis()), std::f64::consts::PI)
+    });
+    turn * rest
+}
+
+fn v3(p: &[Real]) -> Vector3 {
+    Vector3::new(p[0], p[1], p[2])
+}
+
+/// Targets for both arms at every sample of the corrected paths (`joints` in the order
+/// shoulder, elbow, wrist of the left arm, then of the right).
+///
+/// Returns `None` for samples where the shoulders coincide (no body frame).
+pub fn retarget(
+    joints: &[Trajectory],
+    robot: [RobotArmGeometry; 2],
+    s: &RetargetSettings,
+) -> Vec<Option<[ArmTarget; 2]>> {
+    let n = joints.iter().map(Trajectory::len).min().unwrap_or(0);
+    (0..n)
+        .map(|k| {
+            let (rot, _) = body_frame(joints[0].position(k), joints[3].position(k))?;
+            let mut tips = [Vector3::zeros(); 2];
+            let mut elbows = [Vector3::zeros(); 2];
+            for arm in 0..2 {
+                let (sh, el, wr) = (
+                    v3(joints[3 * arm].position(k)),
+                    v3(joints[3 * arm + 1].position(k)),
+                    v3(joints[3 * arm + 2].position(k)),
+                );
+                let human = (el - sh).norm() + (wr - el).norm();
+                let scale = s.scale[arm].unwrap_or(robot[arm].length / human.max(1e-9));
+                let to_body = rot.transpose();
+                elbows[arm] = robot[arm].shoulder + to_body * (el - sh) * scale;
+                tips[arm] = robot[arm].shoulder + to_body * (wr - sh) * scale;
+            }
+            if let Some(d) = s.box_width {
+                let m = (tips[0] + tips[1]) * 0.5;
+                let u = (tips[0] - tips[1]).try_normalize(1e-9).unwrap_or_else(Vector3::y);
+                tips[0] = m + u * (0.5 * d);
+                tips[1] = m - u * (0.5 * d);
+            }
+            let orient = |arm: usize| {
+                s.facing.then(|| {
+                    let other = tips[1 - arm];
+                    let dir = (other - tips[arm]).try_normalize(1e-9).unwrap_or_else(Vector3::y);
+                    let q = facing_rotation(&robot[arm].rest_rotation, &robot[arm].tool_axis, &dir);
+                    [q.w, q.i, q.j, q.k]
+                })
+            };
+            let t = |arm: usize| ArmTarget {
+                tip: tips[arm].into(),
+                orientation: orient(arm),
+                elbow: elbows[arm].into(),
+            };
+            Some([t(0), t(1)])
+        })
+        .collect()
+}
+
+/// A pose from a target's position and orientation (identity rotation when not tracked).
+pub fn target_pose(t: &ArmTarget) -> Isometry3 {
+    let rot = t.orientation.map_or(UnitQuaternion::identity(), |q| {
+        UnitQuaternion::from_quaternion(crate::nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+    });
+    Isometry3::from_parts(crate::Translation3::new(t.tip[0], t.tip[1], t.tip[2]), rot)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn traj(points: &[[Real; 3]]) -> Trajectory {
+        Trajectory {
+            dim: 3,
+            times: (0..points.len()).map(|k| k as Real).collect(),
+            positions: points.iter().flatten().copied().collect(),
+            ..Trajectory::default()
+        }
+    }
+
+    #[test]
+    fn body_frame_of_a_subject_facing_the_sensor() {
+        // Camera space: the subject's left shoulder has the smaller x; y up; z away.
+        let (r, o) = body_frame(&[-0.2, 0.5, 2.5], &[0.2, 0.5, 2.5]).unwrap();
+        // Forward (x) points at the sensor (−z), left (y) is camera −x, up (z) is camera y.
+        assert!((r.column(0) - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
+        assert!((r.column(1) - Vector3::new(-1.0, 0.0, 0.0)).norm() < 1e-15);
+        assert!((r.column(2) - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-15);
+        assert!((o - Vector3::new(0.0, 0.5, 2.5)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn arms_reaching_forward_map_forward_and_the_box_keeps_its_width() {
+        // Both arms straight towards the sensor, 0.5 m long, hands 0.4 m apart.
+        let (sl, sr) = ([-0.2, 0.5, 2.5], [0.2, 0.5, 2.5]);
+        let joints = [
+            traj(&[sl]),
+            traj(&[[-0.2, 0.5, 2.28]]),
+            traj(&[[-0.2, 0.5, 2.0]]),
+            traj(&[sr]),
+            traj(&[[0.2, 0.5, 2.28]]),
+            traj(&[[0.2, 0.5, 2.0]]),
+        ];
+        let geom = |y: Real| RobotArmGeometry {
+            shoulder: Vector3::new(0.0, y, 1.0),
+            length: 1.0,
+            rest_rotation: UnitQuaternion::identity(),
+            tool_axis: Vector3::z(),
+        };
+        let settings = RetargetSettings {
+            box_width: Some(0.33),
+            facing: true,
+            scale: [None, None],
+        };
+        let t = retarget(&joints, [geom(0.25), geom(-0.25)], &settings)[0].unwrap();
+        // Scale 1.0/0.5 = 2: each hand 1.0 m forward of its robot shoulder, then pulled to the
+        // box width along the hand-to-hand axis (y) around the midpoint (y = 0).
+        assert!(
+            (Vector3::from(t[0].tip) - Vector3::new(1.0, 0.165, 1.0)).norm() < 1e-12,
+            "{:?}",
+            t[0].tip
+        );
+        assert!((Vector3::from(t[1].tip) - Vector3::new(1.0, -0.165, 1.0)).norm() < 1e-12);
+        assert!((Vector3::from(t[0].elbow) - Vector3::new(0.44, 0.25, 1.0)).norm() < 1e-12);
+        // Palms facing: the left tool axis points at the right hand (−y), the right one at +y.
+        let ql = target_pose(&t[0]).rotation;
+        assert!((ql * Vector3::z() - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
+        let qr = target_pose(&t[1]).rotation;
+        assert!((qr * Vector3::z() - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12);
+    }
+}
