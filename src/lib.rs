@@ -30,6 +30,7 @@ pub type Unit<T> = nalgebra::Unit<T>;
 pub mod blf;
 pub mod correction;
 pub mod dmp;
+pub mod ik;
 pub mod obstacle;
 pub mod report;
 pub mod retarget;
