@@ -17,6 +17,16 @@ use super::CliError;
 
 #[derive(Debug, clap::Args)]
 pub(crate) struct CorrectArgs {
+    #[command(flatten)]
+    pub(crate) human: HumanArgs,
+    /// Output folder.
+    #[arg(long, default_value = "out/correct")]
+    out: PathBuf,
+}
+
+/// The human-side arguments shared by `correct` and `retarget`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct HumanArgs {
     /// Recordings (default: the bundled synthetic demonstrations in examples/data).
     #[arg(long, num_args = 1..)]
     demos: Vec<PathBuf>,
@@ -35,9 +45,18 @@ pub(crate) struct CorrectArgs {
     /// Link lengths: `auto` (medians of the recording) or `L_SE,L_EW` in metres.
     #[arg(long, default_value = "0.22,0.28")]
     links: String,
-    /// Output folder.
-    #[arg(long, default_value = "out/correct")]
-    out: PathBuf,
+}
+
+/// The human side's results.
+pub(crate) struct Human {
+    /// Plain and corrected paths.
+    pub(crate) result: bimanual::correction::Corrected,
+    /// The `human` section.
+    pub(crate) human: bimanual::correction::HumanReport,
+    /// Raw distances per link.
+    pub(crate) raw: [Vec<f64>; 5],
+    /// Everything else `report.json` says about the inputs.
+    pub(crate) inputs: serde_json::Value,
 }
 
 fn bundled_demos() -> Vec<PathBuf> {
@@ -77,7 +96,8 @@ impl From<FormatArg> for Format {
     }
 }
 
-pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
+/// Reads, prepares and corrects the demonstrations.
+pub(crate) fn human_side(a: &HumanArgs) -> Result<Human, CliError> {
     let files = if a.demos.is_empty() {
         bundled_demos()
     } else {
@@ -169,7 +189,19 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
     let raw: [Vec<f64>; 5] =
         LINK_PAIRS.map(|(x, y)| recordings.iter().flat_map(|r| r.distances(x, y)).collect());
     let human = result.report(&raw);
-    std::fs::create_dir_all(&a.out).map_err(|e| CliError::Output(a.out.clone(), e))?;
+    let inputs = json!({
+        "inputs": inputs,
+        "demonstrations": demos.len(),
+        "estimated_lengths": {"left_upper_arm": estimated[0], "left_forearm": estimated[1], "right_upper_arm": estimated[2], "right_forearm": estimated[3], "wrist_distance": estimated[4]},
+        "settings": settings,
+    });
+    Ok(Human { result, human, raw, inputs })
+}
+
+/// Writes the corrected skeleton and the human plots into `out`.
+pub(crate) fn write_human(out: &std::path::Path, h: &Human) -> Result<(), CliError> {
+    std::fs::create_dir_all(out).map_err(|e| CliError::Output(out.to_path_buf(), e))?;
+    let result = &h.result;
     let mut csv = String::from("time");
     for j in SIX {
         let _ = write!(csv, ",{0}_x,{0}_y,{0}_z", j.name());
@@ -184,17 +216,14 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
         }
         csv.push('\n');
     }
-    write_atomic(&a.out.join("skeleton_corrected.csv"), csv.as_bytes())?;
-    let report = json!({
-        "human": human,
-        "inputs": inputs,
-        "demonstrations": demos.len(),
-        "estimated_lengths": {"left_upper_arm": estimated[0], "left_forearm": estimated[1], "right_upper_arm": estimated[2], "right_forearm": estimated[3], "wrist_distance": estimated[4]},
-        "settings": settings,
-    });
-    write_json(&a.out.join("report.json"), &report)?;
-    plot_links(&result, &raw, &a.out.join("links.png"))?;
-    plot_paths(&result, &a.out.join("paths.png"))?;
+    write_atomic(&out.join("skeleton_corrected.csv"), csv.as_bytes())?;
+    plot_links(result, &h.raw, &out.join("links.png"))?;
+    plot_paths(result, &out.join("paths.png"))?;
+    Ok(())
+}
+
+/// Prints the link figures.
+pub(crate) fn print_human(human: &bimanual::correction::HumanReport) {
     for (name, l) in human
         .links
         .iter()
@@ -215,9 +244,15 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
             100.0 * l.constrained_within_margin
         );
     }
-    println!(
-        "wrote {}/skeleton_corrected.csv, report.json, links.png, paths.png",
-        a.out.display()
-    );
+}
+
+pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
+    let h = human_side(&a.human)?;
+    write_human(&a.out, &h)?;
+    let mut report = h.inputs.clone();
+    report["human"] = serde_json::to_value(&h.human).map_err(std::io::Error::other)?;
+    write_json(&a.out.join("report.json"), &report)?;
+    print_human(&h.human);
+    println!("wrote {}/skeleton_corrected.csv, report.json, links.png, paths.png", a.out.display());
     Ok(ExitCode::SUCCESS)
 }
