@@ -281,9 +281,12 @@ impl Default for StepSettings {
 
 /// The dual-arm step QP at the current joint values (`q` = left then right, chain order) with
 /// the chain states already evaluated there (`forward_with_jacobian`), towards tip poses
-/// `targets` (world frame).
+/// `targets` (world frame). Velocity limits bound the total motion since `q_start` (the
+/// joint values at the start of the time step), so several iterations within one step never
+/// exceed them together.
 pub fn dual_arm_step(
     robot: &crate::robot::DualArm,
+    q_start: &[Real],
     q: &[Real],
     states: [&crate::robot::ChainState; 2],
     targets: [&crate::Isometry3; 2],
@@ -350,8 +353,9 @@ pub fn dual_arm_step(
             jd.limits.lower.map_or(Real::NEG_INFINITY, |l| l - q[i]),
             jd.limits.upper.map_or(Real::INFINITY, |u| u - q[i]),
         );
-        lo[i] = l.max(-vmax).min(0.0);
-        hi[i] = u.min(vmax).max(0.0);
+        let moved = q[i] - q_start[i];
+        lo[i] = l.max(-vmax - moved).min(0.0);
+        hi[i] = u.min(vmax - moved).max(0.0);
     }
     StepQp { h, g, a, b, lo, hi }
 }
@@ -395,8 +399,10 @@ mod dual_arm_tests {
             robot.right.chain.forward_with_jacobian(qr, &mut st[1]).unwrap();
             err = (targets[0].translation.vector - st[0].tip_position()).norm()
                 + (targets[1].translation.vector - st[1].tip_position()).norm();
+            let q0 = q.clone();
             let qp = dual_arm_step(
                 &robot,
+                &q0,
                 &q,
                 [&st[0], &st[1]],
                 [&targets[0], &targets[1]],
