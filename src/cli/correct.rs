@@ -195,7 +195,12 @@ pub(crate) fn human_side(a: &HumanArgs) -> Result<Human, CliError> {
         "estimated_lengths": {"left_upper_arm": estimated[0], "left_forearm": estimated[1], "right_upper_arm": estimated[2], "right_forearm": estimated[3], "wrist_distance": estimated[4]},
         "settings": settings,
     });
-    Ok(Human { result, human, raw, inputs })
+    Ok(Human {
+        result,
+        human,
+        raw,
+        inputs,
+    })
 }
 
 /// Writes the corrected skeleton and the human plots into `out`.
@@ -253,6 +258,9 @@ pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
     report["human"] = serde_json::to_value(&h.human).map_err(std::io::Error::other)?;
     write_json(&a.out.join("report.json"), &report)?;
     print_human(&h.human);
-    println!("wrote {}/skeleton_corrected.csv, report.json, links.png, paths.png", a.out.display());
+    println!(
+        "wrote {}/skeleton_corrected.csv, report.json, links.png, paths.png",
+        a.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

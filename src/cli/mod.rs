@@ -6,6 +6,7 @@ mod correct;
 mod demo;
 mod fk;
 mod obstacle;
+mod retarget;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,6 +48,8 @@ enum Command {
     Check(check::CheckArgs),
     /// Speed figures on this machine, as medians in microseconds.
     Bench(bench::BenchArgs),
+    /// The main job: demonstrations in, robot joint trajectory and report out.
+    Retarget(retarget::RetargetArgs),
     /// Writes the bundled synthetic demonstrations (seeded).
     Demo(demo::DemoArgs),
     /// The human side: readers, alignment and the two-loop correction (paper Figs. 8–10).
@@ -62,6 +65,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Bench(a) => bench::run(a),
         Command::Obstacle(a) => obstacle::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Retarget(a) => retarget::run(a),
         Command::Correct(a) => correct::run(a),
     }
 }

@@ -1,0 +1,61 @@
+//! The main job end to end on the bundled demonstrations and the anthropomorphic robot:
+//! the files it writes, their contracts, and the figures that already hold.
+
+mod common;
+
+use serde_json::Value;
+
+#[test]
+fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rt");
+    let robot = common::root().join("robots/dual_anthro.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "retarget",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let r = &report["robot"];
+    assert_eq!(r["steps"], 100);
+    assert_eq!(r["solver_failures"], 0);
+    assert_eq!(r["joint_limit_violations"], 0);
+    assert_eq!(r["velocity_limit_violations"], 0);
+    // The tips are held at the box width by an equality in every QP: within the tolerance.
+    let (lo, hi) = (
+        r["ee_distance"]["min"].as_f64().unwrap(),
+        r["ee_distance"]["max"].as_f64().unwrap(),
+    );
+    assert!(lo > 0.32 && hi < 0.34, "[{lo}, {hi}]");
+    assert!(r["min_arm_distance"].as_f64().unwrap() > 0.0);
+    assert!(!report["human"]["links"]["left_forearm"].is_null());
+    // ROS JointTrajectory fields, 14 joints, time stamps increasing.
+    let traj: Value = serde_json::from_slice(&std::fs::read(out.join("trajectory.json")).unwrap()).unwrap();
+    assert_eq!(traj["joint_names"].as_array().unwrap().len(), 14);
+    let points = traj["points"].as_array().unwrap();
+    assert_eq!(points.len(), 100);
+    for key in ["positions", "velocities", "accelerations"] {
+        assert_eq!(points[10][key].as_array().unwrap().len(), 14, "{key}");
+    }
+    let t = |p: &Value| {
+        p["time_from_start"]["sec"].as_f64().unwrap()
+            + p["time_from_start"]["nanosec"].as_f64().unwrap() * 1e-9
+    };
+    assert!(points.windows(2).all(|w| t(&w[1]) > t(&w[0])));
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(csv.starts_with("time,left_shoulder_flexion,"));
+    for f in [
+        "trajectory_velocities.csv",
+        "trajectory_accelerations.csv",
+        "skeleton_corrected.csv",
+        "links.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}
