@@ -264,6 +264,9 @@ pub struct StepSettings {
     pub damping: Real,
     /// Hold the tips' relative position as an equality.
     pub hold_relative: bool,
+    /// Weight of the relative position as a cost term instead (used when the equality makes a
+    /// step infeasible under its bounds); 0 for none.
+    pub relative_weight: Real,
 }
 
 impl Default for StepSettings {
@@ -275,6 +278,7 @@ impl Default for StepSettings {
             posture_weight: 1e-3,
             damping: 1e-6,
             hold_relative: false,
+            relative_weight: 0.0,
         }
     }
 }
@@ -320,6 +324,27 @@ pub fn dual_arm_step(
                 }
                 g[off + a] -= w * j.column(a).dot(&e);
             }
+        }
+    }
+    if s.relative_weight > 0.0 {
+        // w ‖J_l δq_l − J_r δq_r − e_rel‖² added to the cost.
+        let jl = states[0].jacobian.fixed_rows::<3>(0);
+        let jr = states[1].jacobian.fixed_rows::<3>(0);
+        let want = targets[0].translation.vector - targets[1].translation.vector;
+        let e = want - (states[0].tip_position() - states[1].tip_position());
+        let col = |c: usize| {
+            if c < nl {
+                jl.column(c).into_owned()
+            } else {
+                -jr.column(c - nl).into_owned()
+            }
+        };
+        for a in 0..n {
+            let ca = col(a);
+            for b in 0..n {
+                h[(a, b)] += s.relative_weight * ca.dot(&col(b));
+            }
+            g[a] -= s.relative_weight * ca.dot(&e);
         }
     }
     let (a, b) = if s.hold_relative {

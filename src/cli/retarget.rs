@@ -37,6 +37,13 @@ pub(crate) struct RetargetArgs {
     /// Orientation targets of the tips.
     #[arg(long, value_enum, default_value = "facing")]
     orientation: Orientation,
+    /// Weight of the orientation task relative to the position task (1).
+    #[arg(long, default_value_t = 0.1)]
+    orientation_weight: f64,
+    /// Weight of the posture task (towards the rest posture). It pulls the tips off their
+    /// targets by about weight × |q − q_rest|: at 1e-3 that is ~5 mm here, at 1e-5 0.1 mm.
+    #[arg(long, default_value_t = 1e-5)]
+    posture_weight: f64,
     /// QP iterations per time step at most.
     #[arg(long, default_value_t = 10)]
     iterations: usize,
@@ -78,10 +85,11 @@ fn geometry(robot: &DualArm, side: Side) -> Result<RobotArmGeometry, CliError> {
 
 pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
     let start = Instant::now();
-    let robot_path = a
-        .robot
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("robots").join("dual_anthro.toml"));
+    let robot_path = a.robot.clone().unwrap_or_else(|| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("robots")
+            .join("dual_anthro.toml")
+    });
     let robot = DualArm::from_config_file(&robot_path)?;
     let h = human_side(&a.human)?;
     let box_width = h.result.settings.box_width;
@@ -101,7 +109,8 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
     };
     let settings = StepSettings {
         dt,
-        orientation_weight: if rs.facing { 0.1 } else { 0.0 },
+        orientation_weight: if rs.facing { a.orientation_weight } else { 0.0 },
+        posture_weight: a.posture_weight,
         hold_relative: box_width.is_some(),
         ..StepSettings::default()
     };
@@ -111,7 +120,7 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
     let shapes = CollisionModel::new(&robot);
     let (mut positions, mut failures, mut unreachable) = (Vec::new(), Vec::new(), 0usize);
     let (mut err_l, mut err_r, mut dist, mut min_arm) = (Vec::new(), Vec::new(), Vec::new(), Real::INFINITY);
-    let (mut closed, mut clarabel) = (0usize, 0usize);
+    let (mut closed, mut clarabel, mut relaxed) = (0usize, 0usize, 0usize);
     let mut step_us = Vec::new();
     // Reach the first target before the clock starts (no velocity limit on this approach).
     for (k, target) in targets.iter().enumerate() {
@@ -133,15 +142,21 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
             let (ql, qr) = q.split_at(nl);
             robot.left.chain.forward_with_jacobian(ql, &mut st[0])?;
             robot.right.chain.forward_with_jacobian(qr, &mut st[1])?;
-            let qp = dual_arm_step(
-                &robot,
-                &q_start,
-                &q,
-                [&st[0], &st[1]],
-                [&poses[0], &poses[1]],
-                &step_settings,
-            );
-            let (status, dq) = qp.solve();
+            let step = |s: &StepSettings, q: &[Real]| {
+                dual_arm_step(&robot, &q_start, q, [&st[0], &st[1]], [&poses[0], &poses[1]], s).solve()
+            };
+            let (mut status, mut dq) = step(&step_settings, &q);
+            if matches!(status, StepStatus::Failed(_)) && step_settings.hold_relative {
+                // The equality cannot be met within this step's bounds: hold the relative
+                // position as a heavily weighted cost instead, and count it.
+                let soft = StepSettings {
+                    hold_relative: false,
+                    relative_weight: 100.0,
+                    ..step_settings
+                };
+                (status, dq) = step(&soft, &q);
+                relaxed += 1;
+            }
             match status {
                 StepStatus::Solved(StepPath::ClosedForm) => closed += 1,
                 StepStatus::Solved(StepPath::Clarabel) => clarabel += 1,
@@ -224,6 +239,7 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
             "failures": failures,
             "qp_closed_form": closed,
             "qp_clarabel": clarabel,
+            "qp_relaxed_relative": relaxed,
             "joint_limit_violations": joint_limit_violations,
             "velocity_limit_violations": velocity_violations,
             "time_scale": time_scale,
