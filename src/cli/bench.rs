@@ -91,6 +91,7 @@ pub(crate) fn run(a: BenchArgs) -> Result<ExitCode, CliError> {
         Value::from(format!("{}+{}", robot.left.chain.dof(), robot.right.chain.dof())),
     );
 
+    ik_figures(&robot, &mut figures)?;
     dmp_figures(&mut figures)?;
 
     let mut out = std::io::stdout().lock();
@@ -192,6 +193,60 @@ fn dmp_figures(figures: &mut Map<String, Value>) -> Result<(), CliError> {
             }
             figures.insert("blf_rollout_us".into(), Value::from(blf));
         }
+    }
+    Ok(())
+}
+
+/// One QP step per call (FK + Jacobians + QP) tracking both tips moving together on a 5 cm
+/// sinusoid in z from the rest pose: position and orientation tasks, posture weight 1e-3, joint
+/// position and velocity limits, dt = 0.005; with and without the tips' relative position held
+/// as an equality.
+fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), CliError> {
+    use bimanual::ik::{dual_arm_step, StepSettings};
+    let nl = robot.left.chain.dof();
+    let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());
+    robot.left.chain.forward(&robot.left.rest, &mut sl)?;
+    robot.right.chain.forward(&robot.right.rest, &mut sr)?;
+    let start = [sl.tip_pose(), sr.tip_pose()];
+    for (name, hold) in [("ik_step_us", false), ("ik_step_closed_chain_us", true)] {
+        let settings = StepSettings {
+            dt: 0.005,
+            orientation_weight: 1.0,
+            posture_weight: 1e-3,
+            hold_relative: hold,
+            ..StepSettings::default()
+        };
+        let mut q: Vec<f64> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let mut k = 0usize;
+        let mut failed = None;
+        let t = median_us(100, 20, || {
+            let dz = 0.05 * (2.0 * std::f64::consts::PI * k as f64 * 0.005).sin();
+            k += 1;
+            let mut targets = start;
+            for tg in &mut targets {
+                tg.translation.vector.z += dz;
+            }
+            let (ql, qr) = q.split_at(nl);
+            if let Err(e) = robot.left.chain.forward_with_jacobian(ql, &mut sl) {
+                failed = Some(e);
+                return;
+            }
+            if let Err(e) = robot.right.chain.forward_with_jacobian(qr, &mut sr) {
+                failed = Some(e);
+                return;
+            }
+            let q0 = q.clone();
+            let (_, dq) =
+                dual_arm_step(robot, &q0, &q, [&sl, &sr], [&targets[0], &targets[1]], &settings).solve();
+            for (qi, d) in q.iter_mut().zip(dq.iter()) {
+                *qi += d;
+            }
+            black_box(&q);
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        figures.insert(name.into(), Value::from(t));
     }
     Ok(())
 }
