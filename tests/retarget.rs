@@ -59,3 +59,50 @@ fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
         assert!(out.join(f).exists(), "{f}");
     }
 }
+
+#[test]
+fn retarget_onto_the_real_yumi_urdf() {
+    let Some(urdf) = common::shared_data("urdf/urdf_yumi/yumi.urdf") else {
+        return;
+    };
+    // A TOML for ABB's YuMi: arms from the body to link 7, shoulder at link 2, elbow at
+    // link 4, a rest posture with the forearms in front of the body.
+    let toml = format!(
+        "name = \"yumi\"\nurdf = {urdf:?}\n\
+         [left]\nbase = \"yumi_body\"\ntip = \"yumi_link_7_l\"\nshoulder = \"yumi_link_2_l\"\nelbow = \"yumi_link_4_l\"\n\
+         rest = {{ yumi_joint_1_l = -1.0, yumi_joint_2_l = -1.2, yumi_joint_7_l = 0.8, yumi_joint_3_l = 0.3, yumi_joint_4_l = 0.5, yumi_joint_5_l = 0.5 }}\n\
+         [right]\nbase = \"yumi_body\"\ntip = \"yumi_link_7_r\"\nshoulder = \"yumi_link_2_r\"\nelbow = \"yumi_link_4_r\"\n\
+         rest = {{ yumi_joint_1_r = 1.0, yumi_joint_2_r = -1.2, yumi_joint_7_r = -0.8, yumi_joint_3_r = 0.3, yumi_joint_4_r = -0.5, yumi_joint_5_r = 0.5 }}\n"
+    );
+    let (dir, cfg) = common::temp_file("yumi.toml", &toml);
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "retarget",
+            "--robot",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let r = &report["robot"];
+    assert_eq!(r["solver_failures"], 0);
+    assert_eq!(r["joint_limit_violations"], 0);
+    assert_eq!(r["velocity_limit_violations"], 0);
+    assert_eq!(r["unreachable_steps"], 0);
+    // Issue 5's bound on tip tracking: RMS ≤ 2 mm.
+    for side in ["left", "right"] {
+        assert!(
+            r["ee_position_error"][side]["rms"].as_f64().unwrap() <= 2e-3,
+            "{side}"
+        );
+    }
+    let (lo, hi) = (
+        r["ee_distance"]["min"].as_f64().unwrap(),
+        r["ee_distance"]["max"].as_f64().unwrap(),
+    );
+    assert!(lo > 0.32 && hi < 0.34, "[{lo}, {hi}]");
+}
