@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use bimanual::ik::{dual_arm_step, StepPath, StepSettings, StepStatus};
-use bimanual::report::{write_atomic, write_json};
+use bimanual::report::{plot_robot, write_atomic, write_json, RobotSeries};
 use bimanual::retarget::{retarget, target_pose, RetargetSettings, RobotArmGeometry};
 use bimanual::robot::{CollisionModel, DualArm, Side};
 use bimanual::trajectory::JointTrajectory;
@@ -264,6 +264,20 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
     )?;
     write_json(&a.out.join("trajectory.json"), &traj.to_ros_json())?;
     write_json(&a.out.join("report.json"), &report)?;
+    let limits: Vec<(Option<Real>, Option<Real>)> =
+        joints.iter().map(|j| (j.limits.lower, j.limits.upper)).collect();
+    plot_robot(
+        &RobotSeries {
+            times: &traj.times,
+            names: &traj.joint_names,
+            positions: &traj.positions,
+            limits: &limits,
+            tip_errors: [&err_l, &err_r],
+            tip_distance: &dist,
+            box_band: box_width.map(|w| (w, margin)),
+        },
+        &a.out.join("robot.png"),
+    )?;
     print_human(&h.human);
     println!(
         "robot {}: {} steps, {} solver failures, {} unreachable, tip error rms {:.4} / {:.4} m, tip distance [{:.4}, {:.4}] m, time scale {:.3}",

@@ -9,7 +9,7 @@ mod plots;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-pub use plots::{plot_links, plot_moving, plot_paths, plot_static};
+pub use plots::{plot_links, plot_moving, plot_paths, plot_robot, plot_static, RobotSeries};
 
 /// Why a report could not be written.
 #[derive(Debug, thiserror::Error)]

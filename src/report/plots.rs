@@ -413,3 +413,125 @@ pub fn plot_paths(result: &crate::correction::Corrected, path: &Path) -> Result<
         root.present().map_err(err)
     })
 }
+
+/// The robot side of the main job, as series for [`plot_robot`].
+#[derive(Debug, Clone, Copy)]
+pub struct RobotSeries<'a> {
+    /// Time stamps (s).
+    pub times: &'a [Real],
+    /// Joint names, in column order.
+    pub names: &'a [String],
+    /// Positions, `samples × joints`.
+    pub positions: &'a [Real],
+    /// Position limits per joint.
+    pub limits: &'a [(Option<Real>, Option<Real>)],
+    /// Tip position errors (left, right) per sample (m).
+    pub tip_errors: [&'a [Real]; 2],
+    /// Distance between the tips per sample (m).
+    pub tip_distance: &'a [Real],
+    /// The object's width and its tolerance, when one is held.
+    pub box_band: Option<(Real, Real)>,
+}
+
+/// Joint angles over time with their limits (one small panel per joint), the tip tracking
+/// errors, and the distance between the tips with its tolerance band.
+///
+/// # Errors
+/// [`ReportError`].
+pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
+    let m = r.names.len();
+    let rows = m.div_ceil(2) + 1;
+    png_atomic(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (1200, 170 * rows as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let (top, bottom) = root.split_vertically(170 * (rows as u32 - 1));
+        let joints = top.split_evenly((rows - 1, 2));
+        let tmax = r.times.last().copied().unwrap_or(1.0).max(1e-9);
+        for (j, area) in joints.iter().enumerate().take(m) {
+            let q: Vec<Real> = (0..r.times.len()).map(|k| r.positions[k * m + j]).collect();
+            let (lo, hi) = r.limits[j];
+            let qmin = q.iter().copied().fold(Real::INFINITY, Real::min);
+            let qmax = q.iter().copied().fold(Real::NEG_INFINITY, Real::max);
+            let ymin = lo.unwrap_or(qmin).min(qmin) - 0.1;
+            let ymax = hi.unwrap_or(qmax).max(qmax) + 0.1;
+            let mut c = ChartBuilder::on(area)
+                .caption(&r.names[j], ("sans-serif", 13))
+                .margin(4)
+                .x_label_area_size(18)
+                .y_label_area_size(40)
+                .build_cartesian_2d(0.0..tmax, ymin..ymax)
+                .map_err(err)?;
+            c.configure_mesh()
+                .light_line_style(WHITE.mix(0.0))
+                .draw()
+                .map_err(err)?;
+            for l in [lo, hi].into_iter().flatten() {
+                c.draw_series(DashedLineSeries::new(
+                    [(0.0, l), (tmax, l)],
+                    5,
+                    3,
+                    RGBColor(200, 60, 60).stroke_width(1),
+                ))
+                .map_err(err)?;
+            }
+            c.draw_series(LineSeries::new(
+                r.times.iter().copied().zip(q.iter().copied()),
+                RGBColor(30, 80, 200).stroke_width(2),
+            ))
+            .map_err(err)?;
+        }
+        let halves = bottom.split_evenly((1, 2));
+        let emax = r
+            .tip_errors
+            .iter()
+            .flat_map(|e| e.iter())
+            .copied()
+            .fold(1e-4, Real::max)
+            * 1.1;
+        let mut c = ChartBuilder::on(&halves[0])
+            .caption("tip position error (m)", ("sans-serif", 13))
+            .margin(4)
+            .x_label_area_size(18)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..tmax, 0.0..emax)
+            .map_err(err)?;
+        c.configure_mesh().draw().map_err(err)?;
+        for (e, colour) in r
+            .tip_errors
+            .iter()
+            .zip([RGBColor(30, 80, 200), RGBColor(210, 40, 40)])
+        {
+            c.draw_series(LineSeries::new(
+                r.times.iter().copied().zip(e.iter().copied()),
+                colour.stroke_width(2),
+            ))
+            .map_err(err)?;
+        }
+        let dmin = r.tip_distance.iter().copied().fold(Real::INFINITY, Real::min);
+        let dmax = r.tip_distance.iter().copied().fold(Real::NEG_INFINITY, Real::max);
+        let (blo, bhi) = r
+            .box_band
+            .map_or((dmin, dmax), |(w, t)| (w - 2.0 * t, w + 2.0 * t));
+        let mut c = ChartBuilder::on(&halves[1])
+            .caption("distance between the tips (m)", ("sans-serif", 13))
+            .margin(4)
+            .x_label_area_size(18)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..tmax, dmin.min(blo) - 0.005..dmax.max(bhi) + 0.005)
+            .map_err(err)?;
+        c.configure_mesh().draw().map_err(err)?;
+        if let Some((w, t)) = r.box_band {
+            c.draw_series(std::iter::once(Rectangle::new(
+                [(0.0, w - t), (tmax, w + t)],
+                RGBColor(120, 200, 120).mix(0.25).filled(),
+            )))
+            .map_err(err)?;
+        }
+        c.draw_series(LineSeries::new(
+            r.times.iter().copied().zip(r.tip_distance.iter().copied()),
+            RGBColor(30, 140, 50).stroke_width(2),
+        ))
+        .map_err(err)?;
+        root.present().map_err(err)
+    })
+}
