@@ -6,6 +6,41 @@ mod common;
 use serde_json::Value;
 
 #[test]
+fn retarget_onto_the_panda_pair_with_its_placement() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rt");
+    let robot = common::root().join("robots/dual_panda.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "retarget",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let r = &report["robot"];
+    for key in [
+        "solver_failures",
+        "joint_limit_violations",
+        "velocity_limit_violations",
+        "unreachable_steps",
+    ] {
+        assert_eq!(r[key], 0, "{key}");
+    }
+    for side in ["left", "right"] {
+        assert!(
+            r["ee_position_error"][side]["rms"].as_f64().unwrap() <= 2e-3,
+            "{side}"
+        );
+    }
+    assert!(r["min_arm_distance"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
 fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rt");
@@ -34,6 +69,12 @@ fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
     );
     assert!(lo > 0.32 && hi < 0.34, "[{lo}, {hi}]");
     assert!(r["min_arm_distance"].as_f64().unwrap() > 0.0);
+    for side in ["left", "right"] {
+        assert!(
+            r["ee_position_error"][side]["rms"].as_f64().unwrap() <= 2e-3,
+            "{side}"
+        );
+    }
     assert!(!report["human"]["links"]["left_forearm"].is_null());
     // ROS JointTrajectory fields, 14 joints, time stamps increasing.
     let traj: Value = serde_json::from_slice(&std::fs::read(out.join("trajectory.json")).unwrap()).unwrap();

@@ -75,8 +75,9 @@ fn geometry(robot: &DualArm, side: Side) -> Result<RobotArmGeometry, CliError> {
     arm.chain.forward(&arm.rest, &mut st)?;
     let tip = st.tip_position();
     let axis = arm.config.tool_axis.unwrap_or([0.0, 0.0, 1.0]);
+    let o = robot.config.retarget.offset;
     Ok(RobotArmGeometry {
-        shoulder,
+        shoulder: shoulder + Vector3::new(o[0], o[1], o[2]),
         length: (elbow - shoulder).norm() + (tip - elbow).norm(),
         rest_rotation: st.tip_pose().rotation,
         tool_axis: Vector3::new(axis[0], axis[1], axis[2]).normalize(),
@@ -98,7 +99,7 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
     let rs = RetargetSettings {
         box_width,
         facing: a.orientation == Orientation::Facing,
-        scale: [None, None],
+        scale: [robot.config.retarget.scale; 2],
     };
     let targets = retarget(&h.result.corrected, geo, &rs);
     let times = h.result.corrected[0].times.clone();

@@ -58,6 +58,19 @@ pub struct CollisionConfig {
     pub ignore: Vec<[String; 2]>,
 }
 
+/// How human motion is placed on this robot (optional `[retarget]` table).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RetargetConfig {
+    /// Scale of the human arm motion (default: robot arm length / human arm length).
+    #[serde(default)]
+    pub scale: Option<Real>,
+    /// Offset added to both arms' targets, in the robot's root frame (m): for robots whose
+    /// comfortable workspace is not where a human's hands are relative to the shoulders.
+    #[serde(default)]
+    pub offset: [Real; 3],
+}
+
 /// The TOML arm configuration.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -73,6 +86,9 @@ pub struct RobotConfig {
     /// Collision settings.
     #[serde(default)]
     pub collision: CollisionConfig,
+    /// Retargeting placement.
+    #[serde(default)]
+    pub retarget: RetargetConfig,
 }
 
 impl RobotConfig {
