@@ -26,6 +26,15 @@ enum Orientation {
     Free,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Timing {
+    /// Follow the path, then slow time uniformly until every joint is within its velocity limit.
+    Path,
+    /// Keep the demonstration's time stamps; the velocity limits bound each step (the robot
+    /// lags where the human was faster).
+    Demo,
+}
+
 #[derive(Debug, clap::Args)]
 pub(crate) struct RetargetArgs {
     #[command(flatten)]
@@ -44,6 +53,9 @@ pub(crate) struct RetargetArgs {
     /// targets by about weight × |q − q_rest|: at 1e-3 that is ~5 mm here, at 1e-5 0.1 mm.
     #[arg(long, default_value_t = 1e-5)]
     posture_weight: f64,
+    /// Timing of the trajectory (`path` is experimental: on the Panda pair it lets the IK jump).
+    #[arg(long, value_enum, default_value = "demo")]
+    timing: Timing,
     /// QP iterations per time step at most.
     #[arg(long, default_value_t = 10)]
     iterations: usize,
@@ -132,7 +144,9 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
         };
         let poses = [target_pose(&t[0]), target_pose(&t[1])];
         let budget = if k == 0 { 200 } else { a.iterations };
-        let step_settings = if k == 0 {
+        // Following the path first (velocity bounds lifted) and slowing time afterwards keeps a
+        // fast human gesture on its path; `--timing demo` keeps the demonstration's clock.
+        let step_settings = if k == 0 || a.timing == Timing::Path {
             StepSettings { dt: 1e3, ..settings }
         } else {
             settings
