@@ -5,11 +5,9 @@ mod common;
 
 use serde_json::Value;
 
-#[test]
-fn retarget_onto_the_panda_pair_with_its_placement() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("rt");
-    let robot = common::root().join("robots/dual_panda.toml");
+/// Runs `bimanual retarget --robot <robot> --out <dir>/rt` and returns the report and the folder.
+fn retarget(robot: &std::path::Path, dir: &std::path::Path) -> (Value, std::path::PathBuf) {
+    let out = dir.join("rt");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
         .args([
             "retarget",
@@ -21,7 +19,14 @@ fn retarget_onto_the_panda_pair_with_its_placement() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    (report, out)
+}
+
+#[test]
+fn retarget_onto_the_panda_pair_with_its_placement() {
+    let dir = tempfile::tempdir().unwrap();
+    let (report, _out) = retarget(&common::root().join("robots/dual_panda.toml"), dir.path());
     let r = &report["robot"];
     for key in [
         "solver_failures",
@@ -43,20 +48,7 @@ fn retarget_onto_the_panda_pair_with_its_placement() {
 #[test]
 fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("rt");
-    let robot = common::root().join("robots/dual_anthro.toml");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args([
-            "retarget",
-            "--robot",
-            robot.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let (report, out) = retarget(&common::root().join("robots/dual_anthro.toml"), dir.path());
     let r = &report["robot"];
     assert_eq!(r["steps"], 100);
     assert_eq!(r["solver_failures"], 0);
@@ -116,19 +108,7 @@ fn retarget_onto_the_real_yumi_urdf() {
          rest = {{ yumi_joint_1_r = 1.0, yumi_joint_2_r = -1.2, yumi_joint_7_r = -0.8, yumi_joint_3_r = 0.3, yumi_joint_4_r = -0.5, yumi_joint_5_r = 0.5 }}\n"
     );
     let (dir, cfg) = common::temp_file("yumi.toml", &toml);
-    let out = dir.path().join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args([
-            "retarget",
-            "--robot",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let (report, _out) = retarget(&cfg, dir.path());
     let r = &report["robot"];
     assert_eq!(r["solver_failures"], 0);
     assert_eq!(r["joint_limit_violations"], 0);
