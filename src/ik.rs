@@ -365,14 +365,7 @@ pub fn dual_arm_step(
         (DMatrix::zeros(0, n), DVector::zeros(0))
     };
     let (mut lo, mut hi) = (DVector::zeros(n), DVector::zeros(n));
-    let joints: Vec<&crate::robot::ChainJoint> = robot
-        .left
-        .chain
-        .joints()
-        .iter()
-        .chain(robot.right.chain.joints())
-        .collect();
-    for (i, jd) in joints.iter().enumerate() {
+    for (i, jd) in robot.joints().enumerate() {
         let vmax = jd.limits.velocity.map_or(Real::INFINITY, |v| v * s.dt);
         let (l, u) = (
             jd.limits.lower.map_or(Real::NEG_INFINITY, |l| l - q[i]),

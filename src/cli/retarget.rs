@@ -218,13 +218,7 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
         .collect();
     let mut traj = JointTrajectory::from_positions(names, times.clone(), positions)
         .map_err(|e| CliError::Usage(e.to_string()))?;
-    let joints: Vec<_> = robot
-        .left
-        .chain
-        .joints()
-        .iter()
-        .chain(robot.right.chain.joints())
-        .collect();
+    let joints: Vec<_> = robot.joints().collect();
     let vlim: Vec<Option<Real>> = joints.iter().map(|j| j.limits.velocity).collect();
     let time_scale = traj.scale_to_velocity_limits(&vlim);
     let velocity_violations = traj.velocity_violations(&vlim).len();

@@ -276,6 +276,12 @@ impl DualArm {
         }
     }
 
+    /// The joints of both arms, left then right, in chain order: the column order of the
+    /// IK's variables and of the trajectories.
+    pub fn joints(&self) -> impl Iterator<Item = &crate::robot::ChainJoint> {
+        self.left.chain.joints().iter().chain(self.right.chain.joints())
+    }
+
     /// The value at which joint `j` of the model is held when it is on neither arm (and the
     /// rest value of arm joints).
     pub fn held_value(&self, j: usize) -> Real {
