@@ -186,6 +186,24 @@ pub struct Path2 {
 }
 
 impl Path2 {
+    /// The referring path recorded by a constrained rollout, with its time stamps shifted by
+    /// `t_offset`.
+    pub fn reference_of(out: &crate::blf::ConstrainedTrajectory, t_offset: Real) -> Self {
+        Self {
+            t: out.trajectory.times.iter().map(|t| t + t_offset).collect(),
+            xy: (0..out.trajectory.len())
+                .map(|k| [out.reference[2 * k], out.reference[2 * k + 1]])
+                .collect(),
+        }
+    }
+
+    /// Distance from the last point to [`GOAL`].
+    pub fn goal_error(&self) -> Real {
+        self.xy.last().map_or(Real::INFINITY, |p| {
+            ((p[0] - GOAL[0]).powi(2) + (p[1] - GOAL[1]).powi(2)).sqrt()
+        })
+    }
+
     /// From a `n × 2` trajectory.
     pub fn from_trajectory(tr: &crate::dmp::Trajectory) -> Self {
         Self {

@@ -221,13 +221,7 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     let (plain_min, _) = min_distance(&plain, &obstacles);
     let (violations, max_dev) =
         count_violations(&constrained, &out.reference, &out.constrained, MOVING_MARGIN);
-    let last = constrained.xy[constrained.xy.len() - 1];
-    let reference_path = Path2 {
-        t: out.trajectory.times.clone(),
-        xy: (0..out.trajectory.len())
-            .map(|k| [out.reference[2 * k], out.reference[2 * k + 1]])
-            .collect(),
-    };
+    let reference_path = Path2::reference_of(&out, 0.0);
     let snapshots = [0.0, 0.5, 1.0]
         .iter()
         .map(|f| {
@@ -243,7 +237,7 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             max_deviation: max_dev,
             min_obstacle_distance: min_d,
             nearest_obstacle: nearest,
-            goal_error: ((last[0] - GOAL[0]).powi(2) + (last[1] - GOAL[1]).powi(2)).sqrt(),
+            goal_error: constrained.goal_error(),
             samples: constrained.xy.len(),
             constrained_samples: out.constrained.iter().filter(|c| **c).count(),
             violations,

@@ -238,15 +238,9 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     let (plain_min, _) = min_distance(&plain, &all);
     let sub2 = Path2::from_trajectory(&out.trajectory);
     let (violations, max_dev) = count_violations(&sub2, &out.reference, &out.constrained, STATIC_MARGIN);
-    let last = constrained.xy[constrained.xy.len() - 1];
     let mut active = vec![false; plain1.len() - 1];
     active.extend(out.constrained.iter().copied());
-    let reference_path = Path2 {
-        t: out.trajectory.times.iter().map(|t| t + t_off).collect(),
-        xy: (0..out.trajectory.len())
-            .map(|k| [out.reference[2 * k], out.reference[2 * k + 1]])
-            .collect(),
-    };
+    let reference_path = Path2::reference_of(&out, t_off);
     let shift = |mut p: Path2| {
         p.t.iter_mut().for_each(|t| *t += t_off);
         p
@@ -259,7 +253,7 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             max_deviation: max_dev,
             min_obstacle_distance: min_d,
             nearest_obstacle: nearest,
-            goal_error: ((last[0] - GOAL[0]).powi(2) + (last[1] - GOAL[1]).powi(2)).sqrt(),
+            goal_error: constrained.goal_error(),
             samples: constrained.xy.len(),
             constrained_samples: out.constrained.iter().filter(|c| **c).count(),
             violations,

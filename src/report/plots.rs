@@ -112,6 +112,17 @@ fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Result<(), String> {
         .map_err(err)
 }
 
+fn constraint_points(chart: &mut Chart<'_, '_>, run: &ObstacleRun, colour: RGBColor) -> Result<(), String> {
+    chart
+        .draw_series(
+            run.constraint_points
+                .iter()
+                .map(|p| Circle::new((p[0], p[1]), 3, colour.filled())),
+        )
+        .map_err(err)?;
+    Ok(())
+}
+
 fn sub(p: &Path2, keep: impl Fn(usize) -> bool) -> Path2 {
     let idx: Vec<usize> = (0..p.xy.len()).filter(|&k| keep(k)).collect();
     Path2 {
@@ -164,12 +175,7 @@ pub fn plot_static(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
         draw_obstacles(&mut c, run)?;
         line(&mut c, &run.plain, red, 1, "plain DMP")?;
         line(&mut c, &run.reference, BLACK, 2, "referring path")?;
-        c.draw_series(
-            run.constraint_points
-                .iter()
-                .map(|p| Circle::new((p[0], p[1]), 3, blue.filled())),
-        )
-        .map_err(err)?;
+        constraint_points(&mut c, run, blue)?;
         legend(&mut c)?;
         // (c)
         let mut c = map_chart(&panels[2], "(c) referring path by extended DMPs")?;
@@ -177,12 +183,7 @@ pub fn plot_static(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
         if let Some(e) = &run.extended {
             line(&mut c, e, blue, 2, "extended DMPs")?;
         }
-        c.draw_series(
-            run.constraint_points
-                .iter()
-                .map(|p| Circle::new((p[0], p[1]), 3, blue.filled())),
-        )
-        .map_err(err)?;
+        constraint_points(&mut c, run, blue)?;
         legend(&mut c)?;
         // (d)
         let mut c = map_chart(&panels[3], "(d) constrained DMP, margin h = 0.5 cm")?;
