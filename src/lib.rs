@@ -17,6 +17,8 @@ pub type Point3 = nalgebra::Point3<Real>;
 pub type Matrix3 = nalgebra::Matrix3<Real>;
 /// 6 × n matrix (Jacobians).
 pub type Matrix6xX = nalgebra::Matrix6xX<Real>;
+/// 3 × n matrix (point Jacobians).
+pub type Matrix3xX = nalgebra::Matrix3xX<Real>;
 /// Rigid transform.
 pub type Isometry3 = nalgebra::Isometry3<Real>;
 /// Unit quaternion.

@@ -16,6 +16,7 @@
 use serde::Serialize;
 
 use crate::dmp::Trajectory;
+use crate::robot::{DualArm, RobotError, Side};
 use crate::{Isometry3, Matrix3, Real, UnitQuaternion, Vector3};
 
 /// Where the robot's arms are and how long they are, in its world (root) frame.
@@ -25,10 +26,46 @@ pub struct RobotArmGeometry {
     pub shoulder: Vector3,
     /// Shoulder-to-elbow plus elbow-to-tip length at rest (m).
     pub length: Real,
+    /// Shoulder-to-elbow length (m).
+    pub upper_length: Real,
     /// The tip's rest orientation.
     pub rest_rotation: UnitQuaternion,
     /// The tool axis in the tip frame (the palm normal for carrying).
     pub tool_axis: Vector3,
+}
+
+impl RobotArmGeometry {
+    /// The geometry of one arm of `robot`: its shoulder link ([`DualArm::shoulder_link`]) plus
+    /// the TOML's `[retarget] offset`, the length shoulder → elbow link → tip at the rest
+    /// posture, the tip's rest orientation and the TOML's tool axis (default z).
+    ///
+    /// # Errors
+    /// Unknown shoulder or elbow links.
+    pub fn of(robot: &DualArm, side: Side) -> Result<Self, RobotError> {
+        let model = &robot.model;
+        let arm = robot.arm(side);
+        let link_pos = |name: &str| -> Result<Vector3, RobotError> {
+            let l = model.link(name)?;
+            Ok(model
+                .pose_between(model.root, l, |j| robot.held_value(j))?
+                .translation
+                .vector)
+        };
+        let shoulder = link_pos(robot.shoulder_link(side))?;
+        let elbow = link_pos(robot.elbow_link(side))?;
+        let mut st = arm.chain.state();
+        arm.chain.forward(&arm.rest, &mut st)?;
+        let tip = st.tip_position();
+        let axis = arm.config.tool_axis.unwrap_or([0.0, 0.0, 1.0]);
+        let o = robot.config.retarget.offset;
+        Ok(Self {
+            shoulder: shoulder + Vector3::new(o[0], o[1], o[2]),
+            length: (elbow - shoulder).norm() + (tip - elbow).norm(),
+            upper_length: (elbow - shoulder).norm(),
+            rest_rotation: st.tip_pose().rotation,
+            tool_axis: Vector3::new(axis[0], axis[1], axis[2]).normalize(),
+        })
+    }
 }
 
 /// Targets for one arm at one sample.
@@ -49,8 +86,10 @@ pub struct RetargetSettings {
     pub box_width: Option<Real>,
     /// Track the palms-facing orientation (else position only).
     pub facing: bool,
-    /// Scale per arm (left, right); `None` = robot arm length / human arm length.
+    /// Scale per arm (left, right); `None` = `reach` × robot arm length / human arm length.
     pub scale: [Option<Real>; 2],
+    /// Fraction of the robot arm's length a straight human arm maps to (automatic scale).
+    pub reach: Real,
 }
 
 /// The body frame of one sample: rotation (columns x, y, z in camera coordinates) and origin.
@@ -99,9 +138,13 @@ pub fn retarget(
                     v3(joints[3 * arm + 2].position(k)),
                 );
                 let human = (el - sh).norm() + (wr - el).norm();
-                let scale = s.scale[arm].unwrap_or(robot[arm].length / human.max(1e-9));
+                let scale = s.scale[arm].unwrap_or(s.reach * robot[arm].length / human.max(1e-9));
                 let to_body = rot.transpose();
-                elbows[arm] = robot[arm].shoulder + to_body * (el - sh) * scale;
+                // The elbow target keeps the human upper arm's direction at the robot's
+                // upper-arm length (robot and human proportions differ, so scaling the elbow
+                // like the wrist would ask for an elbow the robot cannot have).
+                let upper = (el - sh).try_normalize(1e-9).unwrap_or_else(|| -Vector3::y());
+                elbows[arm] = robot[arm].shoulder + to_body * upper * robot[arm].upper_length;
                 tips[arm] = robot[arm].shoulder + to_body * (wr - sh) * scale;
             }
             if let Some(d) = s.box_width {
@@ -175,6 +218,7 @@ mod tests {
         let geom = |y: Real| RobotArmGeometry {
             shoulder: Vector3::new(0.0, y, 1.0),
             length: 1.0,
+            upper_length: 0.44,
             rest_rotation: UnitQuaternion::identity(),
             tool_axis: Vector3::z(),
         };
@@ -182,6 +226,7 @@ mod tests {
             box_width: Some(0.33),
             facing: true,
             scale: [None, None],
+            reach: 1.0,
         };
         let t = retarget(&joints, [geom(0.25), geom(-0.25)], &settings)[0].unwrap();
         // Scale 1.0/0.5 = 2: each hand 1.0 m forward of its robot shoulder, then pulled to the

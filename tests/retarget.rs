@@ -5,8 +5,9 @@ mod common;
 
 use serde_json::Value;
 
-/// Runs `bimanual retarget --robot <robot> --out <dir>/rt` and returns the report and the folder.
-fn retarget(robot: &std::path::Path, dir: &std::path::Path) -> (Value, std::path::PathBuf) {
+/// Runs `bimanual retarget --robot <robot> --out <dir>/rt <extra...>` and returns the report
+/// and the folder.
+fn retarget(robot: &std::path::Path, dir: &std::path::Path, extra: &[&str]) -> (Value, std::path::PathBuf) {
     let out = dir.join("rt");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
         .args([
@@ -16,6 +17,7 @@ fn retarget(robot: &std::path::Path, dir: &std::path::Path) -> (Value, std::path
             "--out",
             out.to_str().unwrap(),
         ])
+        .args(extra)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -23,11 +25,8 @@ fn retarget(robot: &std::path::Path, dir: &std::path::Path) -> (Value, std::path
     (report, out)
 }
 
-#[test]
-fn retarget_onto_the_panda_pair_with_its_placement() {
-    let dir = tempfile::tempdir().unwrap();
-    let (report, _out) = retarget(&common::root().join("robots/dual_panda.toml"), dir.path());
-    let r = &report["robot"];
+/// Issue 5's figures: no failure, no limit violated, nothing out of reach, tip RMS ≤ 2 mm.
+fn assert_tracked(r: &Value) {
     for key in [
         "solver_failures",
         "joint_limit_violations",
@@ -37,18 +36,25 @@ fn retarget_onto_the_panda_pair_with_its_placement() {
         assert_eq!(r[key], 0, "{key}");
     }
     for side in ["left", "right"] {
-        assert!(
-            r["ee_position_error"][side]["rms"].as_f64().unwrap() <= 2e-3,
-            "{side}"
-        );
+        let rms = r["ee_position_error"][side]["rms"].as_f64().unwrap();
+        assert!(rms <= 2e-3, "{side} rms {rms}");
     }
-    assert!(r["min_arm_distance"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn retarget_onto_the_panda_pair_with_its_placement() {
+    let dir = tempfile::tempdir().unwrap();
+    let (report, _out) = retarget(&common::root().join("robots/dual_panda.toml"), dir.path(), &[]);
+    let r = &report["robot"];
+    assert_tracked(r);
+    // The arm–arm constraint holds the safety distance (2 cm by default).
+    assert!(r["min_arm_distance"].as_f64().unwrap() >= 0.02 - 2e-4);
 }
 
 #[test]
 fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
     let dir = tempfile::tempdir().unwrap();
-    let (report, out) = retarget(&common::root().join("robots/dual_anthro.toml"), dir.path());
+    let (report, out) = retarget(&common::root().join("robots/dual_anthro.toml"), dir.path(), &[]);
     let r = &report["robot"];
     assert_eq!(r["steps"], 100);
     assert_eq!(r["solver_failures"], 0);
@@ -108,22 +114,47 @@ fn retarget_onto_the_real_yumi_urdf() {
          rest = {{ yumi_joint_1_r = 1.0, yumi_joint_2_r = -1.2, yumi_joint_7_r = -0.8, yumi_joint_3_r = 0.3, yumi_joint_4_r = -0.5, yumi_joint_5_r = 0.5 }}\n"
     );
     let (dir, cfg) = common::temp_file("yumi.toml", &toml);
-    let (report, _out) = retarget(&cfg, dir.path());
+    let (report, _out) = retarget(&cfg, dir.path(), &[]);
     let r = &report["robot"];
-    assert_eq!(r["solver_failures"], 0);
-    assert_eq!(r["joint_limit_violations"], 0);
-    assert_eq!(r["velocity_limit_violations"], 0);
-    assert_eq!(r["unreachable_steps"], 0);
-    // Issue 5's bound on tip tracking: RMS ≤ 2 mm.
-    for side in ["left", "right"] {
-        assert!(
-            r["ee_position_error"][side]["rms"].as_f64().unwrap() <= 2e-3,
-            "{side}"
-        );
-    }
+    assert_tracked(r);
     let (lo, hi) = (
         r["ee_distance"]["min"].as_f64().unwrap(),
         r["ee_distance"]["max"].as_f64().unwrap(),
     );
     assert!(lo > 0.32 && hi < 0.34, "[{lo}, {hi}]");
+}
+
+#[test]
+fn retarget_real_msrc12_recordings_without_a_box() {
+    // "Start system / lift outstretched arms" by two participants: hands from the hips to
+    // overhead and 1.4 m apart — near full reach. p22 is faster than the anthropomorphic arm's
+    // velocity limits allow, so `--timing auto` slows its clock (reported as `slowdown`).
+    for (file, robot) in [
+        ("P1_1_1_p19.csv", "dual_anthro.toml"),
+        ("P1_1_1_p22.csv", "dual_anthro.toml"),
+        ("P1_1_1_p19.csv", "dual_panda.toml"),
+    ] {
+        let Some(demo) = common::shared_data(&format!("kinect/msrc12_kinect1/{file}")) else {
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let (report, _out) = retarget(
+            &common::root().join("robots").join(robot),
+            dir.path(),
+            &[
+                "--demos",
+                demo.to_str().unwrap(),
+                "--box-width",
+                "none",
+                "--links",
+                "auto",
+            ],
+        );
+        let r = &report["robot"];
+        assert_tracked(r);
+        assert!(r["ee_distance"].is_null(), "{file} {robot}");
+        assert_eq!(r["orientation"], "free");
+        assert_eq!(r["lagging_steps"], 0, "{file} {robot}");
+        assert!(r["slowdown"].as_f64().unwrap() <= 4.0);
+    }
 }

@@ -261,3 +261,51 @@ fn real_dual_arm_urdfs_load_as_dual_arms() {
         assert!(report.warnings.iter().any(|w| w.contains("no collision shapes")));
     }
 }
+
+#[test]
+fn point_jacobians_match_finite_differences_on_every_segment() {
+    // A point fixed in the child frame of each segment (the elbow, a collision witness...):
+    // its world position moved by central differences of each joint, step 1e-6, against
+    // `point_jacobian`. Truncation O(h²) ≈ 1e-12 and rounding ≈ 1e-16/h = 1e-10: 1e-8.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    for name in ["dual_panda.toml", "dual_anthro.toml"] {
+        let robot = robot(name);
+        for side in Side::BOTH {
+            let chain = &robot.arm(side).chain;
+            let n = chain.dof();
+            let local = Vector3::new(0.03, -0.02, 0.05);
+            for _ in 0..20 {
+                let q: Vec<f64> = chain
+                    .joints()
+                    .iter()
+                    .map(|j| random_joint_value(j.kind, j.limits.lower, j.limits.upper, &mut rng))
+                    .collect();
+                let mut st = chain.state();
+                chain.forward(&q, &mut st).unwrap();
+                let segments = chain.segment_links().len();
+                for seg in 0..segments {
+                    let p = st.segment_point(seg, &local);
+                    let mut jac = bimanual::Matrix3xX::zeros(n);
+                    chain.point_jacobian(&st, Some(seg), &p, &mut jac);
+                    for c in 0..n {
+                        let h = 1e-6;
+                        let at = |d: f64| {
+                            let mut qq = q.clone();
+                            qq[c] += d;
+                            let mut s = chain.state();
+                            chain.forward(&qq, &mut s).unwrap();
+                            s.segment_point(seg, &local)
+                        };
+                        let fd = (at(h) - at(-h)) / (2.0 * h);
+                        let err = (fd - jac.column(c)).amax();
+                        assert!(err < 1e-8, "{name} {side:?} segment {seg} joint {c}: {err}");
+                    }
+                }
+                // On the base: no joint moves it.
+                let mut jac = bimanual::Matrix3xX::zeros(n);
+                chain.point_jacobian(&st, None, &local, &mut jac);
+                assert_eq!(jac.amax(), 0.0);
+            }
+        }
+    }
+}

@@ -93,6 +93,7 @@ pub(crate) fn run(a: BenchArgs) -> Result<ExitCode, CliError> {
 
     ik_figures(&robot, &mut figures)?;
     dmp_figures(&mut figures)?;
+    retarget_figure(&mut figures)?;
 
     let mut out = std::io::stdout().lock();
     if a.json {
@@ -202,7 +203,7 @@ fn dmp_figures(figures: &mut Map<String, Value>) -> Result<(), CliError> {
 /// position and velocity limits, dt = 0.005; with and without the tips' relative position held
 /// as an equality.
 fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), CliError> {
-    use bimanual::ik::{dual_arm_step, StepSettings};
+    use bimanual::ik::{DualArmProblem, StepInput, StepSettings, StepSolver};
     let nl = robot.left.chain.dof();
     let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());
     robot.left.chain.forward(&robot.left.rest, &mut sl)?;
@@ -216,7 +217,11 @@ fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), C
             hold_relative: hold,
             ..StepSettings::default()
         };
+        let mut problem = DualArmProblem::new(robot, &settings)?;
+        let (n, m_eq, m_in) = problem.qp.shape();
+        let mut solver = StepSolver::new(n, m_eq, m_in);
         let mut q: Vec<f64> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let mut q0 = q.clone();
         let mut k = 0usize;
         let mut failed = None;
         let t = median_us(100, 20, || {
@@ -235,10 +240,19 @@ fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), C
                 failed = Some(e);
                 return;
             }
-            let q0 = q.clone();
-            let (_, dq) =
-                dual_arm_step(robot, &q0, &q, [&sl, &sr], [&targets[0], &targets[1]], &settings).solve();
-            for (qi, d) in q.iter_mut().zip(dq.iter()) {
+            q0.copy_from_slice(&q);
+            let input = StepInput {
+                q_start: &q0,
+                q: &q,
+                window: None,
+                states: [&sl, &sr],
+                targets: [&targets[0], &targets[1]],
+                elbows: None,
+                pairs: &[],
+            };
+            problem.fill(robot, &input, &settings);
+            solver.solve(&problem.qp);
+            for (qi, d) in q.iter_mut().zip(solver.solution().iter()) {
                 *qi += d;
             }
             black_box(&q);
@@ -248,5 +262,20 @@ fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), C
         }
         figures.insert(name.into(), Value::from(t));
     }
+    Ok(())
+}
+
+/// The default main job (bundled demonstrations, bundled robot) without plots or files, in
+/// milliseconds: median of 5 runs.
+fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), CliError> {
+    let args = super::retarget::RetargetArgs::defaults();
+    let mut times = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        black_box(super::retarget::compute(&args, true)?);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    figures.insert("retarget_ms".into(), Value::from(times[times.len() / 2]));
     Ok(())
 }

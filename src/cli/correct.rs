@@ -97,7 +97,7 @@ impl From<FormatArg> for Format {
 }
 
 /// Reads, prepares and corrects the demonstrations.
-pub(crate) fn human_side(a: &HumanArgs) -> Result<Human, CliError> {
+pub(crate) fn human_side(a: &HumanArgs, quiet: bool) -> Result<Human, CliError> {
     let files = if a.demos.is_empty() {
         bundled_demos()
     } else {
@@ -114,7 +114,9 @@ pub(crate) fn human_side(a: &HumanArgs) -> Result<Human, CliError> {
     let mut recordings = Vec::new();
     for f in &files {
         let r = read_recording(f, a.format.map(Format::from), a.body).map_err(|e| usage(e.to_string()))?;
-        eprintln!("read {} ({:?}, {} frames)", f.display(), r.format, r.len());
+        if !quiet {
+            eprintln!("read {} ({:?}, {} frames)", f.display(), r.format, r.len());
+        }
         recordings.push(r);
     }
     let prep = PrepSettings::default();
@@ -180,11 +182,13 @@ pub(crate) fn human_side(a: &HumanArgs) -> Result<Human, CliError> {
         box_width,
         ..CorrectionSettings::default()
     };
-    eprintln!(
-        "correcting {} demonstrations ({} recordings)...",
-        demos.len(),
-        recordings.len()
-    );
+    if !quiet {
+        eprintln!(
+            "correcting {} demonstrations ({} recordings)...",
+            demos.len(),
+            recordings.len()
+        );
+    }
     let result = correct(&demos, &settings).map_err(|e| usage(e.to_string()))?;
     let raw: [Vec<f64>; 5] =
         LINK_PAIRS.map(|(x, y)| recordings.iter().flat_map(|r| r.distances(x, y)).collect());
@@ -252,7 +256,7 @@ pub(crate) fn print_human(human: &bimanual::correction::HumanReport) {
 }
 
 pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
-    let h = human_side(&a.human)?;
+    let h = human_side(&a.human, false)?;
     write_human(&a.out, &h)?;
     let mut report = h.inputs.clone();
     report["human"] = serde_json::to_value(&h.human).map_err(std::io::Error::other)?;

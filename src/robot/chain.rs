@@ -96,6 +96,11 @@ impl ChainState {
         &self.tip_rot
     }
 
+    /// World position of a point given in the child frame of movable segment `i`.
+    pub fn segment_point(&self, i: usize, local: &Vector3) -> Vector3 {
+        self.frame_pos[i] + self.frame_rot[i] * local
+    }
+
     /// Pose of the child frame of movable segment `i`.
     pub fn segment_pose(&self, i: usize) -> Isometry3 {
         Isometry3::from_parts(
@@ -299,6 +304,33 @@ impl KinematicChain {
             }
         }
         Ok(())
+    }
+
+    /// Linear Jacobian (3 × dof) of a world point rigidly attached to the child frame of segment
+    /// `segment` (`None`: the base, so all zero), from the frames of the last `forward` in
+    /// `state`: column of joint `i ≤ segment` is `a_i × (p − p_i)` (revolute) or `a_i`
+    /// (prismatic). `out` must be 3 × [`Self::dof`]; nothing is allocated.
+    pub fn point_jacobian(
+        &self,
+        state: &ChainState,
+        segment: Option<usize>,
+        point: &Vector3,
+        out: &mut crate::Matrix3xX,
+    ) {
+        out.fill(0.0);
+        let Some(last) = segment else {
+            return;
+        };
+        for (i, s) in self.segments.iter().enumerate().take(last + 1) {
+            let a = state.axes[i];
+            let lin = if s.prismatic {
+                a
+            } else {
+                a.cross(&(point - state.frame_pos[i]))
+            };
+            let mut col = out.column_mut(s.var);
+            col += lin * s.multiplier;
+        }
     }
 
     /// Model link indices of each movable segment's child link.

@@ -71,6 +71,29 @@ pub struct LinkDistance {
     pub point_b: Point3,
 }
 
+/// The closest points of one left-arm body and one right-arm body, with the chain segments that
+/// carry them: what the IK needs to linearise their distance, `d(q + δq) ≈ d + nᵀ(J_r δq_r −
+/// J_l δq_l)` with `J_l`, `J_r` the point Jacobians at the witness points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmPair {
+    /// Signed distance (negative: overlap).
+    pub distance: Real,
+    /// Witness point on the left arm's body (world frame).
+    pub point_left: Point3,
+    /// Witness point on the right arm's body.
+    pub point_right: Point3,
+    /// Unit normal at the left witness point, pointing towards the right body.
+    pub normal: Vector3,
+    /// Left chain segment carrying the body (`None`: the chain's base).
+    pub segment_left: Option<usize>,
+    /// Right chain segment carrying the body.
+    pub segment_right: Option<usize>,
+    /// Model link indices ([`CollisionModel::link_name`]).
+    pub link_left: usize,
+    /// See `link_left`.
+    pub link_right: usize,
+}
+
 /// Collision shapes of a dual-arm robot.
 #[derive(Debug, Clone)]
 pub struct CollisionModel {
@@ -203,8 +226,15 @@ impl CollisionModel {
         }
     }
 
-    fn distance(&self, a: &Body, pa: &Isometry3, b: &Body, pb: &Isometry3) -> Option<LinkDistance> {
-        let mut best: Option<LinkDistance> = None;
+    /// The closest pair of shapes of two placed bodies: distance, witness points and the unit
+    /// normal at the first (pointing from `a` towards `b`). Allocation-free.
+    fn closest(
+        a: &Body,
+        pa: &Isometry3,
+        b: &Body,
+        pb: &Isometry3,
+    ) -> Option<(Real, Point3, Point3, Vector3)> {
+        let mut best: Option<(Real, Point3, Point3, Vector3)> = None;
         for (sa, la) in &a.shapes {
             for (sb, lb) in &b.shapes {
                 let (ga, gb) = (to_pose(&(pa * la)), to_pose(&(pb * lb)));
@@ -213,18 +243,63 @@ impl CollisionModel {
                 else {
                     continue;
                 };
-                if best.as_ref().is_none_or(|d| c.dist < d.distance) {
-                    best = Some(LinkDistance {
-                        distance: c.dist,
-                        link_a: self.link_names[a.link].clone(),
-                        link_b: self.link_names[b.link].clone(),
-                        point_a: from_gvec(c.point1),
-                        point_b: from_gvec(c.point2),
-                    });
+                if best.as_ref().is_none_or(|d| c.dist < d.0) {
+                    let n = c.normal1;
+                    best = Some((
+                        c.dist,
+                        from_gvec(c.point1),
+                        from_gvec(c.point2),
+                        Vector3::new(n.x, n.y, n.z),
+                    ));
                 }
             }
         }
         best
+    }
+
+    fn distance(&self, a: &Body, pa: &Isometry3, b: &Body, pb: &Isometry3) -> Option<LinkDistance> {
+        Self::closest(a, pa, b, pb).map(|(distance, point_a, point_b, _)| LinkDistance {
+            distance,
+            link_a: self.link_names[a.link].clone(),
+            link_b: self.link_names[b.link].clone(),
+            point_a,
+            point_b,
+        })
+    }
+
+    /// Every left-arm/right-arm body pair (ignored pairs excluded) closer than `within`, into
+    /// `out` (cleared first; nothing is allocated once `out` has grown to the number of pairs).
+    /// These are the rows of the IK's linearised arm–arm distance constraint.
+    pub fn arm_pairs(&self, left: &ChainState, right: &ChainState, within: Real, out: &mut Vec<ArmPair>) {
+        out.clear();
+        for a in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Left)) {
+            let pa = self.body_pose(a, left, right);
+            for b in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Right)) {
+                if self.ignore.contains(&pair(a.link, b.link)) {
+                    continue;
+                }
+                let pb = self.body_pose(b, left, right);
+                if let Some((distance, point_left, point_right, normal)) = Self::closest(a, &pa, b, &pb) {
+                    if distance < within {
+                        out.push(ArmPair {
+                            distance,
+                            point_left,
+                            point_right,
+                            normal,
+                            segment_left: a.anchor,
+                            segment_right: b.anchor,
+                            link_left: a.link,
+                            link_right: b.link,
+                        });
+                    }
+                }
+            }
+        }
+    }
+
+    /// A link's name by model index (as in [`ArmPair`]).
+    pub fn link_name(&self, link: usize) -> &str {
+        &self.link_names[link]
     }
 
     /// The minimum distance between any link of the left arm and any link of the right arm

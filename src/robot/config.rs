@@ -69,6 +69,16 @@ pub struct RetargetConfig {
     /// comfortable workspace is not where a human's hands are relative to the shoulders.
     #[serde(default)]
     pub offset: [Real; 3],
+    /// With the automatic scale, the fraction of the robot arm's length that a fully stretched
+    /// human arm maps to (default [`Self::DEFAULT_REACH`]): at 1 a straight human arm asks for
+    /// a straight robot arm, which is singular and, with any orientation task, out of reach.
+    #[serde(default)]
+    pub reach: Option<Real>,
+}
+
+impl RetargetConfig {
+    /// Default of `reach`.
+    pub const DEFAULT_REACH: Real = 0.95;
 }
 
 /// The TOML arm configuration.
@@ -286,5 +296,42 @@ impl DualArm {
     /// rest value of arm joints).
     pub fn held_value(&self, j: usize) -> Real {
         self.held[j]
+    }
+
+    /// The link that plays the arm's shoulder: `shoulder` of its TOML, else the child link of
+    /// its first movable joint (else its base).
+    pub fn shoulder_link(&self, side: Side) -> &str {
+        let arm = self.arm(side);
+        arm.config.shoulder.as_deref().unwrap_or_else(|| {
+            arm.chain
+                .segment_links()
+                .first()
+                .map_or(arm.chain.base_link(), |&l| self.model.links[l].name.as_str())
+        })
+    }
+
+    /// The link that plays the arm's elbow: `elbow` of its TOML, else the child link of its
+    /// middle movable joint.
+    pub fn elbow_link(&self, side: Side) -> &str {
+        let arm = self.arm(side);
+        arm.config.elbow.as_deref().unwrap_or_else(|| {
+            let segs = arm.chain.segment_links();
+            segs.get(segs.len() / 2)
+                .map_or(arm.chain.base_link(), |&l| self.model.links[l].name.as_str())
+        })
+    }
+
+    /// Where link `name` sits on the arm's chain (segment and offset), if it moves with it.
+    ///
+    /// # Errors
+    /// [`RobotError::UnknownLink`] for a name not in the model.
+    pub fn anchor(&self, side: Side, name: &str) -> Result<Option<crate::robot::LinkAnchor>, RobotError> {
+        let link = self.model.link(name)?;
+        Ok(self
+            .arm(side)
+            .chain
+            .anchors(&self.model, |j| self.held_value(j))
+            .into_iter()
+            .find(|a| a.link == link))
     }
 }

@@ -18,7 +18,7 @@ pub use check::{
     check_dual_arm, check_model, jacobian_fd_error, random_joint_value, rotation_vector, ChainReport,
     CheckReport, CheckTolerances, JointReport,
 };
-pub use collision::{to_pose, CollisionModel, LinkDistance, Owner};
+pub use collision::{to_pose, ArmPair, CollisionModel, LinkDistance, Owner};
 pub use config::{Arm, ArmConfig, CollisionConfig, DualArm, RetargetConfig, RobotConfig, Side};
 pub use error::RobotError;
 pub use model::{

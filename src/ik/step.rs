@@ -1,0 +1,473 @@
+//! The dual-arm step QP: what [`DualArmProblem::fill`] writes into a [`StepQp`].
+//!
+//! ```text
+//! H = Σ_t w_t J_tᵀ J_t + (w_posture + λ) I,   g = −Σ_t w_t J_tᵀ e_t − w_posture (q_rest − q)
+//! ```
+//!
+//! over the tasks `t`: tip position and orientation of each arm, the elbows (a low-weight
+//! position task: the arm's posture follows the human's where the tips allow), and optionally
+//! the relative tip position as a cost. Constraints:
+//! - equalities: the relative position of the tips (and, when asked, their relative
+//!   orientation) held to the targets' — the box between the hands;
+//! - inequalities: for each close pair of left/right arm bodies, the distance linearised at its
+//!   witness points, `d + nᵀ(J_r δq_r − J_l δq_l) ≥ d_safe` (see
+//!   [`StepSettings::restore_distance`] for pairs already closer than `d_safe`);
+//! - bounds: `q + δq` within the position limits, and the motion since the start of the time
+//!   step within a window (by default `±v_max dt`).
+
+use crate::robot::{ArmPair, ChainState, DualArm, RobotError, Side};
+use crate::{Isometry3, Matrix3xX, Real, Vector3};
+
+use super::StepQp;
+
+/// Weights and limits of the dual-arm step.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StepSettings {
+    /// Time step (s): the velocity limits bound the motion per step by `v_max dt`.
+    pub dt: Real,
+    /// Weight of the tip position errors.
+    pub position_weight: Real,
+    /// Weight of the tip orientation errors (0: position only).
+    pub orientation_weight: Real,
+    /// Weight of the posture task (towards the rest posture).
+    pub posture_weight: Real,
+    /// Weight of the elbow position task (0: none; needs elbow targets).
+    pub elbow_weight: Real,
+    /// Damping `λ`.
+    pub damping: Real,
+    /// Hold the tips' relative position as an equality.
+    pub hold_relative: bool,
+    /// With `hold_relative`, hold their relative orientation too.
+    pub hold_relative_orientation: bool,
+    /// Weight of the relative position as a cost term (used instead of the equality when that
+    /// makes a step infeasible under its bounds); 0 for none.
+    pub relative_weight: Real,
+    /// Arm–arm distance kept by the linearised constraint (m).
+    pub safety_distance: Real,
+    /// Body pairs closer than this get a constraint row (m).
+    pub influence_distance: Real,
+    /// At most this many pairs (the closest) get a row; 0 for no arm–arm constraint.
+    pub max_pairs: usize,
+    /// Rows of pairs closer than the safety distance push them back out (`d + Δd ≥ d_safe`);
+    /// otherwise they only forbid getting closer (`Δd ≥ 0`), which `δq = 0` always meets.
+    /// Pushing back is what keeps the distance: the linearisation at one witness point misses
+    /// how a rotating face brings its corner closer, and the next iteration corrects that.
+    pub restore_distance: bool,
+}
+
+impl Default for StepSettings {
+    fn default() -> Self {
+        Self {
+            dt: 0.005,
+            position_weight: 1.0,
+            orientation_weight: 0.1,
+            posture_weight: 1e-3,
+            elbow_weight: 0.0,
+            damping: 1e-6,
+            hold_relative: false,
+            hold_relative_orientation: false,
+            relative_weight: 0.0,
+            safety_distance: 0.02,
+            influence_distance: 0.10,
+            max_pairs: 0,
+            restore_distance: true,
+        }
+    }
+}
+
+impl StepSettings {
+    /// Equality rows of the problem these settings make.
+    pub fn equality_rows(&self) -> usize {
+        match (self.hold_relative, self.hold_relative_orientation) {
+            (false, _) => 0,
+            (true, false) => 3,
+            (true, true) => 6,
+        }
+    }
+}
+
+/// What one QP of a time step is built from, besides the robot and the settings.
+#[derive(Debug, Clone, Copy)]
+pub struct StepInput<'a> {
+    /// Joint values at the start of the time step (left then right, chain order).
+    pub q_start: &'a [Real],
+    /// Joint values now (after the iterations so far within the step).
+    pub q: &'a [Real],
+    /// Allowed motion `q_end − q_start` of each joint over the whole time step; `None`:
+    /// `±v_max dt` from the velocity limits.
+    pub window: Option<&'a [(Real, Real)]>,
+    /// Both chains' states at `q` (`forward_with_jacobian`).
+    pub states: [&'a ChainState; 2],
+    /// Tip pose targets (world).
+    pub targets: [&'a Isometry3; 2],
+    /// Elbow position targets (world), for the elbow task.
+    pub elbows: Option<[Vector3; 2]>,
+    /// Close arm–arm body pairs at `q`, closest first (only the first `max_pairs` are used).
+    pub pairs: &'a [ArmPair],
+}
+
+/// A dual-arm step problem with its workspace: fill it, then solve [`Self::qp`] with a
+/// [`super::StepSolver`] of the same shape. Nothing is allocated per step.
+#[derive(Debug, Clone)]
+pub struct DualArmProblem {
+    /// The QP of the last [`Self::fill`].
+    pub qp: StepQp,
+    dofs: [usize; 2],
+    rest: Vec<Real>,
+    /// The elbow link of each arm: chain segment and position in its frame.
+    elbow: [Option<(usize, Vector3)>; 2],
+    jac: [Matrix3xX; 2],
+    point_jac: [Matrix3xX; 2],
+}
+
+/// Adds `w ‖Σ_k s_k J_k δq_k − e‖²` (blocks `J_k` at column offsets `o_k`) to `H` and `g`.
+fn add_task(qp: &mut StepQp, w: Real, blocks: &[(usize, &Matrix3xX, Real)], e: &Vector3) {
+    for &(oa, ja, sa) in blocks {
+        for a in 0..ja.ncols() {
+            let ca = ja.column(a);
+            for &(ob, jb, sb) in blocks {
+                for b in 0..jb.ncols() {
+                    qp.h[(oa + a, ob + b)] += w * sa * sb * ca.dot(&jb.column(b));
+                }
+            }
+            qp.g[oa + a] -= w * sa * ca.dot(e);
+        }
+    }
+}
+
+impl DualArmProblem {
+    /// The problem's shape for `robot` under `settings`.
+    ///
+    /// # Errors
+    /// An elbow link named in the robot's TOML that is not in the model.
+    pub fn new(robot: &DualArm, settings: &StepSettings) -> Result<Self, RobotError> {
+        let dofs = [robot.left.chain.dof(), robot.right.chain.dof()];
+        let n = dofs[0] + dofs[1];
+        let mut elbow = [None, None];
+        for (i, side) in Side::BOTH.into_iter().enumerate() {
+            elbow[i] = robot
+                .anchor(side, robot.elbow_link(side))?
+                .and_then(|a| a.segment.map(|s| (s, a.offset.translation.vector)));
+        }
+        Ok(Self {
+            qp: StepQp::zeros(n, settings.equality_rows(), settings.max_pairs),
+            dofs,
+            rest: robot.left.rest.iter().chain(&robot.right.rest).copied().collect(),
+            elbow,
+            jac: [Matrix3xX::zeros(dofs[0]), Matrix3xX::zeros(dofs[1])],
+            point_jac: [Matrix3xX::zeros(dofs[0]), Matrix3xX::zeros(dofs[1])],
+        })
+    }
+
+    /// The elbow positions at the states (world), when the arms have an elbow link on them.
+    pub fn elbow_positions(&self, states: [&ChainState; 2]) -> [Option<Vector3>; 2] {
+        [0, 1].map(|i| self.elbow[i].map(|(seg, local)| states[i].segment_point(seg, &local)))
+    }
+
+    /// Writes the step QP into [`Self::qp`].
+    ///
+    /// # Panics
+    /// If `settings` give another shape than the one this problem was built for, or the inputs
+    /// have the wrong lengths (programming errors).
+    pub fn fill(&mut self, robot: &DualArm, input: &StepInput<'_>, s: &StepSettings) {
+        let (nl, nr) = (self.dofs[0], self.dofs[1]);
+        let n = nl + nr;
+        assert_eq!(
+            self.qp.shape(),
+            (n, s.equality_rows(), s.max_pairs),
+            "settings changed shape"
+        );
+        assert!(
+            input.q.len() == n && input.q_start.len() == n,
+            "joint vector length"
+        );
+        let offsets = [0, nl];
+        let qp = &mut self.qp;
+        qp.h.fill(0.0);
+        for i in 0..n {
+            qp.h[(i, i)] = s.posture_weight + s.damping;
+            qp.g[i] = -s.posture_weight * (self.rest[i] - input.q[i]);
+        }
+        for arm in 0..2 {
+            let st = input.states[arm];
+            let ep = input.targets[arm].translation.vector - st.tip_position();
+            let r_err =
+                input.targets[arm].rotation.to_rotation_matrix().matrix() * st.tip_rotation().transpose();
+            let eo = crate::robot::rotation_vector(&r_err);
+            for (rows, e, w) in [(0usize, ep, s.position_weight), (3, eo, s.orientation_weight)] {
+                if w == 0.0 {
+                    continue;
+                }
+                self.jac[arm].copy_from(&st.jacobian.fixed_rows::<3>(rows));
+                add_task(qp, w, &[(offsets[arm], &self.jac[arm], 1.0)], &e);
+            }
+            if let (Some(targets), Some((seg, local))) = (input.elbows, self.elbow[arm]) {
+                if s.elbow_weight > 0.0 {
+                    let p = st.segment_point(seg, &local);
+                    robot.arm(Side::BOTH[arm]).chain.point_jacobian(
+                        st,
+                        Some(seg),
+                        &p,
+                        &mut self.point_jac[arm],
+                    );
+                    add_task(
+                        qp,
+                        s.elbow_weight,
+                        &[(offsets[arm], &self.point_jac[arm], 1.0)],
+                        &(targets[arm] - p),
+                    );
+                }
+            }
+        }
+        let [sl, sr] = input.states;
+        let want = input.targets[0].translation.vector - input.targets[1].translation.vector;
+        let e_rel = want - (sl.tip_position() - sr.tip_position());
+        self.jac[0].copy_from(&sl.jacobian.fixed_rows::<3>(0));
+        self.jac[1].copy_from(&sr.jacobian.fixed_rows::<3>(0));
+        if s.relative_weight > 0.0 {
+            // w ‖J_l δq_l − J_r δq_r − e_rel‖².
+            add_task(
+                qp,
+                s.relative_weight,
+                &[(0, &self.jac[0], 1.0), (nl, &self.jac[1], -1.0)],
+                &e_rel,
+            );
+        }
+        if s.hold_relative {
+            // (p_l + J_l δq_l) − (p_r + J_r δq_r) = p_l* − p_r*.
+            for r in 0..3 {
+                for c in 0..nl {
+                    qp.a[(r, c)] = self.jac[0][(r, c)];
+                }
+                for c in 0..nr {
+                    qp.a[(r, nl + c)] = -self.jac[1][(r, c)];
+                }
+                qp.b[r] = e_rel[r];
+            }
+            if s.hold_relative_orientation {
+                // The box is rigid: R_lᵀ R_r is constant. With world angular increments ω,
+                // (R_lᵀR_r)' ≈ (I + [R_lᵀ(ω_r − ω_l)]) R_lᵀR_r, so
+                // J_ω,r δq_r − J_ω,l δq_l = R_l log(M* Mᵀ),  M = R_lᵀR_r.
+                let (rl, rr) = (sl.tip_rotation(), sr.tip_rotation());
+                let (tl, tr) = (
+                    input.targets[0].rotation.to_rotation_matrix(),
+                    input.targets[1].rotation.to_rotation_matrix(),
+                );
+                let m_want = tl.matrix().transpose() * tr.matrix();
+                let m_have = rl.transpose() * rr;
+                let e = rl * crate::robot::rotation_vector(&(m_want * m_have.transpose()));
+                for r in 0..3 {
+                    for c in 0..nl {
+                        qp.a[(3 + r, c)] = -sl.jacobian[(3 + r, c)];
+                    }
+                    for c in 0..nr {
+                        qp.a[(3 + r, nl + c)] = sr.jacobian[(3 + r, c)];
+                    }
+                    qp.b[3 + r] = e[r];
+                }
+            }
+        }
+        // Arm–arm distance rows: nᵀ J_l(p_l) δq_l − nᵀ J_r(p_r) δq_r ≤ max(d − d_safe, 0).
+        qp.c.fill(0.0);
+        qp.d.fill(1.0);
+        for (row, p) in input.pairs.iter().take(s.max_pairs).enumerate() {
+            let pts = [p.point_left.coords, p.point_right.coords];
+            let segs = [p.segment_left, p.segment_right];
+            for arm in 0..2 {
+                robot.arm(Side::BOTH[arm]).chain.point_jacobian(
+                    input.states[arm],
+                    segs[arm],
+                    &pts[arm],
+                    &mut self.point_jac[arm],
+                );
+                let sign = if arm == 0 { 1.0 } else { -1.0 };
+                for c in 0..self.dofs[arm] {
+                    qp.c[(row, offsets[arm] + c)] = sign * p.normal.dot(&self.point_jac[arm].column(c));
+                }
+            }
+            let gap = p.distance - s.safety_distance;
+            qp.d[row] = if s.restore_distance { gap } else { gap.max(0.0) };
+        }
+        for (i, jd) in robot.joints().enumerate() {
+            let (wlo, whi) = match input.window {
+                Some(w) => w[i],
+                None => {
+                    let v = jd.limits.velocity.map_or(Real::INFINITY, |v| v * s.dt);
+                    (-v, v)
+                }
+            };
+            let q = input.q[i];
+            let moved = q - input.q_start[i];
+            let l = jd.limits.lower.map_or(Real::NEG_INFINITY, |l| l - q);
+            let u = jd.limits.upper.map_or(Real::INFINITY, |u| u - q);
+            qp.lo[i] = l.max(wlo - moved).min(0.0);
+            qp.hi[i] = u.min(whi - moved).max(0.0);
+        }
+    }
+}
+
+/// The dual-arm step QP as a new problem (allocates; for one-off use and tests — the tracker
+/// reuses a [`DualArmProblem`]). No elbow task, no arm–arm rows.
+///
+/// # Panics
+/// If an elbow link named in the robot's TOML is not in the model (validated when loading).
+pub fn dual_arm_step(
+    robot: &DualArm,
+    q_start: &[Real],
+    q: &[Real],
+    states: [&ChainState; 2],
+    targets: [&Isometry3; 2],
+    s: &StepSettings,
+) -> StepQp {
+    let s = StepSettings { max_pairs: 0, ..*s };
+    let mut p = DualArmProblem::new(robot, &s).expect("elbow link validated on load");
+    p.fill(
+        robot,
+        &StepInput {
+            q_start,
+            q,
+            window: None,
+            states,
+            targets,
+            elbows: None,
+            pairs: &[],
+        },
+        &s,
+    );
+    p.qp
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ik::{StepSolver, StepStatus};
+    use crate::nalgebra::DVector;
+
+    fn panda() -> DualArm {
+        DualArm::from_config_file(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/dual_panda.toml")).unwrap()
+    }
+
+    #[test]
+    fn steps_converge_on_a_reachable_pose_within_the_limits() {
+        let robot = panda();
+        // Targets: the tips at a nearby posture (rest + 0.2 rad on every joint, inside limits).
+        let goal_q: Vec<Vec<Real>> = Side::BOTH
+            .iter()
+            .map(|&s| {
+                let arm = robot.arm(s);
+                arm.rest
+                    .iter()
+                    .zip(arm.chain.joints())
+                    .map(|(q, j)| (q + 0.2).min(j.limits.upper.unwrap_or(Real::INFINITY) - 0.01))
+                    .collect()
+            })
+            .collect();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        robot.left.chain.forward(&goal_q[0], &mut st[0]).unwrap();
+        robot.right.chain.forward(&goal_q[1], &mut st[1]).unwrap();
+        let targets = [st[0].tip_pose(), st[1].tip_pose()];
+        let mut q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let settings = StepSettings {
+            dt: 0.01,
+            orientation_weight: 1.0,
+            posture_weight: 0.0,
+            ..StepSettings::default()
+        };
+        let mut problem = DualArmProblem::new(&robot, &settings).unwrap();
+        let mut solver = StepSolver::new(14, 0, 0);
+        let mut err = Real::INFINITY;
+        for _ in 0..400 {
+            let (ql, qr) = q.split_at(7);
+            robot.left.chain.forward_with_jacobian(ql, &mut st[0]).unwrap();
+            robot.right.chain.forward_with_jacobian(qr, &mut st[1]).unwrap();
+            err = (targets[0].translation.vector - st[0].tip_position()).norm()
+                + (targets[1].translation.vector - st[1].tip_position()).norm();
+            let q0 = q.clone();
+            let input = StepInput {
+                q_start: &q0,
+                q: &q,
+                window: None,
+                states: [&st[0], &st[1]],
+                targets: [&targets[0], &targets[1]],
+                elbows: None,
+                pairs: &[],
+            };
+            problem.fill(&robot, &input, &settings);
+            let status = solver.solve(&problem.qp);
+            assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
+            for (i, d) in solver.solution().iter().enumerate() {
+                assert!(
+                    *d >= problem.qp.lo[i] - 1e-9 && *d <= problem.qp.hi[i] + 1e-9,
+                    "bounds"
+                );
+                q[i] += d;
+            }
+        }
+        // Velocity limits of ~2.2 rad/s × 0.01 s per step: 400 steps are plenty for 0.2 rad.
+        assert!(err < 1e-6, "tip error {err}");
+        for (i, j) in robot.joints().enumerate() {
+            assert!(q[i] >= j.limits.lower.unwrap() - 1e-9 && q[i] <= j.limits.upper.unwrap() + 1e-9);
+        }
+    }
+
+    #[test]
+    fn the_relative_orientation_rows_are_the_derivative_of_the_box_rotation() {
+        // Finite differences of log(M(q + h δq) M(q)ᵀ) in the left tip's world frame against
+        // the rows A[3..6] δq: they must agree to O(h).
+        let robot = panda();
+        let s = StepSettings {
+            hold_relative: true,
+            hold_relative_orientation: true,
+            ..StepSettings::default()
+        };
+        let mut p = DualArmProblem::new(&robot, &s).unwrap();
+        let q: Vec<Real> = robot
+            .left
+            .rest
+            .iter()
+            .chain(&robot.right.rest)
+            .map(|v| v + 0.1)
+            .collect();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        robot
+            .left
+            .chain
+            .forward_with_jacobian(&q[..7], &mut st[0])
+            .unwrap();
+        robot
+            .right
+            .chain
+            .forward_with_jacobian(&q[7..], &mut st[1])
+            .unwrap();
+        let targets = [st[0].tip_pose(), st[1].tip_pose()];
+        p.fill(
+            &robot,
+            &StepInput {
+                q_start: &q,
+                q: &q,
+                window: None,
+                states: [&st[0], &st[1]],
+                targets: [&targets[0], &targets[1]],
+                elbows: None,
+                pairs: &[],
+            },
+            &s,
+        );
+        // At the targets themselves both right-hand sides vanish.
+        assert!(p.qp.b.amax() < 1e-12);
+        let m = |st: &[ChainState; 2]| st[0].tip_rotation().transpose() * st[1].tip_rotation();
+        let m0 = m(&st);
+        let rl = *st[0].tip_rotation();
+        let dq: Vec<Real> = (0..14).map(|i| 0.3 * ((i as Real) * 0.7).sin()).collect();
+        let h = 1e-6;
+        let q1: Vec<Real> = q.iter().zip(&dq).map(|(a, b)| a + h * b).collect();
+        let mut st1 = [robot.left.chain.state(), robot.right.chain.state()];
+        robot.left.chain.forward(&q1[..7], &mut st1[0]).unwrap();
+        robot.right.chain.forward(&q1[7..], &mut st1[1]).unwrap();
+        let fd = rl * crate::robot::rotation_vector(&(m(&st1) * m0.transpose())) / h;
+        let rows = p.qp.a.rows(3, 3) * DVector::from_column_slice(&dq);
+        // Second-order remainder h‖δq‖² ≈ 1e-6.
+        let gap = (fd - rows).amax();
+        assert!(gap < 1e-5, "{gap}");
+    }
+}

@@ -1,0 +1,121 @@
+//! Tracking whole paths with `ik::track`: the linearised arm–arm distance constraint keeps
+//! the arms apart where unconstrained tracking drives them into each other, and the exported
+//! velocities stay within the limits even where the targets move faster than the robot may.
+
+mod common;
+
+use bimanual::ik::{track, StepSettings, TrackSettings, Tracked};
+use bimanual::retarget::ArmTarget;
+use bimanual::robot::{CollisionModel, DualArm};
+use bimanual::trajectory::JointTrajectory;
+use bimanual::{Real, Vector3};
+
+fn robot(name: &str) -> DualArm {
+    DualArm::from_config_file(common::root().join("robots").join(name)).unwrap()
+}
+
+/// Position targets moving each tip from its rest position by `shift(s)` (s from 0 to 1).
+fn targets(robot: &DualArm, n: usize, shift: impl Fn(Real) -> [Vector3; 2]) -> Vec<Option<[ArmTarget; 2]>> {
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    robot.left.chain.forward(&robot.left.rest, &mut st[0]).unwrap();
+    robot.right.chain.forward(&robot.right.rest, &mut st[1]).unwrap();
+    let rest = [st[0].tip_position(), st[1].tip_position()];
+    (0..n)
+        .map(|k| {
+            let d = shift(k as Real / (n - 1) as Real);
+            Some([0, 1].map(|a| ArmTarget {
+                tip: (rest[a] + d[a]).into(),
+                orientation: None,
+                elbow: [0.0; 3],
+            }))
+        })
+        .collect()
+}
+
+fn min_distance(t: &Tracked) -> Real {
+    t.steps
+        .iter()
+        .filter_map(|s| s.min_arm_distance)
+        .fold(Real::INFINITY, Real::min)
+}
+
+#[test]
+fn the_arm_distance_constraint_keeps_crossing_arms_apart() {
+    let robot = robot("dual_anthro.toml");
+    let shapes = CollisionModel::new(&robot);
+    // Each hand is sent 0.45 m across towards the other side: the forearms would cross.
+    let n = 150;
+    let path = targets(&robot, n, |s| {
+        let y = 0.45 * (std::f64::consts::PI * s).sin().powi(2).min(1.0) * s.min(0.5) * 2.0;
+        [Vector3::new(0.0, -y, 0.0), Vector3::new(0.0, y, 0.0)]
+    });
+    let times: Vec<Real> = (0..n).map(|k| k as Real * 0.02).collect();
+    let run = |max_pairs: usize| {
+        let settings = TrackSettings {
+            step: StepSettings {
+                orientation_weight: 0.0,
+                posture_weight: 1e-5,
+                max_pairs,
+                safety_distance: 0.03,
+                ..StepSettings::default()
+            },
+            ..TrackSettings::default()
+        };
+        track(&robot, Some(&shapes), &path, &times, &settings, |_| {}).unwrap()
+    };
+    let free = run(0);
+    let kept = run(4);
+    // Without the rows the arms collide (parry's signed distance after each step, computed
+    // independently of the linearisation) — so the test can fail.
+    assert!(
+        min_distance(&free) < 0.0,
+        "unconstrained min distance {}",
+        min_distance(&free)
+    );
+    // With them the distance stays at the safety distance: the linearised rows plus the
+    // tracker's check of each increment against parry's distance, which lets it dip by at most
+    // 0.1 mm (its slack); 0.2 mm here.
+    assert!(
+        min_distance(&kept) > 0.03 - 2e-4,
+        "constrained min distance {}",
+        min_distance(&kept)
+    );
+    // The rows did bind: the hands were held back (they end up off their crossed targets).
+    assert!(kept.unreachable(0.01) > 0);
+    assert_eq!(kept.failures().count(), 0);
+}
+
+#[test]
+fn exported_velocities_stay_within_the_limits_when_the_targets_are_too_fast() {
+    let robot = robot("dual_panda.toml");
+    // 0.3 m in 0.2 s and back: far beyond what the joints' velocity limits allow.
+    let n = 41;
+    let path = targets(&robot, n, |s| {
+        let z = 0.3 * (2.0 * std::f64::consts::PI * s).sin();
+        [Vector3::new(0.0, 0.0, z), Vector3::new(0.0, 0.0, z)]
+    });
+    let times: Vec<Real> = (0..n).map(|k| k as Real * 0.01).collect();
+    let settings = TrackSettings {
+        step: StepSettings {
+            orientation_weight: 0.0,
+            ..StepSettings::default()
+        },
+        ..TrackSettings::default()
+    };
+    let t = track(&robot, None, &path, &times, &settings, |_| {}).unwrap();
+    // The bounds bind (else the test says nothing) and the robot lags.
+    assert!(t.steps.iter().filter(|s| s.velocity_limited).count() > 10);
+    assert!(t.lagging(0.01) > 0);
+    // Velocities by three-point differences, ends included, against the URDF limits (the
+    // trajectory module's differences, not the tracker's windows).
+    let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
+    let traj = JointTrajectory::from_positions(names, times, t.positions.clone()).unwrap();
+    let limits: Vec<Option<Real>> = robot.joints().map(|j| j.limits.velocity).collect();
+    // Rounding: positions are sums of increments, 1e-12 relative slack.
+    let slack: Vec<Option<Real>> = limits.iter().map(|l| l.map(|v| v * (1.0 + 1e-9))).collect();
+    assert!(
+        traj.velocity_violations(&slack).is_empty(),
+        "{:?}",
+        traj.velocity_violations(&slack).first()
+    );
+}
