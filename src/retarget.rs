@@ -1,13 +1,14 @@
 //! Retargeting: corrected human arm paths (camera frame) to robot-frame targets for both tips
-//! and elbows (groundwork of the main job; the IK that consumes the targets is still to come).
+//! and elbows, which [`crate::ik::track`] follows.
 //!
 //! Per sample:
 //! 1. a body frame from the skeleton: origin between the shoulders, lateral axis `y` from the
 //!    right shoulder to the left, `z` the camera's vertical made orthogonal to it, `x = y × z`
 //!    (forward, towards the sensor for a subject facing it) — the robot convention (REP-103:
 //!    x forward, y left, z up);
-//! 2. each arm's elbow and wrist relative to its shoulder, in that frame, scaled by the ratio of
-//!    the robot arm's length to the human's (per arm) and placed at the robot arm's shoulder;
+//! 2. each arm's wrist relative to its shoulder, in that frame, scaled by `reach` × the ratio of
+//!    the robot arm's length to the human's (per arm) and placed at the robot arm's shoulder; the
+//!    elbow target keeps the human upper arm's direction at the robot's upper-arm length;
 //! 3. cooperative carrying: the two wrist targets are put back at the object's real width
 //!    along their own axis around their midpoint (the object is not scaled);
 //! 4. orientation (optional): palms facing each other — each tip's tool axis along the line to

@@ -142,6 +142,7 @@ pub(crate) fn compute(a: &RetargetArgs, quiet: bool) -> Result<Run, CliError> {
             posture_weight: a.posture_weight,
             elbow_weight: a.elbow_weight,
             hold_relative: box_width.is_some(),
+            hold_relative_orientation: box_width.is_some() && facing,
             safety_distance: a.safety_distance,
             max_pairs: a.max_pairs,
             ..StepSettings::default()
