@@ -158,3 +158,28 @@ fn retarget_real_msrc12_recordings_without_a_box() {
         assert!(r["slowdown"].as_f64().unwrap() <= 4.0);
     }
 }
+
+#[test]
+fn retarget_at_a_controller_rate() {
+    // `--rate 50`: time stamps every 20 ms (before any slow-down; the bundled demonstrations
+    // need none on this robot), limits still kept.
+    let dir = tempfile::tempdir().unwrap();
+    let (report, out) = retarget(
+        &common::root().join("robots/dual_anthro.toml"),
+        dir.path(),
+        &["--rate", "50"],
+    );
+    let r = &report["robot"];
+    assert_tracked(r);
+    assert_eq!(r["slowdown"], 1.0);
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let times: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(times.len() as u64, r["steps"].as_u64().unwrap());
+    assert!(times.len() > 100, "{}", times.len());
+    // The CSV prints times to full precision: spacing 0.02 to 1e-12.
+    assert!(times.windows(2).all(|w| (w[1] - w[0] - 0.02).abs() < 1e-12));
+}

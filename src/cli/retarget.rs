@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use bimanual::ik::{track, StepSettings, StepStatus, TrackSettings, Tracked};
 use bimanual::report::{plot_robot, write_atomic, write_json, RobotSeries};
-use bimanual::retarget::{retarget, RetargetSettings, RobotArmGeometry};
+use bimanual::retarget::{resample_paths, retarget, RetargetSettings, RobotArmGeometry};
 use bimanual::robot::{CollisionModel, DualArm, RetargetConfig, Side};
 use bimanual::trajectory::JointTrajectory;
 use bimanual::Real;
@@ -67,6 +67,10 @@ pub(crate) struct RetargetArgs {
     /// Closest arm–arm body pairs constrained per QP.
     #[arg(long, default_value_t = 4)]
     max_pairs: usize,
+    /// Sample rate of the trajectory (Hz), e.g. the robot controller's; default: the
+    /// corrected demonstration's.
+    #[arg(long)]
+    rate: Option<f64>,
     /// Timing of the trajectory.
     #[arg(long, value_enum, default_value = "auto")]
     timing: Timing,
@@ -134,8 +138,17 @@ pub(crate) fn compute(a: &RetargetArgs, quiet: bool) -> Result<Run, CliError> {
             .reach
             .unwrap_or(RetargetConfig::DEFAULT_REACH),
     };
-    let targets = retarget(&h.result.corrected, geo, &rs);
-    let times = h.result.corrected[0].times.clone();
+    let resampled;
+    let paths = match a.rate {
+        Some(rate) => {
+            resampled = resample_paths(&h.result.corrected, rate)
+                .map_err(|e| CliError::Usage(format!("--rate: {e}")))?;
+            &resampled
+        }
+        None => &h.result.corrected,
+    };
+    let targets = retarget(paths, geo, &rs);
+    let times = paths[0].times.clone();
     let settings = TrackSettings {
         step: StepSettings {
             orientation_weight: if facing { a.orientation_weight } else { 0.0 },
