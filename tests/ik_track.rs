@@ -119,3 +119,41 @@ fn exported_velocities_stay_within_the_limits_when_the_targets_are_too_fast() {
         traj.velocity_violations(&slack).first()
     );
 }
+
+#[test]
+fn the_bounding_sphere_prefilter_drops_no_close_pair() {
+    // arm_pairs(within) skips pairs whose enclosing spheres are farther apart than `within`;
+    // it must return exactly the pairs of the unfiltered query closer than `within`.
+    use bimanual::robot::{random_joint_value, ArmPair};
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    for name in ["dual_anthro.toml", "dual_panda.toml"] {
+        let robot = robot(name);
+        let shapes = CollisionModel::new(&robot);
+        let (mut all, mut near) = (Vec::<ArmPair>::new(), Vec::<ArmPair>::new());
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        let mut compared = 0;
+        for _ in 0..50 {
+            for (i, arm) in [&robot.left, &robot.right].into_iter().enumerate() {
+                let q: Vec<Real> = arm
+                    .chain
+                    .joints()
+                    .iter()
+                    .map(|j| random_joint_value(j.kind, j.limits.lower, j.limits.upper, &mut rng))
+                    .collect();
+                arm.chain.forward(&q, &mut st[i]).unwrap();
+            }
+            shapes.arm_pairs(&st[0], &st[1], Real::INFINITY, &mut all);
+            shapes.arm_pairs(&st[0], &st[1], 0.15, &mut near);
+            let want: Vec<(usize, usize)> = all
+                .iter()
+                .filter(|p| p.distance < 0.15)
+                .map(|p| (p.link_left, p.link_right))
+                .collect();
+            let got: Vec<(usize, usize)> = near.iter().map(|p| (p.link_left, p.link_right)).collect();
+            assert_eq!(got, want, "{name}");
+            compared += want.len();
+        }
+        assert!(compared > 0, "{name}: no close pair in 50 random postures");
+    }
+}

@@ -54,6 +54,33 @@ struct Body {
     /// same group never move relative to each other and are not checked.
     group: Option<usize>,
     shapes: Vec<(SharedShape, Isometry3)>,
+    /// A sphere enclosing all shapes, in the link frame (centre, radius): a pair whose spheres
+    /// are farther apart than a query's range is skipped without a narrow-phase query.
+    bound: (Vector3, Real),
+}
+
+/// The sphere (link frame) enclosing the bounding spheres of `shapes`: centred at the mean of
+/// their centres, radius reaching the farthest of them.
+fn enclosing_sphere(shapes: &[(SharedShape, Isometry3)]) -> (Vector3, Real) {
+    let spheres: Vec<(Vector3, Real)> = shapes
+        .iter()
+        .map(|(s, at)| {
+            let b = s.compute_local_bounding_sphere();
+            let c = b.center();
+            (at * Point3::new(c.x, c.y, c.z)).coords
+        })
+        .zip(
+            shapes
+                .iter()
+                .map(|(s, _)| s.compute_local_bounding_sphere().radius()),
+        )
+        .collect();
+    let centre = spheres.iter().map(|(c, _)| c).sum::<Vector3>() / spheres.len().max(1) as Real;
+    let radius = spheres
+        .iter()
+        .map(|(c, r)| (c - centre).norm() + r)
+        .fold(0.0, Real::max);
+    (centre, radius)
 }
 
 /// The closest pair between two bodies.
@@ -146,6 +173,7 @@ impl CollisionModel {
                     anchor: a.segment,
                     offset: a.offset,
                     group: rigid_group(model, a.link),
+                    bound: enclosing_sphere(&shapes),
                     shapes,
                 });
             }
@@ -177,6 +205,7 @@ impl CollisionModel {
                     anchor: None,
                     offset: pose,
                     group: rigid_group(model, l),
+                    bound: enclosing_sphere(&shapes),
                     shapes,
                 });
             }
@@ -279,6 +308,12 @@ impl CollisionModel {
                     continue;
                 }
                 let pb = self.body_pose(b, left, right);
+                let gap = (pa * Point3::from(a.bound.0) - pb * Point3::from(b.bound.0)).norm()
+                    - a.bound.1
+                    - b.bound.1;
+                if gap >= within {
+                    continue;
+                }
                 if let Some((distance, point_left, point_right, normal)) = Self::closest(a, &pa, b, &pb) {
                     if distance < within {
                         out.push(ArmPair {
