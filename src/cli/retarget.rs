@@ -222,12 +222,11 @@ pub(crate) fn compute(a: &RetargetArgs, quiet: bool) -> Result<Run, CliError> {
         })
         .sum::<usize>();
     let steps = &tracked.steps;
-    let errors = |arm: usize| -> Vec<Real> { steps.iter().map(|s| s.tip_error[arm]).collect() };
     let stats = |v: &[Real]| {
         json!({"max": v.iter().copied().fold(0.0, Real::max),
                "rms": (v.iter().map(|x| x * x).sum::<Real>() / v.len().max(1) as Real).sqrt()})
     };
-    let dist: Vec<Real> = steps.iter().map(|s| s.tip_distance).collect();
+    let dist = tracked.tip_distances();
     let min_arm = steps
         .iter()
         .filter_map(|s| s.min_arm_distance)
@@ -255,7 +254,7 @@ pub(crate) fn compute(a: &RetargetArgs, quiet: bool) -> Result<Run, CliError> {
             "slowdown": slowdown,
             "lagging_steps": tracked.lagging(settings.unreachable_distance),
             "time_scale": time_scale,
-            "ee_position_error": {"left": stats(&errors(0)), "right": stats(&errors(1))},
+            "ee_position_error": {"left": stats(&tracked.tip_errors(0)), "right": stats(&tracked.tip_errors(1))},
             "ee_distance": box_width.map(|d| json!({"target": d, "tolerance": margin,
                 "min": dist.iter().copied().fold(Real::INFINITY, Real::min),
                 "max": dist.iter().copied().fold(0.0, Real::max)})),
@@ -300,9 +299,7 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
         .joints()
         .map(|j| (j.limits.lower, j.limits.upper))
         .collect();
-    let steps = &r.tracked.steps;
-    let errors = |arm: usize| -> Vec<Real> { steps.iter().map(|s| s.tip_error[arm]).collect() };
-    let dist: Vec<Real> = steps.iter().map(|s| s.tip_distance).collect();
+    let dist = r.tracked.tip_distances();
     let box_band = r
         .human
         .result
@@ -315,7 +312,7 @@ pub(crate) fn run(a: RetargetArgs) -> Result<ExitCode, CliError> {
             names: &traj.joint_names,
             positions: &traj.positions,
             limits: &limits,
-            tip_errors: [&errors(0), &errors(1)],
+            tip_errors: [&r.tracked.tip_errors(0), &r.tracked.tip_errors(1)],
             tip_distance: &dist,
             box_band,
         },

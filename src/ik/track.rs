@@ -105,6 +105,16 @@ impl Tracked {
             .filter(|s| matches!(s.status, StepStatus::Failed(_)))
     }
 
+    /// The tip position error of one arm (0 left, 1 right) at every sample.
+    pub fn tip_errors(&self, arm: usize) -> Vec<Real> {
+        self.steps.iter().map(|s| s.tip_error[arm]).collect()
+    }
+
+    /// The distance between the tips at every sample.
+    pub fn tip_distances(&self) -> Vec<Real> {
+        self.steps.iter().map(|s| s.tip_distance).collect()
+    }
+
     /// Steps where the relative-position equality was relaxed.
     pub fn relaxed(&self) -> usize {
         self.steps.iter().filter(|s| s.relaxed).count()
