@@ -157,3 +157,33 @@ fn the_bounding_sphere_prefilter_drops_no_close_pair() {
         assert!(compared > 0, "{name}: no close pair in 50 random postures");
     }
 }
+
+#[test]
+fn the_approach_to_a_crossed_first_target_does_not_pass_the_arms_through_each_other() {
+    // The first target already asks for crossed hands: the approach (no clock, long
+    // increments) starts with no body pair within range, so the linearised rows are empty at
+    // first; the check of each increment against parry's distance must still stop the arms.
+    let robot = robot("dual_anthro.toml");
+    let shapes = CollisionModel::new(&robot);
+    let n = 20;
+    let path = targets(&robot, n, |_| {
+        [Vector3::new(0.0, -0.45, 0.0), Vector3::new(0.0, 0.45, 0.0)]
+    });
+    let times: Vec<Real> = (0..n).map(|k| k as Real * 0.02).collect();
+    let settings = TrackSettings {
+        step: StepSettings {
+            orientation_weight: 0.0,
+            max_pairs: 4,
+            safety_distance: 0.03,
+            ..StepSettings::default()
+        },
+        ..TrackSettings::default()
+    };
+    let t = track(&robot, Some(&shapes), &path, &times, &settings, |_| {}).unwrap();
+    assert!(
+        min_distance(&t) > 0.03 - 2e-4,
+        "min distance {}",
+        min_distance(&t)
+    );
+    assert!(t.steps[0].backtracked, "the approach must have been held back");
+}

@@ -2,7 +2,7 @@
 //! both arms at once, from the rest posture.
 //!
 //! Sample 0 is approached without velocity bounds (the robot is placed at the first target
-//! before the clock starts). From then on the motion of each joint over a step stays within
+//! before the clock starts), in iterations of at most 0.1 rad per joint. From then on the motion of each joint over a step stays within
 //! `v_max dt`, and — because the exported velocities are the three-point differences of
 //! [`crate::numeric::differentiate`], whose one-sided end formulas weigh two steps as
 //! `(3Δ₁ − Δ₂) / 2dt` — the first, second and last steps get the narrower windows that keep
@@ -27,6 +27,8 @@ use super::{FailReason, StepPath, StepSolver, StepStatus};
 
 /// Slack of the arm–arm distance check after an increment (m).
 const DISTANCE_SLACK: Real = 1e-4;
+/// Largest joint motion per QP iteration while approaching the first target (rad or m).
+const APPROACH_STEP: Real = 0.1;
 /// Halvings of an increment before it is dropped.
 const BACKTRACKS: usize = 8;
 
@@ -237,7 +239,14 @@ pub fn track(
             times[k] - times[k - 1]
         };
         for (i, jd) in joints.iter().enumerate() {
-            let v = jd.limits.velocity.map_or(Real::INFINITY, |v| v * dt);
+            // The approach to the first target has no clock: each of its iterations may move
+            // a joint by APPROACH_STEP at most (a trust region, so that the linearised steps
+            // walk there instead of jumping into the limits).
+            let v = if k == 0 {
+                APPROACH_STEP
+            } else {
+                jd.limits.velocity.map_or(Real::INFINITY, |v| v * dt)
+            };
             let (mut lo, mut hi) = (-v, v);
             if v.is_finite() {
                 let d = last_motion[i];
@@ -271,6 +280,9 @@ pub fn track(
         let mut status = StepStatus::Solved(StepPath::ClosedForm);
         let (mut iterations, mut relaxed, mut backtracked) = (0, false, false);
         for _ in 0..budget {
+            if k == 0 {
+                q_start.copy_from_slice(&q);
+            }
             let (ql, qr) = q.split_at(nl);
             robot.left.chain.forward_with_jacobian(ql, &mut st[0])?;
             robot.right.chain.forward_with_jacobian(qr, &mut st[1])?;
@@ -320,12 +332,13 @@ pub fn track(
             // than the witness point predicts. Check the step against parry's distance and
             // halve it until the arms stay at the safety distance (or no closer than they were).
             let mut alpha = 1.0;
-            if let (Some(shapes), Some(closest)) = (constrained, pairs.first()) {
-                // Down to the safety distance (less a rounding slack); below it, no closer.
-                let floor = if closest.distance >= strict.safety_distance {
-                    strict.safety_distance - DISTANCE_SLACK
-                } else {
-                    closest.distance
+            if let Some(shapes) = constrained {
+                // Down to the safety distance (less a rounding slack); below it, no closer. With
+                // no pair in range now, a long increment (the approach to the first target) may
+                // still carry the arms into each other: it is checked too.
+                let floor = match pairs.first() {
+                    Some(closest) if closest.distance < strict.safety_distance => closest.distance,
+                    _ => strict.safety_distance - DISTANCE_SLACK,
                 };
                 alpha = 0.0;
                 let mut trial = 1.0;
