@@ -67,6 +67,10 @@ fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
     );
     assert!(lo > 0.32 && hi < 0.34, "[{lo}, {hi}]");
     assert!(r["min_arm_distance"].as_f64().unwrap() > 0.0);
+    // The box does not turn in the hands: R_lᵀR_r is held as an equality, met to the QP
+    // iterations' convergence (1e-6 rad, a micro-radian).
+    let turn = r["ee_relative_rotation_error_max"].as_f64().unwrap();
+    assert!(turn < 1e-6, "{turn}");
     for side in ["left", "right"] {
         assert!(
             r["ee_position_error"][side]["rms"].as_f64().unwrap() <= 2e-3,

@@ -258,6 +258,7 @@ pub(crate) fn compute(a: &RetargetArgs, quiet: bool) -> Result<Run, CliError> {
             "ee_distance": box_width.map(|d| json!({"target": d, "tolerance": margin,
                 "min": dist.iter().copied().fold(Real::INFINITY, Real::min),
                 "max": dist.iter().copied().fold(0.0, Real::max)})),
+            "ee_relative_rotation_error_max": facing.then(|| steps.iter().map(|s| s.relative_rotation_error).fold(0.0, Real::max)),
             "min_arm_distance": min_arm,
             "safety_distance": (a.max_pairs > 0 && has_shapes).then_some(a.safety_distance),
             "unreachable_steps": tracked.unreachable(settings.unreachable_distance),

@@ -77,6 +77,9 @@ pub struct StepRecord {
     pub tip_error: [Real; 2],
     /// Distance between the tips after the step, m.
     pub tip_distance: Real,
+    /// Angle between the tips' relative rotation `R_lᵀR_r` and the targets' (rad): how far the
+    /// held box turned in the hands.
+    pub relative_rotation_error: Real,
     /// Minimum arm–arm distance after the step (`None`: no collision shapes).
     pub min_arm_distance: Option<Real>,
     /// Whether some joint ended the step at the edge of its velocity window (the robot moved
@@ -223,6 +226,7 @@ pub fn track(
                 backtracked: false,
                 tip_error: [Real::NAN; 2],
                 tip_distance: Real::NAN,
+                relative_rotation_error: Real::NAN,
                 min_arm_distance: None,
                 velocity_limited: false,
                 micros: 0.0,
@@ -397,6 +401,11 @@ pub fn track(
             backtracked,
             tip_error: [0, 1].map(|a| (poses[a].translation.vector - st[a].tip_position()).norm()),
             tip_distance: (st[0].tip_position() - st[1].tip_position()).norm(),
+            relative_rotation_error: {
+                let want = poses[0].rotation.inverse() * poses[1].rotation;
+                let have = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+                want.angle_to(&have)
+            },
             min_arm_distance,
             velocity_limited,
             micros,
