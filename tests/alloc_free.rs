@@ -94,13 +94,9 @@ fn the_step_loop_allocates_nothing() {
             pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
             q0.copy_from_slice(&q);
             let input = StepInput {
-                q_start: &q0,
-                q: &q,
-                window: None,
-                states: [&st[0], &st[1]],
-                targets: [&targets[0], &targets[1]],
                 elbows: Some(elbows),
                 pairs: &pairs,
+                ..StepInput::tips(&q0, &q, [&st[0], &st[1]], [&targets[0], &targets[1]])
             };
             problem.fill(&robot, &input, &settings);
             if solver.solve(&problem.qp) == StepStatus::Solved(StepPath::ClosedForm) {

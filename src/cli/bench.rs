@@ -241,15 +241,7 @@ fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), C
                 return;
             }
             q0.copy_from_slice(&q);
-            let input = StepInput {
-                q_start: &q0,
-                q: &q,
-                window: None,
-                states: [&sl, &sr],
-                targets: [&targets[0], &targets[1]],
-                elbows: None,
-                pairs: &[],
-            };
+            let input = StepInput::tips(&q0, &q, [&sl, &sr], [&targets[0], &targets[1]]);
             problem.fill(robot, &input, &settings);
             solver.solve(&problem.qp);
             for (qi, d) in q.iter_mut().zip(solver.solution().iter()) {

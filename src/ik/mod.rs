@@ -21,7 +21,7 @@
 pub mod step;
 pub mod track;
 
-pub use step::{dual_arm_step, DualArmProblem, StepInput, StepSettings};
+pub use step::{DualArmProblem, StepInput, StepSettings};
 pub use track::{track, StepRecord, TrackError, TrackSettings, Tracked};
 
 use clarabel::algebra::CscMatrix;

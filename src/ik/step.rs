@@ -106,6 +106,27 @@ pub struct StepInput<'a> {
     pub pairs: &'a [ArmPair],
 }
 
+impl<'a> StepInput<'a> {
+    /// The tip-pose tasks alone: velocity windows from the limits, no elbow targets, no
+    /// arm–arm pairs (set those with struct update syntax).
+    pub fn tips(
+        q_start: &'a [Real],
+        q: &'a [Real],
+        states: [&'a ChainState; 2],
+        targets: [&'a Isometry3; 2],
+    ) -> Self {
+        Self {
+            q_start,
+            q,
+            window: None,
+            states,
+            targets,
+            elbows: None,
+            pairs: &[],
+        }
+    }
+}
+
 /// A dual-arm step problem with its workspace: fill it, then solve [`Self::qp`] with a
 /// [`super::StepSolver`] of the same shape. Nothing is allocated per step.
 #[derive(Debug, Clone)]
@@ -306,37 +327,6 @@ impl DualArmProblem {
     }
 }
 
-/// The dual-arm step QP as a new problem (allocates; for one-off use and tests — the tracker
-/// reuses a [`DualArmProblem`]). No elbow task, no arm–arm rows.
-///
-/// # Panics
-/// If an elbow link named in the robot's TOML is not in the model (validated when loading).
-pub fn dual_arm_step(
-    robot: &DualArm,
-    q_start: &[Real],
-    q: &[Real],
-    states: [&ChainState; 2],
-    targets: [&Isometry3; 2],
-    s: &StepSettings,
-) -> StepQp {
-    let s = StepSettings { max_pairs: 0, ..*s };
-    let mut p = DualArmProblem::new(robot, &s).expect("elbow link validated on load");
-    p.fill(
-        robot,
-        &StepInput {
-            q_start,
-            q,
-            window: None,
-            states,
-            targets,
-            elbows: None,
-            pairs: &[],
-        },
-        &s,
-    );
-    p.qp
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,15 +373,7 @@ mod tests {
             err = (targets[0].translation.vector - st[0].tip_position()).norm()
                 + (targets[1].translation.vector - st[1].tip_position()).norm();
             let q0 = q.clone();
-            let input = StepInput {
-                q_start: &q0,
-                q: &q,
-                window: None,
-                states: [&st[0], &st[1]],
-                targets: [&targets[0], &targets[1]],
-                elbows: None,
-                pairs: &[],
-            };
+            let input = StepInput::tips(&q0, &q, [&st[0], &st[1]], [&targets[0], &targets[1]]);
             problem.fill(&robot, &input, &settings);
             let status = solver.solve(&problem.qp);
             assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
@@ -442,15 +424,7 @@ mod tests {
         let targets = [st[0].tip_pose(), st[1].tip_pose()];
         p.fill(
             &robot,
-            &StepInput {
-                q_start: &q,
-                q: &q,
-                window: None,
-                states: [&st[0], &st[1]],
-                targets: [&targets[0], &targets[1]],
-                elbows: None,
-                pairs: &[],
-            },
+            &StepInput::tips(&q, &q, [&st[0], &st[1]], [&targets[0], &targets[1]]),
             &s,
         );
         // At the targets themselves both right-hand sides vanish.

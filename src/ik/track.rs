@@ -296,13 +296,10 @@ pub fn track(
                 pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
             }
             let input = StepInput {
-                q_start: &q_start,
-                q: &q,
                 window: Some(&window),
-                states: [&st[0], &st[1]],
-                targets: [&poses[0], &poses[1]],
                 elbows,
                 pairs: &pairs,
+                ..StepInput::tips(&q_start, &q, [&st[0], &st[1]], [&poses[0], &poses[1]])
             };
             problem.fill(robot, &input, &step_s);
             status = solver.solve(&problem.qp);

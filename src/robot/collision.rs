@@ -67,13 +67,8 @@ fn enclosing_sphere(shapes: &[(SharedShape, Isometry3)]) -> (Vector3, Real) {
         .map(|(s, at)| {
             let b = s.compute_local_bounding_sphere();
             let c = b.center();
-            (at * Point3::new(c.x, c.y, c.z)).coords
+            ((at * Point3::new(c.x, c.y, c.z)).coords, b.radius())
         })
-        .zip(
-            shapes
-                .iter()
-                .map(|(s, _)| s.compute_local_bounding_sphere().radius()),
-        )
         .collect();
     let centre = spheres.iter().map(|(c, _)| c).sum::<Vector3>() / spheres.len().max(1) as Real;
     let radius = spheres
