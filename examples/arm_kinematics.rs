@@ -1,7 +1,8 @@
 //! Loads the bundled dual Panda, evaluates both arms at their rest posture and checks the
 //! Jacobian against central finite differences and the arm–arm clearance. Asserts its results.
 
-use bimanual::robot::{jacobian_fd_error, CollisionModel, DualArm, RobotError, Side};
+use bimanual::arms::Side;
+use bimanual::robot::{jacobian_fd_error, CollisionModel, DualArm, RobotError};
 
 fn main() -> Result<(), RobotError> {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/robots/dual_panda.toml");

@@ -1,7 +1,9 @@
 #![doc = include_str!("../README.md")]
 
+pub mod arms;
 pub mod numeric;
 pub mod robot;
+pub mod settings;
 
 /// The nalgebra of `k` (0.30), re-exported: it is the math of this crate's public API.
 pub use k::nalgebra;
@@ -34,6 +36,7 @@ pub mod correction;
 pub mod dmp;
 pub mod ik;
 pub mod obstacle;
+pub mod pipeline;
 pub mod report;
 pub mod retarget;
 pub mod skeleton;

@@ -1,5 +1,5 @@
 //! Retargeting: corrected human arm paths (camera frame) to robot-frame targets for both tips
-//! and elbows, which [`crate::ik::track`] follows.
+//! and elbows ([`crate::ik::ArmTarget`]), which [`crate::ik::track`] follows.
 //!
 //! Per sample:
 //! 1. a body frame from the skeleton: origin between the shoulders, lateral axis `y` from the
@@ -14,11 +14,14 @@
 //! 4. orientation (optional): palms facing each other — each tip's tool axis along the line to
 //!    the other tip, turned from the rest orientation by the smallest rotation.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
+use crate::arms::{PerArm, Side, Skeleton};
 use crate::dmp::Trajectory;
-use crate::robot::{DualArm, RobotError, Side};
-use crate::{Isometry3, Matrix3, Real, UnitQuaternion, Vector3};
+use crate::ik::ArmTarget;
+use crate::robot::{DualArm, RobotError};
+use crate::settings::{self, InvalidSetting};
+use crate::{Matrix3, Real, UnitQuaternion, Vector3};
 
 /// Where the robot's arms are and how long they are, in its world (root) frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,9 +39,9 @@ pub struct RobotArmGeometry {
 }
 
 impl RobotArmGeometry {
-    /// The geometry of one arm of `robot`: its shoulder link ([`DualArm::shoulder_link`]) plus
-    /// the TOML's `[retarget] offset`, the length shoulder → elbow link → tip at the rest
-    /// posture, the tip's rest orientation and the TOML's tool axis (default z).
+    /// The geometry of one arm of `robot`: its shoulder link ([`DualArm::shoulder_link`]), the
+    /// length shoulder → elbow link → tip at the rest posture, the tip's rest orientation and
+    /// the TOML's tool axis (default z).
     ///
     /// # Errors
     /// Unknown shoulder or elbow links.
@@ -58,9 +61,8 @@ impl RobotArmGeometry {
         arm.chain.forward(&arm.rest, &mut st)?;
         let tip = st.tip_position();
         let axis = arm.config.tool_axis.unwrap_or([0.0, 0.0, 1.0]);
-        let o = robot.config.retarget.offset;
         Ok(Self {
-            shoulder: shoulder + Vector3::new(o[0], o[1], o[2]),
+            shoulder,
             length: (elbow - shoulder).norm() + (tip - elbow).norm(),
             upper_length: (elbow - shoulder).norm(),
             rest_rotation: st.tip_pose().rotation,
@@ -69,28 +71,67 @@ impl RobotArmGeometry {
     }
 }
 
-/// Targets for one arm at one sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ArmTarget {
-    /// Tip position.
-    pub tip: [Real; 3],
-    /// Tip orientation as a quaternion `[w, x, y, z]`, when orientation is tracked.
-    pub orientation: Option<[Real; 4]>,
-    /// Elbow position (a low-weight task).
-    pub elbow: [Real; 3],
-}
-
 /// Retargeting settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RetargetSettings {
     /// Object width kept between the tips (m); `None` for no object.
     pub box_width: Option<Real>,
     /// Track the palms-facing orientation (else position only).
     pub facing: bool,
-    /// Scale per arm (left, right); `None` = `reach` × robot arm length / human arm length.
-    pub scale: [Option<Real>; 2],
+    /// Scale per arm; `None` = `reach` × robot arm length / human arm length.
+    pub scale: PerArm<Option<Real>>,
     /// Fraction of the robot arm's length a straight human arm maps to (automatic scale).
     pub reach: Real,
+    /// Added to both arms' targets, in the robot's root frame (m).
+    pub offset: [Real; 3],
+}
+
+impl Default for RetargetSettings {
+    fn default() -> Self {
+        Self {
+            box_width: None,
+            facing: false,
+            scale: PerArm::both(None),
+            reach: crate::robot::RetargetConfig::DEFAULT_REACH,
+            offset: [0.0; 3],
+        }
+    }
+}
+
+impl RetargetSettings {
+    /// A box width within (0, 10] m, scales within (0, 100], a reach within [0.05, 1.5], an
+    /// offset within ±100 m per axis.
+    ///
+    /// # Errors
+    /// The first value out of range.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        if let Some(d) = self.box_width {
+            settings::within("box width", d, 1e-3, 10.0, "within [0.001, 10] m")?;
+        }
+        for (side, v) in self.scale.iter() {
+            if let Some(v) = v {
+                settings::within(
+                    &format!("{} scale", side.name()),
+                    *v,
+                    1e-6,
+                    100.0,
+                    "within (0, 100]",
+                )?;
+            }
+        }
+        settings::within("reach", self.reach, 0.05, 1.5, "within [0.05, 1.5]")?;
+        for (axis, v) in ["x", "y", "z"].iter().zip(self.offset) {
+            settings::within(
+                &format!("offset {axis}"),
+                v,
+                -100.0,
+                100.0,
+                "within [-100, 100] m",
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// The body frame of one sample: rotation (columns x, y, z in camera coordinates) and origin.
@@ -117,57 +158,63 @@ fn v3(p: &[Real]) -> Vector3 {
     Vector3::new(p[0], p[1], p[2])
 }
 
-/// Targets for both arms at every sample of the corrected paths (`joints` in the order
-/// shoulder, elbow, wrist of the left arm, then of the right).
+/// Targets for both arms at every sample of the corrected paths.
 ///
 /// Returns `None` for samples where the shoulders coincide (no body frame).
 pub fn retarget(
-    joints: &[Trajectory],
-    robot: [RobotArmGeometry; 2],
+    joints: &Skeleton<Trajectory>,
+    robot: &PerArm<RobotArmGeometry>,
     s: &RetargetSettings,
-) -> Vec<Option<[ArmTarget; 2]>> {
-    let n = joints.iter().map(Trajectory::len).min().unwrap_or(0);
+) -> Vec<Option<PerArm<ArmTarget>>> {
+    let n = joints.points().map(|(_, _, t)| t.len()).min().unwrap_or(0);
+    let offset = Vector3::from(s.offset);
     (0..n)
         .map(|k| {
-            let (rot, _) = body_frame(joints[0].position(k), joints[3].position(k))?;
-            let mut tips = [Vector3::zeros(); 2];
-            let mut elbows = [Vector3::zeros(); 2];
-            for arm in 0..2 {
+            let (rot, _) = body_frame(
+                joints.left.shoulder.position(k),
+                joints.right.shoulder.position(k),
+            )?;
+            let mut tips = PerArm::both(Vector3::zeros());
+            let mut elbows = PerArm::both(Vector3::zeros());
+            for side in Side::BOTH {
+                let (arm, geo) = (&joints[side], &robot[side]);
                 let (sh, el, wr) = (
-                    v3(joints[3 * arm].position(k)),
-                    v3(joints[3 * arm + 1].position(k)),
-                    v3(joints[3 * arm + 2].position(k)),
+                    v3(arm.shoulder.position(k)),
+                    v3(arm.elbow.position(k)),
+                    v3(arm.wrist.position(k)),
                 );
                 let human = (el - sh).norm() + (wr - el).norm();
-                let scale = s.scale[arm].unwrap_or(s.reach * robot[arm].length / human.max(1e-9));
+                let scale = s.scale[side].unwrap_or(s.reach * geo.length / human.max(1e-9));
                 let to_body = rot.transpose();
+                let shoulder = geo.shoulder + offset;
                 // The elbow target keeps the human upper arm's direction at the robot's
                 // upper-arm length (robot and human proportions differ, so scaling the elbow
                 // like the wrist would ask for an elbow the robot cannot have).
                 let upper = (el - sh).try_normalize(1e-9).unwrap_or_else(|| -Vector3::y());
-                elbows[arm] = robot[arm].shoulder + to_body * upper * robot[arm].upper_length;
-                tips[arm] = robot[arm].shoulder + to_body * (wr - sh) * scale;
+                elbows[side] = shoulder + to_body * upper * geo.upper_length;
+                tips[side] = shoulder + to_body * (wr - sh) * scale;
             }
             if let Some(d) = s.box_width {
-                let m = (tips[0] + tips[1]) * 0.5;
-                let u = (tips[0] - tips[1]).try_normalize(1e-9).unwrap_or_else(Vector3::y);
-                tips[0] = m + u * (0.5 * d);
-                tips[1] = m - u * (0.5 * d);
+                let m = (tips.left + tips.right) * 0.5;
+                let u = (tips.left - tips.right)
+                    .try_normalize(1e-9)
+                    .unwrap_or_else(Vector3::y);
+                tips.left = m + u * (0.5 * d);
+                tips.right = m - u * (0.5 * d);
             }
-            let orient = |arm: usize| {
-                s.facing.then(|| {
-                    let other = tips[1 - arm];
-                    let dir = (other - tips[arm]).try_normalize(1e-9).unwrap_or_else(Vector3::y);
-                    let q = facing_rotation(&robot[arm].rest_rotation, &robot[arm].tool_axis, &dir);
-                    [q.w, q.i, q.j, q.k]
-                })
-            };
-            let t = |arm: usize| ArmTarget {
-                tip: tips[arm].into(),
-                orientation: orient(arm),
-                elbow: elbows[arm].into(),
-            };
-            Some([t(0), t(1)])
+            Some(PerArm::from_fn(|side| {
+                let orientation = s.facing.then(|| {
+                    let dir = (tips[side.other()] - tips[side])
+                        .try_normalize(1e-9)
+                        .unwrap_or_else(Vector3::y);
+                    facing_rotation(&robot[side].rest_rotation, &robot[side].tool_axis, &dir)
+                });
+                ArmTarget {
+                    position: tips[side],
+                    orientation,
+                    elbow: elbows[side],
+                }
+            }))
         })
         .collect()
 }
@@ -191,14 +238,21 @@ pub enum ResampleError {
 ///
 /// # Errors
 /// A rate that is not positive and finite, or a path a spline cannot be built on.
-pub fn resample_paths(paths: &[Trajectory], rate: Real) -> Result<Vec<Trajectory>, ResampleError> {
-    use crate::blf::{CubicSpline, SplineEnds};
+pub fn resample_paths(
+    paths: &Skeleton<Trajectory>,
+    rate: Real,
+) -> Result<Skeleton<Trajectory>, ResampleError> {
     if !(rate.is_finite() && rate > 0.0) {
         return Err(ResampleError::Rate(rate));
     }
-    paths
-        .iter()
-        .map(|p| {
+    Skeleton::try_from_points(|side, point| resample_path(&paths[side][point], rate))
+}
+
+/// One path of [`resample_paths`].
+fn resample_path(p: &Trajectory, rate: Real) -> Result<Trajectory, ResampleError> {
+    use crate::blf::{CubicSpline, SplineEnds};
+    {
+        {
             let d = p.dim;
             let n = p.len();
             let ends = if p.velocities.len() == p.positions.len() && n > 0 {
@@ -232,16 +286,8 @@ pub fn resample_paths(paths: &[Trajectory], rate: Real) -> Result<Vec<Trajectory
                 );
             }
             Ok(out)
-        })
-        .collect()
-}
-
-/// A pose from a target's position and orientation (identity rotation when not tracked).
-pub fn target_pose(t: &ArmTarget) -> Isometry3 {
-    let rot = t.orientation.map_or(UnitQuaternion::identity(), |q| {
-        UnitQuaternion::from_quaternion(crate::nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
-    });
-    Isometry3::from_parts(crate::Translation3::new(t.tip[0], t.tip[1], t.tip[2]), rot)
+        }
+    }
 }
 
 #[cfg(test)]
@@ -277,7 +323,10 @@ mod tests {
             times,
             ..Trajectory::default()
         };
-        let out = resample_paths(&[path], 125.0).unwrap().remove(0);
+        let out = resample_paths(&Skeleton::from_points(|_, _| path.clone()), 125.0)
+            .unwrap()
+            .right
+            .wrist;
         // 3 s at 125 Hz: 376 samples, the last at t = 3 exactly.
         assert_eq!(out.len(), 376);
         assert!((out.times[375] - 3.0).abs() < 1e-12);
@@ -287,7 +336,7 @@ mod tests {
                 assert!((out.positions[k * 3 + d] - want[d]).abs() < 1e-12, "t {t} d {d}");
             }
         }
-        assert!(resample_paths(&[], 0.0).is_err());
+        assert!(resample_paths(&Skeleton::default(), 0.0).is_err());
     }
 
     #[test]
@@ -305,14 +354,15 @@ mod tests {
     fn arms_reaching_forward_map_forward_and_the_box_keeps_its_width() {
         // Both arms straight towards the sensor, 0.5 m long, hands 0.4 m apart.
         let (sl, sr) = ([-0.2, 0.5, 2.5], [0.2, 0.5, 2.5]);
-        let joints = [
-            traj(&[sl]),
-            traj(&[[-0.2, 0.5, 2.28]]),
-            traj(&[[-0.2, 0.5, 2.0]]),
-            traj(&[sr]),
-            traj(&[[0.2, 0.5, 2.28]]),
-            traj(&[[0.2, 0.5, 2.0]]),
-        ];
+        let arm = |s: [Real; 3], e: [Real; 3], w: [Real; 3]| crate::arms::ArmPoints {
+            shoulder: traj(&[s]),
+            elbow: traj(&[e]),
+            wrist: traj(&[w]),
+        };
+        let joints = PerArm::new(
+            arm(sl, [-0.2, 0.5, 2.28], [-0.2, 0.5, 2.0]),
+            arm(sr, [0.2, 0.5, 2.28], [0.2, 0.5, 2.0]),
+        );
         let geom = |y: Real| RobotArmGeometry {
             shoulder: Vector3::new(0.0, y, 1.0),
             length: 1.0,
@@ -323,23 +373,35 @@ mod tests {
         let settings = RetargetSettings {
             box_width: Some(0.33),
             facing: true,
-            scale: [None, None],
             reach: 1.0,
+            ..RetargetSettings::default()
         };
-        let t = retarget(&joints, [geom(0.25), geom(-0.25)], &settings)[0].unwrap();
+        let t = retarget(&joints, &PerArm::new(geom(0.25), geom(-0.25)), &settings)[0].unwrap();
         // Scale 1.0/0.5 = 2: each hand 1.0 m forward of its robot shoulder, then pulled to the
         // box width along the hand-to-hand axis (y) around the midpoint (y = 0).
         assert!(
-            (Vector3::from(t[0].tip) - Vector3::new(1.0, 0.165, 1.0)).norm() < 1e-12,
+            (t.left.position - Vector3::new(1.0, 0.165, 1.0)).norm() < 1e-12,
             "{:?}",
-            t[0].tip
+            t.left.position
         );
-        assert!((Vector3::from(t[1].tip) - Vector3::new(1.0, -0.165, 1.0)).norm() < 1e-12);
-        assert!((Vector3::from(t[0].elbow) - Vector3::new(0.44, 0.25, 1.0)).norm() < 1e-12);
+        assert!((t.right.position - Vector3::new(1.0, -0.165, 1.0)).norm() < 1e-12);
+        assert!((t.left.elbow - Vector3::new(0.44, 0.25, 1.0)).norm() < 1e-12);
         // Palms facing: the left tool axis points at the right hand (−y), the right one at +y.
-        let ql = target_pose(&t[0]).rotation;
+        let ql = t.left.pose().rotation;
         assert!((ql * Vector3::z() - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
-        let qr = target_pose(&t[1]).rotation;
+        let qr = t.right.pose().rotation;
         assert!((qr * Vector3::z() - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12);
+        assert!(RetargetSettings {
+            reach: 0.0,
+            ..settings
+        }
+        .validate()
+        .is_err());
+        assert!(RetargetSettings {
+            offset: [Real::NAN, 0.0, 0.0],
+            ..settings
+        }
+        .validate()
+        .is_err());
     }
 }

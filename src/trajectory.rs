@@ -16,9 +16,25 @@ use crate::Real;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrajectoryError {
-    /// Arrays of the wrong size, fewer than 3 samples, or times not increasing.
-    #[error("invalid trajectory: {0}")]
-    Invalid(String),
+    /// Fewer than 3 samples, or not one position per joint and sample.
+    #[error("invalid trajectory: {samples} samples of {joints} joints need {} positions, got {positions} (and at least 3 samples)", samples * joints)]
+    Shape {
+        /// Samples (time stamps).
+        samples: usize,
+        /// Joints.
+        joints: usize,
+        /// Positions given.
+        positions: usize,
+    },
+    /// A time or position that is NaN or infinite.
+    #[error("invalid trajectory: non-finite time or position")]
+    NonFinite,
+    /// Time stamps that do not increase.
+    #[error("invalid trajectory: time stamps must increase (sample {sample})")]
+    Times {
+        /// The first sample not after its predecessor.
+        sample: usize,
+    },
 }
 
 /// A joint trajectory, `samples × joints` row-major arrays.
@@ -53,7 +69,7 @@ impl JointTrajectory {
     /// From names, time stamps and positions; velocities and accelerations by differences.
     ///
     /// # Errors
-    /// [`TrajectoryError::Invalid`].
+    /// [`TrajectoryError`].
     pub fn from_positions(
         joint_names: Vec<String>,
         times: Vec<Real>,
@@ -61,19 +77,17 @@ impl JointTrajectory {
     ) -> Result<Self, TrajectoryError> {
         let (n, m) = (times.len(), joint_names.len());
         if n < 3 || positions.len() != n * m {
-            return Err(TrajectoryError::Invalid(format!(
-                "{n} samples of {m} joints need {} positions, got {} (and at least 3 samples)",
-                n * m,
-                positions.len()
-            )));
+            return Err(TrajectoryError::Shape {
+                samples: n,
+                joints: m,
+                positions: positions.len(),
+            });
         }
         if positions.iter().chain(&times).any(|v| !v.is_finite()) {
-            return Err(TrajectoryError::Invalid("non-finite time or position".into()));
+            return Err(TrajectoryError::NonFinite);
         }
         if let Some(k) = (1..n).find(|&k| times[k] <= times[k - 1]) {
-            return Err(TrajectoryError::Invalid(format!(
-                "time stamps must increase (sample {k})"
-            )));
+            return Err(TrajectoryError::Times { sample: k });
         }
         let mut velocities = vec![0.0; n * m];
         let mut accelerations = vec![0.0; n * m];

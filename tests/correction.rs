@@ -4,12 +4,11 @@
 
 mod common;
 
-use bimanual::correction::{correct, distances, Corrected, CorrectionSettings};
-use bimanual::skeleton::prep::{
-    complete_stretch, estimate_lengths, resample, segment_repetitions, ArmDemo, PrepSettings,
-};
-use bimanual::skeleton::synth::{box_lift_demos, to_ntu};
-use bimanual::skeleton::{read_recording, Recording};
+use bimanual::arms::Link;
+use bimanual::correction::Corrected;
+use bimanual::pipeline::{human, HumanSettings, Job, LinkLengths};
+use bimanual::skeleton::read_recording;
+use bimanual::skeleton::synth::{box_lift_demos, bundled_recordings, to_ntu};
 
 fn bundled() -> Vec<std::path::PathBuf> {
     (1..=10)
@@ -17,41 +16,39 @@ fn bundled() -> Vec<std::path::PathBuf> {
         .collect()
 }
 
-fn demos_of(recs: &[Recording]) -> Vec<ArmDemo> {
-    let s = PrepSettings::default();
-    recs.iter()
-        .flat_map(|r| {
-            let st = complete_stretch(r, &s);
-            segment_repetitions(&st.times, &st.joints)
-                .into_iter()
-                .map(|(a, b)| resample(&st.times, &st.joints, &st.weights, a, b, s.samples))
-                .collect::<Vec<_>>()
+/// Each link (and, with a box, the wrist distance) with its target.
+fn links(c: &Corrected) -> Vec<(Link, f64)> {
+    let s = &c.settings;
+    Link::ALL
+        .into_iter()
+        .filter_map(|l| match l {
+            Link::UpperArm(side) => Some((l, s.upper_arm[side])),
+            Link::Forearm(side) => Some((l, s.forearm[side])),
+            Link::Wrists => s.box_width.map(|d| (l, d)),
         })
         .collect()
 }
 
-/// (pair, target) for the four links and, with a box, the wrist distance.
-fn links(c: &Corrected) -> Vec<((usize, usize), f64)> {
-    let s = &c.settings;
-    let mut v = vec![
-        ((0, 1), s.upper_arm[0]),
-        ((1, 2), s.forearm[0]),
-        ((3, 4), s.upper_arm[1]),
-        ((4, 5), s.forearm[1]),
-    ];
-    if let Some(d) = s.box_width {
-        v.push(((2, 5), d));
-    }
-    v
+/// The distances along a link, sample by sample, computed here from the paths' positions.
+fn lengths(paths: &bimanual::arms::Skeleton<bimanual::dmp::Trajectory>, l: Link) -> Vec<f64> {
+    let [(sa, pa), (sb, pb)] = l.ends();
+    let (a, b) = (&paths[sa][pa], &paths[sb][pb]);
+    (0..a.len())
+        .map(|k| {
+            let (p, q) = (a.position(k), b.position(k));
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        })
+        .collect()
 }
 
 fn all_within(c: &Corrected) {
     let h = c.settings.margin;
-    for ((a, b), target) in links(c) {
-        for (k, d) in distances(&c.corrected[a], &c.corrected[b]).iter().enumerate() {
+    for (l, target) in links(c) {
+        for (k, d) in lengths(&c.corrected, l).iter().enumerate() {
             assert!(
                 (d - target).abs() < h,
-                "pair ({a}, {b}) sample {k}: {d} vs {target} ± {h}"
+                "{} sample {k}: {d} vs {target} ± {h}",
+                l.name()
             );
         }
     }
@@ -72,24 +69,31 @@ fn bundled_files_are_what_the_generator_writes() {
 }
 
 #[test]
+fn bundled_recordings_in_memory_equal_the_files() {
+    // What an installed binary uses (generated, read back) is what examples/data holds.
+    for (rec, path) in bundled_recordings().unwrap().iter().zip(bundled()) {
+        let file = read_recording(&path, None, None).unwrap();
+        assert_eq!(rec.times, file.times);
+        assert_eq!(rec.frames, file.frames);
+    }
+}
+
+#[test]
 fn bundled_demonstrations_are_corrected_within_the_margin() {
-    let recs: Vec<Recording> = bundled()
-        .iter()
-        .map(|p| read_recording(p, None, None).unwrap())
-        .collect();
-    let demos = demos_of(&recs);
-    assert_eq!(demos.len(), 10, "one lift per file");
-    let c = correct(&demos, &CorrectionSettings::default()).unwrap();
-    all_within(&c);
+    let h = human(&Job::default(), &mut |_| {}).unwrap();
+    assert_eq!(h.demonstrations.len(), 10, "one lift per file");
+    let c = &h.corrected;
+    all_within(c);
     // The plain DMP leaves the margin on every link and on the wrist distance.
-    for ((a, b), target) in links(&c) {
-        let worst = distances(&c.plain[a], &c.plain[b])
+    for (l, target) in links(c) {
+        let worst = lengths(&c.plain, l)
             .iter()
             .map(|d| (d - target).abs())
             .fold(0.0, f64::max);
         assert!(
             worst > c.settings.margin,
-            "plain pair ({a}, {b}) stays within {worst}"
+            "plain {} stays within {worst}",
+            l.name()
         );
     }
 }
@@ -120,16 +124,21 @@ fn real_recordings_are_corrected_within_the_margin_of_their_estimated_lengths() 
         files.push(p);
     }
     for f in files {
-        let rec = read_recording(&f, None, None).unwrap();
-        let l = estimate_lengths(&[&rec]);
-        let settings = CorrectionSettings {
-            box_width: None,
-            upper_arm: [l[0].unwrap(), l[2].unwrap()],
-            forearm: [l[1].unwrap(), l[3].unwrap()],
-            ..CorrectionSettings::default()
+        let job = Job {
+            demos: vec![f.clone()],
+            human: HumanSettings {
+                box_width: None,
+                links: LinkLengths::Auto,
+                ..HumanSettings::default()
+            },
+            ..Job::default()
         };
-        let c = correct(&demos_of(&[rec]), &settings).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-        all_within(&c);
+        let h = human(&job, &mut |_| {}).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        // The lengths held are the recording's medians.
+        let est = &h.estimated;
+        assert_eq!(h.corrected.settings.upper_arm.left, est.upper_arm.left.unwrap());
+        assert_eq!(h.corrected.settings.forearm.right, est.forearm.right.unwrap());
+        all_within(&h.corrected);
     }
 }
 
@@ -160,9 +169,35 @@ fn correct_command_writes_the_report_and_rejects_bad_input() {
         }
     }
     assert_eq!(r["human"]["wrist_distance"]["target"], 0.33);
-    assert!(std::fs::read_to_string(out.join("skeleton_corrected.csv"))
-        .unwrap()
-        .starts_with("time,shoulder_left_x"));
+    // The written skeleton holds the links at 0.22 / 0.28 m and the wrists 0.33 m apart, ±h,
+    // recomputed here from the file's columns.
+    let csv = std::fs::read_to_string(out.join("skeleton_corrected.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[..4],
+        ["time", "shoulder_left_x", "shoulder_left_y", "shoulder_left_z"]
+    );
+    let col = |name: &str| header.iter().position(|h| *h == format!("{name}_x")).unwrap();
+    let pairs = [
+        ("shoulder_left", "elbow_left", 0.22),
+        ("elbow_left", "wrist_left", 0.28),
+        ("shoulder_right", "elbow_right", 0.22),
+        ("elbow_right", "wrist_right", 0.28),
+        ("wrist_left", "wrist_right", 0.33),
+    ];
+    let mut rows = 0;
+    for line in lines {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        for (a, b, target) in pairs {
+            let (i, j) = (col(a), col(b));
+            let d = ((v[i] - v[j]).powi(2) + (v[i + 1] - v[j + 1]).powi(2) + (v[i + 2] - v[j + 2]).powi(2))
+                .sqrt();
+            assert!((d - target).abs() < 0.01, "{a}–{b}: {d}");
+        }
+        rows += 1;
+    }
+    assert_eq!(rows, 100);
     let out2 = dir.path().join("n");
     let o = run(&["--box-width", "none", "--out", out2.to_str().unwrap()]);
     assert!(o.status.success());

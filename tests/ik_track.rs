@@ -4,8 +4,8 @@
 
 mod common;
 
-use bimanual::ik::{track, StepSettings, TrackSettings, Tracked};
-use bimanual::retarget::ArmTarget;
+use bimanual::arms::{PerArm, Side};
+use bimanual::ik::{track, ArmTarget, StepSettings, TrackSettings, Tracked};
 use bimanual::robot::{CollisionModel, DualArm};
 use bimanual::trajectory::JointTrajectory;
 use bimanual::{Real, Vector3};
@@ -15,7 +15,11 @@ fn robot(name: &str) -> DualArm {
 }
 
 /// Position targets moving each tip from its rest position by `shift(s)` (s from 0 to 1).
-fn targets(robot: &DualArm, n: usize, shift: impl Fn(Real) -> [Vector3; 2]) -> Vec<Option<[ArmTarget; 2]>> {
+fn targets(
+    robot: &DualArm,
+    n: usize,
+    shift: impl Fn(Real) -> [Vector3; 2],
+) -> Vec<Option<PerArm<ArmTarget>>> {
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
     robot.left.chain.forward(&robot.left.rest, &mut st[0]).unwrap();
     robot.right.chain.forward(&robot.right.rest, &mut st[1]).unwrap();
@@ -23,10 +27,13 @@ fn targets(robot: &DualArm, n: usize, shift: impl Fn(Real) -> [Vector3; 2]) -> V
     (0..n)
         .map(|k| {
             let d = shift(k as Real / (n - 1) as Real);
-            Some([0, 1].map(|a| ArmTarget {
-                tip: (rest[a] + d[a]).into(),
-                orientation: None,
-                elbow: [0.0; 3],
+            Some(PerArm::from_fn(|side| {
+                let a = if side == Side::Left { 0 } else { 1 };
+                ArmTarget {
+                    position: rest[a] + d[a],
+                    orientation: None,
+                    elbow: Vector3::zeros(),
+                }
             }))
         })
         .collect()

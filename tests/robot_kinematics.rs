@@ -6,7 +6,8 @@ mod common;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 use approx::assert_relative_eq;
-use bimanual::robot::{jacobian_fd_error, random_joint_value, DualArm, KinematicChain, RobotModel, Side};
+use bimanual::arms::Side;
+use bimanual::robot::{jacobian_fd_error, random_joint_value, DualArm, KinematicChain, RobotModel};
 use bimanual::{Rotation3, Vector3};
 use rand::SeedableRng;
 

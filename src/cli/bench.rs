@@ -9,12 +9,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use bimanual::arms::Side;
 use bimanual::blf::{
     constrained_rollout_into, BlfGains, BlfWorkspace, ConstrainedTrajectory, Constraint, CubicSpline,
     PathReference, SplineEnds,
 };
 use bimanual::dmp::{Demo, Dmp, DmpSettings, RolloutWorkspace, Trajectory};
-use bimanual::robot::{random_joint_value, DualArm, Side};
+use bimanual::robot::{random_joint_value, DualArm};
 use rand::SeedableRng;
 use serde_json::{Map, Value};
 
@@ -25,7 +26,7 @@ pub(crate) struct BenchArgs {
     /// Print one JSON object of medians in microseconds.
     #[arg(long)]
     json: bool,
-    /// The robot whose arms are timed (default: the bundled Panda pair).
+    /// The robot whose arms are timed (default: the bundled anthropomorphic dual arm).
     #[arg(long)]
     robot: Option<PathBuf>,
 }
@@ -49,8 +50,10 @@ pub(crate) fn median_us(batches: usize, per_batch: usize, mut f: impl FnMut()) -
 }
 
 pub(crate) fn run(a: BenchArgs) -> Result<ExitCode, CliError> {
-    let robot_path = a.robot.clone().unwrap_or_else(super::default_robot);
-    let robot = DualArm::from_config_file(&robot_path)?;
+    let robot = match &a.robot {
+        Some(p) => DualArm::from_config_file(p)?,
+        None => bimanual::robot::BundledRobot::default().load()?,
+    };
     let mut figures = Map::new();
 
     // FK of both tips plus both Jacobians, at random configurations inside the limits.
@@ -100,7 +103,7 @@ pub(crate) fn run(a: BenchArgs) -> Result<ExitCode, CliError> {
         serde_json::to_writer(&mut out, &Value::Object(figures)).map_err(std::io::Error::other)?;
         writeln!(out)?;
     } else {
-        writeln!(out, "robot: {}", robot_path.display())?;
+        writeln!(out, "robot: {}", robot.model.path.display())?;
         for (name, v) in &figures {
             writeln!(out, "  {name:<24} {v}")?;
         }
@@ -260,11 +263,11 @@ fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), C
 /// The default main job (bundled demonstrations, bundled robot) without plots or files, in
 /// milliseconds: median of 5 runs.
 fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), CliError> {
-    let args = super::retarget::RetargetArgs::defaults();
+    let job = bimanual::pipeline::Job::default();
     let mut times = Vec::new();
     for _ in 0..5 {
         let t = Instant::now();
-        black_box(super::retarget::compute(&args, true)?);
+        black_box(bimanual::pipeline::run(&job)?);
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     times.sort_by(f64::total_cmp);

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bimanual::report::write_atomic;
-use bimanual::skeleton::synth::{box_lift_demos, to_ntu};
+use bimanual::skeleton::synth::{box_lift_demos, demo_name, to_ntu};
 
 use super::CliError;
 
@@ -19,11 +19,6 @@ pub(crate) struct DemoArgs {
     /// Number of demonstrations.
     #[arg(long, default_value_t = 10)]
     count: usize,
-}
-
-/// The file name of demonstration `i`.
-pub(crate) fn demo_name(i: usize) -> String {
-    format!("synthetic_box_lift_{:02}.skeleton", i + 1)
 }
 
 pub(crate) fn run(a: DemoArgs) -> Result<ExitCode, CliError> {

@@ -17,6 +17,8 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, thiserror::Error)]
 pub(crate) enum CliError {
     #[error(transparent)]
+    Pipeline(#[from] bimanual::pipeline::PipelineError),
+    #[error(transparent)]
     Robot(#[from] bimanual::robot::RobotError),
     #[error("cannot read {path}: {source}")]
     Read { path: PathBuf, source: std::io::Error },
@@ -58,6 +60,17 @@ enum Command {
     Obstacle(obstacle::ObstacleArgs),
 }
 
+impl CliError {
+    /// The exit status: 2 for bad input or usage, 1 for an internal failure.
+    pub(crate) fn exit_code(&self) -> ExitCode {
+        let bad_input = match self {
+            CliError::Pipeline(e) => e.is_bad_input(),
+            _ => true,
+        };
+        ExitCode::from(if bad_input { 2 } else { 1 })
+    }
+}
+
 pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Fk(a) => fk::run(a),
@@ -68,11 +81,4 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Retarget(a) => retarget::run(a),
         Command::Correct(a) => correct::run(a),
     }
-}
-
-/// The bundled robot configuration used when `--robot` is not given.
-pub(crate) fn default_robot() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("robots")
-        .join("dual_panda.toml")
 }

@@ -17,14 +17,16 @@
 //! on its referring path (at `s = 1`, error 0). By the triangle inequality the final link
 //! lengths are then within `L ± h`.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
+use crate::arms::{Link, Links, PerArm, Side, Skeleton};
 use crate::blf::{
     constrained_rollout, BlfGains, BlfWorkspace, Constraint, CubicSpline, PathReference, SplineEnds,
 };
 use crate::blf::{BlfError, SplineError};
 use crate::dmp::DmpError;
 use crate::dmp::{Demo, Dmp, DmpSettings, Rollout, Trajectory};
+use crate::settings::{self, InvalidSetting};
 use crate::skeleton::prep::ArmDemo;
 use crate::Real;
 
@@ -34,7 +36,7 @@ use crate::Real;
 pub enum CorrectionError {
     /// A length or margin that is not positive. Give positive lengths in metres.
     #[error("invalid correction setting: {0}")]
-    Settings(String),
+    Settings(#[from] InvalidSetting),
     /// Learning or rolling out a DMP failed.
     #[error(transparent)]
     Dmp(#[from] DmpError),
@@ -48,14 +50,15 @@ pub enum CorrectionError {
 
 /// Parameters of the correction. `Default` is the paper's: `L_se = 0.22 m`, `L_ew = 0.28 m`,
 /// `d_w = 0.33 m`, `h = 0.01 m`, the paper's DMP and BLF gains.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CorrectionSettings {
     /// Margin `h` (m).
     pub margin: Real,
-    /// Upper-arm length per arm (left, right) (m).
-    pub upper_arm: [Real; 2],
+    /// Upper-arm length per arm (m).
+    pub upper_arm: PerArm<Real>,
     /// Forearm length per arm (m).
-    pub forearm: [Real; 2],
+    pub forearm: PerArm<Real>,
     /// Distance between the wrists while holding the object; `None` for no object.
     pub box_width: Option<Real>,
     /// DMP settings.
@@ -68,8 +71,8 @@ impl Default for CorrectionSettings {
     fn default() -> Self {
         Self {
             margin: 0.01,
-            upper_arm: [0.22; 2],
-            forearm: [0.28; 2],
+            upper_arm: PerArm::both(0.22),
+            forearm: PerArm::both(0.28),
             box_width: Some(0.33),
             dmp: DmpSettings::default(),
             gains: BlfGains::default(),
@@ -78,33 +81,44 @@ impl Default for CorrectionSettings {
 }
 
 impl CorrectionSettings {
-    /// Positive, finite margins and lengths.
+    /// Positive, finite margins and lengths (at most 10 m: this is a human arm).
     ///
     /// # Errors
-    /// A message naming the bad value.
-    pub fn validate(&self) -> Result<(), String> {
-        let mut vals = vec![("margin", self.margin)];
-        vals.extend(self.upper_arm.iter().map(|v| ("upper arm length", *v)));
-        vals.extend(self.forearm.iter().map(|v| ("forearm length", *v)));
-        if let Some(d) = self.box_width {
-            vals.push(("box width", d));
+    /// The first value out of range, by name.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        settings::within("margin", self.margin, 1e-6, 1.0, "within (0, 1] m")?;
+        for (side, v) in self.upper_arm.iter() {
+            settings::within(
+                &format!("{} upper arm length", side.name()),
+                *v,
+                1e-3,
+                10.0,
+                "within [0.001, 10] m",
+            )?;
         }
-        for (name, v) in vals {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be positive and finite, got {v}"));
-            }
+        for (side, v) in self.forearm.iter() {
+            settings::within(
+                &format!("{} forearm length", side.name()),
+                *v,
+                1e-3,
+                10.0,
+                "within [0.001, 10] m",
+            )?;
+        }
+        if let Some(d) = self.box_width {
+            settings::within("box width", d, 1e-3, 10.0, "within [0.001, 10] m")?;
         }
         Ok(())
     }
 }
 
-/// Plain and corrected paths of the six joints (order of [`crate::skeleton::prep::SIX`]).
+/// Plain and corrected paths of the six arm points.
 #[derive(Debug, Clone, Serialize)]
 pub struct Corrected {
-    /// The plain DMP reproduction of each joint.
-    pub plain: Vec<Trajectory>,
+    /// The plain DMP reproduction of each point.
+    pub plain: Skeleton<Trajectory>,
     /// The corrected paths.
-    pub corrected: Vec<Trajectory>,
+    pub corrected: Skeleton<Trajectory>,
     /// The settings used.
     pub settings: CorrectionSettings,
 }
@@ -140,25 +154,24 @@ struct Joint<'a> {
 /// # Errors
 /// Invalid settings, or a DMP/BLF failure.
 pub fn correct(demos: &[ArmDemo], settings: &CorrectionSettings) -> Result<Corrected, CorrectionError> {
-    settings.validate().map_err(CorrectionError::Settings)?;
-    let mut dmps = Vec::with_capacity(6);
-    for q in 0..6 {
+    settings.validate()?;
+    let dmps = Skeleton::<Dmp>::try_from_points(|side, p| {
         let d: Vec<Demo<'_>> = demos
             .iter()
             .map(|a| Demo {
                 times: &a.times,
-                positions: &a.joints[q],
-                weights: Some(&a.weights[q]),
+                positions: &a.joints[side][p],
+                weights: Some(&a.weights[side][p]),
             })
             .collect();
-        dmps.push(Dmp::learn(&d, 3, settings.dmp)?);
-    }
+        Dmp::learn(&d, 3, settings.dmp)
+    })?;
     let n = demos.iter().map(|d| d.times.len()).max().unwrap_or(2).max(2);
     // One time grid for all joints: the mean duration, as many samples as the demonstrations.
-    let tau = dmps.iter().map(|d| d.tau).sum::<Real>() / 6.0;
-    let joints: Vec<Joint<'_>> = dmps
-        .iter()
-        .map(|dmp| Joint {
+    let tau = dmps.points().map(|(_, _, d)| d.tau).sum::<Real>() / 6.0;
+    let joints: Skeleton<Joint<'_>> = Skeleton::from_points(|side, p| {
+        let dmp = &dmps[side][p];
+        Joint {
             dmp,
             plan: Rollout {
                 tau,
@@ -166,50 +179,60 @@ pub fn correct(demos: &[ArmDemo], settings: &CorrectionSettings) -> Result<Corre
                 duration: tau,
                 ..dmp.plan(0.01)
             },
-        })
-        .collect();
-    let plain: Vec<Trajectory> = joints
-        .iter()
-        .map(|j| j.dmp.rollout(&j.plan))
-        .collect::<Result<_, _>>()?;
+        }
+    });
+    let plain = Skeleton::<Trajectory>::try_from_points(|side, p| {
+        let j = &joints[side][p];
+        j.dmp.rollout(&j.plan)
+    })?;
     let gains = settings.gains;
-    // A constrained rollout of joint q towards the sampled targets, within margin h.
-    let run = |q: usize, target: &[Real], h: Real| -> Result<Trajectory, CorrectionError> {
-        let j = &joints[q];
-        let times = &plain[q].times;
-        let path = CubicSpline::new(times, target, 3, &SplineEnds::Natural)?;
-        let plan = Rollout {
-            start: target[..3].to_vec(),
-            ..j.plan.clone()
+    // A constrained rollout of one joint towards the sampled targets, within margin h.
+    let run =
+        |j: &Joint<'_>, times: &[Real], target: &[Real], h: Real| -> Result<Trajectory, CorrectionError> {
+            let path = CubicSpline::new(times, target, 3, &SplineEnds::Natural)?;
+            let plan = Rollout {
+                start: target[..3].to_vec(),
+                ..j.plan.clone()
+            };
+            let mut reference = PathReference {
+                path,
+                active: vec![(0.0, plan.duration)],
+            };
+            let mut ws = BlfWorkspace::new(j.dmp);
+            let out = constrained_rollout(
+                j.dmp,
+                &plan,
+                &Constraint::within(h),
+                &mut reference,
+                &gains,
+                &mut ws,
+            )?;
+            Ok(out.trajectory)
         };
-        let mut reference = PathReference {
-            path,
-            active: vec![(0.0, plan.duration)],
-        };
-        let mut ws = BlfWorkspace::new(j.dmp);
-        let out = constrained_rollout(
-            j.dmp,
-            &plan,
-            &Constraint::within(h),
-            &mut reference,
-            &gains,
-            &mut ws,
-        )?;
-        Ok(out.trajectory)
-    };
     let h = settings.margin;
+    let times = &plain.left.shoulder.times;
     let mut corrected = plain.clone();
-    // Loop 1 per arm (indices: 0/3 shoulder, 1/4 elbow, 2/5 wrist).
-    for (arm, base) in [(0usize, 0usize), (1, 3)] {
-        let (s, e, w) = (base, base + 1, base + 2);
-        let e1 = run(e, &targets(&plain[s], &plain[e], settings.upper_arm[arm]), h)?;
-        let w1 = run(w, &targets(&e1, &plain[w], settings.forearm[arm]), h)?;
-        corrected[e] = e1;
-        corrected[w] = w1;
+    // Loop 1 per arm: proximal to distal.
+    for side in Side::BOTH {
+        let (pl, jt) = (&plain[side], &joints[side]);
+        let e1 = run(
+            &jt.elbow,
+            times,
+            &targets(&pl.shoulder, &pl.elbow, settings.upper_arm[side]),
+            h,
+        )?;
+        let w1 = run(
+            &jt.wrist,
+            times,
+            &targets(&e1, &pl.wrist, settings.forearm[side]),
+            h,
+        )?;
+        corrected[side].elbow = e1;
+        corrected[side].wrist = w1;
     }
     // The relative wrist constraint.
     if let Some(d) = settings.box_width {
-        let (l, r) = (&corrected[2], &corrected[5]);
+        let (l, r) = (&corrected.left.wrist, &corrected.right.wrist);
         let mut tl = Vec::with_capacity(3 * l.len());
         let mut tr = Vec::with_capacity(3 * l.len());
         for k in 0..l.len() {
@@ -219,22 +242,27 @@ pub fn correct(demos: &[ArmDemo], settings: &CorrectionSettings) -> Result<Corre
             tl.extend((0..3).map(|c| m[c] - 0.5 * d * u[c]));
             tr.extend((0..3).map(|c| m[c] + 0.5 * d * u[c]));
         }
-        let wl = run(2, &tl, 0.5 * h)?;
-        let wr = run(5, &tr, 0.5 * h)?;
-        corrected[2] = wl;
-        corrected[5] = wr;
+        corrected.left.wrist = run(&joints.left.wrist, times, &tl, 0.5 * h)?;
+        corrected.right.wrist = run(&joints.right.wrist, times, &tr, 0.5 * h)?;
     }
-    // Loop 2 per arm.
-    for (arm, base) in [(0usize, 0usize), (1, 3)] {
-        let (s, e, w) = (base, base + 1, base + 2);
+    // Loop 2 per arm: distal to proximal.
+    for side in Side::BOTH {
+        let jt = &joints[side];
+        let c = &corrected[side];
         let e2 = run(
-            e,
-            &targets(&corrected[w], &corrected[e], settings.forearm[arm]),
+            &jt.elbow,
+            times,
+            &targets(&c.wrist, &c.elbow, settings.forearm[side]),
             h,
         )?;
-        let s2 = run(s, &targets(&e2, &plain[s], settings.upper_arm[arm]), h)?;
-        corrected[e] = e2;
-        corrected[s] = s2;
+        let s2 = run(
+            &jt.shoulder,
+            times,
+            &targets(&e2, &plain[side].shoulder, settings.upper_arm[side]),
+            h,
+        )?;
+        corrected[side].elbow = e2;
+        corrected[side].shoulder = s2;
     }
     Ok(Corrected {
         plain,
@@ -300,36 +328,37 @@ pub fn distances(a: &Trajectory, b: &Trajectory) -> Vec<Real> {
 impl Corrected {
     /// The figures of paper Figs. 9–10: raw (from `raw`, distances per link over the
     /// recordings), plain and constrained ranges of each link and of the wrist distance.
-    pub fn report(&self, raw: &[Vec<Real>; 5]) -> HumanReport {
+    pub fn report(&self, raw: &Links<Vec<Real>>) -> HumanReport {
         let s = &self.settings;
         let h = s.margin;
-        let pairs = [
-            ("left_upper_arm", 0, 1, s.upper_arm[0]),
-            ("left_forearm", 1, 2, s.forearm[0]),
-            ("right_upper_arm", 3, 4, s.upper_arm[1]),
-            ("right_forearm", 4, 5, s.forearm[1]),
-        ];
-        let figures = |i: usize, a: usize, b: usize, target: Real| {
-            let c = distances(&self.corrected[a], &self.corrected[b]);
+        let figures = |link: Link, target: Real| {
+            let [(sa, pa), (sb, pb)] = link.ends();
+            let c = distances(&self.corrected[sa][pa], &self.corrected[sb][pb]);
             let within =
                 c.iter().filter(|d| (**d - target).abs() < h).count() as Real / c.len().max(1) as Real;
             LinkFigures {
                 target,
-                raw: Range::of(&raw[i]),
-                plain: Range::of(&distances(&self.plain[a], &self.plain[b])),
+                raw: Range::of(raw.get(link)),
+                plain: Range::of(&distances(&self.plain[sa][pa], &self.plain[sb][pb])),
                 constrained: Range::of(&c),
                 constrained_within_margin: within,
             }
         };
-        let links = pairs
-            .iter()
-            .enumerate()
-            .map(|(i, &(name, a, b, t))| (name.to_owned(), figures(i, a, b, t)))
+        let links = Link::ALL
+            .into_iter()
+            .filter_map(|link| {
+                let target = match link {
+                    Link::UpperArm(side) => s.upper_arm[side],
+                    Link::Forearm(side) => s.forearm[side],
+                    Link::Wrists => return None,
+                };
+                Some((link.name().to_owned(), figures(link, target)))
+            })
             .collect();
         HumanReport {
             margin: h,
             links,
-            wrist_distance: s.box_width.map(|d| figures(4, 2, 5, d)),
+            wrist_distance: s.box_width.map(|d| figures(Link::Wrists, d)),
         }
     }
 }

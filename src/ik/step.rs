@@ -15,10 +15,12 @@
 //! - bounds: `q + δq` within the position limits, and the motion since the start of the time
 //!   step within a window (by default `±v_max dt`).
 
-use crate::robot::{ArmPair, ChainState, DualArm, RobotError, Side};
+use crate::arms::Side;
+use crate::robot::{ArmPair, ChainState, DualArm, RobotError};
 use crate::{Isometry3, Matrix3xX, Real, Vector3};
 
-use super::StepQp;
+use super::qp::StepQp;
+use crate::settings::{self, InvalidSetting};
 
 /// Weights and limits of the dual-arm step.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -76,6 +78,43 @@ impl Default for StepSettings {
 }
 
 impl StepSettings {
+    /// Finite, non-negative weights and distances, a positive damping and time step, the
+    /// influence distance above the safety distance, at most 64 constrained pairs.
+    ///
+    /// # Errors
+    /// The first value out of range.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        settings::positive("dt", self.dt)?;
+        settings::positive("position_weight", self.position_weight)?;
+        settings::non_negative("orientation_weight", self.orientation_weight)?;
+        settings::non_negative("posture_weight", self.posture_weight)?;
+        settings::non_negative("elbow_weight", self.elbow_weight)?;
+        settings::positive("damping", self.damping)?;
+        settings::non_negative("relative_weight", self.relative_weight)?;
+        settings::within(
+            "safety_distance",
+            self.safety_distance,
+            0.0,
+            1.0,
+            "within [0, 1] m",
+        )?;
+        settings::within(
+            "influence_distance",
+            self.influence_distance,
+            0.0,
+            10.0,
+            "within [0, 10] m",
+        )?;
+        if self.max_pairs > 0 && self.influence_distance <= self.safety_distance {
+            return Err(InvalidSetting::new(
+                "influence_distance",
+                self.influence_distance,
+                "larger than the safety distance",
+            ));
+        }
+        settings::count("max_pairs", self.max_pairs, 0, 64, "0 to 64")
+    }
+
     /// Equality rows of the problem these settings make.
     pub fn equality_rows(&self) -> usize {
         match (self.hold_relative, self.hold_relative_orientation) {

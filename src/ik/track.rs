@@ -18,12 +18,14 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::retarget::{target_pose, ArmTarget};
-use crate::robot::{ArmPair, CollisionModel, DualArm, RobotError};
-use crate::{Real, Vector3};
+use crate::arms::{PerArm, Side};
+use crate::robot::{ArmPair, ChainState, CollisionModel, DualArm, RobotError};
+use crate::settings::{self, InvalidSetting};
+use crate::{Isometry3, Real};
 
+use super::qp::{FailReason, StepPath, StepSolver, StepStatus};
 use super::step::{DualArmProblem, StepInput, StepSettings};
-use super::{FailReason, StepPath, StepSolver, StepStatus};
+use super::target::ArmTarget;
 
 /// Slack of the arm–arm distance check after an increment (m).
 const DISTANCE_SLACK: Real = 1e-4;
@@ -45,6 +47,26 @@ pub struct TrackSettings {
     pub unreachable_distance: Real,
     /// Weight of the relative position as a cost when the equality is relaxed.
     pub relaxed_weight: Real,
+}
+
+impl TrackSettings {
+    /// The step's settings, 1 to 10,000 iterations, positive distances and weights.
+    ///
+    /// # Errors
+    /// The first value out of range.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        self.step.validate()?;
+        settings::count("iterations", self.iterations, 1, 10_000, "1 to 10000")?;
+        settings::count(
+            "first_iterations",
+            self.first_iterations,
+            1,
+            100_000,
+            "1 to 100000",
+        )?;
+        settings::positive("unreachable_distance", self.unreachable_distance)?;
+        settings::positive("relaxed_weight", self.relaxed_weight)
+    }
 }
 
 impl Default for TrackSettings {
@@ -73,8 +95,8 @@ pub struct StepRecord {
     /// Whether a QP increment was shortened because parry's distance after it fell below the
     /// safety distance (the linearised rows let it through).
     pub backtracked: bool,
-    /// Tip position errors after the step (left, right), m.
-    pub tip_error: [Real; 2],
+    /// Tip position errors after the step, m.
+    pub tip_error: PerArm<Real>,
     /// Distance between the tips after the step, m.
     pub tip_distance: Real,
     /// Angle between the tips' relative rotation `R_lᵀR_r` and the targets' (rad): how far the
@@ -110,9 +132,9 @@ impl Tracked {
             .filter(|s| matches!(s.status, StepStatus::Failed(_)))
     }
 
-    /// The tip position error of one arm (0 left, 1 right) at every sample.
-    pub fn tip_errors(&self, arm: usize) -> Vec<Real> {
-        self.steps.iter().map(|s| s.tip_error[arm]).collect()
+    /// The tip position error of one arm at every sample.
+    pub fn tip_errors(&self, side: Side) -> Vec<Real> {
+        self.steps.iter().map(|s| s.tip_error[side]).collect()
     }
 
     /// The distance between the tips at every sample.
@@ -130,7 +152,7 @@ impl Tracked {
     pub fn lagging(&self, distance: Real) -> usize {
         self.steps
             .iter()
-            .filter(|s| s.velocity_limited && s.tip_error[0].max(s.tip_error[1]) > distance)
+            .filter(|s| s.velocity_limited && s.tip_error.left.max(s.tip_error.right) > distance)
             .count()
     }
 
@@ -138,7 +160,7 @@ impl Tracked {
     pub fn unreachable(&self, distance: Real) -> usize {
         self.steps
             .iter()
-            .filter(|s| s.tip_error[0].max(s.tip_error[1]) > distance)
+            .filter(|s| s.tip_error.left.max(s.tip_error.right) > distance)
             .count()
     }
 }
@@ -147,12 +169,399 @@ impl Tracked {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrackError {
-    /// Times and targets do not match, or times do not increase.
-    #[error("cannot track: {0}")]
-    Input(String),
+    /// Not one time stamp per target. Pass as many of each.
+    #[error("cannot track: {targets} targets for {times} time stamps")]
+    Lengths {
+        /// Targets given.
+        targets: usize,
+        /// Time stamps given.
+        times: usize,
+    },
+    /// Time stamps that are not finite or do not increase. Pass increasing time stamps.
+    #[error("cannot track: time stamps must increase and be finite (sample {sample})")]
+    Times {
+        /// The first bad sample.
+        sample: usize,
+    },
+    /// Settings out of range.
+    #[error("invalid tracking setting: {0}")]
+    Settings(#[from] InvalidSetting),
     /// The robot model (FK) failed.
     #[error(transparent)]
     Robot(#[from] RobotError),
+}
+
+/// The state and workspace of a tracking run: the joint values, both step problems (with the
+/// relative-pose equality and with it relaxed to a cost), their solvers and the FK and pair
+/// buffers, all sized once. [`Self::step`] runs one time step and allocates nothing.
+#[derive(Debug)]
+pub struct Tracker<'a> {
+    robot: &'a DualArm,
+    shapes: Option<&'a CollisionModel>,
+    settings: TrackSettings,
+    relaxed_settings: StepSettings,
+    problem: DualArmProblem,
+    solver: StepSolver,
+    relaxed_problem: DualArmProblem,
+    relaxed_solver: StepSolver,
+    velocity_limits: Vec<Option<Real>>,
+    q: Vec<Real>,
+    q_start: Vec<Real>,
+    q_trial: Vec<Real>,
+    last_motion: Vec<Real>,
+    window: Vec<(Real, Real)>,
+    states: [ChainState; 2],
+    trial_states: [ChainState; 2],
+    pairs: Vec<ArmPair>,
+    trial_pairs: Vec<ArmPair>,
+    use_relaxed: bool,
+    /// QPs solved in closed form so far.
+    pub closed_form: usize,
+    /// QPs solved by Clarabel so far.
+    pub clarabel: usize,
+}
+
+/// Where a step sits on the path's clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepClock {
+    /// Index of the sample (0: the approach to the first target, which has no clock).
+    pub index: usize,
+    /// Number of samples of the path.
+    pub count: usize,
+    /// Time stamp of the sample (s).
+    pub time: Real,
+    /// Time since the previous sample (s; ignored at index 0).
+    pub dt: Real,
+}
+
+impl<'a> Tracker<'a> {
+    /// A tracker of `robot` at its rest posture. `shapes` gives the arm–arm distance
+    /// (reported, and constrained when `settings.step.max_pairs > 0`).
+    ///
+    /// # Errors
+    /// Settings out of range, or links of the robot the step problem cannot find.
+    pub fn new(
+        robot: &'a DualArm,
+        shapes: Option<&'a CollisionModel>,
+        settings: &TrackSettings,
+    ) -> Result<Self, TrackError> {
+        settings.validate()?;
+        let strict = settings.step;
+        let relaxed_settings = StepSettings {
+            hold_relative: false,
+            hold_relative_orientation: false,
+            relative_weight: settings.relaxed_weight,
+            restore_distance: false,
+            ..strict
+        };
+        let n = robot.left.chain.dof() + robot.right.chain.dof();
+        let q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        Ok(Self {
+            robot,
+            shapes,
+            settings: *settings,
+            relaxed_settings,
+            problem: DualArmProblem::new(robot, &strict)?,
+            solver: StepSolver::new(n, strict.equality_rows(), strict.max_pairs),
+            relaxed_problem: DualArmProblem::new(robot, &relaxed_settings)?,
+            relaxed_solver: StepSolver::new(n, 0, relaxed_settings.max_pairs),
+            velocity_limits: robot.joints().map(|j| j.limits.velocity).collect(),
+            q_start: q.clone(),
+            q_trial: vec![0.0; n],
+            q,
+            last_motion: vec![0.0; n],
+            window: vec![(0.0, 0.0); n],
+            states: [robot.left.chain.state(), robot.right.chain.state()],
+            trial_states: [robot.left.chain.state(), robot.right.chain.state()],
+            pairs: Vec::with_capacity(64),
+            trial_pairs: Vec::with_capacity(64),
+            use_relaxed: false,
+            closed_form: 0,
+            clarabel: 0,
+        })
+    }
+
+    /// The joint values now (left then right, chain order).
+    pub fn q(&self) -> &[Real] {
+        &self.q
+    }
+
+    /// The allowed motion of each joint over the step: `±v dt` from the velocity limits, with
+    /// the narrower windows of the first, second and last steps (module docs); at the approach,
+    /// a trust region of `APPROACH_STEP` per iteration.
+    fn set_windows(&mut self, clock: &StepClock) {
+        let k = clock.index;
+        for (i, limit) in self.velocity_limits.iter().enumerate() {
+            let v = if k == 0 {
+                APPROACH_STEP
+            } else {
+                limit.map_or(Real::INFINITY, |v| v * clock.dt)
+            };
+            let (mut lo, mut hi) = (-v, v);
+            if v.is_finite() {
+                let d = self.last_motion[i];
+                if k == 1 {
+                    (lo, hi) = (-2.0 / 3.0 * v, 2.0 / 3.0 * v);
+                }
+                if k == 2 {
+                    (lo, hi) = (lo.max(3.0 * d - 2.0 * v), hi.min(3.0 * d + 2.0 * v));
+                }
+                if k >= 2 && k == clock.count - 1 {
+                    (lo, hi) = (lo.max((d - 2.0 * v) / 3.0), hi.min((d + 2.0 * v) / 3.0));
+                }
+            }
+            self.window[i] = (lo, hi);
+        }
+    }
+
+    /// The record of a sample without a target: the joints stay where they are.
+    fn no_target(&mut self, time: Real) -> StepRecord {
+        self.last_motion.fill(0.0);
+        StepRecord {
+            time,
+            status: StepStatus::Failed(FailReason::NoTarget),
+            iterations: 0,
+            relaxed: false,
+            backtracked: false,
+            tip_error: PerArm::both(Real::NAN),
+            tip_distance: Real::NAN,
+            relative_rotation_error: Real::NAN,
+            min_arm_distance: None,
+            velocity_limited: false,
+            micros: 0.0,
+        }
+    }
+
+    /// One time step towards `target` (QP iterations up to the budget; the approach to the
+    /// first target at index 0). Allocates nothing.
+    ///
+    /// # Errors
+    /// A failing FK (a bug or a broken model); a failing QP is a recorded status.
+    pub fn step(
+        &mut self,
+        clock: &StepClock,
+        target: Option<&PerArm<ArmTarget>>,
+    ) -> Result<StepRecord, TrackError> {
+        let Some(t) = target else {
+            return Ok(self.no_target(clock.time));
+        };
+        let poses = [t.left.pose(), t.right.pose()];
+        self.set_windows(clock);
+        let k = clock.index;
+        let dt = if k == 0 { 1.0 } else { clock.dt };
+        let budget = if k == 0 {
+            self.settings.first_iterations
+        } else {
+            self.settings.iterations
+        };
+        self.q_start.copy_from_slice(&self.q);
+        let started = Instant::now();
+        let mut status = StepStatus::Solved(StepPath::ClosedForm);
+        let (mut iterations, mut relaxed, mut backtracked) = (0, false, false);
+        for _ in 0..budget {
+            if k == 0 {
+                self.q_start.copy_from_slice(&self.q);
+            }
+            let (s, was_relaxed) = self.iterate(t, &poses, dt)?;
+            status = s;
+            relaxed |= was_relaxed;
+            iterations += 1;
+            match status {
+                StepStatus::Solved(StepPath::ClosedForm) => self.closed_form += 1,
+                StepStatus::Solved(StepPath::Clarabel) => self.clarabel += 1,
+                StepStatus::Failed(_) => break,
+            }
+            let (alpha, moved) = self.advance()?;
+            backtracked |= alpha < 1.0;
+            if moved < 1e-9 {
+                break;
+            }
+        }
+        let micros = started.elapsed().as_secs_f64() * 1e6;
+        self.record(clock, &poses, status, iterations, relaxed, backtracked, micros)
+    }
+
+    /// Fills and solves one QP at the current joint values (strict, then with the distance
+    /// rows only forbidding approach, then with the relative pose relaxed); the increment is
+    /// left in the solver that produced it. Returns the status and whether it was relaxed.
+    fn iterate(
+        &mut self,
+        t: &PerArm<ArmTarget>,
+        poses: &[Isometry3; 2],
+        dt: Real,
+    ) -> Result<(StepStatus, bool), TrackError> {
+        let robot = self.robot;
+        let strict = self.settings.step;
+        let nl = robot.left.chain.dof();
+        let (ql, qr) = self.q.split_at(nl);
+        robot.left.chain.forward_with_jacobian(ql, &mut self.states[0])?;
+        robot.right.chain.forward_with_jacobian(qr, &mut self.states[1])?;
+        self.pairs.clear();
+        if let Some(shapes) = self.constrained() {
+            shapes.arm_pairs(
+                &self.states[0],
+                &self.states[1],
+                strict.influence_distance,
+                &mut self.pairs,
+            );
+            self.pairs
+                .sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
+        }
+        let input = StepInput {
+            window: Some(&self.window),
+            elbows: Some([t.left.elbow, t.right.elbow]),
+            pairs: &self.pairs,
+            ..StepInput::tips(
+                &self.q_start,
+                &self.q,
+                [&self.states[0], &self.states[1]],
+                [&poses[0], &poses[1]],
+            )
+        };
+        let step_s = StepSettings { dt, ..strict };
+        self.problem.fill(robot, &input, &step_s);
+        let mut status = self.solver.solve(&self.problem.qp);
+        if matches!(status, StepStatus::Failed(_)) && !self.pairs.is_empty() && strict.restore_distance {
+            // Pushing the arms back out to the safety distance may not fit this step's
+            // bounds: only forbid them to get closer.
+            let no_closer = StepSettings {
+                restore_distance: false,
+                ..step_s
+            };
+            self.problem.fill(robot, &input, &no_closer);
+            status = self.solver.solve(&self.problem.qp);
+        }
+        self.use_relaxed = false;
+        if matches!(status, StepStatus::Failed(_)) && strict.hold_relative {
+            let relaxed_s = StepSettings {
+                dt,
+                ..self.relaxed_settings
+            };
+            self.relaxed_problem.fill(robot, &input, &relaxed_s);
+            status = self.relaxed_solver.solve(&self.relaxed_problem.qp);
+            self.use_relaxed = true;
+        }
+        Ok((status, self.use_relaxed))
+    }
+
+    fn constrained(&self) -> Option<&'a CollisionModel> {
+        self.shapes.filter(|_| self.settings.step.max_pairs > 0)
+    }
+
+    /// Applies the last increment, halved until parry's exact distance keeps the arms at the
+    /// safety distance (or no closer than they were). Returns the fraction applied and the
+    /// largest joint motion.
+    fn advance(&mut self) -> Result<(Real, Real), TrackError> {
+        let robot = self.robot;
+        let strict = self.settings.step;
+        let nl = robot.left.chain.dof();
+        let dq = if self.use_relaxed {
+            self.relaxed_solver.solution()
+        } else {
+            self.solver.solution()
+        };
+        // The distance rows are first-order: a rotating face can bring its corner closer
+        // than the witness point predicts. Check the step against parry's distance and
+        // halve it until the arms stay at the safety distance (or no closer than they were).
+        let mut alpha = 1.0;
+        if let Some(shapes) = self.shapes.filter(|_| strict.max_pairs > 0) {
+            // Down to the safety distance (less a rounding slack); below it, no closer. With
+            // no pair in range now, a long increment (the approach to the first target) may
+            // still carry the arms into each other: it is checked too.
+            let floor = match self.pairs.first() {
+                Some(closest) if closest.distance < strict.safety_distance => closest.distance,
+                _ => strict.safety_distance - DISTANCE_SLACK,
+            };
+            alpha = 0.0;
+            let mut trial = 1.0;
+            for _ in 0..BACKTRACKS {
+                for (qt, (q, d)) in self.q_trial.iter_mut().zip(self.q.iter().zip(dq.iter())) {
+                    *qt = q + trial * d;
+                }
+                robot
+                    .left
+                    .chain
+                    .forward(&self.q_trial[..nl], &mut self.trial_states[0])?;
+                robot
+                    .right
+                    .chain
+                    .forward(&self.q_trial[nl..], &mut self.trial_states[1])?;
+                shapes.arm_pairs(
+                    &self.trial_states[0],
+                    &self.trial_states[1],
+                    strict.influence_distance,
+                    &mut self.trial_pairs,
+                );
+                let after = self
+                    .trial_pairs
+                    .iter()
+                    .map(|p| p.distance)
+                    .fold(Real::INFINITY, Real::min);
+                if after >= floor {
+                    alpha = trial;
+                    break;
+                }
+                trial *= 0.5;
+            }
+        }
+        for (qi, d) in self.q.iter_mut().zip(dq.iter()) {
+            *qi += alpha * d;
+        }
+        Ok((alpha, alpha * dq.amax()))
+    }
+
+    /// The record of a finished step: tip errors, distances, whether a joint ran at its
+    /// velocity window's edge.
+    #[allow(clippy::too_many_arguments)]
+    fn record(
+        &mut self,
+        clock: &StepClock,
+        poses: &[Isometry3; 2],
+        status: StepStatus,
+        iterations: usize,
+        relaxed: bool,
+        backtracked: bool,
+        micros: Real,
+    ) -> Result<StepRecord, TrackError> {
+        let robot = self.robot;
+        let nl = robot.left.chain.dof();
+        let (ql, qr) = self.q.split_at(nl);
+        robot.left.chain.forward(ql, &mut self.states[0])?;
+        robot.right.chain.forward(qr, &mut self.states[1])?;
+        let min_arm_distance = self.shapes.and_then(|s| {
+            s.arm_pairs(&self.states[0], &self.states[1], Real::INFINITY, &mut self.pairs);
+            self.pairs.iter().map(|p| p.distance).min_by(Real::total_cmp)
+        });
+        let mut velocity_limited = false;
+        for i in 0..self.q.len() {
+            self.last_motion[i] = self.q[i] - self.q_start[i];
+            let (lo, hi) = self.window[i];
+            let edge = 1e-9 * (1.0 + hi.abs().max(lo.abs()).min(1.0));
+            velocity_limited |=
+                clock.index > 0 && (self.last_motion[i] <= lo + edge || self.last_motion[i] >= hi - edge);
+        }
+        let st = &self.states;
+        Ok(StepRecord {
+            time: clock.time,
+            status,
+            iterations,
+            relaxed,
+            backtracked,
+            tip_error: PerArm::new(
+                (poses[0].translation.vector - st[0].tip_position()).norm(),
+                (poses[1].translation.vector - st[1].tip_position()).norm(),
+            ),
+            tip_distance: (st[0].tip_position() - st[1].tip_position()).norm(),
+            relative_rotation_error: {
+                let want = poses[0].rotation.inverse() * poses[1].rotation;
+                let have = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+                want.angle_to(&have)
+            },
+            min_arm_distance,
+            velocity_limited,
+            micros,
+        })
+    }
 }
 
 /// Tracks `targets` (one per time stamp) with `robot` from its rest posture. `shapes` gives
@@ -164,250 +573,47 @@ pub enum TrackError {
 pub fn track(
     robot: &DualArm,
     shapes: Option<&CollisionModel>,
-    targets: &[Option<[ArmTarget; 2]>],
+    targets: &[Option<PerArm<ArmTarget>>],
     times: &[Real],
     settings: &TrackSettings,
     mut progress: impl FnMut(usize),
 ) -> Result<Tracked, TrackError> {
     if targets.len() != times.len() {
-        return Err(TrackError::Input(format!(
-            "{} targets for {} time stamps",
-            targets.len(),
-            times.len()
-        )));
+        return Err(TrackError::Lengths {
+            targets: targets.len(),
+            times: times.len(),
+        });
     }
-    if let Some(k) = (0..times.len()).find(|&k| !times[k].is_finite() || (k > 0 && times[k] <= times[k - 1]))
+    if let Some(sample) =
+        (0..times.len()).find(|&k| !times[k].is_finite() || (k > 0 && times[k] <= times[k - 1]))
     {
-        return Err(TrackError::Input(format!(
-            "time stamps must increase (sample {k})"
-        )));
+        return Err(TrackError::Times { sample });
     }
-    let nl = robot.left.chain.dof();
-    let joints: Vec<_> = robot.joints().collect();
-    let n = joints.len();
-    let strict = settings.step;
-    let relaxed_settings = StepSettings {
-        hold_relative: false,
-        hold_relative_orientation: false,
-        relative_weight: settings.relaxed_weight,
-        restore_distance: false,
-        ..strict
-    };
-    let mut problem = DualArmProblem::new(robot, &strict)?;
-    let mut solver = StepSolver::new(n, strict.equality_rows(), strict.max_pairs);
-    let mut relaxed_problem = DualArmProblem::new(robot, &relaxed_settings)?;
-    let mut relaxed_solver = StepSolver::new(n, 0, relaxed_settings.max_pairs);
-
-    let mut q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
-    let mut q_start = q.clone();
-    let mut last_motion = vec![0.0; n];
-    let mut window = vec![(0.0, 0.0); n];
-    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-    let mut pairs: Vec<ArmPair> = Vec::new();
-    let mut trial_pairs: Vec<ArmPair> = Vec::new();
-    let constrained = shapes.filter(|_| strict.max_pairs > 0);
-    let mut q_trial = vec![0.0; n];
-    let mut st_trial = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut tracker = Tracker::new(robot, shapes, settings)?;
+    let n = tracker.q.len();
     let mut out = Tracked {
         positions: Vec::with_capacity(targets.len() * n),
         steps: Vec::with_capacity(targets.len()),
         closed_form: 0,
         clarabel: 0,
     };
-    let count = targets.len();
     for (k, target) in targets.iter().enumerate() {
-        let Some(t) = target else {
-            out.positions.extend_from_slice(&q);
-            out.steps.push(StepRecord {
-                time: times[k],
-                status: StepStatus::Failed(FailReason::NoTarget),
-                iterations: 0,
-                relaxed: false,
-                backtracked: false,
-                tip_error: [Real::NAN; 2],
-                tip_distance: Real::NAN,
-                relative_rotation_error: Real::NAN,
-                min_arm_distance: None,
-                velocity_limited: false,
-                micros: 0.0,
-            });
-            last_motion.fill(0.0);
-            progress(k);
-            continue;
-        };
-        let poses = [target_pose(&t[0]), target_pose(&t[1])];
-        let elbows = Some([Vector3::from(t[0].elbow), Vector3::from(t[1].elbow)]);
-        let dt = if k == 0 {
-            Real::INFINITY
-        } else {
-            times[k] - times[k - 1]
-        };
-        for (i, jd) in joints.iter().enumerate() {
-            // The approach to the first target has no clock: each of its iterations may move
-            // a joint by APPROACH_STEP at most (a trust region, so that the linearised steps
-            // walk there instead of jumping into the limits).
-            let v = if k == 0 {
-                APPROACH_STEP
-            } else {
-                jd.limits.velocity.map_or(Real::INFINITY, |v| v * dt)
-            };
-            let (mut lo, mut hi) = (-v, v);
-            if v.is_finite() {
-                let d = last_motion[i];
-                if k == 1 {
-                    (lo, hi) = (-2.0 / 3.0 * v, 2.0 / 3.0 * v);
-                }
-                if k == 2 {
-                    (lo, hi) = (lo.max(3.0 * d - 2.0 * v), hi.min(3.0 * d + 2.0 * v));
-                }
-                if k >= 2 && k == count - 1 {
-                    (lo, hi) = (lo.max((d - 2.0 * v) / 3.0), hi.min((d + 2.0 * v) / 3.0));
-                }
-            }
-            window[i] = (lo, hi);
-        }
-        let step_s = StepSettings {
-            dt: if dt.is_finite() { dt } else { 1.0 },
-            ..strict
-        };
-        let relaxed_s = StepSettings {
-            dt: step_s.dt,
-            ..relaxed_settings
-        };
-        let budget = if k == 0 {
-            settings.first_iterations
-        } else {
-            settings.iterations
-        };
-        q_start.copy_from_slice(&q);
-        let clock = Instant::now();
-        let mut status = StepStatus::Solved(StepPath::ClosedForm);
-        let (mut iterations, mut relaxed, mut backtracked) = (0, false, false);
-        for _ in 0..budget {
-            if k == 0 {
-                q_start.copy_from_slice(&q);
-            }
-            let (ql, qr) = q.split_at(nl);
-            robot.left.chain.forward_with_jacobian(ql, &mut st[0])?;
-            robot.right.chain.forward_with_jacobian(qr, &mut st[1])?;
-            pairs.clear();
-            if let Some(shapes) = constrained {
-                shapes.arm_pairs(&st[0], &st[1], strict.influence_distance, &mut pairs);
-                pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
-            }
-            let input = StepInput {
-                window: Some(&window),
-                elbows,
-                pairs: &pairs,
-                ..StepInput::tips(&q_start, &q, [&st[0], &st[1]], [&poses[0], &poses[1]])
-            };
-            problem.fill(robot, &input, &step_s);
-            status = solver.solve(&problem.qp);
-            if matches!(status, StepStatus::Failed(_)) && !pairs.is_empty() && strict.restore_distance {
-                // Pushing the arms back out to the safety distance may not fit this step's
-                // bounds: only forbid them to get closer.
-                problem.fill(
-                    robot,
-                    &input,
-                    &StepSettings {
-                        restore_distance: false,
-                        ..step_s
-                    },
-                );
-                status = solver.solve(&problem.qp);
-            }
-            let mut dq = solver.solution();
-            if matches!(status, StepStatus::Failed(_)) && strict.hold_relative {
-                relaxed_problem.fill(robot, &input, &relaxed_s);
-                status = relaxed_solver.solve(&relaxed_problem.qp);
-                dq = relaxed_solver.solution();
-                relaxed = true;
-            }
-            iterations += 1;
-            match status {
-                StepStatus::Solved(StepPath::ClosedForm) => out.closed_form += 1,
-                StepStatus::Solved(StepPath::Clarabel) => out.clarabel += 1,
-                StepStatus::Failed(_) => break,
-            }
-            // The distance rows are first-order: a rotating face can bring its corner closer
-            // than the witness point predicts. Check the step against parry's distance and
-            // halve it until the arms stay at the safety distance (or no closer than they were).
-            let mut alpha = 1.0;
-            if let Some(shapes) = constrained {
-                // Down to the safety distance (less a rounding slack); below it, no closer. With
-                // no pair in range now, a long increment (the approach to the first target) may
-                // still carry the arms into each other: it is checked too.
-                let floor = match pairs.first() {
-                    Some(closest) if closest.distance < strict.safety_distance => closest.distance,
-                    _ => strict.safety_distance - DISTANCE_SLACK,
-                };
-                alpha = 0.0;
-                let mut trial = 1.0;
-                for _ in 0..BACKTRACKS {
-                    for i in 0..n {
-                        q_trial[i] = q[i] + trial * dq[i];
-                    }
-                    robot.left.chain.forward(&q_trial[..nl], &mut st_trial[0])?;
-                    robot.right.chain.forward(&q_trial[nl..], &mut st_trial[1])?;
-                    shapes.arm_pairs(
-                        &st_trial[0],
-                        &st_trial[1],
-                        strict.influence_distance,
-                        &mut trial_pairs,
-                    );
-                    let after = trial_pairs
-                        .iter()
-                        .map(|p| p.distance)
-                        .fold(Real::INFINITY, Real::min);
-                    if after >= floor {
-                        alpha = trial;
-                        break;
-                    }
-                    trial *= 0.5;
-                }
-                backtracked |= alpha < 1.0;
-            }
-            for (qi, d) in q.iter_mut().zip(dq.iter()) {
-                *qi += alpha * d;
-            }
-            if alpha * dq.amax() < 1e-9 {
-                break;
-            }
-        }
-        let micros = clock.elapsed().as_secs_f64() * 1e6;
-        let (ql, qr) = q.split_at(nl);
-        robot.left.chain.forward(ql, &mut st[0])?;
-        robot.right.chain.forward(qr, &mut st[1])?;
-        let min_arm_distance = shapes.and_then(|s| {
-            s.arm_pairs(&st[0], &st[1], Real::INFINITY, &mut pairs);
-            pairs.iter().map(|p| p.distance).min_by(Real::total_cmp)
-        });
-        let mut velocity_limited = false;
-        for i in 0..n {
-            last_motion[i] = q[i] - q_start[i];
-            let (lo, hi) = window[i];
-            let edge = 1e-9 * (1.0 + hi.abs().max(lo.abs()).min(1.0));
-            velocity_limited |= k > 0 && (last_motion[i] <= lo + edge || last_motion[i] >= hi - edge);
-        }
-        out.positions.extend_from_slice(&q);
-        out.steps.push(StepRecord {
+        let clock = StepClock {
+            index: k,
+            count: targets.len(),
             time: times[k],
-            status,
-            iterations,
-            relaxed,
-            backtracked,
-            tip_error: [0, 1].map(|a| (poses[a].translation.vector - st[a].tip_position()).norm()),
-            tip_distance: (st[0].tip_position() - st[1].tip_position()).norm(),
-            relative_rotation_error: {
-                let want = poses[0].rotation.inverse() * poses[1].rotation;
-                let have = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
-                want.angle_to(&have)
+            dt: if k == 0 {
+                Real::INFINITY
+            } else {
+                times[k] - times[k - 1]
             },
-            min_arm_distance,
-            velocity_limited,
-            micros,
-        });
+        };
+        let record = tracker.step(&clock, target.as_ref())?;
+        out.positions.extend_from_slice(tracker.q());
+        out.steps.push(record);
         progress(k);
     }
+    out.closed_form = tracker.closed_form;
+    out.clarabel = tracker.clarabel;
     Ok(out)
 }

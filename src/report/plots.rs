@@ -1,6 +1,8 @@
 //! The obstacle experiments' figures (analogues of the paper's Figs. 3 and 4).
 
 use std::path::Path;
+
+use crate::arms::{Link, Links, Side};
 use std::sync::Once;
 
 use plotters::prelude::*;
@@ -255,27 +257,35 @@ pub fn plot_moving(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
 /// [`ReportError`].
 pub fn plot_links(
     result: &crate::correction::Corrected,
-    raw: &[Vec<Real>; 5],
+    raw: &Links<Vec<Real>>,
     path: &Path,
 ) -> Result<(), ReportError> {
     let s = &result.settings;
-    let mut panels: Vec<(&str, usize, usize, Real, &[Real])> = vec![
-        ("left upper arm", 0, 1, s.upper_arm[0], &raw[0]),
-        ("left forearm", 1, 2, s.forearm[0], &raw[1]),
-        ("right upper arm", 3, 4, s.upper_arm[1], &raw[2]),
-        ("right forearm", 4, 5, s.forearm[1], &raw[3]),
-    ];
-    if let Some(d) = s.box_width {
-        panels.push(("wrist distance", 2, 5, d, &raw[4]));
-    }
+    let panels: Vec<(String, Link, Real, &[Real])> = Link::ALL
+        .into_iter()
+        .filter_map(|link| {
+            let target = match link {
+                Link::UpperArm(side) => s.upper_arm[side],
+                Link::Forearm(side) => s.forearm[side],
+                Link::Wrists => s.box_width?,
+            };
+            Some((
+                link.name().replace('_', " "),
+                link,
+                target,
+                raw.get(link).as_slice(),
+            ))
+        })
+        .collect();
     png_atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, (1000, 260 * panels.len() as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let areas = root.split_evenly((panels.len(), 1));
-        for (area, (name, a, b, target, raw)) in areas.iter().zip(&panels) {
-            let plain = crate::correction::distances(&result.plain[*a], &result.plain[*b]);
-            let cons = crate::correction::distances(&result.corrected[*a], &result.corrected[*b]);
-            let t = &result.corrected[*a].times;
+        for (area, (name, link, target, raw)) in areas.iter().zip(&panels) {
+            let [(sa, pa), (sb, pb)] = link.ends();
+            let plain = crate::correction::distances(&result.plain[sa][pa], &result.plain[sb][pb]);
+            let cons = crate::correction::distances(&result.corrected[sa][pa], &result.corrected[sb][pb]);
+            let t = &result.corrected[sa][pa].times;
             let tmax = t.last().copied().unwrap_or(1.0);
             let lo = plain
                 .iter()
@@ -367,7 +377,11 @@ pub fn plot_paths(result: &crate::correction::Corrected, path: &Path) -> Result<
             .iter()
             .zip([("front view (x, y)", 1usize), ("top view (x, z)", 2usize)])
         {
-            let all = result.plain.iter().chain(&result.corrected);
+            let all = result
+                .plain
+                .points()
+                .chain(result.corrected.points())
+                .map(|(_, _, tr)| tr);
             let (mut x0, mut x1, mut y0, mut y1) = (
                 Real::INFINITY,
                 Real::NEG_INFINITY,
@@ -396,13 +410,13 @@ pub fn plot_paths(result: &crate::correction::Corrected, path: &Path) -> Result<
                 .y_desc(if axis == 1 { "y (m)" } else { "z (m)" })
                 .draw()
                 .map_err(err)?;
-            for q in 0..6 {
-                let colour = if q < 3 {
-                    RGBColor(30, 80, 200)
-                } else {
-                    RGBColor(210, 40, 40)
+            for (side, point, plain) in result.plain.points() {
+                let colour = match side {
+                    Side::Left => RGBColor(30, 80, 200),
+                    Side::Right => RGBColor(210, 40, 40),
                 };
-                for (tr, width, alpha) in [(&result.plain[q], 1, 0.45), (&result.corrected[q], 2, 1.0)] {
+                let corrected = &result.corrected[side][point];
+                for (tr, width, alpha) in [(plain, 1, 0.45), (corrected, 2, 1.0)] {
                     c.draw_series(LineSeries::new(
                         (0..tr.len()).map(|k| (tr.position(k)[0], tr.position(k)[axis])),
                         colour.mix(alpha).stroke_width(width),
@@ -427,7 +441,7 @@ pub struct RobotSeries<'a> {
     /// Position limits per joint.
     pub limits: &'a [(Option<Real>, Option<Real>)],
     /// Tip position errors (left, right) per sample (m).
-    pub tip_errors: [&'a [Real]; 2],
+    pub tip_errors: crate::arms::PerArm<&'a [Real]>,
     /// Distance between the tips per sample (m).
     pub tip_distance: &'a [Real],
     /// The object's width and its tolerance, when one is held.
@@ -485,7 +499,7 @@ pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
         let emax = r
             .tip_errors
             .iter()
-            .flat_map(|e| e.iter())
+            .flat_map(|(_, e)| e.iter())
             .copied()
             .fold(1e-4, Real::max)
             * 1.1;
@@ -497,7 +511,7 @@ pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
             .build_cartesian_2d(0.0..tmax, 0.0..emax)
             .map_err(err)?;
         c.configure_mesh().draw().map_err(err)?;
-        for (e, colour) in r
+        for ((_, e), colour) in r
             .tip_errors
             .iter()
             .zip([RGBColor(30, 80, 200), RGBColor(210, 40, 40)])

@@ -5,9 +5,10 @@
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
+use crate::arms::Side;
 use crate::robot::chain::{ChainState, KinematicChain};
 use crate::robot::collision::{CollisionModel, LinkDistance};
-use crate::robot::config::{DualArm, Side};
+use crate::robot::config::DualArm;
 use crate::robot::error::RobotError;
 use crate::robot::model::{JointKind, RobotModel};
 use crate::{Matrix3, Real, Rotation3, Vector3};

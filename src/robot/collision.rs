@@ -14,8 +14,9 @@ use std::path::Path;
 use parry3d_f64::math::{Pose, Vector as GVector};
 use parry3d_f64::shape::SharedShape;
 
+use crate::arms::Side;
 use crate::robot::chain::{ChainState, LinkAnchor};
-use crate::robot::config::{DualArm, Side};
+use crate::robot::config::DualArm;
 use crate::robot::model::{CollisionGeometry, RobotModel};
 use crate::{Isometry3, Point3, Real, UnitQuaternion, Vector3};
 

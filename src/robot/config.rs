@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::arms::Side;
 use crate::robot::chain::KinematicChain;
 use crate::robot::error::RobotError;
 use crate::robot::model::RobotModel;
@@ -102,6 +103,22 @@ pub struct RobotConfig {
 }
 
 impl RobotConfig {
+    /// Parses a configuration; a relative URDF path is resolved against `path`'s folder
+    /// (`path` also names the file in messages).
+    ///
+    /// # Errors
+    /// Malformed TOML.
+    pub fn from_str_at(text: &str, path: &Path) -> Result<Self, RobotError> {
+        let mut cfg: RobotConfig = toml::from_str(text).map_err(|e| RobotError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        if cfg.urdf.is_relative() {
+            cfg.urdf = path.parent().unwrap_or(Path::new(".")).join(&cfg.urdf);
+        }
+        Ok(cfg)
+    }
+
     /// Reads a configuration; the URDF path is resolved against the TOML's folder.
     ///
     /// # Errors
@@ -112,37 +129,63 @@ impl RobotConfig {
             path: path.to_path_buf(),
             source,
         })?;
-        let mut cfg: RobotConfig = toml::from_str(&text).map_err(|e| RobotError::Config {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        if cfg.urdf.is_relative() {
-            cfg.urdf = path.parent().unwrap_or(Path::new(".")).join(&cfg.urdf);
-        }
-        Ok(cfg)
+        Self::from_str_at(&text, path)
     }
 }
 
-/// Which arm.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    /// The left arm.
-    Left,
-    /// The right arm.
-    Right,
+/// The robots that ship inside the crate (their TOML and URDF are compiled in, so an
+/// installed binary needs no files beside it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BundledRobot {
+    /// The anthropomorphic dual arm (`robots/dual_anthro.*`): 7 DoF per arm, upper arm
+    /// 0.22 m, forearm 0.28 m — the default robot of every command.
+    #[default]
+    DualAnthro,
+    /// Two Franka Emika Panda arms on a torso (`robots/dual_panda.*`).
+    DualPanda,
 }
 
-impl Side {
-    /// Both sides, left first.
-    pub const BOTH: [Side; 2] = [Side::Left, Side::Right];
-
-    /// "left" or "right".
-    pub fn name(self) -> &'static str {
+impl BundledRobot {
+    /// The TOML's and the URDF's text, and the names they are known by.
+    fn files(self) -> (&'static str, &'static str, &'static str) {
         match self {
-            Side::Left => "left",
-            Side::Right => "right",
+            Self::DualAnthro => (
+                include_str!("../../robots/dual_anthro.toml"),
+                include_str!("../../robots/dual_anthro.urdf"),
+                "dual_anthro",
+            ),
+            Self::DualPanda => (
+                include_str!("../../robots/dual_panda.toml"),
+                include_str!("../../robots/dual_panda.urdf"),
+                "dual_panda",
+            ),
         }
+    }
+
+    /// The name a path of this robot is given in messages and reports: `bundled/<name>.toml`.
+    pub fn path(self) -> PathBuf {
+        PathBuf::from(format!("bundled/{}.toml", self.files().2))
+    }
+
+    /// Loads the robot from the compiled-in files.
+    ///
+    /// ```
+    /// use bimanual::robot::BundledRobot;
+    ///
+    /// let robot = BundledRobot::DualAnthro.load()?;
+    /// assert_eq!(robot.left.chain.dof(), 7);
+    /// # Ok::<(), bimanual::robot::RobotError>(())
+    /// ```
+    ///
+    /// # Errors
+    /// None for the files as shipped (a test loads both); the type is that of any robot.
+    pub fn load(self) -> Result<DualArm, RobotError> {
+        let (toml_text, urdf_text, name) = self.files();
+        let path = self.path();
+        let config = RobotConfig::from_str_at(toml_text, &path)?;
+        let model = RobotModel::from_str_at(urdf_text, Path::new(&format!("bundled/{name}.urdf")))?;
+        DualArm::new(model, config, &path)
     }
 }
 

@@ -19,7 +19,7 @@ pub use check::{
     CheckReport, CheckTolerances, JointReport,
 };
 pub use collision::{to_pose, ArmPair, CollisionModel, LinkDistance, Owner};
-pub use config::{Arm, ArmConfig, CollisionConfig, DualArm, RetargetConfig, RobotConfig, Side};
+pub use config::{Arm, ArmConfig, BundledRobot, CollisionConfig, DualArm, RetargetConfig, RobotConfig};
 pub use error::RobotError;
 pub use model::{
     CollisionElement, CollisionGeometry, JointData, JointKind, JointLimits, LinkData, Mimic, RobotModel,

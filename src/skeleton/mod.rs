@@ -24,8 +24,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-pub use readers::{read_recording, Format};
+pub use readers::{read_recording, read_recording_text, Format};
 
+use crate::arms::{ArmPoint, Side};
 use crate::Real;
 
 /// The arm joints this crate uses.
@@ -62,6 +63,18 @@ impl ArmJoint {
         ArmJoint::WristRight,
         ArmJoint::HandRight,
     ];
+
+    /// The joint of one arm's point.
+    pub fn of(side: Side, point: ArmPoint) -> Self {
+        match (side, point) {
+            (Side::Left, ArmPoint::Shoulder) => ArmJoint::ShoulderLeft,
+            (Side::Left, ArmPoint::Elbow) => ArmJoint::ElbowLeft,
+            (Side::Left, ArmPoint::Wrist) => ArmJoint::WristLeft,
+            (Side::Right, ArmPoint::Shoulder) => ArmJoint::ShoulderRight,
+            (Side::Right, ArmPoint::Elbow) => ArmJoint::ElbowRight,
+            (Side::Right, ArmPoint::Wrist) => ArmJoint::WristRight,
+        }
+    }
 
     /// Index in [`ArmJoint::ALL`].
     pub fn index(self) -> usize {

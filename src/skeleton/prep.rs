@@ -13,23 +13,16 @@
 //!   own duration (the paper uses 100 per sub-skill), which aligns them in normalised time.
 //! - **Link lengths**: medians over frames where both joints are tracked.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
+use crate::arms::{ArmPoint, Link, Links, Side, Skeleton};
+use crate::settings::{self, InvalidSetting};
 use crate::skeleton::{ArmJoint, Recording, Tracking};
 use crate::Real;
 
-/// The six joints the correction works on, in this order.
-pub const SIX: [ArmJoint; 6] = [
-    ArmJoint::ShoulderLeft,
-    ArmJoint::ElbowLeft,
-    ArmJoint::WristLeft,
-    ArmJoint::ShoulderRight,
-    ArmJoint::ElbowRight,
-    ArmJoint::WristRight,
-];
-
 /// Preprocessing settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PrepSettings {
     /// Longest gap filled by interpolation (s).
     pub max_gap_s: Real,
@@ -39,6 +32,25 @@ pub struct PrepSettings {
     pub filled_weight: Real,
     /// Samples per resampled demonstration.
     pub samples: usize,
+}
+
+impl PrepSettings {
+    /// Weights in (0, 1], a gap length ≥ 0, 10 to 100,000 samples.
+    ///
+    /// # Errors
+    /// The first value out of range.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        settings::non_negative("max_gap_s", self.max_gap_s)?;
+        settings::within(
+            "inferred_weight",
+            self.inferred_weight,
+            1e-6,
+            1.0,
+            "within (0, 1]",
+        )?;
+        settings::within("filled_weight", self.filled_weight, 1e-6, 1.0, "within (0, 1]")?;
+        settings::count("samples", self.samples, 10, 100_000, "10 to 100000")
+    }
 }
 
 impl Default for PrepSettings {
@@ -57,10 +69,10 @@ impl Default for PrepSettings {
 pub struct ArmDemo {
     /// Time stamps (s), from 0 to the demonstration's duration.
     pub times: Vec<Real>,
-    /// Positions per joint of [`SIX`], `samples × 3`.
-    pub joints: [Vec<Real>; 6],
-    /// Confidence weights per joint and sample.
-    pub weights: [Vec<Real>; 6],
+    /// Positions per arm point, `samples × 3`.
+    pub joints: Skeleton<Vec<Real>>,
+    /// Confidence weights per arm point and sample.
+    pub weights: Skeleton<Vec<Real>>,
 }
 
 /// What preprocessing found.
@@ -81,10 +93,10 @@ pub struct PrepReport {
 pub struct Stretch {
     /// Time stamps (s), from 0.
     pub times: Vec<Real>,
-    /// Positions per joint of [`SIX`], `frames × 3`.
-    pub joints: [Vec<Real>; 6],
-    /// Weights per joint and frame.
-    pub weights: [Vec<Real>; 6],
+    /// Positions per arm point, `frames × 3`.
+    pub joints: Skeleton<Vec<Real>>,
+    /// Weights per arm point and frame.
+    pub weights: Skeleton<Vec<Real>>,
     /// What was filled and cut.
     pub report: PrepReport,
 }
@@ -96,48 +108,19 @@ pub fn complete_stretch(rec: &Recording, s: &PrepSettings) -> Stretch {
         frames_total: n,
         ..PrepReport::default()
     };
-    let mut pos: [Vec<Option<[Real; 3]>>; 6] = Default::default();
-    let mut w: [Vec<Real>; 6] = Default::default();
-    for (k, j) in SIX.iter().enumerate() {
-        pos[k] = rec.frames.iter().map(|f| f.get(*j).map(|s| s.position)).collect();
-        w[k] = rec
-            .frames
-            .iter()
-            .map(|f| match f.get(*j).map(|s| s.tracking) {
-                Some(Tracking::Tracked) => 1.0,
-                Some(Tracking::Inferred) => s.inferred_weight,
-                None => 0.0,
-            })
-            .collect();
-        // Fill gaps no longer than max_gap_s that have a sample on both sides.
-        let mut i = 0;
-        while i < n {
-            if pos[k][i].is_some() {
-                i += 1;
-                continue;
-            }
-            let start = i;
-            while i < n && pos[k][i].is_none() {
-                i += 1;
-            }
-            let (before, after) = (start.checked_sub(1), (i < n).then_some(i));
-            if let (Some(b), Some(a)) = (before, after) {
-                if rec.times[a] - rec.times[b] <= s.max_gap_s + 1e-9 {
-                    let (pb, pa) = (pos[k][b].unwrap_or_default(), pos[k][a].unwrap_or_default());
-                    for m in start..i {
-                        let u = (rec.times[m] - rec.times[b]) / (rec.times[a] - rec.times[b]);
-                        pos[k][m] = Some([0, 1, 2].map(|c| pb[c] + u * (pa[c] - pb[c])));
-                        w[k][m] = s.filled_weight;
-                    }
-                    report.filled_gaps += 1;
-                    continue;
-                }
-            }
-            report.long_gaps += 1;
+    let mut pos: Skeleton<Vec<Option<[Real; 3]>>> = Skeleton::default();
+    let mut w: Skeleton<Vec<Real>> = Skeleton::default();
+    for side in Side::BOTH {
+        for point in ArmPoint::ALL {
+            let j = ArmJoint::of(side, point);
+            let (pos, w) = (&mut pos[side][point], &mut w[side][point]);
+            fill_gaps(rec, j, s, pos, w, &mut report);
         }
     }
     // The longest run of frames where all six joints are present.
-    let complete: Vec<bool> = (0..n).map(|i| pos.iter().all(|p| p[i].is_some())).collect();
+    let complete: Vec<bool> = (0..n)
+        .map(|i| pos.points().all(|(_, _, p)| p[i].is_some()))
+        .collect();
     let (mut best, mut cur) = ((0, 0), 0);
     for i in 0..n {
         if complete[i] {
@@ -153,8 +136,13 @@ pub fn complete_stretch(rec: &Recording, s: &PrepSettings) -> Stretch {
     report.frames_kept = b - a;
     let t0 = rec.times.get(a).copied().unwrap_or(0.0);
     let times = rec.times[a..b].iter().map(|t| t - t0).collect();
-    let joints = std::array::from_fn(|k| pos[k][a..b].iter().flat_map(|p| p.unwrap_or_default()).collect());
-    let weights = std::array::from_fn(|k| w[k][a..b].to_vec());
+    let joints = Skeleton::from_points(|side, p| {
+        pos[side][p][a..b]
+            .iter()
+            .flat_map(|p| p.unwrap_or_default())
+            .collect()
+    });
+    let weights = Skeleton::from_points(|side, p| w[side][p][a..b].to_vec());
     Stretch {
         times,
         joints,
@@ -163,12 +151,61 @@ pub fn complete_stretch(rec: &Recording, s: &PrepSettings) -> Stretch {
     }
 }
 
+/// One joint's positions and weights over the recording, with the gaps no longer than
+/// `max_gap_s` that have a sample on both sides filled by linear interpolation.
+fn fill_gaps(
+    rec: &Recording,
+    j: ArmJoint,
+    s: &PrepSettings,
+    pos: &mut Vec<Option<[Real; 3]>>,
+    w: &mut Vec<Real>,
+    report: &mut PrepReport,
+) {
+    let n = rec.len();
+    *pos = rec.frames.iter().map(|f| f.get(j).map(|s| s.position)).collect();
+    *w = rec
+        .frames
+        .iter()
+        .map(|f| match f.get(j).map(|s| s.tracking) {
+            Some(Tracking::Tracked) => 1.0,
+            Some(Tracking::Inferred) => s.inferred_weight,
+            None => 0.0,
+        })
+        .collect();
+    // Fill gaps no longer than max_gap_s that have a sample on both sides.
+    let mut i = 0;
+    while i < n {
+        if pos[i].is_some() {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < n && pos[i].is_none() {
+            i += 1;
+        }
+        let (before, after) = (start.checked_sub(1), (i < n).then_some(i));
+        if let (Some(b), Some(a)) = (before, after) {
+            if rec.times[a] - rec.times[b] <= s.max_gap_s + 1e-9 {
+                let (pb, pa) = (pos[b].unwrap_or_default(), pos[a].unwrap_or_default());
+                for m in start..i {
+                    let u = (rec.times[m] - rec.times[b]) / (rec.times[a] - rec.times[b]);
+                    pos[m] = Some([0, 1, 2].map(|c| pb[c] + u * (pa[c] - pb[c])));
+                    w[m] = s.filled_weight;
+                }
+                report.filled_gaps += 1;
+                continue;
+            }
+        }
+        report.long_gaps += 1;
+    }
+}
+
 /// Resamples one stretch (from [`complete_stretch`]) to `samples` points evenly spaced over
 /// `[t_a, t_b]` (times relative to the stretch), by linear interpolation.
 pub fn resample(
     times: &[Real],
-    joints: &[Vec<Real>; 6],
-    weights: &[Vec<Real>; 6],
+    joints: &Skeleton<Vec<Real>>,
+    weights: &Skeleton<Vec<Real>>,
     t_a: Real,
     t_b: Real,
     samples: usize,
@@ -176,8 +213,8 @@ pub fn resample(
     let out_t: Vec<Real> = (0..samples)
         .map(|i| t_a + (t_b - t_a) * i as Real / (samples - 1) as Real)
         .collect();
-    let mut j_out: [Vec<Real>; 6] = Default::default();
-    let mut w_out: [Vec<Real>; 6] = Default::default();
+    let mut j_out: Skeleton<Vec<Real>> = Skeleton::default();
+    let mut w_out: Skeleton<Vec<Real>> = Skeleton::default();
     for &t in &out_t {
         let k = times.partition_point(|&x| x <= t).clamp(1, times.len() - 1);
         let (t0, t1) = (times[k - 1], times[k]);
@@ -186,12 +223,15 @@ pub fn resample(
         } else {
             0.0
         };
-        for q in 0..6 {
-            for c in 0..3 {
-                let (a, b) = (joints[q][3 * (k - 1) + c], joints[q][3 * k + c]);
-                j_out[q].push(a + u * (b - a));
+        for side in Side::BOTH {
+            for p in ArmPoint::ALL {
+                let (joint, weight) = (&joints[side][p], &weights[side][p]);
+                for c in 0..3 {
+                    let (a, b) = (joint[3 * (k - 1) + c], joint[3 * k + c]);
+                    j_out[side][p].push(a + u * (b - a));
+                }
+                w_out[side][p].push(weight[k - 1].min(weight[k]).max(1e-3));
             }
-            w_out[q].push(weights[q][k - 1].min(weights[q][k]).max(1e-3));
         }
     }
     let t_first = out_t[0];
@@ -204,7 +244,7 @@ pub fn resample(
 
 /// Cuts a recording's complete stretch into repetitions (see the module docs) as
 /// `(start, end)` times within the stretch. One repetition when no clear rises are found.
-pub fn segment_repetitions(times: &[Real], joints: &[Vec<Real>; 6]) -> Vec<(Real, Real)> {
+pub fn segment_repetitions(times: &[Real], joints: &Skeleton<Vec<Real>>) -> Vec<(Real, Real)> {
     let n = times.len();
     if n < 20 {
         return vec![(times[0], times[n - 1])];
@@ -212,8 +252,9 @@ pub fn segment_repetitions(times: &[Real], joints: &[Vec<Real>; 6]) -> Vec<(Real
     // Mean wrist height above the shoulders (camera y is up).
     let h: Vec<Real> = (0..n)
         .map(|i| {
-            0.5 * ((joints[2][3 * i + 1] - joints[0][3 * i + 1])
-                + (joints[5][3 * i + 1] - joints[3][3 * i + 1]))
+            let (l, r) = (&joints.left, &joints.right);
+            0.5 * ((l.wrist[3 * i + 1] - l.shoulder[3 * i + 1])
+                + (r.wrist[3 * i + 1] - r.shoulder[3 * i + 1]))
         })
         .collect();
     let smooth: Vec<Real> = (0..n)
@@ -273,22 +314,18 @@ pub fn median(v: &[Real]) -> Option<Real> {
     })
 }
 
-/// The joint pairs of the four links and of the wrist distance, in report order:
-/// left upper arm, left forearm, right upper arm, right forearm, wrists.
-pub const LINK_PAIRS: [(ArmJoint, ArmJoint); 5] = [
-    (ArmJoint::ShoulderLeft, ArmJoint::ElbowLeft),
-    (ArmJoint::ElbowLeft, ArmJoint::WristLeft),
-    (ArmJoint::ShoulderRight, ArmJoint::ElbowRight),
-    (ArmJoint::ElbowRight, ArmJoint::WristRight),
-    (ArmJoint::WristLeft, ArmJoint::WristRight),
-];
+/// The recording's joints at the two ends of a link.
+pub fn link_joints(link: Link) -> (ArmJoint, ArmJoint) {
+    let [(sa, pa), (sb, pb)] = link.ends();
+    (ArmJoint::of(sa, pa), ArmJoint::of(sb, pb))
+}
 
 /// Medians of the link lengths and the wrist distance over frames where both joints are
 /// tracked (over frames where both are at least inferred, when no frame has both tracked — as
-/// for the left forearm of NTU A001): `[L_se left, L_ew left, L_se right, L_ew right, wrist
-/// distance]`.
-pub fn estimate_lengths(recs: &[&Recording]) -> [Option<Real>; 5] {
-    LINK_PAIRS.map(|(a, b)| {
+/// for the left forearm of NTU A001).
+pub fn estimate_lengths(recs: &[&Recording]) -> Links<Option<Real>> {
+    Links::from_fn(|link| {
+        let (a, b) = link_joints(link);
         let lengths = |tracked_only: bool| -> Vec<Real> {
             recs.iter()
                 .flat_map(|r| {
@@ -307,5 +344,13 @@ pub fn estimate_lengths(recs: &[&Recording]) -> [Option<Real>; 5] {
                 .collect()
         };
         median(&lengths(true)).or_else(|| median(&lengths(false)))
+    })
+}
+
+/// The distances of each link over the recordings' frames where both its joints are present.
+pub fn raw_link_lengths(recs: &[&Recording]) -> Links<Vec<Real>> {
+    Links::from_fn(|link| {
+        let (a, b) = link_joints(link);
+        recs.iter().flat_map(|r| r.distances(a, b)).collect()
     })
 }

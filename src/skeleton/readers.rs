@@ -4,13 +4,13 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::skeleton::{malformed, ArmJoint, Frame, JointSample, Recording, SkeletonError, Tracking};
 use crate::Real;
 
 /// A recording format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Format {
     /// NTU RGB+D `.skeleton` (Kinect v2, 25 joints, tracking states).
@@ -85,6 +85,20 @@ pub fn read_recording(
         path: path.to_path_buf(),
         source,
     })?;
+    read_recording_text(&text, path, format, body)
+}
+
+/// [`read_recording`] of a recording already in memory; `path` names it in messages and
+/// its extension takes part in format detection.
+///
+/// # Errors
+/// As [`read_recording`], but for the file itself.
+pub fn read_recording_text(
+    text: &str,
+    path: &Path,
+    format: Option<Format>,
+    body: Option<u64>,
+) -> Result<Recording, SkeletonError> {
     let format = match format {
         Some(f) => f,
         None => Format::detect(path, &text)?,

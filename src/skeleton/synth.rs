@@ -274,3 +274,39 @@ pub fn to_ntu(frames: &[Frame], seed: u64, index: usize) -> String {
     );
     s
 }
+
+/// The file name of bundled demonstration `i` (0-based), as `bimanual demo` writes it.
+pub fn demo_name(i: usize) -> String {
+    format!("synthetic_box_lift_{:02}.skeleton", i + 1)
+}
+
+/// Seed of the bundled demonstrations (`examples/data`).
+pub const BUNDLED_SEED: u64 = 1;
+/// Number of bundled demonstrations.
+pub const BUNDLED_COUNT: usize = 10;
+
+/// The bundled demonstrations, generated in memory exactly as `examples/data` holds them
+/// (seed [`BUNDLED_SEED`]; a test checks the files equal this output) and read back by the
+/// NTU reader, so an installed binary needs no data files. Each is named
+/// `bundled/<file name>`.
+///
+/// ```
+/// let recordings = bimanual::skeleton::synth::bundled_recordings()?;
+/// assert_eq!(recordings.len(), 10);
+/// assert!(recordings[0].len() > 100);
+/// # Ok::<(), bimanual::skeleton::SkeletonError>(())
+/// ```
+///
+/// # Errors
+/// None for the generator as shipped; the type is the reader's.
+pub fn bundled_recordings() -> Result<Vec<crate::skeleton::Recording>, crate::skeleton::SkeletonError> {
+    box_lift_demos(BUNDLED_COUNT, BUNDLED_SEED)
+        .iter()
+        .enumerate()
+        .map(|(i, frames)| {
+            let text = to_ntu(frames, BUNDLED_SEED, i + 1);
+            let name = std::path::PathBuf::from("bundled").join(demo_name(i));
+            crate::skeleton::read_recording_text(&text, &name, Some(crate::skeleton::Format::Ntu), None)
+        })
+        .collect()
+}

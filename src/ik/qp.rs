@@ -1,0 +1,564 @@
+//! The QP of one step, `min ½ xᵀHx + gᵀx  s.t.  Ax = b, Cx ≤ d, lo ≤ x ≤ hi`, and its solver
+//! workspace: a closed form (Cholesky of `H`, Schur complement `A H⁻¹ Aᵀ`) when no inequality
+//! binds, Clarabel (built once per shape, then only updated) otherwise.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+use crate::nalgebra::{Cholesky, DMatrix, DVector};
+use crate::Real;
+
+/// How a step was solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum StepPath {
+    /// Closed-form KKT solution, inequalities inactive.
+    ClosedForm,
+    /// Clarabel (some inequality or bound active).
+    Clarabel,
+}
+
+/// The outcome of one QP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum StepStatus {
+    /// Solved.
+    Solved(StepPath),
+    /// Clarabel did not solve it: infeasible, iteration limit, numerical trouble.
+    Failed(FailReason),
+}
+
+/// Why Clarabel gave up (its status, without the data it carries).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum FailReason {
+    /// Primal infeasible: no increment meets the constraints.
+    Infeasible,
+    /// Dual infeasible (cannot happen with `H` positive definite).
+    Unbounded,
+    /// Iteration or time limit.
+    Limit,
+    /// Numerical trouble or an insufficient step.
+    Numerical,
+    /// The solver could not be set up (malformed data, e.g. NaN).
+    Setup,
+    /// No target at this sample (the skeleton gave no body frame).
+    NoTarget,
+}
+
+impl std::fmt::Display for StepStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Solved(p) => write!(f, "solved ({p:?})"),
+            Self::Failed(r) => write!(f, "failed: {r:?}"),
+        }
+    }
+}
+
+/// A QP of the form in the module docs. Sizes: `n` variables, `m_eq` equality rows, `m_in`
+/// inequality rows (rows of `C` that are not needed are padded as `0 ≤ 1`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepQp {
+    /// Hessian (symmetric positive definite; only the lower triangle is read by the closed
+    /// form, the upper by Clarabel — keep both).
+    pub h: DMatrix<Real>,
+    /// Linear term.
+    pub g: DVector<Real>,
+    /// Equality rows.
+    pub a: DMatrix<Real>,
+    /// Equality right-hand side.
+    pub b: DVector<Real>,
+    /// Inequality rows `C x ≤ d`.
+    pub c: DMatrix<Real>,
+    /// Inequality right-hand side.
+    pub d: DVector<Real>,
+    /// Lower bounds (may be −∞).
+    pub lo: DVector<Real>,
+    /// Upper bounds (may be +∞).
+    pub hi: DVector<Real>,
+}
+
+/// Bounds beyond this are passed to Clarabel as this (an interior-point method needs finite
+/// data; no joint moves 1000 rad or m in one step).
+const BIG: Real = 1e3;
+
+impl StepQp {
+    /// All zeros (bounds ±∞, padding inequalities `0 ≤ 1`).
+    pub fn zeros(n: usize, m_eq: usize, m_in: usize) -> Self {
+        Self {
+            h: DMatrix::zeros(n, n),
+            g: DVector::zeros(n),
+            a: DMatrix::zeros(m_eq, n),
+            b: DVector::zeros(m_eq),
+            c: DMatrix::zeros(m_in, n),
+            d: DVector::from_element(m_in, 1.0),
+            lo: DVector::from_element(n, Real::NEG_INFINITY),
+            hi: DVector::from_element(n, Real::INFINITY),
+        }
+    }
+
+    /// `(n, m_eq, m_in)`.
+    pub fn shape(&self) -> (usize, usize, usize) {
+        (self.h.nrows(), self.a.nrows(), self.c.nrows())
+    }
+
+    /// Whether `x` meets the inequalities and bounds within `tol`.
+    pub fn within_inequalities(&self, x: &DVector<Real>, tol: Real) -> bool {
+        let bounds = x
+            .iter()
+            .zip(self.lo.iter().zip(self.hi.iter()))
+            .all(|(v, (l, h))| *v >= *l - tol && *v <= *h + tol);
+        bounds
+            && (0..self.c.nrows()).all(|r| {
+                self.c
+                    .row(r)
+                    .iter()
+                    .zip(x.iter())
+                    .map(|(a, b)| a * b)
+                    .sum::<Real>()
+                    <= self.d[r] + tol
+            })
+    }
+
+    /// The optimum, by a fresh [`StepSolver`] (allocates; for one-off use and tests).
+    pub fn solve(&self) -> (StepStatus, DVector<Real>) {
+        let (n, m_eq, m_in) = self.shape();
+        let mut s = StepSolver::new(n, m_eq, m_in);
+        let status = s.solve(self);
+        (status, s.solution().clone())
+    }
+
+    /// The closed form alone (bounds and inequalities ignored), by a fresh [`StepSolver`].
+    pub fn closed_form(&self) -> Option<DVector<Real>> {
+        let (n, m_eq, m_in) = self.shape();
+        let mut s = StepSolver::new(n, m_eq, m_in);
+        s.closed_form(self).then(|| s.solution().clone())
+    }
+
+    /// Solved by a freshly built Clarabel solver with its default presolve: the independent
+    /// reference the persistent path is tested against.
+    pub fn clarabel_fresh(&self) -> (StepStatus, DVector<Real>) {
+        let (n, m_eq, m_in) = self.shape();
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-12)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .max_iter(200)
+            .build()
+            .unwrap_or_default();
+        let mut ws = ClarabelData::new(n, m_eq, m_in);
+        ws.fill(self);
+        let (p, a) = ws.matrices(n, m_eq, m_in);
+        match DefaultSolver::new(&p, &ws.q, &a, &ws.b, &ws.cones, settings) {
+            Ok(mut solver) => {
+                solver.solve();
+                let x = DVector::from_column_slice(&solver.solution.x);
+                (status_of(solver.solution.status, self, &x), x)
+            }
+            Err(_) => (StepStatus::Failed(FailReason::Setup), DVector::zeros(n)),
+        }
+    }
+}
+
+fn status_of(s: SolverStatus, qp: &StepQp, x: &DVector<Real>) -> StepStatus {
+    match s {
+        SolverStatus::Solved => StepStatus::Solved(StepPath::Clarabel),
+        // Reduced accuracy is accepted only when the answer is feasible to 1e-8.
+        SolverStatus::AlmostSolved if qp.within_inequalities(x, 1e-8) => {
+            StepStatus::Solved(StepPath::Clarabel)
+        }
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            StepStatus::Failed(FailReason::Infeasible)
+        }
+        SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+            StepStatus::Failed(FailReason::Unbounded)
+        }
+        SolverStatus::MaxIterations | SolverStatus::MaxTime => StepStatus::Failed(FailReason::Limit),
+        _ => StepStatus::Failed(FailReason::Numerical),
+    }
+}
+
+/// Clarabel's view of a [`StepQp`]: `P` = the upper triangle of `H` (dense), constraint rows
+/// `[A; C; I; −I]` (the first two dense, the bounds one entry per column), cones
+/// `Zero(m_eq) × Nonneg(m_in + 2n)`. The pattern depends only on the sizes, so the values can
+/// be overwritten in place between steps.
+struct ClarabelData {
+    p_nz: Vec<Real>,
+    a_nz: Vec<Real>,
+    q: Vec<Real>,
+    b: Vec<Real>,
+    cones: Vec<SupportedConeT<Real>>,
+}
+
+impl ClarabelData {
+    fn new(n: usize, m_eq: usize, m_in: usize) -> Self {
+        let mut cones = Vec::new();
+        if m_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(m_eq));
+        }
+        cones.push(SupportedConeT::NonnegativeConeT(m_in + 2 * n));
+        Self {
+            p_nz: vec![0.0; n * (n + 1) / 2],
+            a_nz: vec![0.0; n * (m_eq + m_in + 2)],
+            q: vec![0.0; n],
+            b: vec![0.0; m_eq + m_in + 2 * n],
+            cones,
+        }
+    }
+
+    /// Copies the values (no allocation).
+    fn fill(&mut self, qp: &StepQp) {
+        let (n, m_eq, m_in) = qp.shape();
+        let mut k = 0;
+        for c in 0..n {
+            for r in 0..=c {
+                self.p_nz[k] = qp.h[(r, c)];
+                k += 1;
+            }
+        }
+        k = 0;
+        for c in 0..n {
+            for r in 0..m_eq {
+                self.a_nz[k] = qp.a[(r, c)];
+                k += 1;
+            }
+            for r in 0..m_in {
+                self.a_nz[k] = qp.c[(r, c)];
+                k += 1;
+            }
+            self.a_nz[k] = 1.0;
+            self.a_nz[k + 1] = -1.0;
+            k += 2;
+        }
+        for i in 0..n {
+            self.q[i] = qp.g[i];
+            self.b[m_eq + m_in + i] = qp.hi[i].min(BIG);
+            self.b[m_eq + m_in + n + i] = -qp.lo[i].max(-BIG);
+        }
+        for r in 0..m_eq {
+            self.b[r] = qp.b[r];
+        }
+        for r in 0..m_in {
+            self.b[m_eq + r] = qp.d[r];
+        }
+    }
+
+    /// The sparse matrices with the pattern described above and the current values.
+    fn matrices(&self, n: usize, m_eq: usize, m_in: usize) -> (CscMatrix<Real>, CscMatrix<Real>) {
+        let mut colptr = vec![0];
+        let mut rowval = Vec::new();
+        for c in 0..n {
+            rowval.extend(0..=c);
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(n, n, colptr, rowval, self.p_nz.clone());
+        let rows = m_eq + m_in + 2 * n;
+        let mut colptr = vec![0];
+        let mut rowval = Vec::new();
+        for c in 0..n {
+            rowval.extend(0..m_eq + m_in);
+            rowval.push(m_eq + m_in + c);
+            rowval.push(m_eq + m_in + n + c);
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(rows, n, colptr, rowval, self.a_nz.clone());
+        (p, a)
+    }
+}
+
+/// Settings of the persistent solver: tight tolerances (so that both paths agree to 1e-8),
+/// and no presolve, zero-dropping or equilibration, so that `update_data` is allowed and the
+/// scaling of the first step is not imposed on later ones.
+fn persistent_settings() -> DefaultSettings<Real> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-12)
+        .tol_gap_rel(1e-12)
+        .tol_feas(1e-12)
+        .max_iter(200)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .equilibrate_enable(false)
+        .build()
+        .unwrap_or_default()
+}
+
+/// Workspace that solves [`StepQp`]s of one shape, step after step.
+pub struct StepSolver {
+    shape: (usize, usize, usize),
+    /// Cholesky factor of `H` (lower triangle).
+    chol: DMatrix<Real>,
+    /// `H⁻¹ Aᵀ`.
+    y: DMatrix<Real>,
+    /// `A H⁻¹ Aᵀ` and then its factor.
+    s: DMatrix<Real>,
+    nu: DVector<Real>,
+    x: DVector<Real>,
+    data: ClarabelData,
+    clarabel: Option<DefaultSolver<Real>>,
+}
+
+impl std::fmt::Debug for StepSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StepSolver")
+            .field("shape", &self.shape)
+            .field("clarabel_built", &self.clarabel.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+/// Whether a Cholesky factor computed without checks is a genuine one (positive finite
+/// diagonal), i.e. whether the matrix was positive definite.
+fn is_positive_factor(l: &DMatrix<Real>) -> bool {
+    (0..l.nrows()).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0)
+}
+
+impl StepSolver {
+    /// A workspace for `n` variables, `m_eq` equality and `m_in` inequality rows.
+    pub fn new(n: usize, m_eq: usize, m_in: usize) -> Self {
+        Self {
+            shape: (n, m_eq, m_in),
+            chol: DMatrix::zeros(n, n),
+            y: DMatrix::zeros(n, m_eq),
+            s: DMatrix::zeros(m_eq, m_eq),
+            nu: DVector::zeros(m_eq),
+            x: DVector::zeros(n),
+            data: ClarabelData::new(n, m_eq, m_in),
+            clarabel: None,
+        }
+    }
+
+    /// The last solution (or closed-form candidate).
+    pub fn solution(&self) -> &DVector<Real> {
+        &self.x
+    }
+
+    /// The closed-form solution of the equality-constrained problem (inequalities ignored) into
+    /// [`Self::solution`]; false when `H` or the Schur complement is not positive definite
+    /// (e.g. dependent equality rows). Allocation-free.
+    ///
+    /// # Panics
+    /// If `qp` is not of this workspace's shape (a programming error).
+    pub fn closed_form(&mut self, qp: &StepQp) -> bool {
+        assert_eq!(
+            qp.shape(),
+            self.shape,
+            "StepSolver used with a QP of another shape"
+        );
+        // nalgebra's factorisation takes its matrix by value: the buffers are moved in and
+        // moved back out (an empty matrix does not allocate), so nothing is allocated here.
+        self.chol.copy_from(&qp.h);
+        let chol = Cholesky::new_unchecked(std::mem::replace(&mut self.chol, DMatrix::zeros(0, 0)));
+        let mut ok = is_positive_factor(chol.l_dirty());
+        if ok {
+            // x0 = −H⁻¹ g.
+            self.x.copy_from(&qp.g);
+            self.x.neg_mut();
+            chol.solve_mut(&mut self.x);
+        }
+        if ok && self.shape.1 > 0 {
+            // Y = H⁻¹Aᵀ, S = A Y, ν = S⁻¹(A x0 − b), x = x0 − Y ν.
+            qp.a.transpose_to(&mut self.y);
+            chol.solve_mut(&mut self.y);
+            self.s.gemm(1.0, &qp.a, &self.y, 0.0);
+            let schur = Cholesky::new_unchecked(std::mem::replace(&mut self.s, DMatrix::zeros(0, 0)));
+            ok = is_positive_factor(schur.l_dirty());
+            if ok {
+                self.nu.copy_from(&qp.b);
+                self.nu.gemv(1.0, &qp.a, &self.x, -1.0);
+                schur.solve_mut(&mut self.nu);
+                self.x.gemv(-1.0, &self.y, &self.nu, 1.0);
+            }
+            self.s = schur.unpack_dirty();
+        }
+        self.chol = chol.unpack_dirty();
+        ok && self.x.iter().all(|v| v.is_finite())
+    }
+
+    /// Solved by the persistent Clarabel solver (built on first use, then updated in place).
+    pub fn clarabel(&mut self, qp: &StepQp) -> StepStatus {
+        assert_eq!(
+            qp.shape(),
+            self.shape,
+            "StepSolver used with a QP of another shape"
+        );
+        let (n, m_eq, m_in) = self.shape;
+        if qp
+            .h
+            .iter()
+            .chain(qp.g.iter())
+            .chain(qp.a.iter())
+            .chain(qp.b.iter())
+            .chain(qp.c.iter())
+            .chain(qp.d.iter())
+            .any(|v| !v.is_finite())
+            || qp.lo.iter().chain(qp.hi.iter()).any(|v| v.is_nan())
+        {
+            self.x.fill(0.0);
+            return StepStatus::Failed(FailReason::Setup);
+        }
+        self.data.fill(qp);
+        let updated = match self.clarabel.as_mut() {
+            Some(solver) => solver
+                .update_data(&self.data.p_nz, &self.data.q, &self.data.a_nz, &self.data.b)
+                .is_ok(),
+            None => false,
+        };
+        if !updated {
+            let (p, a) = self.data.matrices(n, m_eq, m_in);
+            match DefaultSolver::new(
+                &p,
+                &self.data.q,
+                &a,
+                &self.data.b,
+                &self.data.cones,
+                persistent_settings(),
+            ) {
+                Ok(s) => self.clarabel = Some(s),
+                Err(_) => {
+                    self.x.fill(0.0);
+                    return StepStatus::Failed(FailReason::Setup);
+                }
+            }
+        }
+        let Some(solver) = self.clarabel.as_mut() else {
+            return StepStatus::Failed(FailReason::Setup);
+        };
+        solver.solve();
+        self.x.copy_from_slice(&solver.solution.x);
+        status_of(solver.solution.status, qp, &self.x)
+    }
+
+    /// The QP's optimum into [`Self::solution`]: the closed form when it meets the inequalities
+    /// and bounds, else Clarabel.
+    pub fn solve(&mut self, qp: &StepQp) -> StepStatus {
+        if self.closed_form(qp) && qp.within_inequalities(&self.x, 0.0) {
+            return StepStatus::Solved(StepPath::ClosedForm);
+        }
+        self.clarabel(qp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn random_qp(rng: &mut impl Rng, n: usize, m: usize, m_in: usize, bound: Real) -> StepQp {
+        let j = DMatrix::from_fn(n + 6, n, |_, _| rng.random_range(-1.0..1.0));
+        let h = j.transpose() * &j + DMatrix::identity(n, n) * 1e-3;
+        StepQp {
+            h,
+            g: DVector::from_fn(n, |_, _| rng.random_range(-1.0..1.0)),
+            a: DMatrix::from_fn(m, n, |_, _| rng.random_range(-1.0..1.0)),
+            b: DVector::from_fn(m, |_, _| rng.random_range(-0.1..0.1)),
+            c: DMatrix::from_fn(m_in, n, |_, _| rng.random_range(-1.0..1.0)),
+            d: DVector::from_fn(m_in, |_, _| rng.random_range(0.0..bound)),
+            lo: DVector::from_element(n, -bound),
+            hi: DVector::from_element(n, bound),
+        }
+    }
+
+    #[test]
+    fn closed_form_equals_clarabel_when_nothing_binds() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut solver = StepSolver::new(14, 3, 0);
+        for _ in 0..200 {
+            let qp = random_qp(&mut rng, 14, 3, 0, 1e3);
+            assert_eq!(solver.solve(&qp), StepStatus::Solved(StepPath::ClosedForm));
+            let fast = solver.solution().clone();
+            let (cs, slow) = qp.clarabel_fresh();
+            assert_eq!(cs, StepStatus::Solved(StepPath::Clarabel));
+            // Both are the unique optimum; Clarabel's tolerances are 1e-12.
+            assert!((&fast - &slow).amax() < 1e-8, "{}", (&fast - &slow).amax());
+            // The closed form meets the equalities to rounding.
+            assert!((&qp.a * &fast - &qp.b).amax() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_persistent_solver_agrees_with_a_fresh_one_step_after_step() {
+        // Random problems of one shape with binding bounds and inequalities, solved by one
+        // StepSolver (updated in place) and by a fresh, presolved Clarabel each time.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let mut solver = StepSolver::new(14, 3, 4);
+        let mut clarabel_steps = 0;
+        for _ in 0..100 {
+            let qp = random_qp(&mut rng, 14, 3, 4, 0.05);
+            let status = solver.solve(&qp);
+            let (fresh_status, fresh) = qp.clarabel_fresh();
+            assert_eq!(status, fresh_status);
+            if status == StepStatus::Solved(StepPath::Clarabel) {
+                clarabel_steps += 1;
+                let x = solver.solution();
+                assert!((x - &fresh).amax() < 1e-8, "{}", (x - &fresh).amax());
+                // Feasible to 1e-9.
+                assert!((&qp.a * x - &qp.b).amax() < 1e-9);
+                assert!(qp.within_inequalities(x, 1e-9));
+            }
+        }
+        assert!(
+            clarabel_steps > 20,
+            "the inequalities must bind in many cases: {clarabel_steps}"
+        );
+    }
+
+    #[test]
+    fn clarabel_answers_satisfy_the_kkt_conditions_of_the_reduced_problem() {
+        // Independent of Clarabel: fix the active bounds, solve the remaining equality problem
+        // in closed form, and compare.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut checked = 0;
+        for _ in 0..100 {
+            let qp = random_qp(&mut rng, 14, 3, 0, 0.05);
+            let (status, x) = qp.solve();
+            if status != StepStatus::Solved(StepPath::Clarabel) {
+                continue;
+            }
+            let free: Vec<usize> = (0..14)
+                .filter(|&i| x[i] > qp.lo[i] + 1e-7 && x[i] < qp.hi[i] - 1e-7)
+                .collect();
+            if free.len() <= 3 {
+                continue;
+            }
+            let fixed: Vec<usize> = (0..14).filter(|i| !free.contains(i)).collect();
+            let pick = |v: &DVector<Real>, idx: &[usize]| {
+                DVector::from_iterator(idx.len(), idx.iter().map(|&i| v[i]))
+            };
+            let xf = pick(&x, &fixed);
+            let hff = DMatrix::from_fn(free.len(), free.len(), |r, c| qp.h[(free[r], free[c])]);
+            let hfx = DMatrix::from_fn(free.len(), fixed.len(), |r, c| qp.h[(free[r], fixed[c])]);
+            let af = DMatrix::from_fn(3, free.len(), |r, c| qp.a[(r, free[c])]);
+            let ax = DMatrix::from_fn(3, fixed.len(), |r, c| qp.a[(r, fixed[c])]);
+            let mut reduced = StepQp::zeros(free.len(), 3, 0);
+            reduced.g = pick(&qp.g, &free) + hfx * &xf;
+            reduced.b = &qp.b - ax * &xf;
+            reduced.h = hff;
+            reduced.a = af;
+            // The KKT system by LU, a second method beside the Cholesky/Schur closed form.
+            let n = free.len();
+            let mut k = DMatrix::zeros(n + 3, n + 3);
+            k.slice_mut((0, 0), (n, n)).copy_from(&reduced.h);
+            k.slice_mut((n, 0), (3, n)).copy_from(&reduced.a);
+            k.slice_mut((0, n), (n, 3)).copy_from(&reduced.a.transpose());
+            let mut rhs = DVector::zeros(n + 3);
+            rhs.rows_mut(0, n).copy_from(&(-&reduced.g));
+            rhs.rows_mut(n, 3).copy_from(&reduced.b);
+            let lu = k.lu().solve(&rhs).expect("reduced KKT");
+            let xr = reduced.closed_form().expect("reduced closed form");
+            assert!((&xr - lu.rows(0, n)).amax() < 1e-9);
+            assert!((xr - pick(&x, &free)).amax() < 1e-6);
+            checked += 1;
+        }
+        assert!(checked > 10, "{checked}");
+    }
+
+    #[test]
+    fn nan_data_is_a_setup_failure_not_a_panic() {
+        let mut qp = StepQp::zeros(3, 0, 0);
+        qp.h = DMatrix::identity(3, 3);
+        qp.g[1] = Real::NAN;
+        let (status, _) = qp.solve();
+        assert_eq!(status, StepStatus::Failed(FailReason::Setup));
+    }
+}

@@ -1,0 +1,760 @@
+//! The whole job, and the only place that chains the stages:
+//!
+//! ```text
+//! recordings ─ skeleton::read_recording ─► prep (gaps, repetitions, resampling) ─► ArmDemo
+//!   ─ correction::correct (two-loop BLF-DMP) ─► Corrected (Skeleton<Trajectory>)
+//!   ─ retarget::retarget ─► PerArm<ik::ArmTarget> per sample
+//!   ─ ik::track (one QP per step, both arms) ─► ik::Tracked
+//!   ─ trajectory::JointTrajectory (timing, velocity limits) ─► Report with its Verdict
+//! ```
+//!
+//! A [`Job`] says what to run (recordings, robot, settings); it deserialises from TOML or
+//! JSON, with every field optional. [`run`] returns the typed result of every stage
+//! ([`JobResult`]); [`human`] runs the human side alone; [`write_outputs`] writes the files of
+//! `bimanual retarget`. Settings are validated before any work ([`Job::validate`]).
+//!
+//! ```
+//! use bimanual::pipeline::{run, Job};
+//!
+//! // The bundled demonstrations onto the bundled anthropomorphic dual arm.
+//! let result = run(&Job::default())?;
+//! assert!(result.report.robot.verdict.ok, "{:?}", result.report.robot.verdict);
+//! assert_eq!(result.trajectory.len(), 100);
+//! # Ok::<(), bimanual::pipeline::PipelineError>(())
+//! ```
+
+mod report;
+mod write;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::arms::{Links, PerArm, Skeleton};
+use crate::correction::{correct, Corrected, CorrectionError, CorrectionSettings, HumanReport};
+use crate::dmp::Trajectory;
+use crate::ik::{track, ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
+use crate::report::ReportError;
+use crate::retarget::{resample_paths, retarget, ResampleError, RetargetSettings, RobotArmGeometry};
+use crate::robot::{BundledRobot, CollisionModel, DualArm, RetargetConfig, RobotError};
+use crate::settings::{self, InvalidSetting};
+use crate::skeleton::prep::{
+    complete_stretch, estimate_lengths, raw_link_lengths, resample, segment_repetitions, ArmDemo,
+    PrepSettings,
+};
+use crate::skeleton::{read_recording, synth, Format, Recording, SkeletonError};
+use crate::trajectory::{JointTrajectory, TrajectoryError};
+use crate::Real;
+
+pub use report::{
+    EeDistance, ErrorStats, EstimatedLengths, FailureReport, InputReport, InputsReport, Miss, MissKind,
+    Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION,
+};
+pub use write::{write_human, write_outputs, WriteOptions};
+
+/// Where the robot comes from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotSource {
+    /// One that ships inside the crate.
+    Bundled(BundledRobot),
+    /// A TOML arm configuration beside its URDF.
+    File(PathBuf),
+}
+
+impl Default for RobotSource {
+    fn default() -> Self {
+        Self::Bundled(BundledRobot::default())
+    }
+}
+
+impl RobotSource {
+    /// Loads the robot.
+    ///
+    /// # Errors
+    /// [`RobotError`].
+    pub fn load(&self) -> Result<DualArm, RobotError> {
+        match self {
+            Self::Bundled(b) => b.load(),
+            Self::File(p) => DualArm::from_config_file(p),
+        }
+    }
+}
+
+/// The link lengths the correction holds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkLengths {
+    /// Medians of the recordings (per arm).
+    Auto,
+    /// Given, the same for both arms (m).
+    Given {
+        /// Shoulder to elbow.
+        upper_arm: Real,
+        /// Elbow to wrist.
+        forearm: Real,
+    },
+}
+
+/// The human side's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HumanSettings {
+    /// Distance between the wrists while holding the object (m); `None` (or `"none"`) for no
+    /// object.
+    #[serde(deserialize_with = "box_width_or_none")]
+    pub box_width: Option<Real>,
+    /// Margin `h` (m).
+    pub margin: Real,
+    /// Link lengths.
+    pub links: LinkLengths,
+    /// Preprocessing.
+    pub prep: PrepSettings,
+}
+
+impl Default for HumanSettings {
+    fn default() -> Self {
+        Self {
+            box_width: Some(0.33),
+            margin: 0.01,
+            links: LinkLengths::Given {
+                upper_arm: 0.22,
+                forearm: 0.28,
+            },
+            prep: PrepSettings::default(),
+        }
+    }
+}
+
+/// A number, or `"none"` / null.
+fn box_width_or_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Real>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Raw {
+        Number(Real),
+        Text(String),
+        Null(()),
+    }
+    match Raw::deserialize(d)? {
+        Raw::Number(v) => Ok(Some(v)),
+        Raw::Text(t) if t == "none" => Ok(None),
+        Raw::Text(t) => Err(serde::de::Error::custom(format!(
+            "box_width: expected a number of metres or \"none\", got {t:?}"
+        ))),
+        Raw::Null(()) => Ok(None),
+    }
+}
+
+/// Orientation targets of the tips.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Orientation {
+    /// `Facing` when a box is carried, `Free` otherwise.
+    #[default]
+    Auto,
+    /// Palms facing each other along the hand-to-hand axis.
+    Facing,
+    /// Position only.
+    Free,
+}
+
+/// The IK's weights and limits that a user sets.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IkSettings {
+    /// Orientation targets.
+    pub orientation: Orientation,
+    /// Weight of the orientation task relative to the position task (1).
+    pub orientation_weight: Real,
+    /// Weight of the posture task (towards the rest posture).
+    pub posture_weight: Real,
+    /// Weight of the elbow task.
+    pub elbow_weight: Real,
+    /// Arm–arm distance kept by the linearised collision constraint (m).
+    pub safety_distance: Real,
+    /// Closest arm–arm body pairs constrained per QP (0: no constraint).
+    pub max_pairs: usize,
+    /// QP iterations per time step at most.
+    pub iterations: usize,
+}
+
+impl Default for IkSettings {
+    fn default() -> Self {
+        Self {
+            orientation: Orientation::Auto,
+            orientation_weight: 0.1,
+            posture_weight: 1e-5,
+            elbow_weight: 1e-4,
+            safety_distance: 0.02,
+            max_pairs: 4,
+            iterations: 10,
+        }
+    }
+}
+
+/// How the trajectory is timed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Timing {
+    /// The demonstration's clock, slowed down uniformly (by factors of 1.25, up to
+    /// `max_slowdown`) while the robot lags the human at its velocity limits.
+    #[default]
+    Auto,
+    /// The demonstration's clock.
+    Demo,
+}
+
+/// Timing settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimingSettings {
+    /// The clock.
+    pub mode: Timing,
+    /// The largest slow-down `Auto` may apply.
+    pub max_slowdown: Real,
+    /// Sample rate of the trajectory (Hz); `None`: the corrected demonstration's.
+    pub rate: Option<Real>,
+}
+
+impl Default for TimingSettings {
+    fn default() -> Self {
+        Self {
+            mode: Timing::Auto,
+            max_slowdown: 4.0,
+            rate: None,
+        }
+    }
+}
+
+/// One whole job: recordings → trajectory.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Job {
+    /// Recording files; empty (and no `recordings`): the bundled demonstrations.
+    pub demos: Vec<PathBuf>,
+    /// Recordings already read (used instead of `demos` when not empty).
+    #[serde(skip)]
+    pub recordings: Vec<Recording>,
+    /// Force the format instead of detecting it.
+    pub format: Option<Format>,
+    /// Body to read (NTU body id, PKU person 0/1) instead of the main one.
+    pub body: Option<u64>,
+    /// The robot.
+    pub robot: RobotSource,
+    /// The human side.
+    pub human: HumanSettings,
+    /// The IK.
+    pub ik: IkSettings,
+    /// Timing.
+    pub timing: TimingSettings,
+}
+
+impl Job {
+    /// Every setting in range (the robot's `[retarget]` table is checked once it is loaded).
+    ///
+    /// # Errors
+    /// The first value out of range, by name.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        self.correction_settings(None)?.validate()?;
+        self.human.prep.validate()?;
+        self.track_settings(true, true).validate()?;
+        settings::within(
+            "max_slowdown",
+            self.timing.max_slowdown,
+            1.0,
+            100.0,
+            "within [1, 100]",
+        )?;
+        if let Some(rate) = self.timing.rate {
+            settings::within("rate", rate, 1e-3, 10_000.0, "within (0, 10000] Hz")?;
+        }
+        Ok(())
+    }
+
+    /// The correction's settings (`estimated` fills `LinkLengths::Auto`; `None`: the defaults,
+    /// for validation).
+    fn correction_settings(
+        &self,
+        estimated: Option<(PerArm<Real>, PerArm<Real>)>,
+    ) -> Result<CorrectionSettings, InvalidSetting> {
+        let (upper_arm, forearm) = match (self.human.links, estimated) {
+            (LinkLengths::Given { upper_arm, forearm }, _) => {
+                (PerArm::both(upper_arm), PerArm::both(forearm))
+            }
+            (LinkLengths::Auto, Some(e)) => e,
+            (LinkLengths::Auto, None) => {
+                let d = CorrectionSettings::default();
+                (d.upper_arm, d.forearm)
+            }
+        };
+        Ok(CorrectionSettings {
+            margin: self.human.margin,
+            upper_arm,
+            forearm,
+            box_width: self.human.box_width,
+            ..CorrectionSettings::default()
+        })
+    }
+
+    /// Whether the tips track the palms-facing orientation.
+    fn facing(&self) -> bool {
+        match self.ik.orientation {
+            Orientation::Auto => self.human.box_width.is_some(),
+            Orientation::Facing => true,
+            Orientation::Free => false,
+        }
+    }
+
+    /// The tracker's settings for this job.
+    fn track_settings(&self, facing: bool, holding: bool) -> TrackSettings {
+        let ik = &self.ik;
+        TrackSettings {
+            step: StepSettings {
+                orientation_weight: if facing { ik.orientation_weight } else { 0.0 },
+                posture_weight: ik.posture_weight,
+                elbow_weight: ik.elbow_weight,
+                hold_relative: holding,
+                hold_relative_orientation: holding && facing,
+                safety_distance: ik.safety_distance,
+                max_pairs: ik.max_pairs,
+                ..StepSettings::default()
+            },
+            iterations: ik.iterations,
+            ..TrackSettings::default()
+        }
+    }
+}
+
+/// Why a job could not run. [`Self::is_bad_input`] tells bad input (exit status 2) from an
+/// internal failure (1).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PipelineError {
+    /// A recording could not be read.
+    #[error(transparent)]
+    Skeleton(#[from] SkeletonError),
+    /// The robot could not be loaded.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    /// A setting out of range.
+    #[error("invalid setting: {0}")]
+    Settings(#[from] InvalidSetting),
+    /// A recording with too few complete frames. Give a longer recording, or one where both
+    /// arms are seen.
+    #[error("{file}: {frames} frames with all six arm joints; at least 10 are needed")]
+    TooShort {
+        /// The recording.
+        file: PathBuf,
+        /// Complete frames found.
+        frames: usize,
+    },
+    /// `links = auto` but a link is never seen. Give the lengths.
+    #[error("links auto: no frame with both joints of the {link} tracked; give the lengths instead")]
+    NoLinkEstimate {
+        /// The link.
+        link: &'static str,
+    },
+    /// The correction failed.
+    #[error(transparent)]
+    Correction(#[from] CorrectionError),
+    /// The paths could not be resampled to the rate.
+    #[error("rate: {0}")]
+    Resample(#[from] ResampleError),
+    /// The tracker failed.
+    #[error(transparent)]
+    Track(#[from] TrackError),
+    /// The trajectory could not be built.
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    /// An output could not be written.
+    #[error(transparent)]
+    Write(#[from] ReportError),
+}
+
+impl PipelineError {
+    /// Bad input or usage (exit status 2) rather than an internal failure (1).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            Self::Skeleton(_)
+            | Self::Robot(_)
+            | Self::Settings(_)
+            | Self::TooShort { .. }
+            | Self::NoLinkEstimate { .. }
+            | Self::Resample(_)
+            | Self::Write(_) => true,
+            Self::Correction(e) => matches!(e, CorrectionError::Settings(_)),
+            Self::Track(e) => matches!(e, TrackError::Settings(_)),
+            Self::Trajectory(_) => false,
+        }
+    }
+}
+
+/// What a running job reports, for a progress display.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Progress<'a> {
+    /// A recording was read.
+    Read {
+        /// Its file.
+        file: &'a Path,
+        /// Its format.
+        format: Format,
+        /// Its frames.
+        frames: usize,
+    },
+    /// The correction starts.
+    Correcting {
+        /// Demonstrations (repetitions) in all.
+        demonstrations: usize,
+        /// Recordings they came from.
+        recordings: usize,
+    },
+    /// A tracking pass starts at a clock factor.
+    Tracking {
+        /// Samples to track.
+        steps: usize,
+        /// The clock's slow-down factor.
+        slowdown: Real,
+    },
+    /// A sample was tracked.
+    Tracked {
+        /// Its index.
+        step: usize,
+    },
+    /// The robot lagged at its velocity limits: the clock is slowed and tracking starts again.
+    SlowingDown {
+        /// Steps that lagged.
+        lagging: usize,
+        /// The factor tried next.
+        slowdown: Real,
+    },
+}
+
+/// The human side: what was read, the demonstrations, the correction and its figures.
+#[derive(Debug, Clone)]
+pub struct HumanStage {
+    /// Per recording: what was read and kept.
+    pub inputs: Vec<InputReport>,
+    /// The aligned demonstrations (repetitions) the DMPs learned from.
+    pub demonstrations: Vec<ArmDemo>,
+    /// Link lengths and wrist distance estimated from the recordings.
+    pub estimated: Links<Option<Real>>,
+    /// Each link's raw lengths over the recordings' frames.
+    pub raw: Links<Vec<Real>>,
+    /// Plain and corrected paths, and the settings used.
+    pub corrected: Corrected,
+    /// The `human` section of the report.
+    pub report: HumanReport,
+}
+
+impl HumanStage {
+    /// The `inputs` section of the report.
+    pub fn inputs_report(&self) -> InputsReport {
+        let e = &self.estimated;
+        InputsReport {
+            inputs: self.inputs.clone(),
+            demonstrations: self.demonstrations.len(),
+            estimated_lengths: EstimatedLengths {
+                left_upper_arm: e.upper_arm.left,
+                left_forearm: e.forearm.left,
+                right_upper_arm: e.upper_arm.right,
+                right_forearm: e.forearm.right,
+                wrist_distance: e.wrists,
+            },
+            settings: self.corrected.settings,
+        }
+    }
+}
+
+/// Everything a job computes.
+#[derive(Debug, Clone)]
+pub struct JobResult {
+    /// The human side.
+    pub human: HumanStage,
+    /// The robot.
+    pub robot: DualArm,
+    /// The corrected paths the targets come from (resampled to the rate, when one is given).
+    pub paths: Skeleton<Trajectory>,
+    /// The retargeting settings used (after the robot's `[retarget]` table).
+    pub retarget: RetargetSettings,
+    /// Both arms' targets per sample (`None`: no body frame at that sample).
+    pub targets: Vec<Option<PerArm<ArmTarget>>>,
+    /// The tracked steps and joint values, at the clock finally used.
+    pub tracked: Tracked,
+    /// The joint trajectory, timed.
+    pub trajectory: JointTrajectory,
+    /// The report, with its verdict.
+    pub report: Report,
+}
+
+/// The recordings of a job: given, read from its files, or the bundled ones.
+fn recordings(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Vec<Recording>, PipelineError> {
+    let recs = if !job.recordings.is_empty() {
+        job.recordings.clone()
+    } else if job.demos.is_empty() {
+        synth::bundled_recordings()?
+    } else {
+        job.demos
+            .iter()
+            .map(|f| read_recording(f, job.format, job.body))
+            .collect::<Result<_, _>>()?
+    };
+    for r in &recs {
+        progress(Progress::Read {
+            file: &r.source,
+            format: r.format,
+            frames: r.len(),
+        });
+    }
+    Ok(recs)
+}
+
+/// The human side of a job: read, prepare, correct.
+///
+/// ```
+/// use bimanual::pipeline::{human, Job};
+///
+/// let h = human(&Job::default(), &mut |_| {})?;
+/// let d = &h.report.wrist_distance.unwrap();
+/// // The corrected wrist distance stays within the margin of the box width.
+/// assert!((d.constrained.unwrap().min - 0.33).abs() <= 0.01);
+/// # Ok::<(), bimanual::pipeline::PipelineError>(())
+/// ```
+///
+/// # Errors
+/// [`PipelineError`].
+pub fn human(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<HumanStage, PipelineError> {
+    job.validate()?;
+    let recs = recordings(job, progress)?;
+    let prep = job.human.prep;
+    let mut demonstrations = Vec::new();
+    let mut inputs = Vec::new();
+    for r in &recs {
+        let st = complete_stretch(r, &prep);
+        if st.times.len() < 10 {
+            return Err(PipelineError::TooShort {
+                file: r.source.clone(),
+                frames: st.times.len(),
+            });
+        }
+        let segments = segment_repetitions(&st.times, &st.joints);
+        for &(s, e) in &segments {
+            demonstrations.push(resample(&st.times, &st.joints, &st.weights, s, e, prep.samples));
+        }
+        inputs.push(InputReport::of(r, &st.report, segments.len()));
+    }
+    let refs: Vec<&Recording> = recs.iter().collect();
+    let estimated = estimate_lengths(&refs);
+    let lengths = match job.human.links {
+        LinkLengths::Auto => {
+            let need = |v: Option<Real>, link: &'static str| v.ok_or(PipelineError::NoLinkEstimate { link });
+            Some((
+                PerArm::new(
+                    need(estimated.upper_arm.left, "left upper arm")?,
+                    need(estimated.upper_arm.right, "right upper arm")?,
+                ),
+                PerArm::new(
+                    need(estimated.forearm.left, "left forearm")?,
+                    need(estimated.forearm.right, "right forearm")?,
+                ),
+            ))
+        }
+        LinkLengths::Given { .. } => None,
+    };
+    let settings = job.correction_settings(lengths)?;
+    progress(Progress::Correcting {
+        demonstrations: demonstrations.len(),
+        recordings: recs.len(),
+    });
+    let corrected = correct(&demonstrations, &settings)?;
+    let raw = raw_link_lengths(&refs);
+    let report = corrected.report(&raw);
+    Ok(HumanStage {
+        inputs,
+        demonstrations,
+        estimated,
+        raw,
+        corrected,
+        report,
+    })
+}
+
+/// [`run_with`] without progress.
+///
+/// # Errors
+/// [`PipelineError`].
+pub fn run(job: &Job) -> Result<JobResult, PipelineError> {
+    run_with(job, &mut |_| {})
+}
+
+/// Runs the whole job; `progress` sees each stage and each tracked sample.
+///
+/// # Errors
+/// [`PipelineError`]; a result that misses its tolerances is not an error but a report whose
+/// verdict says so.
+pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<JobResult, PipelineError> {
+    let start = Instant::now();
+    job.validate()?;
+    let robot = job.robot.load()?;
+    let retarget_settings = retarget_settings(job, &robot.config.retarget);
+    retarget_settings.validate()?;
+    let human = human(job, progress)?;
+    let geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
+    let paths = match job.timing.rate {
+        Some(rate) => resample_paths(&human.corrected.corrected, rate)?,
+        None => human.corrected.corrected.clone(),
+    };
+    let targets = retarget(&paths, &geometry, &retarget_settings);
+    let facing = retarget_settings.facing;
+    let settings = job.track_settings(facing, job.human.box_width.is_some());
+    let shapes = CollisionModel::new(&robot);
+    let has_shapes =
+        shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
+    let times = &paths.left.shoulder.times;
+    let (tracked, slowdown) = track_with_clock(
+        job,
+        &robot,
+        has_shapes.then_some(&shapes),
+        &targets,
+        times,
+        &settings,
+        progress,
+    )?;
+    let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
+    let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
+    let mut trajectory = JointTrajectory::from_positions(names, scaled, tracked.positions.clone())?;
+    let velocity_limits: Vec<Option<Real>> = robot.joints().map(|j| j.limits.velocity).collect();
+    let time_scale = trajectory.scale_to_velocity_limits(&velocity_limits);
+    let robot_report = RobotReport::new(&report::RobotFigures {
+        robot: &robot,
+        tracked: &tracked,
+        trajectory: &trajectory,
+        settings: &settings,
+        retarget: &retarget_settings,
+        margin: job.human.margin,
+        has_shapes,
+        safety_distance: job.ik.safety_distance,
+        slowdown,
+        time_scale,
+    });
+    let report = Report {
+        human: human.report.clone(),
+        robot: robot_report,
+        timing: TimingReport::new(&tracked, start.elapsed().as_secs_f64()),
+        inputs: human.inputs_report(),
+    };
+    Ok(JobResult {
+        human,
+        robot,
+        paths,
+        retarget: retarget_settings,
+        targets,
+        tracked,
+        trajectory,
+        report,
+    })
+}
+
+/// The retargeting settings of a job on a robot: the job's box and orientation, the robot
+/// TOML's `[retarget]` placement.
+fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings {
+    RetargetSettings {
+        box_width: job.human.box_width,
+        facing: job.facing(),
+        scale: PerArm::both(placement.scale),
+        reach: placement.reach.unwrap_or(RetargetConfig::DEFAULT_REACH),
+        offset: placement.offset,
+    }
+}
+
+/// Tracks the targets, slowing the clock (`Timing::Auto`) by factors of 1.25 while the robot
+/// lags the human at its velocity limits. Returns the tracked path and the slow-down.
+fn track_with_clock(
+    job: &Job,
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    targets: &[Option<PerArm<ArmTarget>>],
+    times: &[Real],
+    settings: &TrackSettings,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<(Tracked, Real), PipelineError> {
+    let mut slowdown: Real = 1.0;
+    loop {
+        progress(Progress::Tracking {
+            steps: targets.len(),
+            slowdown,
+        });
+        let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
+        let tracked = track(robot, shapes, targets, &scaled, settings, |step| {
+            progress(Progress::Tracked { step })
+        })?;
+        let lagging = tracked.lagging(settings.unreachable_distance);
+        if job.timing.mode == Timing::Demo
+            || lagging == 0
+            || slowdown * 1.25 > job.timing.max_slowdown * (1.0 + 1e-12)
+        {
+            return Ok((tracked, slowdown));
+        }
+        slowdown *= 1.25;
+        progress(Progress::SlowingDown { lagging, slowdown });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_job_reads_from_toml_with_every_field_optional() {
+        let job: Job = toml::from_str(
+            "demos = [\"a.skeleton\"]\nrobot = { file = \"r.toml\" }\n[human]\nbox_width = \"none\"\nlinks = \"auto\"\n[timing]\nrate = 250.0\n",
+        )
+        .unwrap();
+        assert_eq!(job.human.box_width, None);
+        assert_eq!(job.human.links, LinkLengths::Auto);
+        assert_eq!(job.robot, RobotSource::File("r.toml".into()));
+        assert_eq!(job.timing.rate, Some(250.0));
+        assert_eq!(job.ik, IkSettings::default());
+        let default: Job = toml::from_str("").unwrap();
+        assert_eq!(default, Job::default());
+        let given: Job = toml::from_str(
+            "[human]\nbox_width = 0.4\nlinks = { given = { upper_arm = 0.3, forearm = 0.25 } }",
+        )
+        .unwrap();
+        assert_eq!(given.human.box_width, Some(0.4));
+        assert!(toml::from_str::<Job>("[human]\nbox_width = \"wide\"").is_err());
+        assert!(toml::from_str::<Job>("unknown = 1").is_err());
+    }
+
+    #[test]
+    fn settings_out_of_range_are_refused_before_any_work() {
+        let bad = |f: &dyn Fn(&mut Job)| {
+            let mut job = Job::default();
+            f(&mut job);
+            job.validate().unwrap_err()
+        };
+        assert_eq!(bad(&|j| j.ik.iterations = 0).name, "iterations");
+        assert_eq!(bad(&|j| j.ik.posture_weight = Real::NAN).name, "posture_weight");
+        assert_eq!(bad(&|j| j.ik.elbow_weight = -1.0).name, "elbow_weight");
+        assert_eq!(
+            bad(&|j| j.ik.safety_distance = Real::INFINITY).name,
+            "safety_distance"
+        );
+        assert_eq!(bad(&|j| j.timing.max_slowdown = -1.0).name, "max_slowdown");
+        assert_eq!(bad(&|j| j.timing.rate = Some(1e9)).name, "rate");
+        assert_eq!(bad(&|j| j.human.margin = 0.0).name, "margin");
+        assert_eq!(bad(&|j| j.human.box_width = Some(-0.3)).name, "box width");
+        // run() refuses as well, before reading anything.
+        let job = Job {
+            demos: vec!["/nonexistent".into()],
+            ik: IkSettings {
+                iterations: 0,
+                ..IkSettings::default()
+            },
+            ..Job::default()
+        };
+        let e = run(&job).unwrap_err();
+        assert!(matches!(e, PipelineError::Settings(_)) && e.is_bad_input(), "{e}");
+    }
+}

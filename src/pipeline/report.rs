@@ -1,0 +1,509 @@
+//! `report.json` as typed structs, and the verdict: whether the written trajectory holds its
+//! tolerances, and if not, which miss is worst and what could help.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::arms::{PerArm, Side};
+use crate::correction::{CorrectionSettings, HumanReport};
+use crate::ik::{TrackSettings, Tracked};
+use crate::retarget::RetargetSettings;
+use crate::robot::DualArm;
+use crate::skeleton::prep::PrepReport;
+use crate::skeleton::{ArmJoint, Format, Recording, TrackingStats};
+use crate::trajectory::JointTrajectory;
+use crate::Real;
+
+/// The largest relative rotation of the held box allowed between the two hands (rad).
+pub const MAX_BOX_ROTATION: Real = 1e-3;
+/// Slack on joint limits when checking the written positions (rad or m).
+const LIMIT_SLACK: Real = 1e-9;
+
+/// The whole `report.json` of `bimanual retarget`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// The human side (paper Figs. 9–10 figures).
+    pub human: HumanReport,
+    /// The robot side, with its verdict.
+    pub robot: RobotReport,
+    /// Wall times.
+    pub timing: TimingReport,
+    /// What was read.
+    pub inputs: InputsReport,
+}
+
+/// What was read from one recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InputReport {
+    /// The file (bundled ones are named `bundled/...`).
+    pub file: String,
+    /// Its format.
+    pub format: Format,
+    /// Frames in the file.
+    pub frames: usize,
+    /// Frames kept (the longest stretch with all six arm joints).
+    pub frames_kept: usize,
+    /// Gaps filled by interpolation.
+    pub filled_gaps: usize,
+    /// Gaps too long to fill.
+    pub long_gaps: usize,
+    /// Repetitions it was cut into.
+    pub repetitions: usize,
+    /// Tracking fractions per arm joint.
+    pub tracking: BTreeMap<&'static str, TrackingStats>,
+}
+
+impl InputReport {
+    pub(crate) fn of(r: &Recording, prep: &PrepReport, repetitions: usize) -> Self {
+        Self {
+            file: r.source.display().to_string(),
+            format: r.format,
+            frames: r.len(),
+            frames_kept: prep.frames_kept,
+            filled_gaps: prep.filled_gaps,
+            long_gaps: prep.long_gaps,
+            repetitions,
+            tracking: crate::arms::Skeleton::from_points(ArmJoint::of)
+                .points()
+                .map(|(_, _, j)| (j.name(), r.tracking(*j)))
+                .collect(),
+        }
+    }
+}
+
+/// Link lengths and the wrist distance estimated from the recordings (medians).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EstimatedLengths {
+    /// m.
+    pub left_upper_arm: Option<Real>,
+    /// m.
+    pub left_forearm: Option<Real>,
+    /// m.
+    pub right_upper_arm: Option<Real>,
+    /// m.
+    pub right_forearm: Option<Real>,
+    /// m.
+    pub wrist_distance: Option<Real>,
+}
+
+/// The `inputs` section.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InputsReport {
+    /// Per recording.
+    pub inputs: Vec<InputReport>,
+    /// Demonstrations (repetitions) learned from.
+    pub demonstrations: usize,
+    /// Estimated lengths.
+    pub estimated_lengths: EstimatedLengths,
+    /// The correction's settings.
+    pub settings: CorrectionSettings,
+}
+
+/// Largest and root-mean-square value of a series.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ErrorStats {
+    /// Largest.
+    pub max: Real,
+    /// Root mean square.
+    pub rms: Real,
+}
+
+impl ErrorStats {
+    fn of(v: &[Real]) -> Self {
+        Self {
+            max: v.iter().copied().fold(0.0, Real::max),
+            rms: (v.iter().map(|x| x * x).sum::<Real>() / v.len().max(1) as Real).sqrt(),
+        }
+    }
+}
+
+/// The distance between the tips against the box width.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EeDistance {
+    /// Box width (m).
+    pub target: Real,
+    /// Allowed deviation (the margin `h`, m).
+    pub tolerance: Real,
+    /// Smallest distance over the samples (m).
+    pub min: Real,
+    /// Largest (m).
+    pub max: Real,
+}
+
+/// A failed step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FailureReport {
+    /// Its time (s).
+    pub time: Real,
+    /// Its status.
+    pub status: String,
+}
+
+/// What a result missed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissKind {
+    /// A QP failed, or a sample had no target.
+    SolverFailure,
+    /// A tip ended a step farther from its target than the unreachable distance.
+    Unreachable,
+    /// The distance between the tips left the box width's band.
+    BoxWidth,
+    /// The box turned in the hands.
+    BoxRotation,
+    /// The relative-pose equality had to be relaxed to a cost on the clock.
+    Relaxed,
+    /// A written position is outside its joint's limits.
+    JointLimit,
+    /// A written velocity exceeds its joint's limit.
+    VelocityLimit,
+}
+
+/// One way the result misses its tolerances.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Miss {
+    /// What.
+    pub kind: MissKind,
+    /// At how many samples (or joints × samples, for limits).
+    pub count: usize,
+    /// The worst value (m, rad, or the first failing time in s for solver failures).
+    pub worst: Real,
+    /// One line for a person.
+    pub message: String,
+    /// What could help.
+    pub hint: String,
+}
+
+/// Whether the written trajectory holds its tolerances.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// No miss.
+    pub ok: bool,
+    /// The misses, the most serious first.
+    pub misses: Vec<Miss>,
+}
+
+impl Verdict {
+    /// The first (most serious) miss.
+    pub fn worst(&self) -> Option<&Miss> {
+        self.misses.first()
+    }
+}
+
+/// The `robot` section.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotReport {
+    /// Robot name (TOML).
+    pub name: String,
+    /// Its URDF.
+    pub urdf: String,
+    /// Samples of the trajectory.
+    pub steps: usize,
+    /// Steps whose last QP failed (or without a target).
+    pub solver_failures: usize,
+    /// Those steps.
+    pub failures: Vec<FailureReport>,
+    /// QPs solved in closed form.
+    pub qp_closed_form: usize,
+    /// QPs solved by Clarabel.
+    pub qp_clarabel: usize,
+    /// Steps where the relative-pose equality was relaxed (the approach included).
+    pub qp_relaxed_relative: usize,
+    /// Joint values outside their limits, over joints × samples of the written trajectory.
+    pub joint_limit_violations: usize,
+    /// Velocities over their limits, over joints × samples of the written trajectory.
+    pub velocity_limit_violations: usize,
+    /// Clock slow-down of `timing = auto`.
+    pub slowdown: Real,
+    /// Steps where the robot lagged at its velocity limits.
+    pub lagging_steps: usize,
+    /// Uniform time scaling applied afterwards to meet the velocity limits.
+    pub time_scale: Real,
+    /// Tip position errors per arm (m).
+    pub ee_position_error: PerArm<ErrorStats>,
+    /// Tip distance against the box width, when a box is carried.
+    pub ee_distance: Option<EeDistance>,
+    /// How far the box turned in the hands (rad), with palms facing.
+    pub ee_relative_rotation_error_max: Option<Real>,
+    /// Smallest arm–arm distance (m), when both arms have collision shapes.
+    pub min_arm_distance: Option<Real>,
+    /// The safety distance kept, when the constraint is on.
+    pub safety_distance: Option<Real>,
+    /// Steps with a tip farther than the unreachable distance from its target.
+    pub unreachable_steps: usize,
+    /// `facing` or `free`.
+    pub orientation: &'static str,
+    /// The reach factor of the automatic scale.
+    pub reach: Real,
+    /// The placement and scale used.
+    pub placement: RetargetSettings,
+    /// The tracker's settings.
+    pub settings: TrackSettings,
+    /// Whether the result holds its tolerances.
+    pub verdict: Verdict,
+}
+
+/// What [`RobotReport::new`] is computed from.
+pub(crate) struct RobotFigures<'a> {
+    pub(crate) robot: &'a DualArm,
+    pub(crate) tracked: &'a Tracked,
+    pub(crate) trajectory: &'a JointTrajectory,
+    pub(crate) settings: &'a TrackSettings,
+    pub(crate) retarget: &'a RetargetSettings,
+    pub(crate) margin: Real,
+    pub(crate) has_shapes: bool,
+    pub(crate) safety_distance: Real,
+    pub(crate) slowdown: Real,
+    pub(crate) time_scale: Real,
+}
+
+/// Joint values of the trajectory outside their limits (joints × samples).
+pub(crate) fn joint_limit_violations(robot: &DualArm, trajectory: &JointTrajectory) -> usize {
+    let joints: Vec<_> = robot.joints().collect();
+    let n = joints.len();
+    (0..trajectory.len())
+        .map(|k| {
+            joints
+                .iter()
+                .enumerate()
+                .filter(|(j, jd)| {
+                    let v = trajectory.positions[k * n + j];
+                    jd.limits.lower.is_some_and(|l| v < l - LIMIT_SLACK)
+                        || jd.limits.upper.is_some_and(|u| v > u + LIMIT_SLACK)
+                })
+                .count()
+        })
+        .sum()
+}
+
+impl RobotReport {
+    pub(crate) fn new(f: &RobotFigures<'_>) -> Self {
+        let (robot, tracked, trajectory) = (f.robot, f.tracked, f.trajectory);
+        let steps = &tracked.steps;
+        let velocity_limits: Vec<Option<Real>> = robot.joints().map(|j| j.limits.velocity).collect();
+        let dist = tracked.tip_distances();
+        let failures: Vec<FailureReport> = tracked
+            .failures()
+            .map(|s| FailureReport {
+                time: s.time,
+                status: s.status.to_string(),
+            })
+            .collect();
+        let facing = f.retarget.facing;
+        let box_width = f.retarget.box_width;
+        let unreachable = f.settings.unreachable_distance;
+        let mut report = Self {
+            name: robot.config.name.clone(),
+            urdf: robot.model.path.display().to_string(),
+            steps: trajectory.len(),
+            solver_failures: failures.len(),
+            failures,
+            qp_closed_form: tracked.closed_form,
+            qp_clarabel: tracked.clarabel,
+            qp_relaxed_relative: tracked.relaxed(),
+            joint_limit_violations: joint_limit_violations(robot, trajectory),
+            velocity_limit_violations: trajectory.velocity_violations(&velocity_limits).len(),
+            slowdown: f.slowdown,
+            lagging_steps: tracked.lagging(unreachable),
+            time_scale: f.time_scale,
+            ee_position_error: PerArm::from_fn(|side| ErrorStats::of(&tracked.tip_errors(side))),
+            ee_distance: box_width.map(|d| EeDistance {
+                target: d,
+                tolerance: f.margin,
+                min: dist.iter().copied().fold(Real::INFINITY, Real::min),
+                max: dist.iter().copied().fold(0.0, Real::max),
+            }),
+            ee_relative_rotation_error_max: facing.then(|| {
+                steps
+                    .iter()
+                    .map(|s| s.relative_rotation_error)
+                    .fold(0.0, Real::max)
+            }),
+            min_arm_distance: steps
+                .iter()
+                .filter_map(|s| s.min_arm_distance)
+                .min_by(Real::total_cmp),
+            safety_distance: (f.settings.step.max_pairs > 0 && f.has_shapes).then_some(f.safety_distance),
+            unreachable_steps: tracked.unreachable(unreachable),
+            orientation: if facing { "facing" } else { "free" },
+            reach: f.retarget.reach,
+            placement: *f.retarget,
+            settings: *f.settings,
+            verdict: Verdict {
+                ok: true,
+                misses: Vec::new(),
+            },
+        };
+        report.verdict = verdict(&report, tracked, f.margin, unreachable);
+        report
+    }
+}
+
+/// The verdict on a robot report: every miss, the most serious first.
+///
+/// Relaxing the relative-pose equality during the approach to the first target (sample 0,
+/// before the clock starts) is not a miss by itself: only where the tips end matters there,
+/// and that is checked by the box-width and rotation criteria like every other sample.
+fn verdict(r: &RobotReport, tracked: &Tracked, margin: Real, unreachable: Real) -> Verdict {
+    let mut misses = Vec::new();
+    let steps = &tracked.steps;
+    let worst_tip = |s: &crate::ik::StepRecord| s.tip_error.left.max(s.tip_error.right);
+    if r.solver_failures > 0 {
+        let first = tracked.failures().next().map_or(0.0, |s| s.time);
+        let status = tracked.failures().next().map(|s| s.status);
+        misses.push(Miss {
+            kind: MissKind::SolverFailure,
+            count: r.solver_failures,
+            worst: first,
+            message: format!(
+                "{} of {} steps failed, the first at t = {first:.3} s ({})",
+                r.solver_failures,
+                r.steps,
+                status.map_or_else(String::new, |s| s.to_string())
+            ),
+            hint: "see robot.failures in report.json; a step without a target means the skeleton's shoulders coincide"
+                .into(),
+        });
+    }
+    if r.unreachable_steps > 0 {
+        let (k, worst) = steps
+            .iter()
+            .enumerate()
+            .map(|(k, s)| (k, worst_tip(s)))
+            .filter(|(_, e)| e.is_finite())
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((0, Real::NAN));
+        let side = steps.get(k).map_or(Side::Left, |s| {
+            if s.tip_error.left >= s.tip_error.right {
+                Side::Left
+            } else {
+                Side::Right
+            }
+        });
+        misses.push(Miss {
+            kind: MissKind::Unreachable,
+            count: r.unreachable_steps,
+            worst,
+            message: format!(
+                "{} of {} steps leave a tip more than {:.3} m from its target; worst {worst:.3} m ({} tip, t = {:.3} s)",
+                r.unreachable_steps,
+                r.steps,
+                unreachable,
+                side.name(),
+                steps.get(k).map_or(0.0, |s| s.time)
+            ),
+            hint: if r.orientation == "facing" {
+                "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML, \
+                 or --orientation free"
+                    .into()
+            } else {
+                "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML".into()
+            },
+        });
+    }
+    if let Some(d) = &r.ee_distance {
+        let off: Vec<Real> = steps
+            .iter()
+            .map(|s| (s.tip_distance - d.target).abs())
+            .filter(|e| !(*e <= margin))
+            .collect();
+        if !off.is_empty() {
+            let worst = off.iter().copied().fold(0.0, Real::max);
+            misses.push(Miss {
+                kind: MissKind::BoxWidth,
+                count: off.len(),
+                worst,
+                message: format!(
+                    "the hands are {:.4}–{:.4} m apart at {} samples, outside {:.3} ± {:.3} m",
+                    d.min,
+                    d.max,
+                    off.len(),
+                    d.target,
+                    margin
+                ),
+                hint:
+                    "the box cannot be held at this placement: try [retarget] scale/offset in the robot TOML"
+                        .into(),
+            });
+        }
+    }
+    if let Some(rot) = r.ee_relative_rotation_error_max {
+        let count = steps
+            .iter()
+            .filter(|s| !(s.relative_rotation_error <= MAX_BOX_ROTATION))
+            .count();
+        if count > 0 {
+            misses.push(Miss {
+                kind: MissKind::BoxRotation,
+                count,
+                worst: rot,
+                message: format!(
+                    "the box turns in the hands by up to {rot:.4} rad (allowed {MAX_BOX_ROTATION} rad) at {count} samples"
+                ),
+                hint: "palms facing is beyond the wrists here: give tool_axis in the robot TOML, or --orientation free"
+                    .into(),
+            });
+        }
+    }
+    let relaxed = steps.iter().skip(1).filter(|s| s.relaxed).count();
+    if relaxed > 0 {
+        misses.push(Miss {
+            kind: MissKind::Relaxed,
+            count: relaxed,
+            worst: relaxed as Real,
+            message: format!("the box's relative pose was relaxed to a cost at {relaxed} steps"),
+            hint: "the box cannot be held within the joints' limits at those steps: try another placement"
+                .into(),
+        });
+    }
+    if r.joint_limit_violations > 0 {
+        misses.push(Miss {
+            kind: MissKind::JointLimit,
+            count: r.joint_limit_violations,
+            worst: r.joint_limit_violations as Real,
+            message: format!(
+                "{} written joint values are outside their limits",
+                r.joint_limit_violations
+            ),
+            hint: "this is a bug: please report it with the robot and the recording".into(),
+        });
+    }
+    if r.velocity_limit_violations > 0 {
+        misses.push(Miss {
+            kind: MissKind::VelocityLimit,
+            count: r.velocity_limit_violations,
+            worst: r.velocity_limit_violations as Real,
+            message: format!(
+                "{} written velocities exceed their limits",
+                r.velocity_limit_violations
+            ),
+            hint: "this is a bug: please report it with the robot and the recording".into(),
+        });
+    }
+    Verdict {
+        ok: misses.is_empty(),
+        misses,
+    }
+}
+
+/// Wall times of the job.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TimingReport {
+    /// The whole job, files not included (s).
+    pub total_s: Real,
+    /// Median wall time of one time step (FK, pair search, up to `iterations` QPs, distance
+    /// checks; µs), the approach excluded.
+    pub ik_step_us_median: Real,
+}
+
+impl TimingReport {
+    pub(crate) fn new(tracked: &Tracked, total_s: Real) -> Self {
+        let mut micros: Vec<Real> = tracked.steps.iter().skip(1).map(|s| s.micros).collect();
+        micros.sort_by(Real::total_cmp);
+        Self {
+            total_s,
+            ik_step_us_median: micros.get(micros.len() / 2).copied().unwrap_or(0.0),
+        }
+    }
+}

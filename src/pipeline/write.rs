@@ -1,0 +1,114 @@
+//! The files of a job: the corrected skeleton, the trajectory (CSV ×3, ROS JSON), the report
+//! and the plots, each written atomically.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::arms::PerArm;
+use crate::report::{plot_links, plot_paths, plot_robot, write_atomic, write_json, ReportError, RobotSeries};
+use crate::skeleton::ArmJoint;
+use crate::Real;
+
+use super::{HumanStage, JobResult, PipelineError};
+
+/// What to write besides the data files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WriteOptions {
+    /// The PNG plots (`links.png`, `paths.png`, `robot.png`).
+    pub plots: bool,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        Self { plots: true }
+    }
+}
+
+fn create_dir(out: &Path) -> Result<(), PipelineError> {
+    std::fs::create_dir_all(out).map_err(|source| {
+        PipelineError::Write(ReportError::Io {
+            path: out.to_path_buf(),
+            source,
+        })
+    })
+}
+
+/// The corrected skeleton as CSV: `time`, then `<joint>_x,_y,_z` per arm point.
+fn skeleton_csv(h: &HumanStage) -> String {
+    let c = &h.corrected.corrected;
+    let mut csv = String::from("time");
+    for (side, point, _) in c.points() {
+        let _ = write!(csv, ",{0}_x,{0}_y,{0}_z", ArmJoint::of(side, point).name());
+    }
+    csv.push('\n');
+    let times = &c.left.shoulder.times;
+    for (k, t) in times.iter().enumerate() {
+        let _ = write!(csv, "{t}");
+        for (_, _, tr) in c.points() {
+            let p = tr.position(k);
+            let _ = write!(csv, ",{},{},{}", p[0], p[1], p[2]);
+        }
+        csv.push('\n');
+    }
+    csv
+}
+
+/// Writes the human side into `out`: `skeleton_corrected.csv` and, with plots, `links.png`
+/// and `paths.png`.
+///
+/// # Errors
+/// The folder or a file cannot be written.
+pub fn write_human(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(), PipelineError> {
+    create_dir(out)?;
+    write_atomic(&out.join("skeleton_corrected.csv"), skeleton_csv(h).as_bytes())?;
+    if options.plots {
+        plot_links(&h.corrected, &h.raw, &out.join("links.png"))?;
+        plot_paths(&h.corrected, &out.join("paths.png"))?;
+    }
+    Ok(())
+}
+
+/// Writes everything `bimanual retarget` writes into `out`: the human side, `trajectory.csv`,
+/// `trajectory_velocities.csv`, `trajectory_accelerations.csv`, `trajectory.json` (ROS
+/// `JointTrajectory` fields), `report.json` and, with plots, `robot.png`.
+///
+/// # Errors
+/// The folder or a file cannot be written.
+pub fn write_outputs(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
+    write_human(out, &r.human, options)?;
+    let traj = &r.trajectory;
+    write_atomic(&out.join("trajectory.csv"), traj.positions_csv().as_bytes())?;
+    write_atomic(
+        &out.join("trajectory_velocities.csv"),
+        traj.velocities_csv().as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("trajectory_accelerations.csv"),
+        traj.accelerations_csv().as_bytes(),
+    )?;
+    write_json(&out.join("trajectory.json"), &traj.to_ros_json())?;
+    write_json(&out.join("report.json"), &r.report)?;
+    if options.plots {
+        let limits: Vec<(Option<Real>, Option<Real>)> = r
+            .robot
+            .joints()
+            .map(|j| (j.limits.lower, j.limits.upper))
+            .collect();
+        let errors = PerArm::from_fn(|side| r.tracked.tip_errors(side));
+        let dist = r.tracked.tip_distances();
+        let settings = &r.human.corrected.settings;
+        plot_robot(
+            &RobotSeries {
+                times: &traj.times,
+                names: &traj.joint_names,
+                positions: &traj.positions,
+                limits: &limits,
+                tip_errors: PerArm::new(&errors.left, &errors.right),
+                tip_distance: &dist,
+                box_band: settings.box_width.map(|w| (w, settings.margin)),
+            },
+            &out.join("robot.png"),
+        )?;
+    }
+    Ok(())
+}
