@@ -135,6 +135,17 @@ impl RetargetSettings {
 }
 
 /// The body frame of one sample: rotation (columns x, y, z in camera coordinates) and origin.
+///
+/// ```
+/// use bimanual::retarget::body_frame;
+/// use bimanual::Vector3;
+///
+/// // A subject facing the sensor: their left shoulder has the smaller camera x.
+/// let (r, origin) = body_frame(&[-0.2, 0.5, 2.5], &[0.2, 0.5, 2.5]).unwrap();
+/// assert_eq!(r.column(0), Vector3::new(0.0, 0.0, -1.0)); // forward: towards the sensor
+/// assert_eq!(r.column(2), Vector3::new(0.0, 1.0, 0.0)); // up: camera y
+/// assert_eq!(origin, Vector3::new(0.0, 0.5, 2.5));
+/// ```
 pub fn body_frame(shoulder_left: &[Real], shoulder_right: &[Real]) -> Option<(Matrix3, Vector3)> {
     let sl = Vector3::new(shoulder_left[0], shoulder_left[1], shoulder_left[2]);
     let sr = Vector3::new(shoulder_right[0], shoulder_right[1], shoulder_right[2]);

@@ -38,6 +38,19 @@ pub enum TrajectoryError {
 }
 
 /// A joint trajectory, `samples × joints` row-major arrays.
+///
+/// ```
+/// use bimanual::trajectory::JointTrajectory;
+///
+/// // One joint moving at 0.5 rad/s, sampled every 0.1 s.
+/// let times: Vec<f64> = (0..5).map(|k| k as f64 * 0.1).collect();
+/// let positions: Vec<f64> = times.iter().map(|t| 0.5 * t).collect();
+/// let mut t = JointTrajectory::from_positions(vec!["j1".into()], times, positions)?;
+/// assert!((t.velocities[2] - 0.5).abs() < 1e-12);
+/// // A 0.25 rad/s limit slows the whole trajectory down by 2.
+/// assert!((t.scale_to_velocity_limits(&[Some(0.25)]) - 2.0).abs() < 1e-12);
+/// # Ok::<(), bimanual::trajectory::TrajectoryError>(())
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct JointTrajectory {
     /// Joint names, in column order.

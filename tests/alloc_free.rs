@@ -1,12 +1,14 @@
-//! The IK's hot loop allocates nothing: FK + Jacobians of both arms, the dual-arm QP filled in
-//! place and solved on the closed-form path, and the arm–arm pair search once its buffer has
-//! grown. Counted by a global allocator that counts only while this thread has armed it.
+//! The IK's hot loop allocates nothing: `ik::Tracker::step`, the code `ik::track` runs per time
+//! step (FK + Jacobians of both arms, the arm–arm pair search, the dual-arm QP filled in place
+//! and solved on the closed-form path, the parry check of each increment). Counted by a global
+//! allocator that counts only while this thread has armed it.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use bimanual::ik::{DualArmProblem, StepInput, StepPath, StepSettings, StepSolver, StepStatus};
-use bimanual::robot::{ArmPair, CollisionModel, DualArm};
+use bimanual::ik::{StepClock, Tracker};
+use bimanual::pipeline::{run, Job};
+use bimanual::robot::CollisionModel;
 
 struct Counting;
 
@@ -46,68 +48,48 @@ fn allocations(f: impl FnOnce()) -> usize {
 }
 
 #[test]
-fn the_step_loop_allocates_nothing() {
-    let robot =
-        DualArm::from_config_file(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/dual_anthro.toml")).unwrap();
-    let shapes = CollisionModel::new(&robot);
-    // Pose tasks, posture, elbows, the relative position held, up to 4 arm–arm rows.
-    let settings = StepSettings {
-        dt: 0.01,
-        orientation_weight: 0.1,
-        elbow_weight: 1e-4,
-        hold_relative: true,
-        max_pairs: 4,
-        influence_distance: 10.0,
-        ..StepSettings::default()
-    };
-    let mut problem = DualArmProblem::new(&robot, &settings).unwrap();
-    let (n, m_eq, m_in) = problem.qp.shape();
-    let mut solver = StepSolver::new(n, m_eq, m_in);
-    let nl = robot.left.chain.dof();
-    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-    let mut q: Vec<f64> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
-    let mut q0 = q.clone();
-    robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
-    robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
-    let start = [st[0].tip_pose(), st[1].tip_pose()];
-    let elbows = problem.elbow_positions([&st[0], &st[1]]).map(|e| e.unwrap());
-    let mut pairs: Vec<ArmPair> = Vec::with_capacity(64);
-    let mut closed_form = 0;
-    let count = allocations(|| {
-        for k in 0..500 {
-            let dz = 0.03 * (k as f64 * 0.02).sin();
-            let mut targets = start;
-            for t in &mut targets {
-                t.translation.vector.z += dz;
-            }
-            robot
-                .left
-                .chain
-                .forward_with_jacobian(&q[..nl], &mut st[0])
-                .unwrap();
-            robot
-                .right
-                .chain
-                .forward_with_jacobian(&q[nl..], &mut st[1])
-                .unwrap();
-            shapes.arm_pairs(&st[0], &st[1], settings.influence_distance, &mut pairs);
-            pairs.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
-            q0.copy_from_slice(&q);
-            let input = StepInput {
-                elbows: Some(elbows),
-                pairs: &pairs,
-                ..StepInput::tips(&q0, &q, [&st[0], &st[1]], [&targets[0], &targets[1]])
-            };
-            problem.fill(&robot, &input, &settings);
-            if solver.solve(&problem.qp) == StepStatus::Solved(StepPath::ClosedForm) {
-                closed_form += 1;
-            }
-            for (qi, d) in q.iter_mut().zip(solver.solution().iter()) {
-                *qi += d;
-            }
+fn the_tracker_step_allocates_nothing() {
+    // The real per-step path: the default job's targets, tracked by `Tracker::step` with the
+    // job's own settings (pose tasks, elbows, posture, the box's relative pose held, up to 4
+    // arm–arm rows, the parry check of every increment).
+    let r = run(&Job::default()).unwrap();
+    let shapes = CollisionModel::new(&r.robot);
+    let settings = r.report.robot.settings;
+    let mut tracker = Tracker::new(&r.robot, Some(&shapes), &settings).unwrap();
+    let times = &r.paths.left.shoulder.times;
+    let count = r.targets.len();
+    let (mut checked, mut q_trace) = (0, Vec::new());
+    for (k, target) in r.targets.iter().enumerate() {
+        let clock = StepClock {
+            index: k,
+            count,
+            time: times[k],
+            dt: if k == 0 {
+                f64::INFINITY
+            } else {
+                times[k] - times[k - 1]
+            },
+        };
+        let clarabel_before = tracker.clarabel_calls();
+        let mut record = None;
+        let n = allocations(|| record = Some(tracker.step(&clock, target.as_ref()).unwrap()));
+        // Clarabel's own solve may allocate inside the crate; every step that stayed on the
+        // closed-form path must allocate nothing.
+        if tracker.clarabel_calls() == clarabel_before {
+            assert_eq!(n, 0, "allocations at step {k} ({:?})", record.map(|s| s.status));
+            checked += 1;
         }
-    });
-    // The loop must have stayed on the fast path for the claim to mean anything.
-    assert!(closed_form == 500, "closed-form steps {closed_form}/500");
-    assert_eq!(count, 0, "allocations in 500 steps");
+        q_trace.extend_from_slice(tracker.q());
+    }
+    assert!(
+        checked >= 90,
+        "only {checked} of {count} steps stayed on the closed-form path"
+    );
+    // And it is the same path the job took: the same joint values at every step (to rounding).
+    let worst = q_trace
+        .iter()
+        .zip(&r.tracked.positions)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst == 0.0, "tracker and job differ by {worst}");
 }

@@ -1,7 +1,8 @@
 //! DMP learning and rollout against independent references: hand-derived solutions,
 //! the demonstrations themselves, exact finite-difference cases.
 
-use bimanual::dmp::{differentiate, Demo, Dmp, DmpError, DmpSettings, Rollout};
+use bimanual::dmp::{Demo, Dmp, DmpError, DmpSettings, Rollout};
+use bimanual::numeric::differentiate;
 
 /// Minimum-jerk profile from a to b over [0, T].
 fn min_jerk(a: f64, b: f64, t: f64, big_t: f64) -> f64 {

@@ -1,106 +1,170 @@
-//! The main job end to end on the bundled demonstrations and the anthropomorphic robot:
-//! the files it writes, their contracts, and the figures that already hold.
+//! The main job end to end: `bimanual retarget` (exit status, files) and the library call it
+//! wraps, checked from what was written — positions within the URDF limits, finite-difference
+//! velocities within the velocity limits, the tip distance by the crate's FK of the written
+//! positions — not from the report's own counters.
 
 mod common;
 
+use std::path::{Path, PathBuf};
+
+use bimanual::pipeline::{
+    run, write_outputs, HumanSettings, Job, LinkLengths, RobotSource, TimingSettings, WriteOptions,
+};
+use bimanual::robot::{BundledRobot, CollisionModel, DualArm};
 use serde_json::Value;
 
-/// Runs `bimanual retarget --robot <robot> --out <dir>/rt <extra...>` and returns the report
-/// and the folder.
-fn retarget(robot: &std::path::Path, dir: &std::path::Path, extra: &[&str]) -> (Value, std::path::PathBuf) {
+/// Runs `bimanual retarget --out <dir>/rt <args...>` in `cwd`; returns the exit status, the
+/// report (if written), stderr and the output folder.
+fn cli(cwd: &Path, dir: &Path, args: &[&str]) -> (Option<i32>, Option<Value>, String, PathBuf) {
     let out = dir.join("rt");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args([
-            "retarget",
-            "--robot",
-            robot.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args(extra)
+        .current_dir(cwd)
+        .args(["retarget", "--out", out.to_str().unwrap()])
+        .args(args)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    (report, out)
+    let report = std::fs::read(out.join("report.json"))
+        .ok()
+        .map(|b| serde_json::from_slice(&b).unwrap());
+    (
+        o.status.code(),
+        report,
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        out,
+    )
 }
 
-/// Issue 5's figures: no failure, no limit violated, nothing out of reach, tip RMS ≤ 2 mm.
-fn assert_tracked(r: &Value) {
-    for key in [
-        "solver_failures",
-        "joint_limit_violations",
-        "velocity_limit_violations",
-        "unreachable_steps",
-    ] {
-        assert_eq!(r[key], 0, "{key}");
-    }
-    for side in ["left", "right"] {
-        let rms = r["ee_position_error"][side]["rms"].as_f64().unwrap();
-        assert!(rms <= 2e-3, "{side} rms {rms}");
-    }
-}
-
-#[test]
-fn retarget_onto_the_panda_pair_with_its_placement() {
+/// Runs a job through the library and writes its files into a fresh folder.
+fn job_files(job: &Job) -> (tempfile::TempDir, bimanual::pipeline::JobResult) {
     let dir = tempfile::tempdir().unwrap();
-    let (report, _out) = retarget(&common::root().join("robots/dual_panda.toml"), dir.path(), &[]);
-    let r = &report["robot"];
-    assert_tracked(r);
-    // The arm–arm constraint holds the safety distance (2 cm by default).
-    assert!(r["min_arm_distance"].as_f64().unwrap() >= 0.02 - 2e-4);
+    let r = run(job).unwrap();
+    write_outputs(dir.path(), &r, &WriteOptions { plots: false }).unwrap();
+    (dir, r)
 }
 
-#[test]
-fn retarget_writes_a_trajectory_that_keeps_limits_and_the_box() {
-    let dir = tempfile::tempdir().unwrap();
-    let (report, out) = retarget(&common::root().join("robots/dual_anthro.toml"), dir.path(), &[]);
-    let r = &report["robot"];
-    assert_eq!(r["steps"], 100);
-    assert_eq!(r["solver_failures"], 0);
-    assert_eq!(r["joint_limit_violations"], 0);
-    assert_eq!(r["velocity_limit_violations"], 0);
-    // The tips are held at the box width by an equality in every QP: within the tolerance.
-    let (lo, hi) = (
-        r["ee_distance"]["min"].as_f64().unwrap(),
-        r["ee_distance"]["max"].as_f64().unwrap(),
-    );
-    assert!(lo > 0.32 && hi < 0.34, "[{lo}, {hi}]");
-    assert!(r["min_arm_distance"].as_f64().unwrap() > 0.0);
-    // The box does not turn in the hands: R_lᵀR_r is held as an equality, met to the QP
-    // iterations' convergence (1e-6 rad, a micro-radian).
-    let turn = r["ee_relative_rotation_error_max"].as_f64().unwrap();
-    assert!(turn < 1e-6, "{turn}");
-    for side in ["left", "right"] {
-        assert!(
-            r["ee_position_error"][side]["rms"].as_f64().unwrap() <= 2e-3,
-            "{side}"
-        );
-    }
-    assert!(!report["human"]["links"]["left_forearm"].is_null());
-    // ROS JointTrajectory fields, 14 joints, time stamps increasing.
-    let traj: Value = serde_json::from_slice(&std::fs::read(out.join("trajectory.json")).unwrap()).unwrap();
-    assert_eq!(traj["joint_names"].as_array().unwrap().len(), 14);
-    let points = traj["points"].as_array().unwrap();
-    assert_eq!(points.len(), 100);
-    for key in ["positions", "velocities", "accelerations"] {
-        assert_eq!(points[10][key].as_array().unwrap().len(), 14, "{key}");
-    }
-    let t = |p: &Value| {
-        p["time_from_start"]["sec"].as_f64().unwrap()
-            + p["time_from_start"]["nanosec"].as_f64().unwrap() * 1e-9
-    };
-    assert!(points.windows(2).all(|w| t(&w[1]) > t(&w[0])));
+/// The smallest arm–arm distance over the written positions, by parry through the crate's
+/// collision model.
+fn min_arm_distance(out: &Path, robot: &DualArm) -> f64 {
+    let shapes = CollisionModel::new(robot);
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    assert!(csv.starts_with("time,left_shoulder_flexion,"));
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut pairs = Vec::new();
+    let mut min = f64::INFINITY;
+    for line in csv.lines().skip(1) {
+        let q: Vec<f64> = line.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        shapes.arm_pairs(&st[0], &st[1], f64::INFINITY, &mut pairs);
+        min = pairs.iter().map(|p| p.distance).fold(min, f64::min);
+    }
+    min
+}
+
+#[test]
+fn the_default_job_holds_the_box_and_the_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    // From an empty folder, as an installed binary runs: the bundled robot and demonstrations
+    // are compiled in.
+    let empty = tempfile::tempdir().unwrap();
+    let (code, report, stderr, out) = cli(empty.path(), dir.path(), &[]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let robot = BundledRobot::DualAnthro.load().unwrap();
+    let w = common::check_written(&out, &robot);
+    assert_eq!(w.samples, 100);
+    // The tips are held at the box width (0.33 m) by an equality in every QP: within the
+    // margin 0.01 m at every written sample.
+    assert!(
+        w.tip_distance.0 > 0.32 && w.tip_distance.1 < 0.34,
+        "{:?}",
+        w.tip_distance
+    );
+    assert!(min_arm_distance(&out, &robot) >= 0.02 - 2e-4);
+    let r = report.unwrap();
+    assert_eq!(r["robot"]["verdict"]["ok"], true);
+    // The box does not turn in the hands: R_lᵀR_r is held as an equality, met to the QP
+    // iterations' convergence (1e-6 rad).
+    assert!(r["robot"]["ee_relative_rotation_error_max"].as_f64().unwrap() < 1e-6);
     for f in [
         "trajectory_velocities.csv",
         "trajectory_accelerations.csv",
         "skeleton_corrected.csv",
         "links.png",
+        "paths.png",
+        "robot.png",
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
+}
+
+#[test]
+fn a_result_that_misses_its_tolerances_exits_3_and_says_why() {
+    // The Panda pair with its placement pushed 3 m forward: every target is out of reach.
+    let toml = std::fs::read_to_string(common::root().join("robots/dual_panda.toml"))
+        .unwrap()
+        .replace("offset = [0.15, 0.0, 0.45]", "offset = [3.0, 0.0, 0.45]")
+        .replace(
+            "urdf = \"dual_panda.urdf\"",
+            &format!("urdf = {:?}", common::root().join("robots/dual_panda.urdf")),
+        );
+    assert!(
+        toml.contains("offset = [3.0"),
+        "the bundled TOML's offset line moved"
+    );
+    let (d, cfg) = common::temp_file("far.toml", &toml);
+    let (code, report, stderr, out) = cli(
+        d.path(),
+        d.path(),
+        &["--robot", cfg.to_str().unwrap(), "--timing", "demo"],
+    );
+    assert_eq!(code, Some(3), "{stderr}");
+    assert!(
+        stderr.contains("missed tolerance") && stderr.contains("from its target"),
+        "{stderr}"
+    );
+    let r = report.unwrap();
+    assert_eq!(r["robot"]["verdict"]["ok"], false);
+    assert_eq!(r["robot"]["verdict"]["misses"][0]["kind"], "unreachable");
+    // The files are written all the same, and they are what they say.
+    let robot = DualArm::from_config_file(&cfg).unwrap();
+    common::check_written(&out, &robot);
+}
+
+#[test]
+fn bad_settings_exit_2_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [
+        &["--iterations", "0"][..],
+        &["--posture-weight", "NaN"],
+        &["--safety-distance=-1"],
+        &["--max-slowdown", "0.5"],
+        &["--rate", "1e9"],
+        &["--robot", "/nonexistent.toml"],
+    ] {
+        let (code, report, stderr, out) = cli(dir.path(), dir.path(), args);
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+        assert!(report.is_none() && !out.exists(), "{args:?} wrote output");
+    }
+}
+
+#[test]
+fn the_panda_pair_keeps_the_arm_distance() {
+    let job = Job {
+        robot: RobotSource::Bundled(BundledRobot::DualPanda),
+        ..Job::default()
+    };
+    let (dir, r) = job_files(&job);
+    assert!(r.report.robot.verdict.ok, "{:?}", r.report.robot.verdict);
+    let w = common::check_written(dir.path(), &r.robot);
+    assert!(
+        w.tip_distance.0 > 0.32 && w.tip_distance.1 < 0.34,
+        "{:?}",
+        w.tip_distance
+    );
+    // The arm–arm constraint holds the safety distance (2 cm by default; parry's check of each
+    // increment lets it dip by 0.1 mm at most).
+    assert!(min_arm_distance(dir.path(), &r.robot) >= 0.02 - 2e-4);
 }
 
 #[test]
@@ -117,73 +181,69 @@ fn retarget_onto_the_real_yumi_urdf() {
          [right]\nbase = \"yumi_body\"\ntip = \"yumi_link_7_r\"\nshoulder = \"yumi_link_2_r\"\nelbow = \"yumi_link_4_r\"\n\
          rest = {{ yumi_joint_1_r = 1.0, yumi_joint_2_r = -1.2, yumi_joint_7_r = -0.8, yumi_joint_3_r = 0.3, yumi_joint_4_r = -0.5, yumi_joint_5_r = 0.5 }}\n"
     );
-    let (dir, cfg) = common::temp_file("yumi.toml", &toml);
-    let (report, _out) = retarget(&cfg, dir.path(), &[]);
-    let r = &report["robot"];
-    assert_tracked(r);
-    let (lo, hi) = (
-        r["ee_distance"]["min"].as_f64().unwrap(),
-        r["ee_distance"]["max"].as_f64().unwrap(),
+    let (_d, cfg) = common::temp_file("yumi.toml", &toml);
+    let (dir, r) = job_files(&Job {
+        robot: RobotSource::File(cfg),
+        ..Job::default()
+    });
+    assert!(r.report.robot.verdict.ok, "{:?}", r.report.robot.verdict);
+    let w = common::check_written(dir.path(), &r.robot);
+    assert!(
+        w.tip_distance.0 > 0.32 && w.tip_distance.1 < 0.34,
+        "{:?}",
+        w.tip_distance
     );
-    assert!(lo > 0.32 && hi < 0.34, "[{lo}, {hi}]");
 }
 
 #[test]
 fn retarget_real_msrc12_recordings_without_a_box() {
     // "Start system / lift outstretched arms" by two participants: hands from the hips to
     // overhead and 1.4 m apart — near full reach. p22 is faster than the anthropomorphic arm's
-    // velocity limits allow, so `--timing auto` slows its clock (reported as `slowdown`).
+    // velocity limits allow, so `timing = auto` slows its clock (reported as `slowdown`).
     for (file, robot) in [
-        ("P1_1_1_p19.csv", "dual_anthro.toml"),
-        ("P1_1_1_p22.csv", "dual_anthro.toml"),
-        ("P1_1_1_p19.csv", "dual_panda.toml"),
+        ("P1_1_1_p19.csv", BundledRobot::DualAnthro),
+        ("P1_1_1_p22.csv", BundledRobot::DualAnthro),
+        ("P1_1_1_p19.csv", BundledRobot::DualPanda),
     ] {
         let Some(demo) = common::shared_data(&format!("kinect/msrc12_kinect1/{file}")) else {
             return;
         };
-        let dir = tempfile::tempdir().unwrap();
-        let (report, _out) = retarget(
-            &common::root().join("robots").join(robot),
-            dir.path(),
-            &[
-                "--demos",
-                demo.to_str().unwrap(),
-                "--box-width",
-                "none",
-                "--links",
-                "auto",
-            ],
-        );
-        let r = &report["robot"];
-        assert_tracked(r);
-        assert!(r["ee_distance"].is_null(), "{file} {robot}");
-        assert_eq!(r["orientation"], "free");
-        assert_eq!(r["lagging_steps"], 0, "{file} {robot}");
-        assert!(r["slowdown"].as_f64().unwrap() <= 4.0);
+        let job = Job {
+            demos: vec![demo],
+            robot: RobotSource::Bundled(robot),
+            human: HumanSettings {
+                box_width: None,
+                links: LinkLengths::Auto,
+                ..HumanSettings::default()
+            },
+            ..Job::default()
+        };
+        let (dir, r) = job_files(&job);
+        let rb = &r.report.robot;
+        assert!(rb.verdict.ok, "{file} {robot:?}: {:?}", rb.verdict);
+        assert!(rb.ee_distance.is_none() && rb.orientation == "free");
+        assert!(rb.slowdown <= 4.0);
+        let w = common::check_written(dir.path(), &r.robot);
+        assert_eq!(w.samples, 100);
     }
 }
 
 #[test]
 fn retarget_at_a_controller_rate() {
-    // `--rate 50`: time stamps every 20 ms (before any slow-down; the bundled demonstrations
-    // need none on this robot), limits still kept.
-    let dir = tempfile::tempdir().unwrap();
-    let (report, out) = retarget(
-        &common::root().join("robots/dual_anthro.toml"),
-        dir.path(),
-        &["--rate", "50"],
-    );
-    let r = &report["robot"];
-    assert_tracked(r);
-    assert_eq!(r["slowdown"], 1.0);
-    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    let times: Vec<f64> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
-    assert_eq!(times.len() as u64, r["steps"].as_u64().unwrap());
-    assert!(times.len() > 100, "{}", times.len());
+    // rate 50 Hz: time stamps every 20 ms in the written file (before any slow-down; the
+    // bundled demonstrations need none on this robot), limits still kept.
+    let job = Job {
+        timing: TimingSettings {
+            rate: Some(50.0),
+            ..TimingSettings::default()
+        },
+        ..Job::default()
+    };
+    let (dir, r) = job_files(&job);
+    assert!(r.report.robot.verdict.ok, "{:?}", r.report.robot.verdict);
+    assert_eq!(r.report.robot.slowdown, 1.0);
+    let w = common::check_written(dir.path(), &r.robot);
+    assert!(w.samples > 100, "{}", w.samples);
     // The CSV prints times to full precision: spacing 0.02 to 1e-12.
-    assert!(times.windows(2).all(|w| (w[1] - w[0] - 0.02).abs() < 1e-12));
+    assert!(w.times.windows(2).all(|t| (t[1] - t[0] - 0.02).abs() < 1e-12));
 }

@@ -10,7 +10,8 @@
 //!   between constraint points (Fig. 3 c).
 
 use crate::blf::spline::{CubicSpline, SplineEnds, SplineError};
-use crate::dmp::{differentiate, Dmp, DmpError, DmpState, Rollout, Trajectory};
+use crate::dmp::{Dmp, DmpError, DmpState, Rollout, Trajectory};
+use crate::numeric::differentiate;
 use crate::Real;
 
 /// One sample of a referring path.

@@ -9,12 +9,13 @@ use bimanual::robot::{check_dual_arm, check_model, CheckReport, DualArm, RobotMo
 use super::CliError;
 
 #[derive(Debug, clap::Args)]
-#[command(group = clap::ArgGroup::new("model").required(true).args(["urdf", "robot"]))]
+#[command(group = clap::ArgGroup::new("model").args(["urdf", "robot"]))]
 pub(crate) struct CheckArgs {
     /// A URDF file: every root-to-leaf chain is checked.
     #[arg(long)]
     urdf: Option<PathBuf>,
-    /// A dual-arm TOML configuration: both arms and the rest posture are checked.
+    /// A dual-arm TOML configuration: both arms and the rest posture are checked (default,
+    /// with neither flag: the bundled anthropomorphic dual arm).
     #[arg(long)]
     robot: Option<PathBuf>,
     /// Print the report as JSON on stdout.
@@ -32,7 +33,11 @@ pub(crate) fn run(a: CheckArgs) -> Result<ExitCode, CliError> {
     let report = match (&a.robot, &a.urdf) {
         (Some(toml), _) => check_dual_arm(&DualArm::from_config_file(toml)?, a.samples, a.seed)?,
         (None, Some(urdf)) => check_model(&RobotModel::from_file(urdf)?, a.samples, a.seed)?,
-        (None, None) => return Err(CliError::Usage("give --urdf FILE or --robot FILE.toml".into())),
+        (None, None) => check_dual_arm(
+            &bimanual::robot::BundledRobot::default().load()?,
+            a.samples,
+            a.seed,
+        )?,
     };
     let mut out = std::io::stdout().lock();
     if a.json {

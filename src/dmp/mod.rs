@@ -30,6 +30,21 @@
 //! hence the forcing term, is known there) and the coupling held (first-order hold). It is
 //! stable for any `dt`, exact for the linear part and second-order accurate in the forcing
 //! term.
+//!
+//! ```
+//! use bimanual::dmp::{Demo, Dmp, DmpSettings};
+//!
+//! // A 1-D reach from 0 to 1 over 1 s, learned and reproduced.
+//! let times: Vec<f64> = (0..=100).map(|k| k as f64 * 0.01).collect();
+//! let positions: Vec<f64> = times.iter().map(|t| t * t * (3.0 - 2.0 * t)).collect();
+//! let demo = Demo { times: &times, positions: &positions, weights: None };
+//! let dmp = Dmp::learn(&[demo], 1, DmpSettings::default())?;
+//! let out = dmp.rollout(&dmp.plan(0.01))?;
+//! // The reproduction follows the demonstration to within a few millimetres per metre.
+//! let worst = (0..out.len()).map(|k| (out.position(k)[0] - positions[k]).abs()).fold(0.0, f64::max);
+//! assert!(worst < 5e-3, "{worst}");
+//! # Ok::<(), bimanual::dmp::DmpError>(())
+//! ```
 
 mod basis;
 mod fastexp;
@@ -37,7 +52,7 @@ mod integrate;
 
 use serde::{Deserialize, Serialize};
 
-pub use crate::numeric::differentiate;
+use crate::numeric::differentiate;
 pub use basis::{ActivationTable, Basis};
 pub use integrate::StepMatrices;
 

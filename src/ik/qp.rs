@@ -296,6 +296,7 @@ pub struct StepSolver {
     x: DVector<Real>,
     data: ClarabelData,
     clarabel: Option<DefaultSolver<Real>>,
+    clarabel_calls: usize,
 }
 
 impl std::fmt::Debug for StepSolver {
@@ -303,6 +304,7 @@ impl std::fmt::Debug for StepSolver {
         f.debug_struct("StepSolver")
             .field("shape", &self.shape)
             .field("clarabel_built", &self.clarabel.is_some())
+            .field("clarabel_calls", &self.clarabel_calls)
             .finish_non_exhaustive()
     }
 }
@@ -325,6 +327,7 @@ impl StepSolver {
             x: DVector::zeros(n),
             data: ClarabelData::new(n, m_eq, m_in),
             clarabel: None,
+            clarabel_calls: 0,
         }
     }
 
@@ -360,7 +363,18 @@ impl StepSolver {
             // Y = H⁻¹Aᵀ, S = A Y, ν = S⁻¹(A x0 − b), x = x0 − Y ν.
             qp.a.transpose_to(&mut self.y);
             chol.solve_mut(&mut self.y);
-            self.s.gemm(1.0, &qp.a, &self.y, 0.0);
+            // S = A Y by hand: nalgebra's `gemm` hands products of this size to matrixmultiply,
+            // which allocates a packing buffer on every call.
+            let (m, nv) = (qp.a.nrows(), qp.a.ncols());
+            for i in 0..m {
+                for j in 0..m {
+                    let mut acc = 0.0;
+                    for c in 0..nv {
+                        acc += qp.a[(i, c)] * self.y[(c, j)];
+                    }
+                    self.s[(i, j)] = acc;
+                }
+            }
             let schur = Cholesky::new_unchecked(std::mem::replace(&mut self.s, DMatrix::zeros(0, 0)));
             ok = is_positive_factor(schur.l_dirty());
             if ok {
@@ -382,6 +396,7 @@ impl StepSolver {
             self.shape,
             "StepSolver used with a QP of another shape"
         );
+        self.clarabel_calls += 1;
         let (n, m_eq, m_in) = self.shape;
         if qp
             .h
@@ -427,6 +442,11 @@ impl StepSolver {
         solver.solve();
         self.x.copy_from_slice(&solver.solution.x);
         status_of(solver.solution.status, qp, &self.x)
+    }
+
+    /// How many QPs went to Clarabel (solved or not).
+    pub fn clarabel_calls(&self) -> usize {
+        self.clarabel_calls
     }
 
     /// The QP's optimum into [`Self::solution`]: the closed form when it meets the inequalities

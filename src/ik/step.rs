@@ -226,6 +226,10 @@ impl DualArmProblem {
 
     /// Writes the step QP into [`Self::qp`].
     ///
+    /// Kept whole (about 135 lines): every block (tip tasks, elbows, posture, damping, bounds,
+    /// the box equalities, the arm–arm rows) writes into the same preallocated matrices at
+    /// running offsets; in one function the offsets are visible at a glance.
+    ///
     /// # Panics
     /// If `settings` give another shape than the one this problem was built for, or the inputs
     /// have the wrong lengths (programming errors).

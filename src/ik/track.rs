@@ -281,6 +281,12 @@ impl<'a> Tracker<'a> {
         })
     }
 
+    /// How many QPs of this run went to Clarabel (solved or not): Clarabel's own solve may
+    /// allocate inside that crate; the closed-form path does not.
+    pub fn clarabel_calls(&self) -> usize {
+        self.solver.clarabel_calls() + self.relaxed_solver.clarabel_calls()
+    }
+
     /// The joint values now (left then right, chain order).
     pub fn q(&self) -> &[Real] {
         &self.q

@@ -74,6 +74,10 @@ fn sub_path(tr: &Trajectory, k0: usize, k1: usize) -> (Vec<Real>, Vec<Real>) {
 
 /// Runs Exp. A with demonstrations generated from `seed`.
 ///
+/// Kept whole (about 210 lines): it is the experiment as the paper runs it, step by step
+/// (demonstrations, plain DMP, the block, the two referring paths, the constrained rollout,
+/// the figures), and each step feeds the next; it is due a rework with issue 15.
+///
 /// # Errors
 /// DMP or BLF failures, or a scene in which the demonstrated route misses the block.
 pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {

@@ -346,145 +346,152 @@ impl RobotReport {
 /// before the clock starts) is not a miss by itself: only where the tips end matters there,
 /// and that is checked by the box-width and rotation criteria like every other sample.
 fn verdict(r: &RobotReport, tracked: &Tracked, margin: Real, unreachable: Real) -> Verdict {
-    let mut misses = Vec::new();
-    let steps = &tracked.steps;
-    let worst_tip = |s: &crate::ik::StepRecord| s.tip_error.left.max(s.tip_error.right);
-    if r.solver_failures > 0 {
-        let first = tracked.failures().next().map_or(0.0, |s| s.time);
-        let status = tracked.failures().next().map(|s| s.status);
-        misses.push(Miss {
-            kind: MissKind::SolverFailure,
-            count: r.solver_failures,
-            worst: first,
-            message: format!(
-                "{} of {} steps failed, the first at t = {first:.3} s ({})",
-                r.solver_failures,
-                r.steps,
-                status.map_or_else(String::new, |s| s.to_string())
-            ),
-            hint: "see robot.failures in report.json; a step without a target means the skeleton's shoulders coincide"
-                .into(),
-        });
-    }
-    if r.unreachable_steps > 0 {
-        let (k, worst) = steps
-            .iter()
-            .enumerate()
-            .map(|(k, s)| (k, worst_tip(s)))
-            .filter(|(_, e)| e.is_finite())
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .unwrap_or((0, Real::NAN));
-        let side = steps.get(k).map_or(Side::Left, |s| {
-            if s.tip_error.left >= s.tip_error.right {
-                Side::Left
-            } else {
-                Side::Right
-            }
-        });
-        misses.push(Miss {
-            kind: MissKind::Unreachable,
-            count: r.unreachable_steps,
-            worst,
-            message: format!(
-                "{} of {} steps leave a tip more than {:.3} m from its target; worst {worst:.3} m ({} tip, t = {:.3} s)",
-                r.unreachable_steps,
-                r.steps,
-                unreachable,
-                side.name(),
-                steps.get(k).map_or(0.0, |s| s.time)
-            ),
-            hint: if r.orientation == "facing" {
-                "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML, \
-                 or --orientation free"
-                    .into()
-            } else {
-                "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML".into()
-            },
-        });
-    }
-    if let Some(d) = &r.ee_distance {
-        let off: Vec<Real> = steps
-            .iter()
-            .map(|s| (s.tip_distance - d.target).abs())
-            .filter(|e| !(*e <= margin))
-            .collect();
-        if !off.is_empty() {
-            let worst = off.iter().copied().fold(0.0, Real::max);
-            misses.push(Miss {
-                kind: MissKind::BoxWidth,
-                count: off.len(),
-                worst,
-                message: format!(
-                    "the hands are {:.4}–{:.4} m apart at {} samples, outside {:.3} ± {:.3} m",
-                    d.min,
-                    d.max,
-                    off.len(),
-                    d.target,
-                    margin
-                ),
-                hint:
-                    "the box cannot be held at this placement: try [retarget] scale/offset in the robot TOML"
-                        .into(),
-            });
-        }
-    }
-    if let Some(rot) = r.ee_relative_rotation_error_max {
-        let count = steps
-            .iter()
-            .filter(|s| !(s.relative_rotation_error <= MAX_BOX_ROTATION))
-            .count();
-        if count > 0 {
-            misses.push(Miss {
-                kind: MissKind::BoxRotation,
-                count,
-                worst: rot,
-                message: format!(
-                    "the box turns in the hands by up to {rot:.4} rad (allowed {MAX_BOX_ROTATION} rad) at {count} samples"
-                ),
-                hint: "palms facing is beyond the wrists here: give tool_axis in the robot TOML, or --orientation free"
-                    .into(),
-            });
-        }
-    }
-    let relaxed = steps.iter().skip(1).filter(|s| s.relaxed).count();
-    if relaxed > 0 {
-        misses.push(Miss {
-            kind: MissKind::Relaxed,
-            count: relaxed,
-            worst: relaxed as Real,
-            message: format!("the box's relative pose was relaxed to a cost at {relaxed} steps"),
-            hint: "the box cannot be held within the joints' limits at those steps: try another placement"
-                .into(),
-        });
-    }
-    if r.joint_limit_violations > 0 {
-        misses.push(Miss {
-            kind: MissKind::JointLimit,
-            count: r.joint_limit_violations,
-            worst: r.joint_limit_violations as Real,
-            message: format!(
-                "{} written joint values are outside their limits",
-                r.joint_limit_violations
-            ),
-            hint: "this is a bug: please report it with the robot and the recording".into(),
-        });
-    }
-    if r.velocity_limit_violations > 0 {
-        misses.push(Miss {
-            kind: MissKind::VelocityLimit,
-            count: r.velocity_limit_violations,
-            worst: r.velocity_limit_violations as Real,
-            message: format!(
-                "{} written velocities exceed their limits",
-                r.velocity_limit_violations
-            ),
-            hint: "this is a bug: please report it with the robot and the recording".into(),
-        });
-    }
+    let misses: Vec<Miss> = [
+        solver_miss(r, tracked),
+        unreachable_miss(r, tracked, unreachable),
+        box_width_miss(r, tracked, margin),
+        box_rotation_miss(r, tracked),
+        relaxed_miss(tracked),
+        limit_miss(
+            MissKind::JointLimit,
+            r.joint_limit_violations,
+            "written joint values are outside their limits",
+        ),
+        limit_miss(
+            MissKind::VelocityLimit,
+            r.velocity_limit_violations,
+            "written velocities exceed their limits",
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     Verdict {
         ok: misses.is_empty(),
         misses,
     }
+}
+
+fn solver_miss(r: &RobotReport, tracked: &Tracked) -> Option<Miss> {
+    let first = tracked.failures().next()?;
+    Some(Miss {
+        kind: MissKind::SolverFailure,
+        count: r.solver_failures,
+        worst: first.time,
+        message: format!(
+            "{} of {} steps failed, the first at t = {:.3} s ({})",
+            r.solver_failures, r.steps, first.time, first.status
+        ),
+        hint: "see robot.failures in report.json; a step without a target means the skeleton's shoulders coincide"
+            .into(),
+    })
+}
+
+fn unreachable_miss(r: &RobotReport, tracked: &Tracked, unreachable: Real) -> Option<Miss> {
+    if r.unreachable_steps == 0 {
+        return None;
+    }
+    let worst_step = tracked
+        .steps
+        .iter()
+        .filter(|s| s.tip_error.left.max(s.tip_error.right).is_finite())
+        .max_by(|a, b| {
+            let (ea, eb) = (
+                a.tip_error.left.max(a.tip_error.right),
+                b.tip_error.left.max(b.tip_error.right),
+            );
+            ea.total_cmp(&eb)
+        })?;
+    let side = if worst_step.tip_error.left >= worst_step.tip_error.right {
+        Side::Left
+    } else {
+        Side::Right
+    };
+    let worst = worst_step.tip_error[side];
+    let hint = "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML";
+    Some(Miss {
+        kind: MissKind::Unreachable,
+        count: r.unreachable_steps,
+        worst,
+        message: format!(
+            "{} of {} steps leave a tip more than {unreachable:.3} m from its target; worst {worst:.3} m ({} tip, t = {:.3} s)",
+            r.unreachable_steps,
+            r.steps,
+            side.name(),
+            worst_step.time
+        ),
+        hint: if r.orientation == "facing" {
+            format!("{hint}, or --orientation free")
+        } else {
+            hint.into()
+        },
+    })
+}
+
+fn box_width_miss(r: &RobotReport, tracked: &Tracked, margin: Real) -> Option<Miss> {
+    let d = r.ee_distance.as_ref()?;
+    let off: Vec<Real> = tracked
+        .steps
+        .iter()
+        .map(|s| (s.tip_distance - d.target).abs())
+        .filter(|e| e.is_nan() || *e > margin)
+        .collect();
+    if off.is_empty() {
+        return None;
+    }
+    Some(Miss {
+        kind: MissKind::BoxWidth,
+        count: off.len(),
+        worst: off.iter().copied().fold(0.0, Real::max),
+        message: format!(
+            "the hands are {:.4}–{:.4} m apart, outside {:.3} ± {margin:.3} m at {} samples",
+            d.min,
+            d.max,
+            d.target,
+            off.len()
+        ),
+        hint: "the box cannot be held at this placement: try [retarget] scale/offset in the robot TOML"
+            .into(),
+    })
+}
+
+fn box_rotation_miss(r: &RobotReport, tracked: &Tracked) -> Option<Miss> {
+    let rot = r.ee_relative_rotation_error_max?;
+    let count = tracked
+        .steps
+        .iter()
+        .filter(|s| s.relative_rotation_error.is_nan() || s.relative_rotation_error > MAX_BOX_ROTATION)
+        .count();
+    (count > 0).then(|| Miss {
+        kind: MissKind::BoxRotation,
+        count,
+        worst: rot,
+        message: format!(
+            "the box turns in the hands by up to {rot:.4} rad (allowed {MAX_BOX_ROTATION} rad) at {count} samples"
+        ),
+        hint: "palms facing is beyond the wrists here: give tool_axis in the robot TOML, or --orientation free".into(),
+    })
+}
+
+fn relaxed_miss(tracked: &Tracked) -> Option<Miss> {
+    let relaxed = tracked.steps.iter().skip(1).filter(|s| s.relaxed).count();
+    (relaxed > 0).then(|| Miss {
+        kind: MissKind::Relaxed,
+        count: relaxed,
+        worst: relaxed as Real,
+        message: format!("the box's relative pose was relaxed to a cost at {relaxed} steps"),
+        hint: "the box cannot be held within the joints' limits at those steps: try another placement".into(),
+    })
+}
+
+fn limit_miss(kind: MissKind, count: usize, what: &str) -> Option<Miss> {
+    (count > 0).then(|| Miss {
+        kind,
+        count,
+        worst: count as Real,
+        message: format!("{count} {what}"),
+        hint: "this is a bug: please report it with the robot and the recording".into(),
+    })
 }
 
 /// Wall times of the job.

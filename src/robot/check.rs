@@ -13,7 +13,7 @@ use crate::robot::error::RobotError;
 use crate::robot::model::{JointKind, RobotModel};
 use crate::{Matrix3, Real, Rotation3, Vector3};
 
-/// Tolerances of [`check_chain`] and [`check_model`].
+/// Tolerances of [`check_dual_arm`] and [`check_model`].
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct CheckTolerances {
     /// Largest accepted |J − J_fd| entry. Central differences with step 1e-6 have truncation

@@ -199,6 +199,11 @@ impl RobotModel {
         Self::from_urdf(urdf, path)
     }
 
+    /// Validates the parsed tree and builds the model.
+    ///
+    /// Kept whole (about 180 lines): a sequence of checks in the order urdfdom makes them
+    /// (names, parents, cycles, root, limits, mimics), each a few lines with its own error;
+    /// read top to bottom it is the list of what a URDF must satisfy.
     fn from_urdf(urdf: urdf_rs::Robot, path: &Path) -> Result<Self, RobotError> {
         let invalid = |message: String| RobotError::InvalidTree {
             path: path.to_path_buf(),
@@ -487,8 +492,8 @@ impl RobotModel {
     /// Pose of link `link` in the frame of its ancestor `base`, with joint positions given by
     /// `value(joint index)` (mimic followers are resolved here, from their leaders).
     ///
-    /// This is the plain tree walk with `Isometry3` products; the compiled chains of
-    /// [`crate::robot::chain`] are the fast path and are tested against it and against `k`.
+    /// This is the plain tree walk with `Isometry3` products; the compiled chains
+    /// ([`crate::robot::KinematicChain`]) are the fast path and are tested against it and against `k`.
     ///
     /// # Errors
     /// [`RobotError::NotAncestor`].

@@ -91,6 +91,17 @@ pub fn read_recording(
 /// [`read_recording`] of a recording already in memory; `path` names it in messages and
 /// its extension takes part in format detection.
 ///
+/// ```
+/// use bimanual::skeleton::{read_recording_text, ArmJoint, Format};
+/// use std::path::Path;
+///
+/// let csv = "time,joint,x,y,z\n0.0,wrist_left,0.1,0.2,2.0\n0.1,wrist_left,0.1,0.3,2.0\n";
+/// let r = read_recording_text(csv, Path::new("mine.csv"), None, None)?;
+/// assert_eq!(r.format, Format::Csv);
+/// assert_eq!(r.frames[1].get(ArmJoint::WristLeft).unwrap().position, [0.1, 0.3, 2.0]);
+/// # Ok::<(), bimanual::skeleton::SkeletonError>(())
+/// ```
+///
 /// # Errors
 /// As [`read_recording`], but for the file itself.
 pub fn read_recording_text(
@@ -101,15 +112,15 @@ pub fn read_recording_text(
 ) -> Result<Recording, SkeletonError> {
     let format = match format {
         Some(f) => f,
-        None => Format::detect(path, &text)?,
+        None => Format::detect(path, text)?,
     };
     let (times, frames) = match format {
-        Format::Ntu => ntu(path, &text, body)?,
-        Format::Msrc12 => msrc12(path, &text)?,
-        Format::MsrDaily => msr_daily(path, &text)?,
-        Format::Pku => pku(path, &text, body)?,
-        Format::Azure => azure(path, &text, body)?,
-        Format::Csv => csv_table(path, &text)?,
+        Format::Ntu => ntu(path, text, body)?,
+        Format::Msrc12 => msrc12(path, text)?,
+        Format::MsrDaily => msr_daily(path, text)?,
+        Format::Pku => pku(path, text, body)?,
+        Format::Azure => azure(path, text, body)?,
+        Format::Csv => csv_table(path, text)?,
     };
     if !frames.iter().any(|f| f.joints.iter().any(Option::is_some)) {
         return Err(SkeletonError::NoArmFrames {
