@@ -26,6 +26,9 @@ pub(crate) enum CliError {
     Input { path: PathBuf, message: String },
     #[error("{0}")]
     Usage(String),
+    /// A failure that is not the user's input (exit status 1).
+    #[error("{0}")]
+    Internal(String),
     #[error("cannot write output: {0}")]
     Write(#[from] std::io::Error),
     #[error("cannot create output folder {0}: {1}")]
@@ -65,6 +68,7 @@ impl CliError {
     pub(crate) fn exit_code(&self) -> ExitCode {
         let bad_input = match self {
             CliError::Pipeline(e) => e.is_bad_input(),
+            CliError::Internal(_) => false,
             _ => true,
         };
         ExitCode::from(if bad_input { 2 } else { 1 })

@@ -66,7 +66,7 @@ pub(crate) fn run(a: ObstacleArgs) -> Result<ExitCode, CliError> {
         Scenario::Static => static_scenario(a.seed),
         Scenario::Moving => moving_scenario(a.seed),
     }
-    .map_err(|e| CliError::Usage(format!("obstacle experiment failed: {e}")))?;
+    .map_err(|e| CliError::Internal(format!("obstacle experiment failed: {e}")))?;
     let report = json!({
         "scenario": run.figures.scenario,
         "units": run.figures.units,

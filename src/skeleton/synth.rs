@@ -288,10 +288,9 @@ pub const BUNDLED_SEED: u64 = 1;
 /// Number of bundled demonstrations.
 pub const BUNDLED_COUNT: usize = 10;
 
-/// The bundled demonstrations, generated in memory exactly as `examples/data` holds them
-/// (seed [`BUNDLED_SEED`]; a test checks the files equal this output) and read back by the
-/// NTU reader, so an installed binary needs no data files. Each is named
-/// `bundled/<file name>`.
+/// The bundled demonstrations (`examples/data`, seed [`BUNDLED_SEED`]: a test checks the
+/// files equal this generator's output), compiled into the crate and read by the NTU reader,
+/// so an installed binary needs no data files. Each is named `bundled/<file name>`.
 ///
 /// ```
 /// let recordings = bimanual::skeleton::synth::bundled_recordings()?;
@@ -301,15 +300,20 @@ pub const BUNDLED_COUNT: usize = 10;
 /// ```
 ///
 /// # Errors
-/// None for the generator as shipped; the type is the reader's.
+/// None for the files as shipped; the type is the reader's.
 pub fn bundled_recordings() -> Result<Vec<crate::skeleton::Recording>, crate::skeleton::SkeletonError> {
-    box_lift_demos(BUNDLED_COUNT, BUNDLED_SEED)
+    macro_rules! bundled {
+        ($($n:literal),*) => {
+            [$(include_str!(concat!("../../examples/data/synthetic_box_lift_", $n, ".skeleton"))),*]
+        };
+    }
+    const FILES: [&str; BUNDLED_COUNT] = bundled!("01", "02", "03", "04", "05", "06", "07", "08", "09", "10");
+    FILES
         .iter()
         .enumerate()
-        .map(|(i, frames)| {
-            let text = to_ntu(frames, BUNDLED_SEED, i + 1);
+        .map(|(i, text)| {
             let name = std::path::PathBuf::from("bundled").join(demo_name(i));
-            crate::skeleton::read_recording_text(&text, &name, Some(crate::skeleton::Format::Ntu), None)
+            crate::skeleton::read_recording_text(text, &name, Some(crate::skeleton::Format::Ntu), None)
         })
         .collect()
 }

@@ -1,0 +1,275 @@
+//! The speed figures of `bimanual bench`, measured on the user's machine: FK + Jacobians, the
+//! per-step QP, DMP learning and rollout (3-D and 27-D), a BLF-constrained rollout and the whole
+//! default job.
+//!
+//! Each figure is the median over batches of the per-call time (a batch amortises the clock
+//! read), so one slow batch (a context switch) does not move it. Speed goals are checked here,
+//! never by a timed test.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use rand::SeedableRng;
+use serde_json::{Map, Value};
+
+use crate::arms::Side;
+use crate::blf::{
+    constrained_rollout_into, BlfError, BlfGains, BlfWorkspace, ConstrainedTrajectory, Constraint,
+    CubicSpline, PathReference, SplineEnds, SplineError,
+};
+use crate::dmp::{Demo, Dmp, DmpError, DmpSettings, RolloutWorkspace, Trajectory};
+use crate::pipeline::PipelineError;
+use crate::robot::{random_joint_value, DualArm, RobotError};
+
+/// Why a benchmark could not run (each a bug: the benchmark's inputs are fixed).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BenchError {
+    /// FK failed.
+    #[error("bench FK: {0}")]
+    Robot(#[from] RobotError),
+    /// A DMP could not be learned or rolled out.
+    #[error("bench DMP: {0}")]
+    Dmp(#[from] DmpError),
+    /// The referring path could not be built.
+    #[error("bench spline: {0}")]
+    Spline(#[from] SplineError),
+    /// The constrained rollout failed.
+    #[error("bench BLF: {0}")]
+    Blf(#[from] BlfError),
+    /// The default job failed.
+    #[error("bench job: {0}")]
+    Pipeline(#[from] PipelineError),
+}
+
+/// Every figure on `robot`'s arms (and the default job), by name: medians in µs (`_us`) or ms
+/// (`_ms`), and the arms' `dof`.
+///
+/// # Errors
+/// [`BenchError`].
+pub fn figures(robot: &DualArm) -> Result<Map<String, Value>, BenchError> {
+    let mut figures = Map::new();
+    // FK of both tips plus both Jacobians, at random configurations inside the limits.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let configs: Vec<[Vec<f64>; 2]> = (0..64)
+        .map(|_| {
+            Side::BOTH.map(|s| {
+                robot
+                    .arm(s)
+                    .chain
+                    .joints()
+                    .iter()
+                    .map(|j| random_joint_value(j.kind, j.limits.lower, j.limits.upper, &mut rng))
+                    .collect()
+            })
+        })
+        .collect();
+    let (mut ls, mut rs) = (robot.left.chain.state(), robot.right.chain.state());
+    let mut k = 0;
+    let mut failed = None;
+    let fk = median_us(300, 200, || {
+        let [ql, qr] = &configs[k % configs.len()];
+        k += 1;
+        if let Err(e) = robot.left.chain.forward_with_jacobian(black_box(ql), &mut ls) {
+            failed = Some(e);
+        }
+        if let Err(e) = robot.right.chain.forward_with_jacobian(black_box(qr), &mut rs) {
+            failed = Some(e);
+        }
+        black_box((&ls.jacobian, &rs.jacobian));
+    });
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    figures.insert("fk_jacobian_us".into(), Value::from(fk));
+    figures.insert(
+        "dof".into(),
+        Value::from(format!("{}+{}", robot.left.chain.dof(), robot.right.chain.dof())),
+    );
+
+    ik_figures(robot, &mut figures)?;
+    dmp_figures(&mut figures)?;
+    retarget_figure(&mut figures)?;
+    Ok(figures)
+}
+
+/// Median time per call in microseconds of `f`, over `batches` batches of `per_batch` calls.
+pub fn median_us(batches: usize, per_batch: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..per_batch {
+        f(); // warm-up
+    }
+    let mut times: Vec<f64> = (0..batches)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..per_batch {
+                f();
+            }
+            t.elapsed().as_secs_f64() * 1e6 / per_batch as f64
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
+}
+
+/// A smooth demonstration of `dim` dimensions, 200 samples at dt = 0.01 (the figures quoted for
+/// movement_primitives are for this size).
+fn bench_demo(dim: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = 200;
+    let times: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+    let big_t = times[n - 1];
+    let mut pos = Vec::with_capacity(n * dim);
+    for &t in &times {
+        let u = t / big_t;
+        let s = 10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5);
+        for q in 0..dim {
+            pos.push(0.1 * q as f64 + 0.4 * s + 0.05 * (2.0 * std::f64::consts::PI * u + q as f64).sin());
+        }
+    }
+    (times, pos)
+}
+
+fn dmp_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
+    let settings = DmpSettings {
+        n_basis: 50,
+        ..DmpSettings::default()
+    };
+    for (dim, suffix) in [(3, ""), (27, "_27d")] {
+        let (times, pos) = bench_demo(dim);
+        let demo = [Demo {
+            times: &times,
+            positions: &pos,
+            weights: None,
+        }];
+        let mut failed = None;
+        let learn = median_us(200, 20, || {
+            if let Err(e) = Dmp::learn(black_box(&demo), dim, settings) {
+                failed = Some(e);
+            }
+        });
+        let dmp = Dmp::learn(&demo, dim, settings)?;
+        let plan = dmp.plan(0.01);
+        let mut ws = RolloutWorkspace::new(&dmp);
+        let mut out = Trajectory::default();
+        let rollout = median_us(200, 20, || {
+            if let Err(e) = dmp.rollout_into(black_box(&plan), &mut ws, &mut out) {
+                failed = Some(e);
+            }
+            black_box(&out);
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        figures.insert(format!("dmp_learn{suffix}_us"), Value::from(learn));
+        figures.insert(format!("dmp_rollout{suffix}_us"), Value::from(rollout));
+        if dim == 3 {
+            // The BLF-constrained rollout: the plain rollout shifted by 5 mm as the referring
+            // path, margin 1 cm, active on the middle half.
+            let plain = dmp.rollout(&plan)?;
+            let shifted: Vec<f64> = plain.positions.iter().map(|v| v + 0.005).collect();
+            let path = CubicSpline::new(&plain.times, &shifted, dim, &SplineEnds::Natural)
+                .map_err(BenchError::Spline)?;
+            let mut reference = PathReference {
+                path,
+                active: vec![(0.5, 1.5)],
+            };
+            let mut bws = BlfWorkspace::new(&dmp);
+            let constraint = Constraint::within(0.01);
+            let gains = BlfGains::default();
+            let mut blf_failed = None;
+            let mut traj = ConstrainedTrajectory::default();
+            let blf = median_us(200, 10, || {
+                if let Err(e) = constrained_rollout_into(
+                    &dmp,
+                    &plan,
+                    &constraint,
+                    &mut reference,
+                    &gains,
+                    &mut bws,
+                    &mut traj,
+                ) {
+                    blf_failed = Some(e);
+                }
+                black_box(&traj);
+            });
+            if let Some(e) = blf_failed {
+                return Err(e.into());
+            }
+            figures.insert("blf_rollout_us".into(), Value::from(blf));
+        }
+    }
+    Ok(())
+}
+
+/// One QP step per call (FK + Jacobians + QP) tracking both tips moving together on a 5 cm
+/// sinusoid in z from the rest pose: position and orientation tasks, posture weight 1e-3, joint
+/// position and velocity limits, dt = 0.005; with and without the tips' relative position held
+/// as an equality.
+fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), BenchError> {
+    use crate::ik::{DualArmProblem, StepInput, StepSettings, StepSolver};
+    let nl = robot.left.chain.dof();
+    let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());
+    robot.left.chain.forward(&robot.left.rest, &mut sl)?;
+    robot.right.chain.forward(&robot.right.rest, &mut sr)?;
+    let start = [sl.tip_pose(), sr.tip_pose()];
+    for (name, hold) in [("ik_step_us", false), ("ik_step_closed_chain_us", true)] {
+        let settings = StepSettings {
+            dt: 0.005,
+            orientation_weight: 1.0,
+            posture_weight: 1e-3,
+            hold_relative: hold,
+            ..StepSettings::default()
+        };
+        let mut problem = DualArmProblem::new(robot, &settings)?;
+        let (n, m_eq, m_in) = problem.qp.shape();
+        let mut solver = StepSolver::new(n, m_eq, m_in);
+        let mut q: Vec<f64> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let mut q0 = q.clone();
+        let mut k = 0usize;
+        let mut failed = None;
+        let t = median_us(100, 20, || {
+            let dz = 0.05 * (2.0 * std::f64::consts::PI * k as f64 * 0.005).sin();
+            k += 1;
+            let mut targets = start;
+            for tg in &mut targets {
+                tg.translation.vector.z += dz;
+            }
+            let (ql, qr) = q.split_at(nl);
+            if let Err(e) = robot.left.chain.forward_with_jacobian(ql, &mut sl) {
+                failed = Some(e);
+                return;
+            }
+            if let Err(e) = robot.right.chain.forward_with_jacobian(qr, &mut sr) {
+                failed = Some(e);
+                return;
+            }
+            q0.copy_from_slice(&q);
+            let input = StepInput::tips(&q0, &q, [&sl, &sr], [&targets[0], &targets[1]]);
+            problem.fill(robot, &input, &settings);
+            solver.solve(&problem.qp);
+            for (qi, d) in q.iter_mut().zip(solver.solution().iter()) {
+                *qi += d;
+            }
+            black_box(&q);
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        figures.insert(name.into(), Value::from(t));
+    }
+    Ok(())
+}
+
+/// The default main job (bundled demonstrations, bundled robot) without plots or files, in
+/// milliseconds: median of 5 runs.
+fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
+    let job = crate::pipeline::Job::default();
+    let mut times = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        black_box(crate::pipeline::run(&job)?);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    figures.insert("retarget_ms".into(), Value::from(times[times.len() / 2]));
+    Ok(())
+}
