@@ -123,6 +123,9 @@ pub struct CollisionModel {
     bodies: Vec<Body>,
     link_names: Vec<String>,
     ignore: HashSet<(usize, usize)>,
+    /// Rigid groups joined by one movable joint (MoveIt's "adjacent" links, with the links
+    /// fixed to either side): never checked against each other.
+    adjacent: HashSet<(Option<usize>, Option<usize>)>,
     /// Problems met while building the shapes (unreadable meshes, ...).
     pub warnings: Vec<String>,
 }
@@ -174,11 +177,11 @@ impl CollisionModel {
                 });
             }
         }
-        let ignore_names: Vec<(&str, &str)> = robot
-            .config
-            .collision
+        let collision = &robot.config.collision;
+        let ignore_names: Vec<(&str, &str)> = collision
             .ignore
             .iter()
+            .chain(&collision.srdf_pairs)
             .map(|[a, b]| (a.as_str(), b.as_str()))
             .collect();
         Self::finish(model, bodies, &ignore_names, warnings)
@@ -221,14 +224,21 @@ impl CollisionModel {
                 ignore.insert(pair(a, b));
             }
         }
-        // Links joined by one joint touch by construction of most models.
-        for j in &model.joints {
-            ignore.insert(pair(j.parent, j.child));
+        // Links joined by one joint touch by construction of most models, and so do the links
+        // fixed to either of them.
+        let mut adjacent = HashSet::new();
+        for (j, joint) in model.joints.iter().enumerate() {
+            ignore.insert(pair(joint.parent, joint.child));
+            if joint.kind.is_movable() {
+                let (a, b) = (rigid_group(model, joint.parent), Some(j));
+                adjacent.insert((a.min(b), a.max(b)));
+            }
         }
         Self {
             bodies,
             link_names: model.links.iter().map(|l| l.name.clone()).collect(),
             ignore,
+            adjacent,
             warnings,
         }
     }
@@ -369,7 +379,10 @@ impl CollisionModel {
             for k in i + 1..self.bodies.len() {
                 let (a, b) = (&self.bodies[i], &self.bodies[k]);
                 let rigid = a.group == b.group;
-                if rigid || self.ignore.contains(&pair(a.link, b.link)) {
+                let adjacent = self
+                    .adjacent
+                    .contains(&(a.group.min(b.group), a.group.max(b.group)));
+                if rigid || adjacent || self.ignore.contains(&pair(a.link, b.link)) {
                     continue;
                 }
                 if let Some(d) = self.distance(a, &poses[i], b, &poses[k]) {

@@ -57,6 +57,33 @@ pub struct CollisionConfig {
     /// Link pairs that are never checked against each other.
     #[serde(default)]
     pub ignore: Vec<[String; 2]>,
+    /// A MoveIt SRDF whose `<disable_collisions link1 link2>` pairs are never checked either
+    /// (relative to the TOML file, or absolute).
+    #[serde(default)]
+    pub srdf: Option<PathBuf>,
+    /// The pairs read from `srdf`.
+    #[serde(skip)]
+    pub srdf_pairs: Vec<[String; 2]>,
+}
+
+/// The `<disable_collisions link1="…" link2="…"/>` pairs of an SRDF file.
+///
+/// # Errors
+/// A missing file or malformed XML.
+pub fn read_srdf_pairs(path: &Path) -> Result<Vec<[String; 2]>, RobotError> {
+    let text = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let doc = roxmltree::Document::parse(&text).map_err(|e| RobotError::Config {
+        path: path.to_path_buf(),
+        message: format!("cannot parse the SRDF: {e}"),
+    })?;
+    Ok(doc
+        .descendants()
+        .filter(|n| n.has_tag_name("disable_collisions"))
+        .filter_map(|n| Some([n.attribute("link1")?.to_owned(), n.attribute("link2")?.to_owned()]))
+        .collect())
 }
 
 /// How human motion is placed on this robot (optional `[retarget]` table).
@@ -113,8 +140,15 @@ impl RobotConfig {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        let folder = path.parent().unwrap_or(Path::new("."));
         if cfg.urdf.is_relative() {
-            cfg.urdf = path.parent().unwrap_or(Path::new(".")).join(&cfg.urdf);
+            cfg.urdf = folder.join(&cfg.urdf);
+        }
+        if let Some(srdf) = &mut cfg.collision.srdf {
+            if srdf.is_relative() {
+                *srdf = folder.join(&*srdf);
+            }
+            cfg.collision.srdf_pairs = read_srdf_pairs(srdf)?;
         }
         Ok(cfg)
     }

@@ -12,6 +12,7 @@ mod collision;
 mod config;
 mod error;
 mod model;
+mod urdf_xml;
 
 pub use chain::{ChainJoint, ChainState, KinematicChain, LinkAnchor};
 pub use check::{
@@ -19,7 +20,9 @@ pub use check::{
     CheckReport, CheckTolerances, JointReport,
 };
 pub use collision::{to_pose, ArmPair, CollisionModel, LinkDistance, Owner};
-pub use config::{Arm, ArmConfig, BundledRobot, CollisionConfig, DualArm, RetargetConfig, RobotConfig};
+pub use config::{
+    read_srdf_pairs, Arm, ArmConfig, BundledRobot, CollisionConfig, DualArm, RetargetConfig, RobotConfig,
+};
 pub use error::RobotError;
 pub use model::{
     CollisionElement, CollisionGeometry, JointData, JointKind, JointLimits, LinkData, Mimic, RobotModel,

@@ -182,7 +182,7 @@ impl RobotModel {
             .file_name()
             .and_then(|n| n.to_str())
             .is_some_and(|n| n.ends_with(".xacro"));
-        if is_xacro_name || text.contains("<xacro:") {
+        if is_xacro_name {
             return Err(RobotError::Xacro {
                 path: path.to_path_buf(),
                 name: path
@@ -191,12 +191,14 @@ impl RobotModel {
                     .unwrap_or_default(),
             });
         }
-        let cleaned = strip_empty_textures(text);
+        let (cleaned, pre_warnings) = super::urdf_xml::clean(text, path)?;
         let urdf = urdf_rs::read_from_string(&cleaned).map_err(|e| RobotError::UrdfParse {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        Self::from_urdf(urdf, path)
+        let mut model = Self::from_urdf(urdf, path)?;
+        model.warnings.splice(0..0, pre_warnings);
+        Ok(model)
     }
 
     /// Validates the parsed tree and builds the model.
@@ -590,58 +592,18 @@ fn resolve_mesh(filename: &str, urdf_path: &Path) -> Option<PathBuf> {
     }
 }
 
-/// Removes `<texture .../>` elements that have no (or an empty) `filename`: urdf-rs 0.9 fails on
-/// them, and they carry nothing kinematics needs. Written by hand: it is one element, and a
-/// full XML rewrite would be heavier than the problem.
-fn strip_empty_textures(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut rest = text;
-    while let Some(start) = rest.find("<texture") {
-        out.push_str(&rest[..start]);
-        let after = &rest[start..];
-        // The element ends at "/>" (self-closing) or at "</texture>".
-        let Some(tag_end) = after.find('>') else {
-            out.push_str(after);
-            return out;
-        };
-        let tag = &after[..=tag_end];
-        let element_end = if tag.ends_with("/>") {
-            tag_end + 1
-        } else if let Some(close) = after.find("</texture>") {
-            close + "</texture>".len()
-        } else {
-            tag_end + 1
-        };
-        let empty = match tag.find("filename") {
-            None => true,
-            Some(f) => {
-                let value = tag[f + "filename".len()..]
-                    .trim_start()
-                    .trim_start_matches('=')
-                    .trim_start();
-                value.starts_with("\"\"") || value.starts_with("''")
-            }
-        };
-        if !empty {
-            out.push_str(&after[..element_end]);
-        }
-        rest = &after[element_end..];
-    }
-    out.push_str(rest);
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn empty_textures_are_removed_and_real_ones_kept() {
-        let s = r#"<material name="a"><texture/><color rgba="1 0 0 1"/></material><material name="b"><texture filename=""></texture></material><material name="c"><texture filename="x.png"/></material>"#;
-        let out = strip_empty_textures(s);
+        let s = r#"<robot name="r"><material name="a"><texture/><color rgba="1 0 0 1"/></material><material name="b"><texture filename=""></texture></material><material name="c"><texture filename="x.png"/></material><link name="l"/></robot>"#;
+        let (out, _) = super::super::urdf_xml::clean(s, Path::new("t.urdf")).unwrap();
         assert_eq!(
             out,
-            r#"<material name="a"><color rgba="1 0 0 1"/></material><material name="b"></material><material name="c"><texture filename="x.png"/></material>"#
+            r#"<robot name="r"><material name="a"><color rgba="1 0 0 1"/></material><material name="b"></material><material name="c"><texture filename="x.png"/></material><link name="l"></link></robot>"#
         );
+        assert!(RobotModel::from_str_at(s, Path::new("t.urdf")).is_ok());
     }
 }

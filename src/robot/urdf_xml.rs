@@ -1,0 +1,326 @@
+//! A pre-pass over URDF text with a real XML parser (roxmltree), so that what urdfdom loads we
+//! load too: urdf-rs's serde reader is stricter than urdfdom about things that do not touch
+//! the kinematic tree. The pass keeps `<link>`, `<joint>` and top-level `<material>` elements
+//! and writes them back out; on the way it
+//! - ignores comments (xacro text inside `<!-- -->` is not xacro),
+//! - drops leftover `<xacro:…>` elements outside links and joints, with a warning naming their
+//!   lines, but refuses a file whose links or joints hold xacro elements or `${…}` values (it
+//!   really needs expanding),
+//! - drops `<gazebo>`, `<transmission>` and every other element outside the tree,
+//! - gives a `<material>` without a `name` one, keeps the first of several materials in a
+//!   `<visual>` (warning), and drops empty `<texture>`s,
+//! - drops a `<visual>` or `<collision>` whose geometry is unknown (warning: that link gets no
+//!   shape from it),
+//! - says so when the robot has no link.
+//!
+//! urdf-rs then parses the cleaned text. roxmltree parses without recursion and refuses
+//! nesting deeper than its limit, which bounds what reaches urdf-rs.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use roxmltree::{Document, Node, ParsingOptions};
+
+use crate::robot::error::RobotError;
+
+/// The namespace xacro's elements live in (declared with and without `www.`).
+const XACRO_NS: &str = "http://ros.org/wiki/xacro";
+
+fn is_xacro(n: Node<'_, '_>) -> bool {
+    n.tag_name()
+        .namespace()
+        .is_some_and(|ns| ns.ends_with("ros.org/wiki/xacro"))
+}
+/// Geometry elements urdf-rs knows.
+const GEOMETRIES: [&str; 5] = ["box", "cylinder", "sphere", "mesh", "capsule"];
+
+/// The cleaned URDF text and the warnings of the pass.
+pub(crate) fn clean(text: &str, path: &Path) -> Result<(String, Vec<String>), RobotError> {
+    let parse_error = |message: String| RobotError::UrdfParse {
+        path: path.to_path_buf(),
+        message,
+    };
+    let options = || ParsingOptions {
+        allow_dtd: true,
+        ..ParsingOptions::default()
+    };
+    // A leftover `<xacro:…>` in a file that does not declare the prefix is not well-formed
+    // XML; urdfdom reads it anyway, so declare it and parse again.
+    let declared;
+    let doc = match Document::parse_with_options(text, options()) {
+        Ok(d) => d,
+        Err(roxmltree::Error::UnknownNamespace(prefix, _)) if prefix == "xacro" => {
+            declared = text.replacen("<robot", &format!("<robot xmlns:xacro=\"{XACRO_NS}\""), 1);
+            Document::parse_with_options(&declared, options()).map_err(|e| parse_error(e.to_string()))?
+        }
+        Err(e) => return Err(parse_error(e.to_string())),
+    };
+    let root = doc.root_element();
+    if root.tag_name().name() != "robot" {
+        return Err(parse_error(format!(
+            "the root element is <{}>, not <robot>",
+            root.tag_name().name()
+        )));
+    }
+    let mut w = Writer {
+        doc: &doc,
+        out: String::with_capacity(text.len()),
+        warnings: Vec::new(),
+        path,
+    };
+    w.out.push_str("<robot");
+    if let Some(name) = root.attribute("name") {
+        let _ = write!(w.out, " name=\"{}\"", escape(name));
+    }
+    w.out.push('>');
+    let mut links = 0;
+    let mut leftover = Vec::new();
+    for child in root.children().filter(Node::is_element) {
+        let tag = child.tag_name();
+        if is_xacro(child) {
+            // An include brings in more of the model: the file is not expanded.
+            if tag.name() == "include" {
+                return Err(RobotError::Xacro {
+                    path: path.to_path_buf(),
+                    name: path
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                });
+            }
+            leftover.push(format!("<xacro:{}> at line {}", tag.name(), w.line(child)));
+            continue;
+        }
+        match tag.name() {
+            "link" => {
+                links += 1;
+                w.check_no_xacro(child)?;
+                w.link(child);
+            }
+            "joint" => {
+                w.check_no_xacro(child)?;
+                w.element(child);
+            }
+            "material" => w.material(child),
+            _ => {}
+        }
+    }
+    w.out.push_str("</robot>");
+    if links == 0 {
+        return Err(RobotError::InvalidTree {
+            path: path.to_path_buf(),
+            message: "the robot has no <link>".into(),
+        });
+    }
+    if !leftover.is_empty() {
+        w.warnings.push(format!(
+            "{}: ignored {} leftover xacro element(s) outside the kinematic tree: {}",
+            path.display(),
+            leftover.len(),
+            leftover.join(", ")
+        ));
+    }
+    Ok((w.out, w.warnings))
+}
+
+struct Writer<'a, 'input> {
+    doc: &'a Document<'input>,
+    out: String,
+    warnings: Vec<String>,
+    path: &'a Path,
+}
+
+impl Writer<'_, '_> {
+    fn line(&self, n: Node<'_, '_>) -> u32 {
+        self.doc.text_pos_at(n.range().start).row
+    }
+
+    /// A link's or joint's subtree must not hold xacro elements or `${…}` values.
+    fn check_no_xacro(&self, n: Node<'_, '_>) -> Result<(), RobotError> {
+        let bad = n
+            .descendants()
+            .filter(Node::is_element)
+            .find(|d| is_xacro(*d) || d.attributes().any(|a| a.value().contains("${")));
+        match bad {
+            None => Ok(()),
+            Some(d) => Err(RobotError::UrdfParse {
+                path: self.path.to_path_buf(),
+                message: format!(
+                    "line {}: <{}> of {} `{}` holds unexpanded xacro; expand the file first (`xacro {} > model.urdf`)",
+                    self.line(d),
+                    d.tag_name().name(),
+                    n.tag_name().name(),
+                    n.attribute("name").unwrap_or("?"),
+                    self.path.file_name().map(|f| f.to_string_lossy()).unwrap_or_default()
+                ),
+            }),
+        }
+    }
+
+    fn open(&mut self, n: Node<'_, '_>) {
+        let _ = write!(self.out, "<{}", n.tag_name().name());
+        for a in n.attributes().filter(|a| a.namespace().is_none()) {
+            let _ = write!(self.out, " {}=\"{}\"", a.name(), escape(a.value()));
+        }
+    }
+
+    /// The element and its (non-namespaced) element children, as they are.
+    fn element(&mut self, n: Node<'_, '_>) {
+        self.open(n);
+        let children: Vec<_> = n
+            .children()
+            .filter(|c| c.is_element() && c.tag_name().namespace().is_none())
+            .collect();
+        if children.is_empty() {
+            self.out.push_str("/>");
+            return;
+        }
+        self.out.push('>');
+        for c in children {
+            self.element(c);
+        }
+        let _ = write!(self.out, "</{}>", n.tag_name().name());
+    }
+
+    fn link(&mut self, n: Node<'_, '_>) {
+        self.open(n);
+        self.out.push('>');
+        let name = n.attribute("name").unwrap_or("?");
+        for c in n.children().filter(Node::is_element) {
+            match c.tag_name().name() {
+                "inertial" => self.element(c),
+                kind @ ("visual" | "collision") => {
+                    let geometry = c
+                        .children()
+                        .find(|g| g.has_tag_name("geometry"))
+                        .and_then(|g| g.children().find(Node::is_element));
+                    let known = geometry.is_some_and(|g| GEOMETRIES.contains(&g.tag_name().name()));
+                    if !known {
+                        self.warnings.push(format!(
+                            "{}: line {}: link `{name}` has a <{kind}> with {}; it is ignored",
+                            self.path.display(),
+                            self.line(c),
+                            geometry.map_or("no geometry".to_string(), |g| format!(
+                                "an unknown geometry <{}>",
+                                g.tag_name().name()
+                            ))
+                        ));
+                        continue;
+                    }
+                    self.shape(c, name);
+                }
+                _ => {}
+            }
+        }
+        self.out.push_str("</link>");
+    }
+
+    /// A `<visual>` or `<collision>`: origin, geometry, and (visual) the first material.
+    fn shape(&mut self, n: Node<'_, '_>, link: &str) {
+        self.open(n);
+        self.out.push('>');
+        let mut materials = 0;
+        for c in n.children().filter(Node::is_element) {
+            match c.tag_name().name() {
+                "origin" | "geometry" => self.element(c),
+                "material" => {
+                    materials += 1;
+                    if materials == 1 {
+                        self.material(c);
+                    }
+                }
+                _ => {}
+            }
+        }
+        if materials > 1 {
+            self.warnings.push(format!(
+                "{}: line {}: link `{link}` has {materials} materials in one <visual>; the first is used",
+                self.path.display(),
+                self.line(n)
+            ));
+        }
+        let _ = write!(self.out, "</{}>", n.tag_name().name());
+    }
+
+    /// A material, named (urdf-rs needs a name; urdfdom does not), without empty textures.
+    fn material(&mut self, n: Node<'_, '_>) {
+        let _ = write!(
+            self.out,
+            "<material name=\"{}\">",
+            escape(n.attribute("name").unwrap_or(""))
+        );
+        for c in n.children().filter(Node::is_element) {
+            match c.tag_name().name() {
+                "color" => self.element(c),
+                "texture" if c.attribute("filename").is_some_and(|f| !f.is_empty()) => self.element(c),
+                _ => {}
+            }
+        }
+        self.out.push_str("</material>");
+    }
+}
+
+fn escape(v: &str) -> String {
+    v.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cleaned(xml: &str) -> Result<(String, Vec<String>), RobotError> {
+        clean(xml, Path::new("t.urdf"))
+    }
+
+    #[test]
+    fn comments_gazebo_and_leftover_xacro_outside_the_tree_are_dropped() {
+        let (out, warnings) = cleaned(
+            "<robot name=\"r\"><!-- <xacro:macro name=\"m\"/> --><link name=\"a\"/>\
+             <xacro:gazebo_plugin name=\"p\"/><gazebo><plugin/></gazebo></robot>",
+        )
+        .unwrap();
+        assert_eq!(out, "<robot name=\"r\"><link name=\"a\"></link></robot>");
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].contains("<xacro:gazebo_plugin> at line 1"),
+            "{warnings:?}"
+        );
+    }
+
+    #[test]
+    fn xacro_inside_the_tree_is_an_error() {
+        let e = cleaned(
+            "<robot name=\"r\"><link name=\"a\"><visual><origin xyz=\"${x} 0 0\"/></visual></link></robot>",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("unexpanded xacro"), "{e}");
+        let e = cleaned("<robot name=\"r\" xmlns:xacro=\"http://ros.org/wiki/xacro\"><joint name=\"j\"><xacro:insert_block name=\"b\"/></joint></robot>")
+            .unwrap_err();
+        assert!(e.to_string().contains("line 1"), "{e}");
+    }
+
+    #[test]
+    fn materials_and_unknown_geometry_are_tolerated_with_warnings() {
+        let (out, warnings) = cleaned(
+            "<robot name=\"r\"><link name=\"a\"><visual><geometry><box size=\"1 1 1\"/></geometry>\
+             <material><color rgba=\"1 0 0 1\"/></material><material name=\"m2\"/></visual>\
+             <collision><geometry><superquadric/></geometry></collision></link></robot>",
+        )
+        .unwrap();
+        assert!(
+            out.contains("<material name=\"\"><color rgba=\"1 0 0 1\"/></material></visual>"),
+            "{out}"
+        );
+        assert!(!out.contains("m2") && !out.contains("collision"), "{out}");
+        assert_eq!(warnings.len(), 2, "{warnings:?}");
+    }
+
+    #[test]
+    fn an_empty_robot_says_so() {
+        let e = cleaned("<robot name=\"empty\"/>").unwrap_err();
+        assert!(e.to_string().contains("has no <link>"), "{e}");
+    }
+}
