@@ -12,13 +12,13 @@
 //! 3. cooperative carrying: the two wrist targets are put back at the object's real width
 //!    along their own axis around their midpoint (the object is not scaled);
 //! 4. orientation (optional): palms facing each other — each tip's tool axis along the line to
-//!    the other tip, turned from the rest orientation by the smallest rotation.
+//!    the other tip ([`crate::ik::Align`]: two degrees of freedom, the roll about the axis free).
 
 use serde::{Deserialize, Serialize};
 
 use crate::arms::{PerArm, Side, Skeleton};
 use crate::dmp::Trajectory;
-use crate::ik::ArmTarget;
+use crate::ik::{Align, ArmTarget};
 use crate::robot::{DualArm, RobotError};
 use crate::settings::{self, InvalidSetting};
 use crate::{Matrix3, Real, UnitQuaternion, Vector3};
@@ -83,6 +83,8 @@ pub struct RetargetSettings {
     pub scale: PerArm<Option<Real>>,
     /// Fraction of the robot arm's length a straight human arm maps to (automatic scale).
     pub reach: Real,
+    /// Factor on the automatic scale (the placement search's choice; 1 otherwise).
+    pub scale_factor: Real,
     /// Added to both arms' targets, in the robot's root frame (m).
     pub offset: [Real; 3],
 }
@@ -94,6 +96,7 @@ impl Default for RetargetSettings {
             facing: false,
             scale: PerArm::both(None),
             reach: crate::robot::RetargetConfig::DEFAULT_REACH,
+            scale_factor: 1.0,
             offset: [0.0; 3],
         }
     }
@@ -121,6 +124,7 @@ impl RetargetSettings {
             }
         }
         settings::within("reach", self.reach, 0.05, 1.5, "within [0.05, 1.5]")?;
+        settings::within("scale_factor", self.scale_factor, 0.01, 10.0, "within [0.01, 10]")?;
         for (axis, v) in ["x", "y", "z"].iter().zip(self.offset) {
             settings::within(
                 &format!("offset {axis}"),
@@ -195,7 +199,7 @@ pub fn retarget(
                     v3(arm.wrist.position(k)),
                 );
                 let human = (el - sh).norm() + (wr - el).norm();
-                let scale = s.scale[side].unwrap_or(s.reach * geo.length / human.max(1e-9));
+                let scale = s.scale[side].unwrap_or(s.scale_factor * s.reach * geo.length / human.max(1e-9));
                 let to_body = rot.transpose();
                 let shoulder = geo.shoulder + offset;
                 // The elbow target keeps the human upper arm's direction at the robot's
@@ -214,15 +218,18 @@ pub fn retarget(
                 tips.right = m - u * (0.5 * d);
             }
             Some(PerArm::from_fn(|side| {
-                let orientation = s.facing.then(|| {
-                    let dir = (tips[side.other()] - tips[side])
+                // Palms facing: the tool axis along the line to the other hand (2 DoF; the roll
+                // about it is free).
+                let align = s.facing.then(|| Align {
+                    tool: robot[side].tool_axis,
+                    direction: (tips[side.other()] - tips[side])
                         .try_normalize(1e-9)
-                        .unwrap_or_else(Vector3::y);
-                    facing_rotation(&robot[side].rest_rotation, &robot[side].tool_axis, &dir)
+                        .unwrap_or_else(Vector3::y),
                 });
                 ArmTarget {
                     position: tips[side],
-                    orientation,
+                    orientation: None,
+                    align,
                     elbow: elbows[side],
                 }
             }))
@@ -398,10 +405,10 @@ mod tests {
         assert!((t.right.position - Vector3::new(1.0, -0.165, 1.0)).norm() < 1e-12);
         assert!((t.left.elbow - Vector3::new(0.44, 0.25, 1.0)).norm() < 1e-12);
         // Palms facing: the left tool axis points at the right hand (−y), the right one at +y.
-        let ql = t.left.pose().rotation;
-        assert!((ql * Vector3::z() - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
-        let qr = t.right.pose().rotation;
-        assert!((qr * Vector3::z() - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12);
+        let (al, ar) = (t.left.align.unwrap(), t.right.align.unwrap());
+        assert_eq!(al.tool, Vector3::z());
+        assert!((al.direction - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
+        assert!((ar.direction - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12);
         assert!(RetargetSettings {
             reach: 0.0,
             ..settings

@@ -32,6 +32,7 @@ fn targets(
                 ArmTarget {
                     position: rest[a] + d[a],
                     orientation: None,
+                    align: None,
                     elbow: Vector3::zeros(),
                 }
             }))

@@ -239,7 +239,8 @@ fn meshes_on_disk_become_convex_hull_shapes() {
     .unwrap();
     let urdf = r#"<robot name="m"><link name="base"><collision><geometry><mesh filename="meshes/cube.obj"/></geometry></collision></link>
       <link name="arm"><collision><geometry><mesh filename="package://pkg/meshes/tetra.stl" scale="1 1 1"/></geometry></collision></link>
-      <link name="mid"/><joint name="f" type="fixed"><parent link="base"/><child link="mid"/></joint>
+      <link name="mid"/><joint name="f" type="prismatic"><parent link="base"/><child link="mid"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
       <joint name="j" type="prismatic"><parent link="mid"/><child link="arm"/><origin xyz="1.5 0 0"/><axis xyz="1 0 0"/>
         <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#;
     let path = dir.path().join("m.urdf");
@@ -255,7 +256,8 @@ fn meshes_on_disk_become_convex_hull_shapes() {
     let base = KinematicChain::new(&model, "base", "base", |_| 0.0)
         .unwrap()
         .state();
-    // (Links joined by a single joint are never checked; `mid` separates these two.)
+    // (Links joined by a single movable joint, or fixed to either side of one, are never
+    // checked; the movable joint `f` to `mid` separates these two.)
     // Within 10 m every pair is reported: the cube's face x = 0.5 and the tetrahedron's vertex
     // at x = 1.5 are 1.0 apart (hand-derived; GJK converges to ~1e-10 on polytopes).
     let pairs = shapes.collisions(&base, &base, 10.0);

@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use bimanual::arms::Side;
 use bimanual::pipeline::{
-    run_with, write_outputs, IkSettings, Job, JobResult, Orientation, Progress, RobotSource, Timing,
-    TimingSettings, WriteOptions,
+    run_with, write_outputs, IkSettings, Job, JobResult, Orientation, Placement, Progress, RobotSource,
+    Timing, TimingSettings, WriteOptions,
 };
 use bimanual::Real;
 
@@ -34,6 +34,14 @@ enum TimingArg {
     /// The demonstration's clock: where the human is faster than the robot may move, the tips
     /// lag (counted as unreachable steps).
     Demo,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PlacementArg {
+    /// Searched.
+    Auto,
+    /// Not searched.
+    Off,
 }
 
 #[derive(Debug, clap::Args)]
@@ -77,6 +85,11 @@ pub(crate) struct RetargetArgs {
     /// QP iterations per time step at most.
     #[arg(long, default_value_t = IkSettings::default().iterations)]
     iterations: usize,
+    /// Search where the human motion goes on the robot (scale, offset) and the palm axes,
+    /// unless the robot TOML's `[retarget]` / `tool_axis` give them; `off`: the plain scale at
+    /// the robot's shoulders.
+    #[arg(long, value_enum, default_value = "auto")]
+    placement: PlacementArg,
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -111,6 +124,10 @@ impl RetargetArgs {
             max_slowdown: self.max_slowdown,
             rate: self.rate,
         };
+        job.placement = match self.placement {
+            PlacementArg::Auto => Placement::Auto,
+            PlacementArg::Off => Placement::Off,
+        };
         Ok(job)
     }
 }
@@ -142,6 +159,7 @@ pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
                 bar.finish_and_clear();
             }
         }
+        Progress::Placing => eprintln!("searching the placement..."),
         Progress::SlowingDown { lagging, slowdown } => {
             bar.finish_and_clear();
             eprintln!("{lagging} steps lag the human: slowing the clock to ×{slowdown:.3}");
@@ -153,6 +171,22 @@ pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
 /// Prints the robot's figures and the verdict.
 pub(crate) fn print_robot(r: &JobResult) {
     let rb = &r.report.robot;
+    if let Some(p) = &rb.placement_search {
+        let axis = |a: [Real; 3]| format!("[{:.0}, {:.0}, {:.0}]", a[0], a[1], a[2]);
+        println!(
+            "placement {}: scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m, tool axes {} / {}{}, {} candidates in {:.2} s",
+            if p.automatic { "searched" } else { "from the robot TOML" },
+            p.scale_factor,
+            p.offset[0],
+            p.offset[1],
+            p.offset[2],
+            axis(p.tool_axis.left),
+            axis(p.tool_axis.right),
+            if p.tool_axis_inferred { " (inferred)" } else { "" },
+            p.candidates,
+            p.seconds
+        );
+    }
     let dist = r.tracked.tip_distances();
     println!(
         "robot {}: {} steps, {} solver failures, {} unreachable, {} relaxed, tip error rms {:.4} / {:.4} m, \

@@ -26,5 +26,5 @@ mod track;
 
 pub use qp::{FailReason, StepPath, StepQp, StepSolver, StepStatus};
 pub use step::{DualArmProblem, StepInput, StepSettings};
-pub use target::ArmTarget;
-pub use track::{track, StepClock, StepRecord, TrackError, TrackSettings, Tracked, Tracker};
+pub use target::{Align, ArmTarget};
+pub use track::{seeds, track, StepClock, StepRecord, TrackError, TrackSettings, Tracked, Tracker};

@@ -17,9 +17,10 @@
 
 use crate::arms::Side;
 use crate::robot::{ArmPair, ChainState, DualArm, RobotError};
-use crate::{Isometry3, Matrix3xX, Real, Vector3};
+use crate::{Isometry3, Matrix3, Matrix3xX, Real, Vector3};
 
 use super::qp::StepQp;
+use super::target::Align;
 use crate::settings::{self, InvalidSetting};
 
 /// Weights and limits of the dual-arm step.
@@ -143,6 +144,14 @@ pub struct StepInput<'a> {
     pub elbows: Option<[Vector3; 2]>,
     /// Close arm–arm body pairs at `q`, closest first (only the first `max_pairs` are used).
     pub pairs: &'a [ArmPair],
+    /// Tool axes to align instead of the targets' full orientations (per arm).
+    pub align: [Option<Align>; 2],
+    /// The relative rotation `R_lᵀR_r` the box's orientation equality holds; `None`: the
+    /// targets' relative rotation.
+    pub relative_rotation: Option<Matrix3>,
+    /// The relative position `p_l − p_r` the box's position equality holds; `None`: the
+    /// targets' difference.
+    pub relative_position: Option<Vector3>,
 }
 
 impl<'a> StepInput<'a> {
@@ -162,7 +171,31 @@ impl<'a> StepInput<'a> {
             targets,
             elbows: None,
             pairs: &[],
+            align: [None; 2],
+            relative_rotation: None,
+            relative_position: None,
         }
+    }
+}
+
+/// The rotation vector of the smallest rotation taking unit `a` onto unit `d` (a half turn
+/// about an axis perpendicular to `a` when they are opposite).
+pub(crate) fn axis_rotation(a: &Vector3, d: &Vector3) -> Vector3 {
+    let c = a.cross(d);
+    let (sin, cos) = (c.norm(), a.dot(d));
+    let angle = sin.atan2(cos);
+    if sin > 1e-12 {
+        c * (angle / sin)
+    } else if cos > 0.0 {
+        Vector3::zeros()
+    } else {
+        // Opposite: any axis perpendicular to a.
+        let p = if a.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        a.cross(&p).normalize() * std::f64::consts::PI
     }
 }
 
@@ -255,15 +288,34 @@ impl DualArmProblem {
         for arm in 0..2 {
             let st = input.states[arm];
             let ep = input.targets[arm].translation.vector - st.tip_position();
-            let r_err =
-                input.targets[arm].rotation.to_rotation_matrix().matrix() * st.tip_rotation().transpose();
-            let eo = crate::robot::rotation_vector(&r_err);
-            for (rows, e, w) in [(0usize, ep, s.position_weight), (3, eo, s.orientation_weight)] {
-                if w == 0.0 {
-                    continue;
-                }
-                self.jac[arm].copy_from(&st.jacobian.fixed_rows::<3>(rows));
-                add_task(qp, w, &[(offsets[arm], &self.jac[arm], 1.0)], &e);
+            self.jac[arm].copy_from(&st.jacobian.fixed_rows::<3>(0));
+            add_task(qp, s.position_weight, &[(offsets[arm], &self.jac[arm], 1.0)], &ep);
+            if s.orientation_weight > 0.0 {
+                self.jac[arm].copy_from(&st.jacobian.fixed_rows::<3>(3));
+                let eo = match input.align[arm] {
+                    // Axis alignment: the rotation vector taking the tool axis onto its
+                    // direction, and the angular rows projected off the axis (P = I − aaᵀ), so
+                    // the roll about it is free.
+                    Some(al) => {
+                        let a = st.tip_rotation() * al.tool;
+                        let p = Matrix3::identity() - a * a.transpose();
+                        for mut col in self.jac[arm].column_iter_mut() {
+                            let v = p * Vector3::new(col[0], col[1], col[2]);
+                            col.copy_from(&v);
+                        }
+                        axis_rotation(&a, &al.direction)
+                    }
+                    None => crate::robot::rotation_vector(
+                        &(input.targets[arm].rotation.to_rotation_matrix().matrix()
+                            * st.tip_rotation().transpose()),
+                    ),
+                };
+                add_task(
+                    qp,
+                    s.orientation_weight,
+                    &[(offsets[arm], &self.jac[arm], 1.0)],
+                    &eo,
+                );
             }
             if let (Some(targets), Some((seg, local))) = (input.elbows, self.elbow[arm]) {
                 if s.elbow_weight > 0.0 {
@@ -284,7 +336,9 @@ impl DualArmProblem {
             }
         }
         let [sl, sr] = input.states;
-        let want = input.targets[0].translation.vector - input.targets[1].translation.vector;
+        let want = input
+            .relative_position
+            .unwrap_or_else(|| input.targets[0].translation.vector - input.targets[1].translation.vector);
         let e_rel = want - (sl.tip_position() - sr.tip_position());
         self.jac[0].copy_from(&sl.jacobian.fixed_rows::<3>(0));
         self.jac[1].copy_from(&sr.jacobian.fixed_rows::<3>(0));
@@ -313,11 +367,13 @@ impl DualArmProblem {
                 // (R_lᵀR_r)' ≈ (I + [R_lᵀ(ω_r − ω_l)]) R_lᵀR_r, so
                 // J_ω,r δq_r − J_ω,l δq_l = R_l log(M* Mᵀ),  M = R_lᵀR_r.
                 let (rl, rr) = (sl.tip_rotation(), sr.tip_rotation());
-                let (tl, tr) = (
-                    input.targets[0].rotation.to_rotation_matrix(),
-                    input.targets[1].rotation.to_rotation_matrix(),
-                );
-                let m_want = tl.matrix().transpose() * tr.matrix();
+                let m_want = input.relative_rotation.unwrap_or_else(|| {
+                    let (tl, tr) = (
+                        input.targets[0].rotation.to_rotation_matrix(),
+                        input.targets[1].rotation.to_rotation_matrix(),
+                    );
+                    tl.matrix().transpose() * tr.matrix()
+                });
                 let m_have = rl.transpose() * rr;
                 let e = rl * crate::robot::rotation_vector(&(m_want * m_have.transpose()));
                 for r in 0..3 {

@@ -21,7 +21,7 @@ use serde::Serialize;
 use crate::arms::{PerArm, Side};
 use crate::robot::{ArmPair, ChainState, CollisionModel, DualArm, RobotError};
 use crate::settings::{self, InvalidSetting};
-use crate::{Isometry3, Real};
+use crate::{Isometry3, Matrix3, Real, Vector3};
 
 use super::qp::{FailReason, StepPath, StepSolver, StepStatus};
 use super::step::{DualArmProblem, StepInput, StepSettings};
@@ -33,6 +33,12 @@ const DISTANCE_SLACK: Real = 1e-4;
 const APPROACH_STEP: Real = 0.1;
 /// Halvings of an increment before it is dropped.
 const BACKTRACKS: usize = 8;
+/// The box's relative pose is restored after a step's iterations when it drifted by more
+/// than this (m or rad): the equality rows are first-order, and the last of several large
+/// increments leaves a second-order error.
+const HOLD_TOLERANCE: Real = 1e-7;
+/// Restoring iterations at most.
+const HOLD_ITERATIONS: usize = 3;
 
 /// Settings of a tracking run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -47,6 +53,10 @@ pub struct TrackSettings {
     pub unreachable_distance: Real,
     /// Weight of the relative position as a cost when the equality is relaxed.
     pub relaxed_weight: Real,
+    /// Seeds the first target is solved from besides the rest posture and the middle of the
+    /// joint ranges (pseudo-random within the limits, seeded): the lowest residual without
+    /// collision wins.
+    pub random_seeds: usize,
 }
 
 impl TrackSettings {
@@ -65,7 +75,8 @@ impl TrackSettings {
             "1 to 100000",
         )?;
         settings::positive("unreachable_distance", self.unreachable_distance)?;
-        settings::positive("relaxed_weight", self.relaxed_weight)
+        settings::positive("relaxed_weight", self.relaxed_weight)?;
+        settings::count("random_seeds", self.random_seeds, 0, 1000, "0 to 1000")
     }
 }
 
@@ -77,6 +88,7 @@ impl Default for TrackSettings {
             first_iterations: 200,
             unreachable_distance: 0.01,
             relaxed_weight: 100.0,
+            random_seeds: 4,
         }
     }
 }
@@ -102,6 +114,10 @@ pub struct StepRecord {
     /// Angle between the tips' relative rotation `R_lᵀR_r` and the targets' (rad): how far the
     /// held box turned in the hands.
     pub relative_rotation_error: Real,
+    /// Angle between each tool axis and the direction it should point (rad; 0 without an
+    /// alignment target): where it stays large, the orientation task gave way to the tips'
+    /// positions and the box.
+    pub align_error: PerArm<Real>,
     /// Minimum arm–arm distance after the step (`None`: no collision shapes).
     pub min_arm_distance: Option<Real>,
     /// Whether some joint ended the step at the edge of its velocity window (the robot moved
@@ -147,12 +163,17 @@ impl Tracked {
         self.steps.iter().filter(|s| s.relaxed).count()
     }
 
-    /// Steps where the robot lags: velocity-limited and a tip farther than `distance` from
-    /// its target.
+    /// Steps where the robot lags: a tip farther than `distance` from its target at a step
+    /// that, or whose predecessor, ran a joint at its velocity limit (a lagging arm alternates:
+    /// at the limit one step, catching up just inside it the next).
     pub fn lagging(&self, distance: Real) -> usize {
         self.steps
             .iter()
-            .filter(|s| s.velocity_limited && s.tip_error.left.max(s.tip_error.right) > distance)
+            .enumerate()
+            .filter(|(k, s)| {
+                let limited = s.velocity_limited || (*k > 0 && self.steps[k - 1].velocity_limited);
+                limited && s.tip_error.left.max(s.tip_error.right) > distance
+            })
             .count()
     }
 
@@ -204,6 +225,14 @@ pub struct Tracker<'a> {
     solver: StepSolver,
     relaxed_problem: DualArmProblem,
     relaxed_solver: StepSolver,
+    /// The approach to the first target: the box's relative position held, not its
+    /// orientation (the hands turn to face each other on the way).
+    approach_settings: StepSettings,
+    approach_problem: DualArmProblem,
+    approach_solver: StepSolver,
+    /// `R_lᵀR_r` at the end of the approach: what the box's orientation equality holds when
+    /// the targets align tool axes (they give no full rotation).
+    held_rotation: Option<Matrix3>,
     velocity_limits: Vec<Option<Real>>,
     q: Vec<Real>,
     q_start: Vec<Real>,
@@ -215,6 +244,7 @@ pub struct Tracker<'a> {
     pairs: Vec<ArmPair>,
     trial_pairs: Vec<ArmPair>,
     use_relaxed: bool,
+    use_approach: bool,
     /// QPs solved in closed form so far.
     pub closed_form: usize,
     /// QPs solved by Clarabel so far.
@@ -254,6 +284,10 @@ impl<'a> Tracker<'a> {
             restore_distance: false,
             ..strict
         };
+        let approach_settings = StepSettings {
+            hold_relative_orientation: false,
+            ..strict
+        };
         let n = robot.left.chain.dof() + robot.right.chain.dof();
         let q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
         Ok(Self {
@@ -265,6 +299,14 @@ impl<'a> Tracker<'a> {
             solver: StepSolver::new(n, strict.equality_rows(), strict.max_pairs),
             relaxed_problem: DualArmProblem::new(robot, &relaxed_settings)?,
             relaxed_solver: StepSolver::new(n, 0, relaxed_settings.max_pairs),
+            approach_problem: DualArmProblem::new(robot, &approach_settings)?,
+            approach_solver: StepSolver::new(
+                n,
+                approach_settings.equality_rows(),
+                approach_settings.max_pairs,
+            ),
+            approach_settings,
+            held_rotation: None,
             velocity_limits: robot.joints().map(|j| j.limits.velocity).collect(),
             q_start: q.clone(),
             q_trial: vec![0.0; n],
@@ -276,6 +318,7 @@ impl<'a> Tracker<'a> {
             pairs: Vec::with_capacity(64),
             trial_pairs: Vec::with_capacity(64),
             use_relaxed: false,
+            use_approach: false,
             closed_form: 0,
             clarabel: 0,
         })
@@ -284,7 +327,18 @@ impl<'a> Tracker<'a> {
     /// How many QPs of this run went to Clarabel (solved or not): Clarabel's own solve may
     /// allocate inside that crate; the closed-form path does not.
     pub fn clarabel_calls(&self) -> usize {
-        self.solver.clarabel_calls() + self.relaxed_solver.clarabel_calls()
+        self.solver.clarabel_calls()
+            + self.relaxed_solver.clarabel_calls()
+            + self.approach_solver.clarabel_calls()
+    }
+
+    /// Sets the joint values (a seed for the approach to the first target).
+    ///
+    /// # Panics
+    /// If `q` does not have one value per joint of both arms (a programming error).
+    pub fn set_q(&mut self, q: &[Real]) {
+        self.q.copy_from_slice(q);
+        self.held_rotation = None;
     }
 
     /// The joint values now (left then right, chain order).
@@ -332,6 +386,7 @@ impl<'a> Tracker<'a> {
             tip_error: PerArm::both(Real::NAN),
             tip_distance: Real::NAN,
             relative_rotation_error: Real::NAN,
+            align_error: PerArm::both(Real::NAN),
             min_arm_distance: None,
             velocity_limited: false,
             micros: 0.0,
@@ -383,8 +438,11 @@ impl<'a> Tracker<'a> {
                 break;
             }
         }
+        if !matches!(status, StepStatus::Failed(_)) && !relaxed {
+            self.restore_box(t, &poses, dt)?;
+        }
         let micros = started.elapsed().as_secs_f64() * 1e6;
-        self.record(clock, &poses, status, iterations, relaxed, backtracked, micros)
+        self.record(clock, t, &poses, status, iterations, relaxed, backtracked, micros)
     }
 
     /// Fills and solves one QP at the current joint values (strict, then with the distance
@@ -413,10 +471,13 @@ impl<'a> Tracker<'a> {
             self.pairs
                 .sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
         }
+        let held = t.left.align.is_some() || t.right.align.is_some();
         let input = StepInput {
             window: Some(&self.window),
             elbows: Some([t.left.elbow, t.right.elbow]),
             pairs: &self.pairs,
+            align: [t.left.align, t.right.align],
+            relative_rotation: self.held_rotation.filter(|_| held),
             ..StepInput::tips(
                 &self.q_start,
                 &self.q,
@@ -424,9 +485,20 @@ impl<'a> Tracker<'a> {
                 [&poses[0], &poses[1]],
             )
         };
-        let step_s = StepSettings { dt, ..strict };
-        self.problem.fill(robot, &input, &step_s);
-        let mut status = self.solver.solve(&self.problem.qp);
+        // The approach (no held rotation yet) does not hold the box's orientation.
+        let approach = self.held_rotation.is_none() && strict.hold_relative_orientation;
+        let (problem, solver, base) = if approach {
+            (
+                &mut self.approach_problem,
+                &mut self.approach_solver,
+                self.approach_settings,
+            )
+        } else {
+            (&mut self.problem, &mut self.solver, strict)
+        };
+        let step_s = StepSettings { dt, ..base };
+        problem.fill(robot, &input, &step_s);
+        let mut status = solver.solve(&problem.qp);
         if matches!(status, StepStatus::Failed(_)) && !self.pairs.is_empty() && strict.restore_distance {
             // Pushing the arms back out to the safety distance may not fit this step's
             // bounds: only forbid them to get closer.
@@ -434,9 +506,10 @@ impl<'a> Tracker<'a> {
                 restore_distance: false,
                 ..step_s
             };
-            self.problem.fill(robot, &input, &no_closer);
-            status = self.solver.solve(&self.problem.qp);
+            problem.fill(robot, &input, &no_closer);
+            status = solver.solve(&problem.qp);
         }
+        self.use_approach = approach;
         self.use_relaxed = false;
         if matches!(status, StepStatus::Failed(_)) && strict.hold_relative {
             let relaxed_s = StepSettings {
@@ -448,6 +521,72 @@ impl<'a> Tracker<'a> {
             self.use_relaxed = true;
         }
         Ok((status, self.use_relaxed))
+    }
+
+    /// How far the tips' relative position and (where held) rotation are from what the box
+    /// equality holds (m, rad).
+    fn box_drift(&self, want: &Vector3) -> (Real, Real) {
+        let st = &self.states;
+        let dp = (st[0].tip_position() - st[1].tip_position() - want).norm();
+        let dr = match self.held_rotation {
+            Some(m) if self.settings.step.hold_relative_orientation => {
+                let have = st[0].tip_rotation().transpose() * st[1].tip_rotation();
+                crate::robot::rotation_vector(&(m * have.transpose())).norm()
+            }
+            _ => 0.0,
+        };
+        (dp, dr)
+    }
+
+    /// Restores the box's relative pose after the step's iterations (see `HOLD_TOLERANCE`): QPs
+    /// whose tasks are pinned at the tips' current poses, so that only the equality moves the
+    /// arms, within the same bounds.
+    fn restore_box(
+        &mut self,
+        t: &PerArm<ArmTarget>,
+        poses: &[Isometry3; 2],
+        dt: Real,
+    ) -> Result<(), TrackError> {
+        let strict = self.settings.step;
+        if !strict.hold_relative || (strict.hold_relative_orientation && self.held_rotation.is_none()) {
+            return Ok(());
+        }
+        let robot = self.robot;
+        let nl = robot.left.chain.dof();
+        let want = poses[0].translation.vector - poses[1].translation.vector;
+        for _ in 0..HOLD_ITERATIONS {
+            let (ql, qr) = self.q.split_at(nl);
+            robot.left.chain.forward_with_jacobian(ql, &mut self.states[0])?;
+            robot.right.chain.forward_with_jacobian(qr, &mut self.states[1])?;
+            let (dp, dr) = self.box_drift(&want);
+            if dp <= HOLD_TOLERANCE && dr <= HOLD_TOLERANCE {
+                break;
+            }
+            let here = [self.states[0].tip_pose(), self.states[1].tip_pose()];
+            let held = t.left.align.is_some() || t.right.align.is_some();
+            let input = StepInput {
+                window: Some(&self.window),
+                relative_rotation: self.held_rotation.filter(|_| held),
+                relative_position: Some(want),
+                ..StepInput::tips(
+                    &self.q_start,
+                    &self.q,
+                    [&self.states[0], &self.states[1]],
+                    [&here[0], &here[1]],
+                )
+            };
+            let step_s = StepSettings { dt, ..strict };
+            self.problem.fill(robot, &input, &step_s);
+            match self.solver.solve(&self.problem.qp) {
+                StepStatus::Solved(StepPath::ClosedForm) => self.closed_form += 1,
+                StepStatus::Solved(StepPath::Clarabel) => self.clarabel += 1,
+                StepStatus::Failed(_) => break,
+            }
+            for (qi, d) in self.q.iter_mut().zip(self.solver.solution().iter()) {
+                *qi += d;
+            }
+        }
+        Ok(())
     }
 
     fn constrained(&self) -> Option<&'a CollisionModel> {
@@ -463,6 +602,8 @@ impl<'a> Tracker<'a> {
         let nl = robot.left.chain.dof();
         let dq = if self.use_relaxed {
             self.relaxed_solver.solution()
+        } else if self.use_approach {
+            self.approach_solver.solution()
         } else {
             self.solver.solution()
         };
@@ -522,6 +663,7 @@ impl<'a> Tracker<'a> {
     fn record(
         &mut self,
         clock: &StepClock,
+        target: &PerArm<ArmTarget>,
         poses: &[Isometry3; 2],
         status: StepStatus,
         iterations: usize,
@@ -547,6 +689,22 @@ impl<'a> Tracker<'a> {
                 clock.index > 0 && (self.last_motion[i] <= lo + edge || self.last_motion[i] >= hi - edge);
         }
         let st = &self.states;
+        let have = st[0].tip_rotation().transpose() * st[1].tip_rotation();
+        let aligned = target.left.align.is_some() || target.right.align.is_some();
+        if aligned && self.held_rotation.is_none() && self.settings.step.hold_relative_orientation {
+            // The end of the approach: from here on the box's orientation is held as it is.
+            self.held_rotation = Some(have);
+        }
+        let align_error = PerArm::new(
+            target
+                .left
+                .align
+                .map_or(0.0, |a| (st[0].tip_rotation() * a.tool).angle(&a.direction)),
+            target
+                .right
+                .align
+                .map_or(0.0, |a| (st[1].tip_rotation() * a.tool).angle(&a.direction)),
+        );
         Ok(StepRecord {
             time: clock.time,
             status,
@@ -558,15 +716,115 @@ impl<'a> Tracker<'a> {
                 (poses[1].translation.vector - st[1].tip_position()).norm(),
             ),
             tip_distance: (st[0].tip_position() - st[1].tip_position()).norm(),
-            relative_rotation_error: {
-                let want = poses[0].rotation.inverse() * poses[1].rotation;
-                let have = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
-                want.angle_to(&have)
+            relative_rotation_error: match (aligned, self.held_rotation) {
+                (true, Some(m)) => crate::robot::rotation_vector(&(m * have.transpose())).norm(),
+                _ => {
+                    let want = poses[0].rotation.inverse() * poses[1].rotation;
+                    let have = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+                    want.angle_to(&have)
+                }
             },
+            align_error,
             min_arm_distance,
             velocity_limited,
             micros,
         })
+    }
+}
+
+/// Starting postures for the first target: the rest posture, the middle of every limited
+/// joint's range, then `random` postures drawn within the limits (±π for unlimited joints) from
+/// a fixed seed, so that runs are repeatable.
+pub fn seeds(robot: &DualArm, random: usize) -> Vec<Vec<Real>> {
+    use rand::{Rng, SeedableRng};
+    let rest: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+    let joints: Vec<_> = robot.joints().collect();
+    let mid: Vec<Real> = joints
+        .iter()
+        .zip(&rest)
+        .map(|(j, &r)| match (j.limits.lower, j.limits.upper) {
+            (Some(lo), Some(hi)) => 0.5 * (lo + hi),
+            _ => r,
+        })
+        .collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let mut out = vec![rest, mid];
+    for _ in 0..random {
+        out.push(
+            joints
+                .iter()
+                .map(|j| {
+                    let (lo, hi) = (
+                        j.limits.lower.unwrap_or(-std::f64::consts::PI),
+                        j.limits.upper.unwrap_or(std::f64::consts::PI),
+                    );
+                    if hi > lo {
+                        rng.random_range(lo..=hi)
+                    } else {
+                        lo
+                    }
+                })
+                .collect(),
+        );
+    }
+    out
+}
+
+impl Tracker<'_> {
+    /// The approach to the first target (`clock.index` 0) from each of `seeds` in turn; keeps
+    /// the one that ends with the smallest tip and box-width residual, a seed that ends with
+    /// the arms closer than the safety distance counting as worse than any that does not.
+    ///
+    /// # Errors
+    /// As [`Self::step`].
+    pub fn approach(
+        &mut self,
+        clock: &StepClock,
+        target: Option<&PerArm<ArmTarget>>,
+        seeds: &[Vec<Real>],
+        box_width: Option<Real>,
+    ) -> Result<StepRecord, TrackError> {
+        let mut best: Option<(Real, StepRecord, Vec<Real>)> = None;
+        for seed in seeds {
+            self.set_q(seed);
+            let r = self.step(clock, target)?;
+            let mut residual = r.tip_error.left + r.tip_error.right;
+            if let Some(w) = box_width {
+                residual += (r.tip_distance - w).abs();
+            }
+            if r.min_arm_distance
+                .is_some_and(|d| d < self.settings.step.safety_distance - DISTANCE_SLACK)
+            {
+                residual += 1e3;
+            }
+            if !residual.is_finite() {
+                residual = Real::INFINITY;
+            }
+            if best.as_ref().is_none_or(|b| residual < b.0) {
+                best = Some((residual, r, self.q.clone()));
+            }
+            // Good enough (0.1 mm): the earlier seed (the rest posture first) is kept.
+            if residual < 1e-4 {
+                break;
+            }
+        }
+        match best {
+            Some((_, record, q)) => {
+                self.set_q(&q);
+                // The held rotation is that of the chosen seed's end.
+                let (nl, rl) = (self.robot.left.chain.dof(), self.robot);
+                rl.left.chain.forward(&q[..nl], &mut self.states[0])?;
+                rl.right.chain.forward(&q[nl..], &mut self.states[1])?;
+                let aligned = target.is_some_and(|t| t.left.align.is_some() || t.right.align.is_some());
+                if aligned && self.settings.step.hold_relative_orientation {
+                    self.held_rotation =
+                        Some(self.states[0].tip_rotation().transpose() * self.states[1].tip_rotation());
+                }
+                self.last_motion.fill(0.0);
+                Ok(record)
+            }
+            None => self.step(clock, target),
+        }
     }
 }
 
@@ -596,6 +854,7 @@ pub fn track(
         return Err(TrackError::Times { sample });
     }
     let mut tracker = Tracker::new(robot, shapes, settings)?;
+    let start_seeds = seeds(robot, settings.random_seeds);
     let n = tracker.q.len();
     let mut out = Tracked {
         positions: Vec::with_capacity(targets.len() * n),
@@ -614,7 +873,16 @@ pub fn track(
                 times[k] - times[k - 1]
             },
         };
-        let record = tracker.step(&clock, target.as_ref())?;
+        let record = if k == 0 {
+            let width = settings.step.hold_relative.then(|| {
+                target
+                    .as_ref()
+                    .map_or(0.0, |t| (t.left.position - t.right.position).norm())
+            });
+            tracker.approach(&clock, target.as_ref(), &start_seeds, width)?
+        } else {
+            tracker.step(&clock, target.as_ref())?
+        };
         out.positions.extend_from_slice(tracker.q());
         out.steps.push(record);
         progress(k);

@@ -23,6 +23,7 @@
 //! # Ok::<(), bimanual::pipeline::PipelineError>(())
 //! ```
 
+mod placement;
 mod report;
 mod write;
 
@@ -47,6 +48,7 @@ use crate::skeleton::{read_recording, synth, Format, Recording, SkeletonError};
 use crate::trajectory::{JointTrajectory, TrajectoryError};
 use crate::Real;
 
+pub use placement::PlacementReport;
 pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FailureReport, InputReport, InputsReport, Miss, MissKind,
     Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION,
@@ -248,6 +250,20 @@ pub struct Job {
     pub ik: IkSettings,
     /// Timing.
     pub timing: TimingSettings,
+    /// Search the placement of the human motion on the robot and the palm axes (where the
+    /// robot TOML does not give them).
+    pub placement: Placement,
+}
+
+/// Whether the placement is searched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    /// Searched (module `placement`), unless the robot TOML's `[retarget]` gives it.
+    #[default]
+    Auto,
+    /// The plain automatic scale at the robot's shoulders, and the TOML's tool axes (z).
+    Off,
 }
 
 impl Job {
@@ -410,6 +426,8 @@ pub enum Progress<'a> {
         /// Recordings they came from.
         recordings: usize,
     },
+    /// The placement search starts.
+    Placing,
     /// A tracking pass starts at a clock factor.
     Tracking {
         /// Samples to track.
@@ -600,14 +618,35 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let retarget_settings = retarget_settings(job, &robot.config.retarget);
     retarget_settings.validate()?;
     let human = human(job, progress)?;
-    let geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
+    let mut geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
+    let facing = retarget_settings.facing;
+    let settings = job.track_settings(facing, job.human.box_width.is_some());
+    let (retarget_settings, placement) = match job.placement {
+        Placement::Auto => {
+            progress(Progress::Placing);
+            let search = placement::Search {
+                robot: &robot,
+                paths: &human.corrected.corrected,
+                settings: placement::search_settings(&settings),
+                seeds: crate::ik::seeds(&robot, 2),
+            };
+            let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
+            let (s, report) = placement::place(
+                &search,
+                &mut geometry,
+                &retarget_settings,
+                robot.config.retarget.is_given(),
+                axes_given,
+            );
+            (s, Some(report))
+        }
+        Placement::Off => (retarget_settings, None),
+    };
     let paths = match job.timing.rate {
         Some(rate) => resample_paths(&human.corrected.corrected, rate)?,
         None => human.corrected.corrected.clone(),
     };
     let targets = retarget(&paths, &geometry, &retarget_settings);
-    let facing = retarget_settings.facing;
-    let settings = job.track_settings(facing, job.human.box_width.is_some());
     let shapes = CollisionModel::new(&robot);
     let has_shapes =
         shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
@@ -637,6 +676,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         safety_distance: job.ik.safety_distance,
         slowdown,
         time_scale,
+        placement,
     });
     let report = Report {
         human: human.report.clone(),
@@ -664,12 +704,15 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
         facing: job.facing(),
         scale: PerArm::both(placement.scale),
         reach: placement.reach.unwrap_or(RetargetConfig::DEFAULT_REACH),
-        offset: placement.offset,
+        scale_factor: 1.0,
+        offset: placement.offset.unwrap_or([0.0; 3]),
     }
 }
 
 /// Tracks the targets, slowing the clock (`Timing::Auto`) by factors of 1.25 while the robot
-/// lags the human at its velocity limits. Returns the tracked path and the slow-down.
+/// lags the human at its velocity limits. A slow-down is kept only when it reduces the lag:
+/// targets out of reach lag at any speed, and are not a reason to slow down. Returns the
+/// tracked path and the slow-down.
 fn track_with_clock(
     job: &Job,
     robot: &DualArm,
@@ -679,26 +722,41 @@ fn track_with_clock(
     settings: &TrackSettings,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<(Tracked, Real), PipelineError> {
-    let mut slowdown: Real = 1.0;
-    loop {
-        progress(Progress::Tracking {
-            steps: targets.len(),
-            slowdown,
-        });
-        let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
-        let tracked = track(robot, shapes, targets, &scaled, settings, |step| {
-            progress(Progress::Tracked { step })
-        })?;
-        let lagging = tracked.lagging(settings.unreachable_distance);
-        if job.timing.mode == Timing::Demo
-            || lagging == 0
-            || slowdown * 1.25 > job.timing.max_slowdown * (1.0 + 1e-12)
-        {
-            return Ok((tracked, slowdown));
+    let pass =
+        |slowdown: Real, progress: &mut dyn FnMut(Progress<'_>)| -> Result<(Tracked, usize), PipelineError> {
+            progress(Progress::Tracking {
+                steps: targets.len(),
+                slowdown,
+            });
+            let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
+            let tracked = track(robot, shapes, targets, &scaled, settings, |step| {
+                progress(Progress::Tracked { step })
+            })?;
+            let lagging = tracked.lagging(settings.unreachable_distance);
+            Ok((tracked, lagging))
+        };
+    let (mut best, mut lagging) = pass(1.0, progress)?;
+    let (mut slowdown, mut tried) = (1.0, 1.0);
+    // Two factors in a row that do not reduce the lag end the search.
+    let mut no_gain = 0;
+    while job.timing.mode == Timing::Auto && lagging > 0 && no_gain < 2 {
+        let next = tried * 1.25;
+        if next > job.timing.max_slowdown * (1.0 + 1e-12) {
+            break;
         }
-        slowdown *= 1.25;
-        progress(Progress::SlowingDown { lagging, slowdown });
+        progress(Progress::SlowingDown {
+            lagging,
+            slowdown: next,
+        });
+        let (tracked, l) = pass(next, progress)?;
+        tried = next;
+        if l < lagging {
+            (best, lagging, slowdown, no_gain) = (tracked, l, next, 0);
+        } else {
+            no_gain += 1;
+        }
     }
+    Ok((best, slowdown))
 }
 
 #[cfg(test)]

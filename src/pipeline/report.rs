@@ -238,6 +238,8 @@ pub struct RobotReport {
     pub reach: Real,
     /// The placement and scale used.
     pub placement: RetargetSettings,
+    /// How the placement and the palm axes were found (`None`: not searched).
+    pub placement_search: Option<super::PlacementReport>,
     /// The tracker's settings.
     pub settings: TrackSettings,
     /// Whether the result holds its tolerances.
@@ -256,6 +258,7 @@ pub(crate) struct RobotFigures<'a> {
     pub(crate) safety_distance: Real,
     pub(crate) slowdown: Real,
     pub(crate) time_scale: Real,
+    pub(crate) placement: Option<super::PlacementReport>,
 }
 
 /// Joint values of the trajectory outside their limits (joints × samples).
@@ -329,6 +332,7 @@ impl RobotReport {
             orientation: if facing { "facing" } else { "free" },
             reach: f.retarget.reach,
             placement: *f.retarget,
+            placement_search: f.placement.clone(),
             settings: *f.settings,
             verdict: Verdict {
                 ok: true,

@@ -96,7 +96,7 @@ pub struct RetargetConfig {
     /// Offset added to both arms' targets, in the robot's root frame (m): for robots whose
     /// comfortable workspace is not where a human's hands are relative to the shoulders.
     #[serde(default)]
-    pub offset: [Real; 3],
+    pub offset: Option<[Real; 3]>,
     /// With the automatic scale, the fraction of the robot arm's length that a fully stretched
     /// human arm maps to (default [`Self::DEFAULT_REACH`]): at 1 a straight human arm asks for
     /// a straight robot arm, which is singular and, with any orientation task, out of reach.
@@ -107,6 +107,12 @@ pub struct RetargetConfig {
 impl RetargetConfig {
     /// Default of `reach`.
     pub const DEFAULT_REACH: Real = 0.95;
+
+    /// Whether the TOML places the motion itself (any of `scale`, `offset`, `reach`): then the
+    /// automatic placement search is skipped.
+    pub fn is_given(&self) -> bool {
+        self.scale.is_some() || self.offset.is_some() || self.reach.is_some()
+    }
 }
 
 /// The TOML arm configuration.
@@ -271,13 +277,14 @@ impl DualArm {
             message,
         };
         // Joints named in either rest posture hold those values everywhere (for instance a
-        // torso joint above both bases); others are 0, or the nearer limit when 0 is outside
-        // them (a Panda's joint 4 cannot be straight).
+        // torso joint above both bases); others are 0, or the middle of their range when 0 is
+        // at or outside a limit (a Panda's joint 4 cannot be straight, and a joint parked at
+        // its limit cannot move one way: TIAGo++'s elbow stayed at its lower limit).
         let mut held: Vec<Real> = model
             .joints
             .iter()
             .map(|j| match (j.limits.lower, j.limits.upper) {
-                (Some(lo), Some(hi)) => 0.0_f64.clamp(lo, hi),
+                (Some(lo), Some(hi)) if lo >= 0.0 || hi <= 0.0 => 0.5 * (lo + hi),
                 _ => 0.0,
             })
             .collect();
@@ -387,15 +394,37 @@ impl DualArm {
         })
     }
 
-    /// The link that plays the arm's elbow: `elbow` of its TOML, else the child link of its
-    /// middle movable joint.
+    /// The link that plays the arm's elbow: `elbow` of its TOML, else, by geometry at the rest
+    /// posture, the chain link between the shoulder and the tip that best splits the arm: the
+    /// one farthest from the nearer of the two (the first such link, where several sit at the
+    /// elbow). A joint count would pick PR2's upper-arm roll link (0.10 m from the shoulder).
     pub fn elbow_link(&self, side: Side) -> &str {
         let arm = self.arm(side);
-        arm.config.elbow.as_deref().unwrap_or_else(|| {
-            let segs = arm.chain.segment_links();
-            segs.get(segs.len() / 2)
-                .map_or(arm.chain.base_link(), |&l| self.model.links[l].name.as_str())
-        })
+        if let Some(e) = arm.config.elbow.as_deref() {
+            return e;
+        }
+        let segs = arm.chain.segment_links();
+        let at = |l: usize| {
+            self.model
+                .pose_between(self.model.root, l, |j| self.held[j])
+                .map(|p| p.translation.vector)
+                .ok()
+        };
+        let shoulder = self.model.link(self.shoulder_link(side)).ok().and_then(at);
+        let tip = self.model.link(arm.chain.tip_link()).ok().and_then(at);
+        let best = match (shoulder, tip) {
+            (Some(s), Some(t)) => segs
+                .iter()
+                .filter_map(|&l| at(l).map(|p| (l, (p - s).norm().min((t - p).norm()))))
+                .fold(None, |best: Option<(usize, Real)>, (l, d)| match best {
+                    Some((_, bd)) if bd >= d - 1e-9 => best,
+                    _ => Some((l, d)),
+                })
+                .map(|(l, _)| l),
+            _ => None,
+        };
+        best.or_else(|| segs.get(segs.len() / 2).copied())
+            .map_or(arm.chain.base_link(), |l| self.model.links[l].name.as_str())
     }
 
     /// Where link `name` sits on the arm's chain (segment and offset), if it moves with it.
