@@ -53,6 +53,8 @@ pub struct TrackSettings {
     pub unreachable_distance: Real,
     /// Weight of the relative position as a cost when the equality is relaxed.
     pub relaxed_weight: Real,
+    /// A step's QP iterations stop once an increment moves no joint more than this (rad or m).
+    pub converged_step: Real,
     /// Seeds the first target is solved from besides the rest posture and the middle of the
     /// joint ranges (pseudo-random within the limits, seeded): the lowest residual without
     /// collision wins.
@@ -76,6 +78,7 @@ impl TrackSettings {
         )?;
         settings::positive("unreachable_distance", self.unreachable_distance)?;
         settings::positive("relaxed_weight", self.relaxed_weight)?;
+        settings::within("converged_step", self.converged_step, 0.0, 0.1, "within [0, 0.1]")?;
         settings::count("random_seeds", self.random_seeds, 0, 1000, "0 to 1000")
     }
 }
@@ -88,6 +91,7 @@ impl Default for TrackSettings {
             first_iterations: 200,
             unreachable_distance: 0.01,
             relaxed_weight: 100.0,
+            converged_step: 1e-9,
             random_seeds: 4,
         }
     }
@@ -434,7 +438,7 @@ impl<'a> Tracker<'a> {
             }
             let (alpha, moved) = self.advance()?;
             backtracked |= alpha < 1.0;
-            if moved < 1e-9 {
+            if moved < self.settings.converged_step {
                 break;
             }
         }

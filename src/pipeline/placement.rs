@@ -67,9 +67,24 @@ pub(crate) struct Search<'a> {
 /// A candidate's score parts.
 #[derive(Debug, Clone, Copy)]
 struct Score {
+    /// Summed tip miss beyond `REACHED` (m).
     miss: Real,
+    /// Mean tool-axis angle from facing (rad).
     align: Real,
+    /// Summed closeness of the keyframe solutions' joints to their limits: for each joint
+    /// within `LIMIT_BAND` of its range from a limit, how far inside the band (fraction).
+    crowding: Real,
 }
+
+impl Score {
+    /// The ranking total: the miss first, then facing, then room to the limits.
+    fn total(&self) -> Real {
+        self.miss + 0.002 * self.align + 1e-3 * self.crowding
+    }
+}
+
+/// A joint this close to a limit, as a fraction of its range, crowds it.
+const LIMIT_BAND: Real = 0.1;
 
 impl Search<'_> {
     /// The targets of a placement at `count` samples spread over the path.
@@ -99,7 +114,18 @@ impl Search<'_> {
         let hopeless = Score {
             miss: Real::INFINITY,
             align: 0.0,
+            crowding: 0.0,
         };
+        let limits: Vec<(Real, Real)> = self
+            .robot
+            .joints()
+            .map(|j| {
+                (
+                    j.limits.lower.unwrap_or(Real::NEG_INFINITY),
+                    j.limits.upper.unwrap_or(Real::INFINITY),
+                )
+            })
+            .collect();
         let Ok(mut tracker) = Tracker::new(self.robot, None, &self.settings) else {
             return hopeless;
         };
@@ -109,7 +135,7 @@ impl Search<'_> {
             time: 0.0,
             dt: Real::INFINITY,
         };
-        let (mut miss, mut align) = (0.0, 0.0);
+        let (mut miss, mut align, mut crowding) = (0.0, 0.0, 0.0);
         for (k, t) in targets.iter().enumerate() {
             let record = if k == 0 {
                 tracker.approach(&clock, Some(t), &self.seeds, s.box_width)
@@ -124,13 +150,25 @@ impl Search<'_> {
                 miss += 1.0;
             }
             align += r.align_error.left + r.align_error.right;
+            for (&q, &(lo, hi)) in tracker.q().iter().zip(&limits) {
+                let range = hi - lo;
+                if range.is_finite() && range > 0.0 {
+                    let room = (q - lo).min(hi - q) / range;
+                    crowding += (LIMIT_BAND - room).max(0.0);
+                }
+            }
             if miss > bound {
-                return Score { miss, align: 0.0 };
+                return Score {
+                    miss,
+                    align: 0.0,
+                    crowding: 0.0,
+                };
             }
         }
         Score {
             miss,
             align: align / (2 * targets.len().max(1)) as Real,
+            crowding,
         }
     }
 }
@@ -147,71 +185,61 @@ pub(crate) fn place(
 ) -> (RetargetSettings, PlacementReport) {
     let start = Instant::now();
     let mut candidates = 0;
-    let mut best = (*base, Real::INFINITY, 1.0);
-    // The miss first, then facing, then a small preference for the plain automatic scale and
-    // no offset (so that among placements that reach everything the plainest wins).
-    let mut evaluate = |s: &RetargetSettings, count: usize, best: &mut (RetargetSettings, Real, Real)| {
-        candidates += 1;
-        let factor = s.scale_factor;
-        let shift = (Vector3::from(s.offset) - Vector3::from(base.offset)).norm();
-        let prior = 1e-3 * (1.0 - factor) + 1e-3 * shift;
-        let score = search.evaluate(geometry, s, count, best.1 - prior);
-        let total = score.miss + 0.002 * score.align + prior;
-        if total < best.1 {
-            *best = (*s, total, factor);
-        }
-        score
-    };
     let with = |factor: Real, dx: Real, dz: Real| RetargetSettings {
         scale_factor: factor,
         offset: [base.offset[0] + dx, base.offset[1], base.offset[2] + dz],
         ..*base
     };
-    let plain = evaluate(&with(1.0, 0.0, 0.0), KEYFRAMES, &mut best);
+    // The miss first, then facing, then a small preference for the plain automatic scale and
+    // no offset (so that among placements that reach everything the plainest wins).
+    let prior = |s: &RetargetSettings| {
+        1e-3 * (1.0 - s.scale_factor) + 1e-3 * (Vector3::from(s.offset) - Vector3::from(base.offset)).norm()
+    };
+    let mut best = (with(1.0, 0.0, 0.0), Real::INFINITY);
+    let plain = search.evaluate(geometry, &best.0, KEYFRAMES, Real::INFINITY);
+    candidates += 1;
+    best.1 = plain.total();
     if !placement_given && plain.miss > 0.0 {
-        best = (*base, Real::INFINITY, 1.0);
         // Coarse, on half the keyframes.
-        for factor in [1.0, 0.8, 0.6, 0.4] {
+        let mut coarse = Vec::new();
+        for factor in [1.0, 0.75, 0.5, 0.3] {
             for dx in [0.0, 0.2, -0.2] {
-                for dz in [0.0, 0.2, -0.2, 0.4, -0.4] {
-                    evaluate(&with(factor, dx, dz), KEYFRAMES / 2, &mut best);
+                for dz in [0.0, 0.2, -0.2, 0.4] {
+                    coarse.push(with(factor, dx, dz));
                 }
             }
         }
+        candidates += coarse.len();
+        best = best_of(search, geometry, &coarse, KEYFRAMES / 2, &prior);
         // Finer, around the best, on all of them.
-        let (b, _, bf) = best;
+        let b = best.0;
         let (bx, bz) = (b.offset[0] - base.offset[0], b.offset[2] - base.offset[2]);
-        best.1 = Real::INFINITY;
+        let mut fine = Vec::new();
         for df in [0.0, -0.1, 0.1] {
             for ddx in [0.0, -0.1, 0.1] {
                 for ddz in [0.0, -0.1, 0.1] {
-                    let f = (bf + df).clamp(0.2, 1.0);
-                    evaluate(&with(f, bx + ddx, bz + ddz), KEYFRAMES, &mut best);
+                    fine.push(with((b.scale_factor + df).clamp(0.2, 1.0), bx + ddx, bz + ddz));
                 }
             }
         }
+        candidates += fine.len();
+        best = best_of(search, geometry, &fine, KEYFRAMES, &prior);
     }
-    let mut chosen = best.0;
+    let chosen = best.0;
     let mut inferred = false;
     if chosen.facing && !axes_given {
-        let mut best_axis = (geometry.left.tool_axis, geometry.right.tool_axis, Real::INFINITY);
-        for (left, right) in mirrored_axes(geometry) {
+        let axes = mirrored_axes(geometry);
+        candidates += axes.len();
+        let scores = parallel(axes.len(), |i, bound| {
             let mut g = *geometry;
-            g.left.tool_axis = left;
-            g.right.tool_axis = right;
-            candidates += 1;
-            let score = search.evaluate(&g, &chosen, KEYFRAMES, best_axis.2);
-            let total = score.miss + 0.002 * score.align;
-            if total < best_axis.2 {
-                best_axis = (left, right, total);
-            }
-        }
-        geometry.left.tool_axis = best_axis.0;
-        geometry.right.tool_axis = best_axis.1;
+            (g.left.tool_axis, g.right.tool_axis) = axes[i];
+            search.evaluate(&g, &chosen, KEYFRAMES, bound).total()
+        });
+        let i = argmin(&scores);
+        (geometry.left.tool_axis, geometry.right.tool_axis) = axes[i];
         inferred = true;
     }
     let final_score = search.evaluate(geometry, &chosen, KEYFRAMES, Real::INFINITY);
-    chosen.scale_factor = best.2;
     let report = PlacementReport {
         automatic: !placement_given,
         scale_factor: chosen.scale_factor,
@@ -223,6 +251,73 @@ pub(crate) fn place(
         seconds: start.elapsed().as_secs_f64(),
     };
     (chosen, report)
+}
+
+/// The best of `candidates` (ties: the first) by miss + facing + `prior`, and its total.
+fn best_of(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    candidates: &[RetargetSettings],
+    keyframes: usize,
+    prior: &(dyn Fn(&RetargetSettings) -> Real + Sync),
+) -> (RetargetSettings, Real) {
+    let totals = parallel(candidates.len(), |i, bound| {
+        let p = prior(&candidates[i]);
+        search
+            .evaluate(geometry, &candidates[i], keyframes, bound - p)
+            .total()
+            + p
+    });
+    let i = argmin(&totals);
+    (candidates[i], totals[i])
+}
+
+/// Index of the smallest value (the first of equals).
+fn argmin(v: &[Real]) -> usize {
+    (0..v.len()).fold(0, |b, i| if v[i] < v[b] { i } else { b })
+}
+
+/// `f(i, bound)` for `i` in `0..n` on all cores (std's scoped threads: the candidates are few
+/// and equal in cost, no pool needed), with `bound` the smallest value found so far, so that a
+/// candidate can stop once it cannot win. Stopping early only ever raises a value above that
+/// bound, which is at least the final minimum: the winner is the same whatever the threads do.
+fn parallel(n: usize, f: impl Fn(usize, Real) -> Real + Sync) -> Vec<Real> {
+    use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let best = AtomicU64::new(Real::INFINITY.to_bits());
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |p| p.get())
+        .min(n.max(1));
+    let mut out = vec![Real::INFINITY; n];
+    let results: Vec<Vec<(usize, Real)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= n {
+                            break mine;
+                        }
+                        let v = f(i, Real::from_bits(best.load(Ordering::Relaxed)));
+                        // Non-negative floats order like their bit patterns.
+                        if v >= 0.0 {
+                            best.fetch_min(v.to_bits(), Ordering::Relaxed);
+                        }
+                        mine.push((i, v));
+                    }
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_default())
+            .collect()
+    });
+    for (i, v) in results.into_iter().flatten() {
+        out[i] = v;
+    }
+    out
 }
 
 /// The six candidate palm axes of the left tip (±x, ±y, ±z of its frame), each with the right
@@ -261,6 +356,9 @@ pub(crate) fn search_settings(job: &TrackSettings) -> TrackSettings {
             ..job.step
         },
         first_iterations: KEYFRAME_ITERATIONS,
+        // A keyframe is solved well enough for ranking placements once the joints move by
+        // less than 0.1 mrad per iteration.
+        converged_step: 1e-4,
         ..*job
     }
 }
