@@ -22,13 +22,14 @@ use serde::Serialize;
 
 use crate::arms::{PerArm, Skeleton};
 use crate::dmp::Trajectory;
-use crate::ik::{ArmTarget, StepClock, StepSettings, TrackSettings, Tracker};
+use crate::ik::{StepClock, StepSettings, TrackSettings, Tracker};
 use crate::retarget::{retarget, RetargetSettings, RobotArmGeometry};
 use crate::robot::DualArm;
 use crate::{Real, Vector3};
 
-/// Samples of the path a candidate is evaluated on.
-const KEYFRAMES: usize = 10;
+/// Every `COARSE`-th sample of the path is tracked for the coarse grid; every sample for the
+/// rest.
+const COARSE: usize = 2;
 /// A tip within this of its target counts as reached (m).
 const REACHED: Real = 0.002;
 /// QP iterations per keyframe.
@@ -87,30 +88,20 @@ impl Score {
 const LIMIT_BAND: Real = 0.1;
 
 impl Search<'_> {
-    /// The targets of a placement at `count` samples spread over the path.
-    fn keyframes(
-        &self,
-        geometry: &PerArm<RobotArmGeometry>,
-        s: &RetargetSettings,
-        count: usize,
-    ) -> Vec<PerArm<ArmTarget>> {
-        let all = retarget(self.paths, geometry, s);
-        let n = all.len();
-        (0..count)
-            .filter_map(|i| all[(i * (n - 1)) / (count - 1).max(1)])
-            .collect()
-    }
-
-    /// Solves the keyframes one after the other (the first by multi-start); the summed miss and
-    /// the mean alignment angle. Stops early once the miss exceeds `bound`.
+    /// Tracks the placement's targets at every `stride`-th sample of the path, as the tracking
+    /// run does (the first by multi-start, then velocity windows from the time between the
+    /// samples), without collision shapes; the summed miss, the mean alignment angle and the
+    /// crowding at the limits. Stops early once the miss exceeds `bound`.
     fn evaluate(
         &self,
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
-        count: usize,
+        stride: usize,
         bound: Real,
     ) -> Score {
-        let targets = self.keyframes(geometry, s, count);
+        let all = retarget(self.paths, geometry, s);
+        let times = &self.paths.left.shoulder.times;
+        let picked: Vec<usize> = (0..all.len()).step_by(stride.max(1)).collect();
         let hopeless = Score {
             miss: Real::INFINITY,
             align: 0.0,
@@ -129,32 +120,37 @@ impl Search<'_> {
         let Ok(mut tracker) = Tracker::new(self.robot, None, &self.settings) else {
             return hopeless;
         };
-        let clock = StepClock {
-            index: 0,
-            count: 1,
-            time: 0.0,
-            dt: Real::INFINITY,
-        };
         let (mut miss, mut align, mut crowding) = (0.0, 0.0, 0.0);
-        for (k, t) in targets.iter().enumerate() {
-            let record = if k == 0 {
-                tracker.approach(&clock, Some(t), &self.seeds, s.box_width)
+        for (i, &k) in picked.iter().enumerate() {
+            let clock = StepClock {
+                index: i,
+                count: picked.len(),
+                time: times[k],
+                dt: if i == 0 {
+                    Real::INFINITY
+                } else {
+                    times[k] - times[picked[i - 1]]
+                },
+            };
+            let target = all[k].as_ref();
+            let record = if i == 0 {
+                tracker.approach(&clock, target, &self.seeds, s.box_width)
             } else {
-                tracker.step(&clock, Some(t))
+                tracker.step(&clock, target)
             };
             let Ok(r) = record else {
                 return hopeless;
             };
-            miss += (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
-            if !r.tip_distance.is_finite() {
-                miss += 1.0;
-            }
+            let excess = (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
+            miss += if excess.is_finite() { excess } else { 1.0 };
             align += r.align_error.left + r.align_error.right;
-            for (&q, &(lo, hi)) in tracker.q().iter().zip(&limits) {
-                let range = hi - lo;
-                if range.is_finite() && range > 0.0 {
-                    let room = (q - lo).min(hi - q) / range;
-                    crowding += (LIMIT_BAND - room).max(0.0);
+            if i % 5 == 0 {
+                for (&q, &(lo, hi)) in tracker.q().iter().zip(&limits) {
+                    let range = hi - lo;
+                    if range.is_finite() && range > 0.0 {
+                        let room = (q - lo).min(hi - q) / range;
+                        crowding += (LIMIT_BAND - room).max(0.0);
+                    }
                 }
             }
             if miss > bound {
@@ -167,7 +163,7 @@ impl Search<'_> {
         }
         Score {
             miss,
-            align: align / (2 * targets.len().max(1)) as Real,
+            align: align / (2 * picked.len().max(1)) as Real,
             crowding,
         }
     }
@@ -196,7 +192,7 @@ pub(crate) fn place(
         1e-3 * (1.0 - s.scale_factor) + 1e-3 * (Vector3::from(s.offset) - Vector3::from(base.offset)).norm()
     };
     let mut best = (with(1.0, 0.0, 0.0), Real::INFINITY);
-    let plain = search.evaluate(geometry, &best.0, KEYFRAMES, Real::INFINITY);
+    let plain = search.evaluate(geometry, &best.0, 1, Real::INFINITY);
     candidates += 1;
     best.1 = plain.total();
     if !placement_given && plain.miss > 0.0 {
@@ -210,7 +206,7 @@ pub(crate) fn place(
             }
         }
         candidates += coarse.len();
-        best = best_of(search, geometry, &coarse, KEYFRAMES / 2, &prior);
+        best = best_of(search, geometry, &coarse, COARSE, &prior);
         // Finer, around the best, on all of them.
         let b = best.0;
         let (bx, bz) = (b.offset[0] - base.offset[0], b.offset[2] - base.offset[2]);
@@ -223,7 +219,7 @@ pub(crate) fn place(
             }
         }
         candidates += fine.len();
-        best = best_of(search, geometry, &fine, KEYFRAMES, &prior);
+        best = best_of(search, geometry, &fine, 1, &prior);
     }
     let chosen = best.0;
     let mut inferred = false;
@@ -233,13 +229,13 @@ pub(crate) fn place(
         let scores = parallel(axes.len(), |i, bound| {
             let mut g = *geometry;
             (g.left.tool_axis, g.right.tool_axis) = axes[i];
-            search.evaluate(&g, &chosen, KEYFRAMES, bound).total()
+            search.evaluate(&g, &chosen, 1, bound).total()
         });
         let i = argmin(&scores);
         (geometry.left.tool_axis, geometry.right.tool_axis) = axes[i];
         inferred = true;
     }
-    let final_score = search.evaluate(geometry, &chosen, KEYFRAMES, Real::INFINITY);
+    let final_score = search.evaluate(geometry, &chosen, 1, Real::INFINITY);
     let report = PlacementReport {
         automatic: !placement_given,
         scale_factor: chosen.scale_factor,
@@ -258,13 +254,13 @@ fn best_of(
     search: &Search<'_>,
     geometry: &PerArm<RobotArmGeometry>,
     candidates: &[RetargetSettings],
-    keyframes: usize,
+    stride: usize,
     prior: &(dyn Fn(&RetargetSettings) -> Real + Sync),
 ) -> (RetargetSettings, Real) {
     let totals = parallel(candidates.len(), |i, bound| {
         let p = prior(&candidates[i]);
         search
-            .evaluate(geometry, &candidates[i], keyframes, bound - p)
+            .evaluate(geometry, &candidates[i], stride, bound - p)
             .total()
             + p
     });
