@@ -15,6 +15,9 @@ use crate::Real;
 pub enum StepPath {
     /// Closed-form KKT solution, inequalities inactive.
     ClosedForm,
+    /// Closed form with an active set of bounds ([`StepSolver::bounded`]); the inequality
+    /// rows inactive.
+    ActiveSet,
     /// Clarabel (some inequality or bound active).
     Clarabel,
 }
@@ -294,6 +297,13 @@ pub struct StepSolver {
     s: DMatrix<Real>,
     nu: DVector<Real>,
     x: DVector<Real>,
+    /// The active-set problem: `H`, `g`, `A`, `b` with the fixed variables substituted.
+    work_h: DMatrix<Real>,
+    work_g: DVector<Real>,
+    work_a: DMatrix<Real>,
+    work_b: DVector<Real>,
+    /// Per variable: 0 free, −1 fixed at its lower bound, +1 at its upper bound.
+    fixed: Vec<i8>,
     data: ClarabelData,
     clarabel: Option<DefaultSolver<Real>>,
     clarabel_calls: usize,
@@ -307,6 +317,15 @@ impl std::fmt::Debug for StepSolver {
             .field("clarabel_calls", &self.clarabel_calls)
             .finish_non_exhaustive()
     }
+}
+
+/// The KKT workspace buffers [`StepSolver::equality_qp`] works in.
+struct Kkt<'a> {
+    chol: &'a mut DMatrix<Real>,
+    y: &'a mut DMatrix<Real>,
+    s: &'a mut DMatrix<Real>,
+    nu: &'a mut DVector<Real>,
+    x: &'a mut DVector<Real>,
 }
 
 /// Whether a Cholesky factor computed without checks is a genuine one (positive finite
@@ -325,6 +344,11 @@ impl StepSolver {
             s: DMatrix::zeros(m_eq, m_eq),
             nu: DVector::zeros(m_eq),
             x: DVector::zeros(n),
+            work_h: DMatrix::zeros(n, n),
+            work_g: DVector::zeros(n),
+            work_a: DMatrix::zeros(m_eq, n),
+            work_b: DVector::zeros(m_eq),
+            fixed: vec![0; n],
             data: ClarabelData::new(n, m_eq, m_in),
             clarabel: None,
             clarabel_calls: 0,
@@ -348,45 +372,175 @@ impl StepSolver {
             self.shape,
             "StepSolver used with a QP of another shape"
         );
+        let (h, g, a, b) = (&qp.h, &qp.g, &qp.a, &qp.b);
+        Self::equality_qp(
+            &mut Kkt {
+                chol: &mut self.chol,
+                y: &mut self.y,
+                s: &mut self.s,
+                nu: &mut self.nu,
+                x: &mut self.x,
+            },
+            h,
+            g,
+            a,
+            b,
+        )
+    }
+
+    /// `min ½xᵀHx + gᵀx s.t. Ax = b` in closed form into `k.x` (and the multipliers into
+    /// `k.nu`, with `Hx + g + Aᵀν = 0`); false when `H` or the Schur complement is not positive
+    /// definite.
+    fn equality_qp(
+        k: &mut Kkt<'_>,
+        h: &DMatrix<Real>,
+        g: &DVector<Real>,
+        a: &DMatrix<Real>,
+        b: &DVector<Real>,
+    ) -> bool {
         // nalgebra's factorisation takes its matrix by value: the buffers are moved in and
         // moved back out (an empty matrix does not allocate), so nothing is allocated here.
-        self.chol.copy_from(&qp.h);
-        let chol = Cholesky::new_unchecked(std::mem::replace(&mut self.chol, DMatrix::zeros(0, 0)));
+        k.chol.copy_from(h);
+        let chol = Cholesky::new_unchecked(std::mem::replace(k.chol, DMatrix::zeros(0, 0)));
         let mut ok = is_positive_factor(chol.l_dirty());
         if ok {
             // x0 = −H⁻¹ g.
-            self.x.copy_from(&qp.g);
-            self.x.neg_mut();
-            chol.solve_mut(&mut self.x);
+            k.x.copy_from(g);
+            k.x.neg_mut();
+            chol.solve_mut(k.x);
         }
-        if ok && self.shape.1 > 0 {
+        if ok && a.nrows() > 0 {
             // Y = H⁻¹Aᵀ, S = A Y, ν = S⁻¹(A x0 − b), x = x0 − Y ν.
-            qp.a.transpose_to(&mut self.y);
-            chol.solve_mut(&mut self.y);
+            a.transpose_to(k.y);
+            chol.solve_mut(k.y);
             // S = A Y by hand: nalgebra's `gemm` hands products of this size to matrixmultiply,
             // which allocates a packing buffer on every call.
-            let (m, nv) = (qp.a.nrows(), qp.a.ncols());
+            let (m, nv) = (a.nrows(), a.ncols());
             for i in 0..m {
                 for j in 0..m {
                     let mut acc = 0.0;
                     for c in 0..nv {
-                        acc += qp.a[(i, c)] * self.y[(c, j)];
+                        acc += a[(i, c)] * k.y[(c, j)];
                     }
-                    self.s[(i, j)] = acc;
+                    k.s[(i, j)] = acc;
                 }
             }
-            let schur = Cholesky::new_unchecked(std::mem::replace(&mut self.s, DMatrix::zeros(0, 0)));
+            let schur = Cholesky::new_unchecked(std::mem::replace(k.s, DMatrix::zeros(0, 0)));
             ok = is_positive_factor(schur.l_dirty());
             if ok {
-                self.nu.copy_from(&qp.b);
-                self.nu.gemv(1.0, &qp.a, &self.x, -1.0);
-                schur.solve_mut(&mut self.nu);
-                self.x.gemv(-1.0, &self.y, &self.nu, 1.0);
+                k.nu.copy_from(b);
+                k.nu.gemv(1.0, a, k.x, -1.0);
+                schur.solve_mut(k.nu);
+                k.x.gemv(-1.0, k.y, k.nu, 1.0);
             }
-            self.s = schur.unpack_dirty();
+            *k.s = schur.unpack_dirty();
         }
-        self.chol = chol.unpack_dirty();
-        ok && self.x.iter().all(|v| v.is_finite())
+        *k.chol = chol.unpack_dirty();
+        ok && k.x.iter().all(|v| v.is_finite())
+    }
+
+    /// The QP with its bounds (inequality rows ignored) by a primal active-set method on the
+    /// closed form: variables that leave their bounds are fixed there (substituted into `H`,
+    /// `g`, `A`, `b` in the workspace, same sizes, nothing allocated), and a fixed variable
+    /// whose multiplier has the wrong sign is freed again, until the KKT conditions hold. False
+    /// when that takes more than `2n + 2` rounds or a reduced problem is singular. The result
+    /// is the bounded problem's optimum exactly (tested against Clarabel).
+    pub fn bounded(&mut self, qp: &StepQp) -> bool {
+        assert_eq!(
+            qp.shape(),
+            self.shape,
+            "StepSolver used with a QP of another shape"
+        );
+        let n = self.shape.0;
+        self.fixed.fill(0);
+        for _ in 0..2 * n + 2 {
+            self.work_h.copy_from(&qp.h);
+            self.work_g.copy_from(&qp.g);
+            self.work_a.copy_from(&qp.a);
+            self.work_b.copy_from(&qp.b);
+            for i in 0..n {
+                let v = match self.fixed[i] {
+                    0 => continue,
+                    -1 => qp.lo[i],
+                    _ => qp.hi[i],
+                };
+                for j in 0..n {
+                    self.work_g[j] += qp.h[(j, i)] * v;
+                }
+                for r in 0..qp.a.nrows() {
+                    self.work_b[r] -= qp.a[(r, i)] * v;
+                }
+            }
+            for i in 0..n {
+                if self.fixed[i] == 0 {
+                    continue;
+                }
+                let v = if self.fixed[i] < 0 { qp.lo[i] } else { qp.hi[i] };
+                self.work_h.row_mut(i).fill(0.0);
+                self.work_h.column_mut(i).fill(0.0);
+                self.work_h[(i, i)] = 1.0;
+                self.work_g[i] = -v;
+                self.work_a.column_mut(i).fill(0.0);
+            }
+            let ok = Self::equality_qp(
+                &mut Kkt {
+                    chol: &mut self.chol,
+                    y: &mut self.y,
+                    s: &mut self.s,
+                    nu: &mut self.nu,
+                    x: &mut self.x,
+                },
+                &self.work_h,
+                &self.work_g,
+                &self.work_a,
+                &self.work_b,
+            );
+            if !ok {
+                return false;
+            }
+            // The free variable farthest out of its bounds is fixed there (one at a time: fixing
+            // all at once cycles when equality rows couple them).
+            let mut out = (usize::MAX, 0.0);
+            for i in 0..n {
+                if self.fixed[i] != 0 {
+                    continue;
+                }
+                let excess = (qp.lo[i] - self.x[i]).max(self.x[i] - qp.hi[i]);
+                if excess > 0.0 && excess > out.1 {
+                    out = (i, excess);
+                }
+            }
+            if out.0 != usize::MAX {
+                let i = out.0;
+                self.fixed[i] = if self.x[i] < qp.lo[i] { -1 } else { 1 };
+                continue;
+            }
+            // Multipliers of the fixed variables from the original problem's gradient,
+            // r = Hx + g + Aᵀν: at an upper bound r ≤ 0, at a lower bound r ≥ 0.
+            let mut worst = (usize::MAX, 0.0);
+            for i in 0..n {
+                if self.fixed[i] == 0 || qp.lo[i] == qp.hi[i] {
+                    continue;
+                }
+                let mut r = qp.g[i];
+                for j in 0..n {
+                    r += qp.h[(i, j)] * self.x[j];
+                }
+                for e in 0..qp.a.nrows() {
+                    r += qp.a[(e, i)] * self.nu[e];
+                }
+                let wrong = if self.fixed[i] > 0 { r } else { -r };
+                let tol = 1e-12 * (1.0 + qp.g[i].abs());
+                if wrong > tol && wrong > worst.1 {
+                    worst = (i, wrong);
+                }
+            }
+            if worst.0 == usize::MAX {
+                return true;
+            }
+            self.fixed[worst.0] = 0;
+        }
+        false
     }
 
     /// Solved by the persistent Clarabel solver (built on first use, then updated in place).
@@ -455,6 +609,9 @@ impl StepSolver {
         if self.closed_form(qp) && qp.within_inequalities(&self.x, 0.0) {
             return StepStatus::Solved(StepPath::ClosedForm);
         }
+        if self.bounded(qp) && qp.within_inequalities(&self.x, 1e-12) {
+            return StepStatus::Solved(StepPath::ActiveSet);
+        }
         self.clarabel(qp)
     }
 }
@@ -507,6 +664,14 @@ mod tests {
             let qp = random_qp(&mut rng, 14, 3, 4, 0.05);
             let status = solver.solve(&qp);
             let (fresh_status, fresh) = qp.clarabel_fresh();
+            // Bounds alone binding are solved by the active set; the answer is the same.
+            let status = match status {
+                StepStatus::Solved(StepPath::ActiveSet) => {
+                    assert!((solver.solution() - &fresh).amax() < 1e-8);
+                    StepStatus::Solved(StepPath::Clarabel)
+                }
+                s => s,
+            };
             assert_eq!(status, fresh_status);
             if status == StepStatus::Solved(StepPath::Clarabel) {
                 clarabel_steps += 1;
@@ -524,6 +689,34 @@ mod tests {
     }
 
     #[test]
+    fn the_active_set_equals_clarabel_when_bounds_bind() {
+        // Tight bounds (±0.05 against unconstrained optima of order 1) bind on many variables;
+        // with 0, 3 and 6 equality rows. Both answers are the unique optimum: Clarabel's
+        // tolerances are 1e-12, hence 1e-8 on x.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for m in [0, 3, 6] {
+            let mut solver = StepSolver::new(14, m, 0);
+            let mut active = 0;
+            for _ in 0..100 {
+                let qp = random_qp(&mut rng, 14, m, 0, 0.05);
+                let status = solver.solve(&qp);
+                let (fresh_status, fresh) = qp.clarabel_fresh();
+                if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
+                    continue; // infeasible equalities within the box: nothing to compare
+                }
+                assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
+                let x = solver.solution();
+                assert!((x - &fresh).amax() < 1e-8, "m {m}: {}", (x - &fresh).amax());
+                assert!(qp.within_inequalities(x, 1e-12));
+                if status == StepStatus::Solved(StepPath::ActiveSet) {
+                    active += 1;
+                }
+            }
+            assert!(active > 50, "m {m}: the active set solved only {active} of 100");
+        }
+    }
+
+    #[test]
     fn clarabel_answers_satisfy_the_kkt_conditions_of_the_reduced_problem() {
         // Independent of Clarabel: fix the active bounds, solve the remaining equality problem
         // in closed form, and compare.
@@ -531,7 +724,7 @@ mod tests {
         let mut checked = 0;
         for _ in 0..100 {
             let qp = random_qp(&mut rng, 14, 3, 0, 0.05);
-            let (status, x) = qp.solve();
+            let (status, x) = qp.clarabel_fresh();
             if status != StepStatus::Solved(StepPath::Clarabel) {
                 continue;
             }

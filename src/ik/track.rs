@@ -140,6 +140,8 @@ pub struct Tracked {
     pub steps: Vec<StepRecord>,
     /// QPs solved in closed form.
     pub closed_form: usize,
+    /// QPs solved in closed form with an active set of bounds.
+    pub active_set: usize,
     /// QPs solved by Clarabel.
     pub clarabel: usize,
 }
@@ -251,6 +253,8 @@ pub struct Tracker<'a> {
     use_approach: bool,
     /// QPs solved in closed form so far.
     pub closed_form: usize,
+    /// QPs solved in closed form with an active set of bounds so far.
+    pub active_set: usize,
     /// QPs solved by Clarabel so far.
     pub clarabel: usize,
 }
@@ -324,6 +328,7 @@ impl<'a> Tracker<'a> {
             use_relaxed: false,
             use_approach: false,
             closed_form: 0,
+            active_set: 0,
             clarabel: 0,
         })
     }
@@ -433,6 +438,7 @@ impl<'a> Tracker<'a> {
             iterations += 1;
             match status {
                 StepStatus::Solved(StepPath::ClosedForm) => self.closed_form += 1,
+                StepStatus::Solved(StepPath::ActiveSet) => self.active_set += 1,
                 StepStatus::Solved(StepPath::Clarabel) => self.clarabel += 1,
                 StepStatus::Failed(_) => break,
             }
@@ -583,6 +589,7 @@ impl<'a> Tracker<'a> {
             self.problem.fill(robot, &input, &step_s);
             match self.solver.solve(&self.problem.qp) {
                 StepStatus::Solved(StepPath::ClosedForm) => self.closed_form += 1,
+                StepStatus::Solved(StepPath::ActiveSet) => self.active_set += 1,
                 StepStatus::Solved(StepPath::Clarabel) => self.clarabel += 1,
                 StepStatus::Failed(_) => break,
             }
@@ -864,6 +871,7 @@ pub fn track(
         positions: Vec::with_capacity(targets.len() * n),
         steps: Vec::with_capacity(targets.len()),
         closed_form: 0,
+        active_set: 0,
         clarabel: 0,
     };
     for (k, target) in targets.iter().enumerate() {
@@ -892,6 +900,7 @@ pub fn track(
         progress(k);
     }
     out.closed_form = tracker.closed_form;
+    out.active_set = tracker.active_set;
     out.clarabel = tracker.clarabel;
     Ok(out)
 }

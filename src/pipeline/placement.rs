@@ -27,12 +27,14 @@ use crate::retarget::{retarget, RetargetSettings, RobotArmGeometry};
 use crate::robot::DualArm;
 use crate::{Real, Vector3};
 
-/// Every `COARSE`-th sample of the path is tracked for the coarse grid; every sample for the
-/// rest.
+/// Every `COARSE`-th sample of the path is tracked for the coarse grid, every `FINE`-th for the
+/// finer grid and the tool axes; the winner is tracked at every sample.
 const COARSE: usize = 2;
+/// See [`COARSE`].
+const FINE: usize = 1;
 /// A tip within this of its target counts as reached (m).
 const REACHED: Real = 0.002;
-/// QP iterations per keyframe.
+/// QP iterations for the first sample (the approach).
 const KEYFRAME_ITERATIONS: usize = 40;
 
 /// How the human motion was placed on the robot (`report.json` → `robot.placement_search`).
@@ -141,7 +143,10 @@ impl Search<'_> {
             let Ok(r) = record else {
                 return hopeless;
             };
-            let excess = (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
+            let mut excess = (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
+            if let Some(w) = s.box_width {
+                excess += ((r.tip_distance - w).abs() - REACHED).max(0.0);
+            }
             miss += if excess.is_finite() { excess } else { 1.0 };
             align += r.align_error.left + r.align_error.right;
             if i % 5 == 0 {
@@ -219,7 +224,7 @@ pub(crate) fn place(
             }
         }
         candidates += fine.len();
-        best = best_of(search, geometry, &fine, 1, &prior);
+        best = best_of(search, geometry, &fine, FINE, &prior);
     }
     let chosen = best.0;
     let mut inferred = false;
@@ -229,7 +234,7 @@ pub(crate) fn place(
         let scores = parallel(axes.len(), |i, bound| {
             let mut g = *geometry;
             (g.left.tool_axis, g.right.tool_axis) = axes[i];
-            search.evaluate(&g, &chosen, 1, bound).total()
+            search.evaluate(&g, &chosen, FINE, bound).total()
         });
         let i = argmin(&scores);
         (geometry.left.tool_axis, geometry.right.tool_axis) = axes[i];
@@ -344,11 +349,21 @@ fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)>
 }
 
 /// The tracker settings placement candidates are evaluated with: the job's, without
-/// collision rows, with `KEYFRAME_ITERATIONS` per keyframe.
+/// collision rows, the box held by a cost, `KEYFRAME_ITERATIONS` for the first sample.
 pub(crate) fn search_settings(job: &TrackSettings) -> TrackSettings {
     TrackSettings {
+        // The box's relative position as a heavy cost rather than an equality: where a
+        // candidate cannot hold the box, an equality makes each QP infeasible, and proving
+        // that is the slow path; the width's deviation is added to the miss instead.
         step: StepSettings {
             max_pairs: 0,
+            hold_relative: false,
+            hold_relative_orientation: false,
+            relative_weight: if job.step.hold_relative {
+                job.relaxed_weight
+            } else {
+                0.0
+            },
             ..job.step
         },
         first_iterations: KEYFRAME_ITERATIONS,

@@ -206,6 +206,8 @@ pub struct RobotReport {
     pub failures: Vec<FailureReport>,
     /// QPs solved in closed form.
     pub qp_closed_form: usize,
+    /// QPs solved in closed form with an active set of bounds.
+    pub qp_active_set: usize,
     /// QPs solved by Clarabel.
     pub qp_clarabel: usize,
     /// Steps where the relative-pose equality was relaxed (the approach included).
@@ -303,6 +305,7 @@ impl RobotReport {
             solver_failures: failures.len(),
             failures,
             qp_closed_form: tracked.closed_form,
+            qp_active_set: tracked.active_set,
             qp_clarabel: tracked.clarabel,
             qp_relaxed_relative: tracked.relaxed(),
             joint_limit_violations: joint_limit_violations(robot, trajectory),
