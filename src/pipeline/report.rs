@@ -17,6 +17,8 @@ use crate::Real;
 
 /// The largest relative rotation of the held box allowed between the two hands (rad).
 pub const MAX_BOX_ROTATION: Real = 1e-3;
+/// An arm–arm distance within this of the safety distance counts as held there (m).
+const BLOCKED_SLACK: Real = 2e-3;
 /// Slack on joint limits when checking the written positions (rad or m).
 const LIMIT_SLACK: Real = 1e-9;
 
@@ -415,23 +417,47 @@ fn unreachable_miss(r: &RobotReport, tracked: &Tracked, unreachable: Real) -> Op
         Side::Right
     };
     let worst = worst_step.tip_error[side];
-    let hint = "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML";
+    // Steps that miss while the arms are held at the safety distance: the constraint between
+    // the arms, not the reach, is what stops them.
+    let blocked = r.safety_distance.map_or(0, |safety| {
+        tracked
+            .steps
+            .iter()
+            .filter(|s| {
+                s.tip_error.left.max(s.tip_error.right) > unreachable
+                    && s.min_arm_distance.is_some_and(|d| d <= safety + BLOCKED_SLACK)
+            })
+            .count()
+    });
+    let mut message = format!(
+        "{} of {} steps leave a tip more than {unreachable:.3} m from its target; worst {worst:.3} m ({} tip, t = {:.3} s)",
+        r.unreachable_steps,
+        r.steps,
+        side.name(),
+        worst_step.time
+    );
+    let hint = if 2 * blocked >= r.unreachable_steps {
+        message.push_str(&format!(
+            "; at {blocked} of them the arms are held at the {:.3} m safety distance: the human's hands come closer than the robot's arms may",
+            r.safety_distance.unwrap_or(0.0)
+        ));
+        "a smaller --safety-distance lets the arms come closer (or --max-pairs 0 turns the constraint off)"
+            .to_string()
+    } else {
+        let hint =
+            "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML";
+        if r.orientation == "facing" {
+            format!("{hint}, or --orientation free")
+        } else {
+            hint.into()
+        }
+    };
     Some(Miss {
         kind: MissKind::Unreachable,
         count: r.unreachable_steps,
         worst,
-        message: format!(
-            "{} of {} steps leave a tip more than {unreachable:.3} m from its target; worst {worst:.3} m ({} tip, t = {:.3} s)",
-            r.unreachable_steps,
-            r.steps,
-            side.name(),
-            worst_step.time
-        ),
-        hint: if r.orientation == "facing" {
-            format!("{hint}, or --orientation free")
-        } else {
-            hint.into()
-        },
+        message,
+        hint,
     })
 }
 

@@ -1,0 +1,228 @@
+//! Any real dual-arm robot, no hand tuning: the nine robots of `../shared/data/urdf` with TOMLs
+//! that name only the base and the tips (plus the SRDF where one is shipped), on the bundled box
+//! lift, the four MSRC-12 recordings and the other real recordings. Everything is checked from
+//! the written files: positions within the URDF limits and finite-difference velocities within
+//! the velocity limits (`common::check_written`), and the box — the distance between the tips
+//! and their relative rotation — by the crate's FK of the written positions. Skipped, with a
+//! message, when `../shared/data` is absent.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use bimanual::pipeline::{
+    run, write_outputs, HumanSettings, Job, LinkLengths, MissKind, RobotSource, WriteOptions,
+};
+use bimanual::robot::DualArm;
+
+/// The seven robots of example-robot-data (with their SRDF, if shipped), YuMi and the dual
+/// Panda, as TOMLs naming only base and tips, written into `dir`.
+fn robots(dir: &Path) -> Option<Vec<(String, PathBuf)>> {
+    let erd = common::shared_data("urdf/example_robot_data")?;
+    let mut out = Vec::new();
+    for name in ["baxter", "centauro", "g1", "pr2", "romeo", "talos", "tiago_dual"] {
+        let folder = erd.join(name);
+        let shipped = std::fs::read_to_string(folder.join(format!("{name}.toml"))).unwrap();
+        // The URDF path made absolute (the TOML is written elsewhere); nothing else changed.
+        let mut toml = shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display()));
+        let srdf = std::fs::read_dir(&folder)
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .find(|p| p.extension().is_some_and(|e| e == "srdf"));
+        if let Some(srdf) = srdf {
+            toml.push_str(&format!("\n[collision]\nsrdf = {:?}\n", srdf));
+        }
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, toml).unwrap();
+        out.push((name.to_string(), path));
+    }
+    for (name, urdf, base, left, right) in [
+        (
+            "yumi",
+            "urdf/urdf_yumi/yumi.urdf",
+            "yumi_body",
+            "yumi_link_7_l",
+            "yumi_link_7_r",
+        ),
+        (
+            "dual_panda",
+            "urdf/urdf_dual_panda/dual_panda.urdf",
+            "base",
+            "panda_left_hand",
+            "panda_right_hand",
+        ),
+    ] {
+        let urdf = common::shared_data(urdf)?;
+        let toml = format!(
+            "name = {name:?}\nurdf = {urdf:?}\n[left]\nbase = {base:?}\ntip = {left:?}\n[right]\nbase = {base:?}\ntip = {right:?}\n"
+        );
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, toml).unwrap();
+        out.push((name.to_string(), path));
+    }
+    Some(out)
+}
+
+/// The written trajectory's tip distances and the largest turn of the tips' relative rotation
+/// from the first sample's (the box held from the end of the approach on), by FK.
+fn box_from_files(out: &Path, robot: &DualArm) -> ((f64, f64), f64) {
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let (mut lo, mut hi, mut turn) = (f64::INFINITY, 0.0_f64, 0.0_f64);
+    let mut first = None;
+    for line in csv.lines().skip(1) {
+        let q: Vec<f64> = line.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        let d = (st[0].tip_position() - st[1].tip_position()).norm();
+        (lo, hi) = (lo.min(d), hi.max(d));
+        let m = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+        let m0 = *first.get_or_insert(m);
+        turn = turn.max(m0.angle_to(&m));
+    }
+    ((lo, hi), turn)
+}
+
+#[test]
+fn the_box_lift_holds_on_nine_real_robots_with_no_tuning() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(robots) = robots(dir.path()) else {
+        return;
+    };
+    for (name, toml) in robots {
+        let job = Job {
+            robot: RobotSource::File(toml),
+            ..Job::default()
+        };
+        let r = run(&job).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let out = dir.path().join(&name);
+        write_outputs(&out, &r, &WriteOptions { plots: false }).unwrap();
+        let rb = &r.report.robot;
+        assert!(rb.verdict.ok, "{name}: {:?}", rb.verdict.misses);
+        let w = common::check_written(&out, &r.robot);
+        assert_eq!(w.samples, 100, "{name}");
+        // The box width 0.33 m within its margin 0.01 m at every written sample, and the box's
+        // relative rotation within 1e-3 rad (the issue's tolerances), from the files.
+        let ((lo, hi), turn) = box_from_files(&out, &r.robot);
+        assert!(lo >= 0.32 && hi <= 0.34, "{name}: tips {lo}–{hi} m apart");
+        assert!(turn < 1e-3, "{name}: the box turned {turn} rad");
+        // Tip RMS ≤ 5 mm (the tip targets are not written: the report's figure).
+        for side in bimanual::arms::Side::BOTH {
+            assert!(rb.ee_position_error[side].rms <= 5e-3, "{name} {side:?}");
+        }
+        // The search stayed within its budget (1 s in release; debug builds are ~5× slower).
+        let p = rb.placement_search.as_ref().expect("placement searched");
+        assert!(p.seconds < 10.0, "{name}: placement took {} s", p.seconds);
+    }
+}
+
+/// A job on one recording without a box, link lengths from the recording.
+fn gesture(robot: RobotSource, demo: PathBuf) -> Job {
+    Job {
+        demos: vec![demo],
+        robot,
+        human: HumanSettings {
+            box_width: None,
+            links: LinkLengths::Auto,
+            ..HumanSettings::default()
+        },
+        ..Job::default()
+    }
+}
+
+#[test]
+fn msrc12_gestures_are_tracked_on_nine_real_robots() {
+    let dir = tempfile::tempdir().unwrap();
+    let (Some(robots), Some(msrc)) = (robots(dir.path()), common::shared_data("kinect/msrc12_kinect1"))
+    else {
+        return;
+    };
+    let mut missed = Vec::new();
+    for (name, toml) in &robots {
+        for p in ["p06", "p19", "p21", "p22"] {
+            let job = gesture(
+                RobotSource::File(toml.clone()),
+                msrc.join(format!("P1_1_1_{p}.csv")),
+            );
+            let r = run(&job).unwrap_or_else(|e| panic!("{name} {p}: {e}"));
+            let out = dir.path().join(format!("{name}-{p}"));
+            write_outputs(&out, &r, &WriteOptions { plots: false }).unwrap();
+            common::check_written(&out, &r.robot);
+            let v = &r.report.robot.verdict;
+            if !v.ok {
+                // A miss must say why.
+                assert!(!v.misses[0].message.is_empty() && !v.misses[0].hint.is_empty());
+                missed.push(format!("{name} {p}: {}", v.misses[0].message));
+            }
+        }
+    }
+    // The issue allows at most 2 of the 36 cases to miss (with their reason).
+    assert!(missed.len() <= 2, "{} of 36 missed: {missed:#?}", missed.len());
+}
+
+#[test]
+fn other_real_recordings_are_tracked_or_say_the_true_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(kinect) = common::shared_data("kinect") else {
+        return;
+    };
+    let mut files: Vec<PathBuf> = ["A001", "A002", "A003", "A004", "A005"]
+        .iter()
+        .map(|a| kinect.join(format!("ntu_rgbd_kinect2/S001C001P001R001{a}.skeleton")))
+        .collect();
+    files.push(kinect.join("pku_mmd_kinect2/A10N08-L.txt"));
+    files.push(kinect.join("msr_daily_activity3d_kinect1/a03_s01_e01_skeleton.txt"));
+    let robots = [
+        RobotSource::default(),
+        RobotSource::File(common::root().join("robots/dual_panda.toml")),
+    ];
+    for robot in robots {
+        for f in &files {
+            let r =
+                run(&gesture(robot.clone(), f.clone())).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            let out = dir.path().join("o");
+            write_outputs(&out, &r, &WriteOptions { plots: false }).unwrap();
+            common::check_written(&out, &r.robot);
+            let rb = &r.report.robot;
+            if rb.verdict.ok {
+                assert_eq!(rb.unreachable_steps, 0);
+                continue;
+            }
+            // NTU A002 ("eat meal") brings the hands together: the arms are held at the safety
+            // distance, and the verdict says so rather than "out of reach".
+            let m = &rb.verdict.misses[0];
+            assert_eq!(m.kind, MissKind::Unreachable, "{}: {m:?}", f.display());
+            let name = f.file_name().unwrap().to_string_lossy();
+            if name.contains("A002") {
+                assert!(m.message.contains("safety distance"), "{name}: {}", m.message);
+            } else {
+                panic!("{name} on {}: {}", rb.name, m.message);
+            }
+        }
+    }
+}
+
+#[test]
+fn every_shared_urdf_loads_and_srdf_robots_check_clean() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(robots) = robots(dir.path()) else {
+        return;
+    };
+    for (name, toml) in &robots {
+        let robot = DualArm::from_config_file(toml).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let has_srdf = !robot.config.collision.srdf_pairs.is_empty();
+        let report = bimanual::robot::check_dual_arm(&robot, 20, 1).unwrap();
+        if has_srdf {
+            assert!(report.ok, "{name}: {:?}", report.rest_collisions);
+        }
+    }
+    // `check --robot` through the binary, for one of them: exit 0.
+    let baxter = dir.path().join("baxter.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["check", "--robot", baxter.to_str().unwrap(), "--samples", "20"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+}
