@@ -90,6 +90,7 @@ pub fn figures(robot: &DualArm) -> Result<Map<String, Value>, BenchError> {
     ik_figures(robot, &mut figures)?;
     dmp_figures(&mut figures)?;
     retarget_figure(&mut figures)?;
+    placement_figure(&mut figures)?;
     Ok(figures)
 }
 
@@ -271,5 +272,49 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     }
     times.sort_by(f64::total_cmp);
     figures.insert("retarget_ms".into(), Value::from(times[times.len() / 2]));
+    Ok(())
+}
+
+/// The placement search (scale × offset grid, palm axes) on the bundled demonstrations and the
+/// bundled Panda pair (7+7) with its `[retarget]` table removed, so that it must search, in
+/// milliseconds as the job reports it: median of 3 runs. The robot's files are written to a
+/// temporary folder for the job to read, and removed.
+fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
+    use crate::pipeline::{Job, RobotSource};
+    let dir = std::env::temp_dir().join(format!("bimanual-bench-{}", std::process::id()));
+    let io = |e: std::io::Error| {
+        BenchError::Robot(RobotError::Io {
+            path: dir.clone(),
+            source: e,
+        })
+    };
+    std::fs::create_dir_all(&dir).map_err(io)?;
+    let toml = include_str!("../robots/dual_panda.toml");
+    let toml = toml.split("[retarget]").next().unwrap_or(toml);
+    std::fs::write(dir.join("dual_panda.toml"), toml).map_err(io)?;
+    std::fs::write(
+        dir.join("dual_panda.urdf"),
+        include_str!("../robots/dual_panda.urdf"),
+    )
+    .map_err(io)?;
+    let job = Job {
+        robot: RobotSource::File(dir.join("dual_panda.toml")),
+        ..Job::default()
+    };
+    let mut times = Vec::new();
+    let mut result: Result<(), BenchError> = Ok(());
+    for _ in 0..3 {
+        match crate::pipeline::run(&job) {
+            Ok(r) => times.push(r.report.robot.placement_search.map_or(0.0, |p| p.seconds * 1e3)),
+            Err(e) => {
+                result = Err(e.into());
+                break;
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    result?;
+    times.sort_by(f64::total_cmp);
+    figures.insert("placement_ms".into(), Value::from(times[times.len() / 2]));
     Ok(())
 }

@@ -226,3 +226,17 @@ fn every_shared_urdf_loads_and_srdf_robots_check_clean() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 }
+
+#[test]
+fn the_elbow_is_found_by_geometry() {
+    // PR2's middle joint's child is its upper-arm roll link, 0.10 m from the shoulder; the
+    // link that best splits shoulder–tip is the elbow flex link (0.40 m along the upper arm).
+    let dir = tempfile::tempdir().unwrap();
+    let Some(robots) = robots(dir.path()) else {
+        return;
+    };
+    let pr2 = &robots.iter().find(|(n, _)| n == "pr2").unwrap().1;
+    let robot = DualArm::from_config_file(pr2).unwrap();
+    assert_eq!(robot.elbow_link(bimanual::arms::Side::Left), "l_elbow_flex_link");
+    assert_eq!(robot.elbow_link(bimanual::arms::Side::Right), "r_elbow_flex_link");
+}

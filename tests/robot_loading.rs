@@ -285,3 +285,48 @@ fn check_skips_chains_through_floating_joints() {
     let chain = KinematicChain::new(&model, "base", "arm", |_| 0.0).unwrap();
     assert_eq!(chain.dof(), 1);
 }
+
+#[test]
+fn unnamed_joints_rest_at_zero_or_mid_range_where_zero_is_at_a_limit() {
+    // j1's range [−1, 1] holds 0; j2's [0.5, 1.5] does not (rest at the middle, 1.0); j3's
+    // [0, 2] has 0 at its lower limit, where the joint could move one way only (rest 1.0).
+    let urdf = "<robot name='r'><link name='base'/><link name='a'/><link name='b'/><link name='c'/>\
+        <joint name='j1' type='revolute'><parent link='base'/><child link='a'/><axis xyz='0 0 1'/>\
+          <limit lower='-1' upper='1' effort='1' velocity='1'/></joint>\
+        <joint name='j2' type='revolute'><parent link='a'/><child link='b'/><origin xyz='0.3 0 0'/><axis xyz='0 0 1'/>\
+          <limit lower='0.5' upper='1.5' effort='1' velocity='1'/></joint>\
+        <joint name='j3' type='revolute'><parent link='b'/><child link='c'/><origin xyz='0.3 0 0'/><axis xyz='0 0 1'/>\
+          <limit lower='0' upper='2' effort='1' velocity='1'/></joint></robot>";
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("r.urdf"), urdf).unwrap();
+    let toml =
+        "name = 'r'\nurdf = 'r.urdf'\n[left]\nbase = 'base'\ntip = 'c'\n[right]\nbase = 'base'\ntip = 'c'\n";
+    std::fs::write(dir.path().join("r.toml"), toml).unwrap();
+    // Both "arms" share joints, which a dual arm refuses: read the rest through the model.
+    let e = bimanual::robot::DualArm::from_config_file(dir.path().join("r.toml")).unwrap_err();
+    assert!(e.to_string().contains("share"), "{e}");
+    let toml =
+        "name = 'r'\nurdf = 'r.urdf'\n[left]\nbase = 'base'\ntip = 'b'\n[right]\nbase = 'b'\ntip = 'c'\n";
+    std::fs::write(dir.path().join("r.toml"), toml).unwrap();
+    let robot = bimanual::robot::DualArm::from_config_file(dir.path().join("r.toml")).unwrap();
+    assert_eq!(robot.left.rest, vec![0.0, 1.0]);
+    assert_eq!(robot.right.rest, vec![1.0]);
+}
+
+#[test]
+fn srdf_pairs_are_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let srdf = "<robot name='r'><disable_collisions link1='a' link2='b' reason='Adjacent'/>\
+        <disable_collisions link1='c' link2='d' reason='Never'/><group name='g'/></robot>";
+    std::fs::write(dir.path().join("r.srdf"), srdf).unwrap();
+    let pairs = bimanual::robot::read_srdf_pairs(&dir.path().join("r.srdf")).unwrap();
+    assert_eq!(
+        pairs,
+        vec![
+            ["a".to_string(), "b".to_string()],
+            ["c".to_string(), "d".to_string()]
+        ]
+    );
+    let e = bimanual::robot::read_srdf_pairs(&dir.path().join("missing.srdf")).unwrap_err();
+    assert!(e.to_string().contains("missing.srdf"), "{e}");
+}

@@ -543,4 +543,76 @@ mod tests {
         let gap = (fd - rows).amax();
         assert!(gap < 1e-5, "{gap}");
     }
+
+    #[test]
+    fn the_smallest_rotation_between_two_axes() {
+        // Hand-derived: x onto y is a quarter turn about z; onto itself none; onto −x a half
+        // turn about an axis perpendicular to x.
+        let q = axis_rotation(&Vector3::x(), &Vector3::y());
+        assert!((q - Vector3::z() * std::f64::consts::FRAC_PI_2).norm() < 1e-15);
+        assert_eq!(axis_rotation(&Vector3::x(), &Vector3::x()), Vector3::zeros());
+        let half = axis_rotation(&Vector3::x(), &-Vector3::x());
+        assert!((half.norm() - std::f64::consts::PI).abs() < 1e-15 && half.dot(&Vector3::x()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn axis_alignment_turns_the_tool_axis_with_the_tip_held() {
+        // The tip held where it is, its z axis sent 0.5 rad away: the steps bring the axis onto
+        // the direction (to 1e-6 rad) without moving the tip (1e-4 m); the roll about the
+        // axis is not asked for.
+        let robot = panda();
+        let s = StepSettings {
+            orientation_weight: 1.0,
+            posture_weight: 1e-6,
+            dt: 1.0,
+            ..StepSettings::default()
+        };
+        let mut p = DualArmProblem::new(&robot, &s).unwrap();
+        let mut solver = crate::ik::StepSolver::new(14, 0, 0);
+        let mut q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        robot.left.chain.forward(&q[..7], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[7..], &mut st[1]).unwrap();
+        let start = [st[0].tip_pose(), st[1].tip_pose()];
+        let turn = crate::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+        let dirs = [
+            turn * (st[0].tip_rotation() * Vector3::z()),
+            turn * (st[1].tip_rotation() * Vector3::z()),
+        ];
+        let align = [0, 1].map(|i| {
+            Some(Align {
+                tool: Vector3::z(),
+                direction: dirs[i],
+            })
+        });
+        for _ in 0..40 {
+            robot
+                .left
+                .chain
+                .forward_with_jacobian(&q[..7], &mut st[0])
+                .unwrap();
+            robot
+                .right
+                .chain
+                .forward_with_jacobian(&q[7..], &mut st[1])
+                .unwrap();
+            let q0 = q.clone();
+            let input = StepInput {
+                align,
+                ..StepInput::tips(&q0, &q0, [&st[0], &st[1]], [&start[0], &start[1]])
+            };
+            p.fill(&robot, &input, &s);
+            solver.solve(&p.qp);
+            for (qi, d) in q.iter_mut().zip(solver.solution().iter()) {
+                *qi += d;
+            }
+        }
+        robot.left.chain.forward(&q[..7], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[7..], &mut st[1]).unwrap();
+        for i in 0..2 {
+            let angle = (st[i].tip_rotation() * Vector3::z()).angle(&dirs[i]);
+            assert!(angle < 1e-6, "arm {i}: {angle} rad off");
+            assert!((st[i].tip_position() - start[i].translation.vector).norm() < 1e-4);
+        }
+    }
 }
