@@ -247,3 +247,42 @@ fn retarget_at_a_controller_rate() {
     // The CSV prints times to full precision: spacing 0.02 to 1e-12.
     assert!(w.times.windows(2).all(|t| (t[1] - t[0] - 0.02).abs() < 1e-12));
 }
+
+#[test]
+fn palms_facing_gives_way_to_the_tips_where_it_cannot_be_had() {
+    // Both palms on the tip frames' +y: the right arm's +y points away from the left hand,
+    // so facing cannot be had. The tips and the box come first: they stay on target (5 mm RMS,
+    // the bound; 0 unreachable) and the steps where facing gave way are reported.
+    let toml = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
+        .unwrap()
+        .replace("tool_axis = [0.0, -1.0, 0.0]", "tool_axis = [0.0, 1.0, 0.0]")
+        .replace(
+            "urdf = \"dual_anthro.urdf\"",
+            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
+        );
+    assert_eq!(
+        toml.matches("tool_axis = [0.0, 1.0, 0.0]").count(),
+        2,
+        "the bundled TOML changed"
+    );
+    let (d, cfg) = common::temp_file("axes.toml", &toml);
+    let (dir, r) = job_files(&Job {
+        robot: RobotSource::File(cfg),
+        ..Job::default()
+    });
+    let rb = &r.report.robot;
+    assert!(rb.verdict.ok, "{:?}", rb.verdict.misses);
+    let y = rb.facing_yielded.unwrap();
+    assert!(y.steps > 50 && y.worst_angle > 0.1, "{y:?}");
+    assert!(r.tracked.steps.iter().any(|s| s.yielded));
+    for side in bimanual::arms::Side::BOTH {
+        assert!(rb.ee_position_error[side].rms <= 5e-3, "{side:?}");
+    }
+    let w = common::check_written(dir.path(), &r.robot);
+    assert!(
+        w.tip_distance.0 >= 0.32 && w.tip_distance.1 <= 0.34,
+        "{:?}",
+        w.tip_distance
+    );
+    drop(d);
+}

@@ -203,6 +203,12 @@ pub(crate) fn print_robot(r: &JobResult) {
         rb.min_arm_distance.map_or("n/a".into(), |d| format!("{d:.4} m")),
         rb.slowdown * rb.time_scale
     );
+    if let Some(y) = rb.facing_yielded.filter(|y| y.steps > 0) {
+        println!(
+            "palms facing gave way at {} steps (worst {:.3} rad): the tips and the box come first",
+            y.steps, y.worst_angle
+        );
+    }
 }
 
 /// The exit status of a finished job: 0 when the verdict is ok, 3 otherwise (with the worst

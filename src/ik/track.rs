@@ -39,6 +39,23 @@ const BACKTRACKS: usize = 8;
 const HOLD_TOLERANCE: Real = 1e-7;
 /// Restoring iterations at most.
 const HOLD_ITERATIONS: usize = 3;
+/// A step that leaves a tip farther than this from its target (m) while a palm axis is more
+/// than `YIELD_ALIGN` (rad) from facing is solved again with the alignment weighted
+/// `YIELD_SCALE` times less.
+const YIELD_MISS: Real = 0.005;
+/// See `YIELD_MISS`.
+const YIELD_ALIGN: Real = 0.05;
+/// See `YIELD_MISS`.
+const YIELD_SCALE: Real = 0.01;
+
+/// What a step's iterations ended with.
+#[derive(Debug, Clone, Copy)]
+struct Iterations {
+    status: StepStatus,
+    iterations: usize,
+    relaxed: bool,
+    backtracked: bool,
+}
 
 /// Settings of a tracking run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -55,6 +72,9 @@ pub struct TrackSettings {
     pub relaxed_weight: Real,
     /// A step's QP iterations stop once an increment moves no joint more than this (rad or m).
     pub converged_step: Real,
+    /// Solve a step again with the palm alignment weighted less where it drags a tip off its
+    /// target (task priority: the tips and the box first).
+    pub yield_orientation: bool,
     /// Seeds the first target is solved from besides the rest posture and the middle of the
     /// joint ranges (pseudo-random within the limits, seeded): the lowest residual without
     /// collision wins.
@@ -92,6 +112,7 @@ impl Default for TrackSettings {
             unreachable_distance: 0.01,
             relaxed_weight: 100.0,
             converged_step: 1e-9,
+            yield_orientation: true,
             random_seeds: 4,
         }
     }
@@ -118,6 +139,9 @@ pub struct StepRecord {
     /// Angle between the tips' relative rotation `R_lᵀR_r` and the targets' (rad): how far the
     /// held box turned in the hands.
     pub relative_rotation_error: Real,
+    /// Whether the palm alignment gave way to the tips' positions at this step (solved again
+    /// with the alignment weighted less, because it dragged a tip off its target).
+    pub yielded: bool,
     /// Angle between each tool axis and the direction it should point (rad; 0 without an
     /// alignment target): where it stays large, the orientation task gave way to the tips'
     /// positions and the box.
@@ -243,6 +267,12 @@ pub struct Tracker<'a> {
     q: Vec<Real>,
     q_start: Vec<Real>,
     q_trial: Vec<Real>,
+    /// The joint values at the start of the current step, and the first solve's result while
+    /// a yielding one is tried.
+    q_entry: Vec<Real>,
+    q_best: Vec<Real>,
+    /// Factor on the orientation weight (1, or `YIELD_SCALE` while yielding).
+    orientation_scale: Real,
     last_motion: Vec<Real>,
     window: Vec<(Real, Real)>,
     states: [ChainState; 2],
@@ -318,6 +348,9 @@ impl<'a> Tracker<'a> {
             velocity_limits: robot.joints().map(|j| j.limits.velocity).collect(),
             q_start: q.clone(),
             q_trial: vec![0.0; n],
+            q_entry: vec![0.0; n],
+            q_best: vec![0.0; n],
+            orientation_scale: 1.0,
             q,
             last_motion: vec![0.0; n],
             window: vec![(0.0, 0.0); n],
@@ -396,6 +429,7 @@ impl<'a> Tracker<'a> {
             tip_distance: Real::NAN,
             relative_rotation_error: Real::NAN,
             align_error: PerArm::both(Real::NAN),
+            yielded: false,
             min_arm_distance: None,
             velocity_limited: false,
             micros: 0.0,
@@ -425,34 +459,112 @@ impl<'a> Tracker<'a> {
             self.settings.iterations
         };
         self.q_start.copy_from_slice(&self.q);
+        self.q_entry.copy_from_slice(&self.q);
         let started = Instant::now();
-        let mut status = StepStatus::Solved(StepPath::ClosedForm);
-        let (mut iterations, mut relaxed, mut backtracked) = (0, false, false);
+        self.orientation_scale = 1.0;
+        let mut run = self.iterations(t, &poses, dt, budget, k)?;
+        // Task priority: where the palm alignment cannot be had, it must not drag the tips.
+        // A step that leaves a tip off its target while a palm axis is off facing is solved
+        // again with the alignment weighted YIELD_SCALE times less, and kept if the tips end
+        // closer.
+        let aligned = t.left.align.is_some() || t.right.align.is_some();
+        let mut yielded = false;
+        if aligned
+            && self.settings.yield_orientation
+            && self.settings.step.orientation_weight > 0.0
+            && !matches!(run.status, StepStatus::Failed(_))
+        {
+            let miss = self.tip_miss(&poses)?;
+            if miss > YIELD_MISS && self.align_miss(t) > YIELD_ALIGN {
+                self.q_best.copy_from_slice(&self.q);
+                self.q.copy_from_slice(&self.q_entry);
+                self.q_start.copy_from_slice(&self.q_entry);
+                self.orientation_scale = YIELD_SCALE;
+                let second = self.iterations(t, &poses, dt, budget, k)?;
+                self.orientation_scale = 1.0;
+                let done = run.iterations + second.iterations;
+                if !matches!(second.status, StepStatus::Failed(_)) && self.tip_miss(&poses)? < miss {
+                    run = second;
+                    yielded = true;
+                } else {
+                    self.q.copy_from_slice(&self.q_best);
+                }
+                run.iterations = done;
+            }
+        }
+        if !matches!(run.status, StepStatus::Failed(_)) && !run.relaxed {
+            self.restore_box(t, &poses, dt)?;
+        }
+        let micros = started.elapsed().as_secs_f64() * 1e6;
+        let mut record = self.record(
+            clock,
+            t,
+            &poses,
+            run.status,
+            run.iterations,
+            run.relaxed,
+            run.backtracked,
+            micros,
+        )?;
+        record.yielded = yielded;
+        Ok(record)
+    }
+
+    /// A step's QP iterations, up to `budget`, from the current joint values.
+    fn iterations(
+        &mut self,
+        t: &PerArm<ArmTarget>,
+        poses: &[Isometry3; 2],
+        dt: Real,
+        budget: usize,
+        k: usize,
+    ) -> Result<Iterations, TrackError> {
+        let mut run = Iterations {
+            status: StepStatus::Solved(StepPath::ClosedForm),
+            iterations: 0,
+            relaxed: false,
+            backtracked: false,
+        };
         for _ in 0..budget {
             if k == 0 {
                 self.q_start.copy_from_slice(&self.q);
             }
-            let (s, was_relaxed) = self.iterate(t, &poses, dt)?;
-            status = s;
-            relaxed |= was_relaxed;
-            iterations += 1;
-            match status {
+            let (s, was_relaxed) = self.iterate(t, poses, dt)?;
+            run.status = s;
+            run.relaxed |= was_relaxed;
+            run.iterations += 1;
+            match s {
                 StepStatus::Solved(StepPath::ClosedForm) => self.closed_form += 1,
                 StepStatus::Solved(StepPath::ActiveSet) => self.active_set += 1,
                 StepStatus::Solved(StepPath::Clarabel) => self.clarabel += 1,
                 StepStatus::Failed(_) => break,
             }
             let (alpha, moved) = self.advance()?;
-            backtracked |= alpha < 1.0;
+            run.backtracked |= alpha < 1.0;
             if moved < self.settings.converged_step {
                 break;
             }
         }
-        if !matches!(status, StepStatus::Failed(_)) && !relaxed {
-            self.restore_box(t, &poses, dt)?;
-        }
-        let micros = started.elapsed().as_secs_f64() * 1e6;
-        self.record(clock, t, &poses, status, iterations, relaxed, backtracked, micros)
+        Ok(run)
+    }
+
+    /// The larger tip position error at the current joint values (FK into the states).
+    fn tip_miss(&mut self, poses: &[Isometry3; 2]) -> Result<Real, TrackError> {
+        let nl = self.robot.left.chain.dof();
+        let (ql, qr) = self.q.split_at(nl);
+        self.robot.left.chain.forward(ql, &mut self.states[0])?;
+        self.robot.right.chain.forward(qr, &mut self.states[1])?;
+        Ok((poses[0].translation.vector - self.states[0].tip_position())
+            .norm()
+            .max((poses[1].translation.vector - self.states[1].tip_position()).norm()))
+    }
+
+    /// The larger palm-axis angle from its direction, at the states of the last FK.
+    fn align_miss(&self, t: &PerArm<ArmTarget>) -> Real {
+        let angle = |st: &ChainState, a: Option<crate::ik::Align>| {
+            a.map_or(0.0, |a| (st.tip_rotation() * a.tool).angle(&a.direction))
+        };
+        angle(&self.states[0], t.left.align).max(angle(&self.states[1], t.right.align))
     }
 
     /// Fills and solves one QP at the current joint values (strict, then with the distance
@@ -506,7 +618,11 @@ impl<'a> Tracker<'a> {
         } else {
             (&mut self.problem, &mut self.solver, strict)
         };
-        let step_s = StepSettings { dt, ..base };
+        let step_s = StepSettings {
+            dt,
+            orientation_weight: base.orientation_weight * self.orientation_scale,
+            ..base
+        };
         problem.fill(robot, &input, &step_s);
         let mut status = solver.solve(&problem.qp);
         if matches!(status, StepStatus::Failed(_)) && !self.pairs.is_empty() && strict.restore_distance {
@@ -736,6 +852,7 @@ impl<'a> Tracker<'a> {
                 }
             },
             align_error,
+            yielded: false,
             min_arm_distance,
             velocity_limited,
             micros,

@@ -50,8 +50,8 @@ use crate::Real;
 
 pub use placement::PlacementReport;
 pub use report::{
-    EeDistance, ErrorStats, EstimatedLengths, FailureReport, InputReport, InputsReport, Miss, MissKind,
-    Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION,
+    EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
+    MissKind, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION, YIELD_ANGLE,
 };
 pub use write::{write_human, write_outputs, WriteOptions};
 

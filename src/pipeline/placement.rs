@@ -370,6 +370,9 @@ pub(crate) fn search_settings(job: &TrackSettings) -> TrackSettings {
         // A keyframe is solved well enough for ranking placements once the joints move by
         // less than 0.1 mrad per iteration.
         converged_step: 1e-4,
+        // Ranked without the tracking run's safety net, so that a placement where facing must
+        // give way ranks below one where it need not.
+        yield_orientation: false,
         ..*job
     }
 }

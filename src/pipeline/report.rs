@@ -230,6 +230,9 @@ pub struct RobotReport {
     pub ee_distance: Option<EeDistance>,
     /// How far the box turned in the hands (rad), with palms facing.
     pub ee_relative_rotation_error_max: Option<Real>,
+    /// With palms facing: samples where a palm axis stays more than [`YIELD_ANGLE`] from facing
+    /// (the alignment gave way to the tips' positions and the box), and the worst angle (rad).
+    pub facing_yielded: Option<FacingYield>,
     /// Smallest arm–arm distance (m), when both arms have collision shapes.
     pub min_arm_distance: Option<Real>,
     /// The safety distance kept, when the constraint is on.
@@ -248,6 +251,18 @@ pub struct RobotReport {
     pub settings: TrackSettings,
     /// Whether the result holds its tolerances.
     pub verdict: Verdict,
+}
+
+/// A palm axis this far from facing (rad) counts as having given way.
+pub const YIELD_ANGLE: Real = 0.05;
+
+/// Where palms facing gave way.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FacingYield {
+    /// Samples with either palm axis more than [`YIELD_ANGLE`] from facing.
+    pub steps: usize,
+    /// The largest angle between a palm axis and the line to the other hand (rad).
+    pub worst_angle: Real,
 }
 
 /// What [`RobotReport::new`] is computed from.
@@ -327,6 +342,17 @@ impl RobotReport {
                     .iter()
                     .map(|s| s.relative_rotation_error)
                     .fold(0.0, Real::max)
+            }),
+            facing_yielded: facing.then(|| {
+                let worst = |s: &crate::ik::StepRecord| s.align_error.left.max(s.align_error.right);
+                FacingYield {
+                    steps: steps.iter().filter(|s| worst(s) > YIELD_ANGLE).count(),
+                    worst_angle: steps
+                        .iter()
+                        .map(worst)
+                        .filter(|a| a.is_finite())
+                        .fold(0.0, Real::max),
+                }
             }),
             min_arm_distance: steps
                 .iter()
