@@ -302,6 +302,19 @@ pub struct StepClock {
     pub dt: Real,
 }
 
+impl StepClock {
+    /// Sample `index` of `count` at `time`, `previous` the time of the sample before it
+    /// (`None` for the first: the approach has no clock).
+    pub fn new(index: usize, count: usize, time: Real, previous: Option<Real>) -> Self {
+        Self {
+            index,
+            count,
+            time,
+            dt: previous.map_or(Real::INFINITY, |p| time - p),
+        }
+    }
+}
+
 impl<'a> Tracker<'a> {
     /// A tracker of `robot` at its rest posture. `shapes` gives the arm–arm distance
     /// (reported, and constrained when `settings.step.max_pairs > 0`).
@@ -992,16 +1005,7 @@ pub fn track(
         clarabel: 0,
     };
     for (k, target) in targets.iter().enumerate() {
-        let clock = StepClock {
-            index: k,
-            count: targets.len(),
-            time: times[k],
-            dt: if k == 0 {
-                Real::INFINITY
-            } else {
-                times[k] - times[k - 1]
-            },
-        };
+        let clock = StepClock::new(k, targets.len(), times[k], k.checked_sub(1).map(|p| times[p]));
         let record = if k == 0 {
             let width = settings.step.hold_relative.then(|| {
                 target

@@ -124,16 +124,12 @@ impl Search<'_> {
         };
         let (mut miss, mut align, mut crowding) = (0.0, 0.0, 0.0);
         for (i, &k) in picked.iter().enumerate() {
-            let clock = StepClock {
-                index: i,
-                count: picked.len(),
-                time: times[k],
-                dt: if i == 0 {
-                    Real::INFINITY
-                } else {
-                    times[k] - times[picked[i - 1]]
-                },
-            };
+            let clock = StepClock::new(
+                i,
+                picked.len(),
+                times[k],
+                i.checked_sub(1).map(|p| times[picked[p]]),
+            );
             let target = all[k].as_ref();
             let record = if i == 0 {
                 tracker.approach(&clock, target, &self.seeds, s.box_width)

@@ -119,3 +119,16 @@ pub(crate) fn short_list<'a>(names: impl Iterator<Item = &'a str>) -> String {
     }
     s
 }
+
+impl RobotError {
+    /// [`RobotError::Xacro`] for `path`.
+    pub(crate) fn xacro(path: &std::path::Path) -> Self {
+        RobotError::Xacro {
+            path: path.to_path_buf(),
+            name: path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        }
+    }
+}

@@ -183,13 +183,7 @@ impl RobotModel {
             .and_then(|n| n.to_str())
             .is_some_and(|n| n.ends_with(".xacro"));
         if is_xacro_name {
-            return Err(RobotError::Xacro {
-                path: path.to_path_buf(),
-                name: path
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-            });
+            return Err(RobotError::xacro(path));
         }
         let (cleaned, pre_warnings) = super::urdf_xml::clean(text, path)?;
         let urdf = urdf_rs::read_from_string(&cleaned).map_err(|e| RobotError::UrdfParse {

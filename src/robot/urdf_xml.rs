@@ -80,13 +80,7 @@ pub(crate) fn clean(text: &str, path: &Path) -> Result<(String, Vec<String>), Ro
         if is_xacro(child) {
             // An include brings in more of the model: the file is not expanded.
             if tag.name() == "include" {
-                return Err(RobotError::Xacro {
-                    path: path.to_path_buf(),
-                    name: path
-                        .file_name()
-                        .map(|n| n.to_string_lossy().into_owned())
-                        .unwrap_or_default(),
-                });
+                return Err(RobotError::xacro(path));
             }
             leftover.push(format!("<xacro:{}> at line {}", tag.name(), w.line(child)));
             continue;
