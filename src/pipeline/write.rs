@@ -53,13 +53,65 @@ fn skeleton_csv(h: &HumanStage) -> String {
     csv
 }
 
+/// Runs `write` into a hidden staging folder beside `out` and then moves what it wrote into
+/// `out` — in one rename when `out` does not exist yet, file by file otherwise — so that a
+/// failure (or a kill) while writing leaves nothing in `out`. On failure the staging folder is
+/// removed.
+fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<(), PipelineError>) -> Result<(), PipelineError> {
+    let io = |path: &Path, source: std::io::Error| {
+        PipelineError::Write(ReportError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    };
+    let name = out
+        .file_name()
+        .map_or_else(|| "out".to_string(), |n| n.to_string_lossy().into_owned());
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| io(&parent, e))?;
+    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    create_dir(&staging)?;
+    if let Err(e) = write(&staging) {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e);
+    }
+    let moved = if out.exists() {
+        std::fs::read_dir(&staging).and_then(|entries| {
+            for entry in entries {
+                let entry = entry?;
+                std::fs::rename(entry.path(), out.join(entry.file_name()))?;
+            }
+            std::fs::remove_dir(&staging)
+        })
+    } else {
+        std::fs::rename(&staging, out)
+    };
+    moved.map_err(|e| {
+        let _ = std::fs::remove_dir_all(&staging);
+        io(out, e)
+    })
+}
+
 /// Writes the human side into `out`: `skeleton_corrected.csv` and, with plots, `links.png`
-/// and `paths.png`.
+/// and `paths.png`; all or nothing.
 ///
 /// # Errors
 /// The folder or a file cannot be written.
 pub fn write_human(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(), PipelineError> {
-    create_dir(out)?;
+    if out.exists() && !out.is_dir() {
+        return Err(PipelineError::Write(ReportError::Io {
+            path: out.to_path_buf(),
+            source: std::io::Error::other("exists and is not a folder"),
+        }));
+    }
+    staged(out, |dir| human_files(dir, h, options))
+}
+
+fn human_files(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(), PipelineError> {
     write_atomic(&out.join("skeleton_corrected.csv"), skeleton_csv(h).as_bytes())?;
     if options.plots {
         plot_links(&h.corrected, &h.raw, &out.join("links.png"))?;
@@ -70,12 +122,23 @@ pub fn write_human(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result
 
 /// Writes everything `bimanual retarget` writes into `out`: the human side, `trajectory.csv`,
 /// `trajectory_velocities.csv`, `trajectory_accelerations.csv`, `trajectory.json` (ROS
-/// `JointTrajectory` fields), `report.json` and, with plots, `robot.png`.
+/// `JointTrajectory` fields), `report.json` and, with plots, `robot.png`; all or nothing (a
+/// failure or a kill while writing leaves nothing in `out`).
 ///
 /// # Errors
 /// The folder or a file cannot be written.
 pub fn write_outputs(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
-    write_human(out, &r.human, options)?;
+    if out.exists() && !out.is_dir() {
+        return Err(PipelineError::Write(ReportError::Io {
+            path: out.to_path_buf(),
+            source: std::io::Error::other("exists and is not a folder"),
+        }));
+    }
+    staged(out, |dir| job_files(dir, r, options))
+}
+
+fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
+    human_files(out, &r.human, options)?;
     let traj = &r.trajectory;
     write_atomic(&out.join("trajectory.csv"), traj.positions_csv().as_bytes())?;
     write_atomic(

@@ -414,17 +414,35 @@ fn rigid_group(model: &RobotModel, link: usize) -> Option<usize> {
 }
 
 fn link_shapes(model: &RobotModel, link: usize, warnings: &mut Vec<String>) -> Vec<(SharedShape, Isometry3)> {
-    model.links[link]
-        .collisions
-        .iter()
-        .filter_map(|c| shape_of(&c.geometry, warnings).map(|(s, local)| (s, c.origin * local)))
-        .collect()
+    let mut out = Vec::new();
+    for c in &model.links[link].collisions {
+        let plausible = c
+            .origin
+            .translation
+            .vector
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= MAX_SHAPE)
+            && c.origin.rotation.coords.iter().all(|v| v.is_finite());
+        if !plausible {
+            warnings.push(format!(
+                "a collision origin of link `{}` is beyond ±{MAX_SHAPE} m or not finite: skipped",
+                model.links[link].name
+            ));
+            continue;
+        }
+        if let Some((s, local)) = shape_of(&c.geometry, warnings) {
+            out.push((s, c.origin * local));
+        }
+    }
+    out
 }
 
-/// A parry shape for a URDF geometry, with the pose of the parry shape in the URDF shape's
-/// frame (parry's cylinder runs along y, URDF's along z).
+/// No collision shape of a robot is larger than this (m); beyond it parry's distance
+/// queries lose their precision (and its EPA panicked on a 1e200 m box).
+const MAX_SHAPE: Real = 100.0;
+
 fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(SharedShape, Isometry3)> {
-    let positive = |v: Real| v.is_finite() && v > 0.0;
+    let positive = |v: Real| v.is_finite() && v > 0.0 && v <= MAX_SHAPE;
     match g {
         CollisionGeometry::Box { size } if size.iter().all(|&v| positive(v)) => Some((
             SharedShape::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
@@ -438,10 +456,14 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
                 UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
             ),
         )),
-        CollisionGeometry::Capsule { radius, length } if positive(*radius) && *length >= 0.0 => Some((
-            SharedShape::capsule_z(length / 2.0, *radius),
-            Isometry3::identity(),
-        )),
+        CollisionGeometry::Capsule { radius, length }
+            if positive(*radius) && (*length == 0.0 || positive(*length)) =>
+        {
+            Some((
+                SharedShape::capsule_z(length / 2.0, *radius),
+                Isometry3::identity(),
+            ))
+        }
         CollisionGeometry::Sphere { radius } if positive(*radius) => {
             Some((SharedShape::ball(*radius), Isometry3::identity()))
         }
@@ -450,6 +472,18 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
             scale,
             filename,
         } => match mesh_vertices(path) {
+            Ok(points)
+                if !scale.iter().all(|&v| positive(v.abs()))
+                    || points
+                        .iter()
+                        .flatten()
+                        .any(|v| !v.is_finite() || v.abs() > MAX_SHAPE) =>
+            {
+                warnings.push(format!(
+                    "mesh `{filename}` has a scale or vertices beyond ±{MAX_SHAPE} m: no collision shape"
+                ));
+                None
+            }
             Ok(points) => {
                 let scaled: Vec<GVector> = points
                     .iter()
@@ -470,7 +504,9 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
         },
         CollisionGeometry::Mesh { resolved: None, .. } => None, // warned about on load
         other => {
-            warnings.push(format!("degenerate collision geometry {other:?} skipped"));
+            warnings.push(format!(
+                "degenerate or implausible collision geometry {other:?} (sizes must be positive, at most {MAX_SHAPE} m) skipped"
+            ));
             None
         }
     }

@@ -318,6 +318,15 @@ impl DualArm {
             for link in arm.shoulder.iter().chain(arm.elbow.iter()) {
                 model.link(link)?;
             }
+            if let Some(a) = arm.tool_axis {
+                let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+                if !(n.is_finite() && n > 1e-9) {
+                    return Err(bad(format!(
+                        "the {} arm's tool_axis {a:?} is not a direction (finite, not zero)",
+                        side.name()
+                    )));
+                }
+            }
             let rest: Vec<Real> = chain.joints().iter().map(|j| held[j.model_index]).collect();
             for (j, &v) in chain.joints().iter().zip(&rest) {
                 if let (Some(lo), Some(hi)) = (j.limits.lower, j.limits.upper) {

@@ -159,6 +159,9 @@ pub struct RobotModel {
     urdf: urdf_rs::Robot,
 }
 
+/// Joint limits and mimic factors beyond this are not a position a joint takes (rad or m).
+const MAX_LIMIT: Real = 1e4;
+
 impl RobotModel {
     /// Reads and validates a URDF file.
     ///
@@ -288,7 +291,29 @@ impl RobotModel {
                 return Err(invalid(format!("joint `{}` has a non-finite origin", j.name)));
             }
             let lim = &j.limit;
-            let has_position_limits = kind != JointKind::Continuous && lim.upper > lim.lower;
+            // Limits are checked here, before anything (k, the random samples of `check`, the
+            // QP's bounds) sees them: NaN and crossed limits are errors naming the joint;
+            // limits beyond ±1e4 (±inf, 1e308: "no limit" written as a number) are no limit.
+            if lim.lower.is_nan() || lim.upper.is_nan() {
+                return Err(invalid(format!(
+                    "joint `{}` has a NaN limit (lower {}, upper {})",
+                    j.name, lim.lower, lim.upper
+                )));
+            }
+            if kind != JointKind::Continuous && lim.lower > lim.upper {
+                return Err(invalid(format!(
+                    "joint `{}` has lower limit {} above its upper limit {}",
+                    j.name, lim.lower, lim.upper
+                )));
+            }
+            let plausible = lim.lower.abs() <= MAX_LIMIT && lim.upper.abs() <= MAX_LIMIT;
+            if !plausible && kind != JointKind::Continuous {
+                warnings.push(format!(
+                    "joint `{}` has limits [{}, {}] beyond ±{MAX_LIMIT}: treated as unlimited",
+                    j.name, lim.lower, lim.upper
+                ));
+            }
+            let has_position_limits = kind != JointKind::Continuous && lim.upper > lim.lower && plausible;
             if kind == JointKind::Revolute && !has_position_limits {
                 warnings.push(format!(
                     "revolute joint `{}` has no position limits (lower {} ≥ upper {}): treated as unlimited",
@@ -319,6 +344,15 @@ impl RobotModel {
                     })?;
                     if leader == i {
                         return Err(invalid(format!("joint `{}` mimics itself", j.name)));
+                    }
+                    for (what, v) in [("multiplier", m.multiplier), ("offset", m.offset)] {
+                        if v.is_some_and(|v| !v.is_finite() || v.abs() > MAX_LIMIT) {
+                            return Err(invalid(format!(
+                                "joint `{}` has a mimic {what} of {} (must be finite, within ±{MAX_LIMIT})",
+                                j.name,
+                                v.unwrap_or_default()
+                            )));
+                        }
                     }
                     Some(Mimic {
                         leader,

@@ -33,6 +33,8 @@ const KINECT2: [usize; 8] = [4, 5, 6, 7, 8, 9, 10, 11];
 const KINECT1: [usize; 8] = [4, 5, 6, 7, 8, 9, 10, 11];
 /// Azure Kinect (k4abt) indices: SHOULDER/ELBOW/WRIST/HAND, left then right.
 const AZURE: [usize; 8] = [5, 6, 7, 8, 12, 13, 14, 15];
+/// The largest coordinate a recording may hold (m; in millimetres-as-metres mistakes too).
+const MAX_COORDINATE: Real = 100.0;
 /// Nominal Kinect frame rate for formats without time stamps.
 const KINECT_HZ: Real = 30.0;
 
@@ -122,6 +124,33 @@ pub fn read_recording_text(
         Format::Azure => azure(path, text, body)?,
         Format::Csv => csv_table(path, text)?,
     };
+    // A Kinect sees a few metres: coordinates beyond MAX_COORDINATE are not a measurement (and
+    // would overflow the correction's squared errors).
+    for (k, f) in frames.iter().enumerate() {
+        if let Some(v) = f
+            .joints
+            .iter()
+            .flatten()
+            .flat_map(|j| j.position)
+            .find(|v| v.abs() > MAX_COORDINATE)
+        {
+            return Err(malformed(
+                path,
+                0,
+                format!(
+                    "frame {}: a coordinate of {v:e} m is not a position a Kinect measures (at most {MAX_COORDINATE} m)",
+                    k + 1
+                ),
+            ));
+        }
+    }
+    if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
+        return Err(malformed(
+            path,
+            0,
+            "time stamps must be finite and must not decrease",
+        ));
+    }
     if !frames.iter().any(|f| f.joints.iter().any(Option::is_some)) {
         return Err(SkeletonError::NoArmFrames {
             path: path.to_path_buf(),
@@ -196,10 +225,12 @@ fn ntu(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<Fra
     let mut tok = Tokens::new(path, text);
     let n_frames: usize = tok.next("the frame count")?;
     // Per frame: the bodies with their id, arm joints, and tracked-joint count.
-    let mut per_frame: Vec<Vec<(u64, Frame, usize)>> = Vec::with_capacity(n_frames);
+    // Counts read from the file never size an allocation beyond what the file can hold (a
+    // frame takes at least two characters): a count of 4294967296 must not reserve 1 TB.
+    let mut per_frame: Vec<Vec<(u64, Frame, usize)>> = Vec::with_capacity(n_frames.min(text.len() / 2));
     for _ in 0..n_frames {
         let n_bodies: usize = tok.next("a body count")?;
-        let mut bodies = Vec::with_capacity(n_bodies);
+        let mut bodies = Vec::with_capacity(n_bodies.min(8));
         for _ in 0..n_bodies {
             let id: u64 = tok.next("a body id")?;
             for _ in 0..9 {
@@ -332,7 +363,7 @@ fn msr_daily(path: &Path, text: &str) -> Result<(Vec<Real>, Vec<Frame>), Skeleto
             format!("expected 20 joints (Kinect v1), found {n_joints}"),
         ));
     }
-    let mut frames = Vec::with_capacity(n_frames);
+    let mut frames = Vec::with_capacity(n_frames.min(text.len() / 2));
     for _ in 0..n_frames {
         let rows: usize = tok.next("a row count")?;
         let mut vals = vec![0.0; 80];

@@ -1,0 +1,196 @@
+//! Malformed input never panics, hangs or aborts: the reproducers of issue 11 that the loaders
+//! and settings now refuse. Each runs the binary with a time limit and checks the exit status
+//! (2: bad input, with a message naming what was wrong; never 101, a panic) and that nothing
+//! was written.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Runs `bimanual args...` in `cwd`, killed after 30 s (a hang fails the test); returns the
+/// exit code and what it printed (stderr, then stdout).
+fn bimanual(cwd: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .current_dir(cwd)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let (mut err, mut out) = (String::new(), String::new());
+            use std::io::Read;
+            child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+            child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+            return (status.code(), err + &out);
+        }
+        if start.elapsed() > Duration::from_secs(30) {
+            let _ = child.kill();
+            panic!("bimanual {args:?} did not finish within 30 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A two-link URDF whose second joint carries `limit` and whose links carry `collision`.
+fn urdf(limit: &str, collision: &str) -> String {
+    format!(
+        "<robot name='r'><link name='base'><collision><geometry><box size='0.1 0.1 0.1'/></geometry></collision></link>\
+         <link name='a'/><link name='b'>{collision}</link>\
+         <joint name='j1' type='revolute'><parent link='base'/><child link='a'/><axis xyz='0 0 1'/>\
+           <limit lower='-1' upper='1' effort='1' velocity='1'/></joint>\
+         <joint name='j2' type='revolute'><parent link='a'/><child link='b'/><origin xyz='0.5 0 0'/><axis xyz='0 0 1'/>\
+           {limit}</joint></robot>"
+    )
+}
+
+#[test]
+fn bad_joint_limits_are_refused_with_the_joint_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for (limit, what) in [
+        (
+            "<limit lower='1' upper='-1' effort='1' velocity='1'/>",
+            "above its upper limit",
+        ),
+        (
+            "<limit lower='nan' upper='1' effort='1' velocity='1'/>",
+            "NaN limit",
+        ),
+    ] {
+        std::fs::write(dir.path().join("r.urdf"), urdf(limit, "")).unwrap();
+        let (code, err) = bimanual(dir.path(), &["check", "--urdf", "r.urdf"]);
+        assert_eq!(code, Some(2), "{limit}: {err}");
+        assert!(err.contains("`j2`") && err.contains(what), "{err}");
+    }
+    // Limits of ±1e308 (and ±inf) are "no limit": a warning, and the check runs to the end.
+    for (lo, hi) in [("-1e308", "1e308"), ("-inf", "inf")] {
+        let limit = format!("<limit lower='{lo}' upper='{hi}' effort='1' velocity='1'/>");
+        std::fs::write(dir.path().join("r.urdf"), urdf(&limit, "")).unwrap();
+        let (code, err) = bimanual(dir.path(), &["check", "--urdf", "r.urdf"]);
+        assert!(matches!(code, Some(0 | 1)), "{lo}: {code:?} {err}");
+        assert!(err.contains("treated as unlimited"), "{err}");
+    }
+}
+
+#[test]
+fn a_huge_collision_box_is_skipped_not_a_panic_in_parry() {
+    let dir = tempfile::tempdir().unwrap();
+    let huge = "<collision><geometry><box size='1e200 1e200 1e200'/></geometry></collision>";
+    std::fs::write(
+        dir.path().join("r.urdf"),
+        urdf("<limit lower='-1' upper='1' effort='1' velocity='1'/>", huge),
+    )
+    .unwrap();
+    let (code, err) = bimanual(dir.path(), &["check", "--urdf", "r.urdf"]);
+    assert!(matches!(code, Some(0 | 1)), "{code:?} {err}");
+    assert!(err.contains("implausible collision geometry"), "{err}");
+}
+
+#[test]
+fn a_nan_mimic_factor_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = urdf(
+        "<limit lower='-1' upper='1' effort='1' velocity='1'/><mimic joint='j1' multiplier='nan'/>",
+        "",
+    );
+    std::fs::write(dir.path().join("r.urdf"), text).unwrap();
+    std::fs::write(dir.path().join("q.json"), "[{\"j1\": 0.1}]").unwrap();
+    let (code, err) = bimanual(
+        dir.path(),
+        &["fk", "--urdf", "r.urdf", "--tip", "b", "--joints", "q.json"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("mimic multiplier"), "{err}");
+}
+
+#[test]
+fn counts_read_from_a_recording_never_size_an_allocation() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, text) in [
+        ("max.skeleton", "18446744073709551615\n"),
+        ("frames.skeleton", "4294967296\n1\n"),
+        ("msr.txt", "4294967296 20\n"),
+    ] {
+        std::fs::write(dir.path().join(name), text).unwrap();
+        let out = dir.path().join(format!("out-{name}"));
+        let (code, err) = bimanual(
+            dir.path(),
+            &["correct", "--demos", name, "--out", out.to_str().unwrap()],
+        );
+        assert_eq!(code, Some(2), "{name}: {err}");
+        assert!(err.contains(name), "{name}: {err}");
+        assert!(!out.exists(), "{name}: output written");
+    }
+}
+
+#[test]
+fn coordinates_no_kinect_measures_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut csv = String::from("time,joint,x,y,z\n");
+    for k in 0..20 {
+        for j in [
+            "shoulder_left",
+            "elbow_left",
+            "wrist_left",
+            "shoulder_right",
+            "elbow_right",
+            "wrist_right",
+        ] {
+            let x = if k == 7 && j == "wrist_left" {
+                "1e200"
+            } else {
+                "0.1"
+            };
+            csv.push_str(&format!("{},{j},{x},{},2.0\n", k as f64 / 30.0, 0.01 * k as f64));
+        }
+    }
+    std::fs::write(dir.path().join("far.csv"), csv).unwrap();
+    let (code, err) = bimanual(dir.path(), &["retarget", "--demos", "far.csv", "--out", "o"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("frame 8") && err.contains("1e200"), "{err}");
+    assert!(!dir.path().join("o").exists());
+}
+
+#[test]
+fn bad_robot_settings_are_refused_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
+        .unwrap()
+        .replace(
+            "urdf = \"dual_anthro.urdf\"",
+            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
+        );
+    for (edit, what) in [
+        ("\n[retarget]\nreach = nan\n", "reach"),
+        ("\n[retarget]\nscale = 0.0\n", "scale"),
+        ("\n[retarget]\noffset = [1e30, 0.0, 0.0]\n", "offset"),
+    ] {
+        std::fs::write(dir.path().join("r.toml"), format!("{base}{edit}")).unwrap();
+        let (code, err) = bimanual(dir.path(), &["retarget", "--robot", "r.toml", "--out", "o"]);
+        assert_eq!(code, Some(2), "{edit}: {err}");
+        assert!(err.contains(what), "{edit}: {err}");
+        assert!(!dir.path().join("o").exists());
+    }
+    let zero_axis = base.replace("tool_axis = [0.0, -1.0, 0.0]", "tool_axis = [0.0, 0.0, 0.0]");
+    std::fs::write(dir.path().join("r.toml"), zero_axis).unwrap();
+    let (code, err) = bimanual(dir.path(), &["retarget", "--robot", "r.toml", "--out", "o"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("tool_axis"), "{err}");
+}
+
+#[test]
+fn an_output_path_that_is_a_file_is_refused_and_nothing_is_left_beside_it() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("o"), "not a folder").unwrap();
+    let (code, err) = bimanual(dir.path(), &["retarget", "--out", "o"]);
+    assert_eq!(code, Some(2), "{err}");
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left.len(), 1, "{left:?}");
+}
