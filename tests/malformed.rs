@@ -194,3 +194,52 @@ fn an_output_path_that_is_a_file_is_refused_and_nothing_is_left_beside_it() {
         .collect();
     assert_eq!(left.len(), 1, "{left:?}");
 }
+
+#[test]
+fn deep_xml_and_collapsed_skeletons_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    // 30,000 nested elements inside a joint overflowed the stack (in urdf-rs, then in the
+    // pre-pass's writer).
+    let n = 30_000;
+    let deep = format!(
+        "<robot name='r'><link name='a'/><link name='b'/><joint name='j' type='fixed'><parent link='a'/><child link='b'/>{}{}</joint></robot>",
+        "<x>".repeat(n),
+        "</x>".repeat(n)
+    );
+    std::fs::write(dir.path().join("deep.urdf"), deep).unwrap();
+    let (code, err) = bimanual(dir.path(), &["check", "--urdf", "deep.urdf"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("nested deeper"), "{err}");
+    // Every joint at one point: the estimated link lengths are 0, which the correction refuses.
+    let mut csv = String::from("time,joint,x,y,z\n");
+    for k in 0..20 {
+        for j in [
+            "shoulder_left",
+            "elbow_left",
+            "wrist_left",
+            "shoulder_right",
+            "elbow_right",
+            "wrist_right",
+        ] {
+            csv.push_str(&format!("{},{j},0.1,0.2,2.0\n", k as f64 / 30.0));
+        }
+    }
+    std::fs::write(dir.path().join("point.csv"), csv).unwrap();
+    let (code, err) = bimanual(
+        dir.path(),
+        &[
+            "correct",
+            "--demos",
+            "point.csv",
+            "--links",
+            "auto",
+            "--box-width",
+            "none",
+            "--out",
+            "o",
+        ],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("length"), "{err}");
+    assert!(!dir.path().join("o").exists());
+}

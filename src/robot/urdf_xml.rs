@@ -31,6 +31,8 @@ fn is_xacro(n: Node<'_, '_>) -> bool {
         .namespace()
         .is_some_and(|ns| ns.ends_with("ros.org/wiki/xacro"))
 }
+/// Deepest element nesting accepted (a URDF needs about 5).
+const MAX_DEPTH: usize = 64;
 /// Geometry elements urdf-rs knows.
 const GEOMETRIES: [&str; 5] = ["box", "cylinder", "sphere", "mesh", "capsule"];
 
@@ -55,6 +57,25 @@ pub(crate) fn clean(text: &str, path: &Path) -> Result<(String, Vec<String>), Ro
         }
         Err(e) => return Err(parse_error(e.to_string())),
     };
+    // The writer below recurses into links and joints: bound the nesting first, in one pass in
+    // document order (a parent comes before its children), without recursion.
+    let mut depth: Vec<u32> = Vec::new();
+    for n in doc.descendants() {
+        let id = n.id().get() as usize;
+        if depth.len() <= id {
+            depth.resize(id + 1, 0);
+        }
+        let d = n
+            .parent()
+            .map_or(0, |p| depth.get(p.id().get() as usize).copied().unwrap_or(0) + 1);
+        depth[id] = d;
+        if d as usize > MAX_DEPTH {
+            return Err(parse_error(format!(
+                "line {}: elements nested deeper than {MAX_DEPTH} levels (a URDF needs about 5)",
+                doc.text_pos_at(n.range().start).row
+            )));
+        }
+    }
     let root = doc.root_element();
     if root.tag_name().name() != "robot" {
         return Err(parse_error(format!(
@@ -310,6 +331,18 @@ mod tests {
         );
         assert!(!out.contains("m2") && !out.contains("collision"), "{out}");
         assert_eq!(warnings.len(), 2, "{warnings:?}");
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_not_a_stack_overflow() {
+        let n = 30_000;
+        let xml = format!(
+            "<robot name=\"r\"><link name=\"a\"/><joint name=\"j\" type=\"fixed\">{}{}</joint></robot>",
+            "<x>".repeat(n),
+            "</x>".repeat(n)
+        );
+        let e = cleaned(&xml).unwrap_err();
+        assert!(e.to_string().contains("nested deeper than 64"), "{e}");
     }
 
     #[test]
