@@ -191,10 +191,31 @@ pub fn jacobian_fd_error(
     Ok(worst)
 }
 
-/// Sets every independent joint of a `k` chain built from `model` (mimic followers follow).
-fn set_k_positions(kchain: &k::Chain<Real>, model: &RobotModel, value: &dyn Fn(usize) -> Real) {
+/// `k`'s tree of a model with its nodes looked up once per joint: `k::Chain::find` is a linear
+/// search, and calling it for every joint at every sample of every chain made `check --urdf`
+/// cubic in the tree's size (200 leaves: 16 s).
+pub(crate) struct KTree {
+    chain: k::Chain<Real>,
+    /// The node of each model joint (by index), where `k` has one.
+    nodes: Vec<Option<k::Node<Real>>>,
+}
+
+impl KTree {
+    fn new(model: &RobotModel) -> Self {
+        let chain = k::Chain::<Real>::from(model.urdf());
+        let nodes = model
+            .joints
+            .iter()
+            .map(|j| chain.find(&j.name).cloned())
+            .collect();
+        Self { chain, nodes }
+    }
+}
+
+/// Sets every independent joint of `k`'s tree of `model` (mimic followers follow).
+fn set_k_positions(kt: &KTree, model: &RobotModel, value: &dyn Fn(usize) -> Real) {
     for j in model.independent_joints() {
-        if let Some(node) = kchain.find(&model.joints[j].name) {
+        if let Some(node) = &kt.nodes[j] {
             if node.set_joint_position(value(j)).is_err() {
                 node.set_joint_position_unchecked(value(j));
             }
@@ -203,7 +224,7 @@ fn set_k_positions(kchain: &k::Chain<Real>, model: &RobotModel, value: &dyn Fn(u
     // A follower pushed past its own limits by its leader is refused by `k`; set it directly.
     for (j, jd) in model.joints.iter().enumerate() {
         if let (Some(_), Some((leader, m, o))) = (jd.mimic, model.resolve_mimic(j)) {
-            if let Some(node) = kchain.find(&jd.name) {
+            if let Some(node) = &kt.nodes[j] {
                 let want = m * value(leader) + o;
                 if node.joint_position().is_some_and(|p| (p - want).abs() > 1e-15) {
                     node.set_joint_position_unchecked(want);
@@ -211,11 +232,11 @@ fn set_k_positions(kchain: &k::Chain<Real>, model: &RobotModel, value: &dyn Fn(u
             }
         }
     }
-    kchain.update_transforms();
+    kt.chain.update_transforms();
 }
 
-fn k_link_pose(kchain: &k::Chain<Real>, link: &str) -> Option<crate::Isometry3> {
-    kchain.find_link(link).and_then(|n| n.world_transform())
+fn k_link_pose(kt: &KTree, link: &str) -> Option<crate::Isometry3> {
+    kt.chain.find_link(link).and_then(|n| n.world_transform())
 }
 
 fn rotation_error(a: &Matrix3, b: &Matrix3) -> Real {
@@ -229,7 +250,7 @@ fn quaternion_error(a: &crate::UnitQuaternion, b: &crate::UnitQuaternion) -> Rea
 /// Checks one chain: the Jacobian against finite differences and the tip pose against `k`.
 fn check_chain(
     model: &RobotModel,
-    kchain: &k::Chain<Real>,
+    kchain: &KTree,
     name: String,
     chain: &KinematicChain,
     held: &dyn Fn(usize) -> Real,
@@ -286,12 +307,7 @@ fn check_chain(
 }
 
 /// Every link's pose by the plain tree walk against `k`, over random configurations.
-fn tree_against_k(
-    model: &RobotModel,
-    kchain: &k::Chain<Real>,
-    samples: usize,
-    rng: &mut impl Rng,
-) -> (Real, Real) {
+fn tree_against_k(model: &RobotModel, kchain: &KTree, samples: usize, rng: &mut impl Rng) -> (Real, Real) {
     let (mut pe, mut re) = (0.0_f64, 0.0_f64);
     for _ in 0..samples {
         let values: Vec<Real> = model
@@ -354,7 +370,7 @@ fn finish(mut report: CheckReport) -> CheckReport {
 pub fn check_dual_arm(robot: &DualArm, samples: usize, seed: u64) -> Result<CheckReport, RobotError> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let model = &robot.model;
-    let kchain = k::Chain::<Real>::from(model.urdf());
+    let kchain = KTree::new(model);
     let held = |j: usize| robot.held_value(j);
     let mut chains = Vec::new();
     for side in Side::BOTH {
@@ -410,7 +426,7 @@ pub fn check_dual_arm(robot: &DualArm, samples: usize, seed: u64) -> Result<Chec
 /// Only setup problems.
 pub fn check_model(model: &RobotModel, samples: usize, seed: u64) -> Result<CheckReport, RobotError> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let kchain = k::Chain::<Real>::from(model.urdf());
+    let kchain = KTree::new(model);
     let zero = |_: usize| 0.0;
     let root = &model.links[model.root].name;
     let mut chains = Vec::new();
