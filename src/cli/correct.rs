@@ -6,9 +6,7 @@ use std::process::ExitCode;
 
 use bimanual::correction::HumanReport;
 use bimanual::pipeline::{human, write_human, HumanSettings, Job, LinkLengths, WriteOptions};
-use bimanual::report::write_json;
 use bimanual::skeleton::Format;
-use serde::Serialize;
 
 use super::CliError;
 
@@ -151,23 +149,10 @@ pub(crate) fn print_human(human: &HumanReport) {
     }
 }
 
-/// `report.json` of `correct`: the inputs section's keys at the top, and `human`.
-#[derive(Serialize)]
-struct CorrectReport<'a> {
-    #[serde(flatten)]
-    inputs: bimanual::pipeline::InputsReport,
-    human: &'a HumanReport,
-}
-
 pub(crate) fn run(a: CorrectArgs) -> Result<ExitCode, CliError> {
     let job = a.human.job()?;
     let h = human(&job, &mut super::retarget::progress_printer())?;
     write_human(&a.out, &h, &WriteOptions::default())?;
-    let report = CorrectReport {
-        inputs: h.inputs_report(),
-        human: &h.report,
-    };
-    write_json(&a.out.join("report.json"), &report)?;
     print_human(&h.report);
     println!(
         "wrote {}/skeleton_corrected.csv, report.json, links.png, paths.png",

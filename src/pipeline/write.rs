@@ -96,8 +96,17 @@ fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<(), PipelineError>) ->
     })
 }
 
-/// Writes the human side into `out`: `skeleton_corrected.csv` and, with plots, `links.png`
-/// and `paths.png`; all or nothing.
+/// `report.json` of the human side alone (`bimanual correct`): the inputs section's keys at
+/// the top level, and `human`.
+#[derive(serde::Serialize)]
+struct HumanReportFile<'a> {
+    #[serde(flatten)]
+    inputs: super::InputsReport,
+    human: &'a crate::correction::HumanReport,
+}
+
+/// Writes the human side into `out`: `skeleton_corrected.csv`, `report.json` and, with plots,
+/// `links.png` and `paths.png`; all or nothing.
 ///
 /// # Errors
 /// The folder or a file cannot be written.
@@ -108,7 +117,14 @@ pub fn write_human(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result
             source: std::io::Error::other("exists and is not a folder"),
         }));
     }
-    staged(out, |dir| human_files(dir, h, options))
+    staged(out, |dir| {
+        human_files(dir, h, options)?;
+        let report = HumanReportFile {
+            inputs: h.inputs_report(),
+            human: &h.report,
+        };
+        Ok(write_json(&dir.join("report.json"), &report)?)
+    })
 }
 
 fn human_files(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(), PipelineError> {
