@@ -209,9 +209,7 @@ fn assert_finite(r: &Recording) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 300, failure_persistence: Some(Box::new(
-        proptest::test_runner::FileFailurePersistence::SourceParallel("proptest-regressions"))),
-        ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_recordings_are_read_or_refused(which in 0usize..16, muts in prop::collection::vec(mutation(), 1..6)) {
