@@ -32,7 +32,7 @@ pub struct RobotArmGeometry {
     pub length: Real,
     /// Shoulder-to-elbow length (m).
     pub upper_length: Real,
-    /// The tip's rest orientation.
+    /// The tip's rest orientation (the palm-axis inference mirrors rest directions).
     pub rest_rotation: UnitQuaternion,
     /// The tool axis in the tip frame (the palm normal for carrying).
     pub tool_axis: Vector3,
@@ -158,15 +158,6 @@ pub fn body_frame(shoulder_left: &[Real], shoulder_right: &[Real]) -> Option<(Ma
     let z = (up - y * up.dot(&y)).try_normalize(1e-9)?;
     let x = y.cross(&z);
     Some((Matrix3::from_columns(&[x, y, z]), (sl + sr) * 0.5))
-}
-
-/// The rotation closest to `rest` that takes `tool` (tip frame) onto `direction` (world).
-pub fn facing_rotation(rest: &UnitQuaternion, tool: &Vector3, direction: &Vector3) -> UnitQuaternion {
-    let now = rest * tool;
-    let turn = UnitQuaternion::rotation_between(&now, direction).unwrap_or_else(|| {
-        UnitQuaternion::from_axis_angle(&(rest * Vector3::x_axis()), std::f64::consts::PI)
-    });
-    turn * rest
 }
 
 fn v3(p: &[Real]) -> Vector3 {

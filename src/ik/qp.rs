@@ -289,14 +289,8 @@ fn persistent_settings() -> DefaultSettings<Real> {
 /// Workspace that solves [`StepQp`]s of one shape, step after step.
 pub struct StepSolver {
     shape: (usize, usize, usize),
-    /// Cholesky factor of `H` (lower triangle).
-    chol: DMatrix<Real>,
-    /// `H⁻¹ Aᵀ`.
-    y: DMatrix<Real>,
-    /// `A H⁻¹ Aᵀ` and then its factor.
-    s: DMatrix<Real>,
-    nu: DVector<Real>,
-    x: DVector<Real>,
+    /// The closed form's buffers (and the solution `x`).
+    kkt: Kkt,
     /// The active-set problem: `H`, `g`, `A`, `b` with the fixed variables substituted.
     work_h: DMatrix<Real>,
     work_g: DVector<Real>,
@@ -319,13 +313,65 @@ impl std::fmt::Debug for StepSolver {
     }
 }
 
-/// The KKT workspace buffers [`StepSolver::equality_qp`] works in.
-struct Kkt<'a> {
-    chol: &'a mut DMatrix<Real>,
-    y: &'a mut DMatrix<Real>,
-    s: &'a mut DMatrix<Real>,
-    nu: &'a mut DVector<Real>,
-    x: &'a mut DVector<Real>,
+/// The buffers of the equality-constrained closed form ([`Kkt::solve`]), sized once.
+struct Kkt {
+    /// Cholesky factor of `H` (lower triangle).
+    chol: DMatrix<Real>,
+    /// `H⁻¹ Aᵀ`.
+    y: DMatrix<Real>,
+    /// `A H⁻¹ Aᵀ` and then its factor.
+    s: DMatrix<Real>,
+    /// The equality multipliers.
+    nu: DVector<Real>,
+    /// The solution.
+    x: DVector<Real>,
+}
+
+impl Kkt {
+    /// `min ½xᵀHx + gᵀx s.t. Ax = b` in closed form into `x` (and the multipliers into
+    /// `nu`, with `Hx + g + Aᵀν = 0`); false when `H` or the Schur complement is not positive
+    /// definite.
+    fn solve(&mut self, h: &DMatrix<Real>, g: &DVector<Real>, a: &DMatrix<Real>, b: &DVector<Real>) -> bool {
+        // nalgebra's factorisation takes its matrix by value: the buffers are moved in and
+        // moved back out (an empty matrix does not allocate), so nothing is allocated here.
+        self.chol.copy_from(h);
+        let chol = Cholesky::new_unchecked(std::mem::replace(&mut self.chol, DMatrix::zeros(0, 0)));
+        let mut ok = is_positive_factor(chol.l_dirty());
+        if ok {
+            // x0 = −H⁻¹ g.
+            self.x.copy_from(g);
+            self.x.neg_mut();
+            chol.solve_mut(&mut self.x);
+        }
+        if ok && a.nrows() > 0 {
+            // Y = H⁻¹Aᵀ, S = A Y, ν = S⁻¹(A x0 − b), x = x0 − Y ν.
+            a.transpose_to(&mut self.y);
+            chol.solve_mut(&mut self.y);
+            // S = A Y by hand: nalgebra's `gemm` hands products of this size to matrixmultiply,
+            // which allocates a packing buffer on every call.
+            let (m, nv) = (a.nrows(), a.ncols());
+            for i in 0..m {
+                for j in 0..m {
+                    let mut acc = 0.0;
+                    for c in 0..nv {
+                        acc += a[(i, c)] * self.y[(c, j)];
+                    }
+                    self.s[(i, j)] = acc;
+                }
+            }
+            let schur = Cholesky::new_unchecked(std::mem::replace(&mut self.s, DMatrix::zeros(0, 0)));
+            ok = is_positive_factor(schur.l_dirty());
+            if ok {
+                self.nu.copy_from(b);
+                self.nu.gemv(1.0, a, &self.x, -1.0);
+                schur.solve_mut(&mut self.nu);
+                self.x.gemv(-1.0, &self.y, &self.nu, 1.0);
+            }
+            self.s = schur.unpack_dirty();
+        }
+        self.chol = chol.unpack_dirty();
+        ok && self.x.iter().all(|v| v.is_finite())
+    }
 }
 
 /// Whether a Cholesky factor computed without checks is a genuine one (positive finite
@@ -339,11 +385,13 @@ impl StepSolver {
     pub fn new(n: usize, m_eq: usize, m_in: usize) -> Self {
         Self {
             shape: (n, m_eq, m_in),
-            chol: DMatrix::zeros(n, n),
-            y: DMatrix::zeros(n, m_eq),
-            s: DMatrix::zeros(m_eq, m_eq),
-            nu: DVector::zeros(m_eq),
-            x: DVector::zeros(n),
+            kkt: Kkt {
+                chol: DMatrix::zeros(n, n),
+                y: DMatrix::zeros(n, m_eq),
+                s: DMatrix::zeros(m_eq, m_eq),
+                nu: DVector::zeros(m_eq),
+                x: DVector::zeros(n),
+            },
             work_h: DMatrix::zeros(n, n),
             work_g: DVector::zeros(n),
             work_a: DMatrix::zeros(m_eq, n),
@@ -357,7 +405,7 @@ impl StepSolver {
 
     /// The last solution (or closed-form candidate).
     pub fn solution(&self) -> &DVector<Real> {
-        &self.x
+        &self.kkt.x
     }
 
     /// The closed-form solution of the equality-constrained problem (inequalities ignored) into
@@ -372,71 +420,7 @@ impl StepSolver {
             self.shape,
             "StepSolver used with a QP of another shape"
         );
-        let (h, g, a, b) = (&qp.h, &qp.g, &qp.a, &qp.b);
-        Self::equality_qp(
-            &mut Kkt {
-                chol: &mut self.chol,
-                y: &mut self.y,
-                s: &mut self.s,
-                nu: &mut self.nu,
-                x: &mut self.x,
-            },
-            h,
-            g,
-            a,
-            b,
-        )
-    }
-
-    /// `min ½xᵀHx + gᵀx s.t. Ax = b` in closed form into `k.x` (and the multipliers into
-    /// `k.nu`, with `Hx + g + Aᵀν = 0`); false when `H` or the Schur complement is not positive
-    /// definite.
-    fn equality_qp(
-        k: &mut Kkt<'_>,
-        h: &DMatrix<Real>,
-        g: &DVector<Real>,
-        a: &DMatrix<Real>,
-        b: &DVector<Real>,
-    ) -> bool {
-        // nalgebra's factorisation takes its matrix by value: the buffers are moved in and
-        // moved back out (an empty matrix does not allocate), so nothing is allocated here.
-        k.chol.copy_from(h);
-        let chol = Cholesky::new_unchecked(std::mem::replace(k.chol, DMatrix::zeros(0, 0)));
-        let mut ok = is_positive_factor(chol.l_dirty());
-        if ok {
-            // x0 = −H⁻¹ g.
-            k.x.copy_from(g);
-            k.x.neg_mut();
-            chol.solve_mut(k.x);
-        }
-        if ok && a.nrows() > 0 {
-            // Y = H⁻¹Aᵀ, S = A Y, ν = S⁻¹(A x0 − b), x = x0 − Y ν.
-            a.transpose_to(k.y);
-            chol.solve_mut(k.y);
-            // S = A Y by hand: nalgebra's `gemm` hands products of this size to matrixmultiply,
-            // which allocates a packing buffer on every call.
-            let (m, nv) = (a.nrows(), a.ncols());
-            for i in 0..m {
-                for j in 0..m {
-                    let mut acc = 0.0;
-                    for c in 0..nv {
-                        acc += a[(i, c)] * k.y[(c, j)];
-                    }
-                    k.s[(i, j)] = acc;
-                }
-            }
-            let schur = Cholesky::new_unchecked(std::mem::replace(k.s, DMatrix::zeros(0, 0)));
-            ok = is_positive_factor(schur.l_dirty());
-            if ok {
-                k.nu.copy_from(b);
-                k.nu.gemv(1.0, a, k.x, -1.0);
-                schur.solve_mut(k.nu);
-                k.x.gemv(-1.0, k.y, k.nu, 1.0);
-            }
-            *k.s = schur.unpack_dirty();
-        }
-        *k.chol = chol.unpack_dirty();
-        ok && k.x.iter().all(|v| v.is_finite())
+        self.kkt.solve(&qp.h, &qp.g, &qp.a, &qp.b)
     }
 
     /// The QP with its bounds (inequality rows ignored) by a primal active-set method on the
@@ -482,19 +466,9 @@ impl StepSolver {
                 self.work_g[i] = -v;
                 self.work_a.column_mut(i).fill(0.0);
             }
-            let ok = Self::equality_qp(
-                &mut Kkt {
-                    chol: &mut self.chol,
-                    y: &mut self.y,
-                    s: &mut self.s,
-                    nu: &mut self.nu,
-                    x: &mut self.x,
-                },
-                &self.work_h,
-                &self.work_g,
-                &self.work_a,
-                &self.work_b,
-            );
+            let ok = self
+                .kkt
+                .solve(&self.work_h, &self.work_g, &self.work_a, &self.work_b);
             if !ok {
                 return false;
             }
@@ -505,14 +479,14 @@ impl StepSolver {
                 if self.fixed[i] != 0 {
                     continue;
                 }
-                let excess = (qp.lo[i] - self.x[i]).max(self.x[i] - qp.hi[i]);
+                let excess = (qp.lo[i] - self.kkt.x[i]).max(self.kkt.x[i] - qp.hi[i]);
                 if excess > 0.0 && excess > out.1 {
                     out = (i, excess);
                 }
             }
             if out.0 != usize::MAX {
                 let i = out.0;
-                self.fixed[i] = if self.x[i] < qp.lo[i] { -1 } else { 1 };
+                self.fixed[i] = if self.kkt.x[i] < qp.lo[i] { -1 } else { 1 };
                 continue;
             }
             // Multipliers of the fixed variables from the original problem's gradient,
@@ -524,10 +498,10 @@ impl StepSolver {
                 }
                 let mut r = qp.g[i];
                 for j in 0..n {
-                    r += qp.h[(i, j)] * self.x[j];
+                    r += qp.h[(i, j)] * self.kkt.x[j];
                 }
                 for e in 0..qp.a.nrows() {
-                    r += qp.a[(e, i)] * self.nu[e];
+                    r += qp.a[(e, i)] * self.kkt.nu[e];
                 }
                 let wrong = if self.fixed[i] > 0 { r } else { -r };
                 let tol = 1e-12 * (1.0 + qp.g[i].abs());
@@ -563,7 +537,7 @@ impl StepSolver {
             .any(|v| !v.is_finite())
             || qp.lo.iter().chain(qp.hi.iter()).any(|v| v.is_nan())
         {
-            self.x.fill(0.0);
+            self.kkt.x.fill(0.0);
             return StepStatus::Failed(FailReason::Setup);
         }
         self.data.fill(qp);
@@ -585,7 +559,7 @@ impl StepSolver {
             ) {
                 Ok(s) => self.clarabel = Some(s),
                 Err(_) => {
-                    self.x.fill(0.0);
+                    self.kkt.x.fill(0.0);
                     return StepStatus::Failed(FailReason::Setup);
                 }
             }
@@ -594,8 +568,8 @@ impl StepSolver {
             return StepStatus::Failed(FailReason::Setup);
         };
         solver.solve();
-        self.x.copy_from_slice(&solver.solution.x);
-        status_of(solver.solution.status, qp, &self.x)
+        self.kkt.x.copy_from_slice(&solver.solution.x);
+        status_of(solver.solution.status, qp, &self.kkt.x)
     }
 
     /// How many QPs went to Clarabel (solved or not).
@@ -606,10 +580,10 @@ impl StepSolver {
     /// The QP's optimum into [`Self::solution`]: the closed form when it meets the inequalities
     /// and bounds, else Clarabel.
     pub fn solve(&mut self, qp: &StepQp) -> StepStatus {
-        if self.closed_form(qp) && qp.within_inequalities(&self.x, 0.0) {
+        if self.closed_form(qp) && qp.within_inequalities(&self.kkt.x, 0.0) {
             return StepStatus::Solved(StepPath::ClosedForm);
         }
-        if self.bounded(qp) && qp.within_inequalities(&self.x, 1e-12) {
+        if self.bounded(qp) && qp.within_inequalities(&self.kkt.x, 1e-12) {
             return StepStatus::Solved(StepPath::ActiveSet);
         }
         self.clarabel(qp)

@@ -48,6 +48,12 @@ const YIELD_ALIGN: Real = 0.05;
 /// See `YIELD_MISS`.
 const YIELD_SCALE: Real = 0.01;
 
+/// Whether either arm's target aligns a tool axis (palms facing): then the box's orientation
+/// is held as it is at the end of the approach, not taken from the targets.
+fn aligns(t: &PerArm<ArmTarget>) -> bool {
+    t.left.align.is_some() || t.right.align.is_some()
+}
+
 /// What a step's iterations ended with.
 #[derive(Debug, Clone, Copy)]
 struct Iterations {
@@ -271,6 +277,8 @@ pub struct Tracker<'a> {
     /// a yielding one is tried.
     q_entry: Vec<Real>,
     q_best: Vec<Real>,
+    /// The best seed's end during [`Tracker::approach`].
+    q_approach: Vec<Real>,
     /// Factor on the orientation weight (1, or `YIELD_SCALE` while yielding).
     orientation_scale: Real,
     last_motion: Vec<Real>,
@@ -363,6 +371,7 @@ impl<'a> Tracker<'a> {
             q_trial: vec![0.0; n],
             q_entry: vec![0.0; n],
             q_best: vec![0.0; n],
+            q_approach: vec![0.0; n],
             orientation_scale: 1.0,
             q,
             last_motion: vec![0.0; n],
@@ -480,7 +489,7 @@ impl<'a> Tracker<'a> {
         // A step that leaves a tip off its target while a palm axis is off facing is solved
         // again with the alignment weighted YIELD_SCALE times less, and kept if the tips end
         // closer.
-        let aligned = t.left.align.is_some() || t.right.align.is_some();
+        let aligned = aligns(t);
         let mut yielded = false;
         if aligned
             && self.settings.yield_orientation
@@ -606,7 +615,7 @@ impl<'a> Tracker<'a> {
             self.pairs
                 .sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
         }
-        let held = t.left.align.is_some() || t.right.align.is_some();
+        let held = aligns(t);
         let input = StepInput {
             window: Some(&self.window),
             elbows: Some([t.left.elbow, t.right.elbow]),
@@ -702,7 +711,7 @@ impl<'a> Tracker<'a> {
                 break;
             }
             let here = [self.states[0].tip_pose(), self.states[1].tip_pose()];
-            let held = t.left.align.is_some() || t.right.align.is_some();
+            let held = aligns(t);
             let input = StepInput {
                 window: Some(&self.window),
                 relative_rotation: self.held_rotation.filter(|_| held),
@@ -830,7 +839,7 @@ impl<'a> Tracker<'a> {
         }
         let st = &self.states;
         let have = st[0].tip_rotation().transpose() * st[1].tip_rotation();
-        let aligned = target.left.align.is_some() || target.right.align.is_some();
+        let aligned = aligns(target);
         if aligned && self.held_rotation.is_none() && self.settings.step.hold_relative_orientation {
             // The end of the approach: from here on the box's orientation is held as it is.
             self.held_rotation = Some(have);
@@ -925,7 +934,8 @@ impl Tracker<'_> {
         seeds: &[Vec<Real>],
         box_width: Option<Real>,
     ) -> Result<StepRecord, TrackError> {
-        let mut best: Option<(Real, StepRecord, Vec<Real>)> = None;
+        // The best seed's end: its residual, record and held rotation, its joints in q_approach.
+        let mut best: Option<(Real, StepRecord, Option<Matrix3>)> = None;
         for seed in seeds {
             self.set_q(seed);
             let r = self.step(clock, target)?;
@@ -942,30 +952,21 @@ impl Tracker<'_> {
                 residual = Real::INFINITY;
             }
             if best.as_ref().is_none_or(|b| residual < b.0) {
-                best = Some((residual, r, self.q.clone()));
+                self.q_approach.copy_from_slice(&self.q);
+                best = Some((residual, r, self.held_rotation));
             }
             // Good enough (0.1 mm): the earlier seed (the rest posture first) is kept.
             if residual < 1e-4 {
                 break;
             }
         }
-        match best {
-            Some((_, record, q)) => {
-                self.set_q(&q);
-                // The held rotation is that of the chosen seed's end.
-                let (nl, rl) = (self.robot.left.chain.dof(), self.robot);
-                rl.left.chain.forward(&q[..nl], &mut self.states[0])?;
-                rl.right.chain.forward(&q[nl..], &mut self.states[1])?;
-                let aligned = target.is_some_and(|t| t.left.align.is_some() || t.right.align.is_some());
-                if aligned && self.settings.step.hold_relative_orientation {
-                    self.held_rotation =
-                        Some(self.states[0].tip_rotation().transpose() * self.states[1].tip_rotation());
-                }
-                self.last_motion.fill(0.0);
-                Ok(record)
-            }
-            None => self.step(clock, target),
-        }
+        let Some((_, record, held)) = best else {
+            return self.step(clock, target);
+        };
+        self.q.copy_from_slice(&self.q_approach);
+        self.held_rotation = held;
+        self.last_motion.fill(0.0);
+        Ok(record)
     }
 }
 

@@ -624,12 +624,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let (retarget_settings, placement) = match job.placement {
         Placement::Auto => {
             progress(Progress::Placing);
-            let search = placement::Search {
-                robot: &robot,
-                paths: &human.corrected.corrected,
-                settings: placement::search_settings(&settings),
-                seeds: crate::ik::seeds(&robot, 2),
-            };
+            let search = placement::Search::new(&robot, &human.corrected.corrected, &settings);
             let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
             let (s, report) = placement::place(
                 &search,

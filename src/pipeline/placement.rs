@@ -2,19 +2,22 @@
 //!
 //! **Method.** The corrected human motion is retargeted with a candidate placement — a factor
 //! `c` on the automatic scale (`reach` × robot/human arm length) and an offset added to both
-//! arms' targets — and the crate's own tracker solves `KEYFRAMES` samples spread over the path
-//! one after the other, each by trust-region QP iterations from the previous solution (the
-//! first from the rest posture), without velocity limits or collision shapes (that is the
-//! tracking run's business). A candidate's score is how far the tips end from their targets
-//! beyond `REACHED` (summed over keyframes and arms), plus a little for turning the tool axes
-//! away from facing and for a small or shifted motion, so that among placements that reach
-//! everything the one closest to the plain automatic scale wins. Candidates: a coarse grid over
-//! `c` × forward offset × vertical offset, then a finer grid around the best.
+//! arms' targets — and the crate's own [`Tracker`] follows the path as the tracking run will
+//! (the first sample by multi-start, then the velocity windows between samples), without
+//! collision rows and with the box held by a heavy cost instead of an equality (an infeasible
+//! equality is Clarabel's slow path). A candidate's score is how far the tips end from their
+//! targets beyond `REACHED` (summed over samples and arms), then a little for turning the tool
+//! axes away from facing, for joints within `LIMIT_BAND` of a limit, and for a small or shifted
+//! motion, so that among placements that reach everything the one closest to the plain
+//! automatic scale wins. Candidates: the plain placement (the search stops there when it
+//! reaches everything), a coarse grid over `c` × forward offset × vertical offset tracked at
+//! every `COARSE`-th sample, then a finer grid around the best at every sample; they run on all
+//! cores.
 //!
 //! **Tool axis.** Without `tool_axis` in the TOML, each of the tip frame's ±x, ±y, ±z is tried
 //! for the left arm with the mirror image for the right (the right tip's axis whose rest
 //! direction best mirrors the left's across the sagittal plane), at the chosen placement, and
-//! the pair that faces best over the keyframes is kept.
+//! the pair that faces best over the path is kept.
 
 use std::time::Instant;
 
@@ -35,7 +38,7 @@ const FINE: usize = 1;
 /// A tip within this of its target counts as reached (m).
 const REACHED: Real = 0.002;
 /// QP iterations for the first sample (the approach).
-const KEYFRAME_ITERATIONS: usize = 40;
+const APPROACH_ITERATIONS: usize = 40;
 
 /// How the human motion was placed on the robot (`report.json` → `robot.placement_search`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -52,8 +55,9 @@ pub struct PlacementReport {
     pub tool_axis_inferred: bool,
     /// Candidates evaluated (placements and axes).
     pub candidates: usize,
-    /// The chosen candidate's summed tip miss beyond 2 mm over the keyframes (m).
-    pub keyframe_miss: Real,
+    /// The chosen placement's summed tip miss beyond 2 mm over the samples of the path (m),
+    /// without collision rows.
+    pub path_miss: Real,
     /// Wall time of the search (s).
     pub seconds: Real,
 }
@@ -63,8 +67,32 @@ pub(crate) struct Search<'a> {
     pub(crate) robot: &'a DualArm,
     pub(crate) paths: &'a Skeleton<Trajectory>,
     pub(crate) settings: TrackSettings,
-    /// Starting postures of the first keyframe.
+    /// Starting postures of the first sample.
     pub(crate) seeds: Vec<Vec<Real>>,
+    /// Each joint's limits (±∞ where it has none), in the tracker's column order.
+    pub(crate) limits: Vec<(Real, Real)>,
+}
+
+impl<'a> Search<'a> {
+    /// A search on `robot` along `paths`, with the tracking run's `settings` turned into the
+    /// search's ([`search_settings`]).
+    pub(crate) fn new(robot: &'a DualArm, paths: &'a Skeleton<Trajectory>, settings: &TrackSettings) -> Self {
+        Self {
+            robot,
+            paths,
+            settings: search_settings(settings),
+            seeds: crate::ik::seeds(robot, 2),
+            limits: robot
+                .joints()
+                .map(|j| {
+                    (
+                        j.limits.lower.unwrap_or(Real::NEG_INFINITY),
+                        j.limits.upper.unwrap_or(Real::INFINITY),
+                    )
+                })
+                .collect(),
+        }
+    }
 }
 
 /// A candidate's score parts.
@@ -74,7 +102,7 @@ struct Score {
     miss: Real,
     /// Mean tool-axis angle from facing (rad).
     align: Real,
-    /// Summed closeness of the keyframe solutions' joints to their limits: for each joint
+    /// Summed closeness of the tracked joints to their limits (every fifth sample): for each joint
     /// within `LIMIT_BAND` of its range from a limit, how far inside the band (fraction).
     crowding: Real,
 }
@@ -109,16 +137,6 @@ impl Search<'_> {
             align: 0.0,
             crowding: 0.0,
         };
-        let limits: Vec<(Real, Real)> = self
-            .robot
-            .joints()
-            .map(|j| {
-                (
-                    j.limits.lower.unwrap_or(Real::NEG_INFINITY),
-                    j.limits.upper.unwrap_or(Real::INFINITY),
-                )
-            })
-            .collect();
         let Ok(mut tracker) = Tracker::new(self.robot, None, &self.settings) else {
             return hopeless;
         };
@@ -146,7 +164,7 @@ impl Search<'_> {
             miss += if excess.is_finite() { excess } else { 1.0 };
             align += r.align_error.left + r.align_error.right;
             if i % 5 == 0 {
-                for (&q, &(lo, hi)) in tracker.q().iter().zip(&limits) {
+                for (&q, &(lo, hi)) in tracker.q().iter().zip(&self.limits) {
                     let range = hi - lo;
                     if range.is_finite() && range > 0.0 {
                         let room = (q - lo).min(hi - q) / range;
@@ -197,7 +215,7 @@ pub(crate) fn place(
     candidates += 1;
     best.1 = plain.total();
     if !placement_given && plain.miss > 0.0 {
-        // Coarse, on half the keyframes.
+        // Coarse, on every COARSE-th sample.
         let mut coarse = Vec::new();
         for factor in [1.0, 0.75, 0.5, 0.3] {
             for dx in [0.0, 0.2, -0.2] {
@@ -208,7 +226,7 @@ pub(crate) fn place(
         }
         candidates += coarse.len();
         best = best_of(search, geometry, &coarse, COARSE, &prior);
-        // Finer, around the best, on all of them.
+        // Finer, around the best, on every FINE-th sample.
         let b = best.0;
         let (bx, bz) = (b.offset[0] - base.offset[0], b.offset[2] - base.offset[2]);
         let mut fine = Vec::new();
@@ -244,7 +262,7 @@ pub(crate) fn place(
         tool_axis: PerArm::from_fn(|side| geometry[side].tool_axis.into()),
         tool_axis_inferred: inferred,
         candidates,
-        keyframe_miss: final_score.miss,
+        path_miss: final_score.miss,
         seconds: start.elapsed().as_secs_f64(),
     };
     (chosen, report)
@@ -345,8 +363,8 @@ fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)>
 }
 
 /// The tracker settings placement candidates are evaluated with: the job's, without
-/// collision rows, the box held by a cost, `KEYFRAME_ITERATIONS` for the first sample.
-pub(crate) fn search_settings(job: &TrackSettings) -> TrackSettings {
+/// collision rows, the box held by a cost, `APPROACH_ITERATIONS` for the first sample.
+fn search_settings(job: &TrackSettings) -> TrackSettings {
     TrackSettings {
         // The box's relative position as a heavy cost rather than an equality: where a
         // candidate cannot hold the box, an equality makes each QP infeasible, and proving
@@ -362,8 +380,8 @@ pub(crate) fn search_settings(job: &TrackSettings) -> TrackSettings {
             },
             ..job.step
         },
-        first_iterations: KEYFRAME_ITERATIONS,
-        // A keyframe is solved well enough for ranking placements once the joints move by
+        first_iterations: APPROACH_ITERATIONS,
+        // A sample is solved well enough for ranking placements once the joints move by
         // less than 0.1 mrad per iteration.
         converged_step: 1e-4,
         // Ranked without the tracking run's safety net, so that a placement where facing must
