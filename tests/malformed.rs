@@ -243,3 +243,69 @@ fn deep_xml_and_collapsed_skeletons_are_refused() {
     assert!(err.contains("length"), "{err}");
     assert!(!dir.path().join("o").exists());
 }
+
+/// A run killed (SIGKILL) at any moment leaves `--out` either absent or complete, never a
+/// part of the files; the next run cleans the hidden staging folder the killed one left.
+#[test]
+fn a_run_killed_at_any_moment_leaves_no_partial_output() {
+    let files = [
+        "links.png",
+        "paths.png",
+        "report.json",
+        "robot.png",
+        "skeleton_corrected.csv",
+        "trajectory.csv",
+        "trajectory.json",
+        "trajectory_accelerations.csv",
+        "trajectory_velocities.csv",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    // How long an uninterrupted run takes here, so the kills spread over the whole of it.
+    let start = Instant::now();
+    let (code, err) = bimanual(dir.path(), &["retarget", "--out", "whole"]);
+    assert_eq!(code, Some(0), "{err}");
+    let whole = start.elapsed();
+    let mut names: Vec<String> = std::fs::read_dir(dir.path().join("whole"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, files);
+    let (mut absent, mut complete) = (0, 0);
+    for i in 0..24u32 {
+        let out = dir.path().join("o");
+        let _ = std::fs::remove_dir_all(&out);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_bimanual"))
+            .current_dir(dir.path())
+            .args(["retarget", "--out", "o"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(whole.mul_f64(f64::from(i) / 20.0));
+        let _ = child.kill();
+        let _ = child.wait();
+        if out.exists() {
+            for f in files {
+                let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
+                assert!(
+                    len > 0,
+                    "kill {i}: {f} missing or empty in a partly written --out"
+                );
+            }
+            complete += 1;
+        } else {
+            absent += 1;
+        }
+    }
+    assert!(absent > 0 && complete > 0, "absent {absent}, complete {complete}");
+    // The next run removes what the killed ones left beside `o`.
+    let (code, err) = bimanual(dir.path(), &["retarget", "--out", "o"]);
+    assert_eq!(code, Some(0), "{err}");
+    let stale: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".partial-"))
+        .collect();
+    assert!(stale.is_empty(), "{stale:?}");
+}

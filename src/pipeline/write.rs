@@ -72,6 +72,7 @@ fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<(), PipelineError>) ->
         _ => std::path::PathBuf::from("."),
     };
     std::fs::create_dir_all(&parent).map_err(|e| io(&parent, e))?;
+    remove_stale_stages(&parent, &name);
     let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
     create_dir(&staging)?;
@@ -94,6 +95,29 @@ fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<(), PipelineError>) ->
         let _ = std::fs::remove_dir_all(&staging);
         io(out, e)
     })
+}
+
+/// Removes the staging folders `.<name>.partial-<pid>` that runs killed while writing left
+/// beside `out` (their process no longer exists). Only where `/proc` tells which processes
+/// live (Linux); elsewhere they stay, hidden, until removed by hand.
+fn remove_stale_stages(parent: &Path, name: &str) {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return;
+    }
+    let prefix = format!(".{name}.partial-");
+    let Ok(entries) = std::fs::read_dir(parent) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let Some(pid) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+            continue;
+        };
+        if pid.parse::<u32>().is_ok() && !proc.join(pid).exists() {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
 }
 
 /// `report.json` of the human side alone (`bimanual correct`): the inputs section's keys at
