@@ -40,6 +40,9 @@ pub enum BenchError {
     /// The default job failed.
     #[error("bench job: {0}")]
     Pipeline(#[from] PipelineError),
+    /// The timing of the path failed.
+    #[error("bench timing: {0}")]
+    Timing(#[from] crate::trajectory::TrajectoryError),
 }
 
 /// Every figure on `robot`'s arms (and the default job), by name: medians in µs (`_us`) or ms
@@ -91,6 +94,7 @@ pub fn figures(robot: &DualArm) -> Result<Map<String, Value>, BenchError> {
     dmp_figures(&mut figures)?;
     retarget_figure(&mut figures)?;
     placement_figure(&mut figures)?;
+    timing_figure(&mut figures)?;
     Ok(figures)
 }
 
@@ -316,5 +320,58 @@ fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
     result?;
     times.sort_by(f64::total_cmp);
     figures.insert("placement_ms".into(), Value::from(times[times.len() / 2]));
+    Ok(())
+}
+
+/// Timing a 14-joint path of 1,000 samples (4 s of demonstration at 250 Hz: each joint a sine
+/// of its own frequency, 0.5 rad amplitude) along itself under Franka's published velocity,
+/// acceleration and jerk limits, never faster than the demonstration, sampled at 250 Hz, in
+/// milliseconds (spline, TOPP-RA passes, filter, sampling and the differenced checks with the
+/// local slow-downs they ask for): median of 5 runs.
+fn timing_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
+    use crate::trajectory::param::{parameterize, JointPath, TimingOptions};
+    use crate::trajectory::Limits;
+    use crate::Real;
+    let (n, m) = (1000, 14);
+    let s: Vec<Real> = (0..n).map(|k| k as Real * 4.0 / (n - 1) as Real).collect();
+    let mut q = Vec::with_capacity(n * m);
+    for &t in &s {
+        for j in 0..m {
+            let f = 0.25 * (1.0 + j as Real / m as Real);
+            q.push(0.5 * (std::f64::consts::TAU * f * t + j as Real).sin());
+        }
+    }
+    let franka = [
+        (15.0, 7500.0),
+        (7.5, 3750.0),
+        (10.0, 5000.0),
+        (12.5, 6250.0),
+        (15.0, 7500.0),
+        (20.0, 10000.0),
+        (20.0, 10000.0),
+    ];
+    let limits: Vec<Limits> = (0..m)
+        .map(|j| Limits {
+            lower: None,
+            upper: None,
+            velocity: 2.175,
+            acceleration: franka[j % 7].0,
+            jerk: franka[j % 7].1,
+        })
+        .collect();
+    let names: Vec<String> = (0..m).map(|j| format!("j{j}")).collect();
+    let options = TimingOptions {
+        rate: 250.0,
+        speed_cap: Some(1.0),
+    };
+    let mut times = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        let path = JointPath::within_limits(&s, &q, m, &limits)?;
+        black_box(parameterize(&path, names.clone(), &limits, &options)?);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    figures.insert("timing_ms".into(), Value::from(times[times.len() / 2]));
     Ok(())
 }

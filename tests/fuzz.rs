@@ -22,15 +22,30 @@ use proptest::prelude::*;
 /// Aborts the test process if the harness runs longer than this: a hang must fail, not stall CI.
 const WATCHDOG: Duration = Duration::from_secs(240);
 
+/// The watchdog's limit: [`WATCHDOG`] times `FUZZ_SCALE`.
+fn watchdog_limit() -> Duration {
+    WATCHDOG * cases(1)
+}
+
 fn watchdog() {
     static START: Once = Once::new();
     START.call_once(|| {
         std::thread::spawn(|| {
-            std::thread::sleep(WATCHDOG);
-            eprintln!("fuzz: the harness ran past {WATCHDOG:?}: something hangs");
+            let limit = watchdog_limit();
+            std::thread::sleep(limit);
+            eprintln!("fuzz: the harness ran past {limit:?}: something hangs");
             std::process::abort();
         });
     });
+}
+
+/// `n` cases, times `FUZZ_SCALE` when set (a longer run by hand: `FUZZ_SCALE=50 cargo test
+/// --test fuzz`); CI runs the plain counts in seconds.
+fn cases(n: u32) -> u32 {
+    let scale = std::env::var("FUZZ_SCALE")
+        .ok()
+        .and_then(|s| s.parse::<u32>().ok());
+    n.saturating_mul(scale.unwrap_or(1).max(1))
 }
 
 /// Values that have broken parsers and numerics before.
@@ -209,7 +224,7 @@ fn assert_finite(r: &Recording) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(300), ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_recordings_are_read_or_refused(which in 0usize..16, muts in prop::collection::vec(mutation(), 1..6)) {
@@ -224,7 +239,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 150, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(150), ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_urdfs_load_and_check_or_are_refused(which in 0usize..16, muts in prop::collection::vec(mutation(), 1..4)) {
@@ -245,7 +260,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 150, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(150), ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_robot_tomls_load_or_are_refused(panda in any::<bool>(), muts in prop::collection::vec(mutation(), 1..4)) {
@@ -264,7 +279,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(48), ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_recordings_through_the_human_side(which in 0usize..16, muts in prop::collection::vec(gentle(), 1..8)) {

@@ -249,6 +249,8 @@ fn deep_xml_and_collapsed_skeletons_are_refused() {
 #[test]
 fn a_run_killed_at_any_moment_leaves_no_partial_output() {
     let files = [
+        "approach.csv",
+        "approach.json",
         "links.png",
         "paths.png",
         "report.json",

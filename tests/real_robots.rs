@@ -102,7 +102,7 @@ fn the_box_lift_holds_on_nine_real_robots_with_no_tuning() {
         let rb = &r.report.robot;
         assert!(rb.verdict.ok, "{name}: {:?}", rb.verdict.misses);
         let w = common::check_written(&out, &r.robot);
-        assert_eq!(w.samples, 100, "{name}");
+        assert!((w.rate - 100.0).abs() < 1e-6, "{name}: {} Hz", w.rate);
         // The box width 0.33 m within its margin 0.01 m at every written sample, and the box's
         // relative rotation within 1e-3 rad (the tolerances), from the files.
         let ((lo, hi), turn) = box_from_files(&out, &r.robot);

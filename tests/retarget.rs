@@ -71,7 +71,7 @@ fn the_default_job_holds_the_box_and_the_limits() {
     assert_eq!(code, Some(0), "{stderr}");
     let robot = BundledRobot::DualAnthro.load().unwrap();
     let w = common::check_written(&out, &robot);
-    assert_eq!(w.samples, 100);
+    assert!((w.rate - 100.0).abs() < 1e-6, "{} Hz", w.rate);
     // The tips are held at the box width (0.33 m) by an equality in every QP: within the
     // margin 0.01 m at every written sample.
     assert!(
@@ -224,7 +224,7 @@ fn retarget_real_msrc12_recordings_without_a_box() {
         assert!(rb.ee_distance.is_none() && rb.orientation == "free");
         assert!(rb.slowdown <= 4.0);
         let w = common::check_written(dir.path(), &r.robot);
-        assert_eq!(w.samples, 100);
+        assert!((w.rate - 100.0).abs() < 1e-6, "{} Hz", w.rate);
     }
 }
 

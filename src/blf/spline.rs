@@ -159,15 +159,28 @@ impl CubicSpline {
         &self.knots
     }
 
+    /// The segment `k` with `knots[k] ≤ t < knots[k+1]`, clamped to the end segments.
+    fn segment(&self, t: Real) -> usize {
+        match self.knots.partition_point(|&x| x <= t) {
+            0 => 0,
+            p => (p - 1).min(self.knots.len() - 2),
+        }
+    }
+
+    /// The third derivative at `t` (constant on each segment: `(M_{k+1} − M_k) / h_k`).
+    pub fn third(&self, t: Real, out: &mut [Real]) {
+        let k = self.segment(t);
+        let h = self.knots[k + 1] - self.knots[k];
+        let dim = self.dim;
+        for (d, o) in out.iter_mut().enumerate().take(dim) {
+            *o = (self.second[(k + 1) * dim + d] - self.second[k * dim + d]) / h;
+        }
+    }
+
     /// Position, velocity and acceleration at `t` into the three slices (each `dim` long).
     /// Outside the knots the end segments' cubics are continued.
     pub fn eval(&self, t: Real, pos: &mut [Real], vel: &mut [Real], acc: &mut [Real]) {
-        let n = self.knots.len();
-        // Segment k with knots[k] ≤ t < knots[k+1], clamped to the end segments.
-        let k = match self.knots.partition_point(|&x| x <= t) {
-            0 => 0,
-            p => (p - 1).min(n - 2),
-        };
+        let k = self.segment(t);
         let (t0, t1) = (self.knots[k], self.knots[k + 1]);
         let h = t1 - t0;
         let (u, w) = (t1 - t, t - t0);

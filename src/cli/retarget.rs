@@ -72,8 +72,8 @@ pub(crate) struct RetargetArgs {
     /// Closest arm–arm body pairs constrained per QP (0 to 64).
     #[arg(long, default_value_t = IkSettings::default().max_pairs)]
     max_pairs: usize,
-    /// Sample rate of the trajectory (Hz), e.g. the robot controller's; default: the
-    /// corrected demonstration's.
+    /// Rate of the written trajectory (Hz), e.g. the robot controller's; the tracking runs
+    /// at it too. Default: 100 Hz.
     #[arg(long)]
     rate: Option<f64>,
     /// Timing of the trajectory.

@@ -19,7 +19,8 @@
 //! // The bundled demonstrations onto the bundled anthropomorphic dual arm.
 //! let result = run(&Job::default())?;
 //! assert!(result.report.robot.verdict.ok, "{:?}", result.report.robot.verdict);
-//! assert_eq!(result.trajectory.len(), 100);
+//! // Timed along its path at 100 Hz, rest to rest, and checked from its positions.
+//! assert!(result.report.robot.trajectory.check.ok);
 //! # Ok::<(), bimanual::pipeline::PipelineError>(())
 //! ```
 
@@ -45,6 +46,7 @@ use crate::skeleton::prep::{
     PrepSettings,
 };
 use crate::skeleton::{read_recording, synth, Format, Recording, SkeletonError};
+use crate::trajectory::param::{self, JointPath, Timed, TimingOptions};
 use crate::trajectory::{JointTrajectory, TrajectoryError};
 use crate::Real;
 
@@ -215,8 +217,16 @@ pub struct TimingSettings {
     pub mode: Timing,
     /// The largest slow-down `Auto` may apply.
     pub max_slowdown: Real,
-    /// Sample rate of the trajectory (Hz); `None`: the corrected demonstration's.
+    /// Rate of the written trajectory (Hz), after all timing; the corrected paths are
+    /// resampled to it for the tracking too. `None`: [`TimingSettings::DEFAULT_RATE`].
     pub rate: Option<Real>,
+}
+
+impl TimingSettings {
+    /// The written rate when none is given (Hz): fine enough that a controller needs no
+    /// interpolation of its own and that the positions' differences match the stated
+    /// velocities to a small fraction of the limits (at a Kinect's 30 Hz they need not).
+    pub const DEFAULT_RATE: Real = 100.0;
 }
 
 impl Default for TimingSettings {
@@ -440,6 +450,8 @@ pub enum Progress<'a> {
         /// Its index.
         step: usize,
     },
+    /// The tracked path is being timed along itself.
+    Timing,
     /// The robot lagged at its velocity limits: the clock is slowed and tracking starts again.
     SlowingDown {
         /// Steps that lagged.
@@ -492,7 +504,7 @@ pub struct JobResult {
     pub human: HumanStage,
     /// The robot.
     pub robot: DualArm,
-    /// The corrected paths the targets come from (resampled to the rate, when one is given).
+    /// The corrected paths the targets come from, resampled to the job's rate.
     pub paths: Skeleton<Trajectory>,
     /// The retargeting settings used (after the robot's `[retarget]` table).
     pub retarget: RetargetSettings,
@@ -500,8 +512,11 @@ pub struct JobResult {
     pub targets: Vec<Option<PerArm<ArmTarget>>>,
     /// The tracked steps and joint values, at the clock finally used.
     pub tracked: Tracked,
-    /// The joint trajectory, timed.
+    /// The joint trajectory, timed along its path, rest to rest, at the job's rate.
     pub trajectory: JointTrajectory,
+    /// The move from the robot's rest posture to the trajectory's first posture (a straight
+    /// line in joint space, timed the same way).
+    pub approach: JointTrajectory,
     /// The report, with its verdict.
     pub report: Report,
 }
@@ -637,10 +652,8 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         }
         Placement::Off => (retarget_settings, None),
     };
-    let paths = match job.timing.rate {
-        Some(rate) => resample_paths(&human.corrected.corrected, rate)?,
-        None => human.corrected.corrected.clone(),
-    };
+    let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
+    let paths = resample_paths(&human.corrected.corrected, rate)?;
     let targets = retarget(&paths, &geometry, &retarget_settings);
     let shapes = CollisionModel::new(&robot);
     let has_shapes =
@@ -655,22 +668,21 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         &settings,
         progress,
     )?;
-    let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
-    let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
-    let mut trajectory = JointTrajectory::from_positions(names, scaled, tracked.positions.clone())?;
-    let velocity_limits: Vec<Option<Real>> = robot.joints().map(|j| j.limits.velocity).collect();
-    let time_scale = trajectory.scale_to_velocity_limits(&velocity_limits);
+    progress(Progress::Timing);
+    let (timed, approach) = time_path(&robot, &tracked, times, rate)?;
     let robot_report = RobotReport::new(&report::RobotFigures {
         robot: &robot,
         tracked: &tracked,
-        trajectory: &trajectory,
+        timed: &timed,
+        approach: &approach,
+        rate,
+        demo_duration: times[times.len() - 1] - times[0],
         settings: &settings,
         retarget: &retarget_settings,
         margin: job.human.margin,
         has_shapes,
         safety_distance: job.ik.safety_distance,
         slowdown,
-        time_scale,
         placement,
     });
     let report = Report {
@@ -686,9 +698,46 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         retarget: retarget_settings,
         targets,
         tracked,
-        trajectory,
+        trajectory: timed.trajectory,
+        approach: approach.trajectory,
         report,
     })
+}
+
+/// Times the tracked path along itself under the robot's limits, never faster than the
+/// demonstration (`s` is the demonstration's clock, the speed cap `ṡ ≤ 1`), and the approach
+/// from the rest posture as fast as the limits allow; both at `rate`.
+fn time_path(
+    robot: &DualArm,
+    tracked: &Tracked,
+    times: &[Real],
+    rate: Real,
+) -> Result<(Timed, Timed), PipelineError> {
+    let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
+    let m = names.len();
+    let limits = robot.timing_limits();
+    let path = JointPath::within_limits(times, &tracked.positions, m, limits)?;
+    let timed = param::parameterize(
+        &path,
+        names.clone(),
+        limits,
+        &TimingOptions {
+            rate,
+            speed_cap: Some(1.0),
+        },
+    )?;
+    // To the first written posture (the path's, which may sit a few µrad inside a limit).
+    let line = JointPath::line(&robot.rest_posture(), &timed.trajectory.positions[..m])?;
+    let approach = param::parameterize(
+        &line,
+        names,
+        limits,
+        &TimingOptions {
+            rate,
+            speed_cap: None,
+        },
+    )?;
+    Ok((timed, approach))
 }
 
 /// The retargeting settings of a job on a robot: the job's box and orientation, the robot

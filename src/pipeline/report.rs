@@ -12,6 +12,8 @@ use crate::retarget::RetargetSettings;
 use crate::robot::DualArm;
 use crate::skeleton::prep::PrepReport;
 use crate::skeleton::{ArmJoint, Format, Recording, TrackingStats};
+use crate::trajectory::check::{check, CheckOptions, TrajectoryCheck};
+use crate::trajectory::param::{Slowed, Timed};
 use crate::trajectory::JointTrajectory;
 use crate::Real;
 
@@ -160,6 +162,10 @@ pub enum MissKind {
     JointLimit,
     /// A written velocity exceeds its joint's limit.
     VelocityLimit,
+    /// The written trajectory (or its approach) fails the trajectory check: acceleration or
+    /// jerk over a limit, not at rest at an end, a rate other than the one asked for, or stated
+    /// velocities that are not the positions' derivatives.
+    TrajectoryCheck,
 }
 
 /// One way the result misses its tolerances.
@@ -218,12 +224,14 @@ pub struct RobotReport {
     pub joint_limit_violations: usize,
     /// Velocities over their limits, over joints × samples of the written trajectory.
     pub velocity_limit_violations: usize,
-    /// Clock slow-down of `timing = auto`.
+    /// Clock slow-down of `timing = auto` while tracking.
     pub slowdown: Real,
     /// Steps where the robot lagged at its velocity limits.
     pub lagging_steps: usize,
-    /// Uniform time scaling applied afterwards to meet the velocity limits.
+    /// Uniform stretch of the timing after the parameterisation along the path (1: none).
     pub time_scale: Real,
+    /// The written trajectory's timing, and its check from the positions alone.
+    pub trajectory: TrajectoryReport,
     /// Tip position errors per arm (m).
     pub ee_position_error: PerArm<ErrorStats>,
     /// Tip distance against the box width, when a box is carried.
@@ -265,18 +273,118 @@ pub struct FacingYield {
     pub worst_angle: Real,
 }
 
+/// How the written trajectory is timed, and what the trajectory check finds in it.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrajectoryReport {
+    /// Samples written.
+    pub samples: usize,
+    /// Its rate (Hz).
+    pub rate: Real,
+    /// Its duration (s), rests at the ends included.
+    pub duration: Real,
+    /// The demonstration's duration (s).
+    pub demo_duration: Real,
+    /// `duration / demo_duration`.
+    pub duration_ratio: Real,
+    /// Width of the jerk filter (s).
+    pub filter_width: Real,
+    /// Where the robot moves slower than the human, and what binds there (at most 20).
+    pub slowed: Vec<Slowed>,
+    /// How many such intervals in all.
+    pub slowed_count: usize,
+    /// Peak differenced velocity, acceleration and jerk as fractions of their limits.
+    pub peak_velocity: Real,
+    /// See `peak_velocity`.
+    pub peak_acceleration: Real,
+    /// See `peak_velocity`.
+    pub peak_jerk: Real,
+    /// The joint of each peak: velocity, acceleration, jerk.
+    pub peak_joints: [String; 3],
+    /// The check of the written trajectory (as `bimanual check --trajectory` prints it),
+    /// per-joint peaks and the first violations included.
+    pub check: TrajectoryCheck,
+    /// The approach from the rest posture (`approach.json`): duration and check.
+    pub approach: ApproachReport,
+}
+
+/// The approach segment.
+#[derive(Debug, Clone, Serialize)]
+pub struct ApproachReport {
+    /// Samples.
+    pub samples: usize,
+    /// Duration (s).
+    pub duration: Real,
+    /// Largest joint move (rad or m).
+    pub largest_move: Real,
+    /// Its check.
+    pub check: TrajectoryCheck,
+}
+
+impl TrajectoryReport {
+    fn new(f: &RobotFigures<'_>) -> Self {
+        let limits = f.robot.timing_limits();
+        let options = CheckOptions {
+            rate: Some(f.rate),
+            ..CheckOptions::default()
+        };
+        let approach = check(&f.approach.trajectory, limits, &options);
+        let check = check(&f.timed.trajectory, limits, &options);
+        let a = &f.approach.trajectory;
+        let m = a.joint_names.len();
+        let last = a.len() - 1;
+        let largest_move = (0..m)
+            .map(|j| (a.positions[last * m + j] - a.positions[j]).abs())
+            .fold(0.0, Real::max);
+        let peak_joint = |key: fn(&crate::trajectory::check::JointPeaks) -> Real| {
+            check
+                .joints
+                .iter()
+                .max_by(|x, y| key(x).total_cmp(&key(y)))
+                .map(|p| p.joint.clone())
+                .unwrap_or_default()
+        };
+        Self {
+            samples: check.samples,
+            rate: f.rate,
+            duration: f.timed.duration,
+            demo_duration: f.demo_duration,
+            duration_ratio: f.timed.duration / f.demo_duration,
+            filter_width: f.timed.filter_width,
+            slowed: f.timed.slowed.iter().take(20).cloned().collect(),
+            slowed_count: f.timed.slowed.len(),
+            peak_velocity: check.peak_velocity,
+            peak_acceleration: check.peak_acceleration,
+            peak_jerk: check.peak_jerk,
+            peak_joints: [
+                peak_joint(|p| p.velocity),
+                peak_joint(|p| p.acceleration),
+                peak_joint(|p| p.jerk),
+            ],
+            approach: ApproachReport {
+                samples: approach.samples,
+                duration: f.approach.duration,
+                largest_move,
+                check: approach,
+            },
+            check,
+        }
+    }
+}
+
 /// What [`RobotReport::new`] is computed from.
 pub(crate) struct RobotFigures<'a> {
     pub(crate) robot: &'a DualArm,
     pub(crate) tracked: &'a Tracked,
-    pub(crate) trajectory: &'a JointTrajectory,
+    pub(crate) timed: &'a Timed,
+    pub(crate) approach: &'a Timed,
+    pub(crate) rate: Real,
+    pub(crate) demo_duration: Real,
     pub(crate) settings: &'a TrackSettings,
     pub(crate) retarget: &'a RetargetSettings,
     pub(crate) margin: Real,
     pub(crate) has_shapes: bool,
     pub(crate) safety_distance: Real,
     pub(crate) slowdown: Real,
-    pub(crate) time_scale: Real,
     pub(crate) placement: Option<super::PlacementReport>,
 }
 
@@ -301,7 +409,7 @@ pub(crate) fn joint_limit_violations(robot: &DualArm, trajectory: &JointTrajecto
 
 impl RobotReport {
     pub(crate) fn new(f: &RobotFigures<'_>) -> Self {
-        let (robot, tracked, trajectory) = (f.robot, f.tracked, f.trajectory);
+        let (robot, tracked, trajectory) = (f.robot, f.tracked, &f.timed.trajectory);
         let steps = &tracked.steps;
         let velocity_limits: Vec<Option<Real>> = robot.joints().map(|j| j.limits.velocity).collect();
         let dist = tracked.tip_distances();
@@ -318,7 +426,7 @@ impl RobotReport {
         let mut report = Self {
             name: robot.config.name.clone(),
             urdf: robot.model.path.display().to_string(),
-            steps: trajectory.len(),
+            steps: tracked.steps.len(),
             solver_failures: failures.len(),
             failures,
             qp_closed_form: tracked.closed_form,
@@ -329,7 +437,8 @@ impl RobotReport {
             velocity_limit_violations: trajectory.velocity_violations(&velocity_limits).len(),
             slowdown: f.slowdown,
             lagging_steps: tracked.lagging(unreachable),
-            time_scale: f.time_scale,
+            time_scale: f.timed.stretch,
+            trajectory: TrajectoryReport::new(f),
             ee_position_error: PerArm::from_fn(|side| ErrorStats::of(&tracked.tip_errors(side))),
             ee_distance: box_width.map(|d| EeDistance {
                 target: d,
@@ -397,6 +506,7 @@ fn verdict(r: &RobotReport, tracked: &Tracked, margin: Real, unreachable: Real) 
             r.velocity_limit_violations,
             "written velocities exceed their limits",
         ),
+        trajectory_miss(&r.trajectory),
     ]
     .into_iter()
     .flatten()
@@ -405,6 +515,27 @@ fn verdict(r: &RobotReport, tracked: &Tracked, margin: Real, unreachable: Real) 
         ok: misses.is_empty(),
         misses,
     }
+}
+
+fn trajectory_miss(t: &TrajectoryReport) -> Option<Miss> {
+    let failures: Vec<String> = (t.check.failures.iter().map(|f| format!("trajectory: {f}")))
+        .chain(t.approach.check.failures.iter().map(|f| format!("approach: {f}")))
+        .collect();
+    if failures.is_empty() {
+        return None;
+    }
+    let c = &t.check;
+    Some(Miss {
+        kind: MissKind::TrajectoryCheck,
+        count: failures.len(),
+        worst: c
+            .peak_velocity
+            .max(c.peak_acceleration)
+            .max(c.peak_jerk)
+            .max(c.stated_velocity_error),
+        message: failures.join("; "),
+        hint: "run `bimanual check --trajectory trajectory.json --robot X.toml` for every violation; acceleration and jerk limits come from the robot TOML's [limits] table".into(),
+    })
 }
 
 fn solver_miss(r: &RobotReport, tracked: &Tracked) -> Option<Miss> {

@@ -162,7 +162,8 @@ fn human_files(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(),
 
 /// Writes everything `bimanual retarget` writes into `out`: the human side, `trajectory.csv`,
 /// `trajectory_velocities.csv`, `trajectory_accelerations.csv`, `trajectory.json` (ROS
-/// `JointTrajectory` fields), `report.json` and, with plots, `robot.png`; all or nothing (a
+/// `JointTrajectory` fields), the approach from the rest posture as `approach.csv` and
+/// `approach.json`, `report.json` and, with plots, `robot.png`; all or nothing (a
 /// failure or a kill while writing leaves nothing in `out`).
 ///
 /// # Errors
@@ -190,6 +191,8 @@ fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), Pi
         traj.accelerations_csv().as_bytes(),
     )?;
     write_json(&out.join("trajectory.json"), &traj.to_ros_json())?;
+    write_atomic(&out.join("approach.csv"), r.approach.positions_csv().as_bytes())?;
+    write_json(&out.join("approach.json"), &r.approach.to_ros_json())?;
     write_json(&out.join("report.json"), &r.report)?;
     if options.plots {
         let limits: Vec<(Option<Real>, Option<Real>)> = r
@@ -203,6 +206,7 @@ fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), Pi
         plot_robot(
             &RobotSeries {
                 times: &traj.times,
+                step_times: &r.paths.left.shoulder.times,
                 names: &traj.joint_names,
                 positions: &traj.positions,
                 limits: &limits,

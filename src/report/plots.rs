@@ -440,7 +440,9 @@ pub struct RobotSeries<'a> {
     pub positions: &'a [Real],
     /// Position limits per joint.
     pub limits: &'a [(Option<Real>, Option<Real>)],
-    /// Tip position errors (left, right) per sample (m).
+    /// Time stamps of the tracked steps (s, the demonstration's clock): the tip panels' axis.
+    pub step_times: &'a [Real],
+    /// Tip position errors (left, right) per tracked step (m).
     pub tip_errors: crate::arms::PerArm<&'a [Real]>,
     /// Distance between the tips per sample (m).
     pub tip_distance: &'a [Real],
@@ -496,6 +498,7 @@ pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
             .map_err(err)?;
         }
         let halves = bottom.split_evenly((1, 2));
+        let tmax = r.step_times.last().copied().unwrap_or(1.0).max(1e-9);
         let emax = r
             .tip_errors
             .iter()
@@ -504,7 +507,10 @@ pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
             .fold(1e-4, Real::max)
             * 1.1;
         let mut c = ChartBuilder::on(&halves[0])
-            .caption("tip position error (m)", ("sans-serif", 13))
+            .caption(
+                "tip position error (m) over the demonstration's time (s)",
+                ("sans-serif", 13),
+            )
             .margin(4)
             .x_label_area_size(18)
             .y_label_area_size(50)
@@ -517,7 +523,7 @@ pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
             .zip([RGBColor(30, 80, 200), RGBColor(210, 40, 40)])
         {
             c.draw_series(LineSeries::new(
-                r.times.iter().copied().zip(e.iter().copied()),
+                r.step_times.iter().copied().zip(e.iter().copied()),
                 colour.stroke_width(2),
             ))
             .map_err(err)?;
@@ -528,7 +534,10 @@ pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
             .box_band
             .map_or((dmin, dmax), |(w, t)| (w - 2.0 * t, w + 2.0 * t));
         let mut c = ChartBuilder::on(&halves[1])
-            .caption("distance between the tips (m)", ("sans-serif", 13))
+            .caption(
+                "distance between the tips (m) over the demonstration's time (s)",
+                ("sans-serif", 13),
+            )
             .margin(4)
             .x_label_area_size(18)
             .y_label_area_size(50)
@@ -543,7 +552,7 @@ pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
             .map_err(err)?;
         }
         c.draw_series(LineSeries::new(
-            r.times.iter().copied().zip(r.tip_distance.iter().copied()),
+            r.step_times.iter().copied().zip(r.tip_distance.iter().copied()),
             RGBColor(30, 140, 50).stroke_width(2),
         ))
         .map_err(err)?;

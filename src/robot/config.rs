@@ -115,6 +115,51 @@ impl RetargetConfig {
     }
 }
 
+/// One joint's entry in `[limits.joints]`: any of velocity (only tighter than the URDF's is
+/// useful; used where the URDF gives none), acceleration, jerk.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JointLimitConfig {
+    /// Velocity limit (rad/s or m/s).
+    #[serde(default)]
+    pub velocity: Option<Real>,
+    /// Acceleration limit (rad/s² or m/s²).
+    #[serde(default)]
+    pub acceleration: Option<Real>,
+    /// Jerk limit (rad/s³ or m/s³).
+    #[serde(default)]
+    pub jerk: Option<Real>,
+}
+
+/// The optional `[limits]` table: what a written trajectory must stay within besides the
+/// URDF's positions and velocities.
+///
+/// ```toml
+/// [limits]
+/// acceleration = 10.0          # every arm joint without its own entry
+/// jerk = 5000.0
+/// [limits.joints]
+/// left_joint1 = { acceleration = 15.0, jerk = 7500.0 }
+/// ```
+///
+/// Without a value: [`crate::trajectory::Limits::DEFAULT_REVOLUTE`] (and `_PRISMATIC`).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsConfig {
+    /// Acceleration limit of every joint without its own.
+    #[serde(default)]
+    pub acceleration: Option<Real>,
+    /// Jerk limit of every joint without its own.
+    #[serde(default)]
+    pub jerk: Option<Real>,
+    /// Velocity limit of every joint whose URDF gives none and that has no entry of its own.
+    #[serde(default)]
+    pub velocity: Option<Real>,
+    /// Per joint.
+    #[serde(default)]
+    pub joints: std::collections::BTreeMap<String, JointLimitConfig>,
+}
+
 /// The TOML arm configuration.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -133,6 +178,9 @@ pub struct RobotConfig {
     /// Retargeting placement.
     #[serde(default)]
     pub retarget: RetargetConfig,
+    /// Acceleration and jerk limits of the trajectories.
+    #[serde(default)]
+    pub limits: LimitsConfig,
 }
 
 impl RobotConfig {
@@ -252,6 +300,7 @@ pub struct DualArm {
     /// The right arm.
     pub right: Arm,
     held: Vec<Real>,
+    limits: Vec<crate::trajectory::Limits>,
 }
 
 impl DualArm {
@@ -362,13 +411,31 @@ impl DualArm {
                 model.link(l)?;
             }
         }
+        let limits = timing_limits(
+            &config.limits,
+            left.chain.joints().iter().chain(right.chain.joints()),
+        )
+        .map_err(|m| bad(format!("[limits]: {m}")))?;
         Ok(Self {
             model,
             config,
             left,
             right,
             held,
+            limits,
         })
+    }
+
+    /// Per joint of [`Self::joints`], the limits a written trajectory stays within: positions
+    /// and velocities of the URDF, accelerations and jerks of the TOML's `[limits]` (else the
+    /// documented defaults).
+    pub fn timing_limits(&self) -> &[crate::trajectory::Limits] {
+        &self.limits
+    }
+
+    /// The rest posture of both arms, in the order of [`Self::joints`].
+    pub fn rest_posture(&self) -> Vec<Real> {
+        self.left.rest.iter().chain(&self.right.rest).copied().collect()
     }
 
     /// One arm.
@@ -449,4 +516,60 @@ impl DualArm {
             .into_iter()
             .find(|a| a.link == link))
     }
+}
+
+/// The limits of the arm joints from the URDF and `[limits]`; an entry for a joint on neither
+/// arm, or a value that is not finite and positive, is an error naming it.
+fn timing_limits<'a>(
+    config: &LimitsConfig,
+    joints: impl Iterator<Item = &'a crate::robot::ChainJoint>,
+) -> Result<Vec<crate::trajectory::Limits>, String> {
+    use crate::robot::JointKind;
+    use crate::trajectory::Limits;
+    let joints: Vec<_> = joints.collect();
+    for (what, value) in [
+        ("velocity", config.velocity),
+        ("acceleration", config.acceleration),
+        ("jerk", config.jerk),
+    ] {
+        if let Some(v) = value.filter(|v| !(v.is_finite() && *v > 0.0 && *v < 1e12)) {
+            return Err(format!("{what} = {v} must be finite and positive"));
+        }
+    }
+    if let Some(unknown) = config
+        .joints
+        .keys()
+        .find(|n| !joints.iter().any(|j| &j.name == *n))
+    {
+        return Err(format!(
+            "`{unknown}` is not a joint of either arm (arm joints: {})",
+            crate::robot::error::short_list(joints.iter().map(|j| j.name.as_str()))
+        ));
+    }
+    joints
+        .iter()
+        .map(|j| {
+            let own = config.joints.get(&j.name).copied().unwrap_or_default();
+            let [v, a, k] = if j.kind == JointKind::Prismatic {
+                Limits::DEFAULT_PRISMATIC
+            } else {
+                Limits::DEFAULT_REVOLUTE
+            };
+            let urdf_velocity = j.limits.velocity;
+            let limits = Limits {
+                lower: j.limits.lower,
+                upper: j.limits.upper,
+                velocity: match (own.velocity, urdf_velocity) {
+                    (Some(o), Some(u)) => o.min(u),
+                    (Some(o), None) => o,
+                    (None, Some(u)) => u,
+                    (None, None) => config.velocity.unwrap_or(v),
+                },
+                acceleration: own.acceleration.or(config.acceleration).unwrap_or(a),
+                jerk: own.jerk.or(config.jerk).unwrap_or(k),
+            };
+            limits.validate(&j.name).map_err(|e| e.to_string())?;
+            Ok(limits)
+        })
+        .collect()
 }

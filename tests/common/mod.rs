@@ -37,19 +37,59 @@ pub struct Written {
     pub samples: usize,
     /// Time stamps.
     pub times: Vec<f64>,
+    /// The rate of the time stamps (Hz), every step equal to 1/rate within 1 ns.
+    pub rate: f64,
     /// Smallest and largest distance between the tips, by the crate's FK of the written
     /// positions.
     pub tip_distance: (f64, f64),
-    /// Largest |finite-difference velocity| / URDF velocity limit over joints and samples.
+    /// Largest |differenced velocity| / velocity limit over joints and samples.
     pub velocity_ratio: f64,
+    /// Largest |differenced acceleration| / acceleration limit.
+    pub acceleration_ratio: f64,
+    /// Largest |differenced jerk| / jerk limit.
+    pub jerk_ratio: f64,
 }
 
-/// Reads `trajectory.csv` and `trajectory.json` in `out` and checks them against `robot`:
-/// the columns are the robot's joints in order; every position lies within its URDF limits
-/// (1e-9 slack: the QP's bounds are exact up to rounding); the JSON's positions equal the CSV's;
-/// velocities by finite differences of the positions (central inside, one-sided at the ends)
-/// stay within the URDF limits (1e-6 relative slack: rounding of the CSV's printed digits).
-/// Returns the figures for the caller's own tolerances.
+/// Finite differences of one joint's samples `q` at step `h`, written out here (not the
+/// crate's): velocity and acceleration central inside and one-sided (three points) at the
+/// ends; jerk from four points (centred on k, k+1 inside; the first/last four at the ends).
+pub fn differences(q: &[f64], h: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let n = q.len();
+    assert!(n >= 4);
+    let mut v = vec![0.0; n];
+    let mut a = vec![0.0; n];
+    let mut j = vec![0.0; n];
+    for k in 0..n {
+        let (p, c, f) = if k == 0 {
+            (0, 1, 2)
+        } else if k == n - 1 {
+            (n - 3, n - 2, n - 1)
+        } else {
+            (k - 1, k, k + 1)
+        };
+        a[k] = (q[p] - 2.0 * q[c] + q[f]) / (h * h);
+        v[k] = if k == 0 {
+            (-3.0 * q[0] + 4.0 * q[1] - q[2]) / (2.0 * h)
+        } else if k == n - 1 {
+            (3.0 * q[n - 1] - 4.0 * q[n - 2] + q[n - 3]) / (2.0 * h)
+        } else {
+            (q[k + 1] - q[k - 1]) / (2.0 * h)
+        };
+        let s = k.saturating_sub(1).min(n - 4);
+        j[k] = (q[s + 3] - 3.0 * q[s + 2] + 3.0 * q[s + 1] - q[s]) / (h * h * h);
+    }
+    (v, a, j)
+}
+
+/// Reads `trajectory.csv` and `trajectory.json` in `out` and checks them against `robot`,
+/// from the positions alone: the columns are the robot's joints in order; time stamps at one
+/// exact rate; every position within its URDF limits (1e-9 slack: rounding); the JSON's
+/// positions equal the CSV's; velocity, acceleration and jerk by finite differences within
+/// the robot's limits (URDF velocities, the TOML's `[limits]` or their defaults) with 5 %
+/// slack for the differencing; at rest at the first and last sample (|v| ≤ 1e-3, |a| ≤ 1e-2);
+/// the JSON's stated velocities within 1 % of the limit of the differenced ones. The same
+/// holds for `approach.json`, which starts at the rest posture and ends at the trajectory's
+/// first posture. Returns the figures for the caller's own tolerances.
 pub fn check_written(out: &std::path::Path, robot: &bimanual::robot::DualArm) -> Written {
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).expect("trajectory.csv");
     let mut lines = csv.lines();
@@ -63,7 +103,6 @@ pub fn check_written(out: &std::path::Path, robot: &bimanual::robot::DualArm) ->
         .collect();
     let n = joints.len();
     let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-    assert!(times.windows(2).all(|w| w[1] > w[0]), "times increase");
     for (k, r) in rows.iter().enumerate() {
         assert_eq!(r.len(), n + 1, "row {k}");
         for (j, jd) in joints.iter().enumerate() {
@@ -77,7 +116,6 @@ pub fn check_written(out: &std::path::Path, robot: &bimanual::robot::DualArm) ->
             }
         }
     }
-    // trajectory.json holds the same positions (ROS JointTrajectory fields).
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("trajectory.json")).expect("trajectory.json"))
             .expect("json");
@@ -95,19 +133,48 @@ pub fn check_written(out: &std::path::Path, robot: &bimanual::robot::DualArm) ->
             + p["time_from_start"]["nanosec"].as_f64().unwrap() * 1e-9;
         assert!((t - times[k]).abs() < 1e-9, "json time {k}");
     }
-    let mut velocity_ratio: f64 = 0.0;
-    let m = rows.len();
-    for (j, jd) in joints.iter().enumerate() {
-        let Some(vmax) = jd.limits.velocity else { continue };
-        for k in 0..m {
-            let (a, b) = (k.saturating_sub(1), (k + 1).min(m - 1));
-            let v = (rows[b][j + 1] - rows[a][j + 1]) / (times[b] - times[a]);
-            velocity_ratio = velocity_ratio.max(v.abs() / vmax);
-        }
+    let positions: Vec<Vec<f64>> = rows.iter().map(|r| r[1..].to_vec()).collect();
+    let figures = check_motion("trajectory.json", &times, &positions, points, robot);
+    // The approach: from the rest posture to the first written posture.
+    let approach: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("approach.json")).expect("approach.json"))
+            .expect("approach json");
+    let apoints = approach["points"].as_array().expect("points");
+    let apos: Vec<Vec<f64>> = apoints
+        .iter()
+        .map(|p| {
+            p["positions"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        })
+        .collect();
+    let atimes: Vec<f64> = apoints
+        .iter()
+        .map(|p| {
+            p["time_from_start"]["sec"].as_f64().unwrap()
+                + p["time_from_start"]["nanosec"].as_f64().unwrap() * 1e-9
+        })
+        .collect();
+    let rest = robot.rest_posture();
+    for j in 0..n {
+        assert!(
+            (apos[0][j] - rest[j]).abs() < 1e-12,
+            "approach starts at rest ({})",
+            names[j]
+        );
+        assert!(
+            (apos[apos.len() - 1][j] - positions[0][j]).abs() < 1e-9,
+            "approach ends at the first posture ({})",
+            names[j]
+        );
     }
+    let arate = check_motion("approach.json", &atimes, &apos, apoints, robot).0;
     assert!(
-        velocity_ratio <= 1.0 + 1e-6,
-        "finite-difference velocity {velocity_ratio} × the limit"
+        (arate - figures.0).abs() < 1e-6 * figures.0,
+        "approach rate {arate}"
     );
     let nl = robot.left.chain.dof();
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
@@ -118,10 +185,66 @@ pub fn check_written(out: &std::path::Path, robot: &bimanual::robot::DualArm) ->
         let d = (st[0].tip_position() - st[1].tip_position()).norm();
         tip_distance = (tip_distance.0.min(d), tip_distance.1.max(d));
     }
+    let (rate, velocity_ratio, acceleration_ratio, jerk_ratio) = figures;
     Written {
         samples: rows.len(),
         times,
+        rate,
         tip_distance,
         velocity_ratio,
+        acceleration_ratio,
+        jerk_ratio,
     }
+}
+
+/// The checks of [`check_written`] on one motion; returns the rate and the peak ratios.
+fn check_motion(
+    what: &str,
+    times: &[f64],
+    positions: &[Vec<f64>],
+    points: &[serde_json::Value],
+    robot: &bimanual::robot::DualArm,
+) -> (f64, f64, f64, f64) {
+    let m = times.len();
+    assert!(m >= 4, "{what}: {m} samples");
+    let h = (times[m - 1] - times[0]) / (m - 1) as f64;
+    for w in times.windows(2) {
+        assert!(
+            (w[1] - w[0] - h).abs() < 1e-9,
+            "{what}: uneven time step {}",
+            w[1] - w[0]
+        );
+    }
+    let limits = robot.timing_limits();
+    let (mut rv, mut ra, mut rj): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for (j, l) in limits.iter().enumerate() {
+        let q: Vec<f64> = positions.iter().map(|r| r[j]).collect();
+        let (v, a, jk) = differences(&q, h);
+        for k in 0..m {
+            rv = rv.max(v[k].abs() / l.velocity);
+            ra = ra.max(a[k].abs() / l.acceleration);
+            rj = rj.max(jk[k].abs() / l.jerk);
+            let stated = points[k]["velocities"][j].as_f64().unwrap();
+            assert!(
+                (stated - v[k]).abs() <= 0.01 * l.velocity,
+                "{what}: joint {j} at sample {k}: stated velocity {stated} against {} from the positions",
+                v[k]
+            );
+        }
+        for k in [0, m - 1] {
+            assert!(
+                v[k].abs() <= 1e-3 && a[k].abs() <= 1e-2,
+                "{what}: joint {j} not at rest at sample {k}: v {} a {}",
+                v[k],
+                a[k]
+            );
+        }
+    }
+    // 5 %: the differences average the true derivative over their span, and at a coarse rate
+    // round a profile's corners.
+    assert!(
+        rv <= 1.05 && ra <= 1.05 && rj <= 1.05,
+        "{what}: peaks v {rv} a {ra} j {rj} × the limits"
+    );
+    (1.0 / h, rv, ra, rj)
 }

@@ -1,9 +1,16 @@
-//! Joint trajectories: time stamps, positions, velocities and accelerations per joint, checked
-//! against velocity limits (with uniform time scaling to meet them), exported as CSV and as
-//! JSON with the fields of ROS `trajectory_msgs/JointTrajectory`.
+//! Joint trajectories: time stamps, positions, velocities and accelerations per joint,
+//! exported as CSV and as JSON with the fields of ROS `trajectory_msgs/JointTrajectory` (and
+//! read back from it).
 //!
-//! Velocities and accelerations come from positions by the three-point differences of
-//! [`crate::numeric::differentiate`] (second order, ends included).
+//! [`param`] times a joint path along itself under velocity, acceleration and jerk
+//! [`Limits`], rest to rest, at an exact rate; [`check`] recomputes every figure from a
+//! written trajectory's positions alone.
+//!
+//! [`JointTrajectory::from_positions`] takes velocities and accelerations from positions by the
+//! three-point differences of [`crate::numeric::differentiate`] (second order, ends included).
+
+pub mod check;
+pub mod param;
 
 use std::fmt::Write as _;
 
@@ -35,6 +42,76 @@ pub enum TrajectoryError {
         /// The first sample not after its predecessor.
         sample: usize,
     },
+    /// A limit that is not finite and positive.
+    #[error("joint `{joint}`: {what} limit {value} must be finite and positive")]
+    Limit {
+        /// The joint.
+        joint: String,
+        /// `velocity`, `acceleration` or `jerk`.
+        what: &'static str,
+        /// The value.
+        value: Real,
+    },
+    /// A rate (or speed cap) that is not finite and positive, or more samples than can be
+    /// written.
+    #[error("rate {0} Hz is out of range (above 0, at most 100 kHz, and fewer than 2·10⁷ samples)")]
+    Rate(Real),
+    /// The path cannot move at some point (a zero speed bound inside it).
+    #[error("the path cannot be timed: its speed bound is 0 at s = {s}")]
+    Untimeable {
+        /// Path parameter.
+        s: Real,
+    },
+    /// A trajectory file that is not ROS `trajectory_msgs/JointTrajectory` JSON.
+    #[error("not a JointTrajectory JSON: {0}")]
+    Json(String),
+}
+
+/// One joint's limits for timing: position (where bounded), velocity, acceleration, jerk
+/// (rad, rad/s, rad/s², rad/s³; m for prismatic joints).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Limits {
+    /// Lower position limit.
+    pub lower: Option<Real>,
+    /// Upper position limit.
+    pub upper: Option<Real>,
+    /// Velocity limit.
+    pub velocity: Real,
+    /// Acceleration limit.
+    pub acceleration: Real,
+    /// Jerk limit.
+    pub jerk: Real,
+}
+
+impl Limits {
+    /// Defaults where a robot gives none: revolute joints 2 rad/s (only where the URDF gives no
+    /// velocity), 5 rad/s², 100 rad/s³; prismatic joints 0.5 m/s, 1 m/s², 20 m/s³. Below what
+    /// arms of a Panda's class publish (Franka: 7.5–20 rad/s², 3750–10000 rad/s³), so a
+    /// trajectory within them is within theirs.
+    pub const DEFAULT_REVOLUTE: [Real; 3] = [2.0, 5.0, 100.0];
+    /// Defaults of prismatic joints (m/s, m/s², m/s³).
+    pub const DEFAULT_PRISMATIC: [Real; 3] = [0.5, 1.0, 20.0];
+
+    /// Every limit finite and positive.
+    ///
+    /// # Errors
+    /// [`TrajectoryError::Limit`] naming the joint.
+    pub fn validate(&self, joint: &str) -> Result<(), TrajectoryError> {
+        for (what, value) in [
+            ("velocity", self.velocity),
+            ("acceleration", self.acceleration),
+            ("jerk", self.jerk),
+        ] {
+            if !(value.is_finite() && value > 0.0 && value < 1e12) {
+                return Err(TrajectoryError::Limit {
+                    joint: joint.to_owned(),
+                    what,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A joint trajectory, `samples × joints` row-major arrays.
@@ -113,6 +190,73 @@ impl JointTrajectory {
             velocities,
             accelerations,
         })
+    }
+
+    /// Reads the JSON of [`Self::to_ros_json`] (ROS `trajectory_msgs/JointTrajectory`: every
+    /// point needs `positions` and `time_from_start`; missing `velocities`/`accelerations` are
+    /// zeros).
+    ///
+    /// # Errors
+    /// Not such JSON, rows of the wrong length, NaN, times that do not increase.
+    pub fn from_ros_json(text: &str) -> Result<Self, TrajectoryError> {
+        #[derive(serde::Deserialize)]
+        struct Duration {
+            sec: i64,
+            nanosec: u32,
+        }
+        #[derive(serde::Deserialize)]
+        struct Point {
+            positions: Vec<Real>,
+            #[serde(default)]
+            velocities: Vec<Real>,
+            #[serde(default)]
+            accelerations: Vec<Real>,
+            time_from_start: Duration,
+        }
+        #[derive(serde::Deserialize)]
+        struct File {
+            joint_names: Vec<String>,
+            points: Vec<Point>,
+        }
+        let file: File = serde_json::from_str(text).map_err(|e| TrajectoryError::Json(e.to_string()))?;
+        let m = file.joint_names.len();
+        let n = file.points.len();
+        let mut t = Self {
+            joint_names: file.joint_names,
+            times: Vec::with_capacity(n),
+            positions: Vec::with_capacity(n * m),
+            velocities: Vec::with_capacity(n * m),
+            accelerations: Vec::with_capacity(n * m),
+        };
+        for (k, p) in file.points.into_iter().enumerate() {
+            let fill = |v: Vec<Real>| if v.is_empty() { vec![0.0; m] } else { v };
+            let (v, a) = (fill(p.velocities), fill(p.accelerations));
+            if p.positions.len() != m || v.len() != m || a.len() != m {
+                return Err(TrajectoryError::Json(format!(
+                    "point {k} has {} positions, {} velocities, {} accelerations for {m} joints",
+                    p.positions.len(),
+                    v.len(),
+                    a.len()
+                )));
+            }
+            t.times
+                .push(p.time_from_start.sec as Real + Real::from(p.time_from_start.nanosec) * 1e-9);
+            t.positions.extend(p.positions);
+            t.velocities.extend(v);
+            t.accelerations.extend(a);
+        }
+        if t.positions
+            .iter()
+            .chain(&t.velocities)
+            .chain(&t.accelerations)
+            .any(|v| !v.is_finite())
+        {
+            return Err(TrajectoryError::NonFinite);
+        }
+        if let Some(k) = (1..n).find(|&k| t.times[k] <= t.times[k - 1]) {
+            return Err(TrajectoryError::Times { sample: k });
+        }
+        Ok(t)
     }
 
     /// Number of samples.

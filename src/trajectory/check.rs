@@ -1,0 +1,418 @@
+//! The check anyone can run on a written trajectory: velocity, acceleration and jerk
+//! recomputed from the positions and time stamps alone (finite differences), against each
+//! joint's limits; rest at both ends; the sample rate; whether the stated velocities are the
+//! positions' derivatives; positions within their limits.
+//!
+//! Differences (exact for polynomials of their order, on any time stamps): velocity and
+//! acceleration from the parabola through samples `k−1, k, k+1` (through the first or last
+//! three at the ends), jerk from the cubic through `k−1 … k+2` (six times the third divided
+//! difference). Each is a weighted mean of the true derivative over its samples' span, so a
+//! curve within its limits everywhere gives differences within them, up to the slack.
+
+use serde::Serialize;
+
+use super::{JointTrajectory, Limits};
+use crate::Real;
+
+/// Tolerances of the check.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CheckOptions {
+    /// Differenced velocity, acceleration and jerk may exceed their limits by this fraction
+    /// (the differencing's own error).
+    pub slack: Real,
+    /// Largest |velocity| at the first and last sample (rad/s or m/s).
+    pub rest_velocity: Real,
+    /// Largest |acceleration| there.
+    pub rest_acceleration: Real,
+    /// Stated velocities may differ from the differenced ones by this fraction of the limit.
+    pub stated: Real,
+    /// The rate the file must have (Hz), if any.
+    pub rate: Option<Real>,
+}
+
+impl Default for CheckOptions {
+    fn default() -> Self {
+        Self {
+            slack: 0.05,
+            rest_velocity: 1e-3,
+            rest_acceleration: 1e-2,
+            stated: 0.01,
+            rate: None,
+        }
+    }
+}
+
+/// One joint's peaks, as fractions of its limits.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JointPeaks {
+    /// Joint.
+    pub joint: String,
+    /// Peak differenced |velocity| / limit.
+    pub velocity: Real,
+    /// Peak differenced |acceleration| / limit.
+    pub acceleration: Real,
+    /// Peak differenced |jerk| / limit.
+    pub jerk: Real,
+}
+
+/// One sample over a limit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Violation {
+    /// Joint.
+    pub joint: String,
+    /// Time (s).
+    pub time: Real,
+    /// `position`, `velocity`, `acceleration`, `jerk`, `stated_velocity`.
+    pub kind: &'static str,
+    /// The value (for `stated_velocity`: stated minus differenced).
+    pub value: Real,
+    /// The limit it exceeds.
+    pub limit: Real,
+}
+
+/// Velocity and acceleration at one end (largest magnitude over the joints).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EndFigures {
+    /// |velocity|, differenced.
+    pub velocity: Real,
+    /// |acceleration|, differenced.
+    pub acceleration: Real,
+}
+
+/// What [`check`] found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrajectoryCheck {
+    /// Samples.
+    pub samples: usize,
+    /// Last time stamp (s).
+    pub duration: Real,
+    /// Mean rate (Hz).
+    pub rate: Real,
+    /// Largest deviation of a time step from the mean step (s).
+    pub step_deviation: Real,
+    /// Peak differenced velocity over all joints, as a fraction of the limit.
+    pub peak_velocity: Real,
+    /// Peak differenced acceleration, fraction.
+    pub peak_acceleration: Real,
+    /// Peak differenced jerk, fraction.
+    pub peak_jerk: Real,
+    /// Peak stated velocity, fraction.
+    pub peak_stated_velocity: Real,
+    /// Peak stated acceleration, fraction.
+    pub peak_stated_acceleration: Real,
+    /// Largest |stated − differenced velocity|, as a fraction of the limit.
+    pub stated_velocity_error: Real,
+    /// Per joint.
+    pub joints: Vec<JointPeaks>,
+    /// At the first sample.
+    pub start: EndFigures,
+    /// At the last sample.
+    pub end: EndFigures,
+    /// Samples over a limit, by kind: position, velocity, acceleration, jerk, stated velocity.
+    pub violation_counts: [usize; 5],
+    /// The first violations (at most 50).
+    pub violations: Vec<Violation>,
+    /// Every reason the check fails, one line each.
+    pub failures: Vec<String>,
+    /// No failure.
+    pub ok: bool,
+}
+
+/// Derivative weights at `t` of the parabola through `(ta, tb, tc)`: first and second.
+fn parabola(ta: Real, tb: Real, tc: Real, t: Real) -> ([Real; 3], [Real; 3]) {
+    let (da, db, dc) = (
+        (ta - tb) * (ta - tc),
+        (tb - ta) * (tb - tc),
+        (tc - ta) * (tc - tb),
+    );
+    (
+        [
+            ((t - tb) + (t - tc)) / da,
+            ((t - ta) + (t - tc)) / db,
+            ((t - ta) + (t - tb)) / dc,
+        ],
+        [2.0 / da, 2.0 / db, 2.0 / dc],
+    )
+}
+
+/// Weights of the third derivative of the cubic through four time stamps.
+fn cubic(t: [Real; 4]) -> [Real; 4] {
+    let mut w = [0.0; 4];
+    for i in 0..4 {
+        let mut d = 1.0;
+        for j in 0..4 {
+            if i != j {
+                d *= t[i] - t[j];
+            }
+        }
+        w[i] = 6.0 / d;
+    }
+    w
+}
+
+/// The differenced velocity, acceleration and jerk of joint `j` at sample `k` (`n ≥ 4`).
+pub(crate) fn differences(t: &JointTrajectory, k: usize, j: usize) -> [Real; 3] {
+    let n = t.len();
+    let m = t.joint_names.len();
+    let times = &t.times;
+    let q = |k: usize| t.positions[k * m + j];
+    let (a, b, c) = if k == 0 {
+        (0, 1, 2)
+    } else if k == n - 1 {
+        (n - 3, n - 2, n - 1)
+    } else {
+        (k - 1, k, k + 1)
+    };
+    let (w1, w2) = parabola(times[a], times[b], times[c], times[k]);
+    let first = k.saturating_sub(1).min(n - 4);
+    let w3 = cubic([times[first], times[first + 1], times[first + 2], times[first + 3]]);
+    [
+        w1[0] * q(a) + w1[1] * q(b) + w1[2] * q(c),
+        w2[0] * q(a) + w2[1] * q(b) + w2[2] * q(c),
+        (0..4).map(|i| w3[i] * q(first + i)).sum::<Real>(),
+    ]
+}
+
+/// Checks `trajectory` against `limits` (one per joint, in column order).
+pub fn check(trajectory: &JointTrajectory, limits: &[Limits], options: &CheckOptions) -> TrajectoryCheck {
+    let n = trajectory.len();
+    let m = trajectory.joint_names.len();
+    let times = &trajectory.times;
+    let q = |k: usize, j: usize| trajectory.positions[k * m + j];
+    let mut failures = Vec::new();
+    let mut violations = Vec::new();
+    let mut counts = [0usize; 5];
+    let mut joints: Vec<JointPeaks> = trajectory
+        .joint_names
+        .iter()
+        .map(|name| JointPeaks {
+            joint: name.clone(),
+            velocity: 0.0,
+            acceleration: 0.0,
+            jerk: 0.0,
+        })
+        .collect();
+    let (mut stated_v, mut stated_a, mut stated_error): (Real, Real, Real) = (0.0, 0.0, 0.0);
+    let mut start = EndFigures {
+        velocity: 0.0,
+        acceleration: 0.0,
+    };
+    let mut end = start;
+    let mut note = |counts: &mut [usize; 5], v: Violation, kind: usize| {
+        counts[kind] += 1;
+        if violations.len() < 50 {
+            violations.push(v);
+        }
+    };
+    if n < 4 || limits.len() != m {
+        failures.push(format!(
+            "{n} samples of {m} joints with {} limits: need at least 4 samples and one limit per joint",
+            limits.len()
+        ));
+    } else {
+        for k in 0..n {
+            for (j, l) in limits.iter().enumerate() {
+                let [v, acc, jerk] = differences(trajectory, k, j);
+                let p = &mut joints[j];
+                p.velocity = p.velocity.max(v.abs() / l.velocity);
+                p.acceleration = p.acceleration.max(acc.abs() / l.acceleration);
+                p.jerk = p.jerk.max(jerk.abs() / l.jerk);
+                let sv = trajectory.velocities[k * m + j];
+                let sa = trajectory.accelerations[k * m + j];
+                stated_v = stated_v.max(sv.abs() / l.velocity);
+                stated_a = stated_a.max(sa.abs() / l.acceleration);
+                stated_error = stated_error.max((sv - v).abs() / l.velocity);
+                let joint = &trajectory.joint_names[j];
+                let time = times[k];
+                let pos = q(k, j);
+                if l.lower.is_some_and(|lo| pos < lo - 1e-9) || l.upper.is_some_and(|hi| pos > hi + 1e-9) {
+                    let limit = if l.lower.is_some_and(|lo| pos < lo) {
+                        l.lower
+                    } else {
+                        l.upper
+                    };
+                    note(
+                        &mut counts,
+                        Violation {
+                            joint: joint.clone(),
+                            time,
+                            kind: "position",
+                            value: pos,
+                            limit: limit.unwrap_or(Real::NAN),
+                        },
+                        0,
+                    );
+                }
+                for (kind, idx, value, limit) in [
+                    ("velocity", 1, v, l.velocity),
+                    ("acceleration", 2, acc, l.acceleration),
+                    ("jerk", 3, jerk, l.jerk),
+                ] {
+                    if value.is_nan() || value.abs() > limit * (1.0 + options.slack) {
+                        note(
+                            &mut counts,
+                            Violation {
+                                joint: joint.clone(),
+                                time,
+                                kind,
+                                value,
+                                limit,
+                            },
+                            idx,
+                        );
+                    }
+                }
+                let off = (sv - v).abs();
+                if off.is_nan() || off > options.stated * l.velocity {
+                    note(
+                        &mut counts,
+                        Violation {
+                            joint: joint.clone(),
+                            time,
+                            kind: "stated_velocity",
+                            value: sv - v,
+                            limit: options.stated * l.velocity,
+                        },
+                        4,
+                    );
+                }
+                if k == 0 || k == n - 1 {
+                    let e = if k == 0 { &mut start } else { &mut end };
+                    e.velocity = e.velocity.max(v.abs());
+                    e.acceleration = e.acceleration.max(acc.abs());
+                }
+            }
+        }
+        for (kind, count) in ["position", "velocity", "acceleration", "jerk", "stated velocity"]
+            .iter()
+            .zip(counts)
+        {
+            if count > 0 {
+                failures.push(format!("{count} samples × joints exceed their {kind} limit"));
+            }
+        }
+        for (name, e) in [("first", start), ("last", end)] {
+            if !(e.velocity <= options.rest_velocity && e.acceleration <= options.rest_acceleration) {
+                failures.push(format!(
+                    "not at rest at the {name} sample: |v| {:.3e}, |a| {:.3e} (at most {:.0e}, {:.0e})",
+                    e.velocity, e.acceleration, options.rest_velocity, options.rest_acceleration
+                ));
+            }
+        }
+    }
+    let duration = times.last().copied().unwrap_or(0.0) - times.first().copied().unwrap_or(0.0);
+    let mean_step = if n > 1 { duration / (n - 1) as Real } else { 0.0 };
+    let step_deviation = times
+        .windows(2)
+        .map(|w| ((w[1] - w[0]) - mean_step).abs())
+        .fold(0.0, Real::max);
+    let rate = if mean_step > 0.0 { 1.0 / mean_step } else { 0.0 };
+    if let Some(want) = options.rate {
+        // Time stamps are written to the nanosecond.
+        if !((rate - want).abs() <= 1e-6 * want && step_deviation <= 2e-9) {
+            failures.push(format!(
+                "the rate is {rate:.6} Hz (steps off the mean by up to {step_deviation:.1e} s), not {want} Hz"
+            ));
+        }
+    }
+    let peak = |f: fn(&JointPeaks) -> Real| joints.iter().map(f).fold(0.0, Real::max);
+    TrajectoryCheck {
+        samples: n,
+        duration,
+        rate,
+        step_deviation,
+        peak_velocity: peak(|p| p.velocity),
+        peak_acceleration: peak(|p| p.acceleration),
+        peak_jerk: peak(|p| p.jerk),
+        peak_stated_velocity: stated_v,
+        peak_stated_acceleration: stated_a,
+        stated_velocity_error: stated_error,
+        joints,
+        start,
+        end,
+        violation_counts: counts,
+        violations,
+        ok: failures.is_empty(),
+        failures,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> Limits {
+        Limits {
+            lower: Some(-1.0),
+            upper: Some(1.0),
+            velocity: 1.0,
+            acceleration: 2.0,
+            jerk: 10.0,
+        }
+    }
+
+    /// q = t³ on uniform samples: third differences give 6 exactly, second 6t, first 3t² up
+    /// to h² (central).
+    #[test]
+    fn differences_are_exact_on_a_cubic() {
+        let h = 0.01;
+        let times: Vec<Real> = (0..50).map(|k| Real::from(k) * h).collect();
+        let positions: Vec<Real> = times.iter().map(|t| t * t * t).collect();
+        let t = JointTrajectory::from_positions(vec!["j".into()], times.clone(), positions).unwrap();
+        for k in 1..49 {
+            let [v, a, j] = differences(&t, k, 0);
+            let tk = times[k];
+            assert!((v - (3.0 * tk * tk + h * h)).abs() < 1e-9, "{k}: {v}");
+            assert!((a - 6.0 * tk).abs() < 1e-7, "{k}: {a}");
+            assert!((j - 6.0).abs() < 1e-4, "{k}: {j}");
+        }
+    }
+
+    #[test]
+    fn violations_and_motion_at_the_ends_are_found() {
+        // 0.5 t² for 1 s at 100 Hz: acceleration 1 (within 2), jerk 0 — but it starts at rest
+        // and ends moving at 1 rad/s, and stated velocities of 0 disagree with the positions.
+        let times: Vec<Real> = (0..=100).map(|k| Real::from(k) * 0.01).collect();
+        let positions: Vec<Real> = times.iter().map(|t| 0.5 * t * t).collect();
+        let n = times.len();
+        let mut t = JointTrajectory::from_positions(vec!["j".into()], times, positions).unwrap();
+        let c = check(
+            &t,
+            &[limits()],
+            &CheckOptions {
+                rate: Some(100.0),
+                ..CheckOptions::default()
+            },
+        );
+        assert!(!c.ok);
+        assert!(
+            (c.peak_acceleration - 0.5).abs() < 1e-9,
+            "{}",
+            c.peak_acceleration
+        );
+        assert!((c.end.velocity - 1.0).abs() < 1e-9 && c.start.velocity < 1e-12);
+        assert!(
+            c.failures.iter().any(|f| f.contains("last sample")),
+            "{:?}",
+            c.failures
+        );
+        assert_eq!(c.violation_counts, [0, 0, 0, 0, 0]);
+        t.velocities = vec![0.0; n];
+        let c = check(&t, &[limits()], &CheckOptions::default());
+        assert!(c.violation_counts[4] > 0, "stated velocities of 0");
+        // Another rate than asked for.
+        let c = check(
+            &t,
+            &[limits()],
+            &CheckOptions {
+                rate: Some(250.0),
+                ..CheckOptions::default()
+            },
+        );
+        assert!(c.failures.iter().any(|f| f.contains("rate")), "{:?}", c.failures);
+        // A position past its limit.
+        t.positions[50] = 1.5;
+        let c = check(&t, &[limits()], &CheckOptions::default());
+        assert_eq!(c.violation_counts[0], 1);
+    }
+}

@@ -1,0 +1,93 @@
+//! Execution-ready trajectories (issue 12), checked from the written files alone by the
+//! differences of `tests/common` (not the crate's): at 250 Hz and 1 kHz, the bundled dual Panda
+//! (Franka's published acceleration and jerk limits) and the anthropomorphic pair with the box
+//! lift, and the real YuMi with each of the four MSRC-12 recordings (the documented default
+//! limits): rest at both ends, velocity/acceleration/jerk within the limits at every sample,
+//! the exact rate, stated velocities that are the positions' derivatives, the approach from the
+//! rest posture likewise; and the duration against the demonstration's.
+
+mod common;
+
+use bimanual::pipeline::{
+    run, write_outputs, HumanSettings, Job, LinkLengths, RobotSource, TimingSettings, WriteOptions,
+};
+use bimanual::robot::BundledRobot;
+
+/// Runs `job` at `rate`, writes its files and checks them; returns the duration ratio.
+fn timed(job: Job, rate: f64, name: &str) -> f64 {
+    let job = Job {
+        timing: TimingSettings {
+            rate: Some(rate),
+            ..TimingSettings::default()
+        },
+        ..job
+    };
+    let r = run(&job).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let dir = tempfile::tempdir().unwrap();
+    write_outputs(dir.path(), &r, &WriteOptions { plots: false }).unwrap();
+    let rb = &r.report.robot;
+    assert!(rb.verdict.ok, "{name} at {rate} Hz: {:?}", rb.verdict.misses);
+    let w = common::check_written(dir.path(), &r.robot);
+    assert!(
+        (w.rate - rate).abs() < 1e-6 * rate,
+        "{name}: {} Hz written, {rate} asked",
+        w.rate
+    );
+    // The duration from the file's own time stamps against the demonstration's.
+    let duration = w.times[w.times.len() - 1];
+    let ratio = duration / rb.trajectory.demo_duration;
+    assert!((rb.trajectory.duration - duration).abs() < 1e-9);
+    eprintln!(
+        "{name} at {rate} Hz: {duration:.3} s for a {:.3} s demonstration (×{ratio:.2}), peaks v {:.2} a {:.2} j {:.2} of the limits",
+        rb.trajectory.demo_duration, w.velocity_ratio, w.acceleration_ratio, w.jerk_ratio
+    );
+    ratio
+}
+
+#[test]
+fn bundled_robots_with_the_box_lift_are_rest_to_rest_within_their_limits() {
+    for rate in [250.0, 1000.0] {
+        for robot in [BundledRobot::DualPanda, BundledRobot::DualAnthro] {
+            let job = Job {
+                robot: RobotSource::Bundled(robot),
+                ..Job::default()
+            };
+            let ratio = timed(job, rate, &format!("{robot:?}"));
+            // Both arms have room in their limits for the human's timing: within 1.5×.
+            assert!(ratio < 1.5, "{robot:?} at {rate} Hz: ×{ratio}");
+        }
+    }
+}
+
+#[test]
+fn yumi_with_msrc12_gestures_is_rest_to_rest_within_its_limits() {
+    let Some(urdf) = common::shared_data("urdf/urdf_yumi/yumi.urdf") else {
+        return;
+    };
+    let Some(msrc) = common::shared_data("kinect/msrc12_kinect1") else {
+        return;
+    };
+    let (_dir, toml) = common::temp_file(
+        "yumi.toml",
+        &format!(
+            "name = \"yumi\"\nurdf = {urdf:?}\n[left]\nbase = \"yumi_body\"\ntip = \"yumi_link_7_l\"\n[right]\nbase = \"yumi_body\"\ntip = \"yumi_link_7_r\"\n"
+        ),
+    );
+    for rate in [250.0, 1000.0] {
+        for p in ["p06", "p19", "p21", "p22"] {
+            let job = Job {
+                demos: vec![msrc.join(format!("P1_1_1_{p}.csv"))],
+                robot: RobotSource::File(toml.clone()),
+                human: HumanSettings {
+                    box_width: None,
+                    links: LinkLengths::Auto,
+                    ..HumanSettings::default()
+                },
+                ..Job::default()
+            };
+            // The duration is reported (stderr), not bounded: YuMi's default limits may need
+            // more time than the human took.
+            timed(job, rate, &format!("yumi {p}"));
+        }
+    }
+}
