@@ -2,6 +2,18 @@
 
 use crate::Real;
 
+/// The three samples a three-point difference at sample `k` of `n ≥ 3` uses: its neighbours
+/// inside, the first or last three at the ends.
+pub(crate) fn three_points(k: usize, n: usize) -> (usize, usize, usize) {
+    if k == 0 {
+        (0, 1, 2)
+    } else if k == n - 1 {
+        (n - 3, n - 2, n - 1)
+    } else {
+        (k - 1, k, k + 1)
+    }
+}
+
 /// Derivative of `values` (`n × dim`, row-major) over `times` by three-point Lagrange
 /// differences: central in the interior, second-order one-sided at the ends.
 pub fn differentiate(times: &[Real], values: &[Real], dim: usize, out: &mut [Real]) {
@@ -15,13 +27,7 @@ pub fn differentiate(times: &[Real], values: &[Real], dim: usize, out: &mut [Rea
         (wa, wb, wc)
     };
     for k in 0..n {
-        let (a, b, c) = if k == 0 {
-            (0, 1, 2)
-        } else if k == n - 1 {
-            (n - 3, n - 2, n - 1)
-        } else {
-            (k - 1, k, k + 1)
-        };
+        let (a, b, c) = three_points(k, n);
         let (wa, wb, wc) = weights(times[a], times[b], times[c], times[k]);
         for d in 0..dim {
             out[k * dim + d] = wa * values[a * dim + d] + wb * values[b * dim + d] + wc * values[c * dim + d];

@@ -156,13 +156,7 @@ pub(crate) fn differences(t: &JointTrajectory, k: usize, j: usize) -> [Real; 3] 
     let m = t.joint_names.len();
     let times = &t.times;
     let q = |k: usize| t.positions[k * m + j];
-    let (a, b, c) = if k == 0 {
-        (0, 1, 2)
-    } else if k == n - 1 {
-        (n - 3, n - 2, n - 1)
-    } else {
-        (k - 1, k, k + 1)
-    };
+    let (a, b, c) = crate::numeric::three_points(k, n);
     let (w1, w2) = parabola(times[a], times[b], times[c], times[k]);
     let first = k.saturating_sub(1).min(n - 4);
     let w3 = cubic([times[first], times[first + 1], times[first + 2], times[first + 3]]);
