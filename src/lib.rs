@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod arms;
+pub mod batch;
 pub mod bench;
 pub mod numeric;
 pub mod robot;

@@ -1,5 +1,6 @@
 //! Subcommands. Each lives in its own file and returns an exit code or a [`CliError`].
 
+mod batch;
 mod bench;
 mod check;
 mod correct;
@@ -61,6 +62,8 @@ enum Command {
     Correct(correct::CorrectArgs),
     /// The paper's obstacle experiments (static: Exp. A, moving: Exp. B) with plots.
     Obstacle(obstacle::ObstacleArgs),
+    /// Many jobs (a manifest, or recordings × robots) on all cores, sharded, resumable.
+    Batch(batch::BatchArgs),
 }
 
 impl CliError {
@@ -84,5 +87,6 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Demo(a) => demo::run(a),
         Command::Retarget(a) => retarget::run(a),
         Command::Correct(a) => correct::run(a),
+        Command::Batch(a) => batch::run(a),
     }
 }

@@ -55,7 +55,7 @@ pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
     MissKind, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION, YIELD_ANGLE,
 };
-pub use write::{write_human, write_outputs, WriteOptions};
+pub use write::{write_human, write_outputs, write_outputs_with, WriteOptions};
 
 /// Where the robot comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -300,9 +300,13 @@ fn parallel(n: usize, f: impl Fn(usize, Real) -> Real + Sync) -> Vec<Real> {
     use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
     let best = AtomicU64::new(Real::INFINITY.to_bits());
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |p| p.get())
-        .min(n.max(1));
+    // Inside a batch's rayon pool the jobs already fill the cores: one thread here.
+    let threads = if rayon::current_thread_index().is_some() {
+        1
+    } else {
+        std::thread::available_parallelism().map_or(1, |p| p.get())
+    }
+    .min(n.max(1));
     let mut out = vec![Real::INFINITY; n];
     let results: Vec<Vec<(usize, Real)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)

@@ -175,7 +175,34 @@ pub fn write_outputs(out: &Path, r: &JobResult, options: &WriteOptions) -> Resul
             source: std::io::Error::other("exists and is not a folder"),
         }));
     }
-    staged(out, |dir| job_files(dir, r, options))
+    write_outputs_with(out, r, options, &[])
+}
+
+/// [`write_outputs`] with `extra` files (name, bytes) written in the same all-or-nothing stage
+/// (`bimanual batch` puts its resume marker there, so that the marker exists only beside
+/// complete outputs).
+///
+/// # Errors
+/// The folder or a file cannot be written.
+pub fn write_outputs_with(
+    out: &Path,
+    r: &JobResult,
+    options: &WriteOptions,
+    extra: &[(&str, &[u8])],
+) -> Result<(), PipelineError> {
+    if out.exists() && !out.is_dir() {
+        return Err(PipelineError::Write(ReportError::Io {
+            path: out.to_path_buf(),
+            source: std::io::Error::other("exists and is not a folder"),
+        }));
+    }
+    staged(out, |dir| {
+        job_files(dir, r, options)?;
+        for (name, bytes) in extra {
+            write_atomic(&dir.join(name), bytes)?;
+        }
+        Ok(())
+    })
 }
 
 fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
