@@ -43,6 +43,9 @@ pub enum BenchError {
     /// The timing of the path failed.
     #[error("bench timing: {0}")]
     Timing(#[from] crate::trajectory::TrajectoryError),
+    /// The batch bench's files or batch failed.
+    #[error("bench batch: {0}")]
+    Output(String),
 }
 
 /// Every figure on `robot`'s arms (and the default job), by name: medians in µs (`_us`) or ms
@@ -374,4 +377,129 @@ fn timing_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     times.sort_by(f64::total_cmp);
     figures.insert("timing_ms".into(), Value::from(times[times.len() / 2]));
     Ok(())
+}
+
+/// Peak resident memory of this process so far (MB), from `/proc/self/status` (`VmHWM`);
+/// `None` where there is no `/proc` (not Linux).
+pub fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// The batch figures (`bimanual bench --batch`, not part of [`figures`]: it runs for minutes):
+/// 50 jobs (25 synthetic box lifts × the two bundled robots) one after the other as
+/// `retarget` would (run and write, on one thread like a batch worker), then as a batch with
+/// one worker and with one per core;
+/// then a manifest of `big` jobs (the 50 under new names, repeated) with one worker per core.
+/// Gives the wall times (s), `batch_efficiency` (one worker's time / (cores × all cores'
+/// time)), `batch_overhead` (one worker's time over the plain loop's, less 1: what the batch
+/// machinery adds per job) and the process's peak resident memory after the 50 and after the
+/// `big` jobs (MB).
+///
+/// # Errors
+/// A job or the batch could not run, or the temporary files could not be written.
+pub fn batch_figures(big: usize) -> Result<Map<String, Value>, BenchError> {
+    use crate::batch::{cross_product, run_batch, BatchJob, BatchOptions, ManifestRow, Shard};
+    use crate::skeleton::synth::{box_lift_demos, demo_name, to_ntu};
+    let dir = std::env::temp_dir().join(format!("bimanual-batch-bench-{}", std::process::id()));
+    let io = |e: std::io::Error| BenchError::Output(format!("{}: {e}", dir.display()));
+    let result = (|| {
+        std::fs::create_dir_all(dir.join("demos")).map_err(io)?;
+        for (i, frames) in box_lift_demos(25, 1).iter().enumerate() {
+            std::fs::write(dir.join("demos").join(demo_name(i)), to_ntu(frames, 1, i + 1)).map_err(io)?;
+        }
+        let pattern = dir
+            .join("demos")
+            .join("*.skeleton")
+            .to_string_lossy()
+            .into_owned();
+        let robots = [
+            "bundled:dual_panda".to_string(),
+            "bundled:dual_anthro".to_string(),
+        ];
+        let jobs = cross_product(&[pattern], &robots, &ManifestRow::default())
+            .map_err(|e| BenchError::Output(e.to_string()))?;
+        let mut figures = Map::new();
+        figures.insert("batch_jobs".into(), Value::from(jobs.len()));
+        // The plain loop: what 50 `retarget` calls do, in one process, on one thread as a
+        // batch worker runs them (the placement search uses one thread inside a worker).
+        let single = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .map_err(|e| BenchError::Output(e.to_string()))?;
+        let plain_loop = |out: &str| -> Result<f64, BenchError> {
+            let t = Instant::now();
+            single.install(|| -> Result<(), BenchError> {
+                for j in &jobs {
+                    if let Ok(job) = &j.job {
+                        let r = crate::pipeline::run(job)?;
+                        crate::pipeline::write_outputs(
+                            &dir.join(out).join(&j.name),
+                            &r,
+                            &crate::pipeline::WriteOptions { plots: false },
+                        )?;
+                    }
+                }
+                Ok(())
+            })?;
+            Ok(t.elapsed().as_secs_f64())
+        };
+        let cores = std::thread::available_parallelism().map_or(1, |p| p.get());
+        let batch = |jobs: &[BatchJob], workers: usize, out: &str| -> Result<f64, BenchError> {
+            let t = Instant::now();
+            run_batch(
+                jobs,
+                &BatchOptions {
+                    out: dir.join(out),
+                    jobs: Some(workers),
+                    shard: Shard::ALL,
+                    plots: false,
+                },
+                &|_| {},
+            )
+            .map_err(|e| BenchError::Output(e.to_string()))?;
+            Ok(t.elapsed().as_secs_f64())
+        };
+        // Alternated, the shorter of two runs each: the machine's drift (page cache, clock)
+        // does not go into the comparison.
+        let mut plain = f64::INFINITY;
+        let mut one = f64::INFINITY;
+        for round in 0..2 {
+            plain = plain.min(plain_loop(&format!("plain{round}"))?);
+            one = one.min(batch(&jobs, 1, &format!("one{round}"))?);
+        }
+        let all = batch(&jobs, cores, "all")?;
+        figures.insert("batch_plain_s".into(), Value::from(plain));
+        figures.insert("batch_one_worker_s".into(), Value::from(one));
+        figures.insert("batch_workers".into(), Value::from(cores));
+        figures.insert("batch_all_workers_s".into(), Value::from(all));
+        figures.insert("batch_efficiency".into(), Value::from(one / (cores as f64 * all)));
+        figures.insert("batch_overhead".into(), Value::from(one / plain - 1.0));
+        figures.insert("batch_jobs_per_s".into(), Value::from(jobs.len() as f64 / all));
+        if let Some(mb) = peak_rss_mb() {
+            figures.insert("batch_peak_rss_mb_50".into(), Value::from(mb));
+        }
+        // `big` jobs: the same inputs under new names, so that every one runs.
+        let many: Vec<BatchJob> = (0..big)
+            .map(|i| {
+                let j = &jobs[i % jobs.len()];
+                BatchJob {
+                    index: i,
+                    name: format!("{}-{i:05}", j.name),
+                    ..j.clone()
+                }
+            })
+            .collect();
+        let t = batch(&many, cores, "big")?;
+        figures.insert("batch_big_jobs".into(), Value::from(big));
+        figures.insert("batch_big_s".into(), Value::from(t));
+        if let Some(mb) = peak_rss_mb() {
+            figures.insert("batch_peak_rss_mb_big".into(), Value::from(mb));
+        }
+        Ok(figures)
+    })();
+    let _ = std::fs::remove_dir_all(&dir);
+    result
 }
