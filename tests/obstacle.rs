@@ -99,3 +99,52 @@ fn obstacle_command_writes_its_report() {
             .starts_with('.')));
     }
 }
+
+/// Exp. B's path from the written `path.csv` (issue 15, in part): the referring point's push
+/// now blends in (C¹, along the ray from the obstacle's centre) instead of a nearest-point
+/// projection, so the path's peak acceleration is at most half of the 783 cm/s² measured
+/// before, by second differences here; and its sharpest turn between steps that both move at
+/// least half the median step stays well below the 86.7° of the projection (30°: an interim
+/// bound, the issue asks for 15°, which is not reached yet).
+#[test]
+fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["obstacle", "--scenario", "moving", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.path().join("path.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(3).map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let mut peak: f64 = 0.0;
+    for k in 1..rows.len() - 1 {
+        let (h1, h2) = (rows[k][0] - rows[k - 1][0], rows[k + 1][0] - rows[k][0]);
+        for d in 1..3 {
+            let a =
+                2.0 * ((rows[k + 1][d] - rows[k][d]) / h2 - (rows[k][d] - rows[k - 1][d]) / h1) / (h1 + h2);
+            peak = peak.max(a.abs());
+        }
+    }
+    assert!(peak <= 783.0 / 2.0, "peak acceleration {peak} cm/s²");
+    let steps: Vec<(f64, f64)> = rows
+        .windows(2)
+        .map(|w| (w[1][1] - w[0][1], w[1][2] - w[0][2]))
+        .collect();
+    let len: Vec<f64> = steps.iter().map(|s| s.0.hypot(s.1)).collect();
+    let mut sorted = len.clone();
+    sorted.sort_by(f64::total_cmp);
+    let half = sorted[sorted.len() / 2] / 2.0;
+    let mut turn: f64 = 0.0;
+    for k in 0..steps.len() - 1 {
+        if len[k] >= half && len[k + 1] >= half {
+            let c = (steps[k].0 * steps[k + 1].0 + steps[k].1 * steps[k + 1].1) / (len[k] * len[k + 1]);
+            turn = turn.max(c.clamp(-1.0, 1.0).acos().to_degrees());
+        }
+    }
+    assert!(turn < 30.0, "the path turns {turn}° between two steps");
+}

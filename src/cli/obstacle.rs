@@ -80,6 +80,7 @@ pub(crate) fn run(a: ObstacleArgs) -> Result<ExitCode, CliError> {
         "violations": run.figures.violations,
         "plain_min_obstacle_distance": run.figures.plain_min_obstacle_distance,
         "gamma": run.figures.gamma,
+        "smoothness": run.figures.smoothness,
         "seed": a.seed,
         "demonstrations": "synthetic (seeded): the paper's recordings are not public",
         "obstacles": run.obstacles.iter().map(|(n, v, vel)| json!({"name": n, "vertices": v, "velocity_cm_s": vel})).collect::<Vec<_>>(),

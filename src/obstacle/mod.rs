@@ -22,7 +22,7 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 pub use moving::{
-    moving_obstacles, moving_scenario, CLEARANCE, DETECTION_RADIUS, HORIZON, MOVING_MARGIN, STEPS,
+    moving_obstacles, moving_scenario, BLEND, CLEARANCE, DETECTION_RADIUS, HORIZON, MOVING_MARGIN, STEPS,
     STEP_VELOCITY,
 };
 pub use scenes::{static_obstacles, static_scenario, ARC_RADIUS, FINAL_PHASE, STATIC_MARGIN};
@@ -105,6 +105,42 @@ impl Obstacle {
         let q = [proj.point.x + o[0], proj.point.y + o[1]];
         let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
         (if proj.is_inside { -d } else { d }, q)
+    }
+
+    /// The centre of its vertices at time `t` (inside: the polygon is convex).
+    pub fn centre(&self, t: Real) -> [Real; 2] {
+        let o = self.offset(t);
+        let n = self.vertices.len() as Real;
+        let (sx, sy) = self
+            .vertices
+            .iter()
+            .fold((0.0, 0.0), |(x, y), v| (x + v[0], y + v[1]));
+        [sx / n + o[0], sy / n + o[1]]
+    }
+
+    /// How far from [`Self::centre`] along the unit direction `u` the points at distance
+    /// `reach` from the obstacle begin (the radius of the obstacle grown by `reach`, whose
+    /// boundary is C¹: edges moved out and arcs around the vertices). By bisection on the
+    /// distance, which grows along the ray once it has left the polygon.
+    pub fn grown_radius(&self, u: [Real; 2], reach: Real, t: Real) -> Real {
+        let c = self.centre(t);
+        let far = self
+            .vertices_at(t)
+            .iter()
+            .map(|v| ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2)).sqrt())
+            .fold(0.0, Real::max)
+            + reach
+            + 1.0;
+        let (mut lo, mut hi) = (0.0, far);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.distance([c[0] + mid * u[0], c[1] + mid * u[1]], t).0 < reach {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
     }
 
     /// Vertices at time `t`.
@@ -215,6 +251,78 @@ impl Path2 {
     }
 }
 
+/// How smooth a path is, measured as issue 15 asks: between consecutive steps that both move
+/// at least half the median step (so that rests, such as the junction of two sub-skills, do
+/// not count), the largest change of direction and of step length; and the largest
+/// acceleration by second differences on its time stamps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Smoothness {
+    /// Largest turn between consecutive counted steps (degrees).
+    pub max_turn_deg: Real,
+    /// Time of the sample where it turns (s).
+    pub max_turn_time: Real,
+    /// Largest relative change of step length between consecutive counted steps.
+    pub max_step_change: Real,
+    /// Pairs of steps counted.
+    pub pairs: usize,
+    /// Largest |acceleration| (cm/s²).
+    pub peak_acceleration: Real,
+}
+
+impl Smoothness {
+    /// Of `path`.
+    pub fn of(path: &Path2) -> Self {
+        let xy = &path.xy;
+        let steps: Vec<[Real; 2]> = xy
+            .windows(2)
+            .map(|w| [w[1][0] - w[0][0], w[1][1] - w[0][1]])
+            .collect();
+        let len: Vec<Real> = steps.iter().map(|s| s[0].hypot(s[1])).collect();
+        let mut sorted = len.clone();
+        sorted.sort_by(Real::total_cmp);
+        let half_median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0) / 2.0;
+        let mut out = Self {
+            max_turn_deg: 0.0,
+            max_turn_time: 0.0,
+            max_step_change: 0.0,
+            pairs: 0,
+            peak_acceleration: 0.0,
+        };
+        for k in 0..steps.len().saturating_sub(1) {
+            if len[k] < half_median || len[k + 1] < half_median || len[k] <= 0.0 {
+                continue;
+            }
+            out.pairs += 1;
+            let cos = (steps[k][0] * steps[k + 1][0] + steps[k][1] * steps[k + 1][1]) / (len[k] * len[k + 1]);
+            let turn = cos.clamp(-1.0, 1.0).acos().to_degrees();
+            if turn > out.max_turn_deg {
+                out.max_turn_deg = turn;
+                out.max_turn_time = path.t[k + 1];
+            }
+            out.max_step_change = out.max_step_change.max((len[k + 1] - len[k]).abs() / len[k]);
+        }
+        for k in 1..xy.len().saturating_sub(1) {
+            let (h1, h2) = (path.t[k] - path.t[k - 1], path.t[k + 1] - path.t[k]);
+            for d in 0..2 {
+                let a = 2.0 * ((xy[k + 1][d] - xy[k][d]) / h2 - (xy[k][d] - xy[k - 1][d]) / h1) / (h1 + h2);
+                out.peak_acceleration = out.peak_acceleration.max(a.abs());
+            }
+        }
+        out
+    }
+}
+
+/// The smoothness of an experiment's paths.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SmoothnessFigures {
+    /// The constrained path.
+    pub path: Smoothness,
+    /// The referring path (over the constrained samples).
+    pub reference: Smoothness,
+    /// The plain DMP's, for comparison.
+    pub plain: Smoothness,
+}
+
 /// The figures of one experiment, as `report.json` lists them.
 #[derive(Debug, Clone, Serialize)]
 pub struct ObstacleFigures {
@@ -243,6 +351,8 @@ pub struct ObstacleFigures {
     pub plain_min_obstacle_distance: Real,
     /// The canonical system's γ used (chosen from the duration, see [`FINAL_PHASE`]).
     pub gamma: Real,
+    /// How smooth the paths are.
+    pub smoothness: SmoothnessFigures,
 }
 
 /// The result of an experiment: figures, paths and obstacles for plotting.

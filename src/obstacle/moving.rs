@@ -21,8 +21,11 @@ use crate::Real;
 pub const MOVING_MARGIN: Real = 0.8;
 /// Clearance kept beyond the margin (cm).
 pub const CLEARANCE: Real = 0.25;
+/// Half-width of the band around `h + c` over which the referring point's push from an
+/// obstacle blends in (cm).
+pub const BLEND: Real = 1.5;
 /// Detection radius around the current position (cm).
-pub const DETECTION_RADIUS: Real = 2.0;
+pub const DETECTION_RADIUS: Real = MOVING_MARGIN + CLEARANCE + BLEND + 0.5;
 /// Prediction horizon (steps).
 pub const HORIZON: usize = 10;
 /// Number of steps of the experiment.
@@ -43,28 +46,44 @@ struct Predictor<'a> {
 }
 
 impl Predictor<'_> {
-    /// The predicted position pushed out of the nearest obstacle (at time `t`) to `h + c` from
-    /// its edge; unchanged when that obstacle is farther than `h + c`.
+    /// The predicted position pushed out of the nearest obstacle (at time `t`) along the ray
+    /// from the obstacle's centre: onto the boundary of the obstacle grown by `h + c` when it
+    /// is deeper than [`BLEND`] inside that boundary, unchanged when farther than [`BLEND`]
+    /// outside it, and between the two by the quadratic that joins them with matching slope.
+    /// The pushed point is never inside the grown obstacle (so anything within `h` of it stays
+    /// `c` from the obstacle), and it moves smoothly with `p` and `t`: the ray's direction,
+    /// the grown boundary (C¹) and the blend are all continuous with their slopes — unlike
+    /// the nearest-point projection, which jumps when a point inside the obstacle crosses
+    /// from one edge's side to another's.
     fn push_out(&self, p: [Real; 2], t: Real) -> [Real; 2] {
         let reach = MOVING_MARGIN + CLEARANCE;
         let nearest = self
             .obstacles
             .iter()
-            .map(|o| o.distance(p, t))
+            .map(|o| (o.distance(p, t).0, o))
             .min_by(|a, b| a.0.total_cmp(&b.0));
-        match nearest {
-            Some((d, q)) if d < reach => {
-                // Outward normal: from the edge point to p (reversed when p is inside).
-                let (nx, ny) = (p[0] - q[0], p[1] - q[1]);
-                let n = (nx * nx + ny * ny).sqrt();
-                if n < 1e-12 {
-                    return p;
-                }
-                let s = if d < 0.0 { -1.0 } else { 1.0 } * reach / n;
-                [q[0] + s * nx, q[1] + s * ny]
-            }
-            _ => p,
+        let Some((d, o)) = nearest else {
+            return p;
+        };
+        if d >= reach + 2.0 * BLEND {
+            return p;
         }
+        let c = o.centre(t);
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        let rho = (dx * dx + dy * dy).sqrt();
+        if rho < 1e-12 {
+            return p;
+        }
+        let u = [dx / rho, dy / rho];
+        let r = o.grown_radius(u, reach, t);
+        let radius = if rho >= r + BLEND {
+            return p;
+        } else if rho <= r - BLEND {
+            r
+        } else {
+            rho + (r + BLEND - rho).powi(2) / (4.0 * BLEND)
+        };
+        [c[0] + radius * u[0], c[1] + radius * u[1]]
     }
 }
 
@@ -243,6 +262,11 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             violations,
             plain_min_obstacle_distance: plain_min,
             gamma: dmp.settings.gamma,
+            smoothness: crate::obstacle::SmoothnessFigures {
+                path: crate::obstacle::Smoothness::of(&constrained),
+                reference: crate::obstacle::Smoothness::of(&reference_path),
+                plain: crate::obstacle::Smoothness::of(&plain),
+            },
         },
         demos: whole
             .iter()

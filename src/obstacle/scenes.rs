@@ -263,6 +263,11 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             violations,
             plain_min_obstacle_distance: plain_min,
             gamma: dmp2.settings.gamma,
+            smoothness: crate::obstacle::SmoothnessFigures {
+                path: crate::obstacle::Smoothness::of(&constrained),
+                reference: crate::obstacle::Smoothness::of(&reference_path),
+                plain: crate::obstacle::Smoothness::of(&plain),
+            },
         },
         demos: demos
             .iter()
