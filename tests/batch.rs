@@ -250,6 +250,56 @@ fn the_cluster_examples_run_a_sharded_batch() {
     assert_eq!(&args[..2], ["bimanual", "batch"]);
     let shards = args.iter().position(|a| a == "--shards").expect("--shards");
     assert_eq!(args[shards + 1], completions, "--shards must equal completions");
+    // The Slurm script itself, as two array tasks would run it (the binary first on PATH),
+    // then the merge: the unsharded batch's summary rows.
+    let work = setup();
+    let w = work.path();
+    let bin = Path::new(env!("CARGO_BIN_EXE_bimanual"))
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
+    for task in ["1", "2"] {
+        let out = Command::new("bash")
+            .arg(dir.join("slurm_array.sh"))
+            .args(["manifest.csv", "out"])
+            .current_dir(w)
+            .env("PATH", &path)
+            .env("SLURM_ARRAY_TASK_ID", task)
+            .env("SLURM_ARRAY_TASK_MIN", "1")
+            .env("SLURM_ARRAY_TASK_COUNT", "2")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "task {task}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let (code, err) = bimanual(w, &["batch", "--merge", "out", "--out", "out"]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, err) = bimanual(w, &["batch", "manifest.csv", "--out", "whole"]);
+    assert_eq!(code, Some(0), "{err}");
+    let rows = |f: &Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(f)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                strip_times(&mut v);
+                v
+            })
+            .collect()
+    };
+    assert_eq!(
+        rows(&w.join("out/summary.jsonl")),
+        rows(&w.join("whole/summary.jsonl"))
+    );
+    assert!(
+        w.join("out/summary.shard-0-of-2.jsonl").exists()
+            && w.join("out/summary.shard-1-of-2.jsonl").exists()
+    );
     // Both command lines are accepted by the binary (dry: a manifest that does not exist is
     // a clean error naming it, not a usage error about the flags).
     let tmp = tempfile::tempdir().unwrap();
