@@ -108,6 +108,17 @@ fn the_box_lift_holds_on_nine_real_robots_with_no_tuning() {
         let ((lo, hi), turn) = box_from_files(&out, &r.robot);
         assert!(lo >= 0.32 && hi <= 0.34, "{name}: tips {lo}–{hi} m apart");
         assert!(turn < 1e-3, "{name}: the box turned {turn} rad");
+        // The report's figures of the written samples are those of the file (the CSV prints
+        // every digit: 1e-12).
+        let wr = &rb.trajectory.written;
+        assert!(
+            (wr.tip_distance_min - lo).abs() < 1e-12 && (wr.tip_distance_max - hi).abs() < 1e-12,
+            "{name}: {wr:?}"
+        );
+        assert!(
+            (wr.relative_rotation_max - turn).abs() < 1e-9,
+            "{name}: {wr:?} against {turn}"
+        );
         // Tip RMS ≤ 5 mm (the tip targets are not written: the report's figure).
         for side in bimanual::arms::Side::BOTH {
             assert!(rb.ee_position_error[side].rms <= 5e-3, "{name} {side:?}");

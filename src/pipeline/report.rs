@@ -305,6 +305,62 @@ pub struct TrajectoryReport {
     pub check: TrajectoryCheck,
     /// The approach from the rest posture (`approach.json`): duration and check.
     pub approach: ApproachReport,
+    /// The tips of the written samples (the crate's FK of the file's positions, which are
+    /// interpolated between the tracked postures).
+    pub written: WrittenTips,
+}
+
+/// What the tips do at the written samples.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WrittenTips {
+    /// Smallest distance between the tips (m).
+    pub tip_distance_min: Real,
+    /// Largest.
+    pub tip_distance_max: Real,
+    /// Largest rotation of the right tip's frame relative to the left's since the first
+    /// sample (rad): how far a held box would turn.
+    pub relative_rotation_max: Real,
+    /// Samples whose tip distance is outside the box width's band (0 without a box).
+    pub outside_band: usize,
+    /// Samples whose relative rotation exceeds [`MAX_BOX_ROTATION`] (0 unless palms face).
+    pub over_rotation: usize,
+}
+
+impl WrittenTips {
+    fn of(robot: &DualArm, t: &JointTrajectory, band: Option<(Real, Real)>, facing: bool) -> Self {
+        let nl = robot.left.chain.dof();
+        let m = t.joint_names.len();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        let mut out = Self {
+            tip_distance_min: Real::INFINITY,
+            tip_distance_max: 0.0,
+            relative_rotation_max: 0.0,
+            outside_band: 0,
+            over_rotation: 0,
+        };
+        let mut first = None;
+        for k in 0..t.len() {
+            let q = &t.positions[k * m..(k + 1) * m];
+            if robot.left.chain.forward(&q[..nl], &mut st[0]).is_err()
+                || robot.right.chain.forward(&q[nl..], &mut st[1]).is_err()
+            {
+                continue;
+            }
+            let d = (st[0].tip_position() - st[1].tip_position()).norm();
+            out.tip_distance_min = out.tip_distance_min.min(d);
+            out.tip_distance_max = out.tip_distance_max.max(d);
+            if band.is_some_and(|(w, h)| d.is_nan() || (d - w).abs() > h) {
+                out.outside_band += 1;
+            }
+            let rel = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+            let turn = first.get_or_insert(rel).angle_to(&rel);
+            out.relative_rotation_max = out.relative_rotation_max.max(turn);
+            if facing && (turn.is_nan() || turn > MAX_BOX_ROTATION) {
+                out.over_rotation += 1;
+            }
+        }
+        out
+    }
 }
 
 /// The approach segment.
@@ -367,6 +423,12 @@ impl TrajectoryReport {
                 check: approach,
             },
             check,
+            written: WrittenTips::of(
+                f.robot,
+                &f.timed.trajectory,
+                f.retarget.box_width.map(|w| (w, f.margin)),
+                f.retarget.facing,
+            ),
         }
     }
 }
@@ -507,6 +569,7 @@ fn verdict(r: &RobotReport, tracked: &Tracked, margin: Real, unreachable: Real) 
             "written velocities exceed their limits",
         ),
         trajectory_miss(&r.trajectory),
+        written_miss(r),
     ]
     .into_iter()
     .flatten()
@@ -515,6 +578,33 @@ fn verdict(r: &RobotReport, tracked: &Tracked, margin: Real, unreachable: Real) 
         ok: misses.is_empty(),
         misses,
     }
+}
+
+/// The box held at the tracked postures but not between them, at the written samples.
+fn written_miss(r: &RobotReport) -> Option<Miss> {
+    let w = &r.trajectory.written;
+    if let Some(d) = r.ee_distance.as_ref().filter(|_| w.outside_band > 0) {
+        return Some(Miss {
+            kind: MissKind::BoxWidth,
+            count: w.outside_band,
+            worst: (w.tip_distance_min - d.target).abs().max((w.tip_distance_max - d.target).abs()),
+            message: format!(
+                "between the tracked postures the written hands are {:.4}–{:.4} m apart, outside {:.3} ± {:.3} m at {} samples",
+                w.tip_distance_min, w.tip_distance_max, d.target, d.tolerance, w.outside_band
+            ),
+            hint: "a finer --rate tracks more postures and interpolates less between them".into(),
+        });
+    }
+    (r.ee_relative_rotation_error_max.is_some() && w.over_rotation > 0).then(|| Miss {
+        kind: MissKind::BoxRotation,
+        count: w.over_rotation,
+        worst: w.relative_rotation_max,
+        message: format!(
+            "between the tracked postures the written box turns by up to {:.4} rad (allowed {MAX_BOX_ROTATION} rad) at {} samples",
+            w.relative_rotation_max, w.over_rotation
+        ),
+        hint: "a finer --rate tracks more postures and interpolates less between them".into(),
+    })
 }
 
 fn trajectory_miss(t: &TrajectoryReport) -> Option<Miss> {
