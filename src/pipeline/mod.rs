@@ -681,6 +681,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         retarget: &retarget_settings,
         margin: job.human.margin,
         has_shapes,
+        shapes: has_shapes.then_some(&shapes),
         safety_distance: job.ik.safety_distance,
         slowdown,
         placement,

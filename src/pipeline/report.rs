@@ -9,6 +9,7 @@ use crate::arms::{PerArm, Side};
 use crate::correction::{CorrectionSettings, HumanReport};
 use crate::ik::{TrackSettings, Tracked};
 use crate::retarget::RetargetSettings;
+use crate::robot::CollisionModel;
 use crate::robot::DualArm;
 use crate::skeleton::prep::PrepReport;
 use crate::skeleton::{ArmJoint, Format, Recording, TrackingStats};
@@ -310,6 +311,26 @@ pub struct TrajectoryReport {
     pub written: WrittenTips,
 }
 
+/// The smallest arm–arm distance over the samples of `t` (m).
+fn min_arm_distance(robot: &DualArm, shapes: &CollisionModel, t: &JointTrajectory) -> Option<Real> {
+    let nl = robot.left.chain.dof();
+    let m = t.joint_names.len();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut best: Option<Real> = None;
+    for k in 0..t.len() {
+        let q = &t.positions[k * m..(k + 1) * m];
+        if robot.left.chain.forward(&q[..nl], &mut st[0]).is_err()
+            || robot.right.chain.forward(&q[nl..], &mut st[1]).is_err()
+        {
+            continue;
+        }
+        if let Some(d) = shapes.min_arm_distance(&st[0], &st[1]) {
+            best = Some(best.map_or(d.distance, |b: Real| b.min(d.distance)));
+        }
+    }
+    best
+}
+
 /// What the tips do at the written samples.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct WrittenTips {
@@ -366,6 +387,10 @@ impl WrittenTips {
 /// The approach segment.
 #[derive(Debug, Clone, Serialize)]
 pub struct ApproachReport {
+    /// Smallest arm–arm distance over its samples (m; negative: the arms collide), when both
+    /// arms have collision shapes. The approach is a straight line in joint space: it is not
+    /// planned around the other arm, only checked.
+    pub min_arm_distance: Option<Real>,
     /// Samples.
     pub samples: usize,
     /// Duration (s).
@@ -417,6 +442,9 @@ impl TrajectoryReport {
                 peak_joint(|p| p.jerk),
             ],
             approach: ApproachReport {
+                min_arm_distance: f
+                    .shapes
+                    .and_then(|c| min_arm_distance(f.robot, c, &f.approach.trajectory)),
                 samples: approach.samples,
                 duration: f.approach.duration,
                 largest_move,
@@ -445,6 +473,7 @@ pub(crate) struct RobotFigures<'a> {
     pub(crate) retarget: &'a RetargetSettings,
     pub(crate) margin: Real,
     pub(crate) has_shapes: bool,
+    pub(crate) shapes: Option<&'a CollisionModel>,
     pub(crate) safety_distance: Real,
     pub(crate) slowdown: Real,
     pub(crate) placement: Option<super::PlacementReport>,
@@ -608,8 +637,14 @@ fn written_miss(r: &RobotReport) -> Option<Miss> {
 }
 
 fn trajectory_miss(t: &TrajectoryReport) -> Option<Miss> {
+    let collides = t
+        .approach
+        .min_arm_distance
+        .filter(|d| d.is_nan() || *d <= 0.0)
+        .map(|d| format!("approach: the arms collide on the way from the rest posture (distance {d:.4} m)"));
     let failures: Vec<String> = (t.check.failures.iter().map(|f| format!("trajectory: {f}")))
         .chain(t.approach.check.failures.iter().map(|f| format!("approach: {f}")))
+        .chain(collides)
         .collect();
     if failures.is_empty() {
         return None;
