@@ -45,8 +45,13 @@ fn job_files(job: &Job) -> (tempfile::TempDir, bimanual::pipeline::JobResult) {
 /// The smallest arm–arm distance over the written positions, by parry through the crate's
 /// collision model.
 fn min_arm_distance(out: &Path, robot: &DualArm) -> f64 {
+    min_arm_distance_in(&out.join("trajectory.csv"), robot)
+}
+
+/// The same over the rows of any positions CSV (`time`, then the joints).
+fn min_arm_distance_in(file: &Path, robot: &DualArm) -> f64 {
     let shapes = CollisionModel::new(robot);
-    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let csv = std::fs::read_to_string(file).unwrap();
     let nl = robot.left.chain.dof();
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
     let mut pairs = Vec::new();
@@ -165,6 +170,15 @@ fn the_panda_pair_keeps_the_arm_distance() {
     // The arm–arm constraint holds the safety distance (2 cm by default; parry's check of each
     // increment lets it dip by 0.1 mm at most).
     assert!(min_arm_distance(dir.path(), &r.robot) >= 0.02 - 2e-4);
+    // The approach from the rest posture: the report's smallest arm–arm distance is that of
+    // approach.csv's rows by parry's closest pairs here (a different query: 1e-9), and clear.
+    let approach = min_arm_distance_in(&dir.path().join("approach.csv"), &r.robot);
+    let reported = r.report.robot.trajectory.approach.min_arm_distance.unwrap();
+    assert!(
+        (approach - reported).abs() < 1e-9,
+        "{approach} against {reported}"
+    );
+    assert!(approach > 0.02, "{approach}");
 }
 
 #[test]
