@@ -429,6 +429,20 @@ impl DualArmProblem {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// FK with Jacobians of both 7-joint arms at `q` (left then right).
+    fn fk_both(robot: &DualArm, q: &[Real], st: &mut [crate::robot::ChainState; 2]) {
+        robot
+            .left
+            .chain
+            .forward_with_jacobian(&q[..7], &mut st[0])
+            .unwrap();
+        robot
+            .right
+            .chain
+            .forward_with_jacobian(&q[7..], &mut st[1])
+            .unwrap();
+    }
     use crate::ik::{StepSolver, StepStatus};
     use crate::nalgebra::DVector;
 
@@ -510,16 +524,7 @@ mod tests {
             .map(|v| v + 0.1)
             .collect();
         let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-        robot
-            .left
-            .chain
-            .forward_with_jacobian(&q[..7], &mut st[0])
-            .unwrap();
-        robot
-            .right
-            .chain
-            .forward_with_jacobian(&q[7..], &mut st[1])
-            .unwrap();
+        fk_both(&robot, &q, &mut st);
         let targets = [st[0].tip_pose(), st[1].tip_pose()];
         p.fill(
             &robot,
@@ -586,16 +591,7 @@ mod tests {
             })
         });
         for _ in 0..40 {
-            robot
-                .left
-                .chain
-                .forward_with_jacobian(&q[..7], &mut st[0])
-                .unwrap();
-            robot
-                .right
-                .chain
-                .forward_with_jacobian(&q[7..], &mut st[1])
-                .unwrap();
+            fk_both(&robot, &q, &mut st);
             let q0 = q.clone();
             let input = StepInput {
                 align,

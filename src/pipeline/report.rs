@@ -9,11 +9,11 @@ use crate::arms::{PerArm, Side};
 use crate::correction::{CorrectionSettings, HumanReport};
 use crate::ik::{TrackSettings, Tracked};
 use crate::retarget::RetargetSettings;
-use crate::robot::CollisionModel;
 use crate::robot::DualArm;
+use crate::robot::{ChainState, CollisionModel};
 use crate::skeleton::prep::PrepReport;
 use crate::skeleton::{ArmJoint, Format, Recording, TrackingStats};
-use crate::trajectory::check::{check, CheckOptions, TrajectoryCheck};
+use crate::trajectory::check::TrajectoryCheck;
 use crate::trajectory::param::{Slowed, Timed};
 use crate::trajectory::JointTrajectory;
 use crate::Real;
@@ -311,23 +311,29 @@ pub struct TrajectoryReport {
     pub written: WrittenTips,
 }
 
-/// The smallest arm–arm distance over the samples of `t` (m).
-fn min_arm_distance(robot: &DualArm, shapes: &CollisionModel, t: &JointTrajectory) -> Option<Real> {
+/// Both arms' forward kinematics at every sample of `t`, handed to `f` (samples whose FK
+/// fails are skipped).
+fn for_each_posture(robot: &DualArm, t: &JointTrajectory, mut f: impl FnMut(&ChainState, &ChainState)) {
     let nl = robot.left.chain.dof();
     let m = t.joint_names.len();
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-    let mut best: Option<Real> = None;
-    for k in 0..t.len() {
-        let q = &t.positions[k * m..(k + 1) * m];
-        if robot.left.chain.forward(&q[..nl], &mut st[0]).is_err()
-            || robot.right.chain.forward(&q[nl..], &mut st[1]).is_err()
+    for q in t.positions.chunks_exact(m) {
+        if robot.left.chain.forward(&q[..nl], &mut st[0]).is_ok()
+            && robot.right.chain.forward(&q[nl..], &mut st[1]).is_ok()
         {
-            continue;
-        }
-        if let Some(d) = shapes.min_arm_distance(&st[0], &st[1]) {
-            best = Some(best.map_or(d.distance, |b: Real| b.min(d.distance)));
+            f(&st[0], &st[1]);
         }
     }
+}
+
+/// The smallest arm–arm distance over the samples of `t` (m).
+fn min_arm_distance(robot: &DualArm, shapes: &CollisionModel, t: &JointTrajectory) -> Option<Real> {
+    let mut best: Option<Real> = None;
+    for_each_posture(robot, t, |left, right| {
+        if let Some(d) = shapes.min_arm_distance(left, right) {
+            best = Some(best.map_or(d.distance, |b: Real| b.min(d.distance)));
+        }
+    });
     best
 }
 
@@ -349,9 +355,6 @@ pub struct WrittenTips {
 
 impl WrittenTips {
     fn of(robot: &DualArm, t: &JointTrajectory, band: Option<(Real, Real)>, facing: bool) -> Self {
-        let nl = robot.left.chain.dof();
-        let m = t.joint_names.len();
-        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
         let mut out = Self {
             tip_distance_min: Real::INFINITY,
             tip_distance_max: 0.0,
@@ -360,26 +363,20 @@ impl WrittenTips {
             over_rotation: 0,
         };
         let mut first = None;
-        for k in 0..t.len() {
-            let q = &t.positions[k * m..(k + 1) * m];
-            if robot.left.chain.forward(&q[..nl], &mut st[0]).is_err()
-                || robot.right.chain.forward(&q[nl..], &mut st[1]).is_err()
-            {
-                continue;
-            }
-            let d = (st[0].tip_position() - st[1].tip_position()).norm();
+        for_each_posture(robot, t, |left, right| {
+            let d = (left.tip_position() - right.tip_position()).norm();
             out.tip_distance_min = out.tip_distance_min.min(d);
             out.tip_distance_max = out.tip_distance_max.max(d);
             if band.is_some_and(|(w, h)| d.is_nan() || (d - w).abs() > h) {
                 out.outside_band += 1;
             }
-            let rel = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+            let rel = left.tip_pose().rotation.inverse() * right.tip_pose().rotation;
             let turn = first.get_or_insert(rel).angle_to(&rel);
             out.relative_rotation_max = out.relative_rotation_max.max(turn);
             if facing && (turn.is_nan() || turn > MAX_BOX_ROTATION) {
                 out.over_rotation += 1;
             }
-        }
+        });
         out
     }
 }
@@ -403,13 +400,9 @@ pub struct ApproachReport {
 
 impl TrajectoryReport {
     fn new(f: &RobotFigures<'_>) -> Self {
-        let limits = f.robot.timing_limits();
-        let options = CheckOptions {
-            rate: Some(f.rate),
-            ..CheckOptions::default()
-        };
-        let approach = check(&f.approach.trajectory, limits, &options);
-        let check = check(&f.timed.trajectory, limits, &options);
+        // The checks the parameterisation ran last on what it returned, with the rate asked.
+        let approach = f.approach.check.clone();
+        let check = f.timed.check.clone();
         let a = &f.approach.trajectory;
         let m = a.joint_names.len();
         let last = a.len() - 1;

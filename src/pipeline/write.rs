@@ -169,12 +169,6 @@ fn human_files(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(),
 /// # Errors
 /// The folder or a file cannot be written.
 pub fn write_outputs(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
-    if out.exists() && !out.is_dir() {
-        return Err(PipelineError::Write(ReportError::Io {
-            path: out.to_path_buf(),
-            source: std::io::Error::other("exists and is not a folder"),
-        }));
-    }
     write_outputs_with(out, r, options, &[])
 }
 

@@ -245,6 +245,8 @@ pub struct Timed {
     pub stretch: Real,
     /// Where the path runs slower than its cap (empty without a cap).
     pub slowed: Vec<Slowed>,
+    /// [`check::check`] of the trajectory at the requested rate, with the default tolerances.
+    pub check: check::TrajectoryCheck,
 }
 
 /// The optimal profile of stage 1: grid, `x = ṡ²` at the grid points, times.
@@ -548,14 +550,12 @@ pub fn parameterize(
         Some(c) => return Err(TrajectoryError::Rate(c)),
         None => 1e6,
     };
-    let g = grid(path, limits, cap);
-    let profile = optimal(&g, limits)?;
+    let mut g = grid(path, limits, cap);
+    let mut profile = optimal(&g, limits)?;
     let width = limits
         .iter()
         .map(|l| 2.0 * ACCELERATION_SHARE * l.acceleration / (JERK_SHARE * l.jerk))
         .fold(0.0, Real::max);
-    let mut g = g;
-    let mut profile = profile;
     let mut trajectory = sample(path, &profile, width, 1.0, options.rate, names.clone())?;
     // Where a differenced or stated figure still exceeds its share, slow down there: the caps
     // of the grid points whose profile made those samples drop below the profile's speed by
@@ -572,21 +572,27 @@ pub fn parameterize(
     } else {
         Vec::new()
     };
+    let check_options = check::CheckOptions {
+        rate: Some(options.rate),
+        ..check::CheckOptions::default()
+    };
+    let worst = |c: &check::TrajectoryCheck| {
+        c.peak_velocity
+            .max(c.peak_stated_velocity)
+            .max(c.peak_acceleration.sqrt())
+            .max(c.peak_stated_acceleration.sqrt())
+            .max(c.peak_jerk.cbrt())
+            .max((c.stated_velocity_error / check_options.stated).cbrt())
+    };
     let mut stretch = 1.0;
+    let mut report = check::check(&trajectory, limits, &check_options);
     for _ in 0..8 {
-        let report = check::check(&trajectory, limits, &check::CheckOptions::default());
-        let worst = report
-            .peak_velocity
-            .max(report.peak_stated_velocity)
-            .max(report.peak_acceleration.sqrt())
-            .max(report.peak_stated_acceleration.sqrt())
-            .max(report.peak_jerk.cbrt())
-            .max((report.stated_velocity_error / check::CheckOptions::default().stated).cbrt());
-        if worst <= TARGET {
+        if worst(&report) <= TARGET {
             break;
         }
-        stretch *= worst / TARGET;
+        stretch *= worst(&report) / TARGET;
         trajectory = sample(path, &profile, width, stretch, options.rate, names.clone())?;
+        report = check::check(&trajectory, limits, &check_options);
     }
     let duration = trajectory.times[trajectory.len() - 1];
     Ok(Timed {
@@ -595,6 +601,7 @@ pub fn parameterize(
         filter_width: width,
         stretch,
         slowed,
+        check: report,
     })
 }
 
