@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::pipeline::{run, write_outputs_with, Job, LinkLengths, Orientation, RobotSource, WriteOptions};
-use crate::robot::{BundledRobot, RobotConfig};
+use crate::robot::RobotConfig;
 use crate::Real;
 
 /// Why a batch could not start (a job's own failure is in its summary row instead).
@@ -197,12 +197,8 @@ fn expand(base: &Path, items: &[String]) -> Result<Vec<PathBuf>, String> {
 fn robot_source(base: &Path, robot: Option<&str>) -> Result<RobotSource, String> {
     match robot.map(str::trim).filter(|s| !s.is_empty()) {
         None => Ok(RobotSource::default()),
-        Some(r) => match r.strip_prefix("bundled:") {
-            Some(name) => serde_json::from_value::<BundledRobot>(serde_json::Value::from(name))
-                .map(RobotSource::Bundled)
-                .map_err(|_| format!("unknown bundled robot `{name}` (dual_anthro, dual_panda)")),
-            None => Ok(RobotSource::File(resolve(base, r))),
-        },
+        Some(r) if r.starts_with("bundled:") => RobotSource::parse(base, r),
+        Some(r) => Ok(RobotSource::File(resolve(base, r))),
     }
 }
 

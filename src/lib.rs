@@ -39,6 +39,7 @@ pub mod dmp;
 pub mod ik;
 pub mod obstacle;
 pub mod pipeline;
+pub mod replay;
 pub mod report;
 pub mod retarget;
 pub mod skeleton;

@@ -164,6 +164,52 @@ fn v3(p: &[Real]) -> Vector3 {
     Vector3::new(p[0], p[1], p[2])
 }
 
+/// One arm of the corrected human at sample `k` as the retargeting places it on the robot:
+/// the shoulder on the robot's shoulder (plus the offset), elbow and wrist turned into the
+/// robot's body frame and scaled about it; and the elbow target (the human upper arm's
+/// direction at the robot's upper-arm length).
+struct PlacedArm {
+    shoulder: Vector3,
+    elbow: Vector3,
+    wrist: Vector3,
+    elbow_target: Vector3,
+}
+
+fn place(
+    joints: &Skeleton<Trajectory>,
+    robot: &PerArm<RobotArmGeometry>,
+    s: &RetargetSettings,
+    k: usize,
+) -> Option<PerArm<PlacedArm>> {
+    let (rot, _) = body_frame(
+        joints.left.shoulder.position(k),
+        joints.right.shoulder.position(k),
+    )?;
+    let to_body = rot.transpose();
+    let offset = Vector3::from(s.offset);
+    Some(PerArm::from_fn(|side| {
+        let (arm, geo) = (&joints[side], &robot[side]);
+        let (sh, el, wr) = (
+            v3(arm.shoulder.position(k)),
+            v3(arm.elbow.position(k)),
+            v3(arm.wrist.position(k)),
+        );
+        let human = (el - sh).norm() + (wr - el).norm();
+        let scale = s.scale[side].unwrap_or(s.scale_factor * s.reach * geo.length / human.max(1e-9));
+        let shoulder = geo.shoulder + offset;
+        // The elbow target keeps the human upper arm's direction at the robot's upper-arm
+        // length (robot and human proportions differ, so scaling the elbow like the wrist
+        // would ask for an elbow the robot cannot have).
+        let upper = (el - sh).try_normalize(1e-9).unwrap_or_else(|| -Vector3::y());
+        PlacedArm {
+            shoulder,
+            elbow: shoulder + to_body * (el - sh) * scale,
+            wrist: shoulder + to_body * (wr - sh) * scale,
+            elbow_target: shoulder + to_body * upper * geo.upper_length,
+        }
+    }))
+}
+
 /// Targets for both arms at every sample of the corrected paths.
 ///
 /// Returns `None` for samples where the shoulders coincide (no body frame).
@@ -173,33 +219,10 @@ pub fn retarget(
     s: &RetargetSettings,
 ) -> Vec<Option<PerArm<ArmTarget>>> {
     let n = joints.points().map(|(_, _, t)| t.len()).min().unwrap_or(0);
-    let offset = Vector3::from(s.offset);
     (0..n)
         .map(|k| {
-            let (rot, _) = body_frame(
-                joints.left.shoulder.position(k),
-                joints.right.shoulder.position(k),
-            )?;
-            let mut tips = PerArm::both(Vector3::zeros());
-            let mut elbows = PerArm::both(Vector3::zeros());
-            for side in Side::BOTH {
-                let (arm, geo) = (&joints[side], &robot[side]);
-                let (sh, el, wr) = (
-                    v3(arm.shoulder.position(k)),
-                    v3(arm.elbow.position(k)),
-                    v3(arm.wrist.position(k)),
-                );
-                let human = (el - sh).norm() + (wr - el).norm();
-                let scale = s.scale[side].unwrap_or(s.scale_factor * s.reach * geo.length / human.max(1e-9));
-                let to_body = rot.transpose();
-                let shoulder = geo.shoulder + offset;
-                // The elbow target keeps the human upper arm's direction at the robot's
-                // upper-arm length (robot and human proportions differ, so scaling the elbow
-                // like the wrist would ask for an elbow the robot cannot have).
-                let upper = (el - sh).try_normalize(1e-9).unwrap_or_else(|| -Vector3::y());
-                elbows[side] = shoulder + to_body * upper * geo.upper_length;
-                tips[side] = shoulder + to_body * (wr - sh) * scale;
-            }
+            let placed = place(joints, robot, s, k)?;
+            let mut tips = PerArm::from_fn(|side| placed[side].wrist);
             if let Some(d) = s.box_width {
                 let m = (tips.left + tips.right) * 0.5;
                 let u = (tips.left - tips.right)
@@ -221,8 +244,28 @@ pub fn retarget(
                     position: tips[side],
                     orientation: None,
                     align,
-                    elbow: elbows[side],
+                    elbow: placed[side].elbow_target,
                 }
+            }))
+        })
+        .collect()
+}
+
+/// The corrected human skeleton as [`retarget`] places it on the robot, per sample: each
+/// arm's shoulder, elbow and wrist in the robot's frame (`None` where there is no body
+/// frame). The wrists are the tip targets before the box width is imposed.
+pub fn placed_skeleton(
+    joints: &Skeleton<Trajectory>,
+    robot: &PerArm<RobotArmGeometry>,
+    s: &RetargetSettings,
+) -> Vec<Option<PerArm<[Vector3; 3]>>> {
+    let n = joints.points().map(|(_, _, t)| t.len()).min().unwrap_or(0);
+    (0..n)
+        .map(|k| {
+            let placed = place(joints, robot, s, k)?;
+            Some(PerArm::from_fn(|side| {
+                let a = &placed[side];
+                [a.shoulder, a.elbow, a.wrist]
             }))
         })
         .collect()

@@ -97,6 +97,8 @@ fn the_default_job_holds_the_box_and_the_limits() {
         "links.png",
         "paths.png",
         "robot.png",
+        "tracking.csv",
+        "replay.html",
     ] {
         assert!(out.join(f).exists(), "{f}");
     }

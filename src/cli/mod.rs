@@ -8,6 +8,7 @@ mod demo;
 mod fk;
 mod obstacle;
 mod retarget;
+mod view;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -64,6 +65,8 @@ enum Command {
     Obstacle(obstacle::ObstacleArgs),
     /// Many jobs (a manifest, or recordings × robots) on all cores, sharded, resumable.
     Batch(batch::BatchArgs),
+    /// Writes the 3-D replay page (replay.html) of a finished run again.
+    View(view::ViewArgs),
 }
 
 impl CliError {
@@ -88,5 +91,6 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Retarget(a) => retarget::run(a),
         Command::Correct(a) => correct::run(a),
         Command::Batch(a) => batch::run(a),
+        Command::View(a) => view::run(a),
     }
 }

@@ -38,7 +38,9 @@ use crate::correction::{correct, Corrected, CorrectionError, CorrectionSettings,
 use crate::dmp::Trajectory;
 use crate::ik::{track, ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
 use crate::report::ReportError;
-use crate::retarget::{resample_paths, retarget, ResampleError, RetargetSettings, RobotArmGeometry};
+use crate::retarget::{
+    placed_skeleton, resample_paths, retarget, ResampleError, RetargetSettings, RobotArmGeometry,
+};
 use crate::robot::{BundledRobot, CollisionModel, DualArm, RetargetConfig, RobotError};
 use crate::settings::{self, InvalidSetting};
 use crate::skeleton::prep::{
@@ -55,7 +57,7 @@ pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
     MissKind, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION, YIELD_ANGLE,
 };
-pub use write::{write_human, write_outputs, write_outputs_with, WriteOptions};
+pub use write::{replay_of_run, replay_steps, write_human, write_outputs, write_outputs_with, WriteOptions};
 
 /// Where the robot comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -82,6 +84,39 @@ impl RobotSource {
         match self {
             Self::Bundled(b) => b.load(),
             Self::File(p) => DualArm::from_config_file(p),
+        }
+    }
+
+    /// `bundled:<name>` or the TOML's path (made absolute when it exists), as
+    /// `report.json`'s `robot.config` gives it and [`Self::parse`] reads it back.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Bundled(b) => format!("bundled:{}", b.name()),
+            Self::File(p) => std::fs::canonicalize(p)
+                .unwrap_or_else(|_| p.clone())
+                .display()
+                .to_string(),
+        }
+    }
+
+    /// Reads `bundled:<name>` or a TOML path (relative paths are taken relative to `base`).
+    ///
+    /// # Errors
+    /// An unknown bundled robot, with the names there are.
+    pub fn parse(base: &Path, text: &str) -> Result<Self, String> {
+        let text = text.trim();
+        match text.strip_prefix("bundled:") {
+            Some(name) => serde_json::from_value::<BundledRobot>(serde_json::Value::from(name))
+                .map(Self::Bundled)
+                .map_err(|_| format!("unknown bundled robot `{name}` (dual_anthro, dual_panda)")),
+            None => {
+                let p = Path::new(text);
+                Ok(Self::File(if p.is_absolute() {
+                    p.to_path_buf()
+                } else {
+                    base.join(p)
+                }))
+            }
         }
     }
 }
@@ -396,6 +431,9 @@ pub enum PipelineError {
     /// An output could not be written.
     #[error(transparent)]
     Write(#[from] ReportError),
+    /// The replay page could not be built.
+    #[error("replay: {0}")]
+    Replay(#[from] crate::replay::ReplayError),
 }
 
 impl PipelineError {
@@ -408,7 +446,8 @@ impl PipelineError {
             | Self::TooShort { .. }
             | Self::NoLinkEstimate { .. }
             | Self::Resample(_)
-            | Self::Write(_) => true,
+            | Self::Write(_)
+            | Self::Replay(_) => true,
             Self::Correction(e) => matches!(e, CorrectionError::Settings(_)),
             Self::Track(e) => matches!(e, TrackError::Settings(_)),
             Self::Trajectory(_) => false,
@@ -514,6 +553,11 @@ pub struct JobResult {
     pub tracked: Tracked,
     /// The joint trajectory, timed along its path, rest to rest, at the job's rate.
     pub trajectory: JointTrajectory,
+    /// Where along the tracked clock each sample of [`Self::trajectory`] is (s).
+    pub path_times: Vec<Real>,
+    /// The corrected human as the retargeting placed it on the robot, per tracked step:
+    /// shoulder, elbow, wrist of each arm (`None`: no body frame).
+    pub placed_human: Vec<Option<PerArm<[crate::Vector3; 3]>>>,
     /// The move from the robot's rest posture to the trajectory's first posture (a straight
     /// line in joint space, timed the same way).
     pub approach: JointTrajectory,
@@ -655,6 +699,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
     let paths = resample_paths(&human.corrected.corrected, rate)?;
     let targets = retarget(&paths, &geometry, &retarget_settings);
+    let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
     let shapes = CollisionModel::new(&robot);
     let has_shapes =
         shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
@@ -672,6 +717,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let (timed, approach) = time_path(&robot, &tracked, times, rate)?;
     let robot_report = RobotReport::new(&report::RobotFigures {
         robot: &robot,
+        source: &job.robot,
         tracked: &tracked,
         timed: &timed,
         approach: &approach,
@@ -700,6 +746,8 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         targets,
         tracked,
         trajectory: timed.trajectory,
+        path_times: timed.path_times,
+        placed_human,
         approach: approach.trajectory,
         report,
     })

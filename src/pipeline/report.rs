@@ -207,6 +207,9 @@ pub struct RobotReport {
     pub name: String,
     /// Its URDF.
     pub urdf: String,
+    /// The robot as the job named it: `bundled:<name>` or the TOML's absolute path (what
+    /// `bimanual view` loads).
+    pub config: String,
     /// Samples of the trajectory.
     pub steps: usize,
     /// Steps whose last QP failed (or without a target).
@@ -457,6 +460,7 @@ impl TrajectoryReport {
 /// What [`RobotReport::new`] is computed from.
 pub(crate) struct RobotFigures<'a> {
     pub(crate) robot: &'a DualArm,
+    pub(crate) source: &'a super::RobotSource,
     pub(crate) tracked: &'a Tracked,
     pub(crate) timed: &'a Timed,
     pub(crate) approach: &'a Timed,
@@ -510,6 +514,7 @@ impl RobotReport {
         let mut report = Self {
             name: robot.config.name.clone(),
             urdf: robot.model.path.display().to_string(),
+            config: f.source.describe(),
             steps: tracked.steps.len(),
             solver_failures: failures.len(),
             failures,

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::arms::PerArm;
+use crate::replay::{written_times, Replay, ReplayError, ReplayInput, StepRow};
 use crate::report::{plot_links, plot_paths, plot_robot, write_atomic, write_json, ReportError, RobotSeries};
 use crate::skeleton::ArmJoint;
 use crate::Real;
@@ -199,6 +200,107 @@ pub fn write_outputs_with(
     })
 }
 
+/// The tracked steps of a job as the replay needs them (the rows of `tracking.csv`).
+pub fn replay_steps(r: &JobResult) -> Vec<StepRow> {
+    let step_times: Vec<Real> = r.tracked.steps.iter().map(|s| s.time).collect();
+    let written = written_times(&step_times, &r.trajectory.times, &r.path_times);
+    let unreachable = r.report.robot.settings.unreachable_distance;
+    r.tracked
+        .steps
+        .iter()
+        .enumerate()
+        .map(|(k, s)| StepRow {
+            time: s.time,
+            written_time: written[k],
+            unreachable: s.tip_error.left.max(s.tip_error.right) > unreachable,
+            failed: matches!(s.status, crate::ik::StepStatus::Failed(_)),
+            relaxed: s.relaxed,
+            velocity_limited: s.velocity_limited,
+            yielded: s.yielded,
+            tip_error: s.tip_error,
+            target: r
+                .targets
+                .get(k)
+                .and_then(Option::as_ref)
+                .map(|t| PerArm::from_fn(|side| t[side].position)),
+            human: r.placed_human.get(k).copied().flatten(),
+        })
+        .collect()
+}
+
+/// `replay.html` of a job.
+fn replay_page(r: &JobResult, steps: &[StepRow]) -> Result<String, PipelineError> {
+    let report = serde_json::to_value(&r.report)
+        .map_err(|e| crate::replay::ReplayError::Mismatch(format!("report.json: {e}")))?;
+    let replay = Replay::build(&ReplayInput {
+        robot: &r.robot,
+        trajectory: &r.trajectory,
+        steps,
+        box_width: r.retarget.box_width,
+        report: &report,
+    })?;
+    Ok(replay.html())
+}
+
+/// The replay of a finished run in `dir` (what `bimanual view` writes): its `report.json`,
+/// `trajectory.json` and `tracking.csv`, and the robot `report.json` names (or `robot`).
+///
+/// # Errors
+/// A missing or malformed file (named), a robot that does not load, or a trajectory whose
+/// joints are not the robot's.
+pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<Replay, PipelineError> {
+    let read = |name: &str| {
+        let path = dir.join(name);
+        std::fs::read_to_string(&path).map_err(|e| ReplayError::Read {
+            path: path.clone(),
+            message: format!(
+                "{e} (is {} the folder of a finished `bimanual retarget`?)",
+                dir.display()
+            ),
+        })
+    };
+    let malformed = |name: &str, message: String| ReplayError::Read {
+        path: dir.join(name),
+        message,
+    };
+    let report: serde_json::Value =
+        serde_json::from_str(&read("report.json")?).map_err(|e| malformed("report.json", e.to_string()))?;
+    let source = match robot {
+        Some(r) => r.clone(),
+        None => {
+            let named = report["robot"]["config"].as_str().ok_or_else(|| {
+                malformed(
+                    "report.json",
+                    "no robot.config (written by an older version?): give the robot with --robot".into(),
+                )
+            })?;
+            super::RobotSource::parse(dir, named).map_err(|e| malformed("report.json", e))?
+        }
+    };
+    let box_width = match &report["robot"]["placement"]["box_width"] {
+        serde_json::Value::Null => None,
+        v => Some(
+            v.as_f64()
+                .filter(|w| w.is_finite() && *w > 0.0)
+                .ok_or_else(|| malformed("report.json", format!("robot.placement.box_width is {v}")))?,
+        ),
+    };
+    let trajectory = crate::trajectory::JointTrajectory::from_ros_json(&read("trajectory.json")?)
+        .map_err(|e| malformed("trajectory.json", e.to_string()))?;
+    let steps = crate::replay::read_steps_csv(&read("tracking.csv")?).map_err(|e| match e {
+        ReplayError::Steps { line, message } => malformed("tracking.csv", format!("line {line}: {message}")),
+        other => other,
+    })?;
+    let robot = source.load()?;
+    Ok(Replay::build(&ReplayInput {
+        robot: &robot,
+        trajectory: &trajectory,
+        steps: &steps,
+        box_width,
+        report: &report,
+    })?)
+}
+
 fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
     human_files(out, &r.human, options)?;
     let traj = &r.trajectory;
@@ -215,7 +317,14 @@ fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), Pi
     write_atomic(&out.join("approach.csv"), r.approach.positions_csv().as_bytes())?;
     write_json(&out.join("approach.json"), &r.approach.to_ros_json())?;
     write_json(&out.join("report.json"), &r.report)?;
+    let steps = replay_steps(r);
+    write_atomic(
+        &out.join("tracking.csv"),
+        crate::replay::steps_csv(&steps).as_bytes(),
+    )?;
     if options.plots {
+        let page = replay_page(r, &steps)?;
+        write_atomic(&out.join("replay.html"), page.as_bytes())?;
         let limits: Vec<(Option<Real>, Option<Real>)> = r
             .robot
             .joints()

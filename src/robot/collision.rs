@@ -514,32 +514,5 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
 
 /// The vertices of an STL (binary or ASCII) or OBJ mesh.
 fn mesh_vertices(path: &Path) -> Result<Vec<[Real; 3]>, String> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
-    match ext.as_str() {
-        "stl" => {
-            let mut f = std::fs::File::open(path).map_err(|e| e.to_string())?;
-            let mesh = stl_io::read_stl(&mut f).map_err(|e| e.to_string())?;
-            Ok(mesh
-                .vertices
-                .iter()
-                .map(|v| [Real::from(v.0[0]), Real::from(v.0[1]), Real::from(v.0[2])])
-                .collect())
-        }
-        "obj" => {
-            let (models, _) =
-                tobj::load_obj(path, &tobj::LoadOptions::default()).map_err(|e| e.to_string())?;
-            Ok(models
-                .iter()
-                .flat_map(|m| m.mesh.positions.chunks_exact(3))
-                .map(|p| [Real::from(p[0]), Real::from(p[1]), Real::from(p[2])])
-                .collect())
-        }
-        other => Err(format!(
-            "unsupported mesh format `.{other}` (STL and OBJ are read)"
-        )),
-    }
+    super::mesh::read_mesh(path).map(|m| m.vertices)
 }

@@ -251,6 +251,11 @@ impl BundledRobot {
         }
     }
 
+    /// Its name: `dual_anthro` or `dual_panda`.
+    pub fn name(self) -> &'static str {
+        self.files().2
+    }
+
     /// The name a path of this robot is given in messages and reports: `bundled/<name>.toml`.
     pub fn path(self) -> PathBuf {
         PathBuf::from(format!("bundled/{}.toml", self.files().2))

@@ -11,6 +11,7 @@ mod check;
 mod collision;
 mod config;
 mod error;
+mod mesh;
 mod model;
 mod urdf_xml;
 
@@ -24,6 +25,8 @@ pub use config::{
     read_srdf_pairs, Arm, ArmConfig, BundledRobot, CollisionConfig, DualArm, RetargetConfig, RobotConfig,
 };
 pub use error::RobotError;
+pub use mesh::{read_mesh, TriangleMesh};
+pub(crate) use model::{geometry, pose_from_urdf};
 pub use model::{
     CollisionElement, CollisionGeometry, JointData, JointKind, JointLimits, LinkData, Mimic, RobotModel,
 };

@@ -543,6 +543,26 @@ impl RobotModel {
         }
         Ok(pose)
     }
+
+    /// Every link's pose in the root frame, indexed like [`Self::links`], with joint positions
+    /// given by `value(joint index)` (mimic followers resolved from their leaders): one walk
+    /// down the tree from the root, each pose its parent's times the joint's.
+    pub fn link_poses(&self, value: impl Fn(usize) -> Real) -> Vec<Isometry3> {
+        let mut poses = vec![Isometry3::identity(); self.links.len()];
+        let mut stack = vec![self.root];
+        while let Some(l) = stack.pop() {
+            for &j in &self.links[l].child_joints {
+                let joint = &self.joints[j];
+                let q = match self.resolve_mimic(j) {
+                    Some((leader, m, o)) => m * value(leader) + o,
+                    None => 0.0,
+                };
+                poses[joint.child] = poses[l] * joint.origin * self.joint_motion(j, q);
+                stack.push(joint.child);
+            }
+        }
+        poses
+    }
 }
 
 /// A URDF `<origin xyz rpy>` as an isometry: `R = Rz(yaw) Ry(pitch) Rx(roll)` (URDF convention;
@@ -560,6 +580,22 @@ fn geometry_from_urdf(
     warnings: &mut Vec<String>,
     link: &str,
 ) -> CollisionGeometry {
+    let geometry = geometry(g, urdf_path);
+    if let CollisionGeometry::Mesh {
+        filename,
+        resolved: None,
+        ..
+    } = &geometry
+    {
+        warnings.push(format!(
+            "collision mesh `{filename}` of link `{link}` is not on disk: that link has no collision shape"
+        ));
+    }
+    geometry
+}
+
+/// A URDF geometry (collision or visual), with its mesh resolved on disk when it is there.
+pub(crate) fn geometry(g: &urdf_rs::Geometry, urdf_path: &Path) -> CollisionGeometry {
     match g {
         urdf_rs::Geometry::Box { size } => CollisionGeometry::Box {
             size: Vector3::new(size[0], size[1], size[2]),
@@ -573,22 +609,13 @@ fn geometry_from_urdf(
             length: *length,
         },
         urdf_rs::Geometry::Sphere { radius } => CollisionGeometry::Sphere { radius: *radius },
-        urdf_rs::Geometry::Mesh { filename, scale } => {
-            let scale = scale
+        urdf_rs::Geometry::Mesh { filename, scale } => CollisionGeometry::Mesh {
+            filename: filename.clone(),
+            resolved: resolve_mesh(filename, urdf_path),
+            scale: scale
                 .as_ref()
-                .map_or(Vector3::new(1.0, 1.0, 1.0), |s| Vector3::new(s[0], s[1], s[2]));
-            let resolved = resolve_mesh(filename, urdf_path);
-            if resolved.is_none() {
-                warnings.push(format!(
-                    "collision mesh `{filename}` of link `{link}` is not on disk: that link has no collision shape"
-                ));
-            }
-            CollisionGeometry::Mesh {
-                filename: filename.clone(),
-                resolved,
-                scale,
-            }
-        }
+                .map_or(Vector3::new(1.0, 1.0, 1.0), |s| Vector3::new(s[0], s[1], s[2])),
+        },
     }
 }
 

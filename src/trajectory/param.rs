@@ -247,6 +247,9 @@ pub struct Timed {
     pub slowed: Vec<Slowed>,
     /// [`check::check`] of the trajectory at the requested rate, with the default tolerances.
     pub check: check::TrajectoryCheck,
+    /// The path parameter at each sample: where along the path (in the path's own time,
+    /// e.g. the demonstration's clock) the sample is.
+    pub path_times: Vec<Real>,
 }
 
 /// The optimal profile of stage 1: grid, `x = ṡ²` at the grid points, times.
@@ -556,7 +559,7 @@ pub fn parameterize(
         .iter()
         .map(|l| 2.0 * ACCELERATION_SHARE * l.acceleration / (JERK_SHARE * l.jerk))
         .fold(0.0, Real::max);
-    let mut trajectory = sample(path, &profile, width, 1.0, options.rate, names.clone())?;
+    let (mut trajectory, mut path_times) = sample(path, &profile, width, 1.0, options.rate, names.clone())?;
     // Where a differenced or stated figure still exceeds its share, slow down there: the caps
     // of the grid points whose profile made those samples drop below the profile's speed by
     // the local excess (velocity ∝ ṡ, acceleration ∝ ṡ², jerk ∝ ṡ³), and time again.
@@ -565,7 +568,7 @@ pub fn parameterize(
             break;
         }
         profile = optimal(&g, limits)?;
-        trajectory = sample(path, &profile, width, 1.0, options.rate, names.clone())?;
+        (trajectory, path_times) = sample(path, &profile, width, 1.0, options.rate, names.clone())?;
     }
     let slowed = if options.speed_cap.is_some() {
         slowed_parts(&g, &profile, cap, &names)
@@ -591,7 +594,7 @@ pub fn parameterize(
             break;
         }
         stretch *= worst(&report) / TARGET;
-        trajectory = sample(path, &profile, width, stretch, options.rate, names.clone())?;
+        (trajectory, path_times) = sample(path, &profile, width, stretch, options.rate, names.clone())?;
         report = check::check(&trajectory, limits, &check_options);
     }
     let duration = trajectory.times[trajectory.len() - 1];
@@ -602,6 +605,7 @@ pub fn parameterize(
         stretch,
         slowed,
         check: report,
+        path_times,
     })
 }
 
@@ -670,7 +674,8 @@ fn slow_where_needed(
     any
 }
 
-/// Stages 2 and 3: the filtered, stretched profile sampled at `rate`.
+/// Stages 2 and 3: the filtered, stretched profile sampled at `rate`, and the path parameter
+/// at each sample.
 fn sample(
     path: &JointPath,
     p: &Profile,
@@ -678,7 +683,7 @@ fn sample(
     stretch: Real,
     rate: Real,
     names: Vec<String>,
-) -> Result<JointTrajectory, TrajectoryError> {
+) -> Result<(JointTrajectory, Vec<Real>), TrajectoryError> {
     let m = path.joints;
     let h = 1.0 / rate;
     let motion = stretch * (p.duration() + width);
@@ -689,6 +694,7 @@ fn sample(
     let samples = 2 * HOLD + steps as usize + 1;
     let s0 = p.grid[0];
     let mut times = Vec::with_capacity(samples);
+    let mut path_times = Vec::with_capacity(samples);
     let mut positions = vec![0.0; samples * m];
     let mut velocities = vec![0.0; samples * m];
     let mut accelerations = vec![0.0; samples * m];
@@ -708,6 +714,7 @@ fn sample(
         };
         let (sd, sdd) = (sd / stretch, sdd / (stretch * stretch));
         let row = k * m..(k + 1) * m;
+        path_times.push(s0 + s);
         path.spline
             .eval(s0 + s, &mut positions[row.clone()], &mut d1, &mut d2);
         for j in 0..m {
@@ -715,13 +722,16 @@ fn sample(
             accelerations[k * m + j] = d1[j] * sdd + d2[j] * sd * sd;
         }
     }
-    Ok(JointTrajectory {
-        joint_names: names,
-        times,
-        positions,
-        velocities,
-        accelerations,
-    })
+    Ok((
+        JointTrajectory {
+            joint_names: names,
+            times,
+            positions,
+            velocities,
+            accelerations,
+        },
+        path_times,
+    ))
 }
 
 #[cfg(test)]

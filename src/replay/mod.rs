@@ -1,0 +1,895 @@
+//! The 3-D replay page: one self-contained HTML file (`replay.html`) that plays the robot, the
+//! corrected human as the retargeting placed it, the tip targets and the carried box.
+//!
+//! All kinematics happen here, with the crate's own FK ([`RobotModel::link_poses`] and the arm
+//! chains): the page receives each drawn link's pose per frame and only plays them back. Its
+//! renderer (`page.js`: a small WebGL2 program, shaders included) is the project's own; the
+//! page loads nothing from anywhere.
+//!
+//! The page is built from what a run writes: the robot, `trajectory.csv` and the tracked
+//! steps of `tracking.csv` ([`StepRow`]), and `report.json`'s figures — so
+//! `bimanual view OUT_DIR` writes the same page again from a finished run.
+
+pub mod geometry;
+
+use std::fmt::Write as _;
+
+use base64::Engine as _;
+use serde::{Deserialize, Serialize};
+
+use crate::arms::{PerArm, Side};
+use crate::robot::{DualArm, RobotModel};
+use crate::trajectory::JointTrajectory;
+use crate::{Isometry3, Matrix3, Real, UnitQuaternion, Vector3};
+
+/// Frames per second of the page at most: the written samples are taken every
+/// `ceil(rate / MAX_FRAME_RATE)`-th.
+pub const MAX_FRAME_RATE: Real = 50.0;
+
+/// Frames at most (a longer trajectory is played at a lower frame rate): keeps a page of a
+/// long recording on a robot of 100 links within a few MB.
+pub const MAX_FRAMES: usize = 3000;
+
+/// Width of the page's side panel and height of its bottom bar (CSS pixels): the 3-D view
+/// is the rest of the window.
+pub const PANEL_WIDTH: u32 = 280;
+/// See [`PANEL_WIDTH`].
+pub const BAR_HEIGHT: u32 = 96;
+
+/// Colours the page uses (RGB, 0…255): the left and right tips (drawn unlit, over
+/// everything), the box (lit: its channels keep these ratios), the human, the targets and
+/// what marks an unreachable step.
+pub mod colors {
+    /// The left hand's tip marker.
+    pub const LEFT_HAND: [u8; 3] = [255, 140, 0];
+    /// The right hand's tip marker.
+    pub const RIGHT_HAND: [u8; 3] = [0, 170, 255];
+    /// The carried box.
+    pub const BOX: [u8; 3] = [200, 150, 90];
+    /// The placed human skeleton.
+    pub const HUMAN: [u8; 3] = [40, 200, 120];
+    /// A tip target the tip reaches.
+    pub const TARGET: [u8; 3] = [250, 250, 250];
+    /// A tip target out of reach, and the segment from the tip to it.
+    pub const UNREACHABLE: [u8; 3] = [230, 20, 40];
+    /// The background.
+    pub const BACKGROUND: [u8; 3] = [24, 26, 32];
+}
+
+/// Why a replay could not be built.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReplayError {
+    /// A file of the run is missing or unreadable.
+    #[error("{path}: {message}")]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// `tracking.csv` is malformed.
+    #[error("tracking.csv line {line}: {message}")]
+    Steps {
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// The inputs do not fit together.
+    #[error("{0}")]
+    Mismatch(String),
+    /// A robot error (FK).
+    #[error(transparent)]
+    Robot(#[from] crate::robot::RobotError),
+}
+
+/// One tracked step, as the replay needs it: the rows of `tracking.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRow {
+    /// Time of the step on the tracking clock (s).
+    pub time: Real,
+    /// Time of the written trajectory at which its path reaches this step (s).
+    pub written_time: Real,
+    /// A tip ended farther than the unreachable distance from its target.
+    pub unreachable: bool,
+    /// The step's last QP failed (or it had no target).
+    pub failed: bool,
+    /// The relative-position equality between the hands was relaxed.
+    pub relaxed: bool,
+    /// A joint ended the step at its velocity limit.
+    pub velocity_limited: bool,
+    /// The palms' orientation gave way to the tips' positions.
+    pub yielded: bool,
+    /// Tip position errors (m).
+    pub tip_error: PerArm<Real>,
+    /// The tip targets (`None`: no target at this step).
+    pub target: Option<PerArm<Vector3>>,
+    /// The placed human: shoulder, elbow, wrist per arm.
+    pub human: Option<PerArm<[Vector3; 3]>>,
+}
+
+/// The kinds of steps the timeline marks, in the order of [`StepRow`]'s flags (bit `i` of a
+/// frame's flags is kind `i`).
+pub const MARK_KINDS: [&str; 5] = [
+    "unreachable",
+    "failed",
+    "relaxed",
+    "velocity_limited",
+    "orientation_yielded",
+];
+
+impl StepRow {
+    fn flags(&self) -> [bool; 5] {
+        [
+            self.unreachable,
+            self.failed,
+            self.relaxed,
+            self.velocity_limited,
+            self.yielded,
+        ]
+    }
+}
+
+const POINTS: [&str; 3] = ["shoulder", "elbow", "wrist"];
+
+/// `tracking.csv`: one row per tracked step (step, times, flags, tip errors, targets, the
+/// placed human); empty fields where a step has no target or no body frame.
+pub fn steps_csv(rows: &[StepRow]) -> String {
+    let mut csv = String::from(
+        "step,time,written_time,unreachable,failed,relaxed,velocity_limited,orientation_yielded,tip_error_left,tip_error_right",
+    );
+    for side in ["left", "right"] {
+        let _ = write!(csv, ",target_{side}_x,target_{side}_y,target_{side}_z");
+    }
+    for side in ["left", "right"] {
+        for p in POINTS {
+            let _ = write!(csv, ",human_{side}_{p}_x,human_{side}_{p}_y,human_{side}_{p}_z");
+        }
+    }
+    csv.push('\n');
+    let vec = |csv: &mut String, v: Option<&Vector3>| match v {
+        Some(v) => {
+            let _ = write!(csv, ",{},{},{}", v.x, v.y, v.z);
+        }
+        None => csv.push_str(",,,"),
+    };
+    for (k, r) in rows.iter().enumerate() {
+        let _ = write!(csv, "{k},{},{}", r.time, r.written_time);
+        for f in r.flags() {
+            csv.push_str(if f { ",1" } else { ",0" });
+        }
+        let _ = write!(csv, ",{},{}", r.tip_error.left, r.tip_error.right);
+        for side in Side::BOTH {
+            vec(&mut csv, r.target.as_ref().map(|t| &t[side]));
+        }
+        for side in Side::BOTH {
+            for i in 0..3 {
+                vec(&mut csv, r.human.as_ref().map(|h| &h[side][i]));
+            }
+        }
+        csv.push('\n');
+    }
+    csv
+}
+
+/// Columns of `tracking.csv`.
+const STEP_COLUMNS: usize = 10 + 6 + 18;
+
+/// Reads [`steps_csv`]'s text back.
+///
+/// # Errors
+/// [`ReplayError::Steps`] naming the line: a wrong header or column count, a number that does
+/// not parse or is not finite, times that go backwards, half a point given.
+pub fn read_steps_csv(text: &str) -> Result<Vec<StepRow>, ReplayError> {
+    let bad = |line: usize, message: String| ReplayError::Steps { line, message };
+    let mut lines = text.lines();
+    let header = lines.next().ok_or_else(|| bad(1, "empty file".into()))?;
+    if header.split(',').count() != STEP_COLUMNS || !header.starts_with("step,time,written_time,") {
+        return Err(bad(1, "not the header `bimanual retarget` writes".into()));
+    }
+    let mut rows: Vec<StepRow> = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let n = i + 2;
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != STEP_COLUMNS {
+            return Err(bad(n, format!("{} columns, {STEP_COLUMNS} expected", f.len())));
+        }
+        let num = |c: usize| -> Result<Real, ReplayError> {
+            f[c].trim()
+                .parse::<Real>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| bad(n, format!("column {} is `{}`, not a finite number", c + 1, f[c])))
+        };
+        let flag = |c: usize| match f[c].trim() {
+            "0" => Ok(false),
+            "1" => Ok(true),
+            other => Err(bad(n, format!("column {} is `{other}`, not 0 or 1", c + 1))),
+        };
+        let point = |c: usize| -> Result<Option<Vector3>, ReplayError> {
+            let empty = (c..c + 3).filter(|&i| f[i].trim().is_empty()).count();
+            match empty {
+                3 => Ok(None),
+                0 => Ok(Some(Vector3::new(num(c)?, num(c + 1)?, num(c + 2)?))),
+                _ => Err(bad(n, format!("columns {}–{} give half a point", c + 1, c + 3))),
+            }
+        };
+        let (time, written_time) = (num(1)?, num(2)?);
+        if let Some(prev) = rows.last() {
+            if time < prev.time || written_time < prev.written_time {
+                return Err(bad(n, "times go backwards".into()));
+            }
+        }
+        let targets = [point(10)?, point(13)?];
+        let target = match targets {
+            [Some(l), Some(r)] => Some(PerArm { left: l, right: r }),
+            [None, None] => None,
+            _ => return Err(bad(n, "one target without the other".into())),
+        };
+        let mut human = [[None; 3]; 2];
+        for (s, side) in human.iter_mut().enumerate() {
+            for (p, v) in side.iter_mut().enumerate() {
+                *v = point(16 + 9 * s + 3 * p)?;
+            }
+        }
+        let human = if human.iter().flatten().all(Option::is_some) {
+            let at = |s: usize| human[s].map(|p| p.unwrap_or_default());
+            Some(PerArm {
+                left: at(0),
+                right: at(1),
+            })
+        } else if human.iter().flatten().all(Option::is_none) {
+            None
+        } else {
+            return Err(bad(n, "part of the human skeleton is missing".into()));
+        };
+        rows.push(StepRow {
+            time,
+            written_time,
+            unreachable: flag(3)?,
+            failed: flag(4)?,
+            relaxed: flag(5)?,
+            velocity_limited: flag(6)?,
+            yielded: flag(7)?,
+            tip_error: PerArm {
+                left: num(8)?,
+                right: num(9)?,
+            },
+            target,
+            human,
+        });
+    }
+    if rows.is_empty() {
+        return Err(bad(2, "no steps".into()));
+    }
+    Ok(rows)
+}
+
+/// For each tracked step time, the first time of the written trajectory at which its path
+/// parameter reaches it (linear between written samples): `path_times` is non-decreasing.
+pub fn written_times(step_times: &[Real], times: &[Real], path_times: &[Real]) -> Vec<Real> {
+    step_times
+        .iter()
+        .map(|&s| {
+            let k = path_times.partition_point(|&p| p < s);
+            if k == 0 {
+                return times.first().copied().unwrap_or(0.0);
+            }
+            if k >= path_times.len() {
+                return times.last().copied().unwrap_or(0.0);
+            }
+            let (p0, p1) = (path_times[k - 1], path_times[k]);
+            let f = if p1 > p0 { (s - p0) / (p1 - p0) } else { 1.0 };
+            times[k - 1] + f * (times[k] - times[k - 1])
+        })
+        .collect()
+}
+
+/// The orbit camera the page opens with: it looks at `target` from `distance` along the
+/// direction of `azimuth` (from +x towards +y) and `elevation` (above the xy plane), z up,
+/// with a vertical field of view `fov_y` (degrees) and OpenGL's clip planes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    /// The point looked at.
+    pub target: [Real; 3],
+    /// Distance from it (m).
+    pub distance: Real,
+    /// Azimuth (degrees).
+    pub azimuth: Real,
+    /// Elevation (degrees).
+    pub elevation: Real,
+    /// Vertical field of view (degrees).
+    pub fov_y: Real,
+    /// Near clip plane (m).
+    pub near: Real,
+    /// Far clip plane (m).
+    pub far: Real,
+}
+
+impl Camera {
+    /// The eye's position.
+    pub fn eye(&self) -> Vector3 {
+        let (az, el) = (self.azimuth.to_radians(), self.elevation.to_radians());
+        Vector3::from(self.target)
+            + self.distance * Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
+    }
+
+    /// Where `p` appears in a view of `width` × `height` pixels (x right, y down, from the
+    /// top-left corner), and its depth along the view direction; `None` behind the eye.
+    pub fn project(&self, p: &Vector3, width: Real, height: Real) -> Option<(Real, Real, Real)> {
+        let eye = self.eye();
+        let forward = (Vector3::from(self.target) - eye).normalize();
+        let right = forward.cross(&Vector3::z()).try_normalize(1e-12)?;
+        let up = right.cross(&forward);
+        let d = p - eye;
+        let (x, y, depth) = (d.dot(&right), d.dot(&up), d.dot(&forward));
+        if depth <= self.near {
+            return None;
+        }
+        let f = 1.0 / (0.5 * self.fov_y.to_radians()).tan();
+        let aspect = width / height;
+        let (nx, ny) = (f / aspect * x / depth, f * y / depth);
+        Some(((nx + 1.0) * 0.5 * width, (1.0 - ny) * 0.5 * height, depth))
+    }
+}
+
+/// A run of consecutive tracked steps of one kind, as the timeline marks it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Mark {
+    /// One of [`MARK_KINDS`].
+    pub kind: &'static str,
+    /// Written time of the first and last step of the run (s).
+    pub from: Real,
+    /// See `from`.
+    pub to: Real,
+    /// The page's frame nearest to `from` (what a click jumps to).
+    pub frame: usize,
+    /// Steps in the run.
+    pub steps: usize,
+    /// The largest tip error over the run (m).
+    pub worst_tip_error: Real,
+}
+
+/// What the page is built from.
+#[derive(Debug, Clone, Copy)]
+pub struct ReplayInput<'a> {
+    /// The robot.
+    pub robot: &'a DualArm,
+    /// The written trajectory (its joints must be the robot's arm joints, in order).
+    pub trajectory: &'a JointTrajectory,
+    /// The tracked steps.
+    pub steps: &'a [StepRow],
+    /// The carried box's width, if one is carried.
+    pub box_width: Option<Real>,
+    /// `report.json` (its headline figures go into the panel).
+    pub report: &'a serde_json::Value,
+}
+
+/// A replay, ready to be written as a page.
+#[derive(Debug, Clone)]
+pub struct Replay {
+    /// The robot's name.
+    pub robot: String,
+    /// Written sample index of each frame.
+    pub samples: Vec<usize>,
+    /// Time of each frame (s).
+    pub times: Vec<Real>,
+    /// The bodies drawn.
+    pub bodies: Vec<geometry::Body>,
+    /// Links whose pose is given per frame, and those drawn at one pose throughout.
+    moving: Vec<usize>,
+    fixed: Vec<usize>,
+    /// frames × moving × 7 (x, y, z, qx, qy, qz, qw).
+    poses: Vec<f32>,
+    fixed_poses: Vec<f32>,
+    /// frames × 6: the tips (FK), the targets (NaN where none), frames × 18: the human.
+    tips: Vec<f32>,
+    targets: Vec<f32>,
+    human: Vec<f32>,
+    /// frames × 7: the box's pose; its size.
+    box_poses: Vec<f32>,
+    box_size: Option<[Real; 3]>,
+    /// Per frame: bit i = [`MARK_KINDS`]`[i]` at the nearest step; tip errors (m).
+    flags: Vec<u8>,
+    tip_errors: Vec<f32>,
+    /// The timeline's marks.
+    pub marks: Vec<Mark>,
+    /// The camera the page opens with.
+    pub camera: Camera,
+    /// Height of the floor grid (m).
+    pub floor: Real,
+    /// Headline figures (label, value).
+    pub headline: Vec<(String, String)>,
+    /// Why some geometry was not drawn.
+    pub notes: Vec<String>,
+}
+
+fn push_pose(out: &mut Vec<f32>, p: &Isometry3) {
+    let t = p.translation.vector;
+    let q = p.rotation.coords;
+    out.extend([t.x, t.y, t.z, q.x, q.y, q.z, q.w].map(|v| v as f32));
+}
+
+/// The box's frame from the two tips: x across the hands (right to left), the rest carried
+/// from the left tip's rotation at the first frame.
+fn box_frame(left: &Isometry3, right: &Isometry3, carried: &Matrix3) -> Option<UnitQuaternion> {
+    let x = (left.translation.vector - right.translation.vector).try_normalize(1e-9)?;
+    let guess = left.rotation.to_rotation_matrix().matrix() * carried.column(2);
+    let z = (guess - x * guess.dot(&x)).try_normalize(1e-9)?;
+    let y = z.cross(&x);
+    Some(UnitQuaternion::from_matrix(&Matrix3::from_columns(&[x, y, z])))
+}
+
+impl Replay {
+    /// Builds the replay: FK of every frame, the tracked steps mapped onto the frames.
+    ///
+    /// # Errors
+    /// A trajectory whose joints are not the robot's arm joints, an empty trajectory or no
+    /// steps.
+    pub fn build(input: &ReplayInput<'_>) -> Result<Self, ReplayError> {
+        let (robot, traj, steps) = (input.robot, input.trajectory, input.steps);
+        let names: Vec<&str> = robot.joints().map(|j| j.name.as_str()).collect();
+        if traj
+            .joint_names
+            .iter()
+            .map(String::as_str)
+            .ne(names.iter().copied())
+        {
+            return Err(ReplayError::Mismatch(format!(
+                "the trajectory's joints ({}) are not the robot's arm joints ({})",
+                traj.joint_names.join(", "),
+                names.join(", ")
+            )));
+        }
+        if traj.is_empty() || steps.is_empty() {
+            return Err(ReplayError::Mismatch(
+                "an empty trajectory or no tracked steps".into(),
+            ));
+        }
+        let m = names.len();
+        let rate = if traj.len() > 1 {
+            (traj.len() - 1) as Real / (traj.times[traj.len() - 1] - traj.times[0]).max(1e-9)
+        } else {
+            1.0
+        };
+        let stride = ((rate / MAX_FRAME_RATE).ceil() as usize)
+            .max(traj.len().div_ceil(MAX_FRAMES))
+            .max(1);
+        let mut samples: Vec<usize> = (0..traj.len()).step_by(stride).collect();
+        if samples.last() != Some(&(traj.len() - 1)) {
+            samples.push(traj.len() - 1);
+        }
+        let model: &RobotModel = &robot.model;
+        let (bodies, notes) = geometry::bodies(model, geometry::MESH_TRIANGLE_CAP);
+        let notes = summarise(notes);
+        let column: Vec<Option<usize>> = (0..model.joints.len())
+            .map(|j| robot.joints().position(|c| c.model_index == j))
+            .collect();
+        let drawn: Vec<usize> = {
+            let mut l: Vec<usize> = bodies.iter().map(|b| b.link).collect();
+            l.sort_unstable();
+            l.dedup();
+            l
+        };
+        let frame_poses: Vec<Vec<Isometry3>> = samples
+            .iter()
+            .map(|&k| {
+                let row = &traj.positions[k * m..(k + 1) * m];
+                model.link_poses(|j| column[j].map_or_else(|| robot.held_value(j), |c| row[c]))
+            })
+            .collect();
+        let (moving, fixed): (Vec<usize>, Vec<usize>) = drawn.iter().partition(|&&l| {
+            let first = frame_poses[0][l];
+            frame_poses.iter().any(|p| {
+                (p[l].translation.vector - first.translation.vector).norm() > 1e-9
+                    || p[l].rotation.angle_to(&first.rotation) > 1e-9
+            })
+        });
+        let mut poses = Vec::with_capacity(samples.len() * moving.len() * 7);
+        for p in &frame_poses {
+            for &l in &moving {
+                push_pose(&mut poses, &p[l]);
+            }
+        }
+        let mut fixed_poses = Vec::new();
+        for &l in &fixed {
+            push_pose(&mut fixed_poses, &frame_poses[0][l]);
+        }
+        // The tips by the arm chains (what the IK tracks), the box between them.
+        let mut states = PerArm::from_fn(|side| robot.arm(side).chain.state());
+        let dof = robot.left.chain.dof();
+        let mut tips = Vec::with_capacity(samples.len() * 6);
+        let mut box_poses = Vec::new();
+        let mut carried = None;
+        for &k in &samples {
+            let row = &traj.positions[k * m..(k + 1) * m];
+            let mut pose = PerArm::both(Isometry3::identity());
+            for side in Side::BOTH {
+                let q = match side {
+                    Side::Left => &row[..dof],
+                    Side::Right => &row[dof..],
+                };
+                robot.arm(side).chain.forward(q, &mut states[side])?;
+                pose[side] = states[side].tip_pose();
+                let t = pose[side].translation.vector;
+                tips.extend([t.x, t.y, t.z].map(|v| v as f32));
+            }
+            if input.box_width.is_some() {
+                let c = *carried.get_or_insert_with(|| {
+                    let x = (pose.left.translation.vector - pose.right.translation.vector)
+                        .try_normalize(1e-9)
+                        .unwrap_or_else(Vector3::y);
+                    let z = (Vector3::z() - x * x.z)
+                        .try_normalize(1e-9)
+                        .unwrap_or_else(Vector3::x);
+                    let frame = Matrix3::from_columns(&[x, z.cross(&x), z]);
+                    pose.left.rotation.to_rotation_matrix().matrix().transpose() * frame
+                });
+                let q = box_frame(&pose.left, &pose.right, &c).unwrap_or_else(UnitQuaternion::identity);
+                let centre = (pose.left.translation.vector + pose.right.translation.vector) * 0.5;
+                push_pose(&mut box_poses, &Isometry3::from_parts(centre.into(), q));
+            }
+        }
+        let box_size = input.box_width.map(|w| {
+            let other = (0.6 * w).clamp(0.08, 0.25);
+            [w, other, other]
+        });
+        // The steps at each frame's time: targets and human interpolated, flags of the nearest.
+        // To the µs: a trajectory read back from ROS JSON (seconds + nanoseconds) carries
+        // other last digits than the one written, and `view` must give the same page.
+        let times: Vec<Real> = samples
+            .iter()
+            .map(|&k| (traj.times[k] * 1e6).round() / 1e6)
+            .collect();
+        let (mut targets, mut human) = (Vec::new(), Vec::new());
+        let (mut flags, mut tip_errors) = (Vec::new(), Vec::new());
+        for &t in &times {
+            let i = steps.partition_point(|s| s.written_time <= t).saturating_sub(1);
+            let j = (i + 1).min(steps.len() - 1);
+            let (a, b) = (&steps[i], &steps[j]);
+            let f = if b.written_time > a.written_time {
+                ((t - a.written_time) / (b.written_time - a.written_time)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let lerp = |x: &Vector3, y: &Vector3| x + (y - x) * f;
+            match (&a.target, &b.target) {
+                (Some(x), Some(y)) => {
+                    for side in Side::BOTH {
+                        let p = lerp(&x[side], &y[side]);
+                        targets.extend([p.x, p.y, p.z].map(|v| v as f32));
+                    }
+                }
+                _ => targets.extend([f32::NAN; 6]),
+            }
+            match (&a.human, &b.human) {
+                (Some(x), Some(y)) => {
+                    for side in Side::BOTH {
+                        for p in 0..3 {
+                            let v = lerp(&x[side][p], &y[side][p]);
+                            human.extend([v.x, v.y, v.z].map(|v| v as f32));
+                        }
+                    }
+                }
+                _ => human.extend([f32::NAN; 18]),
+            }
+            let near = if f < 0.5 { a } else { b };
+            flags.push(
+                near.flags()
+                    .iter()
+                    .enumerate()
+                    .fold(0u8, |acc, (bit, &on)| acc | (u8::from(on) << bit)),
+            );
+            tip_errors.extend([near.tip_error.left as f32, near.tip_error.right as f32]);
+        }
+        let marks = marks(steps, &times);
+        let floor = floor_height(&bodies, &frame_poses[0], &tips);
+        let camera = fit_camera(&bodies, &frame_poses, &moving, &fixed, &tips, &targets);
+        Ok(Self {
+            robot: robot.config.name.clone(),
+            samples,
+            times,
+            bodies,
+            moving,
+            fixed,
+            poses,
+            fixed_poses,
+            tips,
+            targets,
+            human,
+            box_poses,
+            box_size,
+            flags,
+            tip_errors,
+            marks,
+            camera,
+            floor,
+            headline: headline(input.report),
+            notes,
+        })
+    }
+
+    /// Frames.
+    pub fn frames(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// The page: one HTML file with the data, the renderer and the styles inside it.
+    pub fn html(&self) -> String {
+        let b64 = |bytes: &[u8]| base64::engine::general_purpose::STANDARD.encode(bytes);
+        let f32s = |v: &[f32]| b64(&v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>());
+        let u32s = |v: &[u32]| b64(&v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>());
+        let index_of = |l: usize| -> (bool, usize) {
+            match self.moving.binary_search(&l) {
+                Ok(i) => (true, i),
+                Err(_) => (false, self.fixed.binary_search(&l).unwrap_or(0)),
+            }
+        };
+        let bodies: Vec<serde_json::Value> = self
+            .bodies
+            .iter()
+            .map(|b| {
+                let (moving, slot) = index_of(b.link);
+                serde_json::json!({
+                    "link": b.link,
+                    "moving": moving,
+                    "slot": slot,
+                    "source": b.source,
+                    "color": b.color,
+                    "positions": f32s(&b.positions),
+                    "normals": f32s(&b.normals),
+                    "indices": u32s(&b.indices),
+                })
+            })
+            .collect();
+        let data = serde_json::json!({
+            "robot": self.robot,
+            "samples": self.samples,
+            "times": self.times,
+            "moving": self.moving.len(),
+            "bodies": bodies,
+            "poses": f32s(&self.poses),
+            "fixed_poses": f32s(&self.fixed_poses),
+            "tips": f32s(&self.tips),
+            "targets": f32s(&self.targets),
+            "human": f32s(&self.human),
+            "box_poses": f32s(&self.box_poses),
+            "box_size": self.box_size,
+            "flags": b64(&self.flags),
+            "tip_errors": f32s(&self.tip_errors),
+            "mark_kinds": MARK_KINDS,
+            "marks": self.marks,
+            "camera": self.camera,
+            "floor": self.floor,
+            "headline": self.headline,
+            "notes": self.notes,
+            "layout": { "panel": PANEL_WIDTH, "bar": BAR_HEIGHT },
+            "colors": {
+                "left": colors::LEFT_HAND, "right": colors::RIGHT_HAND, "box": colors::BOX,
+                "human": colors::HUMAN, "target": colors::TARGET,
+                "unreachable": colors::UNREACHABLE, "background": colors::BACKGROUND,
+            },
+        });
+        // `</` inside a script element would end it; `<\/` is the same JSON string.
+        let json = data.to_string().replace("</", "<\\/");
+        let title = html_escape(&format!("bimanual replay — {}", self.robot));
+        PAGE.replace("{{TITLE}}", &title)
+            .replace("{{PANEL}}", &PANEL_WIDTH.to_string())
+            .replace("{{BAR}}", &BAR_HEIGHT.to_string())
+            .replace("{{SCRIPT}}", SCRIPT)
+            .replace("{{DATA}}", &json)
+    }
+}
+
+const PAGE: &str = include_str!("page.html");
+const SCRIPT: &str = include_str!("page.js");
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// The geometry notes, those about meshes not on disk in one line.
+fn summarise(notes: Vec<String>) -> Vec<String> {
+    let (missing, mut rest): (Vec<String>, Vec<String>) =
+        notes.into_iter().partition(|n| n.ends_with("is not on disk"));
+    if let Some(first) = missing.first() {
+        rest.insert(
+            0,
+            format!(
+                "{} visual meshes are not on disk (first: {first}): those links are drawn from their collision geometry, else as sticks",
+                missing.len()
+            ),
+        );
+    }
+    rest
+}
+
+/// Runs of flagged steps, per kind.
+fn marks(steps: &[StepRow], times: &[Real]) -> Vec<Mark> {
+    let nearest = |t: Real| {
+        let k = times.partition_point(|&x| x < t);
+        if k == 0 {
+            0
+        } else if k >= times.len() || (t - times[k - 1]) <= (times[k] - t) {
+            (k - 1).min(times.len() - 1)
+        } else {
+            k
+        }
+    };
+    let mut out = Vec::new();
+    for (bit, kind) in MARK_KINDS.iter().enumerate() {
+        let mut run: Option<Mark> = None;
+        for s in steps {
+            let err = s.tip_error.left.max(s.tip_error.right);
+            if s.flags()[bit] {
+                match &mut run {
+                    Some(r) => {
+                        r.to = s.written_time;
+                        r.steps += 1;
+                        r.worst_tip_error = r.worst_tip_error.max(err);
+                    }
+                    None => {
+                        run = Some(Mark {
+                            kind,
+                            from: s.written_time,
+                            to: s.written_time,
+                            frame: nearest(s.written_time),
+                            steps: 1,
+                            worst_tip_error: err,
+                        });
+                    }
+                }
+            } else if let Some(r) = run.take() {
+                out.push(r);
+            }
+        }
+        out.extend(run);
+    }
+    out
+}
+
+/// The floor: just below the lowest drawn vertex at the first frame (and the tips).
+fn floor_height(bodies: &[geometry::Body], poses: &[Isometry3], tips: &[f32]) -> Real {
+    let mut low = Real::INFINITY;
+    for b in bodies {
+        let p = &poses[b.link];
+        for v in b.positions.chunks_exact(3) {
+            let w = p * crate::Point3::new(Real::from(v[0]), Real::from(v[1]), Real::from(v[2]));
+            low = low.min(w.z);
+        }
+    }
+    for t in tips.chunks_exact(3) {
+        low = low.min(Real::from(t[2]));
+    }
+    if low.is_finite() {
+        low - 0.005
+    } else {
+        0.0
+    }
+}
+
+/// The camera that frames the moving parts — the links the arms turn, the tips and the
+/// targets over all frames, and the fixed links close to them — from the front (+x) and a
+/// little to the left, 20° above.
+fn fit_camera(
+    bodies: &[geometry::Body],
+    frame_poses: &[Vec<Isometry3>],
+    moving: &[usize],
+    fixed: &[usize],
+    tips: &[f32],
+    targets: &[f32],
+) -> Camera {
+    let bounds = |points: &[Vector3]| {
+        points.iter().filter(|p| p.iter().all(|v| v.is_finite())).fold(
+            (
+                Vector3::repeat(Real::INFINITY),
+                Vector3::repeat(Real::NEG_INFINITY),
+            ),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        )
+    };
+    let mut points: Vec<Vector3> = frame_poses
+        .iter()
+        .flat_map(|poses| moving.iter().map(|&l| poses[l].translation.vector))
+        .collect();
+    points.extend(
+        tips.chunks_exact(3)
+            .chain(targets.chunks_exact(3))
+            .map(|p| Vector3::new(Real::from(p[0]), Real::from(p[1]), Real::from(p[2]))),
+    );
+    // What of the fixed bodies is within 0.5 m of that (torso, head), not the legs, a table or
+    // a mobile base farther away.
+    let (lo, hi) = bounds(&points);
+    let (near_lo, near_hi) = (lo - Vector3::repeat(0.5), hi + Vector3::repeat(0.5));
+    let near = |p: &Vector3| (0..3).all(|a| p[a] >= near_lo[a] && p[a] <= near_hi[a]);
+    for b in bodies.iter().filter(|b| fixed.binary_search(&b.link).is_ok()) {
+        let pose = &frame_poses[0][b.link];
+        points.extend(
+            b.positions
+                .chunks_exact(3)
+                .map(|v| {
+                    (pose * crate::Point3::new(Real::from(v[0]), Real::from(v[1]), Real::from(v[2]))).coords
+                })
+                .filter(near),
+        );
+    }
+    let (mut lo, mut hi) = bounds(&points);
+    if !lo.iter().all(|v| v.is_finite()) {
+        lo = Vector3::repeat(-0.5);
+        hi = Vector3::repeat(0.5);
+    }
+    let centre = (lo + hi) * 0.5;
+    let radius = ((hi - lo).norm() * 0.5).max(0.2);
+    let fov_y: Real = 40.0;
+    let distance = 1.15 * radius / (0.5 * fov_y.to_radians()).sin();
+    Camera {
+        target: [centre.x, centre.y, centre.z],
+        distance,
+        azimuth: 25.0,
+        elevation: 20.0,
+        fov_y,
+        near: 0.01 * distance,
+        far: 20.0 * distance,
+    }
+}
+
+/// The report's headline figures, as the panel shows them.
+fn headline(report: &serde_json::Value) -> Vec<(String, String)> {
+    let r = &report["robot"];
+    let num = |v: &serde_json::Value| v.as_f64();
+    let mut out = Vec::new();
+    let mut add = |label: &str, value: Option<String>| {
+        if let Some(v) = value {
+            out.push((label.to_string(), v));
+        }
+    };
+    add("robot", r["name"].as_str().map(str::to_string));
+    add(
+        "verdict",
+        r["verdict"]["ok"].as_bool().map(|ok| {
+            if ok {
+                "ok".to_string()
+            } else {
+                let first = r["verdict"]["misses"][0]["message"].as_str().unwrap_or("missed");
+                format!("missed: {first}")
+            }
+        }),
+    );
+    add("tracked steps", r["steps"].as_u64().map(|v| v.to_string()));
+    add(
+        "unreachable steps",
+        r["unreachable_steps"].as_u64().map(|v| v.to_string()),
+    );
+    add(
+        "tip error rms (mm)",
+        num(&r["ee_position_error"]["left"]["rms"])
+            .zip(num(&r["ee_position_error"]["right"]["rms"]))
+            .map(|(l, rr)| format!("{:.3} / {:.3}", l * 1e3, rr * 1e3)),
+    );
+    add(
+        "tip distance (m)",
+        num(&r["ee_distance"]["min"])
+            .zip(num(&r["ee_distance"]["max"]))
+            .map(|(a, b)| format!("{a:.4} – {b:.4}")),
+    );
+    let t = &r["trajectory"];
+    add(
+        "duration (s)",
+        num(&t["duration"])
+            .zip(num(&t["duration_ratio"]))
+            .map(|(d, q)| format!("{d:.2} (×{q:.2} the human)")),
+    );
+    add(
+        "peak v / a / j",
+        num(&t["peak_velocity"])
+            .zip(num(&t["peak_acceleration"]))
+            .zip(num(&t["peak_jerk"]))
+            .map(|((v, a), j)| format!("{:.0} / {:.0} / {:.0} % of limits", v * 1e2, a * 1e2, j * 1e2)),
+    );
+    add(
+        "min arm distance (m)",
+        num(&r["min_arm_distance"]).map(|d| format!("{d:.3}")),
+    );
+    out
+}
