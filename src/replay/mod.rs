@@ -814,13 +814,19 @@ fn fit_camera(
                 .filter(near),
         );
     }
-    let (mut lo, mut hi) = bounds(&points);
-    if !lo.iter().all(|v| v.is_finite()) {
-        lo = Vector3::repeat(-0.5);
-        hi = Vector3::repeat(0.5);
-    }
-    let centre = (lo + hi) * 0.5;
-    let radius = ((hi - lo).norm() * 0.5).max(0.2);
+    // Centred on the moving parts; as far out as the nearby body reaches, up to half as
+    // far again as the moving parts alone.
+    let (centre, moving_radius) = if lo.iter().all(|v| v.is_finite()) {
+        ((lo + hi) * 0.5, (hi - lo).norm() * 0.5)
+    } else {
+        (Vector3::zeros(), 0.5)
+    };
+    let reach = points
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .map(|p| (p - centre).norm())
+        .fold(0.0, Real::max);
+    let radius = reach.min(1.5 * moving_radius).max(moving_radius).max(0.2);
     let fov_y: Real = 40.0;
     let distance = 1.15 * radius / (0.5 * fov_y.to_radians()).sin();
     Camera {
