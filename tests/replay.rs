@@ -614,8 +614,18 @@ fn a_mesh_on_disk_is_drawn_reduced_to_the_cap() {
     }
     let mut f = std::fs::File::create(dir.path().join("ball.stl")).unwrap();
     stl_io::write_stl(&mut f, triangles.iter()).unwrap();
+    // And an OBJ cube (quads, triangulated on reading) on the base, 0.2 m a side.
+    let mut obj = String::new();
+    for v in 0..8 {
+        let c = |bit: i32| if v & bit != 0 { 0.1 } else { -0.1 };
+        obj.push_str(&format!("v {} {} {}\n", c(1), c(2), c(4)));
+    }
+    for f in ["1 3 4 2", "5 6 8 7", "1 2 6 5", "3 7 8 4", "1 5 7 3", "2 4 8 6"] {
+        obj.push_str(&format!("f {f}\n"));
+    }
+    std::fs::write(dir.path().join("cube.obj"), obj).unwrap();
     let urdf = r#"<robot name="m">
-      <link name="base"/>
+      <link name="base"><visual><geometry><mesh filename="cube.obj"/></geometry></visual></link>
       <link name="ball"><visual><origin xyz="0.5 0 0"/><geometry><mesh filename="ball.stl" scale="0.1 0.1 0.1"/></geometry>
         <material name="red"><color rgba="0.8 0.1 0.1 1"/></material></visual></link>
       <link name="bare"/>
@@ -655,9 +665,13 @@ fn a_mesh_on_disk_is_drawn_reduced_to_the_cap() {
         let r = Vector3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2])).norm();
         assert!((r - 1.4 * geometry::STICK_RADIUS).abs() < 1e-6, "{r}");
     }
-    // The base has no geometry: a stick to `ball`'s joint at its origin is of zero length,
-    // so nothing is drawn for it.
-    assert!(bodies.iter().all(|b| model.links[b.link].name != "base"));
+    // The base: the OBJ's 6 quads as 12 triangles, its 8 corners at ±0.1.
+    let base = bodies
+        .iter()
+        .find(|b| model.links[b.link].name == "base")
+        .unwrap();
+    assert_eq!((base.source, base.triangles()), (geometry::Source::Visual, 12));
+    assert!(base.positions.iter().all(|v| (v.abs() - 0.1).abs() < 1e-7));
 }
 
 #[test]
@@ -690,4 +704,47 @@ fn the_page_s_link_poses_are_the_tree_walk_s_and_the_chains() {
             }
         }
     }
+}
+
+#[test]
+fn a_batch_with_plots_writes_a_page_per_job_that_view_writes_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = common::root().join("examples/data/synthetic_box_lift_01.skeleton");
+    let out = dir.path().join("batch");
+    let run = Command::new(BIN)
+        .args(["batch", "--robot", "bundled:dual_panda", "--plots", "--out"])
+        .arg(&out)
+        .arg("--demos")
+        .arg(&demo)
+        .output()
+        .unwrap();
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let job = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    let page = std::fs::read(job.join("replay.html")).unwrap();
+    let data = page_data(&String::from_utf8(page.clone()).unwrap());
+    assert_eq!(data["robot"], "dual_panda");
+    let again = dir.path().join("again.html");
+    let view = Command::new(BIN)
+        .arg("view")
+        .arg(&job)
+        .arg("--out")
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert_eq!(
+        view.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&view.stderr)
+    );
+    assert_eq!(std::fs::read(&again).unwrap(), page);
 }
