@@ -148,3 +148,112 @@ fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
     }
     assert!(turn < 30.0, "the path turns {turn}° between two steps");
 }
+
+/// From `path.csv`: for a series (columns `cx`, `cy`) and the plain DMP at the same rows,
+/// over the pairs of consecutive steps that both move at least half the series' median step,
+/// the largest turn (degrees) and relative change of step length at pairs where they exceed
+/// the plain DMP's by more than 0.1° / 0.005 (the plain DMP's own start from rest changes
+/// its step by ~30 % per sample; where the constraint does not move the path the two agree
+/// to 1e-9). Computed here, independently of the crate's `Smoothness`.
+fn beyond_plain(csv: &str, cx: usize, cy: usize) -> (f64, f64) {
+    let rows: Vec<Vec<Option<f64>>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().ok()).collect())
+        .collect();
+    let series: Vec<([f64; 2], [f64; 2])> = rows
+        .iter()
+        .filter_map(|r| Some(([r[cx]?, r[cy]?], [r[6]?, r[7]?])))
+        .collect();
+    let step = |a: [f64; 2], b: [f64; 2]| [b[0] - a[0], b[1] - a[1]];
+    let figures = |s: [f64; 2], t: [f64; 2]| {
+        let (ls, lt) = (s[0].hypot(s[1]), t[0].hypot(t[1]));
+        if ls == 0.0 || lt == 0.0 {
+            return (0.0, 0.0);
+        }
+        let cos = (s[0] * t[0] + s[1] * t[1]) / (ls * lt);
+        (cos.clamp(-1.0, 1.0).acos().to_degrees(), (lt - ls).abs() / ls)
+    };
+    let lens: Vec<f64> = series
+        .windows(2)
+        .map(|w| {
+            let s = step(w[0].0, w[1].0);
+            s[0].hypot(s[1])
+        })
+        .collect();
+    let mut sorted = lens.clone();
+    sorted.sort_by(f64::total_cmp);
+    let half = sorted[sorted.len() / 2] / 2.0;
+    let (mut turn, mut change): (f64, f64) = (0.0, 0.0);
+    for k in 0..series.len() - 2 {
+        if lens[k] < half || lens[k + 1] < half {
+            continue;
+        }
+        let (t, c) = figures(
+            step(series[k].0, series[k + 1].0),
+            step(series[k + 1].0, series[k + 2].0),
+        );
+        let (pt, pc) = figures(
+            step(series[k].1, series[k + 1].1),
+            step(series[k + 1].1, series[k + 2].1),
+        );
+        if t > pt + 0.1 {
+            turn = turn.max(t);
+        }
+        if c > pc + 0.005 {
+            change = change.max(c);
+        }
+    }
+    (turn, change)
+}
+
+/// Issue 15, Exp. A: the detour past the block leaves and rejoins the plain path with matching
+/// position, direction and speed (a C² sideways bump on the DMP's own timing), so neither the
+/// constrained path nor its referring path turns by more than 15° or changes its step by
+/// more than 25 % between samples where the plain DMP does not already; the peak
+/// acceleration is a fraction of the 1,710 cm/s² of the arc it replaces; margins, clearance
+/// and goal as before.
+#[test]
+fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["obstacle", "--scenario", "static", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.path().join("path.csv")).unwrap();
+    for (name, cx, cy) in [("path", 1, 2), ("referring path", 4, 5)] {
+        let (turn, change) = beyond_plain(&csv, cx, cy);
+        assert!(turn <= 15.0, "the {name} turns {turn}° between two samples");
+        assert!(
+            change <= 0.25,
+            "the {name}'s step changes by {change} between two samples"
+        );
+    }
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(3).map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let mut peak: f64 = 0.0;
+    for k in 1..rows.len() - 1 {
+        let (h1, h2) = (rows[k][0] - rows[k - 1][0], rows[k + 1][0] - rows[k][0]);
+        for d in 1..3 {
+            let a =
+                2.0 * ((rows[k + 1][d] - rows[k][d]) / h2 - (rows[k][d] - rows[k - 1][d]) / h1) / (h1 + h2);
+            peak = peak.max(a.abs());
+        }
+    }
+    assert!(peak <= 1710.0 / 4.0, "peak acceleration {peak} cm/s²");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["violations"], 0);
+    assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
+    assert!(report["goal_error"].as_f64().unwrap() < 0.05);
+    // The report's own figure agrees with this one.
+    let (turn, change) = beyond_plain(&csv, 1, 2);
+    let b = &report["smoothness"]["path_beyond_plain"];
+    assert!((b["max_turn_deg"].as_f64().unwrap() - turn).abs() < 1e-9);
+    assert!((b["max_step_change"].as_f64().unwrap() - change).abs() < 1e-9);
+}

@@ -32,7 +32,8 @@ pub(crate) struct ObstacleArgs {
 }
 
 fn path_csv(run: &ObstacleRun) -> String {
-    let mut s = String::from("time_s,x_cm,y_cm,constrained,reference_x_cm,reference_y_cm\n");
+    let mut s =
+        String::from("time_s,x_cm,y_cm,constrained,reference_x_cm,reference_y_cm,plain_x_cm,plain_y_cm\n");
     let offset = run.constrained.xy.len() - run.reference.xy.len();
     for (k, p) in run.constrained.xy.iter().enumerate() {
         let (rx, ry) = if k >= offset {
@@ -41,9 +42,12 @@ fn path_csv(run: &ObstacleRun) -> String {
         } else {
             (String::new(), String::new())
         };
+        let (px, py) = run.plain.xy.get(k).map_or((String::new(), String::new()), |q| {
+            (q[0].to_string(), q[1].to_string())
+        });
         let _ = writeln!(
             s,
-            "{},{},{},{},{rx},{ry}",
+            "{},{},{},{},{rx},{ry},{px},{py}",
             run.constrained.t[k],
             p[0],
             p[1],

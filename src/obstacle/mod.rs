@@ -25,7 +25,7 @@ pub use moving::{
     moving_obstacles, moving_scenario, BLEND, CLEARANCE, DETECTION_RADIUS, HORIZON, MOVING_MARGIN, STEPS,
     STEP_VELOCITY,
 };
-pub use scenes::{static_obstacles, static_scenario, ARC_RADIUS, FINAL_PHASE, STATIC_MARGIN};
+pub use scenes::{static_obstacles, static_scenario, ARC_RADIUS, DETOUR_RAMP, FINAL_PHASE, STATIC_MARGIN};
 
 use crate::blf::{BlfError, SplineError};
 use crate::dmp::DmpError;
@@ -269,18 +269,42 @@ pub struct Smoothness {
     pub peak_acceleration: Real,
 }
 
+/// The turn (degrees) and relative change of step length at every pair of consecutive steps
+/// of `xy` (pair `k`: steps `k` and `k + 1`); `None` where a step does not move.
+fn pair_figures(xy: &[[Real; 2]]) -> (Vec<Real>, Vec<Option<(Real, Real)>>) {
+    let steps: Vec<[Real; 2]> = xy
+        .windows(2)
+        .map(|w| [w[1][0] - w[0][0], w[1][1] - w[0][1]])
+        .collect();
+    let len: Vec<Real> = steps.iter().map(|s| s[0].hypot(s[1])).collect();
+    let pairs = (0..steps.len().saturating_sub(1))
+        .map(|k| {
+            (len[k] > 0.0 && len[k + 1] > 0.0).then(|| {
+                let cos =
+                    (steps[k][0] * steps[k + 1][0] + steps[k][1] * steps[k + 1][1]) / (len[k] * len[k + 1]);
+                (
+                    cos.clamp(-1.0, 1.0).acos().to_degrees(),
+                    (len[k + 1] - len[k]).abs() / len[k],
+                )
+            })
+        })
+        .collect();
+    (len, pairs)
+}
+
+/// Half the median step of `len`.
+fn half_median(len: &[Real]) -> Real {
+    let mut sorted = len.to_vec();
+    sorted.sort_by(Real::total_cmp);
+    sorted.get(sorted.len() / 2).copied().unwrap_or(0.0) / 2.0
+}
+
 impl Smoothness {
     /// Of `path`.
     pub fn of(path: &Path2) -> Self {
         let xy = &path.xy;
-        let steps: Vec<[Real; 2]> = xy
-            .windows(2)
-            .map(|w| [w[1][0] - w[0][0], w[1][1] - w[0][1]])
-            .collect();
-        let len: Vec<Real> = steps.iter().map(|s| s[0].hypot(s[1])).collect();
-        let mut sorted = len.clone();
-        sorted.sort_by(Real::total_cmp);
-        let half_median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0) / 2.0;
+        let (len, pairs) = pair_figures(xy);
+        let half = half_median(&len);
         let mut out = Self {
             max_turn_deg: 0.0,
             max_turn_time: 0.0,
@@ -288,18 +312,17 @@ impl Smoothness {
             pairs: 0,
             peak_acceleration: 0.0,
         };
-        for k in 0..steps.len().saturating_sub(1) {
-            if len[k] < half_median || len[k + 1] < half_median || len[k] <= 0.0 {
+        for (k, pair) in pairs.iter().enumerate() {
+            let Some((turn, change)) = pair else { continue };
+            if len[k] < half || len[k + 1] < half {
                 continue;
             }
             out.pairs += 1;
-            let cos = (steps[k][0] * steps[k + 1][0] + steps[k][1] * steps[k + 1][1]) / (len[k] * len[k + 1]);
-            let turn = cos.clamp(-1.0, 1.0).acos().to_degrees();
-            if turn > out.max_turn_deg {
-                out.max_turn_deg = turn;
+            if *turn > out.max_turn_deg {
+                out.max_turn_deg = *turn;
                 out.max_turn_time = path.t[k + 1];
             }
-            out.max_step_change = out.max_step_change.max((len[k + 1] - len[k]).abs() / len[k]);
+            out.max_step_change = out.max_step_change.max(*change);
         }
         for k in 1..xy.len().saturating_sub(1) {
             let (h1, h2) = (path.t[k] - path.t[k - 1], path.t[k + 1] - path.t[k]);
@@ -312,15 +335,79 @@ impl Smoothness {
     }
 }
 
+/// How much more than the plain DMP's a turn (degrees) or step change must be to count as
+/// the constraint's: where the constraint does not move the path the two agree to 1e-9.
+const BEYOND_TURN: Real = 0.1;
+/// See [`BEYOND_TURN`].
+const BEYOND_CHANGE: Real = 0.005;
+
+/// What a constraint adds to a path's turns and step changes: over the pairs [`Smoothness`]
+/// counts, the largest turn and step change at pairs where they exceed the plain DMP's at
+/// the same samples by more than 0.1° / 0.005 (a DMP's own start
+/// from rest already changes its step by 30–60 % per sample at 100 samples per sub-skill, and
+/// wobbles while it is slow; the constraint must not add to that).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BeyondPlain {
+    /// Largest turn where the plain DMP turns less (degrees; 0: none).
+    pub max_turn_deg: Real,
+    /// Largest step change where the plain DMP changes less (0: none).
+    pub max_step_change: Real,
+}
+
+impl BeyondPlain {
+    /// Of `path` against `plain`, whose last `path.xy.len()` samples are at the same times.
+    pub fn of(path: &Path2, plain: &Path2) -> Self {
+        let offset = plain.xy.len().saturating_sub(path.xy.len());
+        let (len, pairs) = pair_figures(&path.xy);
+        let (_, plain_pairs) = pair_figures(&plain.xy[offset..]);
+        let half = half_median(&len);
+        let mut out = Self {
+            max_turn_deg: 0.0,
+            max_step_change: 0.0,
+        };
+        for (k, pair) in pairs.iter().enumerate() {
+            let Some((turn, change)) = pair else { continue };
+            if len[k] < half || len[k + 1] < half {
+                continue;
+            }
+            let (plain_turn, plain_change) = plain_pairs.get(k).copied().flatten().unwrap_or((0.0, 0.0));
+            if *turn > plain_turn + BEYOND_TURN {
+                out.max_turn_deg = out.max_turn_deg.max(*turn);
+            }
+            if *change > plain_change + BEYOND_CHANGE {
+                out.max_step_change = out.max_step_change.max(*change);
+            }
+        }
+        out
+    }
+}
+
 /// The smoothness of an experiment's paths.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SmoothnessFigures {
     /// The constrained path.
     pub path: Smoothness,
-    /// The referring path (over the constrained samples).
+    /// The referring path (over the constrained sub-skill).
     pub reference: Smoothness,
     /// The plain DMP's, for comparison.
     pub plain: Smoothness,
+    /// What the constraint adds to the path's turns and step changes.
+    pub path_beyond_plain: BeyondPlain,
+    /// What it adds to the referring path's.
+    pub reference_beyond_plain: BeyondPlain,
+}
+
+impl SmoothnessFigures {
+    /// Of an experiment's constrained path, referring path and plain DMP.
+    pub fn of(path: &Path2, reference: &Path2, plain: &Path2) -> Self {
+        Self {
+            path: Smoothness::of(path),
+            reference: Smoothness::of(reference),
+            plain: Smoothness::of(plain),
+            path_beyond_plain: BeyondPlain::of(path, plain),
+            reference_beyond_plain: BeyondPlain::of(reference, plain),
+        }
+    }
 }
 
 /// The figures of one experiment, as `report.json` lists them.

@@ -262,11 +262,7 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             violations,
             plain_min_obstacle_distance: plain_min,
             gamma: dmp.settings.gamma,
-            smoothness: crate::obstacle::SmoothnessFigures {
-                path: crate::obstacle::Smoothness::of(&constrained),
-                reference: crate::obstacle::Smoothness::of(&reference_path),
-                plain: crate::obstacle::Smoothness::of(&plain),
-            },
+            smoothness: crate::obstacle::SmoothnessFigures::of(&constrained, &reference_path, &plain),
         },
         demos: whole
             .iter()

@@ -13,9 +13,124 @@ use crate::Real;
 
 /// Margin of Exp. A (cm), eq. (22).
 pub const STATIC_MARGIN: Real = 0.5;
-/// Radius of the preferred arc around the block's corner (cm): the margin plus 0.8 cm of
-/// clearance.
+/// How far the preferred route keeps from the block's corner (cm): the margin plus 0.8 cm
+/// of clearance, so that the constrained path (within the margin of it) stays 0.8 cm away.
 pub const ARC_RADIUS: Real = 1.3;
+
+/// Arc length of the plain path over which the detour leaves it and rejoins it (cm).
+pub const DETOUR_RAMP: Real = 3.5;
+
+/// Samples (time, position) of a route.
+type Route = Vec<(Real, [Real; 2])>;
+
+/// The preferred route past the block's corner: the plain path moved sideways, away from the
+/// block, along its normal by `D·b`, where the bump `b` is 1 over the stretch where the plain
+/// path is within [`ARC_RADIUS`] of the corner and falls to 0 over [`DETOUR_RAMP`] of arc
+/// length either side (less where the sub-skill begins or ends sooner) by the quintic
+/// smoothstep; `D` is the smallest shift that keeps the route [`ARC_RADIUS`] from the corner
+/// and nowhere nearer the block than the plain path (or [`ARC_RADIUS`] from it). The route
+/// keeps the plain path's timing, and the bump's first and second derivatives vanish where
+/// it leaves and rejoins it: position, direction and speed are continuous there (C² in
+/// time). Returns the route's samples (time, position) from the last plain sample before
+/// the bump to the first after it, and that interval.
+fn detour(plain: &Trajectory, block: &Obstacle) -> Result<(Route, (Real, Real)), ObstacleError> {
+    let n = plain.len();
+    let p = |k: usize| [plain.position(k)[0], plain.position(k)[1]];
+    let dist = |a: [Real; 2], b: [Real; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    if n < 3 {
+        return Err(ObstacleError::Scene("a sub-skill of fewer than 3 samples".into()));
+    }
+    let corner = *block
+        .vertices
+        .iter()
+        .min_by(|a, b| {
+            let d = |c: &[Real; 2]| (0..n).map(|k| dist(p(k), *c)).fold(Real::INFINITY, Real::min);
+            d(a).total_cmp(&d(b))
+        })
+        .ok_or_else(|| ObstacleError::Scene("a block without vertices".into()))?;
+    let near: Vec<usize> = (0..n).filter(|&k| dist(p(k), corner) < ARC_RADIUS).collect();
+    let (Some(&first_near), Some(&last_near)) = (near.first(), near.last()) else {
+        return Err(ObstacleError::Scene(
+            "the demonstrated route does not pass the added block".into(),
+        ));
+    };
+    let mut arc = vec![0.0; n];
+    for k in 1..n {
+        arc[k] = arc[k - 1] + dist(p(k - 1), p(k));
+    }
+    // Unit normals of the plain path (central differences of its samples), turned to the
+    // side away from the block where the path passes nearest the corner.
+    let normal = |k: usize| {
+        let (a, b) = (p(k.saturating_sub(1)), p((k + 1).min(n - 1)));
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l = dx.hypot(dy).max(1e-12);
+        [-dy / l, dx / l]
+    };
+    let nearest = near
+        .iter()
+        .copied()
+        .min_by(|&a, &b| dist(p(a), corner).total_cmp(&dist(p(b), corner)))
+        .unwrap_or(first_near);
+    let (centre, at, m) = (block.centre(0.0), p(nearest), normal(nearest));
+    let side = if m[0] * (centre[0] - at[0]) + m[1] * (centre[1] - at[1]) > 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    let (from, to) = (arc[first_near], arc[last_near]);
+    let (ramp_in, ramp_out) = (DETOUR_RAMP.min(from), DETOUR_RAMP.min(arc[n - 1] - to));
+    let step = |v: Real| {
+        let v = v.clamp(0.0, 1.0);
+        v * v * v * (10.0 - 15.0 * v + 6.0 * v * v)
+    };
+    let bump = |k: usize| {
+        let a = arc[k];
+        if a < from {
+            step((a - (from - ramp_in)) / ramp_in.max(1e-9))
+        } else if a > to {
+            step(((to + ramp_out) - a) / ramp_out.max(1e-9))
+        } else {
+            1.0
+        }
+    };
+    let moved = |k: usize, d: Real| {
+        let (q, m) = (p(k), normal(k));
+        let s = side * d * bump(k);
+        [q[0] + s * m[0], q[1] + s * m[1]]
+    };
+    let plain_distance: Vec<Real> = (0..n).map(|k| block.distance(p(k), 0.0).0).collect();
+    let clear = |d: Real| {
+        (0..n).all(|k| {
+            let q = moved(k, d);
+            dist(q, corner) >= ARC_RADIUS && block.distance(q, 0.0).0 >= plain_distance[k].min(ARC_RADIUS)
+        })
+    };
+    let (mut lo, mut hi) = (0.0, 4.0 * ARC_RADIUS);
+    if !clear(hi) {
+        return Err(ObstacleError::Scene(
+            "no sideways detour of the route clears the added block".into(),
+        ));
+    }
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if clear(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let inside: Vec<usize> = (0..n).filter(|&k| bump(k) > 0.0).collect();
+    let (Some(&first), Some(&last)) = (inside.first(), inside.last()) else {
+        return Err(ObstacleError::Scene("the detour is empty".into()));
+    };
+    // From the last sample before the bump to the first after it (where it is 0).
+    let (ka, kb) = (first.saturating_sub(1), (last + 1).min(n - 1));
+    if kb <= ka + 1 {
+        return Err(ObstacleError::Scene("the detour is empty".into()));
+    }
+    let route = (ka..=kb).map(|k| (plain.times[k], moved(k, hi))).collect();
+    Ok((route, (plain.times[ka], plain.times[kb])))
+}
 
 /// The phase left when a demonstration ends. The paper's γ = 0.7 with τ = the demonstration's
 /// duration leaves s(τ) = 0.50: the forcing term is still at half strength after the
@@ -74,9 +189,9 @@ fn sub_path(tr: &Trajectory, k0: usize, k1: usize) -> (Vec<Real>, Vec<Real>) {
 
 /// Runs Exp. A with demonstrations generated from `seed`.
 ///
-/// Kept whole (about 210 lines): it is the experiment as the paper runs it, step by step
-/// (demonstrations, plain DMP, the block, the two referring paths, the constrained rollout,
-/// the figures), and each step feeds the next; it is due a rework with issue 15.
+/// Kept whole (about 150 lines): it is the experiment as the paper runs it, step by step
+/// (demonstrations, plain DMP, the block and its detour, the two referring paths, the
+/// constrained rollout, the figures), and each step feeds the next.
 ///
 /// # Errors
 /// DMP or BLF failures, or a scene in which the demonstrated route misses the block.
@@ -105,80 +220,9 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     let plain2 = dmp2.rollout(&plan2)?;
 
     let (originals, triangle) = static_obstacles()?;
-    // The corner the plain path passes nearest: the preferred route goes around it.
-    let dist_to = |c: [Real; 2], k: usize| {
-        let p = plain2.position(k);
-        ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sqrt()
-    };
-    let corner = *triangle
-        .vertices
-        .iter()
-        .min_by(|a, b| {
-            let da = (0..plain2.len())
-                .map(|k| dist_to(**a, k))
-                .fold(Real::INFINITY, Real::min);
-            let db = (0..plain2.len())
-                .map(|k| dist_to(**b, k))
-                .fold(Real::INFINITY, Real::min);
-            da.total_cmp(&db)
-        })
-        .ok_or_else(|| ObstacleError::Scene("triangle without vertices".into()))?;
-    let inside: Vec<usize> = (0..plain2.len())
-        .filter(|&k| dist_to(corner, k) < ARC_RADIUS)
-        .collect();
-    let (Some(&first), Some(&last)) = (inside.first(), inside.last()) else {
-        return Err(ObstacleError::Scene(
-            "the demonstrated route does not pass the added block".into(),
-        ));
-    };
-    if first == 0 || last + 1 >= plain2.len() {
-        return Err(ObstacleError::Scene(
-            "the block is at an end of the sub-skill".into(),
-        ));
-    }
-    let (ka, kb) = (first - 1, last + 1);
-    let (ta, tb) = (plain2.times[ka], plain2.times[kb]);
-
-    // The preferred route: an arc around the corner from the path's entry into the circle to
-    // its exit, on the side away from the block.
-    let pa = plain2.position(ka);
-    let pb = plain2.position(kb);
-    let (tha, thb) = (
-        (pa[1] - corner[1]).atan2(pa[0] - corner[0]),
-        (pb[1] - corner[1]).atan2(pb[0] - corner[0]),
-    );
-    let (ra, rb) = (dist_to(corner, ka), dist_to(corner, kb));
-    let centroid = triangle
-        .vertices
-        .iter()
-        .fold([0.0, 0.0], |s, v| [s[0] + v[0] / 3.0, s[1] + v[1] / 3.0]);
-    let wrap =
-        |d: Real| (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-    let short = wrap(thb - tha);
-    let long = short - short.signum() * 2.0 * std::f64::consts::PI;
-    let mid_dist = |sweep: Real| {
-        let th = tha + 0.5 * sweep;
-        let r = 0.5 * (ra + rb);
-        let m = [corner[0] + r * th.cos(), corner[1] + r * th.sin()];
-        ((m[0] - centroid[0]).powi(2) + (m[1] - centroid[1]).powi(2)).sqrt()
-    };
-    let sweep = if mid_dist(short) >= mid_dist(long) {
-        short
-    } else {
-        long
-    };
-    let n_arc = 15;
-    let arc: Vec<(Real, Vec<Real>)> = (0..n_arc)
-        .map(|j| {
-            let u = j as Real / (n_arc - 1) as Real;
-            let th = tha + sweep * u;
-            let r = ra + (rb - ra) * u;
-            (
-                ta + (tb - ta) * u,
-                vec![corner[0] + r * th.cos(), corner[1] + r * th.sin()],
-            )
-        })
-        .collect();
+    let (detour, (ta, tb)) = detour(&plain2, &triangle)?;
+    let arc: Vec<(Real, Vec<Real>)> = detour.iter().map(|(t, p)| (*t, p.to_vec())).collect();
+    let n_arc = arc.len();
 
     // Referring path by interpolation (Fig. 3 b) and the constrained rollout (Fig. 3 d).
     let spline = interpolation_path(&plain2, &[(ta, tb)], &arc)?;
@@ -196,34 +240,41 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         &mut ws,
     )?;
 
-    // The extended-DMP referring path (Fig. 3 c): the interval before the arc rolled out with
-    // its goal moved to the arc's start, the arc, and the interval after it started from the
-    // arc's end. A gap of a tenth of the arc's duration separates the intervals from the arc.
+    // The extended-DMP referring path (Fig. 3 c): the interval before the detour rolled out
+    // with its goal moved to the detour's start, the detour, and the interval after it
+    // started from the detour's end. A gap of a tenth of the detour's duration separates the
+    // intervals from it; an interval shorter than three samples is left out (the detour
+    // then starts or ends the sub-skill).
     let gap = 0.1 * (tb - ta);
-    let k1 = plain2
-        .times
-        .iter()
-        .rposition(|&t| t <= ta - gap)
-        .unwrap_or(2)
-        .max(2);
-    let k3 = plain2
-        .times
-        .iter()
-        .position(|&t| t >= tb + gap)
-        .unwrap_or(plain2.len() - 3);
-    let (t_r1, p_r1) = sub_path(&plain2, 0, k1);
-    let (t_r3, p_r3) = sub_path(&plain2, k3, plain2.len() - 1);
-    let (dmp_r1, dmp_r3) = (learn(&[(&t_r1, &p_r1)])?, learn(&[(&t_r3, &p_r3)])?);
+    let k1 = plain2.times.iter().rposition(|&t| t <= ta - gap);
+    let k3 = plain2.times.iter().position(|&t| t >= tb + gap);
     let arc_first = arc[0].1.clone();
     let arc_last = arc[n_arc - 1].1.clone();
-    let ext1 = extended_dmp_path(&dmp_r1, &VIA, &arc_first, 0.0, ta, plan2.dt)?;
-    let ext3 = extended_dmp_path(&dmp_r3, &arc_last, &GOAL, tb, plan2.duration - tb, plan2.dt)?;
-    let mut extended = Path2::from_trajectory(&ext1);
+    let mut extended = Path2 {
+        t: Vec::new(),
+        xy: Vec::new(),
+    };
+    if let Some(k1) = k1.filter(|&k| k >= 2) {
+        let (t_r1, p_r1) = sub_path(&plain2, 0, k1);
+        let dmp_r1 = learn(&[(&t_r1, &p_r1)])?;
+        extended = Path2::from_trajectory(&extended_dmp_path(&dmp_r1, &VIA, &arc_first, 0.0, ta, plan2.dt)?);
+    }
     extended.t.extend(arc.iter().map(|a| a.0));
     extended.xy.extend(arc.iter().map(|a| [a.1[0], a.1[1]]));
-    let e3 = Path2::from_trajectory(&ext3);
-    extended.t.extend(e3.t);
-    extended.xy.extend(e3.xy);
+    if let Some(k3) = k3.filter(|&k| k + 2 < plain2.len()) {
+        let (t_r3, p_r3) = sub_path(&plain2, k3, plain2.len() - 1);
+        let dmp_r3 = learn(&[(&t_r3, &p_r3)])?;
+        let e3 = Path2::from_trajectory(&extended_dmp_path(
+            &dmp_r3,
+            &arc_last,
+            &GOAL,
+            tb,
+            plan2.duration - tb,
+            plan2.dt,
+        )?);
+        extended.t.extend(e3.t);
+        extended.xy.extend(e3.xy);
+    }
 
     // The whole path: sub-skill 1 then the constrained sub-skill 2.
     let t_off = plain1.times[plain1.len() - 1];
@@ -263,11 +314,7 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             violations,
             plain_min_obstacle_distance: plain_min,
             gamma: dmp2.settings.gamma,
-            smoothness: crate::obstacle::SmoothnessFigures {
-                path: crate::obstacle::Smoothness::of(&constrained),
-                reference: crate::obstacle::Smoothness::of(&reference_path),
-                plain: crate::obstacle::Smoothness::of(&plain),
-            },
+            smoothness: crate::obstacle::SmoothnessFigures::of(&constrained, &reference_path, &plain),
         },
         demos: demos
             .iter()
