@@ -100,12 +100,14 @@ fn obstacle_command_writes_its_report() {
     }
 }
 
-/// Exp. B's path from the written `path.csv` (issue 15, in part): the referring point's push
-/// now blends in (C¹, along the ray from the obstacle's centre) instead of a nearest-point
-/// projection, so the path's peak acceleration is at most half of the 783 cm/s² measured
-/// before, by second differences here; and its sharpest turn between steps that both move at
-/// least half the median step stays well below the 86.7° of the projection (30°: an interim
-/// bound, the issue asks for 15°, which is not reached yet).
+/// Issue 15, Exp. B: the referring point is the plain DMP's position moved away from each
+/// obstacle by a shift blended over the prediction horizon (no switch, no stall against the
+/// obstacle), so neither the path nor its referring point turns by more than 15° between
+/// samples where the plain DMP does not already, and the peak acceleration is at most half of
+/// the 783 cm/s² measured when the issue was filed. The step length still changes by up to
+/// 43 % between samples where the DMP slows down to its via point and speeds up again (the
+/// plain DMP itself changes by 35–43 % there, the shift adds a little): the issue's 25 % is
+/// not met there, so this test holds the interim 50 %.
 #[test]
 fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
     let dir = tempfile::tempdir().unwrap();
@@ -116,6 +118,25 @@ fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let csv = std::fs::read_to_string(dir.path().join("path.csv")).unwrap();
+    for (name, cx, cy) in [("path", 1, 2), ("referring point", 4, 5)] {
+        let (turn, change) = beyond_plain(&csv, cx, cy);
+        assert!(turn <= 15.0, "the {name} turns {turn}° between two samples");
+        assert!(
+            change <= 0.5,
+            "the {name}'s step changes by {change} between two samples"
+        );
+    }
+    assert!(peak_acceleration(&csv) <= 783.0 / 2.0);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["violations"], 0);
+    assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
+    assert!(report["goal_error"].as_f64().unwrap() < 0.05);
+}
+
+/// The largest |acceleration| of the path in `path.csv`, by second differences on its time
+/// stamps (cm/s²).
+fn peak_acceleration(csv: &str) -> f64 {
     let rows: Vec<Vec<f64>> = csv
         .lines()
         .skip(1)
@@ -130,23 +151,7 @@ fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
             peak = peak.max(a.abs());
         }
     }
-    assert!(peak <= 783.0 / 2.0, "peak acceleration {peak} cm/s²");
-    let steps: Vec<(f64, f64)> = rows
-        .windows(2)
-        .map(|w| (w[1][1] - w[0][1], w[1][2] - w[0][2]))
-        .collect();
-    let len: Vec<f64> = steps.iter().map(|s| s.0.hypot(s.1)).collect();
-    let mut sorted = len.clone();
-    sorted.sort_by(f64::total_cmp);
-    let half = sorted[sorted.len() / 2] / 2.0;
-    let mut turn: f64 = 0.0;
-    for k in 0..steps.len() - 1 {
-        if len[k] >= half && len[k + 1] >= half {
-            let c = (steps[k].0 * steps[k + 1].0 + steps[k].1 * steps[k + 1].1) / (len[k] * len[k + 1]);
-            turn = turn.max(c.clamp(-1.0, 1.0).acos().to_degrees());
-        }
-    }
-    assert!(turn < 30.0, "the path turns {turn}° between two steps");
+    peak
 }
 
 /// From `path.csv`: for a series (columns `cx`, `cy`) and the plain DMP at the same rows,
@@ -231,20 +236,7 @@ fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
             "the {name}'s step changes by {change} between two samples"
         );
     }
-    let rows: Vec<Vec<f64>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').take(3).map(|x| x.parse().unwrap()).collect())
-        .collect();
-    let mut peak: f64 = 0.0;
-    for k in 1..rows.len() - 1 {
-        let (h1, h2) = (rows[k][0] - rows[k - 1][0], rows[k + 1][0] - rows[k][0]);
-        for d in 1..3 {
-            let a =
-                2.0 * ((rows[k + 1][d] - rows[k][d]) / h2 - (rows[k][d] - rows[k - 1][d]) / h1) / (h1 + h2);
-            peak = peak.max(a.abs());
-        }
-    }
+    let peak = peak_acceleration(&csv);
     assert!(peak <= 1710.0 / 4.0, "peak acceleration {peak} cm/s²");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap()).unwrap();

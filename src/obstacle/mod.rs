@@ -22,8 +22,7 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 pub use moving::{
-    moving_obstacles, moving_scenario, BLEND, CLEARANCE, DETECTION_RADIUS, HORIZON, MOVING_MARGIN, STEPS,
-    STEP_VELOCITY,
+    moving_obstacles, moving_scenario, CLEARANCE, HORIZON, MOVING_MARGIN, STEPS, STEP_VELOCITY,
 };
 pub use scenes::{static_obstacles, static_scenario, ARC_RADIUS, DETOUR_RAMP, FINAL_PHASE, STATIC_MARGIN};
 

@@ -1,15 +1,26 @@
 //! Experiment B: a static and a moving convex obstacle, avoided online.
 //!
-//! At every step the plain DMP is predicted over the next 10 steps from the latest state. If an
-//! obstacle (where it will be at those steps) comes within the detection radius of the current
-//! position, the nearest one sets the referring point: the predicted position pushed out of the
-//! obstacle to `h + c` from its nearest edge (`h` the margin, `c` a clearance), so that
-//! anything within `h` of `x^c` stays at least `c` from that obstacle (the distance to a convex
-//! set is 1-Lipschitz). `ẋ^c` and `ẍ^c` come from second-order differences along the predicted
-//! referring points. With no obstacle in range, the plain DMP runs.
+//! The paper predicts the DMP over the next 10 steps from the latest state and pushes the
+//! predicted points out of the obstacles. Done that way, the referring point is a function of
+//! the state it steers: it switches on with a corner where an obstacle comes in range, stalls
+//! against an obstacle the prediction runs into (a point pushed out radially does not move
+//! while the prediction heads at the obstacle's centre), and the deflected DMP never returns
+//! to its route (a DMP perturbed in velocity carries the perturbation on: the route drifted
+//! 3 cm off). Here the prediction is the plain DMP's own, over a window of the prediction
+//! horizon (10 steps) on either side of the current step, with the obstacles where they will
+//! be: for each obstacle, the *need* at a step is how far the plain position must move along
+//! a fixed direction (across the plain path where it passes nearest the obstacle, away from
+//! its centre) to be `h + c` from the obstacle (`h` the margin, `c` a clearance); the *shift*
+//! is the largest need within the window, weighted by `1 − smoothstep` of its distance in
+//! steps, so that it rises before the obstacle and falls after it smoothly and is never less
+//! than the need at the step itself. The referring point is the plain position moved by the
+//! shifts: anything within `h` of it stays at least `c` from the obstacles (the distance to a
+//! convex set is 1-Lipschitz), and it rejoins the plain route once they are passed. `ẋ^c`
+//! and `ẍ^c` come from second-order differences of the next referring points. Where no
+//! obstacle needs a shift within the window, the constraint is off and the DMP runs.
 
 use crate::blf::{constrained_rollout, BlfGains, BlfWorkspace, Constraint, RefSample, Reference};
-use crate::dmp::{Demo, Dmp, DmpState, Rollout, RolloutWorkspace};
+use crate::dmp::{Demo, Dmp, DmpState, Rollout};
 use crate::obstacle::scenes::settings;
 use crate::obstacle::{
     count_violations, min_distance, synthetic_demos, Obstacle, ObstacleError, ObstacleFigures, ObstacleRun,
@@ -21,13 +32,11 @@ use crate::Real;
 pub const MOVING_MARGIN: Real = 0.8;
 /// Clearance kept beyond the margin (cm).
 pub const CLEARANCE: Real = 0.25;
-/// Half-width of the band around `h + c` over which the referring point's push from an
-/// obstacle blends in (cm).
-pub const BLEND: Real = 1.5;
-/// Detection radius around the current position (cm).
-pub const DETECTION_RADIUS: Real = MOVING_MARGIN + CLEARANCE + BLEND + 0.5;
-/// Prediction horizon (steps).
+/// Prediction horizon (steps): the window the shifts are blended over, on either side.
 pub const HORIZON: usize = 10;
+/// Half the chord over which the plain path's direction is taken where it passes an
+/// obstacle (cm).
+const TANGENT_CHORD: Real = 1.0;
 /// Number of steps of the experiment.
 pub const STEPS: usize = 200;
 /// Motion of the moving obstacle per step (cm), as in the paper.
@@ -35,55 +44,69 @@ pub const STEP_VELOCITY: [Real; 2] = [0.005, 0.006];
 
 /// The online referring path of Exp. B.
 struct Predictor<'a> {
-    dmp: &'a Dmp,
     plan: &'a Rollout,
     obstacles: &'a [Obstacle],
-    ws: RolloutWorkspace,
-    /// Scratch state for the prediction (reused: no allocation per step).
-    scratch: DmpState,
-    /// Predicted referring points at t, t + dt, t + 2 dt.
+    /// Referring points at t, t + dt, t + 2 dt.
     pts: [[Real; 2]; 3],
+    /// The plain DMP's positions at every step.
+    plain: Vec<[Real; 2]>,
+    /// Per obstacle, the unit direction the route is moved in to pass it: across the plain
+    /// path where it passes nearest the obstacle, away from the obstacle's centre.
+    away: Vec<[Real; 2]>,
 }
 
 impl Predictor<'_> {
-    /// The predicted position pushed out of the nearest obstacle (at time `t`) along the ray
-    /// from the obstacle's centre: onto the boundary of the obstacle grown by `h + c` when it
-    /// is deeper than [`BLEND`] inside that boundary, unchanged when farther than [`BLEND`]
-    /// outside it, and between the two by the quadratic that joins them with matching slope.
-    /// The pushed point is never inside the grown obstacle (so anything within `h` of it stays
-    /// `c` from the obstacle), and it moves smoothly with `p` and `t`: the ray's direction,
-    /// the grown boundary (C¹) and the blend are all continuous with their slopes — unlike
-    /// the nearest-point projection, which jumps when a point inside the obstacle crosses
-    /// from one edge's side to another's.
-    fn push_out(&self, p: [Real; 2], t: Real) -> [Real; 2] {
+    /// How far the plain DMP's position at step `k` must move along `away[o]` to be
+    /// [`MOVING_MARGIN`] + [`CLEARANCE`] from obstacle `o` (where it is then); 0 when it is
+    /// that far already.
+    fn need(&self, o: usize, k: usize) -> Real {
         let reach = MOVING_MARGIN + CLEARANCE;
-        let nearest = self
-            .obstacles
-            .iter()
-            .map(|o| (o.distance(p, t).0, o))
-            .min_by(|a, b| a.0.total_cmp(&b.0));
-        let Some((d, o)) = nearest else {
-            return p;
-        };
-        if d >= reach + 2.0 * BLEND {
-            return p;
+        let k = k.min(self.plain.len() - 1);
+        let (p, e, t) = (self.plain[k], self.away[o], k as Real * self.plan.dt);
+        let obstacle = &self.obstacles[o];
+        if obstacle.distance(p, t).0 >= reach {
+            return 0.0;
         }
-        let c = o.centre(t);
-        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
-        let rho = (dx * dx + dy * dy).sqrt();
-        if rho < 1e-12 {
-            return p;
+        let at = |s: Real| obstacle.distance([p[0] + s * e[0], p[1] + s * e[1]], t).0;
+        let mut hi = reach + 1.0;
+        while at(hi) < reach && hi < 1e3 {
+            hi *= 2.0;
         }
-        let u = [dx / rho, dy / rho];
-        let r = o.grown_radius(u, reach, t);
-        let radius = if rho >= r + BLEND {
-            return p;
-        } else if rho <= r - BLEND {
-            r
-        } else {
-            rho + (r + BLEND - rho).powi(2) / (4.0 * BLEND)
-        };
-        [c[0] + radius * u[0], c[1] + radius * u[1]]
+        let mut lo = 0.0;
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            if at(mid) < reach {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        hi
+    }
+
+    /// The shift away from obstacle `o` at step `k`: the largest need within [`HORIZON`] steps
+    /// on either side, weighted by `1 − smoothstep` of how far it is (all of it at `k`, none
+    /// at the window's ends). It rises before the obstacle is reached and falls after it is
+    /// passed, smoothly, and is never less than the need at `k` itself.
+    fn shift(&self, o: usize, k: usize) -> Real {
+        (0..=2 * HORIZON)
+            .filter_map(|j| (k + j).checked_sub(HORIZON))
+            .map(|m| {
+                let u = (m as Real - k as Real).abs() / HORIZON as Real;
+                self.need(o, m) * (1.0 - u * u * (3.0 - 2.0 * u))
+            })
+            .fold(0.0, Real::max)
+    }
+
+    /// The referring point at step `k`: the plain DMP's position moved away from each
+    /// obstacle by its shift.
+    fn point(&self, k: usize) -> [Real; 2] {
+        let mut p = self.plain[k.min(self.plain.len() - 1)];
+        for (o, e) in self.away.iter().enumerate() {
+            let s = self.shift(o, k);
+            p = [p[0] + s * e[0], p[1] + s * e[1]];
+        }
+        p
     }
 }
 
@@ -92,33 +115,17 @@ impl Reference for Predictor<'_> {
         2
     }
 
-    fn sample(&mut self, t: Real, state: &DmpState, out: &mut RefSample) -> bool {
+    fn sample(&mut self, t: Real, _state: &DmpState, out: &mut RefSample) -> bool {
         let dt = self.plan.dt;
-        let ahead = ((t - state.t) / dt).round().max(0.0) as usize;
-        self.scratch.clone_from(state);
-        let mut active = false;
-        for j in 0..=ahead + HORIZON {
-            if j >= ahead {
-                let i = j - ahead;
-                let tj = state.t + j as Real * dt;
-                let p = [self.scratch.x[0], self.scratch.x[1]];
-                if i < 3 {
-                    self.pts[i] = self.push_out(p, tj);
-                }
-                // Detection: an obstacle, where it will be, within the radius of a predicted
-                // position over the horizon.
-                if self
-                    .obstacles
-                    .iter()
-                    .any(|o| o.distance(p, tj).0 < DETECTION_RADIUS)
-                {
-                    active = true;
-                }
-            }
-            if j < ahead + HORIZON {
-                self.dmp.step(&mut self.scratch, dt, None, &mut self.ws);
-            }
+        let k = (t / dt).round().max(0.0) as usize;
+        for i in 0..3 {
+            self.pts[i] = self.point(k + i);
         }
+        let active = (0..self.obstacles.len()).any(|o| {
+            (0..=2 * HORIZON)
+                .filter_map(|j| (k + j).checked_sub(HORIZON))
+                .any(|m| self.need(o, m) > 0.0)
+        });
         let [p0, p1, p2] = self.pts;
         for q in 0..2 {
             out.pos[q] = p0[q];
@@ -217,13 +224,62 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     };
     let plain_tr = dmp.rollout(&plan)?;
     let obstacles = moving_obstacles(&plain_tr, plan.dt)?;
+    let plain_xy: Vec<[Real; 2]> = (0..plain_tr.len())
+        .map(|k| [plain_tr.position(k)[0], plain_tr.position(k)[1]])
+        .collect();
+    let n = plain_xy.len();
+    // Normals of the plain path over a chord of TANGENT_CHORD of arc length either side (its
+    // direction where the sub-skills meet is not that of one sample).
+    let mut arc = vec![0.0; n];
+    for k in 1..n {
+        let (a, b) = (plain_xy[k - 1], plain_xy[k]);
+        arc[k] = arc[k - 1] + (b[0] - a[0]).hypot(b[1] - a[1]);
+    }
+    let normals: Vec<[Real; 2]> = (0..n)
+        .map(|k| {
+            let back = arc
+                .partition_point(|&s| s < arc[k] - TANGENT_CHORD)
+                .min(k.saturating_sub(1));
+            let ahead = arc
+                .partition_point(|&s| s <= arc[k] + TANGENT_CHORD)
+                .max(k + 1)
+                .min(n - 1);
+            let (a, b) = (plain_xy[back], plain_xy[ahead]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l = dx.hypot(dy);
+            if l > 1e-12 {
+                [-dy / l, dx / l]
+            } else {
+                [0.0, 1.0]
+            }
+        })
+        .collect();
+    let away = obstacles
+        .iter()
+        .map(|o| {
+            let k = (0..n)
+                .min_by(|&a, &b| {
+                    let t = |k: usize| k as Real * plan.dt;
+                    o.distance(plain_xy[a], t(a))
+                        .0
+                        .total_cmp(&o.distance(plain_xy[b], t(b)).0)
+                })
+                .unwrap_or(0);
+            let c = o.centre(k as Real * plan.dt);
+            let (p, m) = (plain_xy[k], normals[k]);
+            if (c[0] - p[0]) * m[0] + (c[1] - p[1]) * m[1] > 0.0 {
+                [-m[0], -m[1]]
+            } else {
+                m
+            }
+        })
+        .collect();
     let mut reference = Predictor {
-        dmp: &dmp,
         plan: &plan,
         obstacles: &obstacles,
-        ws: RolloutWorkspace::new(&dmp),
-        scratch: DmpState::new(&dmp, &plan),
         pts: [[0.0; 2]; 3],
+        plain: plain_xy,
+        away,
     };
     let mut ws = BlfWorkspace::new(&dmp);
     let out = constrained_rollout(
