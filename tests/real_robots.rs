@@ -37,30 +37,7 @@ fn robots(dir: &Path) -> Option<Vec<(String, PathBuf)>> {
         std::fs::write(&path, toml).unwrap();
         out.push((name.to_string(), path));
     }
-    for (name, urdf, base, left, right) in [
-        (
-            "yumi",
-            "urdf/urdf_yumi/yumi.urdf",
-            "yumi_body",
-            "yumi_link_7_l",
-            "yumi_link_7_r",
-        ),
-        (
-            "dual_panda",
-            "urdf/urdf_dual_panda/dual_panda.urdf",
-            "base",
-            "panda_left_hand",
-            "panda_right_hand",
-        ),
-    ] {
-        let urdf = common::shared_data(urdf)?;
-        let toml = format!(
-            "name = {name:?}\nurdf = {urdf:?}\n[left]\nbase = {base:?}\ntip = {left:?}\n[right]\nbase = {base:?}\ntip = {right:?}\n"
-        );
-        let path = dir.join(format!("{name}.toml"));
-        std::fs::write(&path, toml).unwrap();
-        out.push((name.to_string(), path));
-    }
+    out.extend(common::base_tips_robots(dir)?);
     Some(out)
 }
 

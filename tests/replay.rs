@@ -363,31 +363,11 @@ fn the_bundled_job_s_page_shows_the_tips_and_the_box_where_the_crate_puts_them()
 fn pages_of_the_yumi_and_the_dual_panda_play_in_the_browser() {
     let Some(browser) = browser() else { return };
     let dir = tempfile::tempdir().unwrap();
-    for (name, urdf, base, left, right) in [
-        (
-            "yumi",
-            "urdf/urdf_yumi/yumi.urdf",
-            "yumi_body",
-            "yumi_link_7_l",
-            "yumi_link_7_r",
-        ),
-        (
-            "dual_panda",
-            "urdf/urdf_dual_panda/dual_panda.urdf",
-            "base",
-            "panda_left_hand",
-            "panda_right_hand",
-        ),
-    ] {
-        let Some(urdf) = common::shared_data(urdf) else {
-            return;
-        };
-        // Base and tips only: what a new user writes.
-        let toml = format!(
-            "name = {name:?}\nurdf = {urdf:?}\n[left]\nbase = {base:?}\ntip = {left:?}\n[right]\nbase = {base:?}\ntip = {right:?}\n"
-        );
-        let toml_path = dir.path().join(format!("{name}.toml"));
-        std::fs::write(&toml_path, toml).unwrap();
+    let Some(robots) = common::base_tips_robots(dir.path()) else {
+        return;
+    };
+    for (name, toml_path) in robots {
+        let name = name.as_str();
         let out = dir.path().join(name);
         let run = retarget(Some(&toml_path), &out);
         assert_eq!(

@@ -22,6 +22,38 @@ pub fn shared_data(rel: &str) -> Option<PathBuf> {
     }
 }
 
+/// TOMLs naming only base and tips (what a new user writes) for the two shared robots that
+/// ship none, YuMi and the dual Panda, written into `dir`: (name, path) each; `None` (and a
+/// SKIP line) when `../shared` is absent.
+pub fn base_tips_robots(dir: &std::path::Path) -> Option<Vec<(String, PathBuf)>> {
+    let mut out = Vec::new();
+    for (name, urdf, base, left, right) in [
+        (
+            "yumi",
+            "urdf/urdf_yumi/yumi.urdf",
+            "yumi_body",
+            "yumi_link_7_l",
+            "yumi_link_7_r",
+        ),
+        (
+            "dual_panda",
+            "urdf/urdf_dual_panda/dual_panda.urdf",
+            "base",
+            "panda_left_hand",
+            "panda_right_hand",
+        ),
+    ] {
+        let urdf = shared_data(urdf)?;
+        let toml = format!(
+            "name = {name:?}\nurdf = {urdf:?}\n[left]\nbase = {base:?}\ntip = {left:?}\n[right]\nbase = {base:?}\ntip = {right:?}\n"
+        );
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, toml).unwrap();
+        out.push((name.to_string(), path));
+    }
+    Some(out)
+}
+
 /// Writes `text` to a fresh temporary file named `name` and returns its folder and path.
 pub fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().expect("temp dir");
