@@ -110,14 +110,7 @@ fn obstacle_command_writes_its_report() {
 /// not met there, so this test holds the interim 50 %.
 #[test]
 fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args(["obstacle", "--scenario", "moving", "--out"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let csv = std::fs::read_to_string(dir.path().join("path.csv")).unwrap();
+    let (csv, report) = run_scenario("moving");
     for (name, cx, cy) in [("path", 1, 2), ("referring point", 4, 5)] {
         let (turn, change) = beyond_plain(&csv, cx, cy);
         assert!(turn <= 15.0, "the {name} turns {turn}° between two samples");
@@ -127,11 +120,25 @@ fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
         );
     }
     assert!(peak_acceleration(&csv) <= 783.0 / 2.0);
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap()).unwrap();
     assert_eq!(report["violations"], 0);
     assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
     assert!(report["goal_error"].as_f64().unwrap() < 0.05);
+}
+
+/// `bimanual obstacle --scenario NAME`: its `path.csv` and `report.json`.
+fn run_scenario(name: &str) -> (String, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["obstacle", "--scenario", name, "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
+    (
+        read("path.csv"),
+        serde_json::from_str(&read("report.json")).unwrap(),
+    )
 }
 
 /// The largest |acceleration| of the path in `path.csv`, by second differences on its time
@@ -220,14 +227,7 @@ fn beyond_plain(csv: &str, cx: usize, cy: usize) -> (f64, f64) {
 /// and goal as before.
 #[test]
 fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args(["obstacle", "--scenario", "static", "--out"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let csv = std::fs::read_to_string(dir.path().join("path.csv")).unwrap();
+    let (csv, report) = run_scenario("static");
     for (name, cx, cy) in [("path", 1, 2), ("referring path", 4, 5)] {
         let (turn, change) = beyond_plain(&csv, cx, cy);
         assert!(turn <= 15.0, "the {name} turns {turn}° between two samples");
@@ -238,8 +238,6 @@ fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
     }
     let peak = peak_acceleration(&csv);
     assert!(peak <= 1710.0 / 4.0, "peak acceleration {peak} cm/s²");
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap()).unwrap();
     assert_eq!(report["violations"], 0);
     assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
     assert!(report["goal_error"].as_f64().unwrap() < 0.05);

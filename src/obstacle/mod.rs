@@ -291,19 +291,25 @@ fn pair_figures(xy: &[[Real; 2]]) -> (Vec<Real>, Vec<Option<(Real, Real)>>) {
     (len, pairs)
 }
 
-/// Half the median step of `len`.
-fn half_median(len: &[Real]) -> Real {
-    let mut sorted = len.to_vec();
+/// The pairs [`Smoothness`] counts — both steps move at least half the median step — as
+/// (pair index, turn in degrees, relative change of step length).
+fn counted_pairs(xy: &[[Real; 2]]) -> Vec<(usize, Real, Real)> {
+    let (len, pairs) = pair_figures(xy);
+    let mut sorted = len.clone();
     sorted.sort_by(Real::total_cmp);
-    sorted.get(sorted.len() / 2).copied().unwrap_or(0.0) / 2.0
+    let half = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0) / 2.0;
+    pairs
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| len[k] >= half && len[k + 1] >= half)
+        .filter_map(|(k, pair)| pair.map(|(turn, change)| (k, turn, change)))
+        .collect()
 }
 
 impl Smoothness {
     /// Of `path`.
     pub fn of(path: &Path2) -> Self {
         let xy = &path.xy;
-        let (len, pairs) = pair_figures(xy);
-        let half = half_median(&len);
         let mut out = Self {
             max_turn_deg: 0.0,
             max_turn_time: 0.0,
@@ -311,17 +317,13 @@ impl Smoothness {
             pairs: 0,
             peak_acceleration: 0.0,
         };
-        for (k, pair) in pairs.iter().enumerate() {
-            let Some((turn, change)) = pair else { continue };
-            if len[k] < half || len[k + 1] < half {
-                continue;
-            }
+        for (k, turn, change) in counted_pairs(xy) {
             out.pairs += 1;
-            if *turn > out.max_turn_deg {
-                out.max_turn_deg = *turn;
+            if turn > out.max_turn_deg {
+                out.max_turn_deg = turn;
                 out.max_turn_time = path.t[k + 1];
             }
-            out.max_step_change = out.max_step_change.max(*change);
+            out.max_step_change = out.max_step_change.max(change);
         }
         for k in 1..xy.len().saturating_sub(1) {
             let (h1, h2) = (path.t[k] - path.t[k - 1], path.t[k + 1] - path.t[k]);
@@ -357,24 +359,18 @@ impl BeyondPlain {
     /// Of `path` against `plain`, whose last `path.xy.len()` samples are at the same times.
     pub fn of(path: &Path2, plain: &Path2) -> Self {
         let offset = plain.xy.len().saturating_sub(path.xy.len());
-        let (len, pairs) = pair_figures(&path.xy);
         let (_, plain_pairs) = pair_figures(&plain.xy[offset..]);
-        let half = half_median(&len);
         let mut out = Self {
             max_turn_deg: 0.0,
             max_step_change: 0.0,
         };
-        for (k, pair) in pairs.iter().enumerate() {
-            let Some((turn, change)) = pair else { continue };
-            if len[k] < half || len[k + 1] < half {
-                continue;
-            }
+        for (k, turn, change) in counted_pairs(&path.xy) {
             let (plain_turn, plain_change) = plain_pairs.get(k).copied().flatten().unwrap_or((0.0, 0.0));
-            if *turn > plain_turn + BEYOND_TURN {
-                out.max_turn_deg = out.max_turn_deg.max(*turn);
+            if turn > plain_turn + BEYOND_TURN {
+                out.max_turn_deg = out.max_turn_deg.max(turn);
             }
-            if *change > plain_change + BEYOND_CHANGE {
-                out.max_step_change = out.max_step_change.max(*change);
+            if change > plain_change + BEYOND_CHANGE {
+                out.max_step_change = out.max_step_change.max(change);
             }
         }
         out

@@ -45,7 +45,6 @@ pub const STEP_VELOCITY: [Real; 2] = [0.005, 0.006];
 /// The online referring path of Exp. B.
 struct Predictor<'a> {
     plan: &'a Rollout,
-    obstacles: &'a [Obstacle],
     /// Referring points at t, t + dt, t + 2 dt.
     pts: [[Real; 2]; 3],
     /// The plain DMP's positions at every step.
@@ -53,35 +52,41 @@ struct Predictor<'a> {
     /// Per obstacle, the unit direction the route is moved in to pass it: across the plain
     /// path where it passes nearest the obstacle, away from the obstacle's centre.
     away: Vec<[Real; 2]>,
+    /// Per obstacle and step, how far the plain position must move along `away` to be clear
+    /// of it ([`need`]; the plain path and the obstacles' motion are known in advance).
+    needs: Vec<Vec<Real>>,
+}
+
+/// How far `p` must move along the unit direction `e` to be [`MOVING_MARGIN`] +
+/// [`CLEARANCE`] from `obstacle` at time `t` (by bisection: along a line the distance to a
+/// convex set is convex); 0 when it is that far already.
+fn need(obstacle: &Obstacle, p: [Real; 2], e: [Real; 2], t: Real) -> Real {
+    let reach = MOVING_MARGIN + CLEARANCE;
+    if obstacle.distance(p, t).0 >= reach {
+        return 0.0;
+    }
+    let at = |s: Real| obstacle.distance([p[0] + s * e[0], p[1] + s * e[1]], t).0;
+    let mut hi = reach + 1.0;
+    while at(hi) < reach && hi < 1e3 {
+        hi *= 2.0;
+    }
+    let mut lo = 0.0;
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid) < reach {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
 }
 
 impl Predictor<'_> {
-    /// How far the plain DMP's position at step `k` must move along `away[o]` to be
-    /// [`MOVING_MARGIN`] + [`CLEARANCE`] from obstacle `o` (where it is then); 0 when it is
-    /// that far already.
+    /// The need of obstacle `o` at step `k` (the last step's past the end).
     fn need(&self, o: usize, k: usize) -> Real {
-        let reach = MOVING_MARGIN + CLEARANCE;
-        let k = k.min(self.plain.len() - 1);
-        let (p, e, t) = (self.plain[k], self.away[o], k as Real * self.plan.dt);
-        let obstacle = &self.obstacles[o];
-        if obstacle.distance(p, t).0 >= reach {
-            return 0.0;
-        }
-        let at = |s: Real| obstacle.distance([p[0] + s * e[0], p[1] + s * e[1]], t).0;
-        let mut hi = reach + 1.0;
-        while at(hi) < reach && hi < 1e3 {
-            hi *= 2.0;
-        }
-        let mut lo = 0.0;
-        for _ in 0..50 {
-            let mid = 0.5 * (lo + hi);
-            if at(mid) < reach {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        hi
+        let needs = &self.needs[o];
+        needs[k.min(needs.len() - 1)]
     }
 
     /// The shift away from obstacle `o` at step `k`: the largest need within [`HORIZON`] steps
@@ -121,7 +126,7 @@ impl Reference for Predictor<'_> {
         for i in 0..3 {
             self.pts[i] = self.point(k + i);
         }
-        let active = (0..self.obstacles.len()).any(|o| {
+        let active = (0..self.needs.len()).any(|o| {
             (0..=2 * HORIZON)
                 .filter_map(|j| (k + j).checked_sub(HORIZON))
                 .any(|m| self.need(o, m) > 0.0)
@@ -228,45 +233,43 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         .map(|k| [plain_tr.position(k)[0], plain_tr.position(k)[1]])
         .collect();
     let n = plain_xy.len();
-    // Normals of the plain path over a chord of TANGENT_CHORD of arc length either side (its
+    // The plain path's normal over a chord of TANGENT_CHORD of arc length either side (its
     // direction where the sub-skills meet is not that of one sample).
     let mut arc = vec![0.0; n];
     for k in 1..n {
         let (a, b) = (plain_xy[k - 1], plain_xy[k]);
         arc[k] = arc[k - 1] + (b[0] - a[0]).hypot(b[1] - a[1]);
     }
-    let normals: Vec<[Real; 2]> = (0..n)
-        .map(|k| {
-            let back = arc
-                .partition_point(|&s| s < arc[k] - TANGENT_CHORD)
-                .min(k.saturating_sub(1));
-            let ahead = arc
-                .partition_point(|&s| s <= arc[k] + TANGENT_CHORD)
-                .max(k + 1)
-                .min(n - 1);
-            let (a, b) = (plain_xy[back], plain_xy[ahead]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let l = dx.hypot(dy);
-            if l > 1e-12 {
-                [-dy / l, dx / l]
-            } else {
-                [0.0, 1.0]
-            }
-        })
-        .collect();
-    let away = obstacles
+    let normal = |k: usize| {
+        let back = arc
+            .partition_point(|&s| s < arc[k] - TANGENT_CHORD)
+            .min(k.saturating_sub(1));
+        let ahead = arc
+            .partition_point(|&s| s <= arc[k] + TANGENT_CHORD)
+            .max(k + 1)
+            .min(n - 1);
+        let (a, b) = (plain_xy[back], plain_xy[ahead]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l = dx.hypot(dy);
+        if l > 1e-12 {
+            [-dy / l, dx / l]
+        } else {
+            [0.0, 1.0]
+        }
+    };
+    let time = |k: usize| k as Real * plan.dt;
+    let away: Vec<[Real; 2]> = obstacles
         .iter()
         .map(|o| {
             let k = (0..n)
                 .min_by(|&a, &b| {
-                    let t = |k: usize| k as Real * plan.dt;
-                    o.distance(plain_xy[a], t(a))
+                    o.distance(plain_xy[a], time(a))
                         .0
-                        .total_cmp(&o.distance(plain_xy[b], t(b)).0)
+                        .total_cmp(&o.distance(plain_xy[b], time(b)).0)
                 })
                 .unwrap_or(0);
-            let c = o.centre(k as Real * plan.dt);
-            let (p, m) = (plain_xy[k], normals[k]);
+            let c = o.centre(time(k));
+            let (p, m) = (plain_xy[k], normal(k));
             if (c[0] - p[0]) * m[0] + (c[1] - p[1]) * m[1] > 0.0 {
                 [-m[0], -m[1]]
             } else {
@@ -274,12 +277,17 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             }
         })
         .collect();
+    let needs = obstacles
+        .iter()
+        .zip(&away)
+        .map(|(o, &e)| (0..n).map(|k| need(o, plain_xy[k], e, time(k))).collect())
+        .collect();
     let mut reference = Predictor {
         plan: &plan,
-        obstacles: &obstacles,
         pts: [[0.0; 2]; 3],
         plain: plain_xy,
         away,
+        needs,
     };
     let mut ws = BlfWorkspace::new(&dmp);
     let out = constrained_rollout(

@@ -496,22 +496,14 @@ impl Replay {
         for &l in &fixed {
             push_pose(&mut fixed_poses, &frame_poses[0][l]);
         }
-        // The tips by the arm chains (what the IK tracks), the box between them.
-        let mut states = PerArm::from_fn(|side| robot.arm(side).chain.state());
-        let dof = robot.left.chain.dof();
+        // The tips (the tip links' poses, which the arm chains track), the box between them.
+        let tip_links = PerArm::try_from_fn(|side| model.link(robot.arm(side).chain.tip_link()))?;
         let mut tips = Vec::with_capacity(samples.len() * 6);
         let mut box_poses = Vec::new();
         let mut carried = None;
-        for &k in &samples {
-            let row = &traj.positions[k * m..(k + 1) * m];
-            let mut pose = PerArm::both(Isometry3::identity());
+        for frame in &frame_poses {
+            let pose = PerArm::from_fn(|side| frame[tip_links[side]]);
             for side in Side::BOTH {
-                let q = match side {
-                    Side::Left => &row[..dof],
-                    Side::Right => &row[dof..],
-                };
-                robot.arm(side).chain.forward(q, &mut states[side])?;
-                pose[side] = states[side].tip_pose();
                 let t = pose[side].translation.vector;
                 tips.extend([t.x, t.y, t.z].map(|v| v as f32));
             }
