@@ -100,36 +100,131 @@ fn obstacle_command_writes_its_report() {
     }
 }
 
-/// Issue 15, Exp. B: the referring point is the plain DMP's position moved away from each
-/// obstacle by a shift blended over the prediction horizon (no switch, no stall against the
-/// obstacle), so neither the path nor its referring point turns by more than 15° between
-/// samples where the plain DMP does not already, and the peak acceleration is at most half of
-/// the 783 cm/s² measured when the issue was filed. The step length still changes by up to
-/// 43 % between samples where the DMP slows down to its via point and speeds up again (the
-/// plain DMP itself changes by 35–43 % there, the shift adds a little): the issue's 25 % is
-/// not met there, so this test holds the interim 50 %.
+/// Issue 15, Exp. B: the referring path is the plain DMP displaced, planned ahead from the
+/// plain DMP and the obstacles' known motion, with the step's turn and change of length
+/// held to what the plain DMP leaves of 15° and 25 % (no switch, no stall against the
+/// obstacle). So, from `path.csv`: neither the path nor its referring point turns by more
+/// than 15° or changes its step length by more than 25 % between samples where the plain DMP
+/// does not already (its start from rest and its slow-down at the via point change the step
+/// by up to 63 % and turn up to 19° by themselves); the peak acceleration is at most half of
+/// the 783 cm/s² measured when the issue was filed; every referring point is the margin plus
+/// the clearance (0.8 + 0.25 cm) from both obstacles where they are at its time and every
+/// path point the clearance, by a polygon distance computed here. Three seeds: the planner
+/// is not tuned to one set of demonstrations.
 #[test]
 fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
-    let (csv, report) = run_scenario("moving");
-    for (name, cx, cy) in [("path", 1, 2), ("referring point", 4, 5)] {
-        let (turn, change) = beyond_plain(&csv, cx, cy);
-        assert!(turn <= 15.0, "the {name} turns {turn}° between two samples");
+    for seed in [1, 3, 8] {
+        let (csv, report) = run_scenario("moving", seed);
+        for (name, cx, cy) in [("path", 1, 2), ("referring point", 4, 5)] {
+            let (turn, change) = beyond_plain(&csv, cx, cy);
+            assert!(
+                turn <= 15.0,
+                "seed {seed}: the {name} turns {turn}° between two samples"
+            );
+            assert!(
+                change <= 0.25,
+                "seed {seed}: the {name}'s step changes by {change} between two samples"
+            );
+        }
+        let peak = peak_acceleration(&csv);
+        assert!(peak <= 783.0 / 2.0, "seed {seed}: peak acceleration {peak} cm/s²");
+        assert_eq!(report["violations"], 0);
+        assert!(report["goal_error"].as_f64().unwrap() < 0.05);
+        // Solver tolerance: the QP meets its constraints to ~1e-7 cm.
+        let (path, reference, plain) = clearances(&csv, &report);
+        // The plain DMP runs into the obstacles; this distance and the crate's (parry's)
+        // agree to rounding.
+        let crate_plain = report["plain_min_obstacle_distance"].as_f64().unwrap();
         assert!(
-            change <= 0.5,
-            "the {name}'s step changes by {change} between two samples"
+            plain < 0.0 && (plain - crate_plain).abs() < 1e-9,
+            "{plain} vs {crate_plain}"
         );
+        assert!(
+            path >= 0.25 - 1e-6,
+            "seed {seed}: the path comes {path} cm from an obstacle"
+        );
+        assert!(
+            reference >= 1.05 - 1e-6,
+            "seed {seed}: a referring point comes {reference} cm from an obstacle"
+        );
+        let (turn, change) = beyond_plain(&csv, 1, 2);
+        let b = &report["smoothness"]["path_beyond_plain"];
+        assert!((b["max_turn_deg"].as_f64().unwrap() - turn).abs() < 1e-9);
+        assert!((b["max_step_change"].as_f64().unwrap() - change).abs() < 1e-9);
     }
-    assert!(peak_acceleration(&csv) <= 783.0 / 2.0);
-    assert_eq!(report["violations"], 0);
-    assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
-    assert!(report["goal_error"].as_f64().unwrap() < 0.05);
 }
 
-/// `bimanual obstacle --scenario NAME`: its `path.csv` and `report.json`.
-fn run_scenario(name: &str) -> (String, serde_json::Value) {
+/// The least distance (cm) of the path, of the referring points and of the plain DMP in
+/// `path.csv` from the obstacles of `report.json`, each moved by its velocity to the row's
+/// time: distance to the polygon's edges, negative inside (computed here, not by the crate's
+/// parry shapes).
+fn clearances(csv: &str, report: &serde_json::Value) -> (f64, f64, f64) {
+    let obstacles: Vec<(Vec<[f64; 2]>, [f64; 2])> = report["obstacles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| {
+            let v = o["vertices"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+                .collect();
+            let u = &o["velocity_cm_s"];
+            (v, [u[0].as_f64().unwrap(), u[1].as_f64().unwrap()])
+        })
+        .collect();
+    let distance = |p: [f64; 2], t: f64| {
+        obstacles
+            .iter()
+            .map(|(vertices, v)| {
+                let q: Vec<[f64; 2]> = vertices
+                    .iter()
+                    .map(|a| [a[0] + v[0] * t, a[1] + v[1] * t])
+                    .collect();
+                let mut d = f64::INFINITY;
+                let mut inside = true;
+                for i in 0..q.len() {
+                    let (a, b) = (q[i], q[(i + 1) % q.len()]);
+                    let (e, w) = ([b[0] - a[0], b[1] - a[1]], [p[0] - a[0], p[1] - a[1]]);
+                    let s = ((w[0] * e[0] + w[1] * e[1]) / (e[0] * e[0] + e[1] * e[1])).clamp(0.0, 1.0);
+                    d = d.min((w[0] - s * e[0]).hypot(w[1] - s * e[1]));
+                    // Counter-clockwise polygon: inside is left of every edge.
+                    inside &= e[0] * w[1] - e[1] * w[0] > 0.0;
+                }
+                if inside {
+                    -d
+                } else {
+                    d
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (mut path, mut reference, mut plain) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for line in csv.lines().skip(1) {
+        let r: Vec<Option<f64>> = line.split(',').map(|x| x.parse().ok()).collect();
+        let t = r[0].unwrap();
+        path = path.min(distance([r[1].unwrap(), r[2].unwrap()], t));
+        plain = plain.min(distance([r[6].unwrap(), r[7].unwrap()], t));
+        if let (Some(x), Some(y)) = (r[4], r[5]) {
+            reference = reference.min(distance([x, y], t));
+        }
+    }
+    (path, reference, plain)
+}
+
+/// `bimanual obstacle --scenario NAME --seed SEED`: its `path.csv` and `report.json`.
+fn run_scenario(name: &str, seed: u64) -> (String, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args(["obstacle", "--scenario", name, "--out"])
+        .args([
+            "obstacle",
+            "--scenario",
+            name,
+            "--seed",
+            &seed.to_string(),
+            "--out",
+        ])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -227,7 +322,7 @@ fn beyond_plain(csv: &str, cx: usize, cy: usize) -> (f64, f64) {
 /// and goal as before.
 #[test]
 fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
-    let (csv, report) = run_scenario("static");
+    let (csv, report) = run_scenario("static", 1);
     for (name, cx, cy) in [("path", 1, 2), ("referring path", 4, 5)] {
         let (turn, change) = beyond_plain(&csv, cx, cy);
         assert!(turn <= 15.0, "the {name} turns {turn}° between two samples");

@@ -14,7 +14,7 @@ use super::CliError;
 enum Scenario {
     /// Exp. A: an added triangular block, a preferred arc around its corner, margin 0.5 cm.
     Static,
-    /// Exp. B: a static and a moving convex obstacle, online prediction, margin 0.8 cm.
+    /// Exp. B: a static and a moving convex obstacle, the route planned ahead, margin 0.8 cm.
     Moving,
 }
 

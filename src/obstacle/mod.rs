@@ -6,7 +6,8 @@
 //! into the two sub-skills the paper describes. Entry points: [`static_scenario`] (Exp. A:
 //! a triangular block added on the demonstrated route, a preferred arc around its corner as the
 //! referring path, margin 0.5) and [`moving_scenario`] (Exp. B: a static and a moving convex
-//! obstacle, prediction of the DMP over the next 10 steps, margin 0.8). Both return an
+//! obstacle, the plain DMP displaced past them by a route planned ahead, margin 0.8). Both
+//! return an
 //! [`ObstacleRun`] that the report layer turns into JSON and plots.
 //!
 //! Units: centimetres and seconds. The BLF gains' barrier term scales with `1/h²`, so results
@@ -21,9 +22,7 @@ use parry2d_f64::shape::ConvexPolygon;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
-pub use moving::{
-    moving_obstacles, moving_scenario, CLEARANCE, HORIZON, MOVING_MARGIN, STEPS, STEP_VELOCITY,
-};
+pub use moving::{moving_obstacles, moving_scenario, CLEARANCE, MOVING_MARGIN, STEPS, STEP_VELOCITY};
 pub use scenes::{static_obstacles, static_scenario, ARC_RADIUS, DETOUR_RAMP, FINAL_PHASE, STATIC_MARGIN};
 
 use crate::blf::{BlfError, SplineError};
