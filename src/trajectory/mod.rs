@@ -52,10 +52,23 @@ pub enum TrajectoryError {
         /// The value.
         value: Real,
     },
-    /// A rate (or speed cap) that is not finite and positive, or more samples than can be
-    /// written.
-    #[error("rate {0} Hz is out of range (above 0, at most 100 kHz, and fewer than 2·10⁷ samples)")]
+    /// A rate (or speed cap) that is not finite and positive.
+    #[error("rate {0} Hz is out of range (above 0, at most 100 kHz)")]
     Rate(Real),
+    /// The timing within the limits would take more samples than can be written.
+    #[error(
+        "the timed trajectory would last {duration:.0} s ({samples:.0} samples at {rate} Hz; at \
+         most {MAX_SAMPLES:.0} are written): the joint path is too rough to time within the \
+         joints' limits, typically postures that jitter where the targets are out of reach"
+    )]
+    TooLong {
+        /// Its duration (s).
+        duration: Real,
+        /// Its samples.
+        samples: Real,
+        /// The rate (Hz).
+        rate: Real,
+    },
     /// The path cannot move at some point (a zero speed bound inside it).
     #[error("the path cannot be timed: its speed bound is 0 at s = {s}")]
     Untimeable {
@@ -66,6 +79,9 @@ pub enum TrajectoryError {
     #[error("not a JointTrajectory JSON: {0}")]
     Json(String),
 }
+
+/// The most samples a timed trajectory may have (2·10⁷: 100 Hz for 55 hours).
+pub const MAX_SAMPLES: Real = 2e7;
 
 /// One joint's limits for timing: position (where bounded), velocity, acceleration, jerk
 /// (rad, rad/s, rad/s², rad/s³; m for prismatic joints).

@@ -688,8 +688,12 @@ fn sample(
     let h = 1.0 / rate;
     let motion = stretch * (p.duration() + width);
     let steps = (motion / h).ceil();
-    if steps.is_nan() || steps >= 2e7 {
-        return Err(TrajectoryError::Rate(rate));
+    if steps.is_nan() || steps >= super::MAX_SAMPLES {
+        return Err(TrajectoryError::TooLong {
+            duration: motion,
+            samples: steps,
+            rate,
+        });
     }
     let samples = 2 * HOLD + steps as usize + 1;
     let s0 = p.grid[0];
@@ -746,6 +750,34 @@ mod tests {
             velocity,
             acceleration,
             jerk,
+        }
+    }
+
+    #[test]
+    fn a_timing_too_long_to_write_is_said_to_be_so() {
+        // 10 rad at 1e-4 rad/s: 10⁵ s by hand, 10⁷ samples at 100 Hz — more than are written.
+        let s: Vec<Real> = (0..=10).map(Real::from).collect();
+        let path = JointPath::new(&s, &s, 1).unwrap();
+        let err = parameterize(
+            &path,
+            vec!["j".into()],
+            &[one_joint(1e-4, 1.0, 100.0)],
+            &TimingOptions {
+                rate: 1000.0,
+                speed_cap: None,
+            },
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("would last"), "{err}");
+        match err {
+            // The velocity share: 10 / 0.97e-4 = 1.031e5 s by hand; within 5 % (the grid's
+            // stages and the local slow-down passes lengthen it by about 1 %).
+            TrajectoryError::TooLong { duration, rate, .. } => {
+                assert_eq!(rate, 1000.0);
+                let by_hand = 10.0 / (VELOCITY_SHARE * 1e-4);
+                assert!((duration - by_hand).abs() < 0.05 * by_hand, "{duration}");
+            }
+            other => panic!("{other}"),
         }
     }
 
