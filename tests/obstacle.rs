@@ -115,17 +115,7 @@ fn obstacle_command_writes_its_report() {
 fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
     for seed in [1, 3, 8] {
         let (csv, report) = run_scenario("moving", seed);
-        for (name, cx, cy) in [("path", 1, 2), ("referring point", 4, 5)] {
-            let (turn, change) = beyond_plain(&csv, cx, cy);
-            assert!(
-                turn <= 15.0,
-                "seed {seed}: the {name} turns {turn}° between two samples"
-            );
-            assert!(
-                change <= 0.25,
-                "seed {seed}: the {name}'s step changes by {change} between two samples"
-            );
-        }
+        assert_smooth(&csv, &report, &format!("seed {seed}"));
         let peak = peak_acceleration(&csv);
         assert!(peak <= 783.0 / 2.0, "seed {seed}: peak acceleration {peak} cm/s²");
         assert_eq!(report["violations"], 0);
@@ -147,10 +137,6 @@ fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
             reference >= 1.05 - 1e-6,
             "seed {seed}: a referring point comes {reference} cm from an obstacle"
         );
-        let (turn, change) = beyond_plain(&csv, 1, 2);
-        let b = &report["smoothness"]["path_beyond_plain"];
-        assert!((b["max_turn_deg"].as_f64().unwrap() - turn).abs() < 1e-9);
-        assert!((b["max_step_change"].as_f64().unwrap() - change).abs() < 1e-9);
     }
 }
 
@@ -211,6 +197,28 @@ fn clearances(csv: &str, report: &serde_json::Value) -> (f64, f64, f64) {
         }
     }
     (path, reference, plain)
+}
+
+/// The smoothness bounds from `path.csv`, for the path and for the referring point:
+/// neither turns by more than 15° nor changes its step length by more than 25 % between
+/// samples where the plain DMP does not already ([`beyond_plain`]); and `report.json`'s own
+/// figure for the path agrees with this one (to rounding).
+fn assert_smooth(csv: &str, report: &serde_json::Value, what: &str) {
+    for (name, cx, cy) in [("path", 1, 2), ("referring point", 4, 5)] {
+        let (turn, change) = beyond_plain(csv, cx, cy);
+        assert!(
+            turn <= 15.0,
+            "{what}: the {name} turns {turn}° between two samples"
+        );
+        assert!(
+            change <= 0.25,
+            "{what}: the {name}'s step changes by {change} between two samples"
+        );
+    }
+    let (turn, change) = beyond_plain(csv, 1, 2);
+    let b = &report["smoothness"]["path_beyond_plain"];
+    assert!((b["max_turn_deg"].as_f64().unwrap() - turn).abs() < 1e-9);
+    assert!((b["max_step_change"].as_f64().unwrap() - change).abs() < 1e-9);
 }
 
 /// `bimanual obstacle --scenario NAME --seed SEED`: its `path.csv` and `report.json`.
@@ -323,22 +331,10 @@ fn beyond_plain(csv: &str, cx: usize, cy: usize) -> (f64, f64) {
 #[test]
 fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
     let (csv, report) = run_scenario("static", 1);
-    for (name, cx, cy) in [("path", 1, 2), ("referring path", 4, 5)] {
-        let (turn, change) = beyond_plain(&csv, cx, cy);
-        assert!(turn <= 15.0, "the {name} turns {turn}° between two samples");
-        assert!(
-            change <= 0.25,
-            "the {name}'s step changes by {change} between two samples"
-        );
-    }
+    assert_smooth(&csv, &report, "static");
     let peak = peak_acceleration(&csv);
     assert!(peak <= 1710.0 / 4.0, "peak acceleration {peak} cm/s²");
     assert_eq!(report["violations"], 0);
     assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
     assert!(report["goal_error"].as_f64().unwrap() < 0.05);
-    // The report's own figure agrees with this one.
-    let (turn, change) = beyond_plain(&csv, 1, 2);
-    let b = &report["smoothness"]["path_beyond_plain"];
-    assert!((b["max_turn_deg"].as_f64().unwrap() - turn).abs() < 1e-9);
-    assert!((b["max_step_change"].as_f64().unwrap() - change).abs() < 1e-9);
 }
