@@ -330,11 +330,19 @@ fn beyond_plain(csv: &str, cx: usize, cy: usize) -> (f64, f64) {
 /// and goal as before.
 #[test]
 fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
-    let (csv, report) = run_scenario("static", 1);
-    assert_smooth(&csv, &report, "static");
-    let peak = peak_acceleration(&csv);
-    assert!(peak <= 1710.0 / 4.0, "peak acceleration {peak} cm/s²");
-    assert_eq!(report["violations"], 0);
-    assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
-    assert!(report["goal_error"].as_f64().unwrap() < 0.05);
+    // Seeds 7 and 27 have the detour begin where sub-skill 2 does (their referring path's
+    // first step crossed a 0.01 cm jump between the sub-skills until sub-skill 2 started
+    // where sub-skill 1 ended).
+    for seed in [1, 7, 27] {
+        let (csv, report) = run_scenario("static", seed);
+        assert_smooth(&csv, &report, &format!("seed {seed}"));
+        let peak = peak_acceleration(&csv);
+        assert!(
+            peak <= 1710.0 / 4.0,
+            "seed {seed}: peak acceleration {peak} cm/s²"
+        );
+        assert_eq!(report["violations"], 0);
+        assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
+        assert!(report["goal_error"].as_f64().unwrap() < 0.05);
+    }
 }

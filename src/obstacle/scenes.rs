@@ -209,14 +209,17 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         dt: dmp1.tau / 99.0,
         duration: dmp1.tau,
     };
+    let plain1 = dmp1.rollout(&plan1)?;
+    // Sub-skill 2 starts where sub-skill 1 ended (within its goal error of the via point), as
+    // a robot's would: the path has no jump where they meet.
+    let joint = plain1.position(plain1.len() - 1).to_vec();
     let plan2 = Rollout {
-        start: VIA.to_vec(),
+        start: joint.clone(),
         goal: GOAL.to_vec(),
         tau: dmp2.tau,
         dt: dmp2.tau / 99.0,
         duration: 2.0 * dmp2.tau,
     };
-    let plain1 = dmp1.rollout(&plan1)?;
     let plain2 = dmp2.rollout(&plan2)?;
 
     let (originals, triangle) = static_obstacles()?;
@@ -257,7 +260,9 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     if let Some(k1) = k1.filter(|&k| k >= 2) {
         let (t_r1, p_r1) = sub_path(&plain2, 0, k1);
         let dmp_r1 = learn(&[(&t_r1, &p_r1)])?;
-        extended = Path2::from_trajectory(&extended_dmp_path(&dmp_r1, &VIA, &arc_first, 0.0, ta, plan2.dt)?);
+        extended = Path2::from_trajectory(&extended_dmp_path(
+            &dmp_r1, &joint, &arc_first, 0.0, ta, plan2.dt,
+        )?);
     }
     extended.t.extend(arc.iter().map(|a| a.0));
     extended.xy.extend(arc.iter().map(|a| [a.1[0], a.1[1]]));
