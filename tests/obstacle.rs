@@ -115,11 +115,7 @@ fn obstacle_command_writes_its_report() {
 fn the_moving_scene_path_has_no_corner_where_the_obstacle_takes_over() {
     for seed in [1, 3, 8] {
         let (csv, report) = run_scenario("moving", seed);
-        assert_smooth(&csv, &report, &format!("seed {seed}"));
-        let peak = peak_acceleration(&csv);
-        assert!(peak <= 783.0 / 2.0, "seed {seed}: peak acceleration {peak} cm/s²");
-        assert_eq!(report["violations"], 0);
-        assert!(report["goal_error"].as_f64().unwrap() < 0.05);
+        assert_smooth(&csv, &report, &format!("seed {seed}"), 783.0 / 2.0);
         // Solver tolerance: the QP meets its constraints to ~1e-7 cm.
         let (path, reference, plain) = clearances(&csv, &report);
         // The plain DMP runs into the obstacles; this distance and the crate's (parry's)
@@ -202,8 +198,9 @@ fn clearances(csv: &str, report: &serde_json::Value) -> (f64, f64, f64) {
 /// The smoothness bounds from `path.csv`, for the path and for the referring point:
 /// neither turns by more than 15° nor changes its step length by more than 25 % between
 /// samples where the plain DMP does not already ([`beyond_plain`]); and `report.json`'s own
-/// figure for the path agrees with this one (to rounding).
-fn assert_smooth(csv: &str, report: &serde_json::Value, what: &str) {
+/// figure for the path agrees with this one (to rounding); the peak acceleration is at most
+/// `peak_bound` (cm/s²), no margin is violated and the goal is reached within 0.05 cm.
+fn assert_smooth(csv: &str, report: &serde_json::Value, what: &str, peak_bound: f64) {
     for (name, cx, cy) in [("path", 1, 2), ("referring point", 4, 5)] {
         let (turn, change) = beyond_plain(csv, cx, cy);
         assert!(
@@ -219,6 +216,10 @@ fn assert_smooth(csv: &str, report: &serde_json::Value, what: &str) {
     let b = &report["smoothness"]["path_beyond_plain"];
     assert!((b["max_turn_deg"].as_f64().unwrap() - turn).abs() < 1e-9);
     assert!((b["max_step_change"].as_f64().unwrap() - change).abs() < 1e-9);
+    let peak = peak_acceleration(csv);
+    assert!(peak <= peak_bound, "{what}: peak acceleration {peak} cm/s²");
+    assert_eq!(report["violations"], 0, "{what}");
+    assert!(report["goal_error"].as_f64().unwrap() < 0.05, "{what}");
 }
 
 /// `bimanual obstacle --scenario NAME --seed SEED`: its `path.csv` and `report.json`.
@@ -335,14 +336,7 @@ fn the_static_scene_leaves_and_rejoins_the_dmp_path_without_a_corner() {
     // where sub-skill 1 ended).
     for seed in [1, 7, 27] {
         let (csv, report) = run_scenario("static", seed);
-        assert_smooth(&csv, &report, &format!("seed {seed}"));
-        let peak = peak_acceleration(&csv);
-        assert!(
-            peak <= 1710.0 / 4.0,
-            "seed {seed}: peak acceleration {peak} cm/s²"
-        );
-        assert_eq!(report["violations"], 0);
+        assert_smooth(&csv, &report, &format!("seed {seed}"), 1710.0 / 4.0);
         assert!(report["min_obstacle_distance"].as_f64().unwrap() > 0.0);
-        assert!(report["goal_error"].as_f64().unwrap() < 0.05);
     }
 }

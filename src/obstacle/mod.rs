@@ -269,7 +269,7 @@ pub struct Smoothness {
 
 /// The turn (degrees) and relative change of step length at every pair of consecutive steps
 /// of `xy` (pair `k`: steps `k` and `k + 1`); `None` where a step does not move.
-fn pair_figures(xy: &[[Real; 2]]) -> (Vec<Real>, Vec<Option<(Real, Real)>>) {
+pub(crate) fn pair_figures(xy: &[[Real; 2]]) -> (Vec<Real>, Vec<Option<(Real, Real)>>) {
     let steps: Vec<[Real; 2]> = xy
         .windows(2)
         .map(|w| [w[1][0] - w[0][0], w[1][1] - w[0][1]])

@@ -49,8 +49,8 @@ use crate::blf::{constrained_rollout, BlfGains, BlfWorkspace, Constraint, RefSam
 use crate::dmp::{Demo, Dmp, DmpState, Rollout, Trajectory};
 use crate::obstacle::scenes::settings;
 use crate::obstacle::{
-    count_violations, min_distance, synthetic_demos, Obstacle, ObstacleError, ObstacleFigures, ObstacleRun,
-    Path2, GOAL, START,
+    count_violations, min_distance, pair_figures, synthetic_demos, Obstacle, ObstacleError, ObstacleFigures,
+    ObstacleRun, Path2, GOAL, START,
 };
 use crate::Real;
 
@@ -112,31 +112,35 @@ struct PlainSteps {
 
 impl PlainSteps {
     fn new(xy: &[[Real; 2]]) -> Self {
-        let (mut length, mut along, mut across) = (Vec::new(), Vec::new(), Vec::new());
-        for w in xy.windows(2) {
-            let d = [w[1][0] - w[0][0], w[1][1] - w[0][1]];
-            let l = d[0].hypot(d[1]);
-            let t = if l > 0.0 { [d[0] / l, d[1] / l] } else { [0.0; 2] };
-            length.push(l);
-            along.push(t);
-            across.push([-t[1], t[0]]);
-        }
+        // Lengths, and per pair of steps the turn (degrees) and change of length, as the
+        // smoothness figures measure them.
+        let (length, pairs) = pair_figures(xy);
+        let (along, across): (Vec<[Real; 2]>, Vec<[Real; 2]>) = xy
+            .windows(2)
+            .zip(&length)
+            .map(|(w, &l)| {
+                let t = if l > 0.0 {
+                    [(w[1][0] - w[0][0]) / l, (w[1][1] - w[0][1]) / l]
+                } else {
+                    [0.0; 2]
+                };
+                (t, [-t[1], t[0]])
+            })
+            .unzip();
         let (least_turn, least_change) = (LEAST_BUDGET.0.to_radians(), LEAST_BUDGET.1);
         let longest = length.iter().copied().fold(0.0, Real::max);
-        let budget = (1..length.len())
-            .map(|k| {
-                let (l0, l1) = (length[k - 1], length[k]);
-                if l0 <= 0.0 || l1 <= 0.0 {
+        let budget = pairs
+            .iter()
+            .enumerate()
+            .map(|(k, pair)| {
+                let Some((turn, change)) = *pair else {
                     return (TURN_BUDGET.to_radians(), CHANGE_BUDGET);
-                }
-                let (t0, t1) = (along[k - 1], along[k]);
-                let turn = (t0[0] * t1[0] + t0[1] * t1[1]).clamp(-1.0, 1.0).acos();
-                let change = (l1 - l0).abs() / l0;
+                };
                 // The turn allowed per unit of length, not per sample: where the DMP slows
                 // (the via point) the route must not turn on the spot.
-                let per_length = (0.5 * (l0 + l1) / longest).clamp(MIN_TURN_SCALE, 1.0);
+                let per_length = (0.5 * (length[k] + length[k + 1]) / longest).clamp(MIN_TURN_SCALE, 1.0);
                 (
-                    (TURN_BUDGET.to_radians() - turn).max(least_turn) * per_length,
+                    (TURN_BUDGET - turn).to_radians().max(least_turn) * per_length,
                     (CHANGE_BUDGET - change).max(least_change),
                 )
             })
@@ -642,23 +646,6 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    /// Turn (degrees) and relative change of length between consecutive steps of `xy`.
-    fn pair_figures(xy: &[[Real; 2]]) -> Vec<(Real, Real)> {
-        let steps: Vec<[Real; 2]> = xy
-            .windows(2)
-            .map(|w| [w[1][0] - w[0][0], w[1][1] - w[0][1]])
-            .collect();
-        steps
-            .windows(2)
-            .map(|w| {
-                let (a, b) = (w[0], w[1]);
-                let (la, lb) = (a[0].hypot(a[1]), b[0].hypot(b[1]));
-                let cos = (a[0] * b[0] + a[1] * b[1]) / (la * lb);
-                (cos.clamp(-1.0, 1.0).acos().to_degrees(), (lb - la).abs() / la)
-            })
-            .collect()
-    }
-
     #[test]
     fn a_side_keeps_every_point_beyond_it_clear_of_the_obstacle() {
         // Points on the far side of the line are at least h + c from the obstacle: checked
@@ -730,7 +717,8 @@ mod tests {
         assert!(offsets[200][0].hypot(offsets[200][1]) < 1e-9);
         // It passed below the block, the side asked for.
         assert!(route[100][1] < -1.0, "{:?}", route[100]);
-        for (k, (turn, change)) in pair_figures(&route).into_iter().enumerate() {
+        for (k, pair) in pair_figures(&route).1.into_iter().enumerate() {
+            let (turn, change) = pair.expect("the route moves at every step");
             assert!(turn <= 15.0 && change <= 0.25, "pair {k}: {turn}°, {change}");
         }
     }
