@@ -6,9 +6,14 @@
 //!    right shoulder to the left, `z` the camera's vertical made orthogonal to it, `x = y × z`
 //!    (forward, towards the sensor for a subject facing it) — the robot convention (REP-103:
 //!    x forward, y left, z up);
-//! 2. each arm's wrist relative to its shoulder, in that frame, scaled by `reach` × the ratio of
-//!    the robot arm's length to the human's (per arm) and placed at the robot arm's shoulder; the
-//!    elbow target keeps the human upper arm's direction at the robot's upper-arm length;
+//! 2. body-relative mapping ([`Mapping::BodyRelative`], the default): every arm point relative
+//!    to the midpoint of the human's shoulders, in that frame, divided by the human's arm length
+//!    (upper arm + forearm), placed relative to the midpoint of the robot's shoulder points
+//!    ([`RobotArmGeometry::shoulder`]) times the robot's arm length (its reach within the joint
+//!    limits, [`reach`]), times `reach` × `scale_factor` of the settings (1 unless the placement
+//!    search deviates), plus the offset. [`Mapping::Metric`] keeps the human's metres instead.
+//!    The elbow target keeps the human upper arm's direction from the robot's shoulder at the
+//!    robot's upper-arm length;
 //! 3. cooperative carrying: the two wrist targets are put back at the object's real width
 //!    along their own axis around their midpoint (the object is not scaled);
 //! 4. orientation (optional): palms facing each other — each tip's tool axis along the line to
@@ -26,11 +31,13 @@ use crate::{Matrix3, Real, UnitQuaternion, Vector3};
 /// Where the robot's arms are and how long they are, in its world (root) frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotArmGeometry {
-    /// Position of the link that plays the shoulder.
+    /// The shoulder point: the TOML's `shoulder` link, else where the arm's first two revolute
+    /// joint axes come closest at the rest posture (a spherical shoulder's centre).
     pub shoulder: Vector3,
-    /// Shoulder-to-elbow plus elbow-to-tip length at rest (m).
+    /// The arm's length for the mapping: its reach, the largest shoulder–tip distance within
+    /// the joint limits (m).
     pub length: Real,
-    /// Shoulder-to-elbow length (m).
+    /// Shoulder-to-elbow length at rest (m).
     pub upper_length: Real,
     /// The tip's rest orientation (the palm-axis inference mirrors rest directions).
     pub rest_rotation: UnitQuaternion,
@@ -38,10 +45,13 @@ pub struct RobotArmGeometry {
     pub tool_axis: Vector3,
 }
 
+/// Random postures sampled for an arm's reach (then refined by a local search).
+const REACH_SAMPLES: usize = 2048;
+
 impl RobotArmGeometry {
-    /// The geometry of one arm of `robot`: its shoulder link ([`DualArm::shoulder_link`]), the
-    /// length shoulder → elbow link → tip at the rest posture, the tip's rest orientation and
-    /// the TOML's tool axis (default z).
+    /// The geometry of one arm of `robot`: its shoulder point (the TOML's `shoulder` link, else
+    /// by geometry: [`shoulder_point`]), its reach ([`reach`]), the shoulder-to-elbow length at
+    /// the rest posture, the tip's rest orientation and the TOML's tool axis (default z).
     ///
     /// # Errors
     /// Unknown shoulder or elbow links.
@@ -55,20 +65,175 @@ impl RobotArmGeometry {
                 .translation
                 .vector)
         };
-        let shoulder = link_pos(robot.shoulder_link(side))?;
-        let elbow = link_pos(robot.elbow_link(side))?;
         let mut st = arm.chain.state();
         arm.chain.forward(&arm.rest, &mut st)?;
-        let tip = st.tip_position();
+        let shoulder = match &arm.config.shoulder {
+            Some(name) => link_pos(name)?,
+            None => match shoulder_point(&arm.chain, &st) {
+                Some(p) => p,
+                None => link_pos(robot.shoulder_link(side))?,
+            },
+        };
+        let elbow = link_pos(robot.elbow_link(side))?;
         let axis = arm.config.tool_axis.unwrap_or([0.0, 0.0, 1.0]);
+        let rest_rotation = st.tip_pose().rotation;
+        let length = reach(&arm.chain, &arm.rest, &shoulder, &mut st)?;
         Ok(Self {
             shoulder,
-            length: (elbow - shoulder).norm() + (tip - elbow).norm(),
+            length,
             upper_length: (elbow - shoulder).norm(),
-            rest_rotation: st.tip_pose().rotation,
+            rest_rotation,
             tool_axis: Vector3::new(axis[0], axis[1], axis[2]).normalize(),
         })
     }
+}
+
+/// Where the chain's first two revolute joint axes come closest, at the posture of `state`'s
+/// last `forward`: the midpoint of the shortest segment between the two lines (a spherical or
+/// offset shoulder's centre). `None` when the chain has fewer than two revolute joints, when
+/// the axes are parallel, or when the point is farther from the joints than the arm is long
+/// (nearly parallel axes), where the caller falls back to the shoulder link.
+pub fn shoulder_point(
+    chain: &crate::robot::KinematicChain,
+    state: &crate::robot::ChainState,
+) -> Option<Vector3> {
+    let revolute: Vec<usize> = (0..chain.segment_links().len())
+        .filter(|&i| !chain.segment_is_prismatic(i))
+        .take(2)
+        .collect();
+    let [a, b] = revolute[..] else {
+        return None;
+    };
+    let (p1, d1) = (state.segment_pose(a).translation.vector, state.segment_axis(a));
+    let (p2, d2) = (state.segment_pose(b).translation.vector, state.segment_axis(b));
+    // Closest points p1 + s d1, p2 + t d2 of two lines (unit directions).
+    let w = p1 - p2;
+    let c = d1.dot(&d2);
+    let denom = 1.0 - c * c;
+    if denom < 1e-6 {
+        return None;
+    }
+    let (e, f) = (d1.dot(&w), d2.dot(&w));
+    let s = (c * f - e) / denom;
+    let t = (f - c * e) / denom;
+    let point = 0.5 * ((p1 + d1 * s) + (p2 + d2 * t));
+    let arm = (state.tip_position() - p1).norm().max(1e-3);
+    ((point - p1).norm() <= arm && (point - p2).norm() <= arm).then_some(point)
+}
+
+/// The arm's reach from `shoulder`: the largest shoulder–tip distance over postures within the
+/// joint limits (±π for a joint without limits), by [`REACH_SAMPLES`] postures drawn with a
+/// fixed seed and a local search from the best of them (a lower bound within a few mm of the
+/// true maximum; the mapping needs no more). `state` is the chain's workspace.
+///
+/// # Errors
+/// [`RobotError::Dimension`] when `rest` does not fit the chain.
+pub fn reach(
+    chain: &crate::robot::KinematicChain,
+    rest: &[Real],
+    shoulder: &Vector3,
+    state: &mut crate::robot::ChainState,
+) -> Result<Real, RobotError> {
+    let bounds: Vec<(Real, Real)> = chain
+        .joints()
+        .iter()
+        .map(|j| {
+            let lo = j.limits.lower.unwrap_or(-std::f64::consts::PI);
+            let hi = j.limits.upper.unwrap_or(std::f64::consts::PI);
+            (
+                lo.max(-std::f64::consts::PI * 2.0),
+                hi.min(std::f64::consts::PI * 2.0),
+            )
+        })
+        .collect();
+    // A small xorshift generator: a fixed sequence, no dependency for a one-off sampling.
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut uniform = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as Real / (1u64 << 53) as Real
+    };
+    let distance = |q: &[Real], st: &mut crate::robot::ChainState| -> Result<Real, RobotError> {
+        chain.forward(q, st)?;
+        Ok((st.tip_position() - shoulder).norm())
+    };
+    let mut best_q = rest.to_vec();
+    let mut best = distance(&best_q, state)?;
+    let mut q = rest.to_vec();
+    for _ in 0..REACH_SAMPLES {
+        for (v, &(lo, hi)) in q.iter_mut().zip(&bounds) {
+            *v = lo + (hi - lo) * uniform();
+        }
+        let d = distance(&q, state)?;
+        if d > best {
+            best = d;
+            best_q.copy_from_slice(&q);
+        }
+    }
+    // Local search: random moves of shrinking size, kept when they reach farther.
+    let mut radius = 0.3;
+    for round in 0..400 {
+        if round % 100 == 99 {
+            radius *= 0.3;
+        }
+        for ((v, &b), &(lo, hi)) in q.iter_mut().zip(&best_q).zip(&bounds) {
+            *v = (b + radius * (2.0 * uniform() - 1.0)).clamp(lo, hi);
+        }
+        let d = distance(&q, state)?;
+        if d > best {
+            best = d;
+            best_q.copy_from_slice(&q);
+        }
+    }
+    Ok(best)
+}
+
+/// How the human motion is mapped onto the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mapping {
+    /// The human's arm points relative to the midpoint of their shoulders, in their body
+    /// frame, divided by their arm length (upper arm + forearm), placed relative to the
+    /// midpoint of the robot's shoulder points times the robot's arm length (its reach).
+    #[default]
+    BodyRelative,
+    /// The human's displacements from the midpoint of their shoulders in metres, placed at the
+    /// midpoint of the robot's shoulder points (the object's absolute path kept).
+    Metric,
+}
+
+impl Mapping {
+    /// The name used on the command line and in `report.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::BodyRelative => "body_relative",
+            Self::Metric => "metric",
+        }
+    }
+}
+
+impl std::str::FromStr for Mapping {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim() {
+            "body_relative" | "body-relative" => Ok(Self::BodyRelative),
+            "metric" => Ok(Self::Metric),
+            other => Err(format!(
+                "mapping: expected `body-relative` or `metric`, got {other:?}"
+            )),
+        }
+    }
+}
+
+/// The robot's body for the mapping: the midpoint of its shoulder points and its arm length
+/// (the mean of both arms' reach).
+pub fn robot_body(robot: &PerArm<RobotArmGeometry>) -> (Vector3, Real) {
+    (
+        (robot.left.shoulder + robot.right.shoulder) * 0.5,
+        0.5 * (robot.left.length + robot.right.length),
+    )
 }
 
 /// Retargeting settings.
@@ -87,6 +252,8 @@ pub struct RetargetSettings {
     pub scale_factor: Real,
     /// Added to both arms' targets, in the robot's root frame (m).
     pub offset: [Real; 3],
+    /// Body-relative (default) or metric.
+    pub mapping: Mapping,
 }
 
 impl Default for RetargetSettings {
@@ -98,6 +265,7 @@ impl Default for RetargetSettings {
             reach: crate::robot::RetargetConfig::DEFAULT_REACH,
             scale_factor: 1.0,
             offset: [0.0; 3],
+            mapping: Mapping::BodyRelative,
         }
     }
 }
@@ -164,15 +332,39 @@ fn v3(p: &[Real]) -> Vector3 {
     Vector3::new(p[0], p[1], p[2])
 }
 
-/// One arm of the corrected human at sample `k` as the retargeting places it on the robot:
-/// the shoulder on the robot's shoulder (plus the offset), elbow and wrist turned into the
-/// robot's body frame and scaled about it; and the elbow target (the human upper arm's
-/// direction at the robot's upper-arm length).
+/// One arm of the corrected human at sample `k` as the retargeting places it on the robot
+/// (module docs): shoulder, elbow and wrist relative to the midpoint of the human's shoulders,
+/// turned into the robot's frame, scaled and placed at the midpoint of the robot's shoulders
+/// (plus the offset); and the elbow target (the human upper arm's direction from the robot's
+/// shoulder at the robot's upper-arm length).
 struct PlacedArm {
     shoulder: Vector3,
     elbow: Vector3,
     wrist: Vector3,
     elbow_target: Vector3,
+}
+
+/// The scale of the mapping for one arm: the TOML's, else `scale_factor` × `reach` × robot /
+/// human arm length (body-relative) or `scale_factor` (metric).
+pub fn mapping_scale(s: &RetargetSettings, side: Side, robot_length: Real, human_length: Real) -> Real {
+    s.scale[side].unwrap_or_else(|| match s.mapping {
+        Mapping::BodyRelative => s.scale_factor * s.reach * robot_length / human_length.max(1e-9),
+        Mapping::Metric => s.scale_factor,
+    })
+}
+
+/// The human's arm length at sample `k`: upper arm + forearm, the mean of both arms.
+pub fn human_arm_length(joints: &Skeleton<Trajectory>, k: usize) -> Real {
+    let len = |side: Side| {
+        let arm = &joints[side];
+        let (sh, el, wr) = (
+            v3(arm.shoulder.position(k)),
+            v3(arm.elbow.position(k)),
+            v3(arm.wrist.position(k)),
+        );
+        (el - sh).norm() + (wr - el).norm()
+    };
+    0.5 * (len(Side::Left) + len(Side::Right))
 }
 
 fn place(
@@ -181,12 +373,14 @@ fn place(
     s: &RetargetSettings,
     k: usize,
 ) -> Option<PerArm<PlacedArm>> {
-    let (rot, _) = body_frame(
+    let (rot, mid_human) = body_frame(
         joints.left.shoulder.position(k),
         joints.right.shoulder.position(k),
     )?;
     let to_body = rot.transpose();
     let offset = Vector3::from(s.offset);
+    let (mid_robot, robot_length) = robot_body(robot);
+    let human_length = human_arm_length(joints, k);
     Some(PerArm::from_fn(|side| {
         let (arm, geo) = (&joints[side], &robot[side]);
         let (sh, el, wr) = (
@@ -194,18 +388,17 @@ fn place(
             v3(arm.elbow.position(k)),
             v3(arm.wrist.position(k)),
         );
-        let human = (el - sh).norm() + (wr - el).norm();
-        let scale = s.scale[side].unwrap_or(s.scale_factor * s.reach * geo.length / human.max(1e-9));
-        let shoulder = geo.shoulder + offset;
+        let scale = mapping_scale(s, side, robot_length, human_length);
+        let at = |p: Vector3| mid_robot + offset + to_body * (p - mid_human) * scale;
         // The elbow target keeps the human upper arm's direction at the robot's upper-arm
         // length (robot and human proportions differ, so scaling the elbow like the wrist
         // would ask for an elbow the robot cannot have).
         let upper = (el - sh).try_normalize(1e-9).unwrap_or_else(|| -Vector3::y());
         PlacedArm {
-            shoulder,
-            elbow: shoulder + to_body * (el - sh) * scale,
-            wrist: shoulder + to_body * (wr - sh) * scale,
-            elbow_target: shoulder + to_body * upper * geo.upper_length,
+            shoulder: at(sh),
+            elbow: at(el),
+            wrist: at(wr),
+            elbow_target: geo.shoulder + offset + to_body * upper * geo.upper_length,
         }
     }))
 }

@@ -90,6 +90,11 @@ pub(crate) struct RetargetArgs {
     /// the robot's shoulders.
     #[arg(long, value_enum, default_value = "auto")]
     placement: PlacementArg,
+    /// How the human motion is mapped onto the robot: `body-relative` (the hands relative to
+    /// the shoulders in arm lengths, on the robot in its arm lengths) or `metric` (the human's
+    /// metres, placed at the robot's shoulders; the fidelity figures then in metres too).
+    #[arg(long, default_value = "body-relative")]
+    mapping: bimanual::pipeline::Mapping,
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -128,6 +133,7 @@ impl RetargetArgs {
             PlacementArg::Auto => Placement::Auto,
             PlacementArg::Off => Placement::Off,
         };
+        job.mapping = self.mapping;
         Ok(job)
     }
 }
@@ -186,6 +192,17 @@ pub(crate) fn print_robot(r: &JobResult) {
             p.candidates,
             p.seconds
         );
+        if !p.why.is_empty() {
+            println!("  why: {}", p.why);
+        }
+        if p.below_floor {
+            eprintln!(
+                "warning: the motion is scaled by {:.2} of the {} mapping (below {}): the robot cannot reach it at its own size",
+                p.scale_factor,
+                p.mapping.replace('_', "-"),
+                bimanual::pipeline::SCALE_FLOOR
+            );
+        }
     }
     let dist = r.tracked.tip_distances();
     println!(
@@ -203,6 +220,19 @@ pub(crate) fn print_robot(r: &JobResult) {
         rb.min_arm_distance.map_or("n/a".into(), |d| format!("{d:.4} m")),
         rb.slowdown * rb.time_scale
     );
+    let f = &rb.fidelity;
+    println!(
+        "fidelity (arm lengths): height error {:.3}, reach error {:.3}, travel ×{:.2}, elbow angle {}, duration ×{:.2}",
+        f.height_error,
+        f.reach_error,
+        f.travel_ratio,
+        f.elbow_angle_error_deg
+            .map_or("n/a".into(), |a| format!("{a:.1}°")),
+        f.duration_ratio
+    );
+    for w in &f.warnings {
+        eprintln!("warning: {w}");
+    }
     if let Some(y) = rb.facing_yielded.filter(|y| y.steps > 0) {
         println!(
             "palms facing gave way at {} steps (worst {:.3} rad): the tips and the box come first",

@@ -24,6 +24,8 @@
 //! # Ok::<(), bimanual::pipeline::PipelineError>(())
 //! ```
 
+mod fidelity;
+mod grip;
 mod placement;
 mod report;
 mod write;
@@ -38,6 +40,7 @@ use crate::correction::{correct, Corrected, CorrectionError, CorrectionSettings,
 use crate::dmp::Trajectory;
 use crate::ik::{track, ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
 use crate::report::ReportError;
+pub use crate::retarget::Mapping;
 use crate::retarget::{
     placed_skeleton, resample_paths, retarget, ResampleError, RetargetSettings, RobotArmGeometry,
 };
@@ -52,7 +55,8 @@ use crate::trajectory::param::{self, JointPath, Timed, TimingOptions};
 use crate::trajectory::{JointTrajectory, TrajectoryError};
 use crate::Real;
 
-pub use placement::PlacementReport;
+pub use fidelity::{Fidelity, FIDELITY_WARN_ERROR, FIDELITY_WARN_TRAVEL};
+pub use placement::{PlacementReport, PlainMiss, SCALE_FLOOR};
 pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
     MissKind, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION, YIELD_ANGLE,
@@ -298,6 +302,8 @@ pub struct Job {
     /// Search the placement of the human motion on the robot and the palm axes (where the
     /// robot TOML does not give them).
     pub placement: Placement,
+    /// How the human motion is mapped onto the robot (body-relative by default).
+    pub mapping: Mapping,
 }
 
 /// Whether the placement is searched.
@@ -558,6 +564,10 @@ pub struct JobResult {
     /// The corrected human as the retargeting placed it on the robot, per tracked step:
     /// shoulder, elbow, wrist of each arm (`None`: no body frame).
     pub placed_human: Vec<Option<PerArm<[crate::Vector3; 3]>>>,
+    /// Per tracked step: the hands' height above and distance from the shoulders' midpoint,
+    /// robot and human, in arm lengths (`[height robot, height human, reach robot, reach
+    /// human]`; `None` without a body frame). `tracking.csv`'s `fidelity_*` columns.
+    pub fidelity_steps: Vec<Option<[Real; 4]>>,
     /// The move from the robot's rest posture to the trajectory's first posture (a straight
     /// line in joint space, timed the same way).
     pub approach: JointTrajectory,
@@ -685,14 +695,17 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
             progress(Progress::Placing);
             let search = placement::Search::new(&robot, &human.corrected.corrected, &settings);
             let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
-            let (s, report) = placement::place(
+            let placed = placement::place(
                 &search,
-                &mut geometry,
+                &geometry,
                 &retarget_settings,
                 robot.config.retarget.is_given(),
                 axes_given,
             );
-            (s, Some(report))
+            for side in crate::arms::Side::BOTH {
+                geometry[side].tool_axis = placed.tool_axes[side];
+            }
+            (placed.settings, Some(placed.report))
         }
         Placement::Off => (retarget_settings, None),
     };
@@ -714,7 +727,23 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         progress,
     )?;
     progress(Progress::Timing);
-    let (timed, approach) = time_path(&robot, &tracked, times, rate)?;
+    let (timed, approach) = time_path(
+        &robot,
+        &tracked,
+        times,
+        rate,
+        job.human.box_width.is_some().then_some(facing),
+    )?;
+    let demo_duration = times[times.len() - 1] - times[0];
+    let fidelity = Fidelity::of_written(&fidelity::FidelityInput {
+        robot: &robot,
+        geometry: &geometry,
+        paths: &paths,
+        positions: &timed.trajectory.positions,
+        demo_times: &timed.path_times,
+        duration_ratio: timed.duration / demo_duration,
+    });
+    let fidelity_steps = fidelity::step_series(&robot, &geometry, &paths, &tracked.positions);
     let robot_report = RobotReport::new(&report::RobotFigures {
         robot: &robot,
         source: &job.robot,
@@ -722,7 +751,8 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         timed: &timed,
         approach: &approach,
         rate,
-        demo_duration: times[times.len() - 1] - times[0],
+        demo_duration,
+        fidelity,
         settings: &settings,
         retarget: &retarget_settings,
         margin: job.human.margin,
@@ -748,6 +778,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         trajectory: timed.trajectory,
         path_times: timed.path_times,
         placed_human,
+        fidelity_steps,
         approach: approach.trajectory,
         report,
     })
@@ -756,25 +787,62 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
 /// Times the tracked path along itself under the robot's limits, never faster than the
 /// demonstration (`s` is the demonstration's clock, the speed cap `ṡ ≤ 1`), and the approach
 /// from the rest posture as fast as the limits allow; both at `rate`.
+///
+/// `grip`: with a box held, every written sample is projected onto the closed chain
+/// ([`grip::hold`]; `Some(true)`: the relative rotation too) and the trajectory checked again.
 fn time_path(
     robot: &DualArm,
     tracked: &Tracked,
     times: &[Real],
     rate: Real,
+    grip: Option<bool>,
 ) -> Result<(Timed, Timed), PipelineError> {
     let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
     let m = names.len();
     let limits = robot.timing_limits();
     let path = JointPath::within_limits(times, &tracked.positions, m, limits)?;
-    let timed = param::parameterize(
-        &path,
-        names.clone(),
-        limits,
-        &TimingOptions {
-            rate,
-            speed_cap: Some(1.0),
-        },
-    )?;
+    let check_options = crate::trajectory::check::CheckOptions {
+        rate: Some(rate),
+        ..Default::default()
+    };
+    let time_at = |cap: Real| {
+        param::parameterize(
+            &path,
+            names.clone(),
+            limits,
+            &TimingOptions {
+                rate,
+                speed_cap: Some(cap),
+            },
+        )
+    };
+    let mut timed = time_at(1.0)?;
+    if let Some(orientation) = grip {
+        // The projection's corrections have the spline's roughness between the postures;
+        // where they would break a limit at the human's pace, a lower speed cap (up to ×2
+        // slower) gives them room. Where none does, the unprojected trajectory is kept and the
+        // box's deviation between the postures is reported (the verdict's written-sample
+        // misses).
+        for cap in [1.0, 0.8, 0.64, 0.5] {
+            let mut candidate = if cap == 1.0 { timed.clone() } else { time_at(cap)? };
+            let moved = grip::hold(
+                robot,
+                &tracked.positions,
+                times,
+                &candidate.path_times,
+                &mut candidate.trajectory,
+                orientation,
+            );
+            if moved == 0.0 {
+                break;
+            }
+            candidate.check = crate::trajectory::check::check(&candidate.trajectory, limits, &check_options);
+            if candidate.check.ok {
+                timed = candidate;
+                break;
+            }
+        }
+    }
     // To the first written posture (the path's, which may sit a few µrad inside a limit).
     let line = JointPath::line(&robot.rest_posture(), &timed.trajectory.positions[..m])?;
     let approach = param::parameterize(
@@ -799,6 +867,7 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
         reach: placement.reach.unwrap_or(RetargetConfig::DEFAULT_REACH),
         scale_factor: 1.0,
         offset: placement.offset.unwrap_or([0.0; 3]),
+        mapping: job.mapping,
     }
 }
 

@@ -1,18 +1,26 @@
 //! Automatic placement: where the human motion goes on a robot, and which tip axis is the palm.
 //!
-//! **Method.** The corrected human motion is retargeted with a candidate placement — a factor
-//! `c` on the automatic scale (`reach` × robot/human arm length) and an offset added to both
-//! arms' targets — and the crate's own [`Tracker`] follows the path as the tracking run will
-//! (the first sample by multi-start, then the velocity windows between samples), without
-//! collision rows and with the box held by a heavy cost instead of an equality (an infeasible
-//! equality is Clarabel's slow path). A candidate's score is how far the tips end from their
-//! targets beyond `REACHED` (summed over samples and arms), then a little for turning the tool
-//! axes away from facing, for joints within `LIMIT_BAND` of a limit, and for a small or shifted
-//! motion, so that among placements that reach everything the one closest to the plain
-//! automatic scale wins. Candidates: the plain placement (the search stops there when it
-//! reaches everything), a coarse grid over `c` × forward offset × vertical offset tracked at
-//! every `COARSE`-th sample, then a finer grid around the best at every sample; they run on all
-//! cores.
+//! **Method.** The search starts from the body-relative mapping ([`crate::retarget`]) and
+//! deviates from it — a factor `c` on its scale and an offset added to both arms' targets —
+//! only as far as reaching needs. Each candidate is retargeted and the crate's own [`Tracker`]
+//! follows the path as the tracking run will (the first sample by multi-start, then the
+//! velocity windows between samples), without collision rows and with the box held by a heavy
+//! cost instead of an equality (an infeasible equality is Clarabel's slow path). Candidates
+//! are ranked by:
+//! 1. the tips within `REACHED` of their targets (the summed excess over the samples at most
+//!    `MISS_OK`); among those that miss, the smaller miss;
+//! 2. **fidelity**: the mean |robot − human| of the hands' height above and distance from the
+//!    shoulders' midpoint, in arm lengths, plus |ln| of the hands' travel ratio — the tracked
+//!    tips against the human, as `report.json`'s `robot.fidelity` measures the written
+//!    trajectory;
+//! 3. then a little for turning the tool axes away from facing and for joints within
+//!    `LIMIT_BAND` of a limit (room to the limits).
+//!
+//! Candidates: the body-relative mapping itself (the search stops there when it reaches
+//! everything); a grid of `c` ∈ {1, 0.85, 0.7} × forward × vertical offsets (in the robot's arm
+//! lengths) tracked at every `COARSE`-th sample; smaller factors (0.5, 0.35, 0.2) only when
+//! nothing at 0.7 or above reaches; then a finer grid around the best at every sample. They
+//! run on all cores.
 //!
 //! **Tool axis.** Without `tool_axis` in the TOML, each of the tip frame's ±x, ±y, ±z is tried
 //! for the left arm with the mirror image for the right (the right tip's axis whose rest
@@ -21,12 +29,14 @@
 
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use crate::arms::{PerArm, Skeleton};
+use crate::arms::{PerArm, Side, Skeleton};
 use crate::dmp::Trajectory;
 use crate::ik::{StepClock, StepSettings, TrackSettings, Tracker};
-use crate::retarget::{retarget, RetargetSettings, RobotArmGeometry};
+use crate::retarget::{
+    body_frame, human_arm_length, retarget, robot_body, RetargetSettings, RobotArmGeometry,
+};
 use crate::robot::DualArm;
 use crate::{Real, Vector3};
 
@@ -37,18 +47,48 @@ const COARSE: usize = 2;
 const FINE: usize = 1;
 /// A tip within this of its target counts as reached (m).
 const REACHED: Real = 0.002;
+/// A candidate whose summed excess over `REACHED` is at most this reaches the path (m).
+const MISS_OK: Real = 1e-3;
+/// Added to the rank of a candidate that does not reach: any fidelity ranks below reaching.
+const UNREACHED: Real = 10.0;
+/// Rank per metre of summed miss, for candidates that do not reach.
+const MISS_WEIGHT: Real = 100.0;
+/// The smallest factor on the body-relative scale tried before nothing at or above it reaches.
+pub const SCALE_FLOOR: Real = 0.7;
 /// QP iterations for the first sample (the approach).
 const APPROACH_ITERATIONS: usize = 40;
 
+/// Where the body-relative mapping missed, and so why the search deviated from it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlainMiss {
+    /// Samples where a tip ended more than 2 mm from its target (or the box off its width).
+    pub samples: usize,
+    /// The worst tip: `left` or `right`.
+    pub worst_arm: String,
+    /// Its distance from the target there (m).
+    pub worst_distance: Real,
+    /// The demonstration time of the worst sample (s).
+    pub worst_time: Real,
+}
+
 /// How the human motion was placed on the robot (`report.json` → `robot.placement_search`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlacementReport {
     /// Whether the placement was searched (false: the TOML's `[retarget]` gave it).
     pub automatic: bool,
-    /// The factor on the automatic scale.
+    /// The mapping deviated from (`body_relative` or `metric`).
+    pub mapping: String,
+    /// The factor on the mapping's scale (1: the mapping itself).
     pub scale_factor: Real,
     /// The offset added to both arms' targets (m, robot root frame).
     pub offset: [Real; 3],
+    /// Where the mapping itself missed (`None`: it reached, or the TOML placed the motion).
+    pub plain_miss: Option<PlainMiss>,
+    /// Why the chosen placement deviates from the mapping, in words (empty: it does not).
+    pub why: String,
+    /// The scale went below [`SCALE_FLOOR`] of the mapping's because nothing at or above it
+    /// reached.
+    pub below_floor: bool,
     /// The tool axis per arm (tip frame).
     pub tool_axis: PerArm<[Real; 3]>,
     /// Whether the tool axes were inferred (false: the TOML gave them, or no facing).
@@ -58,8 +98,19 @@ pub struct PlacementReport {
     /// The chosen placement's summed tip miss beyond 2 mm over the samples of the path (m),
     /// without collision rows.
     pub path_miss: Real,
+    /// The chosen placement's fidelity rank over the tracked samples (height + reach error in
+    /// arm lengths + |ln travel ratio|).
+    pub fidelity_rank: Real,
     /// Wall time of the search (s).
     pub seconds: Real,
+}
+
+/// What the search returns: the settings, the tool axes and the report.
+#[derive(Debug, Clone)]
+pub(crate) struct Placed {
+    pub(crate) settings: RetargetSettings,
+    pub(crate) tool_axes: PerArm<Vector3>,
+    pub(crate) report: PlacementReport,
 }
 
 /// What a candidate is evaluated with.
@@ -67,20 +118,44 @@ pub(crate) struct Search<'a> {
     pub(crate) robot: &'a DualArm,
     pub(crate) paths: &'a Skeleton<Trajectory>,
     pub(crate) settings: TrackSettings,
+    /// The tracking run's own settings without collision rows (the box held by equalities):
+    /// the mapping itself is checked with them before the search may stop there.
+    strict: TrackSettings,
     /// Starting postures of the first sample.
     pub(crate) seeds: Vec<Vec<Real>>,
     /// Each joint's limits (±∞ where it has none), in the tracker's column order.
     pub(crate) limits: Vec<(Real, Real)>,
+    /// The human's hands' midpoint relative to the shoulders' midpoint, body frame, in arm
+    /// lengths, per sample (`None`: no body frame).
+    human: Vec<Option<Vector3>>,
 }
 
 impl<'a> Search<'a> {
     /// A search on `robot` along `paths`, with the tracking run's `settings` turned into the
     /// search's ([`search_settings`]).
     pub(crate) fn new(robot: &'a DualArm, paths: &'a Skeleton<Trajectory>, settings: &TrackSettings) -> Self {
+        let n = paths.points().map(|(_, _, t)| t.len()).min().unwrap_or(0);
+        let v = |p: &[Real]| Vector3::new(p[0], p[1], p[2]);
+        let human = (0..n)
+            .map(|k| {
+                let (rot, mid) =
+                    body_frame(paths.left.shoulder.position(k), paths.right.shoulder.position(k))?;
+                let hands = (v(paths.left.wrist.position(k)) + v(paths.right.wrist.position(k))) * 0.5;
+                Some(rot.transpose() * (hands - mid) / human_arm_length(paths, k).max(1e-9))
+            })
+            .collect();
         Self {
             robot,
             paths,
             settings: search_settings(settings),
+            strict: TrackSettings {
+                step: StepSettings {
+                    max_pairs: 0,
+                    ..settings.step
+                },
+                first_iterations: APPROACH_ITERATIONS,
+                ..*settings
+            },
             seeds: crate::ik::seeds(robot, 2),
             limits: robot
                 .joints()
@@ -91,6 +166,7 @@ impl<'a> Search<'a> {
                     )
                 })
                 .collect(),
+            human,
         }
     }
 }
@@ -100,17 +176,51 @@ impl<'a> Search<'a> {
 struct Score {
     /// Summed tip miss beyond `REACHED` (m).
     miss: Real,
+    /// Fidelity rank (module docs).
+    fidelity: Real,
     /// Mean tool-axis angle from facing (rad).
     align: Real,
-    /// Summed closeness of the tracked joints to their limits (every fifth sample): for each joint
-    /// within `LIMIT_BAND` of its range from a limit, how far inside the band (fraction).
+    /// Mean closeness of the tracked joints to their limits (every fifth sample): for each
+    /// joint within `LIMIT_BAND` of its range from a limit, how far inside the band.
     crowding: Real,
+    /// Samples beyond `REACHED`, and the worst: (distance, arm, sample).
+    missed: usize,
+    worst: (Real, Side, usize),
 }
 
 impl Score {
-    /// The ranking total: the miss first, then facing, then room to the limits.
+    fn hopeless() -> Self {
+        Self {
+            miss: Real::INFINITY,
+            fidelity: 0.0,
+            align: 0.0,
+            crowding: 0.0,
+            missed: usize::MAX,
+            worst: (Real::INFINITY, Side::Left, 0),
+        }
+    }
+
+    fn reaches(&self) -> bool {
+        self.miss <= MISS_OK
+    }
+
+    /// The rank: reaching first, then fidelity, then facing and room to the limits.
     fn total(&self) -> Real {
-        self.miss + 0.002 * self.align + 1e-3 * self.crowding
+        let rest = self.fidelity + 0.05 * self.align + 0.01 * self.crowding;
+        if self.reaches() {
+            rest
+        } else {
+            UNREACHED + MISS_WEIGHT * self.miss + rest
+        }
+    }
+
+    /// A lower bound of [`Self::total`] from the miss so far.
+    fn lower_bound(miss: Real) -> Real {
+        if miss <= MISS_OK {
+            0.0
+        } else {
+            UNREACHED + MISS_WEIGHT * miss
+        }
     }
 }
 
@@ -120,10 +230,22 @@ const LIMIT_BAND: Real = 0.1;
 impl Search<'_> {
     /// Tracks the placement's targets at every `stride`-th sample of the path, as the tracking
     /// run does (the first by multi-start, then velocity windows from the time between the
-    /// samples), without collision shapes; the summed miss, the mean alignment angle and the
-    /// crowding at the limits. Stops early once the miss exceeds `bound`.
+    /// samples), without collision shapes; the score parts. Stops early once the rank cannot
+    /// fall below `bound`.
     fn evaluate(
         &self,
+        geometry: &PerArm<RobotArmGeometry>,
+        s: &RetargetSettings,
+        stride: usize,
+        bound: Real,
+    ) -> Score {
+        self.evaluate_with(&self.settings, geometry, s, stride, bound)
+    }
+
+    /// [`Self::evaluate`] with other tracker settings.
+    fn evaluate_with(
+        &self,
+        settings: &TrackSettings,
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
         stride: usize,
@@ -132,15 +254,23 @@ impl Search<'_> {
         let all = retarget(self.paths, geometry, s);
         let times = &self.paths.left.shoulder.times;
         let picked: Vec<usize> = (0..all.len()).step_by(stride.max(1)).collect();
-        let hopeless = Score {
-            miss: Real::INFINITY,
+        let Ok(mut tracker) = Tracker::new(self.robot, None, settings) else {
+            return Score::hopeless();
+        };
+        let (mid_robot, robot_length) = robot_body(geometry);
+        let nl = self.robot.left.chain.dof();
+        let mut states = PerArm::from_fn(|side| self.robot.arm(side).chain.state());
+        let mut score = Score {
+            miss: 0.0,
+            fidelity: 0.0,
             align: 0.0,
             crowding: 0.0,
+            missed: 0,
+            worst: (0.0, Side::Left, 0),
         };
-        let Ok(mut tracker) = Tracker::new(self.robot, None, &self.settings) else {
-            return hopeless;
-        };
-        let (mut miss, mut align, mut crowding) = (0.0, 0.0, 0.0);
+        let (mut compared, mut crowded) = (0usize, 0usize);
+        let mut first: Option<(Vector3, Vector3)> = None;
+        let (mut travel_robot, mut travel_human) = (0.0 as Real, 0.0 as Real);
         for (i, &k) in picked.iter().enumerate() {
             let clock = StepClock::new(
                 i,
@@ -155,136 +285,252 @@ impl Search<'_> {
                 tracker.step(&clock, target)
             };
             let Ok(r) = record else {
-                return hopeless;
+                return Score::hopeless();
             };
             let mut excess = (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
             if let Some(w) = s.box_width {
                 excess += ((r.tip_distance - w).abs() - REACHED).max(0.0);
             }
-            miss += if excess.is_finite() { excess } else { 1.0 };
-            align += r.align_error.left + r.align_error.right;
-            if i % 5 == 0 {
-                for (&q, &(lo, hi)) in tracker.q().iter().zip(&self.limits) {
-                    let range = hi - lo;
-                    if range.is_finite() && range > 0.0 {
-                        let room = (q - lo).min(hi - q) / range;
-                        crowding += (LIMIT_BAND - room).max(0.0);
+            let excess = if excess.is_finite() { excess } else { 1.0 };
+            if excess > 0.0 {
+                score.missed += 1;
+                for side in Side::BOTH {
+                    let e = r.tip_error[side];
+                    if !(e <= score.worst.0) {
+                        score.worst = (e, side, k);
                     }
                 }
             }
-            if miss > bound {
-                return Score {
-                    miss,
-                    align: 0.0,
-                    crowding: 0.0,
-                };
+            score.miss += excess;
+            score.align += r.align_error.left + r.align_error.right;
+            let q = tracker.q();
+            if i % 5 == 0 {
+                crowded += 1;
+                for (&q, &(lo, hi)) in q.iter().zip(&self.limits) {
+                    let range = hi - lo;
+                    if range.is_finite() && range > 0.0 {
+                        let room = (q - lo).min(hi - q) / range;
+                        score.crowding += (LIMIT_BAND - room).max(0.0);
+                    }
+                }
+            }
+            // Fidelity: the tracked tips' midpoint against the human's, in arm lengths.
+            if let Some(h) = self.human.get(k).copied().flatten() {
+                let (ql, qr) = q.split_at(nl);
+                if self.robot.left.chain.forward(ql, &mut states.left).is_ok()
+                    && self.robot.right.chain.forward(qr, &mut states.right).is_ok()
+                {
+                    let hands = (states.left.tip_position() + states.right.tip_position()) * 0.5;
+                    let r = (hands - mid_robot) / robot_length;
+                    score.fidelity += (r.z - h.z).abs() + (r.norm() - h.norm()).abs();
+                    let (r0, h0) = *first.get_or_insert((r, h));
+                    travel_robot = travel_robot.max((r - r0).norm());
+                    travel_human = travel_human.max((h - h0).norm());
+                    compared += 1;
+                }
+            }
+            if Score::lower_bound(score.miss) > bound {
+                return score;
             }
         }
-        Score {
-            miss,
-            align: align / (2 * picked.len().max(1)) as Real,
-            crowding,
-        }
+        let travel = if travel_human > 1e-6 && travel_robot > 1e-6 {
+            (travel_robot / travel_human).ln().abs()
+        } else {
+            0.0
+        };
+        score.fidelity = score.fidelity / compared.max(1) as Real + travel;
+        score.align /= (2 * picked.len().max(1)) as Real;
+        score.crowding /= crowded.max(1) as Real;
+        score
     }
 }
 
-/// The placement search (module docs). `base` carries the job's box and orientation and the
-/// robot TOML's `[retarget]` values; where the TOML gave a scale or an offset, those are kept
-/// and only the tool axes are inferred (when facing and not given).
+/// The placement search (module docs). `base` carries the job's box, orientation and mapping
+/// and the robot TOML's `[retarget]` values; where the TOML gave a scale or an offset, those
+/// are kept and only the tool axes are inferred (when facing and not given).
 pub(crate) fn place(
     search: &Search<'_>,
-    geometry: &mut PerArm<RobotArmGeometry>,
+    geometry: &PerArm<RobotArmGeometry>,
     base: &RetargetSettings,
     placement_given: bool,
     axes_given: bool,
-) -> (RetargetSettings, PlacementReport) {
+) -> Placed {
     let start = Instant::now();
     let mut candidates = 0;
+    let unit = robot_body(geometry).1;
     let with = |factor: Real, dx: Real, dz: Real| RetargetSettings {
         scale_factor: factor,
         offset: [base.offset[0] + dx, base.offset[1], base.offset[2] + dz],
         ..*base
     };
-    // The miss first, then facing, then a small preference for the plain automatic scale and
-    // no offset (so that among placements that reach everything the plainest wins).
-    let prior = |s: &RetargetSettings| {
-        1e-3 * (1.0 - s.scale_factor) + 1e-3 * (Vector3::from(s.offset) - Vector3::from(base.offset)).norm()
+    let mut chosen = with(1.0, 0.0, 0.0);
+    // The palm axes first, at the mapping itself: a tool axis that cannot face pulls the tips
+    // off their targets and would send the search away from the mapping for nothing.
+    let mut g = *geometry;
+    let infer_axes = chosen.facing && !axes_given;
+    let pairs = mirrored_axes(geometry);
+    let pick_axes = |g: &mut PerArm<RobotArmGeometry>, at: &RetargetSettings, stride: usize| {
+        let scores = parallel(pairs.len(), |i, bound| {
+            let mut h = *g;
+            (h.left.tool_axis, h.right.tool_axis) = pairs[i];
+            search.evaluate(&h, at, stride, bound).total()
+        });
+        (g.left.tool_axis, g.right.tool_axis) = pairs[argmin(&scores)];
     };
-    let mut best = (with(1.0, 0.0, 0.0), Real::INFINITY);
-    let plain = search.evaluate(geometry, &best.0, 1, Real::INFINITY);
+    if infer_axes {
+        pick_axes(&mut g, &chosen, COARSE);
+        candidates += pairs.len();
+    }
+    let geometry = &g;
+    let mut plain = search.evaluate(geometry, &chosen, 1, Real::INFINITY);
     candidates += 1;
-    best.1 = plain.total();
-    if !placement_given && plain.miss > 0.0 {
-        // Coarse, on every COARSE-th sample.
-        let mut coarse = Vec::new();
-        for factor in [1.0, 0.75, 0.5, 0.3] {
-            for dx in [0.0, 0.2, -0.2] {
-                for dz in [0.0, 0.2, -0.2, 0.4] {
-                    coarse.push(with(factor, dx, dz));
+    // Reaching with the box held by a cost is not enough to stop at the mapping: the run holds
+    // it (and its rotation) by equalities, which can leave a tip short where a cost does not.
+    let mut strict_miss = false;
+    if plain.reaches() && !placement_given {
+        let strict = search.evaluate_with(&search.strict, geometry, &chosen, 1, Real::INFINITY);
+        candidates += 1;
+        if !strict.reaches() {
+            plain = strict;
+            strict_miss = true;
+        }
+    }
+    let mut below_floor = false;
+    if !placement_given && !plain.reaches() {
+        // Coarse, on every COARSE-th sample: at or above the floor first.
+        let grid = |factors: &[Real]| {
+            let mut out = Vec::new();
+            for &factor in factors {
+                for dx in [0.0, 0.15, -0.15, 0.3] {
+                    for dz in [0.0, 0.15, -0.15, 0.3] {
+                        out.push(with(factor, dx * unit, dz * unit));
+                    }
                 }
             }
+            out
+        };
+        let mut coarse = grid(&[1.0, 0.85, SCALE_FLOOR]);
+        if strict_miss {
+            // The mapping itself reaches only by the search's relaxed box: not a candidate.
+            coarse.retain(|c| *c != with(1.0, 0.0, 0.0));
         }
         candidates += coarse.len();
-        best = best_of(search, geometry, &coarse, COARSE, &prior);
-        // Finer, around the best, on every FINE-th sample.
-        let b = best.0;
-        let (bx, bz) = (b.offset[0] - base.offset[0], b.offset[2] - base.offset[2]);
+        let (mut best, score) = best_of(search, geometry, &coarse, COARSE);
+        if !score.reaches() {
+            let smaller = grid(&[0.5, 0.35, 0.2]);
+            candidates += smaller.len();
+            let (b, s) = best_of(search, geometry, &smaller, COARSE);
+            if s.total() < score.total() {
+                best = b;
+            }
+        }
+        // Finer, around the best, on every FINE-th sample; not below the floor unless the
+        // best already is.
+        let floor = if best.scale_factor >= SCALE_FLOOR - 1e-9 {
+            SCALE_FLOOR
+        } else {
+            0.1
+        };
+        let (bx, bz) = (best.offset[0] - base.offset[0], best.offset[2] - base.offset[2]);
         let mut fine = Vec::new();
-        for df in [0.0, -0.1, 0.1] {
-            for ddx in [0.0, -0.1, 0.1] {
-                for ddz in [0.0, -0.1, 0.1] {
-                    fine.push(with((b.scale_factor + df).clamp(0.2, 1.0), bx + ddx, bz + ddz));
+        for df in [0.0, -0.05, 0.05] {
+            for ddx in [0.0, -0.075, 0.075] {
+                for ddz in [0.0, -0.075, 0.075] {
+                    fine.push(with(
+                        (best.scale_factor + df).clamp(floor, 1.0),
+                        bx + ddx * unit,
+                        bz + ddz * unit,
+                    ));
                 }
             }
         }
         candidates += fine.len();
-        best = best_of(search, geometry, &fine, FINE, &prior);
+        if strict_miss {
+            fine.retain(|c| *c != with(1.0, 0.0, 0.0));
+        }
+        let (b, _) = best_of(search, geometry, &fine, FINE);
+        chosen = b;
+        below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
     }
-    let chosen = best.0;
-    let mut inferred = false;
-    if chosen.facing && !axes_given {
-        let axes = mirrored_axes(geometry);
-        candidates += axes.len();
-        let scores = parallel(axes.len(), |i, bound| {
-            let mut g = *geometry;
-            (g.left.tool_axis, g.right.tool_axis) = axes[i];
-            search.evaluate(&g, &chosen, FINE, bound).total()
+    // The axes again where the placement moved (the best pair may differ there).
+    let mut g = *geometry;
+    if infer_axes && chosen != with(1.0, 0.0, 0.0) {
+        pick_axes(&mut g, &chosen, FINE);
+        candidates += pairs.len();
+    }
+    let axes = PerArm::from_fn(|side| g[side].tool_axis);
+    let inferred = infer_axes;
+    let final_score = search.evaluate(&g, &chosen, 1, Real::INFINITY);
+    let times = &search.paths.left.shoulder.times;
+    let plain_miss =
+        (!placement_given && !plain.reaches() && plain.missed != usize::MAX).then(|| PlainMiss {
+            samples: plain.missed,
+            worst_arm: plain.worst.1.name().to_string(),
+            worst_distance: plain.worst.0,
+            worst_time: times.get(plain.worst.2).map_or(0.0, |t| t - times[0]),
         });
-        let i = argmin(&scores);
-        (geometry.left.tool_axis, geometry.right.tool_axis) = axes[i];
-        inferred = true;
-    }
-    let final_score = search.evaluate(geometry, &chosen, 1, Real::INFINITY);
+    let why = match &plain_miss {
+        None => String::new(),
+        Some(m) => format!(
+            "at the {} mapping {} samples were out of reach, worst the {} tip {:.0} mm off at t = {:.2} s{}",
+            base.mapping.name().replace('_', "-"),
+            m.samples,
+            m.worst_arm,
+            m.worst_distance * 1e3,
+            m.worst_time,
+            if below_floor {
+                format!(
+                    "; nothing at or above {SCALE_FLOOR} of its scale reached, so the motion is scaled by {:.2}",
+                    chosen.scale_factor
+                )
+            } else {
+                String::new()
+            }
+        ),
+    };
     let report = PlacementReport {
         automatic: !placement_given,
+        mapping: base.mapping.name().to_string(),
         scale_factor: chosen.scale_factor,
         offset: chosen.offset,
-        tool_axis: PerArm::from_fn(|side| geometry[side].tool_axis.into()),
+        plain_miss,
+        why,
+        below_floor,
+        tool_axis: PerArm::from_fn(|side| axes[side].into()),
         tool_axis_inferred: inferred,
         candidates,
         path_miss: final_score.miss,
+        fidelity_rank: final_score.fidelity,
         seconds: start.elapsed().as_secs_f64(),
     };
-    (chosen, report)
+    Placed {
+        settings: chosen,
+        tool_axes: axes,
+        report,
+    }
 }
 
-/// The best of `candidates` (ties: the first) by miss + facing + `prior`, and its total.
+/// The best of `candidates` (ties: the first) by rank, and its score.
 fn best_of(
     search: &Search<'_>,
     geometry: &PerArm<RobotArmGeometry>,
     candidates: &[RetargetSettings],
     stride: usize,
-    prior: &(dyn Fn(&RetargetSettings) -> Real + Sync),
-) -> (RetargetSettings, Real) {
+) -> (RetargetSettings, Score) {
+    let scores = std::sync::Mutex::new(vec![Score::hopeless(); candidates.len()]);
     let totals = parallel(candidates.len(), |i, bound| {
-        let p = prior(&candidates[i]);
-        search
-            .evaluate(geometry, &candidates[i], stride, bound - p)
-            .total()
-            + p
+        let score = search.evaluate(geometry, &candidates[i], stride, bound);
+        if let Ok(mut all) = scores.lock() {
+            all[i] = score;
+        }
+        score.total()
     });
     let i = argmin(&totals);
-    (candidates[i], totals[i])
+    let score = scores
+        .lock()
+        .map(|all| all[i])
+        .unwrap_or_else(|_| Score::hopeless());
+    (candidates[i], score)
 }
 
 /// Index of the smallest value (the first of equals).

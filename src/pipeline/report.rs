@@ -259,6 +259,8 @@ pub struct RobotReport {
     pub placement: RetargetSettings,
     /// How the placement and the palm axes were found (`None`: not searched).
     pub placement_search: Option<super::PlacementReport>,
+    /// How much the written motion resembles the human's ([`super::Fidelity`]).
+    pub fidelity: super::Fidelity,
     /// The tracker's settings.
     pub settings: TrackSettings,
     /// Whether the result holds its tolerances.
@@ -466,6 +468,7 @@ pub(crate) struct RobotFigures<'a> {
     pub(crate) approach: &'a Timed,
     pub(crate) rate: Real,
     pub(crate) demo_duration: Real,
+    pub(crate) fidelity: super::Fidelity,
     pub(crate) settings: &'a TrackSettings,
     pub(crate) retarget: &'a RetargetSettings,
     pub(crate) margin: Real,
@@ -562,6 +565,7 @@ impl RobotReport {
             reach: f.retarget.reach,
             placement: *f.retarget,
             placement_search: f.placement.clone(),
+            fidelity: f.fidelity.clone(),
             settings: *f.settings,
             verdict: Verdict {
                 ok: true,

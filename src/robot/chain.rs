@@ -101,6 +101,12 @@ impl ChainState {
         self.frame_pos[i] + self.frame_rot[i] * local
     }
 
+    /// World direction (unit) of movable segment `i`'s joint axis; its line passes through
+    /// [`Self::segment_pose`]`(i)`'s origin for a revolute joint.
+    pub fn segment_axis(&self, i: usize) -> Vector3 {
+        self.axes[i]
+    }
+
     /// Pose of the child frame of movable segment `i`.
     pub fn segment_pose(&self, i: usize) -> Isometry3 {
         Isometry3::from_parts(
@@ -331,6 +337,11 @@ impl KinematicChain {
             let mut col = out.column_mut(s.var);
             col += lin * s.multiplier;
         }
+    }
+
+    /// Whether movable segment `i` is a prismatic joint (else revolute or continuous).
+    pub fn segment_is_prismatic(&self, i: usize) -> bool {
+        self.segments[i].prismatic
     }
 
     /// Model link indices of each movable segment's child link.

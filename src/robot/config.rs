@@ -97,16 +97,17 @@ pub struct RetargetConfig {
     /// comfortable workspace is not where a human's hands are relative to the shoulders.
     #[serde(default)]
     pub offset: Option<[Real; 3]>,
-    /// With the automatic scale, the fraction of the robot arm's length that a fully stretched
-    /// human arm maps to (default [`Self::DEFAULT_REACH`]): at 1 a straight human arm asks for
-    /// a straight robot arm, which is singular and, with any orientation task, out of reach.
+    /// With the automatic scale, the fraction of the robot's reach (the largest shoulder–tip
+    /// distance within its joint limits) that a fully stretched human arm maps to (default
+    /// [`Self::DEFAULT_REACH`], 1: the body-relative mapping). Below 1 for a robot whose
+    /// comfortable workspace is smaller than its reach.
     #[serde(default)]
     pub reach: Option<Real>,
 }
 
 impl RetargetConfig {
     /// Default of `reach`.
-    pub const DEFAULT_REACH: Real = 0.95;
+    pub const DEFAULT_REACH: Real = 1.0;
 
     /// Whether the TOML places the motion itself (any of `scale`, `offset`, `reach`): then the
     /// automatic placement search is skipped.

@@ -101,12 +101,13 @@ pub struct Limits {
 
 impl Limits {
     /// Defaults where a robot gives none: revolute joints 2 rad/s (only where the URDF gives no
-    /// velocity), 5 rad/s², 100 rad/s³; prismatic joints 0.5 m/s, 1 m/s², 20 m/s³. Below what
-    /// arms of a Panda's class publish (Franka: 7.5–20 rad/s², 3750–10000 rad/s³), so a
-    /// trajectory within them is within theirs.
-    pub const DEFAULT_REVOLUTE: [Real; 3] = [2.0, 5.0, 100.0];
+    /// velocity), 7.5 rad/s², 3750 rad/s³ — the tightest joint limits Franka publishes for the
+    /// Panda (its joint 2), a collaborative arm of human size, so that the defaults do not slow
+    /// a human-size robot below the human's pace; prismatic joints 0.5 m/s, 1 m/s², 500 m/s³.
+    /// A robot with tighter limits gives them in its TOML's `[limits]`.
+    pub const DEFAULT_REVOLUTE: [Real; 3] = [2.0, 7.5, 3750.0];
     /// Defaults of prismatic joints (m/s, m/s², m/s³).
-    pub const DEFAULT_PRISMATIC: [Real; 3] = [0.5, 1.0, 20.0];
+    pub const DEFAULT_PRISMATIC: [Real; 3] = [0.5, 1.0, 500.0];
 
     /// Every limit finite and positive.
     ///

@@ -1,0 +1,301 @@
+//! Fidelity: how much the robot's motion resembles the human's, beside the tolerances.
+//!
+//! Every figure compares the robot with the corrected human at the same demonstration time,
+//! each relative to the midpoint of its own shoulders and divided by its own arm length (the
+//! human's upper arm + forearm; the robot's reach, [`RobotArmGeometry::length`]); the `_m`
+//! figures are the same in metres. The human's points are taken in their body frame
+//! ([`crate::retarget::body_frame`]), the robot's in its root frame (x forward, z up).
+//!
+//! - `height_error`: mean |robot − human| of the hands' midpoint height above the shoulders'
+//!   midpoint;
+//! - `reach_error`: mean |robot − human| of the distance hands' midpoint – shoulders' midpoint;
+//! - `travel_ratio`: the largest distance of the hands' midpoint from where it started, robot
+//!   over human;
+//! - `elbow_angle_error_deg`: mean angle between the robot's and the human's shoulder → elbow
+//!   directions (where the robot's elbow link moves with its arm);
+//! - `duration_ratio`: the written trajectory's duration over the demonstration's.
+//!
+//! [`Fidelity::of_written`] computes them at every sample of the written trajectory (the
+//! crate's FK of its positions); [`step_series`] per tracked step, for `tracking.csv`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::arms::{PerArm, Side, Skeleton};
+use crate::dmp::Trajectory;
+use crate::retarget::{body_frame, human_arm_length, robot_body, RobotArmGeometry};
+use crate::robot::{ChainState, DualArm, LinkAnchor};
+use crate::{Real, Vector3};
+
+/// Height or reach error above which a warning is given (arm lengths).
+pub const FIDELITY_WARN_ERROR: Real = 0.2;
+/// The travel ratio outside which a warning is given.
+pub const FIDELITY_WARN_TRAVEL: (Real, Real) = (0.6, 1.6);
+
+/// `report.json` → `robot.fidelity`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fidelity {
+    /// Samples compared (the written trajectory's).
+    pub samples: usize,
+    /// Mean |robot − human| hands' height above the shoulders (arm lengths).
+    pub height_error: Real,
+    /// Mean |robot − human| hands' distance from the shoulders (arm lengths).
+    pub reach_error: Real,
+    /// Largest travel of the hands' midpoint from its start, robot / human (in arm lengths).
+    pub travel_ratio: Real,
+    /// Mean angle between the upper arms' directions (degrees); `None` where an arm has no
+    /// moving elbow link.
+    pub elbow_angle_error_deg: Option<Real>,
+    /// Duration of the written trajectory over the demonstration's.
+    pub duration_ratio: Real,
+    /// `height_error` in metres.
+    pub height_error_m: Real,
+    /// `reach_error` in metres.
+    pub reach_error_m: Real,
+    /// `travel_ratio` in metres.
+    pub travel_ratio_m: Real,
+    /// The robot's arm length (its reach, m).
+    pub robot_arm_length: Real,
+    /// The human's arm length (upper arm + forearm, m).
+    pub human_arm_length: Real,
+    /// Warnings (height or reach error above 0.2, travel ratio outside [0.6, 1.6]).
+    pub warnings: Vec<String>,
+}
+
+/// One side of the comparison at one instant: the hands' midpoint relative to the
+/// shoulders' midpoint (m, body or root frame) and the upper arms' unit directions.
+#[derive(Debug, Clone, Copy)]
+struct Pose {
+    hands: Vector3,
+    upper: PerArm<Option<Vector3>>,
+}
+
+/// The human's [`Pose`] at every sample of the corrected paths (`None`: no body frame).
+fn human_poses(paths: &Skeleton<Trajectory>) -> Vec<Option<Pose>> {
+    let n = paths.points().map(|(_, _, t)| t.len()).min().unwrap_or(0);
+    let v = |p: &[Real]| Vector3::new(p[0], p[1], p[2]);
+    (0..n)
+        .map(|k| {
+            let (rot, mid) = body_frame(paths.left.shoulder.position(k), paths.right.shoulder.position(k))?;
+            let to_body = rot.transpose();
+            let hands = (v(paths.left.wrist.position(k)) + v(paths.right.wrist.position(k))) * 0.5;
+            Some(Pose {
+                hands: to_body * (hands - mid),
+                upper: PerArm::from_fn(|side| {
+                    let a = &paths[side];
+                    (to_body * (v(a.elbow.position(k)) - v(a.shoulder.position(k)))).try_normalize(1e-9)
+                }),
+            })
+        })
+        .collect()
+}
+
+/// The robot's forward kinematics for the figures: both chains' workspaces and elbow anchors.
+struct RobotFk<'a> {
+    robot: &'a DualArm,
+    states: PerArm<ChainState>,
+    elbows: PerArm<Option<LinkAnchor>>,
+    shoulders: PerArm<Vector3>,
+    mid: Vector3,
+}
+
+impl<'a> RobotFk<'a> {
+    fn new(robot: &'a DualArm, geometry: &PerArm<RobotArmGeometry>) -> Self {
+        Self {
+            robot,
+            states: PerArm::from_fn(|side| robot.arm(side).chain.state()),
+            elbows: PerArm::from_fn(|side| {
+                robot
+                    .anchor(side, robot.elbow_link(side))
+                    .ok()
+                    .flatten()
+                    .filter(|a| a.segment.is_some())
+            }),
+            shoulders: PerArm::from_fn(|side| geometry[side].shoulder),
+            mid: robot_body(geometry).0,
+        }
+    }
+
+    /// The robot's [`Pose`] at the joint values `q` (left arm then right), `None` if FK fails.
+    fn pose(&mut self, q: &[Real]) -> Option<Pose> {
+        let nl = self.robot.left.chain.dof();
+        let (ql, qr) = q.split_at(nl);
+        self.robot.left.chain.forward(ql, &mut self.states.left).ok()?;
+        self.robot.right.chain.forward(qr, &mut self.states.right).ok()?;
+        let hands = (self.states.left.tip_position() + self.states.right.tip_position()) * 0.5;
+        Some(Pose {
+            hands: hands - self.mid,
+            upper: PerArm::from_fn(|side| {
+                let a = self.elbows[side]?;
+                let st = &self.states[side];
+                let elbow = (st.segment_pose(a.segment?) * a.offset).translation.vector;
+                (elbow - self.shoulders[side]).try_normalize(1e-9)
+            }),
+        })
+    }
+}
+
+/// The human's pose at demonstration time `t`: linear between the samples of `times`.
+fn human_at(poses: &[Option<Pose>], times: &[Real], t: Real) -> Option<Pose> {
+    let n = poses.len().min(times.len());
+    if n == 0 {
+        return None;
+    }
+    let k = times[..n].partition_point(|&x| x <= t).clamp(1, n) - 1;
+    let (a, b) = (poses[k]?, poses[(k + 1).min(n - 1)]?);
+    let span = times[(k + 1).min(n - 1)] - times[k];
+    let w = if span > 0.0 {
+        ((t - times[k]) / span).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    Some(Pose {
+        hands: a.hands * (1.0 - w) + b.hands * w,
+        upper: PerArm::from_fn(|side| match (a.upper[side], b.upper[side]) {
+            (Some(x), Some(y)) => (x * (1.0 - w) + y * w).try_normalize(1e-9),
+            _ => None,
+        }),
+    })
+}
+
+/// Running sums of the figures.
+#[derive(Default)]
+struct Sums {
+    samples: usize,
+    height: [Real; 2],
+    reach: [Real; 2],
+    travel_robot: [Real; 2],
+    travel_human: [Real; 2],
+    angle: Real,
+    angles: usize,
+    first: Option<(Vector3, Vector3)>,
+}
+
+impl Sums {
+    /// Adds a pair of poses; `lengths` = (robot, human) arm lengths.
+    fn add(&mut self, robot: &Pose, human: &Pose, lengths: (Real, Real)) {
+        let (first_r, first_h) = *self.first.get_or_insert((robot.hands, human.hands));
+        for (i, (lr, lh)) in [(lengths.0, lengths.1), (1.0, 1.0)].into_iter().enumerate() {
+            let (r, h) = (robot.hands / lr, human.hands / lh);
+            self.height[i] += (r.z - h.z).abs();
+            self.reach[i] += (r.norm() - h.norm()).abs();
+            self.travel_robot[i] = self.travel_robot[i].max(((robot.hands - first_r) / lr).norm());
+            self.travel_human[i] = self.travel_human[i].max(((human.hands - first_h) / lh).norm());
+        }
+        for side in Side::BOTH {
+            if let (Some(r), Some(h)) = (robot.upper[side], human.upper[side]) {
+                self.angle += r.dot(&h).clamp(-1.0, 1.0).acos();
+                self.angles += 1;
+            }
+        }
+        self.samples += 1;
+    }
+}
+
+/// The ratio `a / b`, infinite where only `b` is zero and 1 where both are.
+fn ratio(a: Real, b: Real) -> Real {
+    if b > 1e-12 {
+        a / b
+    } else if a > 1e-12 {
+        Real::INFINITY
+    } else {
+        1.0
+    }
+}
+
+/// What the figures are computed from.
+pub(crate) struct FidelityInput<'a> {
+    pub(crate) robot: &'a DualArm,
+    pub(crate) geometry: &'a PerArm<RobotArmGeometry>,
+    /// The corrected human paths, at the tracking's samples.
+    pub(crate) paths: &'a Skeleton<Trajectory>,
+    /// Joint values, `rows × joints`.
+    pub(crate) positions: &'a [Real],
+    /// The demonstration time of each row.
+    pub(crate) demo_times: &'a [Real],
+    pub(crate) duration_ratio: Real,
+}
+
+impl Fidelity {
+    /// The figures over the rows of `input` (module docs).
+    pub(crate) fn of_written(input: &FidelityInput<'_>) -> Self {
+        let human = human_poses(input.paths);
+        let times = &input.paths.left.shoulder.times;
+        let m = input.robot.joints().count();
+        let mut fk = RobotFk::new(input.robot, input.geometry);
+        let robot_length = robot_body(input.geometry).1;
+        let human_length = if human.is_empty() {
+            1.0
+        } else {
+            human_arm_length(input.paths, 0)
+        };
+        let mut sums = Sums::default();
+        for (q, &t) in input.positions.chunks_exact(m.max(1)).zip(input.demo_times) {
+            if let (Some(r), Some(h)) = (fk.pose(q), human_at(&human, times, t)) {
+                sums.add(&r, &h, (robot_length, human_length));
+            }
+        }
+        let n = sums.samples.max(1) as Real;
+        let mut out = Self {
+            samples: sums.samples,
+            height_error: sums.height[0] / n,
+            reach_error: sums.reach[0] / n,
+            travel_ratio: ratio(sums.travel_robot[0], sums.travel_human[0]),
+            elbow_angle_error_deg: (sums.angles > 0).then(|| (sums.angle / sums.angles as Real).to_degrees()),
+            duration_ratio: input.duration_ratio,
+            height_error_m: sums.height[1] / n,
+            reach_error_m: sums.reach[1] / n,
+            travel_ratio_m: ratio(sums.travel_robot[1], sums.travel_human[1]),
+            robot_arm_length: robot_length,
+            human_arm_length: human_length,
+            warnings: Vec::new(),
+        };
+        out.warnings = out.warn();
+        out
+    }
+
+    /// The warnings of the figures (module docs).
+    fn warn(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        for (name, v) in [("height", self.height_error), ("reach", self.reach_error)] {
+            if !(v <= FIDELITY_WARN_ERROR) {
+                w.push(format!(
+                    "the hands' {name} relative to the shoulders differs from the human's by {v:.2} arm lengths on average (more than {FIDELITY_WARN_ERROR})"
+                ));
+            }
+        }
+        let (lo, hi) = FIDELITY_WARN_TRAVEL;
+        if !(lo..=hi).contains(&self.travel_ratio) {
+            w.push(format!(
+                "the hands travel {:.2}× as far as the human's (in arm lengths; outside [{lo}, {hi}])",
+                self.travel_ratio
+            ));
+        }
+        w
+    }
+}
+
+/// Per tracked step, for `tracking.csv`: the hands' height above and distance from the
+/// shoulders' midpoint, robot and human, in arm lengths (`None` where there is no body frame
+/// or FK fails).
+pub(crate) fn step_series(
+    robot: &DualArm,
+    geometry: &PerArm<RobotArmGeometry>,
+    paths: &Skeleton<Trajectory>,
+    positions: &[Real],
+) -> Vec<Option<[Real; 4]>> {
+    let human = human_poses(paths);
+    let m = robot.joints().count();
+    let mut fk = RobotFk::new(robot, geometry);
+    let robot_length = robot_body(geometry).1;
+    positions
+        .chunks_exact(m.max(1))
+        .enumerate()
+        .map(|(k, q)| {
+            let h = human.get(k).copied().flatten()?;
+            let r = fk.pose(q)?;
+            let hl = human_arm_length(paths, k);
+            let (r, h) = (r.hands / robot_length, h.hands / hl);
+            Some([r.z, h.z, r.norm(), h.norm()])
+        })
+        .collect()
+}

@@ -1,0 +1,116 @@
+//! Fidelity (`report.json` → `robot.fidelity`) and the grip, recomputed from the written files
+//! on real robots: the robot's hands by FK of `trajectory.csv`, the human as `tracking.csv`
+//! places it on the robot, matched by the written time of each tracked step.
+
+mod common;
+
+use std::path::Path;
+
+use bimanual::pipeline::{run, write_outputs, Job, RobotSource, WriteOptions};
+use bimanual::robot::DualArm;
+use bimanual::Vector3;
+
+/// Rows of a CSV file with a header, as numbers (empty fields NaN).
+fn rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let data = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    (header, data)
+}
+
+/// Height error, reach error (arm lengths) and the box's width range and largest turn, from
+/// the files in `out`: at each tracked step, the written sample at its written time (linear
+/// between the two around it) against the placed human of that step.
+fn from_files(out: &Path, robot: &DualArm, scale: f64, offset: Vector3, length: f64) -> (f64, f64, (f64, f64), f64) {
+    let (_, traj) = rows(&out.join("trajectory.csv"));
+    let (header, steps) = rows(&out.join("tracking.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let point = |row: &[f64], side: &str, p: &str| {
+        Vector3::new(
+            row[col(&format!("human_{side}_{p}_x"))],
+            row[col(&format!("human_{side}_{p}_y"))],
+            row[col(&format!("human_{side}_{p}_z"))],
+        )
+    };
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut hands_at = |q: &[f64]| {
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        (st[0].tip_position() + st[1].tip_position()) * 0.5
+    };
+    let (mut height, mut reach, mut n) = (0.0, 0.0, 0);
+    for s in &steps {
+        let t = s[col("written_time")];
+        let k = traj.partition_point(|r| r[0] <= t).clamp(1, traj.len() - 1) - 1;
+        let w = ((t - traj[k][0]) / (traj[k + 1][0] - traj[k][0])).clamp(0.0, 1.0);
+        let q: Vec<f64> = (1..traj[k].len())
+            .map(|j| traj[k][j] * (1.0 - w) + traj[k + 1][j] * w)
+            .collect();
+        // The placed shoulders' midpoint is the robot's shoulders' midpoint plus the offset;
+        // the placed human is scaled by scale × robot / human arm length about it.
+        let shoulders = (point(s, "left", "shoulder") + point(s, "right", "shoulder")) * 0.5;
+        let human = ((point(s, "left", "wrist") + point(s, "right", "wrist")) * 0.5 - shoulders) / (scale * length);
+        let robot_rel = (hands_at(&q) - (shoulders - offset)) / length;
+        height += (robot_rel.z - human.z).abs();
+        reach += (robot_rel.norm() - human.norm()).abs();
+        n += 1;
+    }
+    // The grip at every written sample.
+    let (mut lo, mut hi, mut turn) = (f64::INFINITY, 0.0_f64, 0.0_f64);
+    let mut first = None;
+    for r in &traj {
+        let q = &r[1..];
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        let d = (st[0].tip_position() - st[1].tip_position()).norm();
+        (lo, hi) = (lo.min(d), hi.max(d));
+        let m = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+        turn = turn.max(first.get_or_insert(m).angle_to(&m));
+    }
+    (height / n as f64, reach / n as f64, (lo, hi), turn)
+}
+
+#[test]
+fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut robots = Vec::new();
+    for name in ["baxter", "g1", "romeo"] {
+        let Some(d) = common::shared_data(&format!("urdf/example_robot_data/{name}")) else {
+            return;
+        };
+        robots.push((name.to_string(), d.join(format!("{name}.toml"))));
+    }
+    let Some(more) = common::base_tips_robots(dir.path()) else {
+        return;
+    };
+    robots.extend(more.into_iter().filter(|(n, _)| n == "yumi"));
+    for (name, toml) in robots {
+        let r = run(&Job {
+            robot: RobotSource::File(toml),
+            ..Job::default()
+        })
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let out = dir.path().join(&name);
+        write_outputs(&out, &r, &WriteOptions { plots: false }).unwrap();
+        let rb = &r.report.robot;
+        assert!(rb.verdict.ok, "{name}: {:?}", rb.verdict.misses);
+        let f = &rb.fidelity;
+        let p = rb.placement_search.as_ref().unwrap();
+        let (height, reach, (lo, hi), turn) =
+            from_files(&out, &r.robot, p.scale_factor, Vector3::from(p.offset), f.robot_arm_length);
+        // The report's figures are over every written sample, ours over the tracked steps at
+        // their written times: the same mean up to the sampling (0.01 arm lengths).
+        assert!((height - f.height_error).abs() < 0.01, "{name}: height {height} vs {}", f.height_error);
+        assert!((reach - f.reach_error).abs() < 0.01, "{name}: reach {reach} vs {}", f.reach_error);
+        // The bounds where the robot reaches the body-relative motion.
+        assert!(height <= 0.2 && reach <= 0.2, "{name}: height {height}, reach {reach}");
+        assert!((0.6..=1.6).contains(&f.travel_ratio), "{name}: travel {}", f.travel_ratio);
+        // The grip at every written sample: width within ±h, rotation within 1e-3 rad.
+        assert!(lo >= 0.32 && hi <= 0.34, "{name}: tips {lo}–{hi} m apart");
+        assert!(turn < 1e-3, "{name}: the box turned {turn} rad");
+    }
+}
