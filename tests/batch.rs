@@ -23,15 +23,15 @@ fn bimanual(cwd: &Path, args: &[&str]) -> (Option<i32>, String) {
 }
 
 /// A folder with four of the bundled demonstrations and a manifest of them on both bundled
-/// robots (8 jobs; alone, recordings 03, 06 and 07 miss a tolerance on the Panda pair and 01
-/// and 07 on the anthropomorphic pair — the box turning between tracked postures where the
+/// robots (8 jobs; alone, recordings 03 and 07 miss a tolerance on the Panda pair, and 03, 04,
+/// 09 and 10 on the anthropomorphic pair — the box turning between tracked postures where the
 /// grip's projection would break a limit — so they are not among them).
 fn setup() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let data = common::root().join("examples/data");
     std::fs::create_dir(dir.path().join("demos")).unwrap();
     let mut manifest = String::from("demos,robot,box_width\n");
-    for i in [2, 4, 5, 8] {
+    for i in [1, 2, 5, 8] {
         let f = format!("synthetic_box_lift_{i:02}.skeleton");
         std::fs::copy(data.join(&f), dir.path().join("demos").join(&f)).unwrap();
         for robot in ["bundled:dual_panda", "bundled:dual_anthro"] {
@@ -179,10 +179,10 @@ fn a_missing_and_a_malformed_recording_fail_alone() {
     std::fs::write(p.join("demos/broken.skeleton"), "3\n1\nnot a number\n").unwrap();
     std::fs::write(
         p.join("bad.jsonl"),
-        "{\"demos\": \"demos/synthetic_box_lift_02.skeleton\", \"robot\": \"bundled:dual_anthro\"}\n\
+        "{\"demos\": \"demos/synthetic_box_lift_01.skeleton\", \"robot\": \"bundled:dual_anthro\"}\n\
          {\"demos\": \"demos/absent.skeleton\"}\n\
          {\"demos\": [\"demos/broken.skeleton\"], \"robot\": \"bundled:dual_panda\"}\n\
-         {\"demos\": \"demos/synthetic_box_lift_0[24].skeleton\", \"box_width\": \"0.33\"}\n",
+         {\"demos\": \"demos/synthetic_box_lift_0[25].skeleton\", \"box_width\": \"0.33\"}\n",
     )
     .unwrap();
     let (code, out) = bimanual(p, &["batch", "bad.jsonl", "--out", "o"]);

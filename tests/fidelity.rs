@@ -24,7 +24,13 @@ fn rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 /// Height error, reach error (arm lengths) and the box's width range and largest turn, from
 /// the files in `out`: at each tracked step, the written sample at its written time (linear
 /// between the two around it) against the placed human of that step.
-fn from_files(out: &Path, robot: &DualArm, scale: f64, offset: Vector3, length: f64) -> (f64, f64, (f64, f64), f64) {
+fn from_files(
+    out: &Path,
+    robot: &DualArm,
+    scale: f64,
+    offset: Vector3,
+    length: f64,
+) -> (f64, f64, (f64, f64), f64) {
     let (_, traj) = rows(&out.join("trajectory.csv"));
     let (header, steps) = rows(&out.join("tracking.csv"));
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
@@ -53,7 +59,8 @@ fn from_files(out: &Path, robot: &DualArm, scale: f64, offset: Vector3, length: 
         // The placed shoulders' midpoint is the robot's shoulders' midpoint plus the offset;
         // the placed human is scaled by scale × robot / human arm length about it.
         let shoulders = (point(s, "left", "shoulder") + point(s, "right", "shoulder")) * 0.5;
-        let human = ((point(s, "left", "wrist") + point(s, "right", "wrist")) * 0.5 - shoulders) / (scale * length);
+        let human =
+            ((point(s, "left", "wrist") + point(s, "right", "wrist")) * 0.5 - shoulders) / (scale * length);
         let robot_rel = (hands_at(&q) - (shoulders - offset)) / length;
         height += (robot_rel.z - human.z).abs();
         reach += (robot_rel.norm() - human.norm()).abs();
@@ -100,15 +107,35 @@ fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
         assert!(rb.verdict.ok, "{name}: {:?}", rb.verdict.misses);
         let f = &rb.fidelity;
         let p = rb.placement_search.as_ref().unwrap();
-        let (height, reach, (lo, hi), turn) =
-            from_files(&out, &r.robot, p.scale_factor, Vector3::from(p.offset), f.robot_arm_length);
+        let (height, reach, (lo, hi), turn) = from_files(
+            &out,
+            &r.robot,
+            p.scale_factor,
+            Vector3::from(p.offset),
+            f.robot_arm_length,
+        );
         // The report's figures are over every written sample, ours over the tracked steps at
         // their written times: the same mean up to the sampling (0.01 arm lengths).
-        assert!((height - f.height_error).abs() < 0.01, "{name}: height {height} vs {}", f.height_error);
-        assert!((reach - f.reach_error).abs() < 0.01, "{name}: reach {reach} vs {}", f.reach_error);
+        assert!(
+            (height - f.height_error).abs() < 0.01,
+            "{name}: height {height} vs {}",
+            f.height_error
+        );
+        assert!(
+            (reach - f.reach_error).abs() < 0.01,
+            "{name}: reach {reach} vs {}",
+            f.reach_error
+        );
         // The bounds where the robot reaches the body-relative motion.
-        assert!(height <= 0.2 && reach <= 0.2, "{name}: height {height}, reach {reach}");
-        assert!((0.6..=1.6).contains(&f.travel_ratio), "{name}: travel {}", f.travel_ratio);
+        assert!(
+            height <= 0.2 && reach <= 0.2,
+            "{name}: height {height}, reach {reach}"
+        );
+        assert!(
+            (0.6..=1.6).contains(&f.travel_ratio),
+            "{name}: travel {}",
+            f.travel_ratio
+        );
         // The grip at every written sample: width within ±h, rotation within 1e-3 rad.
         assert!(lo >= 0.32 && hi <= 0.34, "{name}: tips {lo}–{hi} m apart");
         assert!(turn < 1e-3, "{name}: the box turned {turn} rad");

@@ -65,6 +65,10 @@ pub(crate) struct RetargetArgs {
     /// Weight of the elbow task (the robot's elbows towards the scaled human elbows).
     #[arg(long, default_value_t = IkSettings::default().elbow_weight)]
     elbow_weight: f64,
+    /// Weight of the smoothness task (each step's end posture towards the previous step's
+    /// motion continued): keeps redundant joints from reversing at every step.
+    #[arg(long, default_value_t = IkSettings::default().smoothness_weight)]
+    smoothness_weight: f64,
     /// Arm–arm distance kept by the linearised collision constraint (m); `--max-pairs 0`
     /// turns the constraint off.
     #[arg(long, default_value_t = IkSettings::default().safety_distance)]
@@ -117,6 +121,7 @@ impl RetargetArgs {
             orientation_weight: self.orientation_weight,
             posture_weight: self.posture_weight,
             elbow_weight: self.elbow_weight,
+            smoothness_weight: self.smoothness_weight,
             safety_distance: self.safety_distance,
             max_pairs: self.max_pairs,
             iterations: self.iterations,

@@ -38,6 +38,11 @@ pub struct StepSettings {
     pub elbow_weight: Real,
     /// Damping `λ`.
     pub damping: Real,
+    /// Weight of the smoothness task: the step's end posture towards the constant-velocity
+    /// prediction from the previous step ([`StepInput::predicted`]), i.e. a penalty on the
+    /// joints' second difference. It keeps the motion in the arms' redundant directions
+    /// (which no tip task fixes) from reversing at every step; 0: none.
+    pub smoothness_weight: Real,
     /// Hold the tips' relative position as an equality.
     pub hold_relative: bool,
     /// With `hold_relative`, hold their relative orientation too.
@@ -67,6 +72,7 @@ impl Default for StepSettings {
             posture_weight: 1e-3,
             elbow_weight: 0.0,
             damping: 1e-6,
+            smoothness_weight: 0.0,
             hold_relative: false,
             hold_relative_orientation: false,
             relative_weight: 0.0,
@@ -91,6 +97,7 @@ impl StepSettings {
         settings::non_negative("posture_weight", self.posture_weight)?;
         settings::non_negative("elbow_weight", self.elbow_weight)?;
         settings::positive("damping", self.damping)?;
+        settings::non_negative("smoothness_weight", self.smoothness_weight)?;
         settings::non_negative("relative_weight", self.relative_weight)?;
         settings::within(
             "safety_distance",
@@ -152,6 +159,9 @@ pub struct StepInput<'a> {
     /// The relative position `p_l − p_r` the box's position equality holds; `None`: the
     /// targets' difference.
     pub relative_position: Option<Vector3>,
+    /// The constant-velocity prediction of the step's end posture (`q_start` + the previous
+    /// step's motion), for the smoothness task; `None`: no smoothness task.
+    pub predicted: Option<&'a [Real]>,
 }
 
 impl<'a> StepInput<'a> {
@@ -174,6 +184,7 @@ impl<'a> StepInput<'a> {
             align: [None; 2],
             relative_rotation: None,
             relative_position: None,
+            predicted: None,
         }
     }
 }
@@ -284,6 +295,15 @@ impl DualArmProblem {
         for i in 0..n {
             qp.h[(i, i)] = s.posture_weight + s.damping;
             qp.g[i] = -s.posture_weight * (self.rest[i] - input.q[i]);
+        }
+        if let Some(p) = input
+            .predicted
+            .filter(|p| s.smoothness_weight > 0.0 && p.len() == n)
+        {
+            for i in 0..n {
+                qp.h[(i, i)] += s.smoothness_weight;
+                qp.g[i] -= s.smoothness_weight * (p[i] - input.q[i]);
+            }
         }
         for arm in 0..2 {
             let st = input.states[arm];

@@ -289,6 +289,13 @@ pub struct Tracker<'a> {
     trial_pairs: Vec<ArmPair>,
     use_relaxed: bool,
     use_approach: bool,
+    /// The constant-velocity prediction of this step's end posture (smoothness task).
+    predicted: Vec<Real>,
+    /// Whether [`Self::predicted`] is set (from the third sample on, after a step that reached
+    /// its targets).
+    use_prediction: bool,
+    /// Whether the last step ended with both tips within the unreachable distance.
+    last_reached: bool,
     /// QPs solved in closed form so far.
     pub closed_form: usize,
     /// QPs solved in closed form with an active set of bounds so far.
@@ -382,6 +389,9 @@ impl<'a> Tracker<'a> {
             trial_pairs: Vec::with_capacity(64),
             use_relaxed: false,
             use_approach: false,
+            predicted: vec![0.0; n],
+            use_prediction: false,
+            last_reached: false,
             closed_form: 0,
             active_set: 0,
             clarabel: 0,
@@ -482,6 +492,16 @@ impl<'a> Tracker<'a> {
         };
         self.q_start.copy_from_slice(&self.q);
         self.q_entry.copy_from_slice(&self.q);
+        // From the third sample on, the previous step's motion predicts this one's.
+        self.use_prediction = k >= 2 && self.last_reached;
+        for ((p, q), d) in self
+            .predicted
+            .iter_mut()
+            .zip(&self.q_start)
+            .zip(&self.last_motion)
+        {
+            *p = q + d;
+        }
         let started = Instant::now();
         self.orientation_scale = 1.0;
         let mut run = self.iterations(t, &poses, dt, budget, k)?;
@@ -622,6 +642,7 @@ impl<'a> Tracker<'a> {
             pairs: &self.pairs,
             align: [t.left.align, t.right.align],
             relative_rotation: self.held_rotation.filter(|_| held),
+            predicted: self.use_prediction.then_some(&self.predicted[..]),
             ..StepInput::tips(
                 &self.q_start,
                 &self.q,
@@ -854,16 +875,21 @@ impl<'a> Tracker<'a> {
                 .align
                 .map_or(0.0, |a| (st[1].tip_rotation() * a.tool).angle(&a.direction)),
         );
+        let tip_error = PerArm::new(
+            (poses[0].translation.vector - st[0].tip_position()).norm(),
+            (poses[1].translation.vector - st[1].tip_position()).norm(),
+        );
+        // The smoothness task continues a motion only where it reached its targets: along an
+        // out-of-reach stretch the previous motion is the tasks' pull to a window's edge, and
+        // continuing it would drive the joints on.
+        self.last_reached = tip_error.left.max(tip_error.right) <= self.settings.unreachable_distance;
         Ok(StepRecord {
             time: clock.time,
             status,
             iterations,
             relaxed,
             backtracked,
-            tip_error: PerArm::new(
-                (poses[0].translation.vector - st[0].tip_position()).norm(),
-                (poses[1].translation.vector - st[1].tip_position()).norm(),
-            ),
+            tip_error,
             tip_distance: (st[0].tip_position() - st[1].tip_position()).norm(),
             relative_rotation_error: match (aligned, self.held_rotation) {
                 (true, Some(m)) => crate::robot::rotation_vector(&(m * have.transpose())).norm(),

@@ -257,7 +257,7 @@ impl Fidelity {
     fn warn(&self) -> Vec<String> {
         let mut w = Vec::new();
         for (name, v) in [("height", self.height_error), ("reach", self.reach_error)] {
-            if !(v <= FIDELITY_WARN_ERROR) {
+            if v.is_nan() || v > FIDELITY_WARN_ERROR {
                 w.push(format!(
                     "the hands' {name} relative to the shoulders differs from the human's by {v:.2} arm lengths on average (more than {FIDELITY_WARN_ERROR})"
                 ));

@@ -214,6 +214,9 @@ pub struct IkSettings {
     pub posture_weight: Real,
     /// Weight of the elbow task.
     pub elbow_weight: Real,
+    /// Weight of the smoothness task (the step's end posture towards the previous step's
+    /// motion continued): keeps the redundant joints from reversing at every step.
+    pub smoothness_weight: Real,
     /// Arm–arm distance kept by the linearised collision constraint (m).
     pub safety_distance: Real,
     /// Closest arm–arm body pairs constrained per QP (0: no constraint).
@@ -229,6 +232,7 @@ impl Default for IkSettings {
             orientation_weight: 0.1,
             posture_weight: 1e-5,
             elbow_weight: 1e-4,
+            smoothness_weight: 1e-3,
             safety_distance: 0.02,
             max_pairs: 4,
             iterations: 10,
@@ -381,6 +385,7 @@ impl Job {
                 orientation_weight: if facing { ik.orientation_weight } else { 0.0 },
                 posture_weight: ik.posture_weight,
                 elbow_weight: ik.elbow_weight,
+                smoothness_weight: ik.smoothness_weight,
                 hold_relative: holding,
                 hold_relative_orientation: holding && facing,
                 safety_distance: ik.safety_distance,
@@ -805,26 +810,41 @@ fn time_path(
         rate: Some(rate),
         ..Default::default()
     };
-    let time_at = |cap: Real| {
+    // Timed under a share of each limit (1: the limits themselves).
+    let time_at = |share: Real| {
+        let tighter: Vec<crate::trajectory::Limits> = limits
+            .iter()
+            .map(|l| crate::trajectory::Limits {
+                velocity: l.velocity * share,
+                acceleration: l.acceleration * share,
+                jerk: l.jerk * share,
+                ..*l
+            })
+            .collect();
         param::parameterize(
             &path,
             names.clone(),
-            limits,
+            &tighter,
             &TimingOptions {
                 rate,
-                speed_cap: Some(cap),
+                speed_cap: Some(1.0),
             },
         )
     };
     let mut timed = time_at(1.0)?;
     if let Some(orientation) = grip {
-        // The projection's corrections have the spline's roughness between the postures;
-        // where they would break a limit at the human's pace, a lower speed cap (up to ×2
-        // slower) gives them room. Where none does, the unprojected trajectory is kept and the
-        // box's deviation between the postures is reported (the verdict's written-sample
-        // misses).
-        for cap in [1.0, 0.8, 0.64, 0.5] {
-            let mut candidate = if cap == 1.0 { timed.clone() } else { time_at(cap)? };
+        // The projection's corrections carry the tracked path's roughness between its
+        // postures; where the trajectory is timed at a limit they can push it past. Timing
+        // under 90 %, 80 %, 70 % of the limits leaves them room where it binds (locally: a
+        // time-optimal timing slows only there). Where none does, the unprojected trajectory
+        // is kept and the box's deviation between the postures is reported (the verdict's
+        // written-sample misses).
+        for share in [1.0, 0.9, 0.8, 0.7] {
+            let mut candidate = if share == 1.0 {
+                timed.clone()
+            } else {
+                time_at(share)?
+            };
             let moved = grip::hold(
                 robot,
                 &tracked.positions,

@@ -296,7 +296,7 @@ impl Search<'_> {
                 score.missed += 1;
                 for side in Side::BOTH {
                     let e = r.tip_error[side];
-                    if !(e <= score.worst.0) {
+                    if e.is_nan() || e > score.worst.0 {
                         score.worst = (e, side, k);
                     }
                 }
