@@ -536,6 +536,19 @@ pub struct SummaryRow {
     pub peak_acceleration: Option<Real>,
     /// Peak jerk / limit.
     pub peak_jerk: Option<Real>,
+    /// Fidelity (`robot.fidelity`): mean |robot − human| hands' height above the shoulders
+    /// (arm lengths).
+    #[serde(default)]
+    pub height_error: Option<Real>,
+    /// Mean |robot − human| hands' distance from the shoulders (arm lengths).
+    #[serde(default)]
+    pub reach_error: Option<Real>,
+    /// The hands' travel, robot / human (arm lengths).
+    #[serde(default)]
+    pub travel_ratio: Option<Real>,
+    /// Mean angle between the upper arms (degrees).
+    #[serde(default)]
+    pub elbow_angle_error_deg: Option<Real>,
     /// Wall time of the job (s), as first run.
     pub seconds: Real,
     /// Hash of the job's inputs (file contents) and settings: the resume marker's key.
@@ -635,6 +648,10 @@ fn row_of(j: &BatchJob, hash: String) -> SummaryRow {
         peak_velocity: None,
         peak_acceleration: None,
         peak_jerk: None,
+        height_error: None,
+        reach_error: None,
+        travel_ratio: None,
+        elbow_angle_error_deg: None,
         seconds: 0.0,
         input_hash: hash,
     }
@@ -691,6 +708,11 @@ fn run_one(j: &BatchJob, options: &BatchOptions) -> (SummaryRow, bool) {
     row.peak_velocity = Some(t.peak_velocity);
     row.peak_acceleration = Some(t.peak_acceleration);
     row.peak_jerk = Some(t.peak_jerk);
+    let f = &rb.fidelity;
+    row.height_error = Some(f.height_error);
+    row.reach_error = Some(f.reach_error);
+    row.travel_ratio = Some(f.travel_ratio);
+    row.elbow_angle_error_deg = f.elbow_angle_error_deg;
     row.seconds = start.elapsed().as_secs_f64();
     // A folder of an older run (other inputs) goes first, so that the new one lands whole.
     if folder.exists() {
@@ -744,7 +766,7 @@ pub fn run_batch(
 }
 
 /// The summary's CSV columns, in order.
-const COLUMNS: [&str; 21] = [
+const COLUMNS: [&str; 25] = [
     "index",
     "name",
     "demos",
@@ -764,6 +786,10 @@ const COLUMNS: [&str; 21] = [
     "peak_velocity",
     "peak_acceleration",
     "peak_jerk",
+    "height_error",
+    "reach_error",
+    "travel_ratio",
+    "elbow_angle_error_deg",
     "seconds",
     "input_hash",
 ];

@@ -119,9 +119,9 @@ fn the_box_lift_holds_on_nine_real_robots_with_no_tuning() {
         let p = rb.placement_search.as_ref().expect("placement searched");
         assert!(p.seconds < 10.0, "{name}: placement took {} s", p.seconds);
     }
-    // Centauro misses 73 of 403 steps by up to 36 mm with palms facing (it reaches all with
-    // `--orientation free`): the search ranks with the box held by a cost, the run holds its
-    // rotation by an equality. At most that one.
+    // Centauro reaches its box lift at the body-relative mapping exactly (height and reach
+    // error 0), but the written box turns by up to 0.0019 rad between its tracked postures:
+    // the grip's projection there would break an acceleration limit. At most that one.
     assert!(
         missed.len() <= 1,
         "{} of {count} missed: {missed:#?}",

@@ -500,10 +500,26 @@ fn an_unreachable_step_is_marked_on_the_timeline_and_in_the_view() {
         reds >= 15,
         "{reds} red pixels around the unreachable target at ({x:.0}, {y:.0})"
     );
-    // Without the mark (a reachable frame of the bundled job the first test draws) the same
-    // frame pixel is not red: checked here on frame 0 of this page, where all is reachable.
-    let first = render(&browser, &page_path, "frame=0", dir.path());
-    assert_eq!(first.count_near(3.0, 300.0, red, 30), 0);
+    // Without the mark the same frame pixel is not red: checked on the first frame of this
+    // page whose nearest tracked step (tracking.csv) is within reach.
+    let rows_csv: Vec<Vec<f64>> = steps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    let times = data["times"].as_array().unwrap();
+    let reachable = (0..times.len())
+        .find(|&f| {
+            let t = times[f].as_f64().unwrap();
+            let near = rows_csv
+                .iter()
+                .min_by(|a, b| (a[2] - t).abs().total_cmp(&(b[2] - t).abs()))
+                .unwrap();
+            near[3] == 0.0 && (near[2] - t).abs() < 0.02
+        })
+        .expect("a frame within reach");
+    let calm = render(&browser, &page_path, &format!("frame={reachable}"), dir.path());
+    assert_eq!(calm.count_near(3.0, 300.0, red, 30), 0, "frame {reachable}");
 }
 
 #[test]

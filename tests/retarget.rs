@@ -202,22 +202,8 @@ fn retarget_onto_the_real_yumi_urdf() {
         robot: RobotSource::File(cfg),
         ..Job::default()
     });
-    // The files are written and consistent whatever the verdict.
+    assert!(r.report.robot.verdict.ok, "{:?}", r.report.robot.verdict);
     let w = common::check_written(dir.path(), &r.robot);
-    let v = &r.report.robot.verdict;
-    if !v.ok {
-        // KNOWN REGRESSION (issue 21, session 7): with this TOML's shoulder link and rest the
-        // body-relative box lift leaves 121 of 403 steps up to 30 mm short, although the
-        // placement search's check with the run's own settings reaches: the search and the
-        // run still differ somewhere. The miss must be honest and say so.
-        assert_eq!(
-            v.misses[0].kind,
-            bimanual::pipeline::MissKind::Unreachable,
-            "{v:?}"
-        );
-        assert!(!v.misses[0].hint.is_empty());
-        return;
-    }
     assert!(
         w.tip_distance.0 > 0.32 && w.tip_distance.1 < 0.34,
         "{:?}",

@@ -27,8 +27,9 @@ fn timed(job: Job, rate: f64, name: &str) -> f64 {
     write_outputs(dir.path(), &r, &WriteOptions { plots: false }).unwrap();
     let rb = &r.report.robot;
     // This file is about timing: every timing and limit criterion must hold. Tips out of reach
-    // (an honest `unreachable` miss, e.g. YuMi's p21 at 250 Hz since the body-relative mapping)
-    // are not its concern, and are printed.
+    // (an honest `unreachable` miss: YuMi's p21 at 250 Hz since the body-relative mapping, the
+    // placement search having checked it at the recording's own samples) are not its concern,
+    // and are printed.
     assert!(
         rb.verdict
             .misses

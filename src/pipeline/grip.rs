@@ -11,7 +11,7 @@
 //! A projection brings the right tip's pose relative to the left tip to the one interpolated
 //! between the two knots around it (the relative position linearly in direction and length,
 //! the relative rotation by normalised linear interpolation) by a few damped Gauss–Newton
-//! steps on the right arm's joints, within their limits.
+//! steps, each arm taking half of the correction, within the joint limits.
 
 use crate::robot::{ChainState, DualArm};
 use crate::trajectory::JointTrajectory;
@@ -25,7 +25,7 @@ const DAMPING: Real = 1e-4;
 /// The right tip's pose relative to the left tip: world-aligned position, relative rotation.
 type Relative = (Vector3, UnitQuaternion);
 
-/// The projection's workspace: both chains' states and the right arm's buffers.
+/// The projection's workspace: both chains' states, joint limits and buffers.
 struct Projector<'a> {
     robot: &'a DualArm,
     orientation: bool,
@@ -36,13 +36,41 @@ struct Projector<'a> {
     original: Vec<Real>,
 }
 
+/// One damped least-squares step of an arm: `q += Jᵀ (J Jᵀ + λ² I)⁻¹ e` over the first `rows`
+/// rows (3: position, 6: and rotation) of the state's Jacobian, within `limits`.
+fn arm_step(
+    state: &ChainState,
+    e: &crate::nalgebra::Vector6<Real>,
+    rows: usize,
+    q: &mut [Real],
+    limits: &[(Real, Real)],
+    dq: &mut [Real],
+) -> bool {
+    let j = &state.jacobian;
+    let n = q.len();
+    let mut jjt = crate::nalgebra::Matrix6::<Real>::identity();
+    for r in 0..rows {
+        for c in 0..rows {
+            jjt[(r, c)] = (0..n).map(|x| j[(r, x)] * j[(c, x)]).sum();
+        }
+        jjt[(r, r)] += DAMPING * DAMPING;
+    }
+    let Some(y) = jjt.cholesky().map(|c| c.solve(e)) else {
+        return false;
+    };
+    for (x, d) in dq.iter_mut().enumerate().take(n) {
+        *d = (0..rows).map(|r| j[(r, x)] * y[r]).sum();
+    }
+    for ((v, d), &(lo, hi)) in q.iter_mut().zip(dq.iter()).zip(limits) {
+        *v = (*v + d).clamp(lo, hi);
+    }
+    true
+}
+
 impl<'a> Projector<'a> {
     fn new(robot: &'a DualArm, orientation: bool) -> Self {
         let limits: Vec<(Real, Real)> = robot
-            .right
-            .chain
             .joints()
-            .iter()
             .map(|j| {
                 (
                     j.limits.lower.unwrap_or(Real::NEG_INFINITY),
@@ -50,15 +78,15 @@ impl<'a> Projector<'a> {
                 )
             })
             .collect();
-        let nr = limits.len();
+        let n = limits.len();
         Self {
             robot,
             orientation,
             left: robot.left.chain.state(),
             right: robot.right.chain.state(),
             limits,
-            dq: vec![0.0; nr],
-            original: vec![0.0; nr],
+            dq: vec![0.0; n],
+            original: vec![0.0; n],
         }
     }
 
@@ -78,7 +106,8 @@ impl<'a> Projector<'a> {
     }
 
     /// Projects the posture `row` onto the relative pose interpolated at `w` between `a` and
-    /// `b`; `false` (and `row` unchanged) where it cannot.
+    /// `b`, half of each correction by each arm (so that each arm's share of the correction,
+    /// and its roughness, is half); `false` (and `row` unchanged) where it cannot.
     fn project(&mut self, row: &mut [Real], a: &Relative, b: &Relative, w: Real) -> bool {
         let nl = self.robot.left.chain.dof();
         if !(a.0.iter().chain(b.0.iter()).all(|v| v.is_finite())) {
@@ -89,75 +118,88 @@ impl<'a> Projector<'a> {
             .try_normalize(1e-12)
             .map_or(a.0, |u| u * length);
         let rotation = a.1.nlerp(&b.1, w);
-        if self.robot.left.chain.forward(&row[..nl], &mut self.left).is_err() {
-            return false;
-        }
-        let left = self.left.tip_pose();
-        let want_position = left.translation.vector + relative;
-        let want_rotation = left.rotation * rotation;
-        self.original.copy_from_slice(&row[nl..]);
+        self.original.copy_from_slice(row);
         let rows = if self.orientation { 6 } else { 3 };
+        let (ll, lr) = self.limits.split_at(nl);
+        let (dl, dr) = self.dq.split_at_mut(nl);
         for _ in 0..STEPS {
+            let (ql, qr) = row.split_at_mut(nl);
             if self
                 .robot
-                .right
+                .left
                 .chain
-                .forward_with_jacobian(&row[nl..], &mut self.right)
+                .forward_with_jacobian(ql, &mut self.left)
                 .is_err()
+                || self
+                    .robot
+                    .right
+                    .chain
+                    .forward_with_jacobian(qr, &mut self.right)
+                    .is_err()
             {
                 break;
             }
-            let e_pos = want_position - self.right.tip_position();
-            // Quaternions: a product of nearly orthonormal matrices can put an angle's cosine a
-            // rounding above 1 (NaN).
+            let (pl, pr) = (self.left.tip_pose(), self.right.tip_pose());
+            let e_pos = relative - (pr.translation.vector - pl.translation.vector);
+            // The world rotation ω with exp(ω) R_r = R_l · rotation: the right tip turns by ω/2
+            // and the left by −ω/2, which leaves R_lᵀ R_r = rotation. Quaternions: a product of
+            // nearly orthonormal matrices can put an angle's cosine a rounding above 1 (NaN).
             let e_rot = if self.orientation {
-                (want_rotation * self.right.tip_pose().rotation.inverse()).scaled_axis()
+                (pl.rotation * rotation * pr.rotation.inverse()).scaled_axis()
             } else {
                 Vector3::zeros()
             };
             if e_pos.norm() < 1e-10 && e_rot.norm() < 1e-10 {
                 break;
             }
-            // dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e over the rows in use (3 or 6).
-            let j = &self.right.jacobian;
-            let nr = self.dq.len();
-            let mut jjt = crate::nalgebra::Matrix6::<Real>::identity();
-            for r in 0..rows {
-                for c in 0..rows {
-                    jjt[(r, c)] = (0..nr).map(|x| j[(r, x)] * j[(c, x)]).sum();
-                }
-                jjt[(r, r)] += DAMPING * DAMPING;
-            }
-            let e = crate::nalgebra::Vector6::new(e_pos.x, e_pos.y, e_pos.z, e_rot.x, e_rot.y, e_rot.z);
-            let Some(y) = jjt.cholesky().map(|c| c.solve(&e)) else {
+            let half =
+                crate::nalgebra::Vector6::new(e_pos.x, e_pos.y, e_pos.z, e_rot.x, e_rot.y, e_rot.z) * 0.5;
+            if !(arm_step(&self.right, &half, rows, qr, lr, dr)
+                && arm_step(&self.left, &(-half), rows, ql, ll, dl))
+            {
                 break;
-            };
-            for (x, d) in self.dq.iter_mut().enumerate() {
-                *d = (0..rows).map(|r| j[(r, x)] * y[r]).sum();
-            }
-            for ((v, d), &(lo, hi)) in row[nl..].iter_mut().zip(&self.dq).zip(&self.limits) {
-                *v = (*v + d).clamp(lo, hi);
             }
         }
-        if row[nl..].iter().any(|v| !v.is_finite()) {
-            row[nl..].copy_from_slice(&self.original);
+        if row.iter().any(|v| !v.is_finite()) {
+            row.copy_from_slice(&self.original);
             return false;
         }
         true
     }
 }
 
+/// How [`hold`] corrects: see its docs.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Hold {
+    /// Hold the relative rotation too (palms facing).
+    pub(crate) orientation: bool,
+    /// The share of each correction applied, in (0, 1].
+    pub(crate) factor: Real,
+    /// Smooth the corrections along the samples.
+    pub(crate) smooth: bool,
+}
+
 /// Projects the samples of `trajectory` (at path times `path_times` along the knots'
 /// `knot_times`) onto the closed chain of the knots' postures `knots`; `orientation`: the
-/// relative rotation is held too (palms facing). Returns the largest joint correction.
+/// relative rotation is held too (palms facing). `factor` (in (0, 1]) of each correction is
+/// applied: less than 1 leaves that share of the box's deviation, for trajectories whose full
+/// correction would break a limit. `smooth`: the corrections are smoothed along the samples
+/// (binomial, 9 taps) before they are applied, which keeps their slow part (most of the box's
+/// deviation) and drops the sample-to-sample part that raises the accelerations. Returns the
+/// largest joint correction applied.
 pub(crate) fn hold(
     robot: &DualArm,
     knots: &[Real],
     knot_times: &[Real],
     path_times: &[Real],
     trajectory: &mut JointTrajectory,
-    orientation: bool,
+    how: Hold,
 ) -> Real {
+    let Hold {
+        orientation,
+        factor,
+        smooth,
+    } = how;
     let m = robot.joints().count();
     let n = trajectory.len();
     if n < 3 || knot_times.len() < 2 || knots.len() != knot_times.len() * m {
@@ -186,11 +228,49 @@ pub(crate) fn hold(
         let row = &mut trajectory.positions[k * m..(k + 1) * m];
         before.copy_from_slice(row);
         if p.project(row, &reference[i], &reference[i + 1], w) {
-            for (x, (v, o)) in row.iter().zip(&before).enumerate() {
-                correction[k * m + x] = v - o;
-                largest = largest.max((v - o).abs());
+            for (x, (v, o)) in row.iter_mut().zip(&before).enumerate() {
+                let d = (*v - o) * factor;
+                *v = o + d;
+                correction[k * m + x] = d;
+                largest = largest.max(d.abs());
             }
         }
+    }
+    if smooth && largest > 0.0 {
+        const TAPS: [Real; 9] = [1.0, 8.0, 28.0, 56.0, 70.0, 56.0, 28.0, 8.0, 1.0];
+        let mut smoothed = vec![0.0; n * m];
+        for k in 0..n {
+            for x in 0..m {
+                let (mut sum, mut weight) = (0.0, 0.0);
+                for (t, &c) in TAPS.iter().enumerate() {
+                    if let Some(j) = (k + t).checked_sub(4).filter(|&j| j < n) {
+                        sum += c * correction[j * m + x];
+                        weight += c;
+                    }
+                }
+                smoothed[k * m + x] = sum / weight;
+            }
+        }
+        // The rests at both ends stay at rest: no correction where the path has not left its
+        // first posture or has reached its last (the smoothing would spread one into them).
+        let (first, last) = (knot_times[0], knot_times[knot_times.len() - 1]);
+        for (k, &s) in path_times.iter().enumerate().take(n) {
+            if s <= first + 1e-12 || s >= last - 1e-12 {
+                smoothed[k * m..(k + 1) * m].fill(0.0);
+            }
+        }
+        largest = 0.0;
+        for k in 0..n {
+            for (x, &(lo, hi)) in p.limits.iter().enumerate() {
+                let i = k * m + x;
+                let original = trajectory.positions[i] - correction[i];
+                let v = (original + smoothed[i]).clamp(lo, hi);
+                smoothed[i] = v - original;
+                trajectory.positions[i] = v;
+                largest = largest.max(smoothed[i].abs());
+            }
+        }
+        correction = smoothed;
     }
     if largest > 0.0 {
         let mut dv = vec![0.0; n * m];

@@ -692,6 +692,8 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let retarget_settings = retarget_settings(job, &robot.config.retarget);
     retarget_settings.validate()?;
     let human = human(job, progress)?;
+    let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
+    let paths = resample_paths(&human.corrected.corrected, rate)?;
     let mut geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
     let facing = retarget_settings.facing;
     let settings = job.track_settings(facing, job.human.box_width.is_some());
@@ -714,8 +716,6 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         }
         Placement::Off => (retarget_settings, None),
     };
-    let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
-    let paths = resample_paths(&human.corrected.corrected, rate)?;
     let targets = retarget(&paths, &geometry, &retarget_settings);
     let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
     let shapes = CollisionModel::new(&robot);
@@ -839,7 +839,18 @@ fn time_path(
         // time-optimal timing slows only there). Where none does, the unprojected trajectory
         // is kept and the box's deviation between the postures is reported (the verdict's
         // written-sample misses).
-        for share in [1.0, 0.9, 0.8, 0.7] {
+        // Full corrections first, under tighter limits where needed; then smoothed ones; then,
+        // at the limits themselves, 80 % or 60 % of each (the verdict judges what is left).
+        for (share, factor, smooth) in [
+            (1.0, 1.0, false),
+            (0.9, 1.0, false),
+            (0.8, 1.0, false),
+            (0.7, 1.0, false),
+            (1.0, 1.0, true),
+            (0.8, 1.0, true),
+            (1.0, 0.8, true),
+            (1.0, 0.6, true),
+        ] {
             let mut candidate = if share == 1.0 {
                 timed.clone()
             } else {
@@ -851,7 +862,11 @@ fn time_path(
                 times,
                 &candidate.path_times,
                 &mut candidate.trajectory,
-                orientation,
+                grip::Hold {
+                    orientation,
+                    factor,
+                    smooth,
+                },
             );
             if moved == 0.0 {
                 break;

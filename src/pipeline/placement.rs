@@ -55,6 +55,8 @@ const UNREACHED: Real = 10.0;
 const MISS_WEIGHT: Real = 100.0;
 /// The smallest factor on the body-relative scale tried before nothing at or above it reaches.
 pub const SCALE_FLOOR: Real = 0.7;
+/// Placements of the fine grid checked as the run will track them, best first.
+const STRICT_CHECKS: usize = 4;
 /// QP iterations for the first sample (the approach).
 const APPROACH_ITERATIONS: usize = 40;
 
@@ -121,6 +123,8 @@ pub(crate) struct Search<'a> {
     /// The tracking run's own settings without collision rows (the box held by equalities):
     /// the mapping itself is checked with them before the search may stop there.
     strict: TrackSettings,
+    /// The run's own starting postures, for the check with [`Self::strict`].
+    strict_seeds: Vec<Vec<Real>>,
     /// Starting postures of the first sample.
     pub(crate) seeds: Vec<Vec<Real>>,
     /// Each joint's limits (±∞ where it has none), in the tracker's column order.
@@ -153,9 +157,9 @@ impl<'a> Search<'a> {
                     max_pairs: 0,
                     ..settings.step
                 },
-                first_iterations: APPROACH_ITERATIONS,
                 ..*settings
             },
+            strict_seeds: crate::ik::seeds(robot, settings.random_seeds),
             seeds: crate::ik::seeds(robot, 2),
             limits: robot
                 .joints()
@@ -280,7 +284,12 @@ impl Search<'_> {
             );
             let target = all[k].as_ref();
             let record = if i == 0 {
-                tracker.approach(&clock, target, &self.seeds, s.box_width)
+                let seeds = if std::ptr::eq(settings, &self.strict) {
+                    &self.strict_seeds
+                } else {
+                    &self.seeds
+                };
+                tracker.approach(&clock, target, seeds, s.box_width)
             } else {
                 tracker.step(&clock, target)
             };
@@ -369,17 +378,45 @@ pub(crate) fn place(
     let mut g = *geometry;
     let infer_axes = chosen.facing && !axes_given;
     let pairs = mirrored_axes(geometry);
-    let pick_axes = |g: &mut PerArm<RobotArmGeometry>, at: &RetargetSettings, stride: usize| {
-        let scores = parallel(pairs.len(), |i, bound| {
+    // The pairs ranked by the search; the best few that reach are checked as the run will
+    // track them (its approach, its equalities), and the first that reaches there wins: a
+    // pair that faces with a free box rotation can leave the tips short once the rotation is
+    // held (Centauro: +x/+x reaches in the search, −x/−x in the run).
+    let pick_axes = |g: &mut PerArm<RobotArmGeometry>, at: &RetargetSettings, stride: usize| -> usize {
+        let scores = std::sync::Mutex::new(vec![Score::hopeless(); pairs.len()]);
+        parallel(pairs.len(), |i, _| {
             let mut h = *g;
             (h.left.tool_axis, h.right.tool_axis) = pairs[i];
-            search.evaluate(&h, at, stride, bound).total()
+            let score = search.evaluate(&h, at, stride, Real::INFINITY);
+            if let Ok(mut all) = scores.lock() {
+                all[i] = score;
+            }
+            score.total()
         });
-        (g.left.tool_axis, g.right.tool_axis) = pairs[argmin(&scores)];
+        let scores = scores.into_inner().unwrap_or_default();
+        let mut order: Vec<usize> = (0..pairs.len()).collect();
+        order.sort_by(|&a, &b| scores[a].total().total_cmp(&scores[b].total()));
+        (g.left.tool_axis, g.right.tool_axis) = pairs[order[0]];
+        let mut checked = 0;
+        for &i in order.iter().take(STRICT_CHECKS) {
+            if !scores[i].reaches() {
+                break;
+            }
+            let mut h = *g;
+            (h.left.tool_axis, h.right.tool_axis) = pairs[i];
+            checked += 1;
+            if search
+                .evaluate_with(&search.strict, &h, at, 1, Real::INFINITY)
+                .reaches()
+            {
+                *g = h;
+                break;
+            }
+        }
+        checked
     };
     if infer_axes {
-        pick_axes(&mut g, &chosen, COARSE);
-        candidates += pairs.len();
+        candidates += pairs.len() + pick_axes(&mut g, &chosen, COARSE);
     }
     let geometry = &g;
     let mut plain = search.evaluate(geometry, &chosen, 1, Real::INFINITY);
@@ -448,15 +485,29 @@ pub(crate) fn place(
         if strict_miss {
             fine.retain(|c| *c != with(1.0, 0.0, 0.0));
         }
-        let (b, _) = best_of(search, geometry, &fine, FINE);
-        chosen = b;
+        // The best few, in rank order, checked as the run will track them (its approach, its
+        // equalities): the first that reaches wins, else the best by the search's rank.
+        let ranked = ranked(search, geometry, &fine, FINE);
+        chosen = ranked[0].0;
+        for (c, score) in ranked.iter().take(STRICT_CHECKS) {
+            if !score.reaches() {
+                break;
+            }
+            candidates += 1;
+            if search
+                .evaluate_with(&search.strict, geometry, c, 1, Real::INFINITY)
+                .reaches()
+            {
+                chosen = *c;
+                break;
+            }
+        }
         below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
     }
     // The axes again where the placement moved (the best pair may differ there).
     let mut g = *geometry;
     if infer_axes && chosen != with(1.0, 0.0, 0.0) {
-        pick_axes(&mut g, &chosen, FINE);
-        candidates += pairs.len();
+        candidates += pairs.len() + pick_axes(&mut g, &chosen, FINE);
     }
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
     let inferred = infer_axes;
@@ -531,6 +582,28 @@ fn best_of(
         .map(|all| all[i])
         .unwrap_or_else(|_| Score::hopeless());
     (candidates[i], score)
+}
+
+/// `candidates` with their scores, best first (ties: the earlier).
+fn ranked(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    candidates: &[RetargetSettings],
+    stride: usize,
+) -> Vec<(RetargetSettings, Score)> {
+    // Without the early stop: every candidate's full score is needed for the order.
+    let scores = std::sync::Mutex::new(vec![Score::hopeless(); candidates.len()]);
+    parallel(candidates.len(), |i, _| {
+        let score = search.evaluate(geometry, &candidates[i], stride, Real::INFINITY);
+        if let Ok(mut all) = scores.lock() {
+            all[i] = score;
+        }
+        score.total()
+    });
+    let scores = scores.into_inner().unwrap_or_default();
+    let mut out: Vec<(RetargetSettings, Score)> = candidates.iter().copied().zip(scores).collect();
+    out.sort_by(|a, b| a.1.total().total_cmp(&b.1.total()));
+    out
 }
 
 /// Index of the smallest value (the first of equals).

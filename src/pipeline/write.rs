@@ -224,6 +224,7 @@ pub fn replay_steps(r: &JobResult) -> Vec<StepRow> {
                 .and_then(Option::as_ref)
                 .map(|t| PerArm::from_fn(|side| t[side].position)),
             human: r.placed_human.get(k).copied().flatten(),
+            fidelity: r.fidelity_steps.get(k).copied().flatten(),
         })
         .collect()
 }

@@ -107,6 +107,10 @@ pub struct StepRow {
     pub target: Option<PerArm<Vector3>>,
     /// The placed human: shoulder, elbow, wrist per arm.
     pub human: Option<PerArm<[Vector3; 3]>>,
+    /// Fidelity at this step: the hands' height above and distance from the shoulders'
+    /// midpoint, robot and human, in arm lengths (`[height robot, height human, reach robot,
+    /// reach human]`; `None` without a body frame).
+    pub fidelity: Option<[Real; 4]>,
 }
 
 /// The kinds of steps the timeline marks, in the order of [`StepRow`]'s flags (bit `i` of a
@@ -147,6 +151,7 @@ pub fn steps_csv(rows: &[StepRow]) -> String {
             let _ = write!(csv, ",human_{side}_{p}_x,human_{side}_{p}_y,human_{side}_{p}_z");
         }
     }
+    csv.push_str(",height_robot,height_human,reach_robot,reach_human");
     csv.push('\n');
     let vec = |csv: &mut String, v: Option<&Vector3>| match v {
         Some(v) => {
@@ -168,13 +173,22 @@ pub fn steps_csv(rows: &[StepRow]) -> String {
                 vec(&mut csv, r.human.as_ref().map(|h| &h[side][i]));
             }
         }
+        match r.fidelity {
+            Some(f) => {
+                let _ = write!(csv, ",{},{},{},{}", f[0], f[1], f[2], f[3]);
+            }
+            None => csv.push_str(",,,,"),
+        }
         csv.push('\n');
     }
     csv
 }
 
-/// Columns of `tracking.csv`.
-const STEP_COLUMNS: usize = 10 + 6 + 18;
+/// Columns of `tracking.csv` (the last four, the fidelity figures, are absent in files of
+/// older versions, which are still read).
+const STEP_COLUMNS: usize = 10 + 6 + 18 + 4;
+/// Columns of an older `tracking.csv`, without the fidelity figures.
+const OLD_STEP_COLUMNS: usize = STEP_COLUMNS - 4;
 
 /// Reads [`steps_csv`]'s text back.
 ///
@@ -185,15 +199,18 @@ pub fn read_steps_csv(text: &str) -> Result<Vec<StepRow>, ReplayError> {
     let bad = |line: usize, message: String| ReplayError::Steps { line, message };
     let mut lines = text.lines();
     let header = lines.next().ok_or_else(|| bad(1, "empty file".into()))?;
-    if header.split(',').count() != STEP_COLUMNS || !header.starts_with("step,time,written_time,") {
+    let columns = header.split(',').count();
+    if !(columns == STEP_COLUMNS || columns == OLD_STEP_COLUMNS)
+        || !header.starts_with("step,time,written_time,")
+    {
         return Err(bad(1, "not the header `bimanual retarget` writes".into()));
     }
     let mut rows: Vec<StepRow> = Vec::new();
     for (i, line) in lines.enumerate() {
         let n = i + 2;
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != STEP_COLUMNS {
-            return Err(bad(n, format!("{} columns, {STEP_COLUMNS} expected", f.len())));
+        if f.len() != columns {
+            return Err(bad(n, format!("{} columns, {columns} expected", f.len())));
         }
         let num = |c: usize| -> Result<Real, ReplayError> {
             f[c].trim()
@@ -244,7 +261,13 @@ pub fn read_steps_csv(text: &str) -> Result<Vec<StepRow>, ReplayError> {
         } else {
             return Err(bad(n, "part of the human skeleton is missing".into()));
         };
+        let fidelity = if columns == STEP_COLUMNS && (34..38).all(|c| !f[c].trim().is_empty()) {
+            Some([num(34)?, num(35)?, num(36)?, num(37)?])
+        } else {
+            None
+        };
         rows.push(StepRow {
+            fidelity,
             time,
             written_time,
             unreachable: flag(3)?,
