@@ -23,9 +23,8 @@ fn bimanual(cwd: &Path, args: &[&str]) -> (Option<i32>, String) {
 }
 
 /// A folder with four of the bundled demonstrations and a manifest of them on both bundled
-/// robots (8 jobs; alone, recordings 03 and 07 miss a tolerance on the Panda pair, and 03, 04,
-/// 09 and 10 on the anthropomorphic pair — the box turning between tracked postures where the
-/// grip's projection would break a limit — so they are not among them).
+/// robots (8 jobs; alone, recordings 03 and 07 leave a tip out of reach at a few steps on the
+/// Panda pair, so they are not among them).
 fn setup() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let data = common::root().join("examples/data");
