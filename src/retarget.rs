@@ -123,8 +123,8 @@ pub fn shoulder_point(
 
 /// The arm's reach from `shoulder`: the largest shoulder–tip distance over postures within the
 /// joint limits (±π for a joint without limits), by 2048 postures drawn with a
-/// fixed seed and a local search from the best of them (a lower bound within a few mm of the
-/// true maximum; the mapping needs no more). `state` is the chain's workspace.
+/// fixed seed and a local search from the best of them (a lower bound of the true maximum;
+/// not proven tight). `state` is the chain's workspace.
 ///
 /// # Errors
 /// [`RobotError::Dimension`] when `rest` does not fit the chain.

@@ -64,13 +64,13 @@ pub struct Fidelity {
 /// One side of the comparison at one instant: the hands' midpoint relative to the
 /// shoulders' midpoint (m, body or root frame) and the upper arms' unit directions.
 #[derive(Debug, Clone, Copy)]
-struct Pose {
-    hands: Vector3,
+pub(super) struct Pose {
+    pub(super) hands: Vector3,
     upper: PerArm<Option<Vector3>>,
 }
 
 /// The human's [`Pose`] at every sample of the corrected paths (`None`: no body frame).
-fn human_poses(paths: &Skeleton<Trajectory>) -> Vec<Option<Pose>> {
+pub(super) fn human_poses(paths: &Skeleton<Trajectory>) -> Vec<Option<Pose>> {
     let n = paths.points().map(|(_, _, t)| t.len()).min().unwrap_or(0);
     let v = |p: &[Real]| Vector3::new(p[0], p[1], p[2]);
     (0..n)

@@ -571,7 +571,8 @@ pub struct JobResult {
     pub placed_human: Vec<Option<PerArm<[crate::Vector3; 3]>>>,
     /// Per tracked step: the hands' height above and distance from the shoulders' midpoint,
     /// robot and human, in arm lengths (`[height robot, height human, reach robot, reach
-    /// human]`; `None` without a body frame). `tracking.csv`'s `fidelity_*` columns.
+    /// human]`; `None` without a body frame). `tracking.csv`'s `height_robot`, `height_human`,
+    /// `reach_robot`, `reach_human` columns.
     pub fidelity_steps: Vec<Option<[Real; 4]>>,
     /// The move from the robot's rest posture to the trajectory's first posture (a straight
     /// line in joint space, timed the same way).

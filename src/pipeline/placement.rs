@@ -34,9 +34,7 @@ use serde::{Deserialize, Serialize};
 use crate::arms::{PerArm, Side, Skeleton};
 use crate::dmp::Trajectory;
 use crate::ik::{StepClock, StepSettings, TrackSettings, Tracker};
-use crate::retarget::{
-    body_frame, human_arm_length, retarget, robot_body, RetargetSettings, RobotArmGeometry,
-};
+use crate::retarget::{human_arm_length, retarget, robot_body, RetargetSettings, RobotArmGeometry};
 use crate::robot::DualArm;
 use crate::{Real, Vector3};
 
@@ -138,15 +136,10 @@ impl<'a> Search<'a> {
     /// A search on `robot` along `paths`, with the tracking run's `settings` turned into the
     /// search's ([`search_settings`]).
     pub(crate) fn new(robot: &'a DualArm, paths: &'a Skeleton<Trajectory>, settings: &TrackSettings) -> Self {
-        let n = paths.points().map(|(_, _, t)| t.len()).min().unwrap_or(0);
-        let v = |p: &[Real]| Vector3::new(p[0], p[1], p[2]);
-        let human = (0..n)
-            .map(|k| {
-                let (rot, mid) =
-                    body_frame(paths.left.shoulder.position(k), paths.right.shoulder.position(k))?;
-                let hands = (v(paths.left.wrist.position(k)) + v(paths.right.wrist.position(k))) * 0.5;
-                Some(rot.transpose() * (hands - mid) / human_arm_length(paths, k).max(1e-9))
-            })
+        let human = super::fidelity::human_poses(paths)
+            .into_iter()
+            .enumerate()
+            .map(|(k, pose)| pose.map(|p| p.hands / human_arm_length(paths, k).max(1e-9)))
             .collect();
         Self {
             robot,
@@ -243,13 +236,20 @@ impl Search<'_> {
         stride: usize,
         bound: Real,
     ) -> Score {
-        self.evaluate_with(&self.settings, geometry, s, stride, bound)
+        self.evaluate_with(&self.settings, &self.seeds, geometry, s, stride, bound)
     }
 
-    /// [`Self::evaluate`] with other tracker settings.
+    /// [`Self::evaluate`] at every sample with the run's own settings and starting postures:
+    /// the path as the tracking run will follow it (without collision rows).
+    fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings) -> Score {
+        self.evaluate_with(&self.strict, &self.strict_seeds, geometry, s, 1, Real::INFINITY)
+    }
+
+    /// [`Self::evaluate`] with other tracker settings and starting postures.
     fn evaluate_with(
         &self,
         settings: &TrackSettings,
+        seeds: &[Vec<Real>],
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
         stride: usize,
@@ -284,11 +284,6 @@ impl Search<'_> {
             );
             let target = all[k].as_ref();
             let record = if i == 0 {
-                let seeds = if std::ptr::eq(settings, &self.strict) {
-                    &self.strict_seeds
-                } else {
-                    &self.seeds
-                };
                 tracker.approach(&clock, target, seeds, s.box_width)
             } else {
                 tracker.step(&clock, target)
@@ -383,36 +378,17 @@ pub(crate) fn place(
     // pair that faces with a free box rotation can leave the tips short once the rotation is
     // held (Centauro: +x/+x reaches in the search, −x/−x in the run).
     let pick_axes = |g: &mut PerArm<RobotArmGeometry>, at: &RetargetSettings, stride: usize| -> usize {
-        let scores = std::sync::Mutex::new(vec![Score::hopeless(); pairs.len()]);
-        parallel(pairs.len(), |i, _| {
+        let with_axes = |i: usize| {
             let mut h = *g;
             (h.left.tool_axis, h.right.tool_axis) = pairs[i];
-            let score = search.evaluate(&h, at, stride, Real::INFINITY);
-            if let Ok(mut all) = scores.lock() {
-                all[i] = score;
-            }
-            score.total()
+            h
+        };
+        let scores = scores_of(pairs.len(), false, |i, _| {
+            search.evaluate(&with_axes(i), at, stride, Real::INFINITY)
         });
-        let scores = scores.into_inner().unwrap_or_default();
-        let mut order: Vec<usize> = (0..pairs.len()).collect();
-        order.sort_by(|&a, &b| scores[a].total().total_cmp(&scores[b].total()));
-        (g.left.tool_axis, g.right.tool_axis) = pairs[order[0]];
-        let mut checked = 0;
-        for &i in order.iter().take(STRICT_CHECKS) {
-            if !scores[i].reaches() {
-                break;
-            }
-            let mut h = *g;
-            (h.left.tool_axis, h.right.tool_axis) = pairs[i];
-            checked += 1;
-            if search
-                .evaluate_with(&search.strict, &h, at, 1, Real::INFINITY)
-                .reaches()
-            {
-                *g = h;
-                break;
-            }
-        }
+        let ranked = rank((0..pairs.len()).collect(), scores);
+        let (i, checked) = first_as_run(&ranked, |&i| search.as_run(&with_axes(i), at).reaches());
+        *g = with_axes(i);
         checked
     };
     if infer_axes {
@@ -425,7 +401,7 @@ pub(crate) fn place(
     // it (and its rotation) by equalities, which can leave a tip short where a cost does not.
     let mut strict_miss = false;
     if plain.reaches() && !placement_given {
-        let strict = search.evaluate_with(&search.strict, geometry, &chosen, 1, Real::INFINITY);
+        let strict = search.as_run(geometry, &chosen);
         candidates += 1;
         if !strict.reaches() {
             plain = strict;
@@ -487,21 +463,12 @@ pub(crate) fn place(
         }
         // The best few, in rank order, checked as the run will track them (its approach, its
         // equalities): the first that reaches wins, else the best by the search's rank.
-        let ranked = ranked(search, geometry, &fine, FINE);
-        chosen = ranked[0].0;
-        for (c, score) in ranked.iter().take(STRICT_CHECKS) {
-            if !score.reaches() {
-                break;
-            }
-            candidates += 1;
-            if search
-                .evaluate_with(&search.strict, geometry, c, 1, Real::INFINITY)
-                .reaches()
-            {
-                chosen = *c;
-                break;
-            }
-        }
+        let scores = scores_of(fine.len(), false, |i, _| {
+            search.evaluate(geometry, &fine[i], FINE, Real::INFINITY)
+        });
+        let (c, checked) = first_as_run(&rank(fine, scores), |c| search.as_run(geometry, c).reaches());
+        candidates += checked;
+        chosen = c;
         below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
     }
     // The axes again where the placement moved (the best pair may differ there).
@@ -568,42 +535,50 @@ fn best_of(
     candidates: &[RetargetSettings],
     stride: usize,
 ) -> (RetargetSettings, Score) {
-    let scores = std::sync::Mutex::new(vec![Score::hopeless(); candidates.len()]);
-    let totals = parallel(candidates.len(), |i, bound| {
-        let score = search.evaluate(geometry, &candidates[i], stride, bound);
-        if let Ok(mut all) = scores.lock() {
-            all[i] = score;
-        }
-        score.total()
+    let scores = scores_of(candidates.len(), true, |i, bound| {
+        search.evaluate(geometry, &candidates[i], stride, bound)
     });
+    let totals: Vec<Real> = scores.iter().map(Score::total).collect();
     let i = argmin(&totals);
-    let score = scores
-        .lock()
-        .map(|all| all[i])
-        .unwrap_or_else(|_| Score::hopeless());
-    (candidates[i], score)
+    (candidates[i], scores[i])
 }
 
-/// `candidates` with their scores, best first (ties: the earlier).
-fn ranked(
-    search: &Search<'_>,
-    geometry: &PerArm<RobotArmGeometry>,
-    candidates: &[RetargetSettings],
-    stride: usize,
-) -> Vec<(RetargetSettings, Score)> {
-    // Without the early stop: every candidate's full score is needed for the order.
-    let scores = std::sync::Mutex::new(vec![Score::hopeless(); candidates.len()]);
-    parallel(candidates.len(), |i, _| {
-        let score = search.evaluate(geometry, &candidates[i], stride, Real::INFINITY);
+/// `score(i, bound)` for `i` in `0..n` on all cores ([`parallel`]); with `early_stop`, `bound`
+/// is the best rank so far (a candidate may stop once it cannot win), else infinite (every
+/// score complete, for an order).
+fn scores_of(n: usize, early_stop: bool, score: impl Fn(usize, Real) -> Score + Sync) -> Vec<Score> {
+    let scores = std::sync::Mutex::new(vec![Score::hopeless(); n]);
+    parallel(n, |i, bound| {
+        let s = score(i, if early_stop { bound } else { Real::INFINITY });
         if let Ok(mut all) = scores.lock() {
-            all[i] = score;
+            all[i] = s;
         }
-        score.total()
+        s.total()
     });
-    let scores = scores.into_inner().unwrap_or_default();
-    let mut out: Vec<(RetargetSettings, Score)> = candidates.iter().copied().zip(scores).collect();
+    scores.into_inner().unwrap_or_default()
+}
+
+/// `items` with their scores, best rank first (ties: the earlier).
+fn rank<T>(items: Vec<T>, scores: Vec<Score>) -> Vec<(T, Score)> {
+    let mut out: Vec<(T, Score)> = items.into_iter().zip(scores).collect();
     out.sort_by(|a, b| a.1.total().total_cmp(&b.1.total()));
     out
+}
+
+/// Of the best `STRICT_CHECKS` of `ranked` that reach in the search, the first that also
+/// reaches as the run tracks it (`as_run`); else the best. Returns it and the checks made.
+fn first_as_run<T: Clone>(ranked: &[(T, Score)], as_run: impl Fn(&T) -> bool) -> (T, usize) {
+    let mut checked = 0;
+    for (item, score) in ranked.iter().take(STRICT_CHECKS) {
+        if !score.reaches() {
+            break;
+        }
+        checked += 1;
+        if as_run(item) {
+            return (item.clone(), checked);
+        }
+    }
+    (ranked[0].0.clone(), checked)
 }
 
 /// Index of the smallest value (the first of equals).
