@@ -283,7 +283,7 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
 }
 
 /// The placement search (scale × offset grid, palm axes) on the bundled demonstrations and the
-/// bundled Panda pair (7+7) with its `[retarget]` table removed, so that it must search, in
+/// bundled Panda pair (7+7; its TOML gives no `[retarget]` table, so the job searches), in
 /// milliseconds as the job reports it: median of 3 runs. The robot's files are written to a
 /// temporary folder for the job to read, and removed.
 fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
@@ -296,9 +296,11 @@ fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
         })
     };
     std::fs::create_dir_all(&dir).map_err(io)?;
-    let toml = include_str!("../robots/dual_panda.toml");
-    let toml = toml.split("[retarget]").next().unwrap_or(toml);
-    std::fs::write(dir.join("dual_panda.toml"), toml).map_err(io)?;
+    std::fs::write(
+        dir.join("dual_panda.toml"),
+        include_str!("../robots/dual_panda.toml"),
+    )
+    .map_err(io)?;
     std::fs::write(
         dir.join("dual_panda.urdf"),
         include_str!("../robots/dual_panda.urdf"),

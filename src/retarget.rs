@@ -41,6 +41,9 @@ pub struct RobotArmGeometry {
     pub upper_length: Real,
     /// The tip's rest orientation (the palm-axis inference mirrors rest directions).
     pub rest_rotation: UnitQuaternion,
+    /// The tip's rest position (world): the palm-axis inference keeps axes that face the
+    /// other tip at rest.
+    pub rest_tip: Vector3,
     /// The tool axis in the tip frame (the palm normal for carrying).
     pub tool_axis: Vector3,
 }
@@ -77,12 +80,14 @@ impl RobotArmGeometry {
         let elbow = link_pos(robot.elbow_link(side))?;
         let axis = arm.config.tool_axis.unwrap_or([0.0, 0.0, 1.0]);
         let rest_rotation = st.tip_pose().rotation;
+        let rest_tip = st.tip_position();
         let length = reach(&arm.chain, &arm.rest, &shoulder, &mut st)?;
         Ok(Self {
             shoulder,
             length,
             upper_length: (elbow - shoulder).norm(),
             rest_rotation,
+            rest_tip,
             tool_axis: Vector3::new(axis[0], axis[1], axis[2]).normalize(),
         })
     }
@@ -613,6 +618,7 @@ mod tests {
             length: 1.0,
             upper_length: 0.44,
             rest_rotation: UnitQuaternion::identity(),
+            rest_tip: Vector3::new(0.5, y, 1.0),
             tool_axis: Vector3::z(),
         };
         let settings = RetargetSettings {

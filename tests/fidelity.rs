@@ -141,3 +141,82 @@ fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
         assert!(turn < 1e-3, "{name}: the box turned {turn} rad");
     }
 }
+
+#[test]
+fn written_times_match_the_tracked_steps_when_the_clock_is_slowed() {
+    // One synthetic recording on which the anthropomorphic pair lags the human and the
+    // tracking clock is slowed (×1.25): tracking.csv's `written_time` must still find each
+    // step's posture in trajectory.csv (the steps' own times are the slowed clock's, the
+    // written samples' path parameters the demonstration's).
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let demos = dir.path().join("demos");
+    let ok = std::process::Command::new(bin)
+        .args([
+            "demo",
+            "--count",
+            "2",
+            "--seed",
+            "1",
+            "--out",
+            demos.to_str().unwrap(),
+        ])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let demo = std::fs::read_dir(&demos)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "skeleton"))
+        .max()
+        .unwrap();
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(bin)
+        .args([
+            "retarget",
+            "--demos",
+            demo.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let slowdown = report["robot"]["slowdown"].as_f64().unwrap();
+    assert!(
+        slowdown > 1.0,
+        "the clock was not slowed (×{slowdown}): the case no longer tests it"
+    );
+    let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
+    let (_, traj) = rows(&out.join("trajectory.csv"));
+    let (header, steps) = rows(&out.join("tracking.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut worst: f64 = 0.0;
+    for s in &steps {
+        let t = s[col("written_time")];
+        let k = traj.partition_point(|r| r[0] <= t).clamp(1, traj.len() - 1) - 1;
+        let w = ((t - traj[k][0]) / (traj[k + 1][0] - traj[k][0])).clamp(0.0, 1.0);
+        let q: Vec<f64> = (1..traj[k].len())
+            .map(|j| traj[k][j] * (1.0 - w) + traj[k + 1][j] * w)
+            .collect();
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        for (i, side) in ["left", "right"].iter().enumerate() {
+            let target = Vector3::new(
+                s[col(&format!("target_{side}_x"))],
+                s[col(&format!("target_{side}_y"))],
+                s[col(&format!("target_{side}_z"))],
+            );
+            let miss = (st[i].tip_position() - target).norm() - s[col(&format!("tip_error_{side}"))];
+            worst = worst.max(miss);
+        }
+    }
+    // The written posture at a step's written time is that step's, up to the linear
+    // interpolation between written samples and the grip's projection (2 mm); a step matched
+    // on the wrong clock is off by the hands' travel in the clocks' difference (centimetres).
+    assert!(worst < 2e-3, "a written sample is {worst} m off its step's tip");
+}

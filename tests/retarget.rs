@@ -109,14 +109,14 @@ fn a_result_that_misses_its_tolerances_exits_3_and_says_why() {
     // The Panda pair with its placement pushed 3 m forward: every target is out of reach.
     let toml = std::fs::read_to_string(common::root().join("robots/dual_panda.toml"))
         .unwrap()
-        .replace("offset = [0.15, 0.0, 0.45]", "offset = [3.0, 0.0, 0.45]")
         .replace(
             "urdf = \"dual_panda.urdf\"",
             &format!("urdf = {:?}", common::root().join("robots/dual_panda.urdf")),
-        );
+        )
+        + "\n[retarget]\nscale = 1.0\noffset = [3.0, 0.0, 0.45]\n";
     assert!(
-        toml.contains("offset = [3.0"),
-        "the bundled TOML's offset line moved"
+        !toml.contains("[retarget]\nscale = 1.0\noffset = [0.15"),
+        "the bundled TOML has a [retarget] table again"
     );
     let (d, cfg) = common::temp_file("far.toml", &toml);
     let (code, report, stderr, out) = cli(
@@ -308,4 +308,27 @@ fn palms_facing_gives_way_to_the_tips_where_it_cannot_be_had() {
         w.tip_distance
     );
     drop(d);
+}
+
+#[test]
+fn a_box_wider_than_both_arms_can_span_is_refused_before_tracking() {
+    // The anthropomorphic pair's shoulders are 0.5 m apart and each arm reaches about 0.57 m:
+    // a 5 m box cannot be held by any placement. Exit 2 with the figures, before any
+    // tracking, and no output written.
+    let dir = tempfile::tempdir().unwrap();
+    let (code, report, stderr, out) = cli(dir.path(), dir.path(), &["--box-width", "5"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("the box is 5.000 m wide") && stderr.contains("no placement can hold it"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("searching the placement"), "{stderr}");
+    assert!(report.is_none() && !out.join("trajectory.csv").exists());
+    // A box the arms can span is not refused.
+    let (code, _, stderr, _) = cli(
+        dir.path(),
+        dir.path(),
+        &["--box-width", "0.5", "--timing", "demo"],
+    );
+    assert!(code == Some(0) || code == Some(3), "{stderr}");
 }

@@ -105,3 +105,74 @@ fn yumi_with_msrc12_gestures_is_rest_to_rest_within_its_limits() {
         }
     }
 }
+
+#[test]
+fn a_trajectory_slower_than_the_human_names_the_limit_that_binds() {
+    // The anthropomorphic pair with an acceleration limit of 1 rad/s² on every joint (its own,
+    // from [limits], not a default): the box lift must slow down, and the report must say that
+    // acceleration binds, at a joint that reaches its limit in the written file.
+    let toml = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
+        .unwrap()
+        .replace(
+            "urdf = \"dual_anthro.urdf\"",
+            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
+        )
+        + "\n[limits]\nacceleration = 1.0\n";
+    let (dir, cfg) = common::temp_file("slow.toml", &toml);
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "retarget",
+            "--robot",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let t = &report["robot"]["trajectory"];
+    let slower = &t["slower"];
+    let joint = slower["joint"].as_str().unwrap_or_else(|| panic!("{t}"));
+    assert_eq!(slower["limit"], "acceleration", "{slower}");
+    assert_eq!(slower["default_limit"], false, "{slower}");
+    // From the file: the duration ratio, and the named joint's peak acceleration by finite
+    // differences within 10 % of its 1 rad/s² limit (it binds; the timing holds ≤ 1, the
+    // differences add their own few per cent).
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == joint).unwrap();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    let q: Vec<f64> = rows.iter().map(|r| r[col]).collect();
+    let (_, a, _) = common::differences(&q, times[1] - times[0]);
+    let peak = a.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    assert!(peak > 0.9 && peak < 1.1, "{joint}: peak {peak} rad/s²");
+    let ratio = times[times.len() - 1] / t["demo_duration"].as_f64().unwrap();
+    assert!((slower["ratio"].as_f64().unwrap() - ratio).abs() < 1e-9);
+    assert!(ratio > 1.25, "×{ratio}");
+    assert!(
+        stderr.contains("slower than the human: the acceleration limit binds at") && stderr.contains(joint),
+        "{stderr}"
+    );
+    // With its default limits the same robot and job: no slower-than-1.25 warning, and where
+    // the trajectory is slower at all, the limit named is a default.
+    let out2 = dir.path().join("out2");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["retarget", "--out", out2.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out2.join("report.json")).unwrap()).unwrap();
+    let s = &report["robot"]["trajectory"]["slower"];
+    if !s.is_null() {
+        assert_eq!(s["default_limit"], true, "{s}");
+    }
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("slower than the human"));
+}

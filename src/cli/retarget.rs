@@ -238,6 +238,14 @@ pub(crate) fn print_robot(r: &JobResult) {
     for w in &f.warnings {
         eprintln!("warning: {w}");
     }
+    let t = &rb.trajectory;
+    if let Some(s) = t
+        .slower
+        .as_ref()
+        .filter(|s| s.ratio > bimanual::pipeline::SLOWER_WARN)
+    {
+        eprintln!("warning: {}", s.sentence(t.demo_duration));
+    }
     if let Some(y) = rb.facing_yielded.filter(|y| y.steps > 0) {
         println!(
             "palms facing gave way at {} steps (worst {:.3} rad): the tips and the box come first",

@@ -31,6 +31,9 @@ use super::target::ArmTarget;
 const DISTANCE_SLACK: Real = 1e-4;
 /// Largest joint motion per QP iteration while approaching the first target (rad or m).
 const APPROACH_STEP: Real = 0.1;
+/// Share of a joint's timing acceleration limit it brakes with before a position limit
+/// (the rest is left to the tasks and to the timing).
+const BRAKING_SHARE: Real = 0.5;
 /// Halvings of an increment before it is dropped.
 const BACKTRACKS: usize = 8;
 /// The box's relative pose is restored after a step's iterations when it drifted by more
@@ -270,6 +273,9 @@ pub struct Tracker<'a> {
     /// the targets align tool axes (they give no full rotation).
     held_rotation: Option<Matrix3>,
     velocity_limits: Vec<Option<Real>>,
+    /// Per joint: its position limits and the deceleration it may brake with towards them
+    /// ([`BRAKING_SHARE`] of its timing acceleration limit).
+    braking: Vec<(Real, Real, Real)>,
     q: Vec<Real>,
     q_start: Vec<Real>,
     q_trial: Vec<Real>,
@@ -374,6 +380,17 @@ impl<'a> Tracker<'a> {
             approach_settings,
             held_rotation: None,
             velocity_limits: robot.joints().map(|j| j.limits.velocity).collect(),
+            braking: robot
+                .joints()
+                .zip(robot.timing_limits())
+                .map(|(j, l)| {
+                    (
+                        j.limits.lower.unwrap_or(Real::NEG_INFINITY),
+                        j.limits.upper.unwrap_or(Real::INFINITY),
+                        BRAKING_SHARE * l.acceleration,
+                    )
+                })
+                .collect(),
             q_start: q.clone(),
             q_trial: vec![0.0; n],
             q_entry: vec![0.0; n],
@@ -443,6 +460,19 @@ impl<'a> Tracker<'a> {
                 if k >= 2 && k == clock.count - 1 {
                     (lo, hi) = (lo.max((d - 2.0 * v) / 3.0), hi.min((d + 2.0 * v) / 3.0));
                 }
+            }
+            if k > 0 {
+                // Braking before a position limit: no faster towards it than a stop within
+                // the distance left allows (v ≤ √(2 a d)). Without it a joint runs into its
+                // limit at full speed and stops dead, a corner the timing can only pass at
+                // rest (the whole trajectory then slows several-fold).
+                let (lower, upper, a) = self.braking[i];
+                let q = self.q[i];
+                hi = hi.min(clock.dt * (2.0 * a * (upper - q).max(0.0)).sqrt());
+                lo = lo
+                    .min(hi)
+                    .max(-clock.dt * (2.0 * a * (q - lower).max(0.0)).sqrt());
+                hi = hi.max(lo);
             }
             self.window[i] = (lo, hi);
         }

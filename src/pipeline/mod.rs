@@ -28,6 +28,7 @@ mod fidelity;
 mod grip;
 mod placement;
 mod report;
+mod slower;
 mod write;
 
 use std::path::{Path, PathBuf};
@@ -61,6 +62,7 @@ pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
     MissKind, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION, YIELD_ANGLE,
 };
+pub use slower::{LostTime, Slower, SLOWER_WARN};
 pub use write::{replay_of_run, replay_steps, write_human, write_outputs, write_outputs_with, WriteOptions};
 
 /// Where the robot comes from.
@@ -427,6 +429,25 @@ pub enum PipelineError {
         /// The link.
         link: &'static str,
     },
+    /// The box is wider than the robot's two arms can span at all: no placement can hold it.
+    /// Give a narrower box (`--box-width`), or none.
+    #[error(
+        "the box is {width:.3} m wide, but {robot}'s tips are at most {span:.3} m apart (shoulders {shoulders:.3} m apart, reaches {left_reach:.3} + {right_reach:.3} m): no placement can hold it; give a narrower --box-width, or none"
+    )]
+    BoxTooWide {
+        /// The robot.
+        robot: String,
+        /// The box width asked (m).
+        width: Real,
+        /// The largest possible distance between the tips (m).
+        span: Real,
+        /// Distance between the shoulder points (m).
+        shoulders: Real,
+        /// The left arm's reach (m).
+        left_reach: Real,
+        /// The right arm's reach (m).
+        right_reach: Real,
+    },
     /// The correction failed.
     #[error(transparent)]
     Correction(#[from] CorrectionError),
@@ -456,6 +477,7 @@ impl PipelineError {
             | Self::Settings(_)
             | Self::TooShort { .. }
             | Self::NoLinkEstimate { .. }
+            | Self::BoxTooWide { .. }
             | Self::Resample(_)
             | Self::Write(_)
             | Self::Replay(_) => true,
@@ -696,12 +718,37 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
     let paths = resample_paths(&human.corrected.corrected, rate)?;
     let mut geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
+    if let Some(width) = job.human.box_width {
+        // Each tip is at most its reach from its shoulder point: the tips at most the
+        // shoulders' distance plus both reaches apart. The reach is sampled (a lower bound
+        // of the true one, by well under 5 %): refused only beyond 5 % more.
+        let shoulders = (geometry.left.shoulder - geometry.right.shoulder).norm();
+        let span = shoulders + geometry.left.length + geometry.right.length;
+        if width - job.human.margin > 1.05 * span {
+            return Err(PipelineError::BoxTooWide {
+                robot: robot.config.name.clone(),
+                width,
+                span,
+                shoulders,
+                left_reach: geometry.left.length,
+                right_reach: geometry.right.length,
+            });
+        }
+    }
     let facing = retarget_settings.facing;
     let settings = job.track_settings(facing, job.human.box_width.is_some());
+    let shapes = CollisionModel::new(&robot);
+    let has_shapes =
+        shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
     let (retarget_settings, placement) = match job.placement {
         Placement::Auto => {
             progress(Progress::Placing);
-            let search = placement::Search::new(&robot, &human.corrected.corrected, &settings);
+            let search = placement::Search::new(
+                &robot,
+                has_shapes.then_some(&shapes),
+                &human.corrected.corrected,
+                &settings,
+            );
             let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
             let placed = placement::place(
                 &search,
@@ -719,9 +766,6 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     };
     let targets = retarget(&paths, &geometry, &retarget_settings);
     let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
-    let shapes = CollisionModel::new(&robot);
-    let has_shapes =
-        shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
     let times = &paths.left.shoulder.times;
     let (tracked, slowdown) = track_with_clock(
         job,
@@ -735,6 +779,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     progress(Progress::Timing);
     let (timed, approach) = time_path(
         &robot,
+        has_shapes.then_some(&shapes),
         &tracked,
         times,
         rate,
@@ -798,6 +843,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
 /// ([`grip::hold`]; `Some(true)`: the relative rotation too) and the trajectory checked again.
 fn time_path(
     robot: &DualArm,
+    shapes: Option<&CollisionModel>,
     tracked: &Tracked,
     times: &[Real],
     rate: Real,
@@ -879,18 +925,64 @@ fn time_path(
             }
         }
     }
-    // To the first written posture (the path's, which may sit a few µrad inside a limit).
-    let line = JointPath::line(&robot.rest_posture(), &timed.trajectory.positions[..m])?;
-    let approach = param::parameterize(
-        &line,
-        names,
-        limits,
-        &TimingOptions {
-            rate,
-            speed_cap: None,
-        },
+    let approach = approach(
+        robot,
+        shapes,
+        &names,
+        &timed.trajectory.positions[..m],
+        rate,
+        &check_options,
     )?;
     Ok((timed, approach))
+}
+
+/// The move from the rest posture to `first` (the path's first posture, which may sit a few
+/// µrad inside a limit): a straight line in joint space, timed rest to rest as fast as the
+/// limits allow. Where the arms would collide on it (`shapes`), one arm moves first and then
+/// the other (left first, else right first), each a straight line; where every order
+/// collides, the straight line (the verdict reports the collision).
+fn approach(
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    names: &[String],
+    first: &[Real],
+    rate: Real,
+    check_options: &crate::trajectory::check::CheckOptions,
+) -> Result<Timed, PipelineError> {
+    let limits = robot.timing_limits();
+    let options = TimingOptions {
+        rate,
+        speed_cap: None,
+    };
+    let time_line = |from: &[Real], to: &[Real]| -> Result<Timed, PipelineError> {
+        Ok(param::parameterize(
+            &JointPath::line(from, to)?,
+            names.to_vec(),
+            limits,
+            &options,
+        )?)
+    };
+    let rest = robot.rest_posture();
+    let straight = time_line(&rest, first)?;
+    let Some(shapes) = shapes else {
+        return Ok(straight);
+    };
+    let clear = |t: &JointTrajectory| report::min_arm_distance(robot, shapes, t).is_none_or(|d| d > 0.0);
+    if clear(&straight.trajectory) {
+        return Ok(straight);
+    }
+    let nl = robot.left.chain.dof();
+    for left_first in [true, false] {
+        let mut via = rest.clone();
+        let moved = if left_first { 0..nl } else { nl..rest.len() };
+        via[moved.clone()].copy_from_slice(&first[moved]);
+        let (a, b) = (time_line(&rest, &via)?, time_line(&via, first)?);
+        let joined = a.then(&b, limits, check_options);
+        if clear(&joined.trajectory) {
+            return Ok(joined);
+        }
+    }
+    Ok(straight)
 }
 
 /// The retargeting settings of a job on a robot: the job's box and orientation, the robot

@@ -55,6 +55,8 @@ const MISS_WEIGHT: Real = 100.0;
 pub const SCALE_FLOOR: Real = 0.7;
 /// Placements of the fine grid checked as the run will track them, best first.
 const STRICT_CHECKS: usize = 4;
+/// Further placements checked as run where none of the first `STRICT_CHECKS` reaches.
+const MORE_CHECKS: usize = 8;
 /// QP iterations for the first sample (the approach).
 const APPROACH_ITERATIONS: usize = 40;
 
@@ -118,9 +120,12 @@ pub(crate) struct Search<'a> {
     pub(crate) robot: &'a DualArm,
     pub(crate) paths: &'a Skeleton<Trajectory>,
     pub(crate) settings: TrackSettings,
-    /// The tracking run's own settings without collision rows (the box held by equalities):
-    /// the mapping itself is checked with them before the search may stop there.
+    /// The tracking run's own settings (the box held by equalities, the arm–arm rows where
+    /// the robot has shapes): the mapping itself is checked with them before the search may
+    /// stop there.
     strict: TrackSettings,
+    /// The run's collision shapes, for the check with [`Self::strict`].
+    shapes: Option<&'a crate::robot::CollisionModel>,
     /// The run's own starting postures, for the check with [`Self::strict`].
     strict_seeds: Vec<Vec<Real>>,
     /// Starting postures of the first sample.
@@ -135,7 +140,12 @@ pub(crate) struct Search<'a> {
 impl<'a> Search<'a> {
     /// A search on `robot` along `paths`, with the tracking run's `settings` turned into the
     /// search's ([`search_settings`]).
-    pub(crate) fn new(robot: &'a DualArm, paths: &'a Skeleton<Trajectory>, settings: &TrackSettings) -> Self {
+    pub(crate) fn new(
+        robot: &'a DualArm,
+        shapes: Option<&'a crate::robot::CollisionModel>,
+        paths: &'a Skeleton<Trajectory>,
+        settings: &TrackSettings,
+    ) -> Self {
         let human = super::fidelity::human_poses(paths)
             .into_iter()
             .enumerate()
@@ -145,13 +155,8 @@ impl<'a> Search<'a> {
             robot,
             paths,
             settings: search_settings(settings),
-            strict: TrackSettings {
-                step: StepSettings {
-                    max_pairs: 0,
-                    ..settings.step
-                },
-                ..*settings
-            },
+            strict: *settings,
+            shapes,
             strict_seeds: crate::ik::seeds(robot, settings.random_seeds),
             seeds: crate::ik::seeds(robot, 2),
             limits: robot
@@ -236,19 +241,29 @@ impl Search<'_> {
         stride: usize,
         bound: Real,
     ) -> Score {
-        self.evaluate_with(&self.settings, &self.seeds, geometry, s, stride, bound)
+        self.evaluate_with(&self.settings, None, &self.seeds, geometry, s, stride, bound)
     }
 
-    /// [`Self::evaluate`] at every sample with the run's own settings and starting postures:
-    /// the path as the tracking run will follow it (without collision rows).
+    /// [`Self::evaluate`] at every sample with the run's own settings, starting postures and
+    /// collision shapes: the path as the tracking run will follow it.
     fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings) -> Score {
-        self.evaluate_with(&self.strict, &self.strict_seeds, geometry, s, 1, Real::INFINITY)
+        self.evaluate_with(
+            &self.strict,
+            self.shapes,
+            &self.strict_seeds,
+            geometry,
+            s,
+            1,
+            Real::INFINITY,
+        )
     }
 
     /// [`Self::evaluate`] with other tracker settings and starting postures.
+    #[allow(clippy::too_many_arguments)]
     fn evaluate_with(
         &self,
         settings: &TrackSettings,
+        shapes: Option<&crate::robot::CollisionModel>,
         seeds: &[Vec<Real>],
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
@@ -258,7 +273,7 @@ impl Search<'_> {
         let all = retarget(self.paths, geometry, s);
         let times = &self.paths.left.shoulder.times;
         let picked: Vec<usize> = (0..all.len()).step_by(stride.max(1)).collect();
-        let Ok(mut tracker) = Tracker::new(self.robot, None, settings) else {
+        let Ok(mut tracker) = Tracker::new(self.robot, shapes, settings) else {
             return Score::hopeless();
         };
         let (mid_robot, robot_length) = robot_body(geometry);
@@ -387,7 +402,7 @@ pub(crate) fn place(
             search.evaluate(&with_axes(i), at, stride, Real::INFINITY)
         });
         let ranked = rank((0..pairs.len()).collect(), scores);
-        let (i, checked) = first_as_run(&ranked, |&i| search.as_run(&with_axes(i), at).reaches());
+        let (i, checked) = first_as_run(&ranked, |&i| search.as_run(&with_axes(i), at));
         *g = with_axes(i);
         checked
     };
@@ -449,11 +464,15 @@ pub(crate) fn place(
         for df in [0.0, -0.05, 0.05] {
             for ddx in [0.0, -0.075, 0.075] {
                 for ddz in [0.0, -0.075, 0.075] {
-                    fine.push(with(
+                    let c = with(
                         (best.scale_factor + df).clamp(floor, 1.0),
                         bx + ddx * unit,
                         bz + ddz * unit,
-                    ));
+                    );
+                    // A clamped factor repeats a candidate: once is enough.
+                    if !fine.contains(&c) {
+                        fine.push(c);
+                    }
                 }
             }
         }
@@ -462,11 +481,11 @@ pub(crate) fn place(
             fine.retain(|c| *c != with(1.0, 0.0, 0.0));
         }
         // The best few, in rank order, checked as the run will track them (its approach, its
-        // equalities): the first that reaches wins, else the best by the search's rank.
+        // equalities, its collision rows): the first that reaches wins, else the closest as run.
         let scores = scores_of(fine.len(), false, |i, _| {
             search.evaluate(geometry, &fine[i], FINE, Real::INFINITY)
         });
-        let (c, checked) = first_as_run(&rank(fine, scores), |c| search.as_run(geometry, c).reaches());
+        let (c, checked) = first_as_run(&rank(fine, scores), |c| search.as_run(geometry, c));
         candidates += checked;
         chosen = c;
         below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
@@ -565,20 +584,28 @@ fn rank<T>(items: Vec<T>, scores: Vec<Score>) -> Vec<(T, Score)> {
     out
 }
 
-/// Of the best `STRICT_CHECKS` of `ranked` that reach in the search, the first that also
-/// reaches as the run tracks it (`as_run`); else the best. Returns it and the checks made.
-fn first_as_run<T: Clone>(ranked: &[(T, Score)], as_run: impl Fn(&T) -> bool) -> (T, usize) {
+/// Of the best of `ranked` that reach in the search, the first that also reaches as the run
+/// tracks it (`as_run`): the first `STRICT_CHECKS`, then, where none does, up to
+/// `MORE_CHECKS` more. Where none reaches as run, the one that came closest as run (the run's
+/// own figures decide, not the search's, which already proved wrong for them). Returns it and
+/// the checks made.
+fn first_as_run<T: Clone>(ranked: &[(T, Score)], as_run: impl Fn(&T) -> Score) -> (T, usize) {
     let mut checked = 0;
-    for (item, score) in ranked.iter().take(STRICT_CHECKS) {
+    let mut closest: Option<(usize, Real)> = None;
+    for (i, (item, score)) in ranked.iter().enumerate().take(STRICT_CHECKS + MORE_CHECKS) {
         if !score.reaches() {
             break;
         }
         checked += 1;
-        if as_run(item) {
+        let run = as_run(item);
+        if run.reaches() {
             return (item.clone(), checked);
         }
+        if closest.is_none_or(|(_, t)| run.total() < t) {
+            closest = Some((i, run.total()));
+        }
     }
-    (ranked[0].0.clone(), checked)
+    (ranked[closest.map_or(0, |(i, _)| i)].0.clone(), checked)
 }
 
 /// Index of the smallest value (the first of equals).
@@ -646,7 +673,8 @@ fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)>
         -Vector3::z(),
     ];
     let (rl, rr) = (geometry.left.rest_rotation, geometry.right.rest_rotation);
-    axes.iter()
+    let pairs: Vec<(Vector3, Vector3)> = axes
+        .iter()
         .map(|a| {
             let w = rl * a;
             let mirror = Vector3::new(w.x, -w.y, w.z);
@@ -656,6 +684,35 @@ fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)>
                 .max_by(|p, q| (rr * p).dot(&mirror).total_cmp(&(rr * q).dot(&mirror)))
                 .unwrap_or(*a);
             (*a, right)
+        })
+        .collect();
+    // Palms that face each other near the rest posture without turning a wrist by more than
+    // 90°: both axes at most 90° from pointing at the other tip at rest. Where no pair does
+    // (tips that cross at rest, or frames with no such axis), every pair stays a candidate.
+    let facing = pairs_facing_at_rest(geometry, &pairs);
+    if facing.is_empty() {
+        pairs
+    } else {
+        facing
+    }
+}
+
+/// Of `pairs`, those whose tool axes both point within 90° of the other tip at the rest
+/// posture.
+fn pairs_facing_at_rest(
+    geometry: &PerArm<RobotArmGeometry>,
+    pairs: &[(Vector3, Vector3)],
+) -> Vec<(Vector3, Vector3)> {
+    let towards = geometry.right.rest_tip - geometry.left.rest_tip;
+    pairs
+        .iter()
+        .copied()
+        .filter(|(l, r)| {
+            // At most 90° (a rounding's worth of slack: rest frames often sit exactly square
+            // to the line between the tips).
+            let slack = -1e-9 * towards.norm();
+            (geometry.left.rest_rotation * l).dot(&towards) >= slack
+                && (geometry.right.rest_rotation * r).dot(&-towards) >= slack
         })
         .collect()
 }

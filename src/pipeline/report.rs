@@ -296,6 +296,9 @@ pub struct TrajectoryReport {
     pub filter_width: Real,
     /// Where the robot moves slower than the human, and what binds there (at most 20).
     pub slowed: Vec<Slowed>,
+    /// The limit that made the trajectory slower than the human, at which joint, and how
+    /// much time it cost ([`super::slower`]); `None` when it is not slower (ratio ≤ 1.01).
+    pub slower: Option<super::slower::Slower>,
     /// How many such intervals in all.
     pub slowed_count: usize,
     /// Peak differenced velocity, acceleration and jerk as fractions of their limits.
@@ -331,8 +334,12 @@ fn for_each_posture(robot: &DualArm, t: &JointTrajectory, mut f: impl FnMut(&Cha
     }
 }
 
-/// The smallest arm–arm distance over the samples of `t` (m).
-fn min_arm_distance(robot: &DualArm, shapes: &CollisionModel, t: &JointTrajectory) -> Option<Real> {
+/// The smallest arm–arm distance over the samples of `t` (`None`: no pair has shapes).
+pub(crate) fn min_arm_distance(
+    robot: &DualArm,
+    shapes: &CollisionModel,
+    t: &JointTrajectory,
+) -> Option<Real> {
     let mut best: Option<Real> = None;
     for_each_posture(robot, t, |left, right| {
         if let Some(d) = shapes.min_arm_distance(left, right) {
@@ -390,8 +397,8 @@ impl WrittenTips {
 #[derive(Debug, Clone, Serialize)]
 pub struct ApproachReport {
     /// Smallest arm–arm distance over its samples (m; negative: the arms collide), when both
-    /// arms have collision shapes. The approach is a straight line in joint space: it is not
-    /// planned around the other arm, only checked.
+    /// arms have collision shapes. The approach is a straight line in joint space, or, where
+    /// the arms would collide on it, one arm's line after the other's (not planned further).
     pub min_arm_distance: Option<Real>,
     /// Samples.
     pub samples: usize,
@@ -430,6 +437,7 @@ impl TrajectoryReport {
             duration_ratio: f.timed.duration / f.demo_duration,
             filter_width: f.timed.filter_width,
             slowed: f.timed.slowed.iter().take(20).cloned().collect(),
+            slower: super::slower::Slower::of(f.robot, f.timed, f.demo_duration),
             slowed_count: f.timed.slowed.len(),
             peak_velocity: check.peak_velocity,
             peak_acceleration: check.peak_acceleration,

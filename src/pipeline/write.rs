@@ -202,8 +202,9 @@ pub fn write_outputs_with(
 
 /// The tracked steps of a job as the replay needs them (the rows of `tracking.csv`).
 pub fn replay_steps(r: &JobResult) -> Vec<StepRow> {
-    let step_times: Vec<Real> = r.tracked.steps.iter().map(|s| s.time).collect();
-    let written = written_times(&step_times, &r.trajectory.times, &r.path_times);
+    // The path parameters are the demonstration's clock; the steps' own times are the
+    // tracking clock's (slowed down where the robot lagged): match by the demonstration's.
+    let written = written_times(&r.paths.left.shoulder.times, &r.trajectory.times, &r.path_times);
     let unreachable = r.report.robot.settings.unreachable_distance;
     r.tracked
         .steps

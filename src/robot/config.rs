@@ -439,6 +439,25 @@ impl DualArm {
         &self.limits
     }
 
+    /// Whether joint `j`'s (in the order of [`Self::joints`]) `"velocity"`, `"acceleration"`
+    /// or `"jerk"` limit is the crate's default ([`crate::trajectory::Limits::DEFAULT_REVOLUTE`]
+    /// and the prismatic one): neither the URDF nor the TOML's `[limits]` gives it.
+    pub fn limit_is_default(&self, j: usize, limit: &str) -> bool {
+        let Some(joint) = self.joints().nth(j) else {
+            return false;
+        };
+        let c = &self.config.limits;
+        let own = c.joints.get(&joint.name);
+        match limit {
+            "velocity" => {
+                joint.limits.velocity.is_none() && own.and_then(|o| o.velocity).or(c.velocity).is_none()
+            }
+            "acceleration" => own.and_then(|o| o.acceleration).or(c.acceleration).is_none(),
+            "jerk" => own.and_then(|o| o.jerk).or(c.jerk).is_none(),
+            _ => false,
+        }
+    }
+
     /// The rest posture of both arms, in the order of [`Self::joints`].
     pub fn rest_posture(&self) -> Vec<Real> {
         self.left.rest.iter().chain(&self.right.rest).copied().collect()

@@ -252,6 +252,56 @@ pub struct Timed {
     pub path_times: Vec<Real>,
 }
 
+impl Timed {
+    /// `self` then `next`, which starts where `self` ends (both at rest there: rest-to-rest
+    /// timings): the samples of `next` after its first, shifted by `self`'s duration; its
+    /// path parameters shifted past `self`'s; the check made again on the whole.
+    ///
+    /// # Panics
+    /// If the two have different joints or `next` is empty (programming errors).
+    #[must_use]
+    pub fn then(&self, next: &Self, limits: &[Limits], options: &check::CheckOptions) -> Self {
+        let m = self.trajectory.joint_names.len();
+        assert_eq!(m, next.trajectory.joint_names.len(), "joints of both parts");
+        let a = &self.trajectory;
+        let b = &next.trajectory;
+        let shift = self.duration;
+        let s_shift = self.path_times.last().copied().unwrap_or(0.0) - next.path_times[0];
+        let trajectory = JointTrajectory {
+            joint_names: a.joint_names.clone(),
+            times: a
+                .times
+                .iter()
+                .copied()
+                .chain(b.times[1..].iter().map(|t| t + shift))
+                .collect(),
+            positions: a.positions.iter().chain(&b.positions[m..]).copied().collect(),
+            velocities: a.velocities.iter().chain(&b.velocities[m..]).copied().collect(),
+            accelerations: a
+                .accelerations
+                .iter()
+                .chain(&b.accelerations[m..])
+                .copied()
+                .collect(),
+        };
+        let check = check::check(&trajectory, limits, options);
+        Self {
+            duration: shift + next.duration,
+            filter_width: self.filter_width.max(next.filter_width),
+            stretch: self.stretch.max(next.stretch),
+            slowed: self.slowed.iter().chain(&next.slowed).cloned().collect(),
+            check,
+            path_times: self
+                .path_times
+                .iter()
+                .copied()
+                .chain(next.path_times[1..].iter().map(|s| s + s_shift))
+                .collect(),
+            trajectory,
+        }
+    }
+}
+
 /// The optimal profile of stage 1: grid, `x = ṡ²` at the grid points, times.
 struct Profile {
     /// The grid, with the midpoints of stages split by [`optimal`].
