@@ -195,3 +195,71 @@ fn the_approach_to_a_crossed_first_target_does_not_pass_the_arms_through_each_ot
     );
     assert!(t.steps[0].backtracked, "the approach must have been held back");
 }
+
+/// Reversals of direction of `x` by more than `h` (a hysteresis: a reversal counts once the
+/// value has come back by `h` from its last extreme).
+fn reversals(x: &[f64], h: f64) -> usize {
+    let (mut n, mut dir, mut ext) = (0, 0i8, x[0]);
+    for &v in &x[1..] {
+        match dir {
+            0 if (v - ext).abs() > h => {
+                dir = if v > ext { 1 } else { -1 };
+                ext = v;
+            }
+            1 if v > ext => ext = v,
+            -1 if v < ext => ext = v,
+            1 if ext - v > h => (n, dir, ext) = (n + 1, -1, v),
+            -1 if v - ext > h => (n, dir, ext) = (n + 1, 1, v),
+            _ => {}
+        }
+    }
+    n
+}
+
+#[test]
+fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
+    // The anthropomorphic pair with the box lift placed 25 cm forward and 15 cm up of its
+    // shoulders (issue 22's reproducer): every step is out of reach. Before the tracker kept
+    // only increments that do not grow the miss, the Gauss–Newton increments 2-cycled between
+    // the edges of each step's velocity window: nearly every joint reversed at nearly every
+    // step (~400 reversals of more than 0.02 rad in 402 steps). Counted here from
+    // trajectory.csv: at most a tenth of the steps per joint. (The human's wrists and elbows
+    // reverse at most twice per coordinate by 2 cm; the robot still reverses up to ~11 times
+    // on some joints, and the trajectory lasts ~6× the demonstration: not yet what issue 22
+    // asks.)
+    let dir = tempfile::tempdir().unwrap();
+    let toml = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
+        .unwrap()
+        .replace(
+            "urdf = \"dual_anthro.urdf\"",
+            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
+        )
+        + "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n";
+    let cfg = dir.path().join("far.toml");
+    std::fs::write(&cfg, toml).unwrap();
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "retarget",
+            "--robot",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("tracking.csv")).unwrap();
+    let steps = csv.lines().count() - 1;
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    for j in 1..rows[0].len() {
+        let x: Vec<f64> = rows.iter().map(|r| r[j]).collect();
+        let n = reversals(&x, 0.02);
+        assert!(n <= steps / 10, "joint {j}: {n} reversals in {steps} steps");
+    }
+}

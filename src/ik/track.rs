@@ -34,6 +34,10 @@ const APPROACH_STEP: Real = 0.1;
 /// Share of a joint's timing acceleration limit it brakes with before a position limit
 /// (the rest is left to the tasks and to the timing).
 const BRAKING_SHARE: Real = 0.5;
+/// Share of the previous step's motion the smoothness task continues after a step that
+/// missed its targets: the motion there is the tasks' pull towards the workspace's edge, and
+/// continuing all of it would drive the joints on; none of it leaves the step-to-step jitter.
+const OUT_OF_REACH_CARRY: Real = 0.5;
 /// Halvings of an increment before it is dropped.
 const BACKTRACKS: usize = 8;
 /// The box's relative pose is restored after a step's iterations when it drifted by more
@@ -523,14 +527,19 @@ impl<'a> Tracker<'a> {
         self.q_start.copy_from_slice(&self.q);
         self.q_entry.copy_from_slice(&self.q);
         // From the third sample on, the previous step's motion predicts this one's.
-        self.use_prediction = k >= 2 && self.last_reached;
+        self.use_prediction = k >= 2;
+        let carry = if self.last_reached {
+            1.0
+        } else {
+            OUT_OF_REACH_CARRY
+        };
         for ((p, q), d) in self
             .predicted
             .iter_mut()
             .zip(&self.q_start)
             .zip(&self.last_motion)
         {
-            *p = q + d;
+            *p = q + carry * d;
         }
         let started = Instant::now();
         self.orientation_scale = 1.0;
@@ -611,7 +620,7 @@ impl<'a> Tracker<'a> {
                 StepStatus::Solved(StepPath::Clarabel) => self.clarabel += 1,
                 StepStatus::Failed(_) => break,
             }
-            let (alpha, moved) = self.advance()?;
+            let (alpha, moved) = self.advance(poses)?;
             run.backtracked |= alpha < 1.0;
             if moved < self.settings.converged_step {
                 break;
@@ -794,9 +803,10 @@ impl<'a> Tracker<'a> {
     }
 
     /// Applies the last increment, halved until parry's exact distance keeps the arms at the
-    /// safety distance (or no closer than they were). Returns the fraction applied and the
+    /// safety distance (or no closer than they were), and, while a tip is out of reach, until
+    /// the tips' summed squared miss does not grow. Returns the fraction applied and the
     /// largest joint motion.
-    fn advance(&mut self) -> Result<(Real, Real), TrackError> {
+    fn advance(&mut self, poses: &[Isometry3; 2]) -> Result<(Real, Real), TrackError> {
         let robot = self.robot;
         let strict = self.settings.step;
         let nl = robot.left.chain.dof();
@@ -845,6 +855,40 @@ impl<'a> Tracker<'a> {
                     .map(|p| p.distance)
                     .fold(Real::INFINITY, Real::min);
                 if after >= floor {
+                    alpha = trial;
+                    break;
+                }
+                trial *= 0.5;
+            }
+        }
+        // Out of reach, the tasks' linearisation points past the workspace's edge: a full
+        // increment overshoots the closest posture, the next step's comes back, and the joints
+        // reverse at every step (a 2-cycle between the edges of the velocity window, which the
+        // timing then slows the whole trajectory for). Accepting only increments that do not
+        // increase the miss (the states hold the FK at the current joints) settles on the
+        // closest posture instead.
+        let miss = |st: &[ChainState; 2]| {
+            (poses[0].translation.vector - st[0].tip_position()).norm_squared()
+                + (poses[1].translation.vector - st[1].tip_position()).norm_squared()
+        };
+        let now = miss(&self.states);
+        let far = self.settings.unreachable_distance;
+        if alpha > 0.0 && now > far * far {
+            let mut trial = alpha;
+            alpha = 0.0;
+            for _ in 0..BACKTRACKS {
+                for (qt, (q, d)) in self.q_trial.iter_mut().zip(self.q.iter().zip(dq.iter())) {
+                    *qt = q + trial * d;
+                }
+                robot
+                    .left
+                    .chain
+                    .forward(&self.q_trial[..nl], &mut self.trial_states[0])?;
+                robot
+                    .right
+                    .chain
+                    .forward(&self.q_trial[nl..], &mut self.trial_states[1])?;
+                if miss(&self.trial_states) <= now {
                     alpha = trial;
                     break;
                 }

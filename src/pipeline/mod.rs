@@ -747,6 +747,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
                 &robot,
                 has_shapes.then_some(&shapes),
                 &human.corrected.corrected,
+                &paths,
                 &settings,
             );
             let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
@@ -777,7 +778,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         progress,
     )?;
     progress(Progress::Timing);
-    let (timed, approach) = time_path(
+    let (timed, approach, too_long) = time_path(
         &robot,
         has_shapes.then_some(&shapes),
         &tracked,
@@ -812,6 +813,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         safety_distance: job.ik.safety_distance,
         slowdown,
         placement,
+        too_long,
     });
     let report = Report {
         human: human.report.clone(),
@@ -841,6 +843,8 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
 ///
 /// `grip`: with a box held, every written sample is projected onto the closed chain
 /// ([`grip::hold`]; `Some(true)`: the relative rotation too) and the trajectory checked again.
+/// The third value: where the timing within the limits would be too long to write, the
+/// duration it would need (s); the trajectory is then at the demonstration's clock.
 fn time_path(
     robot: &DualArm,
     shapes: Option<&CollisionModel>,
@@ -848,7 +852,7 @@ fn time_path(
     times: &[Real],
     rate: Real,
     grip: Option<bool>,
-) -> Result<(Timed, Timed), PipelineError> {
+) -> Result<(Timed, Timed, Option<Real>), PipelineError> {
     let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
     let m = names.len();
     let limits = robot.timing_limits();
@@ -878,7 +882,37 @@ fn time_path(
             },
         )
     };
-    let mut timed = time_at(1.0)?;
+    // A path too rough to time within the limits in a writable number of samples (the
+    // timing would last days) is written at the demonstration's clock instead, past its
+    // limits, and reported as a miss (`too_long`): the user gets the files and the reason.
+    let mut too_long = None;
+    let mut timed = match time_at(1.0) {
+        Ok(t) => t,
+        Err(crate::trajectory::TrajectoryError::TooLong { duration, .. }) => {
+            too_long = Some(duration);
+            let loose: Vec<crate::trajectory::Limits> = limits
+                .iter()
+                .map(|l| crate::trajectory::Limits {
+                    velocity: l.velocity * 1e6,
+                    acceleration: l.acceleration * 1e6,
+                    jerk: l.jerk * 1e6,
+                    ..*l
+                })
+                .collect();
+            let mut t = param::parameterize(
+                &path,
+                names.clone(),
+                &loose,
+                &TimingOptions {
+                    rate,
+                    speed_cap: Some(1.0),
+                },
+            )?;
+            t.check = crate::trajectory::check::check(&t.trajectory, limits, &check_options);
+            t
+        }
+        Err(e) => return Err(e.into()),
+    };
     if let Some(orientation) = grip {
         // The projection's corrections carry the tracked path's roughness between its
         // postures; where the trajectory is timed at a limit they can push it past. Timing
@@ -901,7 +935,10 @@ fn time_path(
             let mut candidate = if share == 1.0 {
                 timed.clone()
             } else {
-                time_at(share)?
+                match time_at(share) {
+                    Ok(t) => t,
+                    Err(_) => continue,
+                }
             };
             let moved = grip::hold(
                 robot,
@@ -933,7 +970,7 @@ fn time_path(
         rate,
         &check_options,
     )?;
-    Ok((timed, approach))
+    Ok((timed, approach, too_long))
 }
 
 /// The move from the rest posture to `first` (the path's first posture, which may sit a few
@@ -1000,7 +1037,8 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
 }
 
 /// Tracks the targets, slowing the clock (`Timing::Auto`) by factors of 1.25 while the robot
-/// lags the human at its velocity limits. A slow-down is kept only when it reduces the lag:
+/// lags the human at its velocity limits. A slow-down is kept only when it reduces the lag
+/// by a tenth at least:
 /// targets out of reach lag at any speed, and are not a reason to slow down. Returns the
 /// tracked path and the slow-down.
 fn track_with_clock(
@@ -1040,7 +1078,9 @@ fn track_with_clock(
         });
         let (tracked, l) = pass(next, progress)?;
         tried = next;
-        if l < lagging {
+        // A slower clock must remove a tenth of the lag at least: targets out of reach lag
+        // at any speed, and a step or two less is not worth a slower trajectory.
+        if (l as Real) < 0.9 * lagging as Real {
             (best, lagging, slowdown, no_gain) = (tracked, l, next, 0);
         } else {
             no_gain += 1;

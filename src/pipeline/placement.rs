@@ -55,8 +55,10 @@ const MISS_WEIGHT: Real = 100.0;
 pub const SCALE_FLOOR: Real = 0.7;
 /// Placements of the fine grid checked as the run will track them, best first.
 const STRICT_CHECKS: usize = 4;
+/// Placements of the fine grid checked as run whatever the search said of them.
+const ALWAYS_CHECKS: usize = 2;
 /// Further placements checked as run where none of the first `STRICT_CHECKS` reaches.
-const MORE_CHECKS: usize = 8;
+const MORE_CHECKS: usize = 4;
 /// QP iterations for the first sample (the approach).
 const APPROACH_ITERATIONS: usize = 40;
 
@@ -118,7 +120,10 @@ pub(crate) struct Placed {
 /// What a candidate is evaluated with.
 pub(crate) struct Search<'a> {
     pub(crate) robot: &'a DualArm,
+    /// The corrected paths at the recording's own samples, where candidates are ranked.
     pub(crate) paths: &'a Skeleton<Trajectory>,
+    /// The same resampled to the job's rate, where the run tracks them (and [`Self::as_run`]).
+    run_paths: &'a Skeleton<Trajectory>,
     pub(crate) settings: TrackSettings,
     /// The tracking run's own settings (the box held by equalities, the arm–arm rows where
     /// the robot has shapes): the mapping itself is checked with them before the search may
@@ -133,27 +138,37 @@ pub(crate) struct Search<'a> {
     /// Each joint's limits (±∞ where it has none), in the tracker's column order.
     pub(crate) limits: Vec<(Real, Real)>,
     /// The human's hands' midpoint relative to the shoulders' midpoint, body frame, in arm
-    /// lengths, per sample (`None`: no body frame).
+    /// lengths, per sample of [`Self::paths`] (`None`: no body frame).
     human: Vec<Option<Vector3>>,
+    /// The same per sample of [`Self::run_paths`].
+    run_human: Vec<Option<Vector3>>,
+}
+
+/// The human's hands relative to the shoulders' midpoint, in arm lengths, per sample.
+fn human_hands(paths: &Skeleton<Trajectory>) -> Vec<Option<Vector3>> {
+    super::fidelity::human_poses(paths)
+        .into_iter()
+        .enumerate()
+        .map(|(k, pose)| pose.map(|p| p.hands / human_arm_length(paths, k).max(1e-9)))
+        .collect()
 }
 
 impl<'a> Search<'a> {
-    /// A search on `robot` along `paths`, with the tracking run's `settings` turned into the
-    /// search's ([`search_settings`]).
+    /// A search on `robot` along `paths` (the recording's samples; `run_paths` the same at
+    /// the job's rate), with the tracking run's `settings` turned into the search's
+    /// ([`search_settings`]).
     pub(crate) fn new(
         robot: &'a DualArm,
         shapes: Option<&'a crate::robot::CollisionModel>,
         paths: &'a Skeleton<Trajectory>,
+        run_paths: &'a Skeleton<Trajectory>,
         settings: &TrackSettings,
     ) -> Self {
-        let human = super::fidelity::human_poses(paths)
-            .into_iter()
-            .enumerate()
-            .map(|(k, pose)| pose.map(|p| p.hands / human_arm_length(paths, k).max(1e-9)))
-            .collect();
         Self {
             robot,
             paths,
+            run_paths,
+            run_human: human_hands(run_paths),
             settings: search_settings(settings),
             strict: *settings,
             shapes,
@@ -168,7 +183,7 @@ impl<'a> Search<'a> {
                     )
                 })
                 .collect(),
-            human,
+            human: human_hands(paths),
         }
     }
 }
@@ -185,9 +200,10 @@ struct Score {
     /// Mean closeness of the tracked joints to their limits (every fifth sample): for each
     /// joint within `LIMIT_BAND` of its range from a limit, how far inside the band.
     crowding: Real,
-    /// Samples beyond `REACHED`, and the worst: (distance, arm, sample).
+    /// Samples beyond `REACHED`, and the worst: (distance, arm, demonstration time from the
+    /// start, s).
     missed: usize,
-    worst: (Real, Side, usize),
+    worst: (Real, Side, Real),
 }
 
 impl Score {
@@ -198,7 +214,7 @@ impl Score {
             align: 0.0,
             crowding: 0.0,
             missed: usize::MAX,
-            worst: (Real::INFINITY, Side::Left, 0),
+            worst: (Real::INFINITY, Side::Left, 0.0),
         }
     }
 
@@ -241,20 +257,31 @@ impl Search<'_> {
         stride: usize,
         bound: Real,
     ) -> Score {
-        self.evaluate_with(&self.settings, None, &self.seeds, geometry, s, stride, bound)
+        let along = (self.paths, &self.human[..]);
+        self.evaluate_with(
+            &self.settings,
+            None,
+            &self.seeds,
+            along,
+            geometry,
+            s,
+            stride,
+            bound,
+        )
     }
 
-    /// [`Self::evaluate`] at every sample with the run's own settings, starting postures and
-    /// collision shapes: the path as the tracking run will follow it.
-    fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings) -> Score {
+    /// [`Self::evaluate`] at every sample of the run's paths with the run's own settings,
+    /// starting postures and collision shapes: the path as the tracking run will follow it.
+    fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings, bound: Real) -> Score {
         self.evaluate_with(
             &self.strict,
             self.shapes,
             &self.strict_seeds,
+            (self.run_paths, &self.run_human[..]),
             geometry,
             s,
             1,
-            Real::INFINITY,
+            bound,
         )
     }
 
@@ -265,13 +292,14 @@ impl Search<'_> {
         settings: &TrackSettings,
         shapes: Option<&crate::robot::CollisionModel>,
         seeds: &[Vec<Real>],
+        (paths, human): (&Skeleton<Trajectory>, &[Option<Vector3>]),
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
         stride: usize,
         bound: Real,
     ) -> Score {
-        let all = retarget(self.paths, geometry, s);
-        let times = &self.paths.left.shoulder.times;
+        let all = retarget(paths, geometry, s);
+        let times = &paths.left.shoulder.times;
         let picked: Vec<usize> = (0..all.len()).step_by(stride.max(1)).collect();
         let Ok(mut tracker) = Tracker::new(self.robot, shapes, settings) else {
             return Score::hopeless();
@@ -285,7 +313,7 @@ impl Search<'_> {
             align: 0.0,
             crowding: 0.0,
             missed: 0,
-            worst: (0.0, Side::Left, 0),
+            worst: (0.0, Side::Left, 0.0),
         };
         let (mut compared, mut crowded) = (0usize, 0usize);
         let mut first: Option<(Vector3, Vector3)> = None;
@@ -316,7 +344,7 @@ impl Search<'_> {
                 for side in Side::BOTH {
                     let e = r.tip_error[side];
                     if e.is_nan() || e > score.worst.0 {
-                        score.worst = (e, side, k);
+                        score.worst = (e, side, times[k] - times[0]);
                     }
                 }
             }
@@ -334,7 +362,7 @@ impl Search<'_> {
                 }
             }
             // Fidelity: the tracked tips' midpoint against the human's, in arm lengths.
-            if let Some(h) = self.human.get(k).copied().flatten() {
+            if let Some(h) = human.get(k).copied().flatten() {
                 let (ql, qr) = q.split_at(nl);
                 if self.robot.left.chain.forward(ql, &mut states.left).is_ok()
                     && self.robot.right.chain.forward(qr, &mut states.right).is_ok()
@@ -402,7 +430,7 @@ pub(crate) fn place(
             search.evaluate(&with_axes(i), at, stride, Real::INFINITY)
         });
         let ranked = rank((0..pairs.len()).collect(), scores);
-        let (i, checked) = first_as_run(&ranked, |&i| search.as_run(&with_axes(i), at));
+        let (i, checked) = first_as_run(&ranked, 0, |&i, bound| search.as_run(&with_axes(i), at, bound));
         *g = with_axes(i);
         checked
     };
@@ -416,7 +444,7 @@ pub(crate) fn place(
     // it (and its rotation) by equalities, which can leave a tip short where a cost does not.
     let mut strict_miss = false;
     if plain.reaches() && !placement_given {
-        let strict = search.as_run(geometry, &chosen);
+        let strict = search.as_run(geometry, &chosen, Real::INFINITY);
         candidates += 1;
         if !strict.reaches() {
             plain = strict;
@@ -485,7 +513,9 @@ pub(crate) fn place(
         let scores = scores_of(fine.len(), false, |i, _| {
             search.evaluate(geometry, &fine[i], FINE, Real::INFINITY)
         });
-        let (c, checked) = first_as_run(&rank(fine, scores), |c| search.as_run(geometry, c));
+        let (c, checked) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
+            search.as_run(geometry, c, bound)
+        });
         candidates += checked;
         chosen = c;
         below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
@@ -498,13 +528,12 @@ pub(crate) fn place(
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
     let inferred = infer_axes;
     let final_score = search.evaluate(&g, &chosen, 1, Real::INFINITY);
-    let times = &search.paths.left.shoulder.times;
     let plain_miss =
         (!placement_given && !plain.reaches() && plain.missed != usize::MAX).then(|| PlainMiss {
             samples: plain.missed,
             worst_arm: plain.worst.1.name().to_string(),
             worst_distance: plain.worst.0,
-            worst_time: times.get(plain.worst.2).map_or(0.0, |t| t - times[0]),
+            worst_time: plain.worst.2,
         });
     let why = match &plain_miss {
         None => String::new(),
@@ -584,25 +613,35 @@ fn rank<T>(items: Vec<T>, scores: Vec<Score>) -> Vec<(T, Score)> {
     out
 }
 
-/// Of the best of `ranked` that reach in the search, the first that also reaches as the run
-/// tracks it (`as_run`): the first `STRICT_CHECKS`, then, where none does, up to
-/// `MORE_CHECKS` more. Where none reaches as run, the one that came closest as run (the run's
-/// own figures decide, not the search's, which already proved wrong for them). Returns it and
-/// the checks made.
-fn first_as_run<T: Clone>(ranked: &[(T, Score)], as_run: impl Fn(&T) -> Score) -> (T, usize) {
-    let mut checked = 0;
+/// Of the best of `ranked`, the first that reaches as the run tracks it (`as_run(item,
+/// bound)`, which may stop once its rank exceeds `bound`): the first `always` whatever the
+/// search said, then up to `STRICT_CHECKS + MORE_CHECKS` in all of those that reach in the
+/// search, each batch on all cores ([`scores_of`], early stops against the best so far). Where none reaches as run,
+/// the one that came closest as run (the run's own figures decide, not the search's, which
+/// already proved wrong for them). Returns it and the checks made.
+fn first_as_run<T: Clone + Sync>(
+    ranked: &[(T, Score)],
+    always: usize,
+    as_run: impl Fn(&T, Real) -> Score + Sync,
+) -> (T, usize) {
+    let end = ranked.len().min(STRICT_CHECKS + MORE_CHECKS);
+    // The first few whatever the search said (where none reaches there, the run's own
+    // figures still pick the closest); further ones only if the search says they reach.
+    let first = always.min(end);
+    let more = (first..end).take_while(|&i| ranked[i].1.reaches()).count();
     let mut closest: Option<(usize, Real)> = None;
-    for (i, (item, score)) in ranked.iter().enumerate().take(STRICT_CHECKS + MORE_CHECKS) {
-        if !score.reaches() {
-            break;
+    let mut checked = 0;
+    for batch in [0..first, first..first + more] {
+        let start = batch.start;
+        let scores = scores_of(batch.len(), true, |i, bound| as_run(&ranked[start + i].0, bound));
+        checked += scores.len();
+        if let Some(i) = scores.iter().position(Score::reaches) {
+            return (ranked[start + i].0.clone(), checked);
         }
-        checked += 1;
-        let run = as_run(item);
-        if run.reaches() {
-            return (item.clone(), checked);
-        }
-        if closest.is_none_or(|(_, t)| run.total() < t) {
-            closest = Some((i, run.total()));
+        for (i, sc) in scores.iter().enumerate() {
+            if closest.is_none_or(|(_, t)| sc.total() < t) {
+                closest = Some((start + i, sc.total()));
+            }
         }
     }
     (ranked[closest.map_or(0, |(i, _)| i)].0.clone(), checked)

@@ -299,6 +299,10 @@ pub struct TrajectoryReport {
     /// The limit that made the trajectory slower than the human, at which joint, and how
     /// much time it cost ([`super::slower`]); `None` when it is not slower (ratio ≤ 1.01).
     pub slower: Option<super::slower::Slower>,
+    /// Where the joint path was too rough to time within the limits in a writable number of
+    /// samples: the duration that timing would need (s). The trajectory is then written at
+    /// the demonstration's clock, past the limits (a miss).
+    pub too_long: Option<Real>,
     /// How many such intervals in all.
     pub slowed_count: usize,
     /// Peak differenced velocity, acceleration and jerk as fractions of their limits.
@@ -438,6 +442,7 @@ impl TrajectoryReport {
             filter_width: f.timed.filter_width,
             slowed: f.timed.slowed.iter().take(20).cloned().collect(),
             slower: super::slower::Slower::of(f.robot, f.timed, f.demo_duration),
+            too_long: f.too_long,
             slowed_count: f.timed.slowed.len(),
             peak_velocity: check.peak_velocity,
             peak_acceleration: check.peak_acceleration,
@@ -485,6 +490,8 @@ pub(crate) struct RobotFigures<'a> {
     pub(crate) safety_distance: Real,
     pub(crate) slowdown: Real,
     pub(crate) placement: Option<super::PlacementReport>,
+    /// Where the timing within the limits was too long to write: the duration it would need.
+    pub(crate) too_long: Option<Real>,
 }
 
 /// Joint values of the trajectory outside their limits (joints × samples).
@@ -652,7 +659,14 @@ fn trajectory_miss(t: &TrajectoryReport) -> Option<Miss> {
         .min_arm_distance
         .filter(|d| d.is_nan() || *d <= 0.0)
         .map(|d| format!("approach: the arms collide on the way from the rest posture (distance {d:.4} m)"));
-    let failures: Vec<String> = (t.check.failures.iter().map(|f| format!("trajectory: {f}")))
+    let too_long = t.too_long.map(|d| {
+        format!(
+            "the joint path is too rough to time within the limits: that timing would last {d:.0} s; written at the demonstration's clock instead, past the limits"
+        )
+    });
+    let failures: Vec<String> = too_long
+        .into_iter()
+        .chain(t.check.failures.iter().map(|f| format!("trajectory: {f}")))
         .chain(t.approach.check.failures.iter().map(|f| format!("approach: {f}")))
         .chain(collides)
         .collect();
