@@ -220,3 +220,62 @@ fn written_times_match_the_tracked_steps_when_the_clock_is_slowed() {
     // on the wrong clock is off by the hands' travel in the clocks' difference (centimetres).
     assert!(worst < 2e-3, "a written sample is {worst} m off its step's tip");
 }
+
+#[test]
+fn the_metric_mapping_keeps_the_humans_metres() {
+    // The box lift on the anthropomorphic pair (arm length 0.57 m, the human's 0.22 + 0.28 m):
+    // with `--mapping metric` the placed human (tracking.csv) keeps the human's metres times
+    // the placement's factor — its wrists 0.33 m (the corrected box width, ±h = 0.01 m) times
+    // that factor apart; the default body-relative mapping scales them by the arm lengths'
+    // ratio as well (0.33 × 0.57 / 0.5 ≈ 0.38 m at factor 1).
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let mut spans = Vec::new();
+    for mapping in ["metric", "body-relative"] {
+        let out = dir.path().join(mapping);
+        let o = std::process::Command::new(bin)
+            .args(["retarget", "--mapping", mapping, "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{mapping}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        let p = &report["robot"]["placement_search"];
+        assert_eq!(p["mapping"], mapping.replace('-', "_"));
+        let factor = p["scale_factor"].as_f64().unwrap();
+        let f = &report["robot"]["fidelity"];
+        assert!(f["height_error_m"].as_f64().unwrap().is_finite(), "{f}");
+        let (header, steps) = rows(&out.join("tracking.csv"));
+        let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+        let wrist = |s: &[f64], side: &str| {
+            Vector3::new(
+                s[col(&format!("human_{side}_wrist_x"))],
+                s[col(&format!("human_{side}_wrist_y"))],
+                s[col(&format!("human_{side}_wrist_z"))],
+            )
+        };
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
+        for s in &steps {
+            let d = (wrist(s, "left") - wrist(s, "right")).norm() / factor;
+            (lo, hi) = (lo.min(d), hi.max(d));
+        }
+        spans.push((lo, hi));
+    }
+    let ((mlo, mhi), (blo, bhi)) = (spans[0], spans[1]);
+    eprintln!("placed wrists apart / factor: metric {mlo:.4}–{mhi:.4} m, body-relative {blo:.4}–{bhi:.4} m");
+    assert!(
+        mlo >= 0.32 - 1e-9 && mhi <= 0.34 + 1e-9,
+        "metric: the placed wrists {mlo}–{mhi} m apart"
+    );
+    // Body-relative: the same widths times robot / human arm length (0.57 / 0.5, within the
+    // box's ±h and the reach sample's few per cent).
+    assert!(
+        blo > 1.05 * mhi && bhi < 1.25 * mhi,
+        "body-relative: {blo}–{bhi} m against metric {mlo}–{mhi}"
+    );
+}
