@@ -123,7 +123,7 @@ impl Slower {
     }
 
     /// The sentence stderr prints ("×1.9 slower than the human: the default jerk limit binds
-    /// at right_elbow (1.2 s of 2.0 s lost); give [limits] from the robot's data sheet").
+    /// at right_elbow (1.2 s of 2.0 s lost); give `[limits]` from the robot's data sheet").
     pub fn sentence(&self, demo_duration: Real) -> String {
         let lost_total = (self.ratio - 1.0) * demo_duration;
         format!(

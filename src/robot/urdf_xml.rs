@@ -9,8 +9,12 @@
 //! - drops `<gazebo>`, `<transmission>` and every other element outside the tree,
 //! - gives a `<material>` without a `name` one, keeps the first of several materials in a
 //!   `<visual>` (warning), and drops empty `<texture>`s,
-//! - drops a `<visual>` or `<collision>` whose geometry is unknown (warning: that link gets no
-//!   shape from it),
+//! - drops a `<visual>` or `<collision>` whose geometry is unknown or lacks the attributes its
+//!   kind needs (a cylinder's `radius` and `length`, ...; warning: that link gets no shape from
+//!   it),
+//! - turns a capsule given by its end points (`<capsule sp="…" ep="…" radius="…"/>`, as
+//!   Rainbow Robotics' RB-Y1 model writes it, which urdfdom reads) into urdf-rs's `radius` +
+//!   `length` along z, the origin moved to the points' midpoint and turned onto their line,
 //! - says so when the robot has no link.
 //!
 //! urdf-rs then parses the cleaned text. roxmltree parses without recursion and refuses
@@ -210,15 +214,18 @@ impl Writer<'_, '_> {
                         .find(|g| g.has_tag_name("geometry"))
                         .and_then(|g| g.children().find(Node::is_element));
                     let known = geometry.is_some_and(|g| GEOMETRIES.contains(&g.tag_name().name()));
-                    if !known {
+                    let missing = geometry.and_then(missing_attribute);
+                    if !known || missing.is_some() {
                         self.warnings.push(format!(
                             "{}: line {}: link `{name}` has a <{kind}> with {}; it is ignored",
                             self.path.display(),
                             self.line(c),
-                            geometry.map_or("no geometry".to_string(), |g| format!(
-                                "an unknown geometry <{}>",
-                                g.tag_name().name()
-                            ))
+                            match (geometry, missing) {
+                                (None, _) => "no geometry".to_string(),
+                                (Some(g), Some(m)) if known =>
+                                    format!("a <{}> without `{m}`", g.tag_name().name()),
+                                (Some(g), _) => format!("an unknown geometry <{}>", g.tag_name().name()),
+                            }
                         ));
                         continue;
                     }
@@ -235,8 +242,24 @@ impl Writer<'_, '_> {
         self.open(n);
         self.out.push('>');
         let mut materials = 0;
+        let capsule = n
+            .children()
+            .find(|g| g.has_tag_name("geometry"))
+            .and_then(|g| g.children().find(|c| c.has_tag_name("capsule")))
+            .and_then(end_point_capsule);
+        if let Some(c) = &capsule {
+            let origin = n.children().find(|o| o.has_tag_name("origin"));
+            let attr = |name: &str| origin.and_then(|o| o.attribute(name)).and_then(triple);
+            let (xyz, rpy) = c.origin(attr("xyz").unwrap_or([0.0; 3]), attr("rpy").unwrap_or([0.0; 3]));
+            let _ = write!(
+                self.out,
+                "<origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/><geometry><capsule radius=\"{}\" length=\"{}\"/></geometry>",
+                xyz[0], xyz[1], xyz[2], rpy[0], rpy[1], rpy[2], c.radius, c.length
+            );
+        }
         for c in n.children().filter(Node::is_element) {
             match c.tag_name().name() {
+                "origin" | "geometry" if capsule.is_some() => {}
                 "origin" | "geometry" => self.element(c),
                 "material" => {
                     materials += 1;
@@ -272,6 +295,78 @@ impl Writer<'_, '_> {
             }
         }
         self.out.push_str("</material>");
+    }
+}
+
+/// The attribute a known geometry element lacks (`None`: it has what its kind needs, or the
+/// kind is not known here). A capsule needs `radius` and either `length` or `sp` and `ep`.
+fn missing_attribute(g: Node<'_, '_>) -> Option<&'static str> {
+    let needs: &[&'static str] = match g.tag_name().name() {
+        "box" => &["size"],
+        "cylinder" => &["radius", "length"],
+        "sphere" => &["radius"],
+        "mesh" => &["filename"],
+        "capsule" if g.attribute("length").is_none() && g.attribute("sp").is_some() => &["radius", "ep"],
+        "capsule" if g.attribute("length").is_none() && g.attribute("ep").is_some() => &["radius", "sp"],
+        "capsule" => &["radius", "length"],
+        _ => &[],
+    };
+    needs.iter().copied().find(|a| g.attribute(*a).is_none())
+}
+
+/// Three numbers separated by whitespace.
+fn triple(v: &str) -> Option<[f64; 3]> {
+    let mut it = v.split_whitespace().map(str::parse::<f64>);
+    let out = [it.next()?.ok()?, it.next()?.ok()?, it.next()?.ok()?];
+    (it.next().is_none() && out.iter().all(|x| x.is_finite())).then_some(out)
+}
+
+/// A capsule given by its end points `sp`, `ep` (in the shape's origin frame) and radius.
+struct EndPointCapsule {
+    sp: crate::Vector3,
+    ep: crate::Vector3,
+    radius: f64,
+    length: f64,
+}
+
+/// The end-point form of a `<capsule>` (without `length`), when its three attributes parse.
+fn end_point_capsule(c: Node<'_, '_>) -> Option<EndPointCapsule> {
+    if c.attribute("length").is_some() {
+        return None;
+    }
+    let (sp, ep) = (triple(c.attribute("sp")?)?, triple(c.attribute("ep")?)?);
+    let radius: f64 = c.attribute("radius")?.parse().ok()?;
+    let (sp, ep) = (crate::Vector3::from(sp), crate::Vector3::from(ep));
+    Some(EndPointCapsule {
+        sp,
+        ep,
+        radius,
+        length: (ep - sp).norm(),
+    })
+}
+
+impl EndPointCapsule {
+    /// The origin (`xyz`, `rpy`) of the same capsule along z: the shape's origin (`xyz`,
+    /// `rpy`, URDF's fixed-axis roll-pitch-yaw) then the end points' midpoint, turned so that
+    /// z runs from `sp` to `ep` (any turn about that line: the capsule is round).
+    fn origin(&self, xyz: [f64; 3], rpy: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+        use crate::nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+        let outer = Isometry3::from_parts(
+            Translation3::from(Vector3::from(xyz)),
+            UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+        );
+        let axis = self.ep - self.sp;
+        let turn = if self.length > 0.0 {
+            UnitQuaternion::rotation_between(&Vector3::z(), &axis)
+                .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+        } else {
+            UnitQuaternion::identity()
+        };
+        let inner = Isometry3::from_parts(Translation3::from((self.sp + self.ep) * 0.5), turn);
+        let whole = outer * inner;
+        let (r, p, y) = whole.rotation.euler_angles();
+        let t = whole.translation.vector;
+        ([t.x, t.y, t.z], [r, p, y])
     }
 }
 
@@ -331,6 +426,78 @@ mod tests {
         );
         assert!(!out.contains("m2") && !out.contains("collision"), "{out}");
         assert_eq!(warnings.len(), 2, "{warnings:?}");
+    }
+
+    /// The end points (link frame) of the capsule the cleaned text of one `<collision>` gives:
+    /// its origin (URDF rpy: fixed-axis roll, pitch, yaw, as nalgebra's `from_euler_angles`)
+    /// applied to (0, 0, ∓length/2).
+    fn capsule_ends(out: &str) -> (crate::Vector3, crate::Vector3, f64) {
+        use crate::nalgebra::{Isometry3, Translation3, UnitQuaternion};
+        let attr = |name: &str| -> String {
+            let at = out.find(&format!(" {name}=\"")).unwrap() + name.len() + 3;
+            out[at..at + out[at..].find('"').unwrap()].to_string()
+        };
+        let xyz = triple(&attr("xyz")).unwrap();
+        let rpy = triple(&attr("rpy")).unwrap();
+        let length: f64 = attr("length").parse().unwrap();
+        let radius: f64 = attr("radius").parse().unwrap();
+        let pose = Isometry3::from_parts(
+            Translation3::new(xyz[0], xyz[1], xyz[2]),
+            UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+        );
+        let end = |z: f64| (pose * crate::Point3::new(0.0, 0.0, z)).coords;
+        (end(-0.5 * length), end(0.5 * length), radius)
+    }
+
+    #[test]
+    fn a_capsule_given_by_its_end_points_becomes_radius_and_length() {
+        // RB-Y1's form: from (0, 0, 0) to (−0.23, 0, 0), radius 0.105, no origin.
+        let (out, warnings) = cleaned(
+            "<robot name=\"r\"><link name=\"a\"><collision><geometry>\
+             <capsule sp=\"0 0 0\" ep=\"-0.23 0 0\" radius=\"0.105\"/></geometry></collision></link></robot>",
+        )
+        .unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
+        let (a, b, r) = capsule_ends(&out);
+        assert_eq!(r, 0.105);
+        // The two ends at sp and ep (1e-12: rounding of the printed numbers and the turn).
+        assert!((a - crate::Vector3::zeros()).norm() < 1e-12, "{out}: {a}");
+        assert!(
+            (b - crate::Vector3::new(-0.23, 0.0, 0.0)).norm() < 1e-12,
+            "{out}: {b}"
+        );
+        // With an origin: yawed a quarter turn and moved; the ends where that origin puts sp
+        // and ep, worked out by hand: (0.1, 0.2, 0.3) and (0.1, 0.2, 0.3) + Rz(90°)(0.2, 0, 0).
+        let (out, _) = cleaned(
+            "<robot name=\"r\"><link name=\"a\"><collision><origin xyz=\"0.1 0.2 0.3\" rpy=\"0 0 1.5707963267948966\"/>\
+             <geometry><capsule sp=\"0 0 0\" ep=\"0.2 0 0\" radius=\"0.05\"/></geometry></collision></link></robot>",
+        )
+        .unwrap();
+        let (a, b, _) = capsule_ends(&out);
+        assert!(
+            (a - crate::Vector3::new(0.1, 0.2, 0.3)).norm() < 1e-12,
+            "{out}: {a}"
+        );
+        assert!(
+            (b - crate::Vector3::new(0.1, 0.4, 0.3)).norm() < 1e-12,
+            "{out}: {b}"
+        );
+    }
+
+    #[test]
+    fn a_geometry_without_the_fields_its_kind_needs_is_dropped_with_a_warning() {
+        let (out, warnings) = cleaned(
+            "<robot name=\"r\"><link name=\"a\"><collision><geometry><cylinder radius=\"0.1\"/></geometry></collision>\
+             <visual><geometry><capsule sp=\"0 0 0\" radius=\"0.1\"/></geometry></visual></link></robot>",
+        )
+        .unwrap();
+        assert!(!out.contains("cylinder") && !out.contains("capsule"), "{out}");
+        assert_eq!(warnings.len(), 2, "{warnings:?}");
+        assert!(
+            warnings[0].contains("<cylinder> without `length`"),
+            "{warnings:?}"
+        );
+        assert!(warnings[1].contains("<capsule> without `ep`"), "{warnings:?}");
     }
 
     #[test]
