@@ -10,15 +10,16 @@ use bimanual::pipeline::{run, write_outputs, Job, RobotSource, WriteOptions};
 use bimanual::robot::DualArm;
 use bimanual::Vector3;
 
-/// Rows of a CSV file with a header, as numbers (empty fields NaN).
-fn rows(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
-    let data = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect())
-        .collect();
-    (header, data)
+use common::csv_rows as rows;
+
+/// The joint values of `traj` (rows of trajectory.csv: time, then the joints) at time `t`,
+/// linear between the two written samples around it.
+fn posture_at(traj: &[Vec<f64>], t: f64) -> Vec<f64> {
+    let k = traj.partition_point(|r| r[0] <= t).clamp(1, traj.len() - 1) - 1;
+    let w = ((t - traj[k][0]) / (traj[k + 1][0] - traj[k][0])).clamp(0.0, 1.0);
+    (1..traj[k].len())
+        .map(|j| traj[k][j] * (1.0 - w) + traj[k + 1][j] * w)
+        .collect()
 }
 
 /// Height error, reach error (arm lengths) and the box's width range and largest turn, from
@@ -51,11 +52,7 @@ fn from_files(
     let (mut height, mut reach, mut n) = (0.0, 0.0, 0);
     for s in &steps {
         let t = s[col("written_time")];
-        let k = traj.partition_point(|r| r[0] <= t).clamp(1, traj.len() - 1) - 1;
-        let w = ((t - traj[k][0]) / (traj[k + 1][0] - traj[k][0])).clamp(0.0, 1.0);
-        let q: Vec<f64> = (1..traj[k].len())
-            .map(|j| traj[k][j] * (1.0 - w) + traj[k + 1][j] * w)
-            .collect();
+        let q = posture_at(&traj, t);
         // The placed shoulders' midpoint is the robot's shoulders' midpoint plus the offset;
         // the placed human is scaled by scale × robot / human arm length about it.
         let shoulders = (point(s, "left", "shoulder") + point(s, "right", "shoulder")) * 0.5;
@@ -198,11 +195,7 @@ fn written_times_match_the_tracked_steps_when_the_clock_is_slowed() {
     let mut worst: f64 = 0.0;
     for s in &steps {
         let t = s[col("written_time")];
-        let k = traj.partition_point(|r| r[0] <= t).clamp(1, traj.len() - 1) - 1;
-        let w = ((t - traj[k][0]) / (traj[k + 1][0] - traj[k][0])).clamp(0.0, 1.0);
-        let q: Vec<f64> = (1..traj[k].len())
-            .map(|j| traj[k][j] * (1.0 - w) + traj[k + 1][j] * w)
-            .collect();
+        let q = posture_at(&traj, t);
         robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
         robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
         for (i, side) in ["left", "right"].iter().enumerate() {

@@ -225,16 +225,10 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     // step (~400 reversals of more than 0.02 rad in 402 steps). Counted here from
     // trajectory.csv: at most a tenth of the steps per joint. (The human's wrists and elbows
     // reverse at most twice per coordinate by 2 cm; the robot still reverses up to ~11 times
-    // on some joints, and the trajectory lasts ~6× the demonstration: not yet what issue 22
+    // on some joints, and the trajectory lasts ~2.7× the demonstration: not yet what issue 22
     // asks.)
     let dir = tempfile::tempdir().unwrap();
-    let toml = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
-        .unwrap()
-        .replace(
-            "urdf = \"dual_anthro.urdf\"",
-            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
-        )
-        + "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n";
+    let toml = common::bundled_toml("dual_anthro", "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n");
     let cfg = dir.path().join("far.toml");
     std::fs::write(&cfg, toml).unwrap();
     let out = dir.path().join("out");
@@ -249,14 +243,8 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
-    let csv = std::fs::read_to_string(out.join("tracking.csv")).unwrap();
-    let steps = csv.lines().count() - 1;
-    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    let rows: Vec<Vec<f64>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let steps = common::csv_rows(&out.join("tracking.csv")).1.len();
+    let (_, rows) = common::csv_rows(&out.join("trajectory.csv"));
     for j in 1..rows[0].len() {
         let x: Vec<f64> = rows.iter().map(|r| r[j]).collect();
         let n = reversals(&x, 0.02);

@@ -158,12 +158,7 @@ fn coordinates_no_kinect_measures_are_refused() {
 #[test]
 fn bad_robot_settings_are_refused_before_anything_is_written() {
     let dir = tempfile::tempdir().unwrap();
-    let base = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
-        .unwrap()
-        .replace(
-            "urdf = \"dual_anthro.urdf\"",
-            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
-        );
+    let base = common::bundled_toml("dual_anthro", "");
     for (edit, what) in [
         ("\n[retarget]\nreach = nan\n", "reach"),
         ("\n[retarget]\nscale = 0.0\n", "scale"),

@@ -403,13 +403,7 @@ fn pages_of_the_yumi_and_the_dual_panda_play_in_the_browser() {
 /// The bundled anthropomorphic robot with the motion placed 25 cm forward and 15 cm up of its
 /// shoulders: the later part of the box lift is out of reach.
 fn badly_placed(dir: &Path) -> PathBuf {
-    let toml = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
-        .unwrap()
-        .replace(
-            "urdf = \"dual_anthro.urdf\"",
-            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
-        )
-        + "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n";
+    let toml = common::bundled_toml("dual_anthro", "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n");
     let path = dir.join("badly_placed.toml");
     std::fs::write(&path, toml).unwrap();
     path

@@ -107,13 +107,10 @@ fn the_default_job_holds_the_box_and_the_limits() {
 #[test]
 fn a_result_that_misses_its_tolerances_exits_3_and_says_why() {
     // The Panda pair with its placement pushed 3 m forward: every target is out of reach.
-    let toml = std::fs::read_to_string(common::root().join("robots/dual_panda.toml"))
-        .unwrap()
-        .replace(
-            "urdf = \"dual_panda.urdf\"",
-            &format!("urdf = {:?}", common::root().join("robots/dual_panda.urdf")),
-        )
-        + "\n[retarget]\nscale = 1.0\noffset = [3.0, 0.0, 0.45]\n";
+    let toml = common::bundled_toml(
+        "dual_panda",
+        "\n[retarget]\nscale = 1.0\noffset = [3.0, 0.0, 0.45]\n",
+    );
     assert!(
         !toml.contains("[retarget]\nscale = 1.0\noffset = [0.15"),
         "the bundled TOML has a [retarget] table again"

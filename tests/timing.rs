@@ -111,13 +111,7 @@ fn a_trajectory_slower_than_the_human_names_the_limit_that_binds() {
     // The anthropomorphic pair with an acceleration limit of 1 rad/s² on every joint (its own,
     // from [limits], not a default): the box lift must slow down, and the report must say that
     // acceleration binds, at a joint that reaches its limit in the written file.
-    let toml = std::fs::read_to_string(common::root().join("robots/dual_anthro.toml"))
-        .unwrap()
-        .replace(
-            "urdf = \"dual_anthro.urdf\"",
-            &format!("urdf = {:?}", common::root().join("robots/dual_anthro.urdf")),
-        )
-        + "\n[limits]\nacceleration = 1.0\n";
+    let toml = common::bundled_toml("dual_anthro", "\n[limits]\nacceleration = 1.0\n");
     let (dir, cfg) = common::temp_file("slow.toml", &toml);
     let out = dir.path().join("out");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
@@ -141,13 +135,8 @@ fn a_trajectory_slower_than_the_human_names_the_limit_that_binds() {
     // From the file: the duration ratio, and the named joint's peak acceleration by finite
     // differences within 10 % of its 1 rad/s² limit (it binds; the timing holds ≤ 1, the
     // differences add their own few per cent).
-    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = header.iter().position(|h| *h == joint).unwrap();
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let (header, rows) = common::csv_rows(&out.join("trajectory.csv"));
+    let col = header.iter().position(|h| h == joint).unwrap();
     let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let q: Vec<f64> = rows.iter().map(|r| r[col]).collect();
     let (_, a, _) = common::differences(&q, times[1] - times[0]);

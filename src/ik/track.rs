@@ -798,6 +798,37 @@ impl<'a> Tracker<'a> {
         Ok(())
     }
 
+    /// `q + trial · increment` (the last solve's increment, from the solver that produced
+    /// it) into `q_trial`; returns the increment's largest entry.
+    fn set_trial(&mut self, trial: Real) -> Real {
+        let dq = if self.use_relaxed {
+            self.relaxed_solver.solution()
+        } else if self.use_approach {
+            self.approach_solver.solution()
+        } else {
+            self.solver.solution()
+        };
+        for (qt, (q, d)) in self.q_trial.iter_mut().zip(self.q.iter().zip(dq.iter())) {
+            *qt = q + trial * d;
+        }
+        dq.amax()
+    }
+
+    /// [`Self::set_trial`], then FK of `q_trial` into the trial states.
+    fn trial_at(&mut self, trial: Real) -> Result<(), TrackError> {
+        self.set_trial(trial);
+        let nl = self.robot.left.chain.dof();
+        self.robot
+            .left
+            .chain
+            .forward(&self.q_trial[..nl], &mut self.trial_states[0])?;
+        self.robot
+            .right
+            .chain
+            .forward(&self.q_trial[nl..], &mut self.trial_states[1])?;
+        Ok(())
+    }
+
     fn constrained(&self) -> Option<&'a CollisionModel> {
         self.shapes.filter(|_| self.settings.step.max_pairs > 0)
     }
@@ -807,16 +838,7 @@ impl<'a> Tracker<'a> {
     /// the tips' summed squared miss does not grow. Returns the fraction applied and the
     /// largest joint motion.
     fn advance(&mut self, poses: &[Isometry3; 2]) -> Result<(Real, Real), TrackError> {
-        let robot = self.robot;
         let strict = self.settings.step;
-        let nl = robot.left.chain.dof();
-        let dq = if self.use_relaxed {
-            self.relaxed_solver.solution()
-        } else if self.use_approach {
-            self.approach_solver.solution()
-        } else {
-            self.solver.solution()
-        };
         // The distance rows are first-order: a rotating face can bring its corner closer
         // than the witness point predicts. Check the step against parry's distance and
         // halve it until the arms stay at the safety distance (or no closer than they were).
@@ -832,17 +854,7 @@ impl<'a> Tracker<'a> {
             alpha = 0.0;
             let mut trial = 1.0;
             for _ in 0..BACKTRACKS {
-                for (qt, (q, d)) in self.q_trial.iter_mut().zip(self.q.iter().zip(dq.iter())) {
-                    *qt = q + trial * d;
-                }
-                robot
-                    .left
-                    .chain
-                    .forward(&self.q_trial[..nl], &mut self.trial_states[0])?;
-                robot
-                    .right
-                    .chain
-                    .forward(&self.q_trial[nl..], &mut self.trial_states[1])?;
+                self.trial_at(trial)?;
                 shapes.arm_pairs(
                     &self.trial_states[0],
                     &self.trial_states[1],
@@ -877,17 +889,7 @@ impl<'a> Tracker<'a> {
             let mut trial = alpha;
             alpha = 0.0;
             for _ in 0..BACKTRACKS {
-                for (qt, (q, d)) in self.q_trial.iter_mut().zip(self.q.iter().zip(dq.iter())) {
-                    *qt = q + trial * d;
-                }
-                robot
-                    .left
-                    .chain
-                    .forward(&self.q_trial[..nl], &mut self.trial_states[0])?;
-                robot
-                    .right
-                    .chain
-                    .forward(&self.q_trial[nl..], &mut self.trial_states[1])?;
+                self.trial_at(trial)?;
                 if miss(&self.trial_states) <= now {
                     alpha = trial;
                     break;
@@ -895,10 +897,9 @@ impl<'a> Tracker<'a> {
                 trial *= 0.5;
             }
         }
-        for (qi, d) in self.q.iter_mut().zip(dq.iter()) {
-            *qi += alpha * d;
-        }
-        Ok((alpha, alpha * dq.amax()))
+        let largest = self.set_trial(alpha);
+        std::mem::swap(&mut self.q, &mut self.q_trial);
+        Ok((alpha, alpha * largest))
     }
 
     /// The record of a finished step: tip errors, distances, whether a joint ran at its

@@ -890,24 +890,8 @@ fn time_path(
         Ok(t) => t,
         Err(crate::trajectory::TrajectoryError::TooLong { duration, .. }) => {
             too_long = Some(duration);
-            let loose: Vec<crate::trajectory::Limits> = limits
-                .iter()
-                .map(|l| crate::trajectory::Limits {
-                    velocity: l.velocity * 1e6,
-                    acceleration: l.acceleration * 1e6,
-                    jerk: l.jerk * 1e6,
-                    ..*l
-                })
-                .collect();
-            let mut t = param::parameterize(
-                &path,
-                names.clone(),
-                &loose,
-                &TimingOptions {
-                    rate,
-                    speed_cap: Some(1.0),
-                },
-            )?;
+            // Limits a million times looser: the speed cap (the demonstration's clock) binds.
+            let mut t = time_at(1e6)?;
             t.check = crate::trajectory::check::check(&t.trajectory, limits, &check_options);
             t
         }

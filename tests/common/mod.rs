@@ -54,6 +54,37 @@ pub fn base_tips_robots(dir: &std::path::Path) -> Option<Vec<(String, PathBuf)>>
     Some(out)
 }
 
+/// The bundled robot TOML `robots/<name>.toml` with its URDF path made absolute (so that it
+/// can be written anywhere) and `extra` appended (e.g. a `[retarget]` or `[limits]` table).
+pub fn bundled_toml(name: &str, extra: &str) -> String {
+    let urdf = format!("urdf = \"{name}.urdf\"");
+    let text = std::fs::read_to_string(root().join(format!("robots/{name}.toml"))).expect("bundled TOML");
+    assert!(
+        text.contains(&urdf),
+        "robots/{name}.toml names its URDF differently"
+    );
+    text.replace(
+        &urdf,
+        &format!("urdf = {:?}", root().join(format!("robots/{name}.urdf"))),
+    ) + extra
+}
+
+/// Rows of a CSV file with a header, as numbers (empty or unreadable fields NaN).
+pub fn csv_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let data = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    (header, data)
+}
+
 /// Writes `text` to a fresh temporary file named `name` and returns its folder and path.
 pub fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().expect("temp dir");
