@@ -50,6 +50,9 @@ pub struct StepSettings {
     /// Weight of the relative position as a cost term (used instead of the equality when that
     /// makes a step infeasible under its bounds); 0 for none.
     pub relative_weight: Real,
+    /// Weight of the relative rotation (towards [`StepInput::relative_rotation`]) as a cost
+    /// term, where it is not held as an equality; 0 for none.
+    pub relative_rotation_weight: Real,
     /// Arm–arm distance kept by the linearised constraint (m).
     pub safety_distance: Real,
     /// Body pairs closer than this get a constraint row (m).
@@ -76,6 +79,7 @@ impl Default for StepSettings {
             hold_relative: false,
             hold_relative_orientation: false,
             relative_weight: 0.0,
+            relative_rotation_weight: 0.0,
             safety_distance: 0.02,
             influence_distance: 0.10,
             max_pairs: 0,
@@ -99,6 +103,7 @@ impl StepSettings {
         settings::positive("damping", self.damping)?;
         settings::non_negative("smoothness_weight", self.smoothness_weight)?;
         settings::non_negative("relative_weight", self.relative_weight)?;
+        settings::non_negative("relative_rotation_weight", self.relative_rotation_weight)?;
         settings::within(
             "safety_distance",
             self.safety_distance,
@@ -406,6 +411,24 @@ impl DualArmProblem {
                     qp.b[3 + r] = e[r];
                 }
             }
+        }
+        let rotation_held = s.hold_relative && s.hold_relative_orientation;
+        if let Some(m_want) = input
+            .relative_rotation
+            .filter(|_| s.relative_rotation_weight > 0.0 && !rotation_held)
+        {
+            // w ‖J_ω,r δq_r − J_ω,l δq_l − R_l log(M* Mᵀ)‖², the equality's rows as a cost.
+            let rl = sl.tip_rotation();
+            let m_have = rl.transpose() * sr.tip_rotation();
+            let e = rl * crate::robot::rotation_vector(&(m_want * m_have.transpose()));
+            self.jac[0].copy_from(&sl.jacobian.fixed_rows::<3>(3));
+            self.jac[1].copy_from(&sr.jacobian.fixed_rows::<3>(3));
+            add_task(
+                qp,
+                s.relative_rotation_weight,
+                &[(0, &self.jac[0], -1.0), (nl, &self.jac[1], 1.0)],
+                &e,
+            );
         }
         // Arm–arm distance rows: nᵀ J_l(p_l) δq_l − nᵀ J_r(p_r) δq_r ≤ max(d − d_safe, 0).
         qp.c.fill(0.0);

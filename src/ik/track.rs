@@ -357,6 +357,12 @@ impl<'a> Tracker<'a> {
             hold_relative: false,
             hold_relative_orientation: false,
             relative_weight: settings.relaxed_weight,
+            // The rotation the equality held, as a cost of the same weight.
+            relative_rotation_weight: if strict.hold_relative_orientation {
+                settings.relaxed_weight
+            } else {
+                strict.relative_rotation_weight
+            },
             restore_distance: false,
             ..strict
         };
@@ -936,7 +942,11 @@ impl<'a> Tracker<'a> {
         let st = &self.states;
         let have = st[0].tip_rotation().transpose() * st[1].tip_rotation();
         let aligned = aligns(target);
-        if aligned && self.held_rotation.is_none() && self.settings.step.hold_relative_orientation {
+        let step = &self.settings.step;
+        if aligned
+            && self.held_rotation.is_none()
+            && (step.hold_relative_orientation || step.relative_rotation_weight > 0.0)
+        {
             // The end of the approach: from here on the box's orientation is held as it is.
             self.held_rotation = Some(have);
         }

@@ -900,12 +900,13 @@ fn time_path(
     if let Some(orientation) = grip {
         // The projection's corrections carry the tracked path's roughness between its
         // postures; where the trajectory is timed at a limit they can push it past. Timing
-        // under 90 %, 80 %, 70 % of the limits leaves them room where it binds (locally: a
+        // under 90 % down to 35 % of the limits leaves them room where it binds (locally: a
         // time-optimal timing slows only there). Where none does, the unprojected trajectory
         // is kept and the box's deviation between the postures is reported (the verdict's
         // written-sample misses).
-        // Full corrections first, under tighter limits where needed; then smoothed ones; then,
-        // at the limits themselves, 80 % or 60 % of each (the verdict judges what is left).
+        // Full corrections first, under tighter limits where needed; then smoothed ones; then
+        // full ones under half or a third of the limits (slower, but the grip holds); then, at
+        // the limits themselves, 80 % or 60 % of each (the verdict judges what is left).
         for (share, factor, smooth) in [
             (1.0, 1.0, false),
             (0.9, 1.0, false),
@@ -913,6 +914,8 @@ fn time_path(
             (0.7, 1.0, false),
             (1.0, 1.0, true),
             (0.8, 1.0, true),
+            (0.5, 1.0, false),
+            (0.35, 1.0, false),
             (1.0, 0.8, true),
             (1.0, 0.6, true),
         ] {

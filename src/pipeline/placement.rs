@@ -772,6 +772,14 @@ fn search_settings(job: &TrackSettings) -> TrackSettings {
             } else {
                 0.0
             },
+            // And the rotation the run holds, as a cost of the same weight: without it a
+            // candidate that turns the hands against each other ranks as reaching where the
+            // run cannot follow (Centauro's six-joint arms).
+            relative_rotation_weight: if job.step.hold_relative && job.step.hold_relative_orientation {
+                job.relaxed_weight
+            } else {
+                0.0
+            },
             ..job.step
         },
         first_iterations: APPROACH_ITERATIONS,
