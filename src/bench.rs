@@ -98,6 +98,7 @@ pub fn figures(robot: &DualArm) -> Result<Map<String, Value>, BenchError> {
     retarget_figure(&mut figures)?;
     placement_figure(&mut figures)?;
     timing_figure(&mut figures)?;
+    check_tree_figure(&mut figures)?;
     Ok(figures)
 }
 
@@ -325,6 +326,41 @@ fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
     result?;
     times.sort_by(f64::total_cmp);
     figures.insert("placement_ms".into(), Value::from(times[times.len() / 2]));
+    Ok(())
+}
+
+/// `check --urdf` of a star tree of 1,500 leaves (root `l0`, links `l1`…`l1500` on revolute
+/// joints from it, origin `0 0 0.01`, a sphere of radius 0.01 each: every pair of leaves in
+/// contact), with the command's default 200 configurations per chain, in milliseconds: the goal
+/// is ≤ 2 s, linear in the links.
+fn check_tree_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
+    use std::fmt::Write as _;
+    const LEAVES: usize = 1500;
+    let mut urdf = String::from("<robot name='star'><link name='l0'/>");
+    for i in 1..=LEAVES {
+        let _ = write!(
+            urdf,
+            "<link name='l{i}'><collision><geometry><sphere radius='0.01'/></geometry></collision></link>\
+             <joint name='j{i}' type='revolute'><parent link='l0'/><child link='l{i}'/>\
+             <origin xyz='0 0 0.01'/><axis xyz='0 0 1'/>\
+             <limit lower='-1' upper='1' effort='1' velocity='1'/></joint>"
+        );
+    }
+    urdf.push_str("</robot>");
+    let path = std::env::temp_dir().join(format!("bimanual-bench-star-{}.urdf", std::process::id()));
+    std::fs::write(&path, &urdf).map_err(|e| {
+        BenchError::Robot(RobotError::Io {
+            path: path.clone(),
+            source: e,
+        })
+    })?;
+    let start = std::time::Instant::now();
+    let checked = crate::robot::RobotModel::from_file(&path)
+        .and_then(|model| crate::robot::check_model(&model, 200, 1));
+    let ms = start.elapsed().as_secs_f64() * 1e3;
+    let _ = std::fs::remove_file(&path);
+    checked?;
+    figures.insert("check_tree_1500_ms".into(), Value::from(ms));
     Ok(())
 }
 

@@ -131,7 +131,8 @@ fn exported_velocities_stay_within_the_limits_when_the_targets_are_too_fast() {
 #[test]
 fn the_bounding_sphere_prefilter_drops_no_close_pair() {
     // arm_pairs(within) skips pairs whose enclosing spheres are farther apart than `within`;
-    // it must return exactly the pairs of the unfiltered query closer than `within`.
+    // it must return exactly the pairs of the unfiltered query closer than `within`, and the
+    // nearest-pair query (which prunes by the best so far) the smallest of their distances.
     use bimanual::robot::{random_joint_value, ArmPair};
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
@@ -151,8 +152,17 @@ fn the_bounding_sphere_prefilter_drops_no_close_pair() {
                     .collect();
                 arm.chain.forward(&q, &mut st[i]).unwrap();
             }
-            shapes.arm_pairs(&st[0], &st[1], Real::INFINITY, &mut all);
-            shapes.arm_pairs(&st[0], &st[1], 0.15, &mut near);
+            let mut poses = Vec::new();
+            shapes.arm_pairs((&st[0], &st[1]), Real::INFINITY, &mut poses, &mut all);
+            shapes.arm_pairs((&st[0], &st[1]), 0.15, &mut poses, &mut near);
+            // The branch-and-bound nearest pair is the smallest of all pairs' distances.
+            let smallest = all.iter().map(|p| p.distance).fold(Real::INFINITY, Real::min);
+            let nearest = shapes.arm_distance((&st[0], &st[1]), &mut poses).unwrap();
+            assert_eq!(nearest, smallest, "{name}");
+            assert_eq!(
+                shapes.min_arm_distance(&st[0], &st[1]).unwrap().distance,
+                smallest
+            );
             let want: Vec<(usize, usize)> = all
                 .iter()
                 .filter(|p| p.distance < 0.15)

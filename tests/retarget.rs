@@ -54,13 +54,13 @@ fn min_arm_distance_in(file: &Path, robot: &DualArm) -> f64 {
     let csv = std::fs::read_to_string(file).unwrap();
     let nl = robot.left.chain.dof();
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-    let mut pairs = Vec::new();
+    let (mut pairs, mut poses) = (Vec::new(), Vec::new());
     let mut min = f64::INFINITY;
     for line in csv.lines().skip(1) {
         let q: Vec<f64> = line.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
         robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
         robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
-        shapes.arm_pairs(&st[0], &st[1], f64::INFINITY, &mut pairs);
+        shapes.arm_pairs((&st[0], &st[1]), f64::INFINITY, &mut poses, &mut pairs);
         min = pairs.iter().map(|p| p.distance).fold(min, f64::min);
     }
     min

@@ -260,8 +260,8 @@ fn meshes_on_disk_become_convex_hull_shapes() {
     // checked; the movable joint `f` to `mid` separates these two.)
     // Within 10 m every pair is reported: the cube's face x = 0.5 and the tetrahedron's vertex
     // at x = 1.5 are 1.0 apart (hand-derived; GJK converges to ~1e-10 on polytopes).
-    let pairs = shapes.collisions(&base, &base, 10.0);
-    assert_eq!(pairs.len(), 1);
+    let (count, pairs) = shapes.collisions(&base, &base, 10.0, 10);
+    assert_eq!((count, pairs.len()), (1, 1));
     assert!((pairs[0].distance - 1.0).abs() < 1e-9, "{:?}", pairs[0]);
     assert!((pairs[0].point_b - bimanual::Point3::new(1.5, 0.0, 0.0)).norm() < 1e-9);
 }
@@ -329,4 +329,60 @@ fn srdf_pairs_are_read() {
     );
     let e = bimanual::robot::read_srdf_pairs(&dir.path().join("missing.srdf")).unwrap_err();
     assert!(e.to_string().contains("missing.srdf"), "{e}");
+}
+
+#[test]
+fn rest_collisions_are_every_touching_pair_and_the_deepest_listed() {
+    // A star of 80 leaves with spheres of radius 0.05 at random points of a 0.6 m cube: the
+    // sweep's count must equal the pairs whose centres are closer than 0.1 m (sphere–sphere
+    // distance |c₁ − c₂| − 2r, by hand), and the listed ones the smallest of those distances.
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let centres: Vec<[f64; 3]> = (0..80)
+        .map(|_| [0.0; 3].map(|_: f64| rng.random_range(0.0..0.6)))
+        .collect();
+    let mut urdf = String::from("<robot name='s'><link name='l0'/>");
+    for (i, c) in centres.iter().enumerate() {
+        urdf.push_str(&format!(
+            "<link name='l{n}'><collision><geometry><sphere radius='0.05'/></geometry></collision></link>\
+             <joint name='j{n}' type='revolute'><parent link='l0'/><child link='l{n}'/>\
+             <origin xyz='{} {} {}'/><axis xyz='0 0 1'/>\
+             <limit lower='-1' upper='1' effort='1' velocity='1'/></joint>",
+            c[0],
+            c[1],
+            c[2],
+            n = i + 1
+        ));
+    }
+    urdf.push_str("</robot>");
+    let (_d, p) = common::temp_file("s.urdf", &urdf);
+    let model = RobotModel::from_file(&p).unwrap();
+    let shapes = bimanual::robot::CollisionModel::for_model(&model, |_| 0.0);
+    let root = KinematicChain::new(&model, "l0", "l0", |_| 0.0).unwrap().state();
+    let mut want: Vec<f64> = Vec::new();
+    for a in 0..centres.len() {
+        for b in a + 1..centres.len() {
+            let d: f64 = (0..3)
+                .map(|k| (centres[a][k] - centres[b][k]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+                - 0.1;
+            if d <= 0.0 {
+                want.push(d);
+            }
+        }
+    }
+    want.sort_by(f64::total_cmp);
+    assert!(
+        want.len() > 10,
+        "the cloud is dense enough to test: {} pairs",
+        want.len()
+    );
+    let (count, listed) = shapes.collisions(&root, &root, 0.0, 10);
+    assert_eq!(count, want.len());
+    assert_eq!(listed.len(), 10);
+    for (got, want) in listed.iter().zip(&want) {
+        // Sphere–sphere contact in parry is closed form: rounding only.
+        assert!((got.distance - want).abs() < 1e-12, "{} vs {want}", got.distance);
+    }
 }

@@ -297,6 +297,8 @@ pub struct Tracker<'a> {
     trial_states: [ChainState; 2],
     pairs: Vec<ArmPair>,
     trial_pairs: Vec<ArmPair>,
+    /// The arm bodies' poses, the collision queries' workspace.
+    pair_poses: Vec<Isometry3>,
     use_relaxed: bool,
     use_approach: bool,
     /// The constant-velocity prediction of this step's end posture (smoothness task).
@@ -414,6 +416,7 @@ impl<'a> Tracker<'a> {
             trial_states: [robot.left.chain.state(), robot.right.chain.state()],
             pairs: Vec::with_capacity(64),
             trial_pairs: Vec::with_capacity(64),
+            pair_poses: Vec::with_capacity(shapes.map_or(0, |s| s.arm_bodies())),
             use_relaxed: false,
             use_approach: false,
             predicted: vec![0.0; n],
@@ -672,9 +675,9 @@ impl<'a> Tracker<'a> {
         self.pairs.clear();
         if let Some(shapes) = self.constrained() {
             shapes.arm_pairs(
-                &self.states[0],
-                &self.states[1],
+                (&self.states[0], &self.states[1]),
                 strict.influence_distance,
+                &mut self.pair_poses,
                 &mut self.pairs,
             );
             self.pairs
@@ -862,9 +865,9 @@ impl<'a> Tracker<'a> {
             for _ in 0..BACKTRACKS {
                 self.trial_at(trial)?;
                 shapes.arm_pairs(
-                    &self.trial_states[0],
-                    &self.trial_states[1],
+                    (&self.trial_states[0], &self.trial_states[1]),
                     strict.influence_distance,
+                    &mut self.pair_poses,
                     &mut self.trial_pairs,
                 );
                 let after = self
@@ -927,10 +930,9 @@ impl<'a> Tracker<'a> {
         let (ql, qr) = self.q.split_at(nl);
         robot.left.chain.forward(ql, &mut self.states[0])?;
         robot.right.chain.forward(qr, &mut self.states[1])?;
-        let min_arm_distance = self.shapes.and_then(|s| {
-            s.arm_pairs(&self.states[0], &self.states[1], Real::INFINITY, &mut self.pairs);
-            self.pairs.iter().map(|p| p.distance).min_by(Real::total_cmp)
-        });
+        let min_arm_distance = self
+            .shapes
+            .and_then(|s| s.arm_distance((&self.states[0], &self.states[1]), &mut self.pair_poses));
         let mut velocity_limited = false;
         for i in 0..self.q.len() {
             self.last_motion[i] = self.q[i] - self.q_start[i];

@@ -717,6 +717,13 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let human = human(job, progress)?;
     let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
     let paths = resample_paths(&human.corrected.corrected, rate)?;
+    let mut stages = report::StageTimes::default();
+    let mut lap = Instant::now();
+    let mut clock = |stage: &mut Real| {
+        *stage = lap.elapsed().as_secs_f64();
+        lap = Instant::now();
+    };
+    stages.human_s = start.elapsed().as_secs_f64();
     let mut geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
     if let Some(width) = job.human.box_width {
         // Each tip is at most its reach from its shoulder point: the tips at most the
@@ -740,6 +747,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let shapes = CollisionModel::new(&robot);
     let has_shapes =
         shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
+    clock(&mut stages.robot_s);
     let (retarget_settings, placement) = match job.placement {
         Placement::Auto => {
             progress(Progress::Placing);
@@ -765,6 +773,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         }
         Placement::Off => (retarget_settings, None),
     };
+    clock(&mut stages.placement_s);
     let targets = retarget(&paths, &geometry, &retarget_settings);
     let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
     let times = &paths.left.shoulder.times;
@@ -777,6 +786,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         &settings,
         progress,
     )?;
+    clock(&mut stages.tracking_s);
     progress(Progress::Timing);
     let (timed, approach, too_long) = time_path(
         &robot,
@@ -786,6 +796,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         rate,
         job.human.box_width.is_some().then_some(facing),
     )?;
+    clock(&mut stages.timing_s);
     let demo_duration = times[times.len() - 1] - times[0];
     let fidelity = Fidelity::of_written(&fidelity::FidelityInput {
         robot: &robot,
@@ -815,10 +826,11 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         placement,
         too_long,
     });
+    clock(&mut stages.report_s);
     let report = Report {
         human: human.report.clone(),
         robot: robot_report,
-        timing: TimingReport::new(&tracked, start.elapsed().as_secs_f64()),
+        timing: TimingReport::new(&tracked, start.elapsed().as_secs_f64(), stages),
         inputs: human.inputs_report(),
     };
     Ok(JobResult {

@@ -255,7 +255,7 @@ impl Search<'_> {
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
         stride: usize,
-        bound: Real,
+        stop: Stop<'_>,
     ) -> Score {
         let along = (self.paths, &self.human[..]);
         self.evaluate_with(
@@ -266,13 +266,13 @@ impl Search<'_> {
             geometry,
             s,
             stride,
-            bound,
+            stop,
         )
     }
 
     /// [`Self::evaluate`] at every sample of the run's paths with the run's own settings,
     /// starting postures and collision shapes: the path as the tracking run will follow it.
-    fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings, bound: Real) -> Score {
+    fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings, stop: Stop<'_>) -> Score {
         self.evaluate_with(
             &self.strict,
             self.shapes,
@@ -281,7 +281,7 @@ impl Search<'_> {
             geometry,
             s,
             1,
-            bound,
+            stop,
         )
     }
 
@@ -296,7 +296,7 @@ impl Search<'_> {
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
         stride: usize,
-        bound: Real,
+        stop: Stop<'_>,
     ) -> Score {
         let all = retarget(paths, geometry, s);
         let times = &paths.left.shoulder.times;
@@ -376,7 +376,7 @@ impl Search<'_> {
                     compared += 1;
                 }
             }
-            if Score::lower_bound(score.miss) > bound {
+            if stop(score.miss) {
                 return score;
             }
         }
@@ -427,10 +427,10 @@ pub(crate) fn place(
             h
         };
         let scores = scores_of(pairs.len(), false, |i, _| {
-            search.evaluate(&with_axes(i), at, stride, Real::INFINITY)
+            search.evaluate(&with_axes(i), at, stride, &never)
         });
         let ranked = rank((0..pairs.len()).collect(), scores);
-        let (i, checked) = first_as_run(&ranked, 0, |&i, bound| search.as_run(&with_axes(i), at, bound));
+        let (i, checked, _) = first_as_run(&ranked, 0, |&i, bound| search.as_run(&with_axes(i), at, bound));
         *g = with_axes(i);
         checked
     };
@@ -438,13 +438,13 @@ pub(crate) fn place(
         candidates += pairs.len() + pick_axes(&mut g, &chosen, COARSE);
     }
     let geometry = &g;
-    let mut plain = search.evaluate(geometry, &chosen, 1, Real::INFINITY);
+    let mut plain = search.evaluate(geometry, &chosen, 1, &never);
     candidates += 1;
     // Reaching with the box held by a cost is not enough to stop at the mapping: the run holds
     // it (and its rotation) by equalities, which can leave a tip short where a cost does not.
     let mut strict_miss = false;
     if plain.reaches() && !placement_given {
-        let strict = search.as_run(geometry, &chosen, Real::INFINITY);
+        let strict = search.as_run(geometry, &chosen, &never);
         candidates += 1;
         if !strict.reaches() {
             plain = strict;
@@ -511,23 +511,26 @@ pub(crate) fn place(
         // The best few, in rank order, checked as the run will track them (its approach, its
         // equalities, its collision rows): the first that reaches wins, else the closest as run.
         let scores = scores_of(fine.len(), false, |i, _| {
-            search.evaluate(geometry, &fine[i], FINE, Real::INFINITY)
+            search.evaluate(geometry, &fine[i], FINE, &never)
         });
-        let (c, checked) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
+        let (c, checked, _) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
             search.as_run(geometry, c, bound)
         });
         candidates += checked;
         chosen = c;
         below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
     }
-    // The axes again where the placement moved (the best pair may differ there).
+    // The axes again where the placement moved (the best pair may differ there: a pair that
+    // reaches with the mapping's axes can still rank below another that faces better, and
+    // the ranking's facing term keeps the arms apart — Baxter p21 approached through itself
+    // with the mapping's pair).
     let mut g = *geometry;
     if infer_axes && chosen != with(1.0, 0.0, 0.0) {
         candidates += pairs.len() + pick_axes(&mut g, &chosen, FINE);
     }
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
     let inferred = infer_axes;
-    let final_score = search.evaluate(&g, &chosen, 1, Real::INFINITY);
+    let final_score = search.evaluate(&g, &chosen, 1, &never);
     let plain_miss =
         (!placement_given && !plain.reaches() && plain.missed != usize::MAX).then(|| PlainMiss {
             samples: plain.missed,
@@ -591,19 +594,52 @@ fn best_of(
     (candidates[i], scores[i])
 }
 
-/// `score(i, bound)` for `i` in `0..n` on all cores ([`parallel`]); with `early_stop`, `bound`
-/// is the best rank so far (a candidate may stop once it cannot win), else infinite (every
-/// score complete, for an order).
-fn scores_of(n: usize, early_stop: bool, score: impl Fn(usize, Real) -> Score + Sync) -> Vec<Score> {
+/// When a candidate's evaluation may stop, given its summed miss so far: once its rank cannot
+/// win, or once it cannot matter any more (a better-ranked one already reaches as run).
+type Stop<'a> = &'a dyn Fn(Real) -> bool;
+
+/// A [`Stop`] that never stops (every score complete).
+fn never(_miss: Real) -> bool {
+    false
+}
+
+/// `score(i, stop)` for `i` in `0..n` on all cores ([`parallel`]); with `early_stop`, `stop`
+/// says when the rank cannot fall below the best found so far by any candidate (read live),
+/// else never (every score complete, for an order).
+fn scores_of(n: usize, early_stop: bool, score: impl Fn(usize, Stop<'_>) -> Score + Sync) -> Vec<Score> {
     let scores = std::sync::Mutex::new(vec![Score::hopeless(); n]);
-    parallel(n, |i, bound| {
-        let s = score(i, if early_stop { bound } else { Real::INFINITY });
+    parallel(n, |i, best| {
+        let beaten = |miss: Real| Score::lower_bound(miss) > best.get();
+        let s = score(i, if early_stop { &beaten } else { &never });
         if let Ok(mut all) = scores.lock() {
             all[i] = s;
         }
         s.total()
     });
     scores.into_inner().unwrap_or_default()
+}
+
+/// The smallest rank found so far by any thread. Read while the candidates run, so that one
+/// started before a better one finished still stops early.
+#[derive(Debug)]
+struct Bound(std::sync::atomic::AtomicU64);
+
+impl Bound {
+    fn new() -> Self {
+        Self(std::sync::atomic::AtomicU64::new(Real::INFINITY.to_bits()))
+    }
+
+    fn get(&self) -> Real {
+        Real::from_bits(self.0.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
+    /// Lowers the bound to `v` (non-negative floats order like their bit patterns).
+    fn lower(&self, v: Real) {
+        if v >= 0.0 {
+            self.0
+                .fetch_min(v.to_bits(), std::sync::atomic::Ordering::Relaxed);
+        }
+    }
 }
 
 /// `items` with their scores, best rank first (ties: the earlier).
@@ -613,17 +649,18 @@ fn rank<T>(items: Vec<T>, scores: Vec<Score>) -> Vec<(T, Score)> {
     out
 }
 
-/// Of the best of `ranked`, the first that reaches as the run tracks it (`as_run(item,
-/// bound)`, which may stop once its rank exceeds `bound`): the first `always` whatever the
-/// search said, then up to `STRICT_CHECKS + MORE_CHECKS` in all of those that reach in the
-/// search, each batch on all cores ([`scores_of`], early stops against the best so far). Where none reaches as run,
-/// the one that came closest as run (the run's own figures decide, not the search's, which
-/// already proved wrong for them). Returns it and the checks made.
+/// Of the best of `ranked`, the first that reaches as the run tracks it (`as_run(item, stop)`,
+/// which may stop when `stop` says): the first `always` whatever the search said, then up to
+/// `STRICT_CHECKS + MORE_CHECKS` in all of those that reach in the search, each batch on all
+/// cores ([`scores_of`], early stops against the best so far; a check stops too once one
+/// ranked before it reaches, as it can no longer be the first). Where none reaches as run, the
+/// one that came closest as run (the run's own figures decide, not the search's, which already
+/// proved wrong for them). Returns it, the checks made, and whether it reached as run.
 fn first_as_run<T: Clone + Sync>(
     ranked: &[(T, Score)],
     always: usize,
-    as_run: impl Fn(&T, Real) -> Score + Sync,
-) -> (T, usize) {
+    as_run: impl Fn(&T, Stop<'_>) -> Score + Sync,
+) -> (T, usize, bool) {
     let end = ranked.len().min(STRICT_CHECKS + MORE_CHECKS);
     // The first few whatever the search said (where none reaches there, the run's own
     // figures still pick the closest); further ones only if the search says they reach.
@@ -633,10 +670,21 @@ fn first_as_run<T: Clone + Sync>(
     let mut checked = 0;
     for batch in [0..first, first..first + more] {
         let start = batch.start;
-        let scores = scores_of(batch.len(), true, |i, bound| as_run(&ranked[start + i].0, bound));
+        // The smallest index of the batch that reached: a check ranked after it stops. Only
+        // those ranked after a reaching one stop for it, so every one before the first that
+        // reaches is complete, and where none reaches none stopped for this.
+        let reached = std::sync::atomic::AtomicUsize::new(usize::MAX);
+        let scores = scores_of(batch.len(), true, |i, beaten| {
+            let stop = |miss: Real| beaten(miss) || reached.load(std::sync::atomic::Ordering::Relaxed) < i;
+            let score = as_run(&ranked[start + i].0, &stop);
+            if score.reaches() && reached.load(std::sync::atomic::Ordering::Relaxed) > i {
+                reached.fetch_min(i, std::sync::atomic::Ordering::Relaxed);
+            }
+            score
+        });
         checked += scores.len();
         if let Some(i) = scores.iter().position(Score::reaches) {
-            return (ranked[start + i].0.clone(), checked);
+            return (ranked[start + i].0.clone(), checked, true);
         }
         for (i, sc) in scores.iter().enumerate() {
             if closest.is_none_or(|(_, t)| sc.total() < t) {
@@ -644,7 +692,7 @@ fn first_as_run<T: Clone + Sync>(
             }
         }
     }
-    (ranked[closest.map_or(0, |(i, _)| i)].0.clone(), checked)
+    (ranked[closest.map_or(0, |(i, _)| i)].0.clone(), checked, false)
 }
 
 /// Index of the smallest value (the first of equals).
@@ -652,14 +700,15 @@ fn argmin(v: &[Real]) -> usize {
     (0..v.len()).fold(0, |b, i| if v[i] < v[b] { i } else { b })
 }
 
-/// `f(i, bound)` for `i` in `0..n` on all cores (std's scoped threads: the candidates are few
-/// and equal in cost, no pool needed), with `bound` the smallest value found so far, so that a
-/// candidate can stop once it cannot win. Stopping early only ever raises a value above that
-/// bound, which is at least the final minimum: the winner is the same whatever the threads do.
-fn parallel(n: usize, f: impl Fn(usize, Real) -> Real + Sync) -> Vec<Real> {
-    use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+/// `f(i, best)` for `i` in `0..n` on all cores (std's scoped threads: the candidates are few
+/// and equal in cost, no pool needed), with `best` the smallest value found so far (read
+/// live), so that a candidate can stop once it cannot win. Stopping early only ever raises a
+/// value above that bound, which is at least the final minimum: the winner is the same
+/// whatever the threads do.
+fn parallel(n: usize, f: impl Fn(usize, &Bound) -> Real + Sync) -> Vec<Real> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
-    let best = AtomicU64::new(Real::INFINITY.to_bits());
+    let best = Bound::new();
     // Inside a batch's rayon pool the jobs already fill the cores: one thread here.
     let threads = if rayon::current_thread_index().is_some() {
         1
@@ -678,11 +727,8 @@ fn parallel(n: usize, f: impl Fn(usize, Real) -> Real + Sync) -> Vec<Real> {
                         if i >= n {
                             break mine;
                         }
-                        let v = f(i, Real::from_bits(best.load(Ordering::Relaxed)));
-                        // Non-negative floats order like their bit patterns.
-                        if v >= 0.0 {
-                            best.fetch_min(v.to_bits(), Ordering::Relaxed);
-                        }
+                        let v = f(i, &best);
+                        best.lower(v);
                         mine.push((i, v));
                     }
                 })

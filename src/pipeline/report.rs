@@ -345,9 +345,10 @@ pub(crate) fn min_arm_distance(
     t: &JointTrajectory,
 ) -> Option<Real> {
     let mut best: Option<Real> = None;
+    let mut poses = Vec::with_capacity(shapes.arm_bodies());
     for_each_posture(robot, t, |left, right| {
-        if let Some(d) = shapes.min_arm_distance(left, right) {
-            best = Some(best.map_or(d.distance, |b: Real| b.min(d.distance)));
+        if let Some(d) = shapes.arm_distance((left, right), &mut poses) {
+            best = Some(best.map_or(d, |b: Real| b.min(d)));
         }
     });
     best
@@ -838,17 +839,37 @@ fn limit_miss(kind: MissKind, count: usize, what: &str) -> Option<Miss> {
 pub struct TimingReport {
     /// The whole job, files not included (s).
     pub total_s: Real,
+    /// Wall time of each stage (s), in the order they run.
+    pub stages: StageTimes,
     /// Median wall time of one time step (FK, pair search, up to `iterations` QPs, distance
     /// checks; µs), the approach excluded.
     pub ik_step_us_median: Real,
 }
 
+/// Wall time of each stage of a job (s).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StageTimes {
+    /// Reading the robot and the recordings, and the human side (correction).
+    pub human_s: Real,
+    /// The robot's arm geometry (shoulder points, sampled reach) and collision shapes.
+    pub robot_s: Real,
+    /// The placement search (0 without one).
+    pub placement_s: Real,
+    /// Tracking, with every clock slowdown tried.
+    pub tracking_s: Real,
+    /// Timing, the grip at the written samples and the approach.
+    pub timing_s: Real,
+    /// Fidelity figures and the report's checks of the written trajectory.
+    pub report_s: Real,
+}
+
 impl TimingReport {
-    pub(crate) fn new(tracked: &Tracked, total_s: Real) -> Self {
+    pub(crate) fn new(tracked: &Tracked, total_s: Real, stages: StageTimes) -> Self {
         let mut micros: Vec<Real> = tracked.steps.iter().skip(1).map(|s| s.micros).collect();
         micros.sort_by(Real::total_cmp);
         Self {
             total_s,
+            stages,
             ik_step_us_median: micros.get(micros.len() / 2).copied().unwrap_or(0.0),
         }
     }

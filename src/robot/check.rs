@@ -98,8 +98,10 @@ pub struct CheckReport {
     pub collision_bodies: usize,
     /// Minimum left–right arm distance at the rest posture (m), when both arms have shapes.
     pub rest_min_arm_distance: Option<Real>,
-    /// Pairs in contact at the rest posture.
+    /// Pairs in contact at the rest posture: the deepest [`LISTED_COLLISIONS`], deepest first.
     pub rest_collisions: Vec<LinkDistance>,
+    /// How many pairs are in contact at the rest posture (all of them, listed or not).
+    pub rest_collision_count: usize,
     /// Tolerances used.
     pub tolerances: CheckTolerances,
     /// Load and shape warnings.
@@ -191,25 +193,92 @@ pub fn jacobian_fd_error(
     Ok(worst)
 }
 
-/// `k`'s tree of a model with its nodes looked up once per joint: `k::Chain::find` is a linear
-/// search, and calling it for every joint at every sample of every chain made `check --urdf`
-/// cubic in the tree's size (200 leaves: 16 s).
+/// At most this many colliding pairs are listed in a report (the deepest): a model whose links
+/// all sit at one point would otherwise list every pair of them (a million for 1,500 links).
+pub const LISTED_COLLISIONS: usize = 50;
+
+/// `k`'s tree of a model with its nodes looked up once per joint and per link: `k::Chain::find`
+/// and `find_link` are linear searches, and calling them for every joint at every sample of
+/// every chain made `check --urdf` cubic in the tree's size (200 leaves: 16 s).
 pub(crate) struct KTree {
     chain: k::Chain<Real>,
     /// The node of each model joint (by index), where `k` has one.
     nodes: Vec<Option<k::Node<Real>>>,
+    /// The node each link hangs from (by model link index), where `k` has one.
+    link_nodes: Vec<Option<k::Node<Real>>>,
+    /// The model joint index of each `k` node, by the node's joint name.
+    joint_of: std::collections::HashMap<String, usize>,
 }
 
 impl KTree {
     fn new(model: &RobotModel) -> Self {
         let chain = k::Chain::<Real>::from(model.urdf());
-        let nodes = model
+        let joint_of: std::collections::HashMap<String, usize> = model
             .joints
             .iter()
-            .map(|j| chain.find(&j.name).cloned())
+            .enumerate()
+            .map(|(i, j)| (j.name.clone(), i))
             .collect();
-        Self { chain, nodes }
+        let mut nodes = vec![None; model.joints.len()];
+        let mut link_nodes = vec![None; model.links.len()];
+        for node in chain.iter() {
+            if let Some(&j) = joint_of.get(&node.joint().name) {
+                nodes[j] = Some(node.clone());
+            }
+            if let Some(link) = node.link().as_ref() {
+                if let Ok(l) = model.link(&link.name) {
+                    link_nodes[l] = Some(node.clone());
+                }
+            }
+        }
+        Self {
+            chain,
+            nodes,
+            link_nodes,
+            joint_of,
+        }
     }
+
+    /// The serial chain of `k` nodes from the tree's root to the node `link` hangs from, with
+    /// the model joint index of each node (`None` where `k` has no such link).
+    fn path_to(&self, link: usize) -> Option<(k::SerialChain<Real>, Vec<Option<usize>>)> {
+        let end = self.link_nodes.get(link)?.as_ref()?;
+        let serial = k::SerialChain::from_end(end);
+        let joints = serial
+            .iter()
+            .map(|n| self.joint_of.get(&n.joint().name).copied())
+            .collect();
+        Some((serial, joints))
+    }
+}
+
+/// Sets the nodes of `k`'s serial chain `serial` (model joints `joints`) to `value` (mimic
+/// followers to their leader's image) and returns the end node's world pose: only the joints
+/// on the path, so that checking every chain of a tree stays linear in the tree's size.
+fn k_path_pose(
+    model: &RobotModel,
+    (serial, joints): &(k::SerialChain<Real>, Vec<Option<usize>>),
+    value: &dyn Fn(usize) -> Real,
+) -> Option<crate::Isometry3> {
+    for (node, j) in serial.iter().zip(joints) {
+        let Some(j) = *j else { continue };
+        if !model.joints[j].kind.is_movable() {
+            continue;
+        }
+        match model.resolve_mimic(j) {
+            // `k` ignores `set_joint_position` on a mimic follower (it follows its leader,
+            // which need not be on this path): set it directly.
+            Some((leader, m, o)) if model.joints[j].mimic.is_some() => {
+                node.set_joint_position_unchecked(m * value(leader) + o);
+            }
+            _ => {
+                if node.set_joint_position(value(j)).is_err() {
+                    node.set_joint_position_unchecked(value(j));
+                }
+            }
+        }
+    }
+    serial.update_transforms().last().copied()
 }
 
 /// Sets every independent joint of `k`'s tree of `model` (mimic followers follow).
@@ -235,8 +304,8 @@ fn set_k_positions(kt: &KTree, model: &RobotModel, value: &dyn Fn(usize) -> Real
     kt.chain.update_transforms();
 }
 
-fn k_link_pose(kt: &KTree, link: &str) -> Option<crate::Isometry3> {
-    kt.chain.find_link(link).and_then(|n| n.world_transform())
+fn k_link_pose(kt: &KTree, link: usize) -> Option<crate::Isometry3> {
+    kt.link_nodes.get(link)?.as_ref()?.world_transform()
 }
 
 fn rotation_error(a: &Matrix3, b: &Matrix3) -> Real {
@@ -259,6 +328,7 @@ fn check_chain(
 ) -> Result<ChainReport, RobotError> {
     let mut state = chain.state();
     let (mut jac_err, mut pos_err, mut rot_err) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let path = model.link(chain.tip_link()).ok().and_then(|l| kchain.path_to(l));
     for _ in 0..samples {
         let q: Vec<Real> = chain
             .joints()
@@ -273,9 +343,8 @@ fn check_chain(
                 .position(|c| c.model_index == j)
                 .map_or_else(|| held(j), |i| q[i])
         };
-        set_k_positions(kchain, model, &value);
         chain.forward(&q, &mut state)?;
-        if let Some(kp) = k_link_pose(kchain, chain.tip_link()) {
+        if let Some(kp) = path.as_ref().and_then(|p| k_path_pose(model, p, &value)) {
             pos_err = pos_err.max((kp.translation.vector - state.tip_position()).norm());
             rot_err = rot_err.max(rotation_error(
                 kp.rotation.to_rotation_matrix().matrix(),
@@ -317,11 +386,9 @@ fn tree_against_k(model: &RobotModel, kchain: &KTree, samples: usize, rng: &mut 
             .collect();
         let value = |j: usize| values[j];
         set_k_positions(kchain, model, &value);
-        for (l, link) in model.links.iter().enumerate() {
-            let (Ok(ours), Some(theirs)) = (
-                model.pose_between(model.root, l, value),
-                k_link_pose(kchain, &link.name),
-            ) else {
+        for l in 0..model.links.len() {
+            let (Ok(ours), Some(theirs)) = (model.pose_between(model.root, l, value), k_link_pose(kchain, l))
+            else {
                 continue;
             };
             pe = pe.max((ours.translation.vector - theirs.translation.vector).norm());
@@ -359,6 +426,16 @@ fn finish(mut report: CheckReport) -> CheckReport {
             c.link_a, c.link_b, c.distance
         ));
     }
+    let unlisted = report
+        .rest_collision_count
+        .saturating_sub(report.rest_collisions.len());
+    if unlisted > 0 {
+        report.failures.push(format!(
+            "... and {unlisted} more pairs of links collide at the rest posture ({} in all; the deepest {} are listed)",
+            report.rest_collision_count,
+            report.rest_collisions.len()
+        ));
+    }
     report.ok = report.failures.is_empty();
     report
 }
@@ -390,6 +467,7 @@ pub fn check_dual_arm(robot: &DualArm, samples: usize, seed: u64) -> Result<Chec
     let (mut ls, mut rs) = (robot.left.chain.state(), robot.right.chain.state());
     robot.left.chain.forward(&robot.left.rest, &mut ls)?;
     robot.right.chain.forward(&robot.right.rest, &mut rs)?;
+    let (rest_collision_count, rest_collisions) = collision.collisions(&ls, &rs, 0.0, LISTED_COLLISIONS);
     let mut warnings = model.warnings.clone();
     warnings.extend(collision.warnings.iter().cloned());
     for side in Side::BOTH {
@@ -411,7 +489,8 @@ pub fn check_dual_arm(robot: &DualArm, samples: usize, seed: u64) -> Result<Chec
         tree_rotation_max_error: tr,
         collision_bodies: collision.body_count(),
         rest_min_arm_distance: collision.min_arm_distance(&ls, &rs).map(|d| d.distance),
-        rest_collisions: collision.collisions(&ls, &rs, 0.0),
+        rest_collisions,
+        rest_collision_count,
         tolerances: CheckTolerances::default(),
         warnings,
         failures: Vec::new(),
@@ -461,6 +540,7 @@ pub fn check_model(model: &RobotModel, samples: usize, seed: u64) -> Result<Chec
     let (tp, tr) = tree_against_k(model, &kchain, samples, &mut rng);
     let collision = CollisionModel::for_model(model, zero);
     let none = KinematicChain::new(model, root, root, zero)?.state();
+    let (rest_collision_count, rest_collisions) = collision.collisions(&none, &none, 0.0, LISTED_COLLISIONS);
     let mut warnings = model.warnings.clone();
     warnings.extend(skipped);
     warnings.extend(collision.warnings.iter().cloned());
@@ -475,7 +555,8 @@ pub fn check_model(model: &RobotModel, samples: usize, seed: u64) -> Result<Chec
         tree_rotation_max_error: tr,
         collision_bodies: collision.body_count(),
         rest_min_arm_distance: None,
-        rest_collisions: collision.collisions(&none, &none, 0.0),
+        rest_collisions,
+        rest_collision_count,
         tolerances: CheckTolerances::default(),
         warnings,
         failures: Vec::new(),

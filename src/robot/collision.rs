@@ -55,22 +55,58 @@ struct Body {
     /// same group never move relative to each other and are not checked.
     group: Option<usize>,
     shapes: Vec<(SharedShape, Isometry3)>,
+    /// Each shape's bounding sphere, in the link frame (centre, radius).
+    spheres: Vec<(Vector3, Real)>,
     /// A sphere enclosing all shapes, in the link frame (centre, radius): a pair whose spheres
     /// are farther apart than a query's range is skipped without a narrow-phase query.
     bound: (Vector3, Real),
 }
 
-/// The sphere (link frame) enclosing the bounding spheres of `shapes`: centred at the mean of
-/// their centres, radius reaching the farthest of them.
-fn enclosing_sphere(shapes: &[(SharedShape, Isometry3)]) -> (Vector3, Real) {
-    let spheres: Vec<(Vector3, Real)> = shapes
+impl Body {
+    fn new(
+        link: usize,
+        owner: Owner,
+        anchor: Option<usize>,
+        offset: Isometry3,
+        group: Option<usize>,
+        shapes: Vec<(SharedShape, Isometry3)>,
+    ) -> Self {
+        let spheres = shape_spheres(&shapes);
+        Self {
+            link,
+            owner,
+            anchor,
+            offset,
+            group,
+            bound: enclosing_sphere(&spheres),
+            spheres,
+            shapes,
+        }
+    }
+}
+
+/// A lower bound of the signed distance between two shapes inside the spheres `(ca, ra)` and
+/// `(cb, rb)` (world frame): moving one by the spheres' overlap separates the spheres, and so
+/// the shapes, so even a penetration is no deeper than that.
+fn sphere_gap(ca: &Vector3, ra: Real, cb: &Vector3, rb: Real) -> Real {
+    (ca - cb).norm() - ra - rb
+}
+
+/// Each shape's bounding sphere in the link frame (centre, radius).
+fn shape_spheres(shapes: &[(SharedShape, Isometry3)]) -> Vec<(Vector3, Real)> {
+    shapes
         .iter()
         .map(|(s, at)| {
             let b = s.compute_local_bounding_sphere();
             let c = b.center();
             ((at * Point3::new(c.x, c.y, c.z)).coords, b.radius())
         })
-        .collect();
+        .collect()
+}
+
+/// The sphere (link frame) enclosing the `spheres`: centred at the mean of their centres,
+/// radius reaching the farthest of them.
+fn enclosing_sphere(spheres: &[(Vector3, Real)]) -> (Vector3, Real) {
     let centre = spheres.iter().map(|(c, _)| c).sum::<Vector3>() / spheres.len().max(1) as Real;
     let radius = spheres
         .iter()
@@ -121,6 +157,12 @@ pub struct ArmPair {
 #[derive(Debug, Clone)]
 pub struct CollisionModel {
     bodies: Vec<Body>,
+    /// The left arm's and the right arm's bodies (indices into `bodies`).
+    left: Vec<usize>,
+    right: Vec<usize>,
+    /// Per left × right body (row-major, `left` by `right`): whether the pair is checked (not
+    /// ignored). The arm–arm queries run per IK iteration: a table, not a hash lookup.
+    checked: Vec<bool>,
     link_names: Vec<String>,
     ignore: HashSet<(usize, usize)>,
     /// Rigid groups joined by one movable joint (MoveIt's "adjacent" links, with the links
@@ -128,6 +170,24 @@ pub struct CollisionModel {
     adjacent: HashSet<(Option<usize>, Option<usize>)>,
     /// Problems met while building the shapes (unreadable meshes, ...).
     pub warnings: Vec<String>,
+}
+
+/// A distance ordered as a float by `total_cmp` (for the heap of the deepest contacts).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct OrderedDistance(Real);
+
+impl Eq for OrderedDistance {}
+
+impl PartialOrd for OrderedDistance {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for OrderedDistance {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
 }
 
 fn pair(a: usize, b: usize) -> (usize, usize) {
@@ -166,15 +226,14 @@ impl CollisionModel {
         for (owner, a) in anchors {
             let shapes = link_shapes(model, a.link, &mut warnings);
             if !shapes.is_empty() {
-                bodies.push(Body {
-                    link: a.link,
+                bodies.push(Body::new(
+                    a.link,
                     owner,
-                    anchor: a.segment,
-                    offset: a.offset,
-                    group: rigid_group(model, a.link),
-                    bound: enclosing_sphere(&shapes),
+                    a.segment,
+                    a.offset,
+                    rigid_group(model, a.link),
                     shapes,
-                });
+                ));
             }
         }
         let collision = &robot.config.collision;
@@ -198,15 +257,14 @@ impl CollisionModel {
             };
             let shapes = link_shapes(model, l, &mut warnings);
             if !shapes.is_empty() {
-                bodies.push(Body {
-                    link: l,
-                    owner: Owner::Fixed,
-                    anchor: None,
-                    offset: pose,
-                    group: rigid_group(model, l),
-                    bound: enclosing_sphere(&shapes),
+                bodies.push(Body::new(
+                    l,
+                    Owner::Fixed,
+                    None,
+                    pose,
+                    rigid_group(model, l),
                     shapes,
-                });
+                ));
             }
         }
         Self::finish(model, bodies, &[], warnings)
@@ -234,8 +292,26 @@ impl CollisionModel {
                 adjacent.insert((a.min(b), a.max(b)));
             }
         }
+        let of = |side: Side| -> Vec<usize> {
+            (0..bodies.len())
+                .filter(|&i| bodies[i].owner == Owner::Arm(side))
+                .collect()
+        };
+        let (left, right) = (of(Side::Left), of(Side::Right));
+        let checked = left
+            .iter()
+            .flat_map(|&a| {
+                right
+                    .iter()
+                    .map(|&b| !ignore.contains(&pair(bodies[a].link, bodies[b].link)))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
         Self {
             bodies,
+            left,
+            right,
+            checked,
             link_names: model.links.iter().map(|l| l.name.clone()).collect(),
             ignore,
             adjacent,
@@ -262,16 +338,23 @@ impl CollisionModel {
     }
 
     /// The closest pair of shapes of two placed bodies: distance, witness points and the unit
-    /// normal at the first (pointing from `a` towards `b`). Allocation-free.
+    /// normal at the first (pointing from `a` towards `b`); shape pairs whose bounding spheres
+    /// are `cutoff` or more apart are not queried (`None` where none is closer). Allocation-free.
     fn closest(
         a: &Body,
         pa: &Isometry3,
         b: &Body,
         pb: &Isometry3,
+        cutoff: Real,
     ) -> Option<(Real, Point3, Point3, Vector3)> {
         let mut best: Option<(Real, Point3, Point3, Vector3)> = None;
-        for (sa, la) in &a.shapes {
-            for (sb, lb) in &b.shapes {
+        for ((sa, la), (ca, ra)) in a.shapes.iter().zip(&a.spheres) {
+            let ca = pa * Point3::from(*ca);
+            for ((sb, lb), (cb, rb)) in b.shapes.iter().zip(&b.spheres) {
+                let limit = best.as_ref().map_or(cutoff, |d| d.0.min(cutoff));
+                if sphere_gap(&ca.coords, *ra, &(pb * Point3::from(*cb)).coords, *rb) >= limit {
+                    continue;
+                }
                 let (ga, gb) = (to_pose(&(pa * la)), to_pose(&(pb * lb)));
                 // A large prediction distance makes parry report the closest pair however far.
                 let Ok(Some(c)) = parry3d_f64::query::contact(&ga, sa.as_ref(), &gb, sb.as_ref(), 1.0e3)
@@ -292,8 +375,16 @@ impl CollisionModel {
         best
     }
 
+    /// The arm bodies' poses into `poses` (left's, then right's; grown once, then reused).
+    fn arm_poses(&self, left: &ChainState, right: &ChainState, poses: &mut Vec<Isometry3>) {
+        poses.clear();
+        for &i in self.left.iter().chain(&self.right) {
+            poses.push(self.body_pose(&self.bodies[i], left, right));
+        }
+    }
+
     fn distance(&self, a: &Body, pa: &Isometry3, b: &Body, pb: &Isometry3) -> Option<LinkDistance> {
-        Self::closest(a, pa, b, pb).map(|(distance, point_a, point_b, _)| LinkDistance {
+        Self::closest(a, pa, b, pb, Real::INFINITY).map(|(distance, point_a, point_b, _)| LinkDistance {
             distance,
             link_a: self.link_names[a.link].clone(),
             link_b: self.link_names[b.link].clone(),
@@ -303,24 +394,33 @@ impl CollisionModel {
     }
 
     /// Every left-arm/right-arm body pair (ignored pairs excluded) closer than `within`, into
-    /// `out` (cleared first; nothing is allocated once `out` has grown to the number of pairs).
-    /// These are the rows of the IK's linearised arm–arm distance constraint.
-    pub fn arm_pairs(&self, left: &ChainState, right: &ChainState, within: Real, out: &mut Vec<ArmPair>) {
+    /// `out` (cleared first); `poses` is a workspace for the bodies' poses. Nothing is allocated
+    /// once `out` and `poses` have grown to the number of pairs and of arm bodies. These are
+    /// the rows of the IK's linearised arm–arm distance constraint.
+    pub fn arm_pairs(
+        &self,
+        (left, right): (&ChainState, &ChainState),
+        within: Real,
+        poses: &mut Vec<Isometry3>,
+        out: &mut Vec<ArmPair>,
+    ) {
         out.clear();
-        for a in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Left)) {
-            let pa = self.body_pose(a, left, right);
-            for b in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Right)) {
-                if self.ignore.contains(&pair(a.link, b.link)) {
+        self.arm_poses(left, right, poses);
+        let nl = self.left.len();
+        for (i, &ia) in self.left.iter().enumerate() {
+            let (a, pa) = (&self.bodies[ia], &poses[i]);
+            let ca = pa * Point3::from(a.bound.0);
+            for (k, &ib) in self.right.iter().enumerate() {
+                if !self.checked[i * self.right.len() + k] {
                     continue;
                 }
-                let pb = self.body_pose(b, left, right);
-                let gap = (pa * Point3::from(a.bound.0) - pb * Point3::from(b.bound.0)).norm()
-                    - a.bound.1
-                    - b.bound.1;
-                if gap >= within {
+                let (b, pb) = (&self.bodies[ib], &poses[nl + k]);
+                let cb = pb * Point3::from(b.bound.0);
+                if sphere_gap(&ca.coords, a.bound.1, &cb.coords, b.bound.1) >= within {
                     continue;
                 }
-                if let Some((distance, point_left, point_right, normal)) = Self::closest(a, &pa, b, &pb) {
+                if let Some((distance, point_left, point_right, normal)) = Self::closest(a, pa, b, pb, within)
+                {
                     if distance < within {
                         out.push(ArmPair {
                             distance,
@@ -338,6 +438,52 @@ impl CollisionModel {
         }
     }
 
+    /// The smallest distance between a left-arm and a right-arm body (ignored pairs excluded)
+    /// and the pair's indices into `bodies`, by branch and bound on the bounding spheres
+    /// (`poses`: a workspace, as in [`Self::arm_pairs`]). Allocation-free once `poses` has grown.
+    fn nearest_arm_bodies(
+        &self,
+        left: &ChainState,
+        right: &ChainState,
+        poses: &mut Vec<Isometry3>,
+    ) -> Option<(Real, usize, usize)> {
+        self.arm_poses(left, right, poses);
+        let nl = self.left.len();
+        let mut best: Option<(Real, usize, usize)> = None;
+        for (i, &ia) in self.left.iter().enumerate() {
+            let (a, pa) = (&self.bodies[ia], &poses[i]);
+            let ca = pa * Point3::from(a.bound.0);
+            for (k, &ib) in self.right.iter().enumerate() {
+                if !self.checked[i * self.right.len() + k] {
+                    continue;
+                }
+                let (b, pb) = (&self.bodies[ib], &poses[nl + k]);
+                let limit = best.map_or(Real::INFINITY, |d| d.0);
+                let cb = pb * Point3::from(b.bound.0);
+                if sphere_gap(&ca.coords, a.bound.1, &cb.coords, b.bound.1) >= limit {
+                    continue;
+                }
+                if let Some((d, ..)) = Self::closest(a, pa, b, pb, limit) {
+                    if d < limit {
+                        best = Some((d, ia, ib));
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// The smallest distance between any link of the left arm and any of the right arm
+    /// (ignored pairs excluded), `poses` a workspace as in [`Self::arm_pairs`]; `None` when
+    /// either arm has no collision shape. Allocation-free once `poses` has grown.
+    pub fn arm_distance(
+        &self,
+        (left, right): (&ChainState, &ChainState),
+        poses: &mut Vec<Isometry3>,
+    ) -> Option<Real> {
+        self.nearest_arm_bodies(left, right, poses).map(|d| d.0)
+    }
+
     /// A link's name by model index (as in [`ArmPair`]).
     pub fn link_name(&self, link: usize) -> &str {
         &self.link_names[link]
@@ -347,36 +493,60 @@ impl CollisionModel {
     /// (ignored pairs excluded), with the chains' states from forward kinematics. `None` when
     /// either arm has no collision shape.
     pub fn min_arm_distance(&self, left: &ChainState, right: &ChainState) -> Option<LinkDistance> {
-        let mut best: Option<LinkDistance> = None;
-        for a in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Left)) {
-            let pa = self.body_pose(a, left, right);
-            for b in self.bodies.iter().filter(|b| b.owner == Owner::Arm(Side::Right)) {
-                if self.ignore.contains(&pair(a.link, b.link)) {
-                    continue;
-                }
-                let pb = self.body_pose(b, left, right);
-                if let Some(d) = self.distance(a, &pa, b, &pb) {
-                    if best.as_ref().is_none_or(|x| d.distance < x.distance) {
-                        best = Some(d);
-                    }
-                }
-            }
-        }
-        best
+        let mut poses = Vec::new();
+        let (_, ia, ib) = self.nearest_arm_bodies(left, right, &mut poses)?;
+        let (a, b) = (&self.bodies[ia], &self.bodies[ib]);
+        self.distance(
+            a,
+            &self.body_pose(a, left, right),
+            b,
+            &self.body_pose(b, left, right),
+        )
     }
 
-    /// Every pair of bodies in contact (distance ≤ `tolerance`), among pairs that can move
+    /// The pairs of bodies in contact (distance ≤ `tolerance`), among pairs that can move
     /// relative to each other (not two links joined only by fixed joints, not links joined by
-    /// one joint, not ignored pairs).
-    pub fn collisions(&self, left: &ChainState, right: &ChainState, tolerance: Real) -> Vec<LinkDistance> {
+    /// one joint, not ignored pairs): how many there are, and the `keep` deepest (smallest
+    /// distance first).
+    ///
+    /// Broad phase by sort and sweep of the bodies' bounding spheres along x (parry's BVH
+    /// would need the shapes in one compound per query; the bodies are already spheres here),
+    /// so that a tree of well-separated links costs about linear time, not one narrow-phase
+    /// query per pair of bodies.
+    pub fn collisions(
+        &self,
+        left: &ChainState,
+        right: &ChainState,
+        tolerance: Real,
+        keep: usize,
+    ) -> (usize, Vec<LinkDistance>) {
         let poses: Vec<Isometry3> = self
             .bodies
             .iter()
             .map(|b| self.body_pose(b, left, right))
             .collect();
-        let mut out = Vec::new();
-        for i in 0..self.bodies.len() {
-            for k in i + 1..self.bodies.len() {
+        let spheres: Vec<(Vector3, Real)> = self
+            .bodies
+            .iter()
+            .zip(&poses)
+            .map(|(b, p)| ((p * Point3::from(b.bound.0)).coords, b.bound.1))
+            .collect();
+        let mut order: Vec<usize> = (0..self.bodies.len()).collect();
+        order.sort_by(|&a, &b| (spheres[a].0.x - spheres[a].1).total_cmp(&(spheres[b].0.x - spheres[b].1)));
+        // The deepest `keep` so far: a max-heap on the distance, its top the first to drop.
+        let mut deepest: std::collections::BinaryHeap<(OrderedDistance, usize, usize)> =
+            std::collections::BinaryHeap::new();
+        let mut count = 0;
+        for (n, &i) in order.iter().enumerate() {
+            let (ci, ri) = spheres[i];
+            for &k in &order[n + 1..] {
+                let (ck, rk) = spheres[k];
+                if (ck.x - rk) - (ci.x + ri) > tolerance {
+                    break;
+                }
+                if sphere_gap(&ci, ri, &ck, rk) > tolerance {
+                    continue;
+                }
                 let (a, b) = (&self.bodies[i], &self.bodies[k]);
                 let rigid = a.group == b.group;
                 let adjacent = self
@@ -385,14 +555,33 @@ impl CollisionModel {
                 if rigid || adjacent || self.ignore.contains(&pair(a.link, b.link)) {
                     continue;
                 }
-                if let Some(d) = self.distance(a, &poses[i], b, &poses[k]) {
-                    if d.distance <= tolerance {
-                        out.push(d);
-                    }
+                let Some((d, ..)) = Self::closest(a, &poses[i], b, &poses[k], tolerance + 1e-12) else {
+                    continue;
+                };
+                if d > tolerance {
+                    continue;
+                }
+                count += 1;
+                // Listed in model order within the pair, as the bodies were built.
+                let (x, y) = (i.min(k), i.max(k));
+                deepest.push((OrderedDistance(d), x, y));
+                if deepest.len() > keep {
+                    deepest.pop();
                 }
             }
         }
-        out
+        let mut kept = deepest.into_sorted_vec();
+        kept.truncate(keep);
+        let listed = kept
+            .into_iter()
+            .filter_map(|(_, i, k)| self.distance(&self.bodies[i], &poses[i], &self.bodies[k], &poses[k]))
+            .collect();
+        (count, listed)
+    }
+
+    /// Number of arm bodies with shapes (the size of the arm–arm queries' pose workspace).
+    pub fn arm_bodies(&self) -> usize {
+        self.left.len() + self.right.len()
     }
 
     /// Number of bodies with shapes.

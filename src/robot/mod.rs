@@ -18,7 +18,7 @@ mod urdf_xml;
 pub use chain::{ChainJoint, ChainState, KinematicChain, LinkAnchor};
 pub use check::{
     check_dual_arm, check_model, jacobian_fd_error, random_joint_value, rotation_vector, ChainReport,
-    CheckReport, CheckTolerances, JointReport,
+    CheckReport, CheckTolerances, JointReport, LISTED_COLLISIONS,
 };
 pub use collision::{to_pose, ArmPair, CollisionModel, LinkDistance, Owner};
 pub use config::{
