@@ -193,6 +193,27 @@ fn dual_arm_config_errors_name_the_problem() {
     )
     .expect_err("base below tip");
     assert!(e.to_string().contains("not an ancestor"), "{e}");
+    // Cross-checks of keys that name things elsewhere in the robot (exit 2 at load, not a
+    // failed job later): a shoulder link of the other arm; a rest value outside its joint's
+    // limits for a joint that is not in the arm's chain (the arm stops at link 4, joint 6 is
+    // held: [-0.0175, 3.7525]); a [retarget] value out of range.
+    let e = with("shoulder = \"left_link2\"", "shoulder = \"right_link2\"")
+        .expect_err("a shoulder on the other arm");
+    assert!(e.to_string().contains("[left] shoulder = \"right_link2\""), "{e}");
+    let short = format!(
+        "name = \"t\"\nurdf = {urdf:?}\n[left]\nbase = \"torso\"\ntip = \"left_link4\"\n\
+         rest = {{ left_joint6 = 9.0 }}\n[right]\nbase = \"torso\"\ntip = \"right_hand\"\n"
+    );
+    let (_d, p) = common::temp_file("short.toml", &short);
+    let e =
+        bimanual::robot::DualArm::from_config_file(&p).expect_err("a held joint's rest outside its limits");
+    assert!(
+        e.to_string()
+            .contains("rest position 9 of joint `left_joint6` is outside its limits"),
+        "{e}"
+    );
+    let e = with("ignore = []", "ignore = []\n\n[retarget]\nscale = -inf").expect_err("scale -inf");
+    assert!(e.to_string().contains("[retarget] scale"), "{e}");
 }
 
 /// A unit cube as OBJ text, centred at the origin.

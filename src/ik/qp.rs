@@ -141,14 +141,7 @@ impl StepQp {
     /// reference the persistent path is tested against.
     pub fn clarabel_fresh(&self) -> (StepStatus, DVector<Real>) {
         let (n, m_eq, m_in) = self.shape();
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .tol_gap_abs(1e-12)
-            .tol_gap_rel(1e-12)
-            .tol_feas(1e-12)
-            .max_iter(200)
-            .build()
-            .unwrap_or_default();
+        let settings = clarabel_settings(true);
         let mut ws = ClarabelData::new(n, m_eq, m_in);
         ws.fill(self);
         let (p, a) = ws.matrices(n, m_eq, m_in);
@@ -272,18 +265,37 @@ impl ClarabelData {
 /// Settings of the persistent solver: tight tolerances (so that both paths agree to 1e-8),
 /// and no presolve, zero-dropping or equilibration, so that `update_data` is allowed and the
 /// scaling of the first step is not imposed on later ones.
-fn persistent_settings() -> DefaultSettings<Real> {
-    DefaultSettingsBuilder::default()
+/// Clarabel's gap and feasibility tolerances for the steps' QPs (written once).
+const CLARABEL_TOLERANCE: Real = 1e-12;
+/// Clarabel's iteration limit.
+const CLARABEL_MAX_ITER: u32 = 200;
+
+/// The steps' Clarabel settings; `fresh`: with its presolve and equilibration (a solver built
+/// for one QP), else without (the persistent solver, updated in place, needs a fixed sparsity
+/// pattern).
+fn clarabel_settings(fresh: bool) -> DefaultSettings<Real> {
+    let mut builder = DefaultSettingsBuilder::default();
+    builder
         .verbose(false)
-        .tol_gap_abs(1e-12)
-        .tol_gap_rel(1e-12)
-        .tol_feas(1e-12)
-        .max_iter(200)
-        .presolve_enable(false)
-        .input_sparse_dropzeros(false)
-        .equilibrate_enable(false)
+        .tol_gap_abs(CLARABEL_TOLERANCE)
+        .tol_gap_rel(CLARABEL_TOLERANCE)
+        .tol_feas(CLARABEL_TOLERANCE)
+        .max_iter(CLARABEL_MAX_ITER);
+    if !fresh {
+        builder
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .equilibrate_enable(false);
+    }
+    // The builder fails only on a missing field, and every field has a default: with these
+    // constants it cannot fail (the unit tests build both variants).
+    builder
         .build()
-        .unwrap_or_default()
+        .expect("Clarabel settings from constants are valid")
+}
+
+fn persistent_settings() -> DefaultSettings<Real> {
+    clarabel_settings(false)
 }
 
 /// Workspace that solves [`StepQp`]s of one shape, step after step.

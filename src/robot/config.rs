@@ -114,6 +114,32 @@ impl RetargetConfig {
     pub fn is_given(&self) -> bool {
         self.scale.is_some() || self.offset.is_some() || self.reach.is_some()
     }
+
+    /// Where given: a scale within (0, 100], a reach within [0.05, 1.5], an offset within
+    /// ±100 m per axis (the ranges [`crate::retarget::RetargetSettings::validate`] holds the
+    /// job's placement to).
+    ///
+    /// # Errors
+    /// The first value out of range, named as its key.
+    pub fn validate(&self) -> Result<(), crate::settings::InvalidSetting> {
+        use crate::settings::within;
+        if let Some(v) = self.scale {
+            within("[retarget] scale", v, 1e-6, 100.0, "within (0, 100]")?;
+        }
+        if let Some(v) = self.reach {
+            within("[retarget] reach", v, 0.05, 1.5, "within [0.05, 1.5]")?;
+        }
+        for (axis, v) in ["x", "y", "z"].iter().zip(self.offset.unwrap_or_default()) {
+            within(
+                &format!("[retarget] offset {axis}"),
+                v,
+                -100.0,
+                100.0,
+                "within [-100, 100] m",
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// One joint's entry in `[limits.joints]`: any of velocity (only tighter than the URDF's is
@@ -331,6 +357,7 @@ impl DualArm {
             path: config_path.to_path_buf(),
             message,
         };
+        config.retarget.validate().map_err(|e| bad(e.to_string()))?;
         // Joints named in either rest posture hold those values everywhere (for instance a
         // torso joint above both bases); others are 0, or the middle of their range when 0 is
         // at or outside a limit (a Panda's joint 4 cannot be straight, and a joint parked at
@@ -357,6 +384,15 @@ impl DualArm {
                         value: v,
                     });
                 }
+                // Every named joint, not only the arms': a held torso joint outside its range
+                // would place both arms where the robot cannot be.
+                if let (Some(lo), Some(hi)) = (model.joints[j].limits.lower, model.joints[j].limits.upper) {
+                    if v < lo || v > hi {
+                        return Err(bad(format!(
+                            "rest position {v} of joint `{name}` is outside its limits [{lo}, {hi}]"
+                        )));
+                    }
+                }
                 held[j] = v;
             }
         }
@@ -370,8 +406,30 @@ impl DualArm {
                     arm.tip
                 )));
             }
-            for link in arm.shoulder.iter().chain(arm.elbow.iter()) {
-                model.link(link)?;
+            let on_path = |l: usize| -> Result<bool, RobotError> {
+                let (base, tip) = (model.link(&arm.base)?, model.link(&arm.tip)?);
+                Ok(model.path(base, l).is_ok() && model.path(l, tip).is_ok())
+            };
+            for (key, link) in [("shoulder", &arm.shoulder), ("elbow", &arm.elbow)] {
+                let Some(link) = link else { continue };
+                // On the arm (between its base and tip), or fixed to a link that is: a link
+                // of the other arm, or beyond a joint the arm does not move, does not move
+                // with this arm's joints.
+                let mut l = model.link(link)?;
+                while !on_path(l)? {
+                    match model.links[l].parent_joint {
+                        Some(j) if !model.joints[j].kind.is_movable() => l = model.joints[j].parent,
+                        _ => {
+                            return Err(bad(format!(
+                                "[{}] {key} = \"{link}\" is not a link of the {} arm (between `{}` and `{}`, or fixed to one)",
+                                side.name(),
+                                side.name(),
+                                arm.base,
+                                arm.tip
+                            )))
+                        }
+                    }
+                }
             }
             if let Some(a) = arm.tool_axis {
                 let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();

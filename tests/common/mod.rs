@@ -9,11 +9,18 @@ pub fn root() -> PathBuf {
 }
 
 /// `../shared/data/<rel>` if it exists; otherwise prints why the caller skips and returns None.
+/// With `BIMANUAL_REQUIRE_SHARED=1` (set by `.ci/run` whenever `../shared/data` exists) a
+/// missing file fails the test instead: a test that needs the data cannot pass silently.
 pub fn shared_data(rel: &str) -> Option<PathBuf> {
     let p = root().join("..").join("shared").join("data").join(rel);
     if p.exists() {
         Some(p)
     } else {
+        assert!(
+            std::env::var("BIMANUAL_REQUIRE_SHARED").as_deref() != Ok("1"),
+            "{} is absent and BIMANUAL_REQUIRE_SHARED=1: the test would have skipped",
+            p.display()
+        );
         eprintln!(
             "SKIP: {} is absent (the shared real-data folder is not beside this checkout)",
             p.display()
