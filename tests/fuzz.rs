@@ -301,3 +301,38 @@ proptest! {
         }
     }
 }
+
+/// A joint map of `bimanual fk` for YuMi's left arm with a mimic gripper (the bundled Panda has
+/// none): every value kind the reader must handle, as the seed the mutations start from.
+const FK_SEED: &str = r#"[{"yumi_joint_1_l": 0.1, "yumi_joint_2_l": -0.5, "yumi_joint_7_l": 1.2},
+{"yumi_joint_3_l": 0.3, "yumi_joint_4_l": -1e-3, "yumi_joint_5_l": 2, "yumi_joint_6_l": 0},
+{"gripper_l_joint": 0.01, "gripper_l_joint_m": 0.01}, {"gripper_l_joint": 0.02}, {}]"#;
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(300), ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_fk_joint_maps_are_evaluated_or_refused(muts in prop::collection::vec(mutation(), 1..5)) {
+        watchdog();
+        // YuMi when the shared data is there (a mimic finger joint), else the bundled Panda pair
+        // (its joint names then make most maps unknown-joint errors, still a clean refusal).
+        let (urdf, tip) = match common::shared_data("urdf/urdf_yumi/yumi.urdf") {
+            Some(u) => (u, "gripper_l_finger_l"),
+            None => (common::root().join("robots").join("dual_panda.urdf"), "left_hand"),
+        };
+        let model = RobotModel::from_file(&urdf).unwrap();
+        let root = model.links[model.root].name.clone();
+        let chain = bimanual::robot::KinematicChain::new(&model, &root, tip, |_| 0.0).unwrap();
+        let mut state = chain.state();
+        let mutated = apply(FK_SEED, &muts);
+        if let Ok(maps) = bimanual::robot::parse_joint_maps(&mutated) {
+            for (n, map) in maps.iter().enumerate() {
+                if let Ok(q) = bimanual::robot::joint_vector(&model, &chain, n, map) {
+                    prop_assert!(q.iter().all(|v| v.is_finite()), "{q:?}");
+                    chain.forward_with_jacobian(&q, &mut state).unwrap();
+                    prop_assert!(state.tip_position().iter().all(|v| v.is_finite()));
+                }
+            }
+        }
+    }
+}

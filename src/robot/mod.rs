@@ -11,6 +11,7 @@ mod check;
 mod collision;
 mod config;
 mod error;
+mod joint_map;
 mod mesh;
 mod model;
 mod urdf_xml;
@@ -25,6 +26,7 @@ pub use config::{
     read_srdf_pairs, Arm, ArmConfig, BundledRobot, CollisionConfig, DualArm, RetargetConfig, RobotConfig,
 };
 pub use error::RobotError;
+pub use joint_map::{joint_vector, parse_joint_maps, JointMapError};
 pub use mesh::{read_mesh, TriangleMesh};
 pub(crate) use model::{geometry, pose_from_urdf};
 pub use model::{
