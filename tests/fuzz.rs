@@ -316,18 +316,22 @@ proptest! {
         watchdog();
         // YuMi when the shared data is there (a mimic finger joint), else the bundled Panda pair
         // (its joint names then make most maps unknown-joint errors, still a clean refusal).
-        let (urdf, tip) = match common::shared_data("urdf/urdf_yumi/yumi.urdf") {
-            Some(u) => (u, "gripper_l_finger_l"),
-            None => (common::root().join("robots").join("dual_panda.urdf"), "left_hand"),
-        };
-        let model = RobotModel::from_file(&urdf).unwrap();
-        let root = model.links[model.root].name.clone();
-        let chain = bimanual::robot::KinematicChain::new(&model, &root, tip, |_| 0.0).unwrap();
+        static ROBOT: std::sync::OnceLock<(RobotModel, bimanual::robot::KinematicChain)> = std::sync::OnceLock::new();
+        let (model, chain) = ROBOT.get_or_init(|| {
+            let (urdf, tip) = match common::shared_data("urdf/urdf_yumi/yumi.urdf") {
+                Some(u) => (u, "gripper_l_finger_l"),
+                None => (common::root().join("robots").join("dual_panda.urdf"), "left_hand"),
+            };
+            let model = RobotModel::from_file(&urdf).unwrap();
+            let root = model.links[model.root].name.clone();
+            let chain = bimanual::robot::KinematicChain::new(&model, &root, tip, |_| 0.0).unwrap();
+            (model, chain)
+        });
         let mut state = chain.state();
         let mutated = apply(FK_SEED, &muts);
         if let Ok(maps) = bimanual::robot::parse_joint_maps(&mutated) {
             for (n, map) in maps.iter().enumerate() {
-                if let Ok(q) = bimanual::robot::joint_vector(&model, &chain, n, map) {
+                if let Ok(q) = bimanual::robot::joint_vector(model, chain, n, map) {
                     prop_assert!(q.iter().all(|v| v.is_finite()), "{q:?}");
                     chain.forward_with_jacobian(&q, &mut state).unwrap();
                     prop_assert!(state.tip_position().iter().all(|v| v.is_finite()));
