@@ -532,6 +532,21 @@ fn view_writes_the_same_page_again_and_refuses_a_broken_run() {
         String::from_utf8_lossy(&view.stderr)
     );
     assert_eq!(std::fs::read(out.join("replay.html")).unwrap(), written);
+    // Both carry every headline row (a row dropped on both sides would still compare equal).
+    let page = String::from_utf8_lossy(&written);
+    for label in [
+        "\"robot\"",
+        "\"verdict\"",
+        "\"tracked steps\"",
+        "\"unreachable steps\"",
+        "\"tip error rms (mm)\"",
+        "\"tip distance (m)\"",
+        "\"duration (s)\"",
+        "\"peak v / a / j\"",
+        "\"min arm distance (m)\"",
+    ] {
+        assert!(page.contains(label), "the panel has no {label} row");
+    }
     // A broken tracking.csv: exit 2 naming the file and line, the page left as it was.
     let csv = std::fs::read_to_string(out.join("tracking.csv")).unwrap();
     let broken: String = csv

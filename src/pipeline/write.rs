@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::arms::PerArm;
-use crate::replay::{written_times, Replay, ReplayError, ReplayInput, StepRow};
+use crate::replay::{written_times, Headline, Replay, ReplayError, ReplayInput, StepRow};
 use crate::report::{plot_links, plot_paths, plot_robot, write_atomic, write_json, ReportError, RobotSeries};
 use crate::skeleton::ArmJoint;
 use crate::Real;
@@ -232,16 +232,115 @@ pub fn replay_steps(r: &JobResult) -> Vec<StepRow> {
 
 /// `replay.html` of a job.
 fn replay_page(r: &JobResult, steps: &[StepRow]) -> Result<String, PipelineError> {
-    let report = serde_json::to_value(&r.report)
-        .map_err(|e| crate::replay::ReplayError::Mismatch(format!("report.json: {e}")))?;
     let replay = Replay::build(&ReplayInput {
         robot: &r.robot,
         trajectory: &r.trajectory,
         steps,
         box_width: r.retarget.box_width,
-        report: &report,
+        headline: &headline_of(&r.report),
     })?;
     Ok(replay.html())
+}
+
+/// The replay panel's figures of a report.
+fn headline_of(report: &super::Report) -> Headline {
+    let r = &report.robot;
+    let t = &r.trajectory;
+    Headline {
+        robot: r.name.clone(),
+        first_miss: r
+            .verdict
+            .misses
+            .first()
+            .map(|m| m.message.clone())
+            .filter(|_| !r.verdict.ok),
+        steps: r.steps,
+        unreachable_steps: r.unreachable_steps,
+        tip_error_rms: PerArm::from_fn(|side| r.ee_position_error[side].rms),
+        tip_distance: r.ee_distance.as_ref().map(|d| (d.min, d.max)),
+        duration: (t.duration, t.duration_ratio),
+        peaks: [t.peak_velocity, t.peak_acceleration, t.peak_jerk],
+        min_arm_distance: r.min_arm_distance,
+    }
+}
+
+/// What `view` reads of `report.json` (serde skips the rest): the robot, the box, and the
+/// figures of [`headline_of`], under the names the typed report writes them with.
+#[derive(Debug, serde::Deserialize)]
+struct ReportDoc {
+    robot: RobotDoc,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct RobotDoc {
+    name: String,
+    config: Option<String>,
+    placement: PlacementDoc,
+    verdict: VerdictDoc,
+    steps: usize,
+    unreachable_steps: usize,
+    ee_position_error: PerArm<RmsDoc>,
+    ee_distance: Option<RangeDoc>,
+    trajectory: TrajectoryDoc,
+    min_arm_distance: Option<Real>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct PlacementDoc {
+    box_width: Option<Real>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct VerdictDoc {
+    ok: bool,
+    misses: Vec<MissDoc>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct MissDoc {
+    message: String,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct RmsDoc {
+    rms: Real,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct RangeDoc {
+    min: Real,
+    max: Real,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct TrajectoryDoc {
+    duration: Real,
+    duration_ratio: Real,
+    peak_velocity: Real,
+    peak_acceleration: Real,
+    peak_jerk: Real,
+}
+
+impl RobotDoc {
+    fn headline(&self) -> Headline {
+        let t = &self.trajectory;
+        Headline {
+            robot: self.name.clone(),
+            first_miss: (!self.verdict.ok).then(|| {
+                self.verdict
+                    .misses
+                    .first()
+                    .map_or_else(|| "missed".to_string(), |m| m.message.clone())
+            }),
+            steps: self.steps,
+            unreachable_steps: self.unreachable_steps,
+            tip_error_rms: PerArm::from_fn(|side| self.ee_position_error[side].rms),
+            tip_distance: self.ee_distance.as_ref().map(|d| (d.min, d.max)),
+            duration: (t.duration, t.duration_ratio),
+            peaks: [t.peak_velocity, t.peak_acceleration, t.peak_jerk],
+            min_arm_distance: self.min_arm_distance,
+        }
+    }
 }
 
 /// The replay of a finished run in `dir` (what `bimanual view` writes): its `report.json`,
@@ -265,12 +364,16 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
         path: dir.join(name),
         message,
     };
-    let report: serde_json::Value =
-        serde_json::from_str(&read("report.json")?).map_err(|e| malformed("report.json", e.to_string()))?;
+    let report: ReportDoc = serde_json::from_str(&read("report.json")?).map_err(|e| {
+        malformed(
+            "report.json",
+            format!("{e} (not a report of this version's `bimanual retarget`?)"),
+        )
+    })?;
     let source = match robot {
         Some(r) => r.clone(),
         None => {
-            let named = report["robot"]["config"].as_str().ok_or_else(|| {
+            let named = report.robot.config.as_deref().ok_or_else(|| {
                 malformed(
                     "report.json",
                     "no robot.config (written by an older version?): give the robot with --robot".into(),
@@ -279,13 +382,12 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
             super::RobotSource::parse(dir, named).map_err(|e| malformed("report.json", e))?
         }
     };
-    let box_width = match &report["robot"]["placement"]["box_width"] {
-        serde_json::Value::Null => None,
-        v => Some(
-            v.as_f64()
-                .filter(|w| w.is_finite() && *w > 0.0)
-                .ok_or_else(|| malformed("report.json", format!("robot.placement.box_width is {v}")))?,
-        ),
+    let box_width = match report.robot.placement.box_width {
+        None => None,
+        Some(w) if w.is_finite() && w > 0.0 => Some(w),
+        Some(w) => {
+            return Err(malformed("report.json", format!("robot.placement.box_width is {w}")).into());
+        }
     };
     let trajectory = crate::trajectory::JointTrajectory::from_ros_json(&read("trajectory.json")?)
         .map_err(|e| malformed("trajectory.json", e.to_string()))?;
@@ -299,7 +401,7 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
         trajectory: &trajectory,
         steps: &steps,
         box_width,
-        report: &report,
+        headline: &report.robot.headline(),
     })?)
 }
 

@@ -385,8 +385,33 @@ pub struct ReplayInput<'a> {
     pub steps: &'a [StepRow],
     /// The carried box's width, if one is carried.
     pub box_width: Option<Real>,
-    /// `report.json` (its headline figures go into the panel).
-    pub report: &'a serde_json::Value,
+    /// The report's headline figures (the panel's).
+    pub headline: &'a Headline,
+}
+
+/// The figures of `report.json` the replay's panel shows: built from the typed report by the
+/// run, and from `report.json` by `bimanual view` ([`crate::pipeline::replay_of_run`]), so
+/// that both write the same page.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Headline {
+    /// The robot's name.
+    pub robot: String,
+    /// `None` when the verdict is ok, else its first (most serious) miss's message.
+    pub first_miss: Option<String>,
+    /// Tracked steps.
+    pub steps: usize,
+    /// Steps with a tip beyond the unreachable distance.
+    pub unreachable_steps: usize,
+    /// Tip error RMS per arm (m).
+    pub tip_error_rms: PerArm<Real>,
+    /// Smallest and largest tip distance (m), when a box is carried.
+    pub tip_distance: Option<(Real, Real)>,
+    /// The written trajectory's duration (s) and its ratio to the demonstration's.
+    pub duration: (Real, Real),
+    /// Peak velocity, acceleration and jerk as fractions of their limits.
+    pub peaks: [Real; 3],
+    /// Smallest arm–arm distance (m), when both arms have shapes.
+    pub min_arm_distance: Option<Real>,
 }
 
 /// A replay, ready to be written as a page.
@@ -620,7 +645,7 @@ impl Replay {
             marks,
             camera,
             floor,
-            headline: headline(input.report),
+            headline: input.headline.rows(),
             notes,
         })
     }
@@ -855,62 +880,44 @@ fn fit_camera(
     }
 }
 
-/// The report's headline figures, as the panel shows them.
-fn headline(report: &serde_json::Value) -> Vec<(String, String)> {
-    let r = &report["robot"];
-    let num = |v: &serde_json::Value| v.as_f64();
-    let mut out = Vec::new();
-    let mut add = |label: &str, value: Option<String>| {
-        if let Some(v) = value {
-            out.push((label.to_string(), v));
+impl Headline {
+    /// The panel's rows: (label, value).
+    fn rows(&self) -> Vec<(String, String)> {
+        let mut out = vec![
+            ("robot".to_string(), self.robot.clone()),
+            (
+                "verdict".to_string(),
+                self.first_miss
+                    .as_ref()
+                    .map_or_else(|| "ok".to_string(), |m| format!("missed: {m}")),
+            ),
+            ("tracked steps".to_string(), self.steps.to_string()),
+            (
+                "unreachable steps".to_string(),
+                self.unreachable_steps.to_string(),
+            ),
+            (
+                "tip error rms (mm)".to_string(),
+                format!(
+                    "{:.3} / {:.3}",
+                    self.tip_error_rms.left * 1e3,
+                    self.tip_error_rms.right * 1e3
+                ),
+            ),
+        ];
+        if let Some((a, b)) = self.tip_distance {
+            out.push(("tip distance (m)".to_string(), format!("{a:.4} – {b:.4}")));
         }
-    };
-    add("robot", r["name"].as_str().map(str::to_string));
-    add(
-        "verdict",
-        r["verdict"]["ok"].as_bool().map(|ok| {
-            if ok {
-                "ok".to_string()
-            } else {
-                let first = r["verdict"]["misses"][0]["message"].as_str().unwrap_or("missed");
-                format!("missed: {first}")
-            }
-        }),
-    );
-    add("tracked steps", r["steps"].as_u64().map(|v| v.to_string()));
-    add(
-        "unreachable steps",
-        r["unreachable_steps"].as_u64().map(|v| v.to_string()),
-    );
-    add(
-        "tip error rms (mm)",
-        num(&r["ee_position_error"]["left"]["rms"])
-            .zip(num(&r["ee_position_error"]["right"]["rms"]))
-            .map(|(l, rr)| format!("{:.3} / {:.3}", l * 1e3, rr * 1e3)),
-    );
-    add(
-        "tip distance (m)",
-        num(&r["ee_distance"]["min"])
-            .zip(num(&r["ee_distance"]["max"]))
-            .map(|(a, b)| format!("{a:.4} – {b:.4}")),
-    );
-    let t = &r["trajectory"];
-    add(
-        "duration (s)",
-        num(&t["duration"])
-            .zip(num(&t["duration_ratio"]))
-            .map(|(d, q)| format!("{d:.2} (×{q:.2} the human)")),
-    );
-    add(
-        "peak v / a / j",
-        num(&t["peak_velocity"])
-            .zip(num(&t["peak_acceleration"]))
-            .zip(num(&t["peak_jerk"]))
-            .map(|((v, a), j)| format!("{:.0} / {:.0} / {:.0} % of limits", v * 1e2, a * 1e2, j * 1e2)),
-    );
-    add(
-        "min arm distance (m)",
-        num(&r["min_arm_distance"]).map(|d| format!("{d:.3}")),
-    );
-    out
+        let (d, q) = self.duration;
+        out.push(("duration (s)".to_string(), format!("{d:.2} (×{q:.2} the human)")));
+        let [v, a, j] = self.peaks;
+        out.push((
+            "peak v / a / j".to_string(),
+            format!("{:.0} / {:.0} / {:.0} % of limits", v * 1e2, a * 1e2, j * 1e2),
+        ));
+        if let Some(d) = self.min_arm_distance {
+            out.push(("min arm distance (m)".to_string(), format!("{d:.3}")));
+        }
+        out
+    }
 }
