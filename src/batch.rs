@@ -814,9 +814,9 @@ fn write_summary(out: &Path, suffix: &str, rows: &[SummaryRow]) -> Result<(), Ba
         csv.write_record(&fields).map_err(|e| err(e.to_string()))?;
     }
     let csv = csv.into_inner().map_err(|e| err(e.to_string()))?;
-    crate::report::write_atomic(&out.join(format!("summary{suffix}.jsonl")), jsonl.as_bytes())
+    crate::output::write_atomic(&out.join(format!("summary{suffix}.jsonl")), jsonl.as_bytes())
         .map_err(|e| err(e.to_string()))?;
-    crate::report::write_atomic(&out.join(format!("summary{suffix}.csv")), &csv)
+    crate::output::write_atomic(&out.join(format!("summary{suffix}.csv")), &csv)
         .map_err(|e| err(e.to_string()))?;
     Ok(())
 }

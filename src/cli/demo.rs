@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use bimanual::report::write_atomic;
+use bimanual::output::write_atomic;
 use bimanual::skeleton::synth::{box_lift_demos, demo_name, to_ntu};
 
 use super::CliError;

@@ -36,7 +36,7 @@ pub(crate) enum CliError {
     #[error("cannot create output folder {0}: {1}")]
     Output(PathBuf, std::io::Error),
     #[error(transparent)]
-    Report(#[from] bimanual::report::ReportError),
+    Report(#[from] bimanual::output::OutputError),
 }
 
 /// Constrained DMPs for two-arm Kinect demonstrations, retargeted to dual-arm URDF robots.

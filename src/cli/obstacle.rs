@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use bimanual::obstacle::{moving_scenario, static_scenario, ObstacleRun};
-use bimanual::report::{plot_moving, plot_static, write_atomic, write_json};
+use bimanual::output::{plot_moving, plot_static, write_atomic, write_json};
 use serde_json::json;
 
 use super::CliError;

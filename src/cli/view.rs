@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use bimanual::output::write_atomic;
 use bimanual::pipeline::{replay_of_run, RobotSource};
-use bimanual::report::write_atomic;
 
 use super::CliError;
 

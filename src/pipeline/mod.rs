@@ -40,7 +40,7 @@ use crate::arms::{Links, PerArm, Skeleton};
 use crate::correction::{correct, Corrected, CorrectionError, CorrectionSettings, HumanReport};
 use crate::dmp::Trajectory;
 use crate::ik::{track, ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
-use crate::report::ReportError;
+use crate::output::OutputError;
 pub use crate::retarget::Mapping;
 use crate::retarget::{
     placed_skeleton, resample_paths, retarget, ResampleError, RetargetSettings, RobotArmGeometry,
@@ -462,7 +462,7 @@ pub enum PipelineError {
     Trajectory(#[from] TrajectoryError),
     /// An output could not be written.
     #[error(transparent)]
-    Write(#[from] ReportError),
+    Write(#[from] OutputError),
     /// The replay page could not be built.
     #[error("replay: {0}")]
     Replay(#[from] crate::replay::ReplayError),

@@ -5,8 +5,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::arms::PerArm;
+use crate::output::{plot_links, plot_paths, plot_robot, write_atomic, write_json, OutputError, RobotSeries};
 use crate::replay::{written_times, Headline, Replay, ReplayError, ReplayInput, StepRow};
-use crate::report::{plot_links, plot_paths, plot_robot, write_atomic, write_json, ReportError, RobotSeries};
 use crate::skeleton::ArmJoint;
 use crate::Real;
 
@@ -27,7 +27,7 @@ impl Default for WriteOptions {
 
 fn create_dir(out: &Path) -> Result<(), PipelineError> {
     std::fs::create_dir_all(out).map_err(|source| {
-        PipelineError::Write(ReportError::Io {
+        PipelineError::Write(OutputError::Io {
             path: out.to_path_buf(),
             source,
         })
@@ -60,7 +60,7 @@ fn skeleton_csv(h: &HumanStage) -> String {
 /// removed.
 fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<(), PipelineError>) -> Result<(), PipelineError> {
     let io = |path: &Path, source: std::io::Error| {
-        PipelineError::Write(ReportError::Io {
+        PipelineError::Write(OutputError::Io {
             path: path.to_path_buf(),
             source,
         })
@@ -137,7 +137,7 @@ struct HumanReportFile<'a> {
 /// The folder or a file cannot be written.
 pub fn write_human(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(), PipelineError> {
     if out.exists() && !out.is_dir() {
-        return Err(PipelineError::Write(ReportError::Io {
+        return Err(PipelineError::Write(OutputError::Io {
             path: out.to_path_buf(),
             source: std::io::Error::other("exists and is not a folder"),
         }));
@@ -186,7 +186,7 @@ pub fn write_outputs_with(
     extra: &[(&str, &[u8])],
 ) -> Result<(), PipelineError> {
     if out.exists() && !out.is_dir() {
-        return Err(PipelineError::Write(ReportError::Io {
+        return Err(PipelineError::Write(OutputError::Io {
             path: out.to_path_buf(),
             source: std::io::Error::other("exists and is not a folder"),
         }));

@@ -1,4 +1,4 @@
-//! Reports: JSON figures and PNG plots, written atomically (to a temporary file in the same
+//! Output files: JSON figures and PNG plots, written atomically (to a temporary file in the same
 //! folder, then renamed), so an interrupted run never leaves a half-written output.
 //!
 //! Plots use plotters' bitmap backend with the DejaVu Sans font embedded from the `dejavu`
@@ -14,7 +14,7 @@ pub use plots::{plot_links, plot_moving, plot_paths, plot_robot, plot_static, Ro
 /// Why a report could not be written.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
-pub enum ReportError {
+pub enum OutputError {
     /// Writing a file failed. Check that the output folder is writable.
     #[error("cannot write {path}: {source}")]
     Io {
@@ -49,9 +49,9 @@ fn tmp_path(path: &Path) -> PathBuf {
 /// Writes `bytes` to `path` atomically.
 ///
 /// # Errors
-/// [`ReportError::Io`].
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
-    let io = |source| ReportError::Io {
+/// [`OutputError::Io`].
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let io = |source| OutputError::Io {
         path: path.to_path_buf(),
         source,
     };
@@ -71,9 +71,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
 /// Serialises `value` as pretty JSON to `path`, atomically.
 ///
 /// # Errors
-/// [`ReportError::Io`].
-pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), ReportError> {
-    let mut text = serde_json::to_vec_pretty(value).map_err(|e| ReportError::Io {
+/// [`OutputError::Io`].
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), OutputError> {
+    let mut text = serde_json::to_vec_pretty(value).map_err(|e| OutputError::Io {
         path: path.to_path_buf(),
         source: std::io::Error::other(e),
     })?;
@@ -85,17 +85,17 @@ pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Repo
 pub(crate) fn png_atomic(
     path: &Path,
     draw: impl FnOnce(&Path) -> Result<(), String>,
-) -> Result<(), ReportError> {
+) -> Result<(), OutputError> {
     plots::register_fonts();
     let tmp = tmp_path(path);
     match draw(&tmp) {
-        Ok(()) => std::fs::rename(&tmp, path).map_err(|source| ReportError::Io {
+        Ok(()) => std::fs::rename(&tmp, path).map_err(|source| OutputError::Io {
             path: path.to_path_buf(),
             source,
         }),
         Err(message) => {
             let _ = std::fs::remove_file(&tmp);
-            Err(ReportError::Plot {
+            Err(OutputError::Plot {
                 path: path.to_path_buf(),
                 message,
             })

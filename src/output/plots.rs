@@ -8,7 +8,7 @@ use std::sync::Once;
 use plotters::prelude::*;
 
 use crate::obstacle::{ObstacleRun, Path2};
-use crate::report::{png_atomic, ReportError};
+use crate::output::{png_atomic, OutputError};
 use crate::Real;
 
 static FONTS: Once = Once::new();
@@ -137,8 +137,8 @@ fn sub(p: &Path2, keep: impl Fn(usize) -> bool) -> Path2 {
 /// (c) the extended-DMP referring path, (d) the constrained result with its margin.
 ///
 /// # Errors
-/// [`ReportError`].
-pub fn plot_static(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
+/// [`OutputError`].
+pub fn plot_static(run: &ObstacleRun, path: &Path) -> Result<(), OutputError> {
     png_atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, (1200, 1000)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
@@ -223,8 +223,8 @@ pub fn plot_static(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
 /// paths and the referring points.
 ///
 /// # Errors
-/// [`ReportError`].
-pub fn plot_moving(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
+/// [`OutputError`].
+pub fn plot_moving(run: &ObstacleRun, path: &Path) -> Result<(), OutputError> {
     png_atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, (900, 760)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
@@ -254,12 +254,12 @@ pub fn plot_moving(run: &ObstacleRun, path: &Path) -> Result<(), ReportError> {
 /// DMP (dashed red), constrained (green) — with the margin band.
 ///
 /// # Errors
-/// [`ReportError`].
+/// [`OutputError`].
 pub fn plot_links(
     result: &crate::correction::Corrected,
     raw: &Links<Vec<Real>>,
     path: &Path,
-) -> Result<(), ReportError> {
+) -> Result<(), OutputError> {
     let s = &result.settings;
     let panels: Vec<(String, Link, Real, &[Real])> = Link::ALL
         .into_iter()
@@ -367,8 +367,8 @@ pub fn plot_links(
 /// above (x across, z depth): plain DMP (thin) and corrected (thick); left arm blue, right red.
 ///
 /// # Errors
-/// [`ReportError`].
-pub fn plot_paths(result: &crate::correction::Corrected, path: &Path) -> Result<(), ReportError> {
+/// [`OutputError`].
+pub fn plot_paths(result: &crate::correction::Corrected, path: &Path) -> Result<(), OutputError> {
     png_atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, (1200, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
@@ -454,8 +454,8 @@ pub struct RobotSeries<'a> {
 /// errors, and the distance between the tips with its tolerance band.
 ///
 /// # Errors
-/// [`ReportError`].
-pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), ReportError> {
+/// [`OutputError`].
+pub fn plot_robot(r: &RobotSeries<'_>, path: &Path) -> Result<(), OutputError> {
     let m = r.names.len();
     let rows = m.div_ceil(2) + 1;
     png_atomic(path, |tmp| {
