@@ -406,6 +406,35 @@ impl CollisionModel {
     ) {
         out.clear();
         self.arm_poses(left, right, poses);
+        self.visit_arm_pairs(poses, |a, pa, b, pb, gap| {
+            if gap >= within {
+                return;
+            }
+            if let Some((distance, point_left, point_right, normal)) = Self::closest(a, pa, b, pb, within) {
+                if distance < within {
+                    out.push(ArmPair {
+                        distance,
+                        point_left,
+                        point_right,
+                        normal,
+                        segment_left: a.anchor,
+                        segment_right: b.anchor,
+                        link_left: a.link,
+                        link_right: b.link,
+                    });
+                }
+            }
+        });
+    }
+
+    /// `f(a, pose a, b, pose b, gap)` for every checked left-arm body `a` and right-arm body
+    /// `b` (ignored pairs excluded), with the poses of [`Self::arm_poses`] and the gap between
+    /// their bounding spheres (a lower bound of their distance).
+    fn visit_arm_pairs<'s>(
+        &'s self,
+        poses: &[Isometry3],
+        mut f: impl FnMut(&'s Body, &Isometry3, &'s Body, &Isometry3, Real),
+    ) {
         let nl = self.left.len();
         for (i, &ia) in self.left.iter().enumerate() {
             let (a, pa) = (&self.bodies[ia], &poses[i]);
@@ -416,60 +445,39 @@ impl CollisionModel {
                 }
                 let (b, pb) = (&self.bodies[ib], &poses[nl + k]);
                 let cb = pb * Point3::from(b.bound.0);
-                if sphere_gap(&ca.coords, a.bound.1, &cb.coords, b.bound.1) >= within {
-                    continue;
-                }
-                if let Some((distance, point_left, point_right, normal)) = Self::closest(a, pa, b, pb, within)
-                {
-                    if distance < within {
-                        out.push(ArmPair {
-                            distance,
-                            point_left,
-                            point_right,
-                            normal,
-                            segment_left: a.anchor,
-                            segment_right: b.anchor,
-                            link_left: a.link,
-                            link_right: b.link,
-                        });
-                    }
-                }
+                f(
+                    a,
+                    pa,
+                    b,
+                    pb,
+                    sphere_gap(&ca.coords, a.bound.1, &cb.coords, b.bound.1),
+                );
             }
         }
     }
 
     /// The smallest distance between a left-arm and a right-arm body (ignored pairs excluded)
-    /// and the pair's indices into `bodies`, by branch and bound on the bounding spheres
-    /// (`poses`: a workspace, as in [`Self::arm_pairs`]). Allocation-free once `poses` has grown.
-    fn nearest_arm_bodies(
-        &self,
+    /// and the pair's links, by branch and bound on the bounding spheres (`poses`: a
+    /// workspace, as in [`Self::arm_pairs`]). Allocation-free once `poses` has grown.
+    fn nearest_arm_bodies<'s>(
+        &'s self,
         left: &ChainState,
         right: &ChainState,
         poses: &mut Vec<Isometry3>,
-    ) -> Option<(Real, usize, usize)> {
+    ) -> Option<(Real, &'s Body, &'s Body)> {
         self.arm_poses(left, right, poses);
-        let nl = self.left.len();
-        let mut best: Option<(Real, usize, usize)> = None;
-        for (i, &ia) in self.left.iter().enumerate() {
-            let (a, pa) = (&self.bodies[ia], &poses[i]);
-            let ca = pa * Point3::from(a.bound.0);
-            for (k, &ib) in self.right.iter().enumerate() {
-                if !self.checked[i * self.right.len() + k] {
-                    continue;
-                }
-                let (b, pb) = (&self.bodies[ib], &poses[nl + k]);
-                let limit = best.map_or(Real::INFINITY, |d| d.0);
-                let cb = pb * Point3::from(b.bound.0);
-                if sphere_gap(&ca.coords, a.bound.1, &cb.coords, b.bound.1) >= limit {
-                    continue;
-                }
-                if let Some((d, ..)) = Self::closest(a, pa, b, pb, limit) {
-                    if d < limit {
-                        best = Some((d, ia, ib));
-                    }
+        let mut best: Option<(Real, &Body, &Body)> = None;
+        self.visit_arm_pairs(poses, |a, pa, b, pb, gap| {
+            let limit = best.map_or(Real::INFINITY, |d| d.0);
+            if gap >= limit {
+                return;
+            }
+            if let Some((d, ..)) = Self::closest(a, pa, b, pb, limit) {
+                if d < limit {
+                    best = Some((d, a, b));
                 }
             }
-        }
+        });
         best
     }
 
@@ -494,8 +502,7 @@ impl CollisionModel {
     /// either arm has no collision shape.
     pub fn min_arm_distance(&self, left: &ChainState, right: &ChainState) -> Option<LinkDistance> {
         let mut poses = Vec::new();
-        let (_, ia, ib) = self.nearest_arm_bodies(left, right, &mut poses)?;
-        let (a, b) = (&self.bodies[ia], &self.bodies[ib]);
+        let (_, a, b) = self.nearest_arm_bodies(left, right, &mut poses)?;
         self.distance(
             a,
             &self.body_pose(a, left, right),
