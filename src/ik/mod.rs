@@ -27,4 +27,7 @@ mod track;
 pub use qp::{FailReason, StepPath, StepQp, StepSolver, StepStatus};
 pub use step::{DualArmProblem, StepInput, StepSettings};
 pub use target::{Align, ArmTarget};
-pub use track::{seeds, track, StepClock, StepRecord, TrackError, TrackSettings, Tracked, Tracker};
+pub use track::{
+    approach_width, seeds, track, track_while, Start, StepClock, StepRecord, TrackError, TrackSettings,
+    Tracked, Tracker,
+};

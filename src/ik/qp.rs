@@ -310,6 +310,10 @@ pub struct StepSolver {
     work_b: DVector<Real>,
     /// Per variable: 0 free, −1 fixed at its lower bound, +1 at its upper bound.
     fixed: Vec<i8>,
+    /// Whether `fixed` holds the last optimum's active set (the next call starts from it).
+    warm: bool,
+    /// Active-set rounds (KKT solves) so far.
+    rounds: usize,
     data: ClarabelData,
     clarabel: Option<DefaultSolver<Real>>,
     clarabel_calls: usize,
@@ -409,6 +413,8 @@ impl StepSolver {
             work_a: DMatrix::zeros(m_eq, n),
             work_b: DVector::zeros(m_eq),
             fixed: vec![0; n],
+            warm: false,
+            rounds: 0,
             data: ClarabelData::new(n, m_eq, m_in),
             clarabel: None,
             clarabel_calls: 0,
@@ -438,18 +444,33 @@ impl StepSolver {
     /// The QP with its bounds (inequality rows ignored) by a primal active-set method on the
     /// closed form: variables that leave their bounds are fixed there (substituted into `H`,
     /// `g`, `A`, `b` in the workspace, same sizes, nothing allocated), and a fixed variable
-    /// whose multiplier has the wrong sign is freed again, until the KKT conditions hold. False
-    /// when that takes more than `2n + 2` rounds or a reduced problem is singular. The result
-    /// is the bounded problem's optimum exactly (tested against Clarabel).
+    /// whose multiplier has the wrong sign is freed again, until the KKT conditions hold. It
+    /// starts from the last optimum's active set (the iterations of a step, and consecutive
+    /// steps, mostly share it: at an out-of-reach target most joints sit at their velocity
+    /// window, and a cold start fixes them one round each), and from none where that does not
+    /// settle. The result is then computed from the final active set alone, so where the
+    /// optimum's active set is unique the warm start changes no digit. False when a cold
+    /// start takes more than `2n + 2` rounds or a reduced problem is singular. The result is
+    /// the bounded problem's optimum exactly (tested against Clarabel).
     pub fn bounded(&mut self, qp: &StepQp) -> bool {
         assert_eq!(
             qp.shape(),
             self.shape,
             "StepSolver used with a QP of another shape"
         );
-        let n = self.shape.0;
+        if self.warm && self.active_set(qp) {
+            return true;
+        }
         self.fixed.fill(0);
+        self.warm = self.active_set(qp);
+        self.warm
+    }
+
+    /// [`Self::bounded`]'s rounds from the active set in `fixed`.
+    fn active_set(&mut self, qp: &StepQp) -> bool {
+        let n = self.shape.0;
         for _ in 0..2 * n + 2 {
+            self.rounds += 1;
             self.work_h.copy_from(&qp.h);
             self.work_g.copy_from(&qp.g);
             self.work_a.copy_from(&qp.a);
@@ -584,6 +605,11 @@ impl StepSolver {
         status_of(solver.solution.status, qp, &self.kkt.x)
     }
 
+    /// Active-set rounds (each a KKT solve) made so far by [`Self::bounded`].
+    pub fn active_set_rounds(&self) -> usize {
+        self.rounds
+    }
+
     /// How many QPs went to Clarabel (solved or not).
     pub fn clarabel_calls(&self) -> usize {
         self.clarabel_calls
@@ -700,6 +726,38 @@ mod tests {
             }
             assert!(active > 50, "m {m}: the active set solved only {active} of 100");
         }
+    }
+
+    #[test]
+    fn the_warm_active_set_gives_the_cold_answer_in_fewer_rounds() {
+        // A slowly changing QP, as the iterations of a tracked path make: the bounds bind on
+        // most variables (the unconstrained optimum of order 1, the box ±0.05), and the
+        // optimum's active set changes now and then. A solver that keeps its active set from
+        // call to call must give what a fresh one gives — the same final active set, so the
+        // same arithmetic: 1e-12 allows only rounding in degenerate cases — in far fewer
+        // rounds (a cold start fixes one variable per round).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let base = random_qp(&mut rng, 14, 3, 0, 0.05);
+        let mut warm = StepSolver::new(14, 3, 0);
+        let mut cold_rounds = 0;
+        for k in 0..200 {
+            let mut qp = base.clone();
+            let phase = k as Real * 0.05;
+            for i in 0..14 {
+                qp.g[i] += 0.3 * (phase + i as Real).sin();
+            }
+            assert!(warm.bounded(&qp), "step {k}");
+            let mut cold = StepSolver::new(14, 3, 0);
+            assert!(cold.bounded(&qp), "step {k}");
+            cold_rounds += cold.active_set_rounds();
+            let diff = (warm.solution() - cold.solution()).amax();
+            assert!(diff < 1e-12, "step {k}: {diff}");
+        }
+        assert!(
+            2 * warm.active_set_rounds() < cold_rounds,
+            "warm {} rounds, cold {cold_rounds}",
+            warm.active_set_rounds()
+        );
     }
 
     #[test]

@@ -14,6 +14,7 @@
 //! that equality as a heavily weighted cost instead, and counted; a step Clarabel cannot solve
 //! at all is recorded with its status, and the joints stay where they are.
 
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -1097,6 +1098,54 @@ pub fn track(
     settings: &TrackSettings,
     mut progress: impl FnMut(usize),
 ) -> Result<Tracked, TrackError> {
+    let start_seeds = seeds(robot, settings.random_seeds);
+    let start = Start {
+        seeds: &start_seeds,
+        box_width: approach_width(settings, targets),
+    };
+    track_while(robot, shapes, targets, times, settings, &start, |k, _, _| {
+        progress(k);
+        ControlFlow::Continue(())
+    })
+}
+
+/// How a tracking run starts: the postures its approach tries, and the box width it ranks
+/// their ends by (see [`Tracker::approach`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Start<'s> {
+    /// Starting postures, tried in turn.
+    pub seeds: &'s [Vec<Real>],
+    /// The width between the tips the approach should end at (`None`: not ranked by it).
+    pub box_width: Option<Real>,
+}
+
+/// The box width [`track`]'s approach ranks by: the first target's distance between the tips
+/// where `settings` hold the box, else none.
+pub fn approach_width(settings: &TrackSettings, targets: &[Option<PerArm<ArmTarget>>]) -> Option<Real> {
+    settings.step.hold_relative.then(|| {
+        targets
+            .first()
+            .and_then(Option::as_ref)
+            .map_or(0.0, |t| (t.left.position - t.right.position).norm())
+    })
+}
+
+/// [`track`]'s loop, from `start`, with `after(k, record, q)` called after each sample: it
+/// may end the run ([`ControlFlow::Break`]), and the result then holds the samples tracked
+/// so far (fewer than `targets`). The one tracking loop of the crate: the tracking run and
+/// the placement search's candidates go through it.
+///
+/// # Errors
+/// As [`track`].
+pub fn track_while(
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    targets: &[Option<PerArm<ArmTarget>>],
+    times: &[Real],
+    settings: &TrackSettings,
+    start: &Start<'_>,
+    mut after: impl FnMut(usize, &StepRecord, &[Real]) -> ControlFlow<()>,
+) -> Result<Tracked, TrackError> {
     if targets.len() != times.len() {
         return Err(TrackError::Lengths {
             targets: targets.len(),
@@ -1109,7 +1158,6 @@ pub fn track(
         return Err(TrackError::Times { sample });
     }
     let mut tracker = Tracker::new(robot, shapes, settings)?;
-    let start_seeds = seeds(robot, settings.random_seeds);
     let n = tracker.q.len();
     let mut out = Tracked {
         positions: Vec::with_capacity(targets.len() * n),
@@ -1121,18 +1169,16 @@ pub fn track(
     for (k, target) in targets.iter().enumerate() {
         let clock = StepClock::new(k, targets.len(), times[k], k.checked_sub(1).map(|p| times[p]));
         let record = if k == 0 {
-            let width = settings.step.hold_relative.then(|| {
-                target
-                    .as_ref()
-                    .map_or(0.0, |t| (t.left.position - t.right.position).norm())
-            });
-            tracker.approach(&clock, target.as_ref(), &start_seeds, width)?
+            tracker.approach(&clock, target.as_ref(), start.seeds, start.box_width)?
         } else {
             tracker.step(&clock, target.as_ref())?
         };
         out.positions.extend_from_slice(tracker.q());
         out.steps.push(record);
-        progress(k);
+        let flow = after(k, &out.steps[k], tracker.q());
+        if flow.is_break() {
+            break;
+        }
     }
     out.closed_form = tracker.closed_form;
     out.active_set = tracker.active_set;

@@ -748,7 +748,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let has_shapes =
         shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
     clock(&mut stages.robot_s);
-    let (retarget_settings, placement) = match job.placement {
+    let (retarget_settings, placement, searched) = match job.placement {
         Placement::Auto => {
             progress(Progress::Placing);
             let search = placement::Search::new(
@@ -769,9 +769,11 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
             for side in crate::arms::Side::BOTH {
                 geometry[side].tool_axis = placed.tool_axes[side];
             }
-            (placed.settings, Some(placed.report))
+            // The search's check of the winner as run is the tracking run's first pass.
+            let searched = search.take_run(&placed.settings, &placed.tool_axes);
+            (placed.settings, Some(placed.report), searched)
         }
-        Placement::Off => (retarget_settings, None),
+        Placement::Off => (retarget_settings, None, None),
     };
     clock(&mut stages.placement_s);
     let targets = retarget(&paths, &geometry, &retarget_settings);
@@ -781,9 +783,9 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         job,
         &robot,
         has_shapes.then_some(&shapes),
-        &targets,
-        times,
+        (&targets, times),
         &settings,
+        searched,
         progress,
     )?;
     clock(&mut stages.tracking_s);
@@ -1039,14 +1041,15 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
 /// lags the human at its velocity limits. A slow-down is kept only when it reduces the lag
 /// by a tenth at least:
 /// targets out of reach lag at any speed, and are not a reason to slow down. Returns the
-/// tracked path and the slow-down.
+/// tracked path and the slow-down. `searched`: the placement search's check of these targets
+/// as run, taken as the first pass.
 fn track_with_clock(
     job: &Job,
     robot: &DualArm,
     shapes: Option<&CollisionModel>,
-    targets: &[Option<PerArm<ArmTarget>>],
-    times: &[Real],
+    (targets, times): (&[Option<PerArm<ArmTarget>>], &[Real]),
     settings: &TrackSettings,
+    searched: Option<Tracked>,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<(Tracked, Real), PipelineError> {
     let pass =
@@ -1062,7 +1065,23 @@ fn track_with_clock(
             let lagging = tracked.lagging(settings.unreachable_distance);
             Ok((tracked, lagging))
         };
-    let (mut best, mut lagging) = pass(1.0, progress)?;
+    // The first pass at the demonstration's clock: the placement search's check of the
+    // chosen placement as run where it made one (the same tracker, targets, clock, seeds and
+    // shapes: the same result), else tracked here.
+    let (mut best, mut lagging) = match searched {
+        Some(tracked) if !targets.is_empty() && tracked.steps.len() == targets.len() => {
+            progress(Progress::Tracking {
+                steps: targets.len(),
+                slowdown: 1.0,
+            });
+            progress(Progress::Tracked {
+                step: targets.len() - 1,
+            });
+            let lagging = tracked.lagging(settings.unreachable_distance);
+            (tracked, lagging)
+        }
+        _ => pass(1.0, progress)?,
+    };
     let (mut slowdown, mut tried) = (1.0, 1.0);
     // Two factors in a row that do not reduce the lag end the search.
     let mut no_gain = 0;
@@ -1143,5 +1162,49 @@ mod tests {
         };
         let e = run(&job).unwrap_err();
         assert!(matches!(e, PipelineError::Settings(_)) && e.is_bad_input(), "{e}");
+    }
+
+    #[test]
+    fn the_search_check_reused_as_the_first_pass_is_what_tracking_gives() {
+        // The bundled Panda pair's box lift: the mapping misses, the search checks placements
+        // as run, and the run takes the winner's check instead of tracking again. Tracking
+        // the job's own targets afresh must give the same joints to the last bit (the same
+        // deterministic computation), and the search must have left a check to take.
+        let job = Job {
+            robot: RobotSource::Bundled(BundledRobot::DualPanda),
+            ..Job::default()
+        };
+        // A pass tracked here reports every sample; the reused one reports its end only.
+        let mut reported = 0;
+        let result = run_with(&job, &mut |p| {
+            if matches!(p, Progress::Tracked { .. }) {
+                reported += 1;
+            }
+        })
+        .unwrap();
+        let search = result.report.robot.placement_search.as_ref().unwrap();
+        assert!(
+            search.plain_miss.is_some(),
+            "the mapping reached: no search to test"
+        );
+        assert_eq!(result.report.robot.slowdown, 1.0);
+        assert_eq!(reported, 1, "the first pass was tracked again");
+        let facing = result.retarget.facing;
+        let settings = job.track_settings(facing, job.human.box_width.is_some());
+        let shapes = CollisionModel::new(&result.robot);
+        let fresh = track(
+            &result.robot,
+            Some(&shapes),
+            &result.targets,
+            &result.paths.left.shoulder.times,
+            &settings,
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(fresh.positions.len(), result.tracked.positions.len());
+        assert!(
+            fresh.positions == result.tracked.positions,
+            "the reused pass differs"
+        );
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! **Method.** The search starts from the body-relative mapping ([`crate::retarget`]) and
 //! deviates from it — a factor `c` on its scale and an offset added to both arms' targets —
-//! only as far as reaching needs. Each candidate is retargeted and the crate's own [`Tracker`]
+//! only as far as reaching needs. Each candidate is retargeted and the crate's own [`crate::ik::Tracker`]
 //! follows the path as the tracking run will (the first sample by multi-start, then the
 //! velocity windows between samples), without collision rows and with the box held by a heavy
 //! cost instead of an equality (an infeasible equality is Clarabel's slow path). Candidates
@@ -20,20 +20,25 @@
 //! everything); a grid of `c` ∈ {1, 0.85, 0.7} × forward × vertical offsets (in the robot's arm
 //! lengths) tracked at every `COARSE`-th sample; smaller factors (0.5, 0.35, 0.2) only when
 //! nothing at 0.7 or above reaches; then a finer grid around the best at every sample. They
-//! run on all cores.
+//! run on all cores, each stopping once its miss so far ranks it below the few that can still
+//! matter ([`scores_of`]). The best few are then checked as the run will track them; such a
+//! check goes through the crate's one tracking loop ([`track_while`]) with the run's own
+//! settings, and the winner's is the tracking run's first pass (nothing is tracked twice).
 //!
 //! **Tool axis.** Without `tool_axis` in the TOML, each of the tip frame's ±x, ±y, ±z is tried
 //! for the left arm with the mirror image for the right (the right tip's axis whose rest
 //! direction best mirrors the left's across the sagittal plane), at the chosen placement, and
 //! the pair that faces best over the path is kept.
 
+use std::ops::ControlFlow;
+use std::sync::Mutex;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 use crate::arms::{PerArm, Side, Skeleton};
 use crate::dmp::Trajectory;
-use crate::ik::{StepClock, StepSettings, TrackSettings, Tracker};
+use crate::ik::{approach_width, track_while, Start, StepSettings, TrackSettings, Tracked};
 use crate::retarget::{human_arm_length, retarget, robot_body, RetargetSettings, RobotArmGeometry};
 use crate::robot::DualArm;
 use crate::{Real, Vector3};
@@ -142,6 +147,8 @@ pub(crate) struct Search<'a> {
     human: Vec<Option<Vector3>>,
     /// The same per sample of [`Self::run_paths`].
     run_human: Vec<Option<Vector3>>,
+    /// The complete checks as run so far.
+    runs: Mutex<Vec<Run>>,
 }
 
 /// The human's hands relative to the shoulders' midpoint, in arm lengths, per sample.
@@ -184,6 +191,7 @@ impl<'a> Search<'a> {
                 })
                 .collect(),
             human: human_hands(paths),
+            runs: Mutex::new(Vec::new()),
         }
     }
 }
@@ -257,52 +265,98 @@ impl Search<'_> {
         stride: usize,
         stop: Stop<'_>,
     ) -> Score {
-        let along = (self.paths, &self.human[..]);
-        self.evaluate_with(
-            &self.settings,
-            None,
-            &self.seeds,
-            along,
-            geometry,
-            s,
-            stride,
-            stop,
-        )
+        self.evaluate_with(false, geometry, s, stride, stop).0
     }
 
     /// [`Self::evaluate`] at every sample of the run's paths with the run's own settings,
     /// starting postures and collision shapes: the path as the tracking run will follow it.
+    /// A complete check is kept (its score and what it tracked): the same check again costs
+    /// nothing, and the tracking run takes the winner's ([`Self::take_run`]).
     fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings, stop: Stop<'_>) -> Score {
-        self.evaluate_with(
-            &self.strict,
-            self.shapes,
-            &self.strict_seeds,
-            (self.run_paths, &self.run_human[..]),
-            geometry,
-            s,
-            1,
-            stop,
-        )
+        let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
+        let runs = || {
+            self.runs
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+        };
+        if let Some(run) = runs().iter().find(|r| r.settings == *s && r.axes == axes) {
+            return run.score;
+        }
+        let (score, tracked) = self.evaluate_with(true, geometry, s, 1, stop);
+        if let Some(tracked) = tracked.filter(|t| t.steps.len() == self.run_paths.left.shoulder.times.len()) {
+            runs().push(Run {
+                settings: *s,
+                axes,
+                score,
+                tracked,
+            });
+        }
+        score
     }
 
-    /// [`Self::evaluate`] with other tracker settings and starting postures.
-    #[allow(clippy::too_many_arguments)]
+    /// What the complete check as run of `s` with `axes` tracked, if there was one: exactly
+    /// what the tracking run would track at the demonstration's clock.
+    pub(crate) fn take_run(&self, s: &RetargetSettings, axes: &PerArm<Vector3>) -> Option<Tracked> {
+        let mut runs = self
+            .runs
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let i = runs.iter().position(|r| r.settings == *s && r.axes == *axes)?;
+        Some(runs.swap_remove(i).tracked)
+    }
+
+    /// [`Self::evaluate`] (`as_run` false) or [`Self::as_run`] (true), through the crate's one
+    /// tracking loop ([`track_while`]); with the score, what was tracked (`None` where the
+    /// tracker could not run).
     fn evaluate_with(
         &self,
-        settings: &TrackSettings,
-        shapes: Option<&crate::robot::CollisionModel>,
-        seeds: &[Vec<Real>],
-        (paths, human): (&Skeleton<Trajectory>, &[Option<Vector3>]),
+        as_run: bool,
         geometry: &PerArm<RobotArmGeometry>,
         s: &RetargetSettings,
         stride: usize,
         stop: Stop<'_>,
-    ) -> Score {
-        let all = retarget(paths, geometry, s);
-        let times = &paths.left.shoulder.times;
-        let picked: Vec<usize> = (0..all.len()).step_by(stride.max(1)).collect();
-        let Ok(mut tracker) = Tracker::new(self.robot, shapes, settings) else {
-            return Score::hopeless();
+    ) -> (Score, Option<Tracked>) {
+        let (settings, shapes, seeds, paths, human) = if as_run {
+            (
+                &self.strict,
+                self.shapes,
+                &self.strict_seeds,
+                self.run_paths,
+                &self.run_human,
+            )
+        } else {
+            (&self.settings, None, &self.seeds, self.paths, &self.human)
+        };
+        let mut all = retarget(paths, geometry, s);
+        let mut times = paths.left.shoulder.times.clone();
+        let mut human: &[Option<Vector3>] = human;
+        let picked_human: Vec<Option<Vector3>>;
+        if stride > 1 {
+            let keep = |k: usize| k.is_multiple_of(stride);
+            all = all
+                .into_iter()
+                .enumerate()
+                .filter(|&(k, _)| keep(k))
+                .map(|(_, t)| t)
+                .collect();
+            times = times
+                .into_iter()
+                .enumerate()
+                .filter(|&(k, _)| keep(k))
+                .map(|(_, t)| t)
+                .collect();
+            picked_human = human.iter().step_by(stride).copied().collect();
+            human = &picked_human;
+        }
+        let start = Start {
+            seeds,
+            // As the run's own approach ranks its seeds where this is the run; the search
+            // ranks by the job's box width.
+            box_width: if as_run {
+                approach_width(settings, &all)
+            } else {
+                s.box_width
+            },
         };
         let (mid_robot, robot_length) = robot_body(geometry);
         let nl = self.robot.left.chain.dof();
@@ -318,22 +372,7 @@ impl Search<'_> {
         let (mut compared, mut crowded) = (0usize, 0usize);
         let mut first: Option<(Vector3, Vector3)> = None;
         let (mut travel_robot, mut travel_human) = (0.0 as Real, 0.0 as Real);
-        for (i, &k) in picked.iter().enumerate() {
-            let clock = StepClock::new(
-                i,
-                picked.len(),
-                times[k],
-                i.checked_sub(1).map(|p| times[picked[p]]),
-            );
-            let target = all[k].as_ref();
-            let record = if i == 0 {
-                tracker.approach(&clock, target, seeds, s.box_width)
-            } else {
-                tracker.step(&clock, target)
-            };
-            let Ok(r) = record else {
-                return Score::hopeless();
-            };
+        let tracked = track_while(self.robot, shapes, &all, &times, settings, &start, |i, r, q| {
             let mut excess = (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
             if let Some(w) = s.box_width {
                 excess += ((r.tip_distance - w).abs() - REACHED).max(0.0);
@@ -344,13 +383,12 @@ impl Search<'_> {
                 for side in Side::BOTH {
                     let e = r.tip_error[side];
                     if e.is_nan() || e > score.worst.0 {
-                        score.worst = (e, side, times[k] - times[0]);
+                        score.worst = (e, side, times[i] - times[0]);
                     }
                 }
             }
             score.miss += excess;
             score.align += r.align_error.left + r.align_error.right;
-            let q = tracker.q();
             if i % 5 == 0 {
                 crowded += 1;
                 for (&q, &(lo, hi)) in q.iter().zip(&self.limits) {
@@ -362,7 +400,7 @@ impl Search<'_> {
                 }
             }
             // Fidelity: the tracked tips' midpoint against the human's, in arm lengths.
-            if let Some(h) = human.get(k).copied().flatten() {
+            if let Some(h) = human.get(i).copied().flatten() {
                 let (ql, qr) = q.split_at(nl);
                 if self.robot.left.chain.forward(ql, &mut states.left).is_ok()
                     && self.robot.right.chain.forward(qr, &mut states.right).is_ok()
@@ -377,8 +415,17 @@ impl Search<'_> {
                 }
             }
             if stop(score.miss) {
-                return score;
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
             }
+        });
+        let Ok(tracked) = tracked else {
+            return (Score::hopeless(), None);
+        };
+        if tracked.steps.len() < all.len() {
+            // Stopped early: the parts so far are what the bound was tested against.
+            return (score, Some(tracked));
         }
         let travel = if travel_human > 1e-6 && travel_robot > 1e-6 {
             (travel_robot / travel_human).ln().abs()
@@ -386,10 +433,19 @@ impl Search<'_> {
             0.0
         };
         score.fidelity = score.fidelity / compared.max(1) as Real + travel;
-        score.align /= (2 * picked.len().max(1)) as Real;
+        score.align /= (2 * all.len().max(1)) as Real;
         score.crowding /= crowded.max(1) as Real;
-        score
+        (score, Some(tracked))
     }
+}
+
+/// A complete check as run ([`Search::as_run`]).
+#[derive(Debug)]
+struct Run {
+    settings: RetargetSettings,
+    axes: PerArm<Vector3>,
+    score: Score,
+    tracked: Tracked,
 }
 
 /// The placement search (module docs). `base` carries the job's box, orientation and mapping
@@ -426,8 +482,9 @@ pub(crate) fn place(
             (h.left.tool_axis, h.right.tool_axis) = pairs[i];
             h
         };
-        let scores = scores_of(pairs.len(), false, |i, _| {
-            search.evaluate(&with_axes(i), at, stride, &never)
+        // Only those that reach matter after the first (module docs): the others may stop.
+        let scores = scores_of(pairs.len(), 1, |i, stop| {
+            search.evaluate(&with_axes(i), at, stride, stop)
         });
         let ranked = rank((0..pairs.len()).collect(), scores);
         let (i, checked, _) = first_as_run(&ranked, 0, |&i, bound| search.as_run(&with_axes(i), at, bound));
@@ -510,8 +567,8 @@ pub(crate) fn place(
         }
         // The best few, in rank order, checked as the run will track them (its approach, its
         // equalities, its collision rows): the first that reaches wins, else the closest as run.
-        let scores = scores_of(fine.len(), false, |i, _| {
-            search.evaluate(geometry, &fine[i], FINE, &never)
+        let scores = scores_of(fine.len(), ALWAYS_CHECKS, |i, stop| {
+            search.evaluate(geometry, &fine[i], FINE, stop)
         });
         let (c, checked, _) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
             search.as_run(geometry, c, bound)
@@ -586,7 +643,7 @@ fn best_of(
     candidates: &[RetargetSettings],
     stride: usize,
 ) -> (RetargetSettings, Score) {
-    let scores = scores_of(candidates.len(), true, |i, bound| {
+    let scores = scores_of(candidates.len(), 1, |i, bound| {
         search.evaluate(geometry, &candidates[i], stride, bound)
     });
     let totals: Vec<Real> = scores.iter().map(Score::total).collect();
@@ -603,14 +660,17 @@ fn never(_miss: Real) -> bool {
     false
 }
 
-/// `score(i, stop)` for `i` in `0..n` on all cores ([`parallel`]); with `early_stop`, `stop`
-/// says when the rank cannot fall below the best found so far by any candidate (read live),
-/// else never (every score complete, for an order).
-fn scores_of(n: usize, early_stop: bool, score: impl Fn(usize, Stop<'_>) -> Score + Sync) -> Vec<Score> {
+/// `score(i, stop)` for `i` in `0..n` on all cores ([`parallel`]), `stop` saying when the rank
+/// can no longer be among the `exact` best found so far by any candidate (read live). The
+/// `exact` best are then the same as with every score complete, and any other ranks after
+/// them (a stopped score's rank is at least its bound); the order of the others is not.
+/// Where the first few of an order matter whatever they score and after them only those
+/// that reach (which never stop: their bound is 0), `exact` is those few.
+fn scores_of(n: usize, exact: usize, score: impl Fn(usize, Stop<'_>) -> Score + Sync) -> Vec<Score> {
     let scores = std::sync::Mutex::new(vec![Score::hopeless(); n]);
-    parallel(n, |i, best| {
+    parallel(n, exact, |i, best| {
         let beaten = |miss: Real| Score::lower_bound(miss) > best.get();
-        let s = score(i, if early_stop { &beaten } else { &never });
+        let s = score(i, &beaten);
         if let Ok(mut all) = scores.lock() {
             all[i] = s;
         }
@@ -619,25 +679,51 @@ fn scores_of(n: usize, early_stop: bool, score: impl Fn(usize, Stop<'_>) -> Scor
     scores.into_inner().unwrap_or_default()
 }
 
-/// The smallest rank found so far by any thread. Read while the candidates run, so that one
-/// started before a better one finished still stops early.
+/// The `k`-th smallest rank found so far by any thread (∞ until `k` are known). Read while
+/// the candidates run, so that one started before better ones finished still stops early;
+/// it only ever falls.
 #[derive(Debug)]
-struct Bound(std::sync::atomic::AtomicU64);
+struct Bound {
+    k: usize,
+    /// The bound's bits (non-negative floats order like their bit patterns), read without
+    /// the lock at every step of every candidate.
+    kth: std::sync::atomic::AtomicU64,
+    /// The `k` smallest so far, ascending.
+    smallest: Mutex<Vec<Real>>,
+}
 
 impl Bound {
-    fn new() -> Self {
-        Self(std::sync::atomic::AtomicU64::new(Real::INFINITY.to_bits()))
+    fn new(k: usize) -> Self {
+        Self {
+            k: k.max(1),
+            kth: std::sync::atomic::AtomicU64::new(Real::INFINITY.to_bits()),
+            smallest: Mutex::new(Vec::new()),
+        }
     }
 
     fn get(&self) -> Real {
-        Real::from_bits(self.0.load(std::sync::atomic::Ordering::Relaxed))
+        Real::from_bits(self.kth.load(std::sync::atomic::Ordering::Relaxed))
     }
 
-    /// Lowers the bound to `v` (non-negative floats order like their bit patterns).
+    /// Counts the rank `v` found (NaN and negative values, which no rank is, are ignored).
     fn lower(&self, v: Real) {
-        if v >= 0.0 {
-            self.0
-                .fetch_min(v.to_bits(), std::sync::atomic::Ordering::Relaxed);
+        if v.is_nan() || v < 0.0 {
+            return;
+        }
+        let mut smallest = self
+            .smallest
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let at = smallest.partition_point(|&x| x <= v);
+        if at < self.k {
+            smallest.insert(at, v);
+            smallest.truncate(self.k);
+            if smallest.len() == self.k {
+                self.kth.store(
+                    smallest[self.k - 1].to_bits(),
+                    std::sync::atomic::Ordering::Relaxed,
+                );
+            }
         }
     }
 }
@@ -674,7 +760,7 @@ fn first_as_run<T: Clone + Sync>(
         // those ranked after a reaching one stop for it, so every one before the first that
         // reaches is complete, and where none reaches none stopped for this.
         let reached = std::sync::atomic::AtomicUsize::new(usize::MAX);
-        let scores = scores_of(batch.len(), true, |i, beaten| {
+        let scores = scores_of(batch.len(), 1, |i, beaten| {
             let stop = |miss: Real| beaten(miss) || reached.load(std::sync::atomic::Ordering::Relaxed) < i;
             let score = as_run(&ranked[start + i].0, &stop);
             if score.reaches() && reached.load(std::sync::atomic::Ordering::Relaxed) > i {
@@ -701,14 +787,14 @@ fn argmin(v: &[Real]) -> usize {
 }
 
 /// `f(i, best)` for `i` in `0..n` on all cores (std's scoped threads: the candidates are few
-/// and equal in cost, no pool needed), with `best` the smallest value found so far (read
-/// live), so that a candidate can stop once it cannot win. Stopping early only ever raises a
-/// value above that bound, which is at least the final minimum: the winner is the same
-/// whatever the threads do.
-fn parallel(n: usize, f: impl Fn(usize, &Bound) -> Real + Sync) -> Vec<Real> {
+/// and equal in cost, no pool needed), with `best` the `k`-th smallest value found so far
+/// (read live), so that a candidate can stop once it cannot be among the `k` best. Stopping
+/// early only ever raises a value above that bound, which is at least the final `k`-th
+/// smallest: the `k` best are the same whatever the threads do.
+fn parallel(n: usize, k: usize, f: impl Fn(usize, &Bound) -> Real + Sync) -> Vec<Real> {
     use std::sync::atomic::{AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
-    let best = Bound::new();
+    let best = Bound::new(k);
     // Inside a batch's rayon pool the jobs already fill the cores: one thread here.
     let threads = if rayon::current_thread_index().is_some() {
         1
