@@ -18,7 +18,9 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::pipeline::{run, write_outputs_with, Job, LinkLengths, Orientation, RobotSource, WriteOptions};
+use crate::pipeline::{
+    run, write_outputs_with, BoxWidth, Job, LinkLengths, Orientation, RobotSource, WriteOptions,
+};
 use crate::robot::RobotConfig;
 use crate::Real;
 
@@ -79,7 +81,7 @@ pub struct ManifestRow {
     /// Object width (m) or `none`.
     #[serde(default)]
     pub box_width: Option<String>,
-    /// `auto`, or `UPPER/FOREARM` in metres.
+    /// `auto`, or `UPPER/FOREARM` in metres (`UPPER,FOREARM` too, quoted in a CSV).
     #[serde(default)]
     pub links: Option<String>,
     /// `auto`, `facing` or `free`.
@@ -234,28 +236,10 @@ impl ManifestRow {
             ..Job::default()
         };
         if let Some(b) = self.box_width.as_deref().map(str::trim).filter(|s| !s.is_empty()) {
-            job.human.box_width = if b == "none" {
-                None
-            } else {
-                Some(
-                    b.parse::<Real>()
-                        .map_err(|_| format!("box_width `{b}`: a number of metres or `none`"))?,
-                )
-            };
+            job.human.box_width = b.parse::<BoxWidth>().map_err(|e| e.to_string())?.0;
         }
         if let Some(l) = self.links.as_deref().map(str::trim).filter(|s| !s.is_empty()) {
-            job.human.links = if l == "auto" {
-                LinkLengths::Auto
-            } else {
-                let (u, f) = l
-                    .split_once('/')
-                    .and_then(|(u, f)| Some((u.trim().parse::<Real>().ok()?, f.trim().parse::<Real>().ok()?)))
-                    .ok_or_else(|| format!("links `{l}`: `auto` or UPPER/FOREARM in metres"))?;
-                LinkLengths::Given {
-                    upper_arm: u,
-                    forearm: f,
-                }
-            };
+            job.human.links = l.parse::<LinkLengths>().map_err(|e| e.to_string())?;
         }
         if let Some(o) = self
             .orientation
@@ -263,8 +247,7 @@ impl ManifestRow {
             .map(str::trim)
             .filter(|s| !s.is_empty())
         {
-            job.ik.orientation = serde_json::from_value::<Orientation>(serde_json::Value::from(o))
-                .map_err(|_| format!("orientation `{o}`: auto, facing or free"))?;
+            job.ik.orientation = o.parse::<Orientation>().map_err(|e| e.to_string())?;
         }
         job.timing.rate = self.rate;
         job.validate().map_err(|e| e.to_string())?;
@@ -797,21 +780,16 @@ const COLUMNS: [&str; 25] = [
 fn write_summary(out: &Path, suffix: &str, rows: &[SummaryRow]) -> Result<(), BatchError> {
     let err = |e: String| BatchError::Output(format!("cannot write the summary in {}: {e}", out.display()));
     let mut jsonl = String::new();
-    let mut csv = csv::Writer::from_writer(Vec::new());
+    // The header written by hand so that an empty summary has one too; the rows by serde in
+    // field order, which `COLUMNS` follows (a test holds them together).
+    let mut csv = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(Vec::new());
     csv.write_record(COLUMNS).map_err(|e| err(e.to_string()))?;
     for r in rows {
         jsonl.push_str(&serde_json::to_string(r).map_err(|e| err(e.to_string()))?);
         jsonl.push('\n');
-        let value = serde_json::to_value(r).map_err(|e| err(e.to_string()))?;
-        let fields: Vec<String> = COLUMNS
-            .iter()
-            .map(|c| match &value[*c] {
-                serde_json::Value::Null => String::new(),
-                serde_json::Value::String(s) => s.clone(),
-                v => v.to_string(),
-            })
-            .collect();
-        csv.write_record(&fields).map_err(|e| err(e.to_string()))?;
+        csv.serialize(r).map_err(|e| err(e.to_string()))?;
     }
     let csv = csv.into_inner().map_err(|e| err(e.to_string()))?;
     crate::output::write_atomic(&out.join(format!("summary{suffix}.jsonl")), jsonl.as_bytes())
@@ -905,6 +883,35 @@ pub fn merged_exit_code(rows: &[SummaryRow]) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_summary_header_names_the_rows_fields_in_order() {
+        // The CSV's header is written by hand (an empty summary has one); its rows by serde.
+        // csv's own header of a serialised row must be the same line, so that no column can
+        // be renamed, added or moved in one place only.
+        let mut row = row_of(
+            &BatchJob {
+                index: 7,
+                name: "n".into(),
+                demos: "d".into(),
+                robot: "r".into(),
+                job: Ok(Job::default()),
+            },
+            "h".into(),
+        );
+        row.box_min = Some(0.1 + 0.2);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(&row).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next().unwrap(), COLUMNS.join(","));
+        // The cells as the summary always wrote them: empty for none, numbers as JSON does.
+        let cells: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(cells[0], "7");
+        assert_eq!(cells[4], "failed");
+        assert_eq!(cells[7], "");
+        assert_eq!(cells[11], serde_json::to_string(&(0.1 + 0.2)).unwrap());
+    }
 
     #[test]
     fn fnv_is_the_published_function() {

@@ -469,77 +469,6 @@ pub fn placed_skeleton(
         .collect()
 }
 
-/// Why paths could not be resampled.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ResampleError {
-    /// The rate is not a positive finite number of hertz.
-    #[error("the rate must be a positive number of Hz, got {0}")]
-    Rate(Real),
-    /// A path the spline rejects (too short, times not increasing, non-finite values).
-    #[error(transparent)]
-    Spline(#[from] crate::blf::SplineError),
-}
-
-/// The paths resampled at `rate` Hz from their first time stamp (`t₀ + k / rate` up to the
-/// last one) by C² cubic splines through their samples, clamped to their end velocities when
-/// they carry velocities (natural otherwise). For `--rate`: the robot's controller rate instead
-/// of the demonstration's.
-///
-/// # Errors
-/// A rate that is not positive and finite, or a path a spline cannot be built on.
-pub fn resample_paths(
-    paths: &Skeleton<Trajectory>,
-    rate: Real,
-) -> Result<Skeleton<Trajectory>, ResampleError> {
-    if !(rate.is_finite() && rate > 0.0) {
-        return Err(ResampleError::Rate(rate));
-    }
-    Skeleton::try_from_points(|side, point| resample_path(&paths[side][point], rate))
-}
-
-/// One path of [`resample_paths`].
-fn resample_path(p: &Trajectory, rate: Real) -> Result<Trajectory, ResampleError> {
-    use crate::blf::{CubicSpline, SplineEnds};
-    {
-        {
-            let d = p.dim;
-            let n = p.len();
-            let ends = if p.velocities.len() == p.positions.len() && n > 0 {
-                SplineEnds::Clamped {
-                    start: p.velocities[..d].to_vec(),
-                    end: p.velocities[(n - 1) * d..].to_vec(),
-                }
-            } else {
-                SplineEnds::Natural
-            };
-            let spline = CubicSpline::new(&p.times, &p.positions, d, &ends)?;
-            let (t0, t1) = spline.domain();
-            // The small tolerance keeps the last sample when the duration is a whole number of
-            // periods up to rounding.
-            let count = ((t1 - t0) * rate * (1.0 + 1e-12)).floor() as usize + 1;
-            let mut out = Trajectory {
-                dim: d,
-                times: Vec::with_capacity(count),
-                positions: vec![0.0; count * d],
-                velocities: vec![0.0; count * d],
-                accelerations: vec![0.0; count * d],
-            };
-            for k in 0..count {
-                let t = (t0 + k as Real / rate).min(t1);
-                out.times.push(t);
-                spline.eval(
-                    t,
-                    &mut out.positions[k * d..(k + 1) * d],
-                    &mut out.velocities[k * d..(k + 1) * d],
-                    &mut out.accelerations[k * d..(k + 1) * d],
-                );
-            }
-            Ok(out)
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -551,42 +480,6 @@ mod tests {
             positions: points.iter().flatten().copied().collect(),
             ..Trajectory::default()
         }
-    }
-
-    #[test]
-    fn resampling_reproduces_a_cubic_path_exactly() {
-        // A clamped cubic spline through samples of a cubic, with its exact end slopes, is the
-        // cubic itself: the resampled values match the polynomial to rounding (1e-12).
-        let f = |t: Real| {
-            [
-                0.1 + 0.5 * t - 0.3 * t * t + 0.2 * t * t * t,
-                1.0 - t * t * t,
-                2.0 * t,
-            ]
-        };
-        let df = |t: Real| [0.5 - 0.6 * t + 0.6 * t * t, -3.0 * t * t, 2.0];
-        let times: Vec<Real> = (0..31).map(|k| k as Real * 0.1).collect();
-        let path = Trajectory {
-            dim: 3,
-            positions: times.iter().flat_map(|&t| f(t)).collect(),
-            velocities: times.iter().flat_map(|&t| df(t)).collect(),
-            times,
-            ..Trajectory::default()
-        };
-        let out = resample_paths(&Skeleton::from_points(|_, _| path.clone()), 125.0)
-            .unwrap()
-            .right
-            .wrist;
-        // 3 s at 125 Hz: 376 samples, the last at t = 3 exactly.
-        assert_eq!(out.len(), 376);
-        assert!((out.times[375] - 3.0).abs() < 1e-12);
-        for (k, &t) in out.times.iter().enumerate() {
-            let want = f(t);
-            for d in 0..3 {
-                assert!((out.positions[k * 3 + d] - want[d]).abs() < 1e-12, "t {t} d {d}");
-            }
-        }
-        assert!(resample_paths(&Skeleton::default(), 0.0).is_err());
     }
 
     #[test]

@@ -37,10 +37,11 @@
 
 mod referring;
 mod rollout;
-mod spline;
 
 use serde::{Deserialize, Serialize};
 
+/// The splines the referring paths are built on (re-exported from [`crate::spline`]).
+pub use crate::spline::{CubicSpline, SplineEnds, SplineError};
 pub use referring::{
     extended_dmp_path, interpolation_path, ConstantReference, PathReference, RefSample, Reference,
 };
@@ -48,7 +49,6 @@ pub use rollout::{
     constrained_rollout, constrained_rollout_into, delta_u, BlfWorkspace, ConstrainedTrajectory,
     IntegratorStats,
 };
-pub use spline::{CubicSpline, SplineEnds, SplineError};
 
 use crate::dmp::DmpError;
 use crate::Real;

@@ -9,9 +9,9 @@
 //!   then move its goal to the start of the next interval), giving a sampled path to splice
 //!   between constraint points (Fig. 3 c).
 
-use crate::blf::spline::{CubicSpline, SplineEnds, SplineError};
 use crate::dmp::{Dmp, DmpError, DmpState, Rollout, Trajectory};
 use crate::numeric::differentiate;
+use crate::spline::{CubicSpline, SplineEnds, SplineError};
 use crate::Real;
 
 /// One sample of a referring path.

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use bimanual::batch::{self, BatchOptions, BatchProgress, Demos, ManifestRow, Shard, Status};
+use bimanual::pipeline::{BoxWidth, LinkLengths, Orientation};
 
 use super::CliError;
 
@@ -23,13 +24,13 @@ pub(crate) struct BatchArgs {
     robot: Vec<String>,
     /// With `--demos`: object width (m) or `none`.
     #[arg(long)]
-    box_width: Option<String>,
-    /// With `--demos`: `auto` or UPPER/FOREARM (m).
+    box_width: Option<BoxWidth>,
+    /// With `--demos`: `auto` or UPPER,FOREARM (m).
     #[arg(long)]
-    links: Option<String>,
+    links: Option<LinkLengths>,
     /// With `--demos`: `auto`, `facing` or `free`.
     #[arg(long)]
-    orientation: Option<String>,
+    orientation: Option<Orientation>,
     /// With `--demos`: rate of the written trajectories (Hz).
     #[arg(long)]
     rate: Option<f64>,
@@ -76,9 +77,10 @@ pub(crate) fn run(a: BatchArgs) -> Result<ExitCode, CliError> {
         (None, false) => {
             let base = ManifestRow {
                 demos: Demos::default(),
-                box_width: a.box_width.clone(),
-                links: a.links.clone(),
-                orientation: a.orientation.clone(),
+                // Read by the same parsers as a manifest's cells, from what they wrote.
+                box_width: a.box_width.map(|b| b.to_string()),
+                links: a.links.map(|l| l.to_string()),
+                orientation: a.orientation.map(|o| o.to_string()),
                 rate: a.rate,
                 ..ManifestRow::default()
             };

@@ -41,7 +41,7 @@ pub(crate) struct CheckArgs {
 
 pub(crate) fn run(a: CheckArgs) -> Result<ExitCode, CliError> {
     if let Some(file) = &a.trajectory {
-        return run_trajectory(file, &a);
+        return super::check_trajectory::run(file, a.robot.as_deref(), a.rate, a.json);
     }
     let report = match (&a.robot, &a.urdf) {
         (Some(toml), _) => check_dual_arm(&DualArm::from_config_file(toml)?, a.samples, a.seed)?,
@@ -138,99 +138,4 @@ fn print_report(out: &mut impl Write, r: &CheckReport) -> std::io::Result<()> {
         writeln!(out, "FAIL: {f}")?;
     }
     writeln!(out, "{}", if r.ok { "consistent" } else { "INCONSISTENT" })
-}
-
-fn run_trajectory(file: &std::path::Path, a: &CheckArgs) -> Result<ExitCode, CliError> {
-    use bimanual::trajectory::check::{check, CheckOptions};
-    use bimanual::trajectory::JointTrajectory;
-    let robot = match &a.robot {
-        Some(toml) => DualArm::from_config_file(toml)?,
-        None => bimanual::robot::BundledRobot::default().load()?,
-    };
-    let text = std::fs::read_to_string(file).map_err(|source| CliError::Read {
-        path: file.to_path_buf(),
-        source,
-    })?;
-    let input = |message: String| CliError::Input {
-        path: file.to_path_buf(),
-        message,
-    };
-    let trajectory = JointTrajectory::from_ros_json(&text).map_err(|e| input(e.to_string()))?;
-    if let Some(rate) = a.rate {
-        if !(rate.is_finite() && rate > 0.0) {
-            return Err(CliError::Usage(format!(
-                "--rate {rate} must be finite and positive"
-            )));
-        }
-    }
-    let names: Vec<&str> = robot.joints().map(|j| j.name.as_str()).collect();
-    let limits = trajectory
-        .joint_names
-        .iter()
-        .map(|n| {
-            names
-                .iter()
-                .position(|r| r == n)
-                .map(|i| robot.timing_limits()[i])
-                .ok_or_else(|| {
-                    input(format!(
-                        "joint `{n}` is not an arm joint of robot {}",
-                        robot.config.name
-                    ))
-                })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let report = check(
-        &trajectory,
-        &limits,
-        &CheckOptions {
-            rate: a.rate,
-            ..CheckOptions::default()
-        },
-    );
-    let mut out = std::io::stdout().lock();
-    if a.json {
-        serde_json::to_writer_pretty(&mut out, &report).map_err(std::io::Error::other)?;
-        writeln!(out)?;
-    } else {
-        writeln!(
-            out,
-            "{}: {} samples of {} joints, {:.3} s at {:.3} Hz (steps within {:.1e} s)",
-            file.display(),
-            report.samples,
-            trajectory.joint_names.len(),
-            report.duration,
-            report.rate,
-            report.step_deviation
-        )?;
-        writeln!(
-            out,
-            "peaks as fractions of the limits (from the positions): velocity {:.3}, acceleration {:.3}, jerk {:.3}; stated velocities off by {:.4} of the limit",
-            report.peak_velocity, report.peak_acceleration, report.peak_jerk, report.stated_velocity_error
-        )?;
-        writeln!(
-            out,
-            "rest: first sample |v| {:.1e} |a| {:.1e}, last sample |v| {:.1e} |a| {:.1e}",
-            report.start.velocity, report.start.acceleration, report.end.velocity, report.end.acceleration
-        )?;
-        for v in report.violations.iter().take(10) {
-            writeln!(
-                out,
-                "  {} at t = {:.4} s: {} {:.4} (limit {:.4})",
-                v.joint, v.time, v.kind, v.value, v.limit
-            )?;
-        }
-        if report.ok {
-            writeln!(out, "ok: within every limit, at rest at both ends")?;
-        } else {
-            for f in &report.failures {
-                writeln!(out, "FAIL: {f}")?;
-            }
-        }
-    }
-    Ok(if report.ok {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(3)
-    })
 }

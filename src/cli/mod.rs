@@ -3,9 +3,12 @@
 mod batch;
 mod bench;
 mod check;
+mod check_trajectory;
+mod common;
 mod correct;
 mod demo;
 mod fk;
+mod human;
 mod obstacle;
 mod retarget;
 mod view;
@@ -28,6 +31,8 @@ pub(crate) enum CliError {
     Input { path: PathBuf, message: String },
     #[error("{0}")]
     Usage(String),
+    #[error(transparent)]
+    Setting(#[from] bimanual::settings::InvalidSetting),
     /// A failure that is not the user's input (exit status 1).
     #[error("{0}")]
     Internal(String),

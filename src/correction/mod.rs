@@ -68,12 +68,14 @@ pub struct CorrectionSettings {
 }
 
 impl Default for CorrectionSettings {
+    /// The bundled demonstrations' box and links ([`crate::skeleton::synth`]), margin 1 cm.
     fn default() -> Self {
+        use crate::skeleton::synth::{BOX_WIDTH, FOREARM, UPPER_ARM};
         Self {
             margin: 0.01,
-            upper_arm: PerArm::both(0.22),
-            forearm: PerArm::both(0.28),
-            box_width: Some(0.33),
+            upper_arm: PerArm::both(UPPER_ARM),
+            forearm: PerArm::both(FOREARM),
+            box_width: Some(BOX_WIDTH),
             dmp: DmpSettings::default(),
             gains: BlfGains::default(),
         }

@@ -72,6 +72,8 @@ impl Default for StepSettings {
             dt: 0.005,
             position_weight: 1.0,
             orientation_weight: 0.1,
+            // Heavier than a job's (`pipeline::IkSettings`, 1e-5): a bare step has no elbow
+            // or smoothness task, so the posture task alone settles the redundant joints.
             posture_weight: 1e-3,
             elbow_weight: 0.0,
             damping: 1e-6,

@@ -42,9 +42,7 @@ use crate::dmp::Trajectory;
 use crate::ik::{track, ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
 use crate::output::OutputError;
 pub use crate::retarget::Mapping;
-use crate::retarget::{
-    placed_skeleton, resample_paths, retarget, ResampleError, RetargetSettings, RobotArmGeometry,
-};
+use crate::retarget::{placed_skeleton, retarget, RetargetSettings, RobotArmGeometry};
 use crate::robot::{BundledRobot, CollisionModel, DualArm, RetargetConfig, RobotError};
 use crate::settings::{self, InvalidSetting};
 use crate::skeleton::prep::{
@@ -52,6 +50,7 @@ use crate::skeleton::prep::{
     PrepSettings,
 };
 use crate::skeleton::{read_recording, synth, Format, Recording, SkeletonError};
+use crate::spline::{resample_paths, ResampleError};
 use crate::trajectory::param::{self, JointPath, Timed, TimingOptions};
 use crate::trajectory::{JointTrajectory, TrajectoryError};
 use crate::Real;
@@ -127,7 +126,9 @@ impl RobotSource {
     }
 }
 
-/// The link lengths the correction holds.
+/// The link lengths the correction holds. As text (`--links`, a manifest's `links`):
+/// `auto`, or `UPPER,FOREARM` in metres (`UPPER/FOREARM` is read too, so that a CSV manifest
+/// needs no quotes); [`std::fmt::Display`] writes what [`std::str::FromStr`] reads.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LinkLengths {
@@ -159,20 +160,114 @@ pub struct HumanSettings {
 }
 
 impl Default for HumanSettings {
+    /// The bundled demonstrations' box and links ([`crate::skeleton::synth`]), margin 1 cm.
     fn default() -> Self {
+        use crate::skeleton::synth::{BOX_WIDTH, FOREARM, UPPER_ARM};
         Self {
-            box_width: Some(0.33),
+            box_width: Some(BOX_WIDTH),
             margin: 0.01,
             links: LinkLengths::Given {
-                upper_arm: 0.22,
-                forearm: 0.28,
+                upper_arm: UPPER_ARM,
+                forearm: FOREARM,
             },
             prep: PrepSettings::default(),
         }
     }
 }
 
-/// A number, or `"none"` / null.
+/// [`HumanSettings::box_width`] as text (`--box-width`, a manifest's `box_width`, a job
+/// TOML's string): metres, or `none` for no object. [`std::fmt::Display`] writes what
+/// [`std::str::FromStr`] reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxWidth(pub Option<Real>);
+
+impl Default for BoxWidth {
+    fn default() -> Self {
+        Self(HumanSettings::default().box_width)
+    }
+}
+
+impl std::str::FromStr for BoxWidth {
+    type Err = InvalidSetting;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        if s == "none" {
+            return Ok(Self(None));
+        }
+        s.parse::<Real>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .map(|v| Self(Some(v)))
+            .ok_or_else(|| InvalidSetting::new("box width", s, "a number of metres or `none`"))
+    }
+}
+
+impl std::fmt::Display for BoxWidth {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(v) => write!(f, "{v}"),
+            None => f.write_str("none"),
+        }
+    }
+}
+
+impl std::str::FromStr for LinkLengths {
+    type Err = InvalidSetting;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        if s == "auto" {
+            return Ok(Self::Auto);
+        }
+        let bad = || InvalidSetting::new("links", s, "`auto` or `UPPER,FOREARM` in metres");
+        let (u, f) = s.split_once(',').or_else(|| s.split_once('/')).ok_or_else(bad)?;
+        let length = |t: &str| t.trim().parse::<Real>().ok().filter(|v| v.is_finite());
+        Ok(Self::Given {
+            upper_arm: length(u).ok_or_else(bad)?,
+            forearm: length(f).ok_or_else(bad)?,
+        })
+    }
+}
+
+impl std::fmt::Display for LinkLengths {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Auto => f.write_str("auto"),
+            Self::Given { upper_arm, forearm } => write!(f, "{upper_arm},{forearm}"),
+        }
+    }
+}
+
+impl std::str::FromStr for Orientation {
+    type Err = InvalidSetting;
+
+    /// `auto`, `facing` or `free` (as in a job TOML).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim() {
+            "auto" => Ok(Self::Auto),
+            "facing" => Ok(Self::Facing),
+            "free" => Ok(Self::Free),
+            other => Err(InvalidSetting::new(
+                "orientation",
+                other,
+                "`auto`, `facing` or `free`",
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Orientation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Auto => "auto",
+            Self::Facing => "facing",
+            Self::Free => "free",
+        })
+    }
+}
+
+/// A number, or text as [`BoxWidth`] reads it (`"none"`), or null.
 fn box_width_or_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Real>, D::Error> {
     #[derive(Deserialize)]
     #[serde(untagged)]
@@ -183,10 +278,10 @@ fn box_width_or_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Re
     }
     match Raw::deserialize(d)? {
         Raw::Number(v) => Ok(Some(v)),
-        Raw::Text(t) if t == "none" => Ok(None),
-        Raw::Text(t) => Err(serde::de::Error::custom(format!(
-            "box_width: expected a number of metres or \"none\", got {t:?}"
-        ))),
+        Raw::Text(t) => t
+            .parse::<BoxWidth>()
+            .map(|b| b.0)
+            .map_err(serde::de::Error::custom),
         Raw::Null(()) => Ok(None),
     }
 }
@@ -1206,5 +1301,43 @@ mod tests {
             fresh.positions == result.tracked.positions,
             "the reused pass differs"
         );
+    }
+
+    #[test]
+    fn each_setting_has_one_text_form_read_back_exactly() {
+        // Display writes what FromStr reads (f64's Display is the shortest round trip), so
+        // the batch CLI can hand its typed values to the manifest's parsers.
+        for w in [Some(0.33), Some(0.1 + 0.2), Some(5.0), None] {
+            assert_eq!(BoxWidth(w).to_string().parse::<BoxWidth>().unwrap(), BoxWidth(w));
+        }
+        assert_eq!(" none ".parse::<BoxWidth>().unwrap(), BoxWidth(None));
+        for bad in ["wide", "", "nan", "inf", "0.3m"] {
+            let e = bad.parse::<BoxWidth>().unwrap_err();
+            assert_eq!(e.name, "box width", "{bad}");
+        }
+        let given = |upper_arm, forearm| LinkLengths::Given { upper_arm, forearm };
+        assert_eq!("auto".parse::<LinkLengths>().unwrap(), LinkLengths::Auto);
+        assert_eq!("0.22,0.28".parse::<LinkLengths>().unwrap(), given(0.22, 0.28));
+        assert_eq!(" 0.3 / 0.25 ".parse::<LinkLengths>().unwrap(), given(0.3, 0.25));
+        for l in [LinkLengths::Auto, given(0.22, 0.28), given(0.1 + 0.2, 1e-3)] {
+            assert_eq!(l.to_string().parse::<LinkLengths>().unwrap(), l);
+        }
+        for bad in ["0.22", "a,b", "0.22,", "0.22;0.28", "nan,0.2"] {
+            assert_eq!(bad.parse::<LinkLengths>().unwrap_err().name, "links", "{bad}");
+        }
+        for o in [Orientation::Auto, Orientation::Facing, Orientation::Free] {
+            assert_eq!(o.to_string().parse::<Orientation>().unwrap(), o);
+            // The same spelling as the job TOML's (serde).
+            let toml: IkSettings = toml::from_str(&format!("orientation = \"{o}\"")).unwrap();
+            assert_eq!(toml.orientation, o);
+        }
+        assert!("sideways".parse::<Orientation>().is_err());
+        // The job TOML reads the box width's text through the same parser.
+        let e = toml::from_str::<Job>("[human]\nbox_width = \"wide\"").unwrap_err();
+        assert!(e.to_string().contains("box width = wide"), "{e}");
+        // The defaults are the bundled demonstrations' box and links.
+        use crate::skeleton::synth::{BOX_WIDTH, FOREARM, UPPER_ARM};
+        assert_eq!(BoxWidth::default(), BoxWidth(Some(BOX_WIDTH)));
+        assert_eq!(HumanSettings::default().links, given(UPPER_ARM, FOREARM));
     }
 }

@@ -497,6 +497,27 @@ impl DualArm {
         &self.limits
     }
 
+    /// [`Self::timing_limits`] of the joints `names`, in that order (a written trajectory's
+    /// columns).
+    ///
+    /// # Errors
+    /// [`RobotError::UnknownJoint`] for a name that is not an arm joint of this robot.
+    pub fn timing_limits_of(&self, names: &[String]) -> Result<Vec<crate::trajectory::Limits>, RobotError> {
+        let arm: Vec<&str> = self.joints().map(|j| j.name.as_str()).collect();
+        names
+            .iter()
+            .map(|n| {
+                arm.iter()
+                    .position(|a| a == n)
+                    .map(|i| self.limits[i])
+                    .ok_or_else(|| RobotError::UnknownJoint {
+                        joint: n.clone(),
+                        known: format!("the arm joints of robot {}: {}", self.config.name, arm.join(", ")),
+                    })
+            })
+            .collect()
+    }
+
     /// Whether joint `j`'s (in the order of [`Self::joints`]) `"velocity"`, `"acceleration"`
     /// or `"jerk"` limit is the crate's default ([`crate::trajectory::Limits::DEFAULT_REVOLUTE`]
     /// and the prismatic one): neither the URDF nor the TOML's `[limits]` gives it.

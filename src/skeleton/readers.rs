@@ -423,22 +423,46 @@ fn pku(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<Fra
     Ok((nominal_times(frames.len()), frames))
 }
 
+/// The Azure Kinect offline processor's JSON, as far as it is read.
+#[derive(Deserialize)]
+struct AzureFile {
+    frames: Vec<AzureFrame>,
+    /// Joint names in column order (else the k4abt order).
+    joint_names: Option<Vec<String>>,
+}
+
+#[derive(Deserialize)]
+struct AzureFrame {
+    timestamp_usec: Option<Real>,
+    #[serde(default)]
+    bodies: Vec<AzureBody>,
+}
+
+#[derive(Deserialize)]
+struct AzureBody {
+    #[serde(default)]
+    body_id: u64,
+    /// Per joint `[x, y, z]` in millimetres.
+    joint_positions: Option<Vec<Vec<Real>>>,
+    /// Per joint, k4abt's confidence level (older files: `confidence_level`).
+    #[serde(alias = "confidence_level")]
+    joint_confidence_levels: Option<Vec<Real>>,
+}
+
 fn azure(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<Frame>), SkeletonError> {
-    let v: serde_json::Value =
-        serde_json::from_str(text).map_err(|e| malformed(path, e.line(), format!("not valid JSON: {e}")))?;
-    let frames_v = v
-        .get("frames")
-        .and_then(|f| f.as_array())
-        .ok_or_else(|| malformed(path, 0, "no `frames` array (Azure Kinect offline-processor JSON)"))?;
+    let file: AzureFile = serde_json::from_str(text).map_err(|e| {
+        malformed(
+            path,
+            e.line(),
+            format!("not an Azure Kinect offline-processor JSON (a `frames` array of bodies): {e}"),
+        )
+    })?;
     // Joint indices from `joint_names` when present, else the k4abt order.
-    let index: [usize; 8] = match v.get("joint_names").and_then(|n| n.as_array()) {
+    let index: [usize; 8] = match &file.joint_names {
         Some(names) => {
             let mut idx = AZURE;
             for (k, j) in ArmJoint::ALL.iter().enumerate() {
-                if let Some(i) = names
-                    .iter()
-                    .position(|n| n.as_str().and_then(ArmJoint::parse) == Some(*j))
-                {
+                if let Some(i) = names.iter().position(|n| ArmJoint::parse(n) == Some(*j)) {
                     idx[k] = i;
                 }
             }
@@ -447,12 +471,8 @@ fn azure(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<F
         None => AZURE,
     };
     let mut count: HashMap<u64, usize> = HashMap::new();
-    for f in frames_v {
-        for b in f.get("bodies").and_then(|b| b.as_array()).into_iter().flatten() {
-            *count
-                .entry(b.get("body_id").and_then(|i| i.as_u64()).unwrap_or(0))
-                .or_default() += 1;
-        }
+    for b in file.frames.iter().flat_map(|f| &f.bodies) {
+        *count.entry(b.body_id).or_default() += 1;
     }
     let chosen = want.unwrap_or_else(|| {
         count
@@ -462,46 +482,38 @@ fn azure(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<F
     });
     let (mut times, mut frames) = (Vec::new(), Vec::new());
     let mut t0 = None;
-    for (fi, f) in frames_v.iter().enumerate() {
+    for (fi, f) in file.frames.iter().enumerate() {
         let ts = f
-            .get("timestamp_usec")
-            .and_then(|t| t.as_f64())
+            .timestamp_usec
             .ok_or_else(|| malformed(path, 0, format!("frame {fi} has no timestamp_usec")))?;
         let start = *t0.get_or_insert(ts);
         let mut frame = Frame::default();
-        let body = f.get("bodies").and_then(|b| b.as_array()).and_then(|bs| {
-            bs.iter()
-                .find(|b| b.get("body_id").and_then(|i| i.as_u64()).unwrap_or(0) == chosen)
-        });
-        if let Some(b) = body {
+        if let Some(b) = f.bodies.iter().find(|b| b.body_id == chosen) {
             let pos = b
-                .get("joint_positions")
-                .and_then(|p| p.as_array())
+                .joint_positions
+                .as_ref()
                 .ok_or_else(|| malformed(path, 0, format!("frame {fi}: body without joint_positions")))?;
-            let conf = b
-                .get("joint_confidence_levels")
-                .or_else(|| b.get("confidence_level"))
-                .and_then(|c| c.as_array());
             for (k, &j) in index.iter().enumerate() {
-                let p = pos.get(j).and_then(|p| p.as_array()).filter(|p| p.len() == 3);
-                let Some(p) = p else {
+                let Some(p) = pos.get(j).filter(|p| p.len() == 3) else {
                     return Err(malformed(
                         path,
                         0,
                         format!("frame {fi}: joint {j} is not [x, y, z]"),
                     ));
                 };
-                let mut xyz = [0.0; 3];
-                for (c, v) in xyz.iter_mut().zip(p) {
-                    *c =
-                        v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
-                            malformed(path, 0, format!("frame {fi}: joint {j} is not numeric"))
-                        })? / 1000.0; // millimetres
+                if p.iter().any(|x| !x.is_finite()) {
+                    return Err(malformed(
+                        path,
+                        0,
+                        format!("frame {fi}: joint {j} is not numeric"),
+                    ));
                 }
-                // k4abt confidence: 0 none, 1 low (predicted), 2 medium, 3 high.
-                let tracking = match conf.and_then(|c| c.get(j)).and_then(|c| c.as_u64()) {
-                    Some(0) => None,
-                    Some(1) => Some(Tracking::Inferred),
+                let xyz = [p[0] / 1000.0, p[1] / 1000.0, p[2] / 1000.0]; // millimetres
+                                                                         // k4abt confidence: 0 none, 1 low (predicted), 2 medium, 3 high.
+                let level = b.joint_confidence_levels.as_ref().and_then(|c| c.get(j)).copied();
+                let tracking = match level {
+                    Some(c) if c == 0.0 => None,
+                    Some(c) if c == 1.0 => Some(Tracking::Inferred),
                     _ => Some(Tracking::Tracked),
                 };
                 frame.joints[k] = tracking.and_then(|t| sample(xyz, t));

@@ -35,7 +35,7 @@
 use serde::Serialize;
 
 use super::{check, JointTrajectory, Limits, TrajectoryError};
-use crate::blf::{CubicSpline, SplineEnds, SplineError};
+use crate::spline::{CubicSpline, SplineEnds, SplineError};
 use crate::Real;
 
 /// Fraction of each velocity limit the optimal profile may use (the filter's averaging and

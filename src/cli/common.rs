@@ -1,0 +1,141 @@
+//! What `retarget` and `correct` (and whatever runs a whole job) print: the progress, the
+//! robot's figures, the verdict's exit status.
+
+use std::process::ExitCode;
+
+use bimanual::arms::Side;
+use bimanual::pipeline::{JobResult, Progress};
+use bimanual::Real;
+
+/// A progress display on stderr: a line per recording, a bar per tracking pass.
+pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
+    let mut bar = indicatif::ProgressBar::hidden();
+    move |p| match p {
+        Progress::Read { file, format, frames } => {
+            eprintln!("read {} ({format:?}, {frames} frames)", file.display());
+        }
+        Progress::Correcting {
+            demonstrations,
+            recordings,
+        } => eprintln!("correcting {demonstrations} demonstrations ({recordings} recordings)..."),
+        Progress::Tracking { steps, slowdown } => {
+            bar = indicatif::ProgressBar::new(steps as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "tracking (clock ×{msg}) {bar:30} {pos}/{len} steps {elapsed}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar.set_message(format!("{slowdown:.3}"));
+        }
+        Progress::Tracked { step } => {
+            bar.set_position(step as u64 + 1);
+            if step + 1 == bar.length().unwrap_or(0) as usize {
+                bar.finish_and_clear();
+            }
+        }
+        Progress::Placing => eprintln!("searching the placement..."),
+        Progress::SlowingDown { lagging, slowdown } => {
+            bar.finish_and_clear();
+            eprintln!("{lagging} steps lag the human: slowing the clock to ×{slowdown:.3}");
+        }
+        _ => {}
+    }
+}
+
+/// Prints the robot's figures and the verdict.
+pub(crate) fn print_robot(r: &JobResult) {
+    let rb = &r.report.robot;
+    if let Some(p) = &rb.placement_search {
+        let axis = |a: [Real; 3]| format!("[{:.0}, {:.0}, {:.0}]", a[0], a[1], a[2]);
+        println!(
+            "placement {}: scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m, tool axes {} / {}{}, {} candidates in {:.2} s",
+            if p.automatic { "searched" } else { "from the robot TOML" },
+            p.scale_factor,
+            p.offset[0],
+            p.offset[1],
+            p.offset[2],
+            axis(p.tool_axis.left),
+            axis(p.tool_axis.right),
+            if p.tool_axis_inferred { " (inferred)" } else { "" },
+            p.candidates,
+            p.seconds
+        );
+        if !p.why.is_empty() {
+            println!("  why: {}", p.why);
+        }
+        if p.below_floor {
+            eprintln!(
+                "warning: the motion is scaled by {:.2} of the {} mapping (below {}): the robot cannot reach it at its own size",
+                p.scale_factor,
+                p.mapping.replace('_', "-"),
+                bimanual::pipeline::SCALE_FLOOR
+            );
+        }
+    }
+    let dist = r.tracked.tip_distances();
+    println!(
+        "robot {}: {} steps, {} solver failures, {} unreachable, {} relaxed, tip error rms {:.4} / {:.4} m, \
+         tip distance [{:.4}, {:.4}] m, min arm distance {}, clock ×{:.3}",
+        rb.name,
+        rb.steps,
+        rb.solver_failures,
+        rb.unreachable_steps,
+        rb.qp_relaxed_relative,
+        rb.ee_position_error[Side::Left].rms,
+        rb.ee_position_error[Side::Right].rms,
+        dist.iter().copied().fold(Real::INFINITY, Real::min),
+        dist.iter().copied().fold(0.0, Real::max),
+        rb.min_arm_distance.map_or("n/a".into(), |d| format!("{d:.4} m")),
+        rb.slowdown * rb.time_scale
+    );
+    let f = &rb.fidelity;
+    println!(
+        "fidelity (arm lengths): height error {:.3}, reach error {:.3}, travel ×{:.2}, elbow angle {}, duration ×{:.2}",
+        f.height_error,
+        f.reach_error,
+        f.travel_ratio,
+        f.elbow_angle_error_deg
+            .map_or("n/a".into(), |a| format!("{a:.1}°")),
+        f.duration_ratio
+    );
+    for w in &f.warnings {
+        eprintln!("warning: {w}");
+    }
+    let t = &rb.trajectory;
+    if let Some(s) = t
+        .slower
+        .as_ref()
+        .filter(|s| s.ratio > bimanual::pipeline::SLOWER_WARN)
+    {
+        eprintln!("warning: {}", s.sentence(t.demo_duration));
+    }
+    if let Some(y) = rb.facing_yielded.filter(|y| y.steps > 0) {
+        println!(
+            "palms facing gave way at {} steps (worst {:.3} rad): the tips and the box come first",
+            y.steps, y.worst_angle
+        );
+    }
+}
+
+/// The exit status of a finished job: 0 when the verdict is ok, 3 otherwise (with the worst
+/// miss on stderr).
+pub(crate) fn verdict_status(r: &JobResult) -> ExitCode {
+    match r.report.robot.verdict.worst() {
+        None => ExitCode::SUCCESS,
+        Some(m) => {
+            let more = r.report.robot.verdict.misses.len() - 1;
+            eprintln!(
+                "missed tolerance: {}{}\n  hint: {}",
+                m.message,
+                if more > 0 {
+                    format!(" (and {more} more in report.json robot.verdict)")
+                } else {
+                    String::new()
+                },
+                m.hint
+            );
+            ExitCode::from(3)
+        }
+    }
+}
