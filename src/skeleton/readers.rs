@@ -512,8 +512,8 @@ fn azure(path: &Path, text: &str, want: Option<u64>) -> Result<(Vec<Real>, Vec<F
                                                                          // k4abt confidence: 0 none, 1 low (predicted), 2 medium, 3 high.
                 let level = b.joint_confidence_levels.as_ref().and_then(|c| c.get(j)).copied();
                 let tracking = match level {
-                    Some(c) if c == 0.0 => None,
-                    Some(c) if c == 1.0 => Some(Tracking::Inferred),
+                    Some(0.0) => None,
+                    Some(1.0) => Some(Tracking::Inferred),
                     _ => Some(Tracking::Tracked),
                 };
                 frame.joints[k] = tracking.and_then(|t| sample(xyz, t));
