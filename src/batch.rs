@@ -22,6 +22,7 @@ use crate::pipeline::{
     run, write_outputs_with, BoxWidth, Job, LinkLengths, Orientation, RobotSource, WriteOptions,
 };
 use crate::robot::RobotConfig;
+use crate::settings::InvalidSetting;
 use crate::Real;
 
 /// Why a batch could not start (a job's own failure is in its summary row instead).
@@ -199,7 +200,7 @@ fn expand(base: &Path, items: &[String]) -> Result<Vec<PathBuf>, String> {
 fn robot_source(base: &Path, robot: Option<&str>) -> Result<RobotSource, String> {
     match robot.map(str::trim).filter(|s| !s.is_empty()) {
         None => Ok(RobotSource::default()),
-        Some(r) if r.starts_with("bundled:") => RobotSource::parse(base, r),
+        Some(r) if r.starts_with("bundled:") => RobotSource::parse(base, r).map_err(|e| e.to_string()),
         Some(r) => Ok(RobotSource::File(resolve(base, r))),
     }
 }
@@ -236,7 +237,17 @@ impl ManifestRow {
             ..Job::default()
         };
         if let Some(b) = self.box_width.as_deref().map(str::trim).filter(|s| !s.is_empty()) {
-            job.human.box_width = b.parse::<BoxWidth>().map_err(|e| e.to_string())?.0;
+            // Named as the manifest's column names it.
+            job.human.box_width = b
+                .parse::<BoxWidth>()
+                .map_err(|e| {
+                    InvalidSetting {
+                        name: "box_width".into(),
+                        ..e
+                    }
+                    .to_string()
+                })?
+                .0;
         }
         if let Some(l) = self.links.as_deref().map(str::trim).filter(|s| !s.is_empty()) {
             job.human.links = l.parse::<LinkLengths>().map_err(|e| e.to_string())?;

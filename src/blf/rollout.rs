@@ -299,7 +299,7 @@ fn check_sample(s: &RefSample, t: Real) -> Result<(), BlfError> {
 
 /// Builds the channels for a constraint that becomes active with error `e`.
 ///
-/// Kept whole (about 120 lines): one `match` over the four constraint classes, each arm a few
+/// Kept whole: one `match` over the four constraint classes, each arm a few
 /// lines of the paper's Table II; split up, the cases would lose their side-by-side reading.
 fn activate(
     ctx: &Ctx<'_>,
@@ -552,7 +552,7 @@ pub fn constrained_rollout(
 /// As [`constrained_rollout`], into `out`, reusing its buffers: no allocation once they (and
 /// `ws`) have grown to the rollout's size.
 ///
-/// Kept whole (about 210 lines) on purpose: it is the integrator's state machine — per sample,
+/// Kept whole on purpose: it is the integrator's state machine — per sample,
 /// the nominal DMP step, the constraint's activation and release, and the Lyapunov-checked
 /// sub-steps that halve on a rise of `V` — and those phases share a dozen mutable locals of
 /// the hot loop; splitting them would thread that state through helper signatures. Tested by

@@ -277,7 +277,7 @@ impl DualArmProblem {
 
     /// Writes the step QP into [`Self::qp`].
     ///
-    /// Kept whole (about 135 lines): every block (tip tasks, elbows, posture, damping, bounds,
+    /// Kept whole: every block (tip tasks, elbows, posture, damping, bounds,
     /// the box equalities, the arm–arm rows) writes into the same preallocated matrices at
     /// running offsets; in one function the offsets are visible at a glance.
     ///

@@ -54,6 +54,18 @@ pub enum ObstacleError {
     /// A referring path could not be built.
     #[error(transparent)]
     Spline(#[from] SplineError),
+    /// An obstacle whose vertices span no area (fewer than three non-collinear points).
+    #[error("scene: obstacle {name} is degenerate")]
+    Degenerate {
+        /// The obstacle.
+        name: String,
+    },
+    /// No route of the moving experiment's planner clears the obstacles.
+    #[error("scene: no smooth route clears the obstacles: {reason}")]
+    NoRoute {
+        /// What the planner found.
+        reason: String,
+    },
     /// The scene is not what the experiment needs (e.g. the demonstrated path misses the block).
     #[error("scene: {0}")]
     Scene(String),
@@ -79,7 +91,7 @@ impl Obstacle {
     pub fn new(name: &str, vertices: &[[Real; 2]], velocity: [Real; 2]) -> Result<Self, ObstacleError> {
         let pts: Vec<V2> = vertices.iter().map(|p| V2::new(p[0], p[1])).collect();
         let shape = ConvexPolygon::from_convex_hull(&pts)
-            .ok_or_else(|| ObstacleError::Scene(format!("obstacle {name} is degenerate")))?;
+            .ok_or_else(|| ObstacleError::Degenerate { name: name.into() })?;
         let vertices = shape.points().iter().map(|p| [p.x, p.y]).collect();
         Ok(Self {
             name: name.to_owned(),
@@ -459,6 +471,54 @@ pub struct ObstacleRun {
     pub obstacles: Vec<(String, Vec<[Real; 2]>, [Real; 2])>,
     /// Snapshots of moving obstacles for the plot: (time, vertices).
     pub snapshots: Vec<(Real, Vec<[Real; 2]>)>,
+}
+
+/// What [`ObstacleFigures::measure`] measures an experiment's result on.
+pub(crate) struct Measured<'a> {
+    pub(crate) scenario: &'static str,
+    pub(crate) margin: Real,
+    pub(crate) gamma: Real,
+    /// The constrained result, the plain reproduction and the referring path.
+    pub(crate) constrained: &'a Path2,
+    pub(crate) plain: &'a Path2,
+    pub(crate) reference: &'a Path2,
+    /// The obstacles the distances are measured to.
+    pub(crate) obstacles: &'a [Obstacle],
+    /// Per sample of the constrained part, whether it was constrained.
+    pub(crate) constrained_flags: &'a [bool],
+    /// Samples at or over the margin, and the largest deviation ([`count_violations`]).
+    pub(crate) violations: (usize, Real),
+}
+
+impl ObstacleFigures {
+    /// The figures both experiments report, from their paths.
+    pub(crate) fn measure(m: &Measured<'_>) -> Self {
+        let (min_d, nearest) = min_distance(m.constrained, m.obstacles);
+        let (plain_min, _) = min_distance(m.plain, m.obstacles);
+        Self {
+            scenario: m.scenario.into(),
+            units: "cm".into(),
+            margin: m.margin,
+            max_deviation: m.violations.1,
+            min_obstacle_distance: min_d,
+            nearest_obstacle: nearest,
+            goal_error: m.constrained.goal_error(),
+            samples: m.constrained.xy.len(),
+            constrained_samples: m.constrained_flags.iter().filter(|c| **c).count(),
+            violations: m.violations.0,
+            plain_min_obstacle_distance: plain_min,
+            gamma: m.gamma,
+            smoothness: SmoothnessFigures::of(m.constrained, m.reference, m.plain),
+        }
+    }
+}
+
+/// The obstacles as [`ObstacleRun::obstacles`] lists them.
+pub(crate) fn listed(obstacles: &[Obstacle]) -> Vec<(String, Vec<[Real; 2]>, [Real; 2])> {
+    obstacles
+        .iter()
+        .map(|o| (o.name.clone(), o.vertices.clone(), o.velocity))
+        .collect()
 }
 
 /// Smallest signed distance from a path to a set of obstacles, and the obstacle's name.

@@ -49,8 +49,8 @@ use crate::blf::{constrained_rollout, BlfGains, BlfWorkspace, Constraint, RefSam
 use crate::dmp::{Demo, Dmp, DmpState, Rollout, Trajectory};
 use crate::obstacle::scenes::settings;
 use crate::obstacle::{
-    count_violations, min_distance, pair_figures, synthetic_demos, Obstacle, ObstacleError, ObstacleFigures,
-    ObstacleRun, Path2, GOAL, START,
+    count_violations, listed, pair_figures, synthetic_demos, Measured, Obstacle, ObstacleError,
+    ObstacleFigures, ObstacleRun, Path2, GOAL, START,
 };
 use crate::Real;
 
@@ -196,7 +196,7 @@ fn side(obstacle: &Obstacle, p: [Real; 2], away: [Real; 2], t: Real) -> Side {
 /// (with its equilibration: the budgets' weights span five orders of magnitude).
 ///
 /// # Errors
-/// [`ObstacleError::Scene`] when Clarabel finds no solution.
+/// [`ObstacleError::NoRoute`] when Clarabel finds no solution.
 fn plan_round(
     steps: &PlainSteps,
     plain: &[[Real; 2]],
@@ -321,7 +321,7 @@ fn plan_round(
         .max_iter(200)
         .build()
         .unwrap_or_default();
-    let fail = |what: String| ObstacleError::Scene(format!("no smooth route clears the obstacles: {what}"));
+    let fail = |reason: String| ObstacleError::NoRoute { reason };
     let mut solver = DefaultSolver::new(&pm, &q, &am, &rhs, &cones, settings)
         .map_err(|err| fail(format!("the planner's QP could not be set up ({err:?})")))?;
     solver.solve();
@@ -351,7 +351,7 @@ fn plan_round(
 /// with the sides and the linearisation taken at the round before, from the plain path itself.
 ///
 /// # Errors
-/// [`ObstacleError::Scene`] when a round's QP has no solution.
+/// [`ObstacleError::NoRoute`] when a round's QP has no solution.
 fn plan_displacement(
     obstacles: &[Obstacle],
     away: &[[Real; 2]],
@@ -488,6 +488,58 @@ pub fn moving_obstacles(plain: &crate::dmp::Trajectory, dt: Real) -> Result<Vec<
     ])
 }
 
+/// Per obstacle, the side the route passes it on: the plain path's normal (over a chord of
+/// `TANGENT_CHORD` of arc length either side, as its direction where the sub-skills meet is
+/// not that of one sample) at the sample nearest the obstacle, turned away from the obstacle's
+/// centre there. `dt`: the time between the samples of `plain_xy`.
+fn passing_sides(plain_xy: &[[Real; 2]], obstacles: &[Obstacle], dt: Real) -> Vec<[Real; 2]> {
+    let n = plain_xy.len();
+    // The plain path's normal over a chord of TANGENT_CHORD of arc length either side (its
+    // direction where the sub-skills meet is not that of one sample).
+    let mut arc = vec![0.0; n];
+    for k in 1..n {
+        let (a, b) = (plain_xy[k - 1], plain_xy[k]);
+        arc[k] = arc[k - 1] + (b[0] - a[0]).hypot(b[1] - a[1]);
+    }
+    let normal = |k: usize| {
+        let back = arc
+            .partition_point(|&s| s < arc[k] - TANGENT_CHORD)
+            .min(k.saturating_sub(1));
+        let ahead = arc
+            .partition_point(|&s| s <= arc[k] + TANGENT_CHORD)
+            .max(k + 1)
+            .min(n - 1);
+        let (a, b) = (plain_xy[back], plain_xy[ahead]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let l = dx.hypot(dy);
+        if l > 1e-12 {
+            [-dy / l, dx / l]
+        } else {
+            [0.0, 1.0]
+        }
+    };
+    let time = |k: usize| k as Real * dt;
+    obstacles
+        .iter()
+        .map(|o| {
+            let k = (0..n)
+                .min_by(|&a, &b| {
+                    o.distance(plain_xy[a], time(a))
+                        .0
+                        .total_cmp(&o.distance(plain_xy[b], time(b)).0)
+                })
+                .unwrap_or(0);
+            let c = o.centre(time(k));
+            let (p, m) = (plain_xy[k], normal(k));
+            if (c[0] - p[0]) * m[0] + (c[1] - p[1]) * m[1] > 0.0 {
+                [-m[0], -m[1]]
+            } else {
+                m
+            }
+        })
+        .collect()
+}
+
 /// Runs Exp. B with demonstrations generated from `seed`.
 ///
 /// # Errors
@@ -529,53 +581,8 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     let plain_xy: Vec<[Real; 2]> = (0..plain_tr.len())
         .map(|k| [plain_tr.position(k)[0], plain_tr.position(k)[1]])
         .collect();
-    let n = plain_xy.len();
-    // The plain path's normal over a chord of TANGENT_CHORD of arc length either side (its
-    // direction where the sub-skills meet is not that of one sample).
-    let mut arc = vec![0.0; n];
-    for k in 1..n {
-        let (a, b) = (plain_xy[k - 1], plain_xy[k]);
-        arc[k] = arc[k - 1] + (b[0] - a[0]).hypot(b[1] - a[1]);
-    }
-    let normal = |k: usize| {
-        let back = arc
-            .partition_point(|&s| s < arc[k] - TANGENT_CHORD)
-            .min(k.saturating_sub(1));
-        let ahead = arc
-            .partition_point(|&s| s <= arc[k] + TANGENT_CHORD)
-            .max(k + 1)
-            .min(n - 1);
-        let (a, b) = (plain_xy[back], plain_xy[ahead]);
-        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-        let l = dx.hypot(dy);
-        if l > 1e-12 {
-            [-dy / l, dx / l]
-        } else {
-            [0.0, 1.0]
-        }
-    };
-    let time = |k: usize| k as Real * plan.dt;
-    // Per obstacle, the side the route passes it on (where the plain path runs through it).
-    let away: Vec<[Real; 2]> = obstacles
-        .iter()
-        .map(|o| {
-            let k = (0..n)
-                .min_by(|&a, &b| {
-                    o.distance(plain_xy[a], time(a))
-                        .0
-                        .total_cmp(&o.distance(plain_xy[b], time(b)).0)
-                })
-                .unwrap_or(0);
-            let c = o.centre(time(k));
-            let (p, m) = (plain_xy[k], normal(k));
-            if (c[0] - p[0]) * m[0] + (c[1] - p[1]) * m[1] > 0.0 {
-                [-m[0], -m[1]]
-            } else {
-                m
-            }
-        })
-        .collect();
-    let times: Vec<Real> = (0..n).map(time).collect();
+    let away = passing_sides(&plain_xy, &obstacles, plan.dt);
+    let times: Vec<Real> = (0..plain_xy.len()).map(|k| k as Real * plan.dt).collect();
     let mut reference = Displaced {
         plan: &plan,
         plain: &plain_tr,
@@ -592,10 +599,7 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     )?;
     let constrained = Path2::from_trajectory(&out.trajectory);
     let plain = Path2::from_trajectory(&plain_tr);
-    let (min_d, nearest) = min_distance(&constrained, &obstacles);
-    let (plain_min, _) = min_distance(&plain, &obstacles);
-    let (violations, max_dev) =
-        count_violations(&constrained, &out.reference, &out.constrained, MOVING_MARGIN);
+    let violations = count_violations(&constrained, &out.reference, &out.constrained, MOVING_MARGIN);
     let reference_path = Path2::reference_of(&out, 0.0);
     let snapshots = [0.0, 0.5, 1.0]
         .iter()
@@ -605,21 +609,17 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         })
         .collect();
     Ok(ObstacleRun {
-        figures: ObstacleFigures {
-            scenario: "moving".into(),
-            units: "cm".into(),
+        figures: ObstacleFigures::measure(&Measured {
+            scenario: "moving",
             margin: MOVING_MARGIN,
-            max_deviation: max_dev,
-            min_obstacle_distance: min_d,
-            nearest_obstacle: nearest,
-            goal_error: constrained.goal_error(),
-            samples: constrained.xy.len(),
-            constrained_samples: out.constrained.iter().filter(|c| **c).count(),
-            violations,
-            plain_min_obstacle_distance: plain_min,
             gamma: dmp.settings.gamma,
-            smoothness: crate::obstacle::SmoothnessFigures::of(&constrained, &reference_path, &plain),
-        },
+            constrained: &constrained,
+            plain: &plain,
+            reference: &reference_path,
+            obstacles: &obstacles,
+            constrained_flags: &out.constrained,
+            violations,
+        }),
         demos: whole
             .iter()
             .map(|(t, p)| Path2 {
@@ -633,10 +633,7 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         constraint_points: Vec::new(),
         extended: None,
         active: out.constrained.clone(),
-        obstacles: obstacles
-            .iter()
-            .map(|o| (o.name.clone(), o.vertices.clone(), o.velocity))
-            .collect(),
+        obstacles: listed(&obstacles),
         snapshots,
     })
 }

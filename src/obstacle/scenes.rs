@@ -6,8 +6,8 @@ use crate::blf::{
 };
 use crate::dmp::{Demo, Dmp, DmpSettings, Rollout, Trajectory};
 use crate::obstacle::{
-    count_violations, min_distance, synthetic_demos, Obstacle, ObstacleError, ObstacleFigures, ObstacleRun,
-    Path2, GOAL, START, VIA,
+    count_violations, listed, synthetic_demos, Measured, Obstacle, ObstacleError, ObstacleFigures,
+    ObstacleRun, Path2, GOAL, START, VIA,
 };
 use crate::Real;
 
@@ -189,7 +189,7 @@ fn sub_path(tr: &Trajectory, k0: usize, k1: usize) -> (Vec<Real>, Vec<Real>) {
 
 /// Runs Exp. A with demonstrations generated from `seed`.
 ///
-/// Kept whole (about 150 lines): it is the experiment as the paper runs it, step by step
+/// Kept whole: it is the experiment as the paper runs it, step by step
 /// (demonstrations, plain DMP, the block and its detour, the two referring paths, the
 /// constrained rollout, the figures), and each step feeds the next.
 ///
@@ -294,10 +294,8 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
     let plain = join(&plain1, &plain2);
     let mut all = originals.clone();
     all.push(triangle.clone());
-    let (min_d, nearest) = min_distance(&constrained, &all);
-    let (plain_min, _) = min_distance(&plain, &all);
     let sub2 = Path2::from_trajectory(&out.trajectory);
-    let (violations, max_dev) = count_violations(&sub2, &out.reference, &out.constrained, STATIC_MARGIN);
+    let violations = count_violations(&sub2, &out.reference, &out.constrained, STATIC_MARGIN);
     let mut active = vec![false; plain1.len() - 1];
     active.extend(out.constrained.iter().copied());
     let reference_path = Path2::reference_of(&out, t_off);
@@ -306,21 +304,17 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         p
     };
     Ok(ObstacleRun {
-        figures: ObstacleFigures {
-            scenario: "static".into(),
-            units: "cm".into(),
+        figures: ObstacleFigures::measure(&Measured {
+            scenario: "static",
             margin: STATIC_MARGIN,
-            max_deviation: max_dev,
-            min_obstacle_distance: min_d,
-            nearest_obstacle: nearest,
-            goal_error: constrained.goal_error(),
-            samples: constrained.xy.len(),
-            constrained_samples: out.constrained.iter().filter(|c| **c).count(),
-            violations,
-            plain_min_obstacle_distance: plain_min,
             gamma: dmp2.settings.gamma,
-            smoothness: crate::obstacle::SmoothnessFigures::of(&constrained, &reference_path, &plain),
-        },
+            constrained: &constrained,
+            plain: &plain,
+            reference: &reference_path,
+            obstacles: &all,
+            constrained_flags: &out.constrained,
+            violations,
+        }),
         demos: demos
             .iter()
             .map(|d| {
@@ -340,10 +334,7 @@ pub fn static_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
         constraint_points: arc.iter().map(|a| [a.1[0], a.1[1]]).collect(),
         extended: Some(shift(extended)),
         active,
-        obstacles: all
-            .iter()
-            .map(|o| (o.name.clone(), o.vertices.clone(), o.velocity))
-            .collect(),
+        obstacles: listed(&all),
         snapshots: Vec::new(),
     })
 }

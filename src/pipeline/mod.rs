@@ -107,13 +107,15 @@ impl RobotSource {
     /// Reads `bundled:<name>` or a TOML path (relative paths are taken relative to `base`).
     ///
     /// # Errors
-    /// An unknown bundled robot, with the names there are.
-    pub fn parse(base: &Path, text: &str) -> Result<Self, String> {
+    /// [`UnknownBundledRobot`], which names the robots there are.
+    pub fn parse(base: &Path, text: &str) -> Result<Self, UnknownBundledRobot> {
         let text = text.trim();
         match text.strip_prefix("bundled:") {
-            Some(name) => serde_json::from_value::<BundledRobot>(serde_json::Value::from(name))
+            Some(name) => BundledRobot::ALL
+                .into_iter()
+                .find(|b| b.name() == name)
                 .map(Self::Bundled)
-                .map_err(|_| format!("unknown bundled robot `{name}` (dual_anthro, dual_panda)")),
+                .ok_or_else(|| UnknownBundledRobot { name: name.into() }),
             None => {
                 let p = Path::new(text);
                 Ok(Self::File(if p.is_absolute() {
@@ -124,6 +126,14 @@ impl RobotSource {
             }
         }
     }
+}
+
+/// A `bundled:<name>` that names no bundled robot.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown bundled robot `{name}` ({})", BundledRobot::ALL.map(BundledRobot::name).join(", "))]
+pub struct UnknownBundledRobot {
+    /// The name given.
+    pub name: String,
 }
 
 /// The link lengths the correction holds. As text (`--links`, a manifest's `links`):

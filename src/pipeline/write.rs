@@ -379,7 +379,7 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
                     "no robot.config (written by an older version?): give the robot with --robot".into(),
                 )
             })?;
-            super::RobotSource::parse(dir, named).map_err(|e| malformed("report.json", e))?
+            super::RobotSource::parse(dir, named).map_err(|e| malformed("report.json", e.to_string()))?
         }
     };
     let box_width = match report.robot.placement.box_width {

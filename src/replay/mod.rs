@@ -76,9 +76,17 @@ pub enum ReplayError {
         /// What is wrong.
         message: String,
     },
-    /// The inputs do not fit together.
-    #[error("{0}")]
-    Mismatch(String),
+    /// The trajectory's columns are not the robot's arm joints (another robot's run).
+    #[error("the trajectory's joints ({}) are not the robot's arm joints ({})", trajectory.join(", "), robot.join(", "))]
+    JointsDiffer {
+        /// The trajectory's joint names.
+        trajectory: Vec<String>,
+        /// The robot's arm joints, in order.
+        robot: Vec<String>,
+    },
+    /// Nothing to replay.
+    #[error("an empty trajectory or no tracked steps")]
+    Empty,
     /// A robot error (FK).
     #[error(transparent)]
     Robot(#[from] crate::robot::RobotError),
@@ -453,6 +461,122 @@ pub struct Replay {
     pub notes: Vec<String>,
 }
 
+/// The trajectory's samples drawn as frames: at most `MAX_FRAME_RATE` per second and
+/// `MAX_FRAMES` in all, the last sample always.
+fn frame_samples(traj: &JointTrajectory) -> Vec<usize> {
+    let rate = if traj.len() > 1 {
+        (traj.len() - 1) as Real / (traj.times[traj.len() - 1] - traj.times[0]).max(1e-9)
+    } else {
+        1.0
+    };
+    let stride = ((rate / MAX_FRAME_RATE).ceil() as usize)
+        .max(traj.len().div_ceil(MAX_FRAMES))
+        .max(1);
+    let mut samples: Vec<usize> = (0..traj.len()).step_by(stride).collect();
+    if samples.last() != Some(&(traj.len() - 1)) {
+        samples.push(traj.len() - 1);
+    }
+    samples
+}
+
+/// Per frame: both tips' positions (`f32` × 6) and, with a box, its pose (held in the left
+/// tip's frame as it was at the first frame).
+fn tips_and_box(
+    frame_poses: &[Vec<Isometry3>],
+    tip_links: &PerArm<usize>,
+    with_box: bool,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut tips = Vec::with_capacity(frame_poses.len() * 6);
+    let mut box_poses = Vec::new();
+    let mut carried = None;
+    for frame in frame_poses {
+        let pose = PerArm::from_fn(|side| frame[tip_links[side]]);
+        for side in Side::BOTH {
+            let t = pose[side].translation.vector;
+            tips.extend([t.x, t.y, t.z].map(|v| v as f32));
+        }
+        if with_box {
+            let c = *carried.get_or_insert_with(|| {
+                let x = (pose.left.translation.vector - pose.right.translation.vector)
+                    .try_normalize(1e-9)
+                    .unwrap_or_else(Vector3::y);
+                let z = (Vector3::z() - x * x.z)
+                    .try_normalize(1e-9)
+                    .unwrap_or_else(Vector3::x);
+                let frame = Matrix3::from_columns(&[x, z.cross(&x), z]);
+                pose.left.rotation.to_rotation_matrix().matrix().transpose() * frame
+            });
+            let q = box_frame(&pose.left, &pose.right, &c).unwrap_or_else(UnitQuaternion::identity);
+            let centre = (pose.left.translation.vector + pose.right.translation.vector) * 0.5;
+            push_pose(&mut box_poses, &Isometry3::from_parts(centre.into(), q));
+        }
+    }
+    (tips, box_poses)
+}
+
+/// The steps at each frame's time, for the page.
+struct StepSeries {
+    /// Both targets (`f32` × 6 per frame, NaN where none), interpolated.
+    targets: Vec<f32>,
+    /// The placed human's six points (`f32` × 18 per frame, NaN where none), interpolated.
+    human: Vec<f32>,
+    /// The nearest step's flags as bits.
+    flags: Vec<u8>,
+    /// The nearest step's tip errors (`f32` × 2 per frame).
+    tip_errors: Vec<f32>,
+}
+
+/// [`StepSeries`] at `times` (ascending) from `steps` (by their written times).
+fn step_series(steps: &[StepRow], times: &[Real]) -> StepSeries {
+    let (mut targets, mut human) = (Vec::new(), Vec::new());
+    let (mut flags, mut tip_errors) = (Vec::new(), Vec::new());
+    for &t in times {
+        let i = steps.partition_point(|s| s.written_time <= t).saturating_sub(1);
+        let j = (i + 1).min(steps.len() - 1);
+        let (a, b) = (&steps[i], &steps[j]);
+        let f = if b.written_time > a.written_time {
+            ((t - a.written_time) / (b.written_time - a.written_time)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let lerp = |x: &Vector3, y: &Vector3| x + (y - x) * f;
+        match (&a.target, &b.target) {
+            (Some(x), Some(y)) => {
+                for side in Side::BOTH {
+                    let p = lerp(&x[side], &y[side]);
+                    targets.extend([p.x, p.y, p.z].map(|v| v as f32));
+                }
+            }
+            _ => targets.extend([f32::NAN; 6]),
+        }
+        match (&a.human, &b.human) {
+            (Some(x), Some(y)) => {
+                for side in Side::BOTH {
+                    for p in 0..3 {
+                        let v = lerp(&x[side][p], &y[side][p]);
+                        human.extend([v.x, v.y, v.z].map(|v| v as f32));
+                    }
+                }
+            }
+            _ => human.extend([f32::NAN; 18]),
+        }
+        let near = if f < 0.5 { a } else { b };
+        flags.push(
+            near.flags()
+                .iter()
+                .enumerate()
+                .fold(0u8, |acc, (bit, &on)| acc | (u8::from(on) << bit)),
+        );
+        tip_errors.extend([near.tip_error.left as f32, near.tip_error.right as f32]);
+    }
+    StepSeries {
+        targets,
+        human,
+        flags,
+        tip_errors,
+    }
+}
+
 fn push_pose(out: &mut Vec<f32>, p: &Isometry3) {
     let t = p.translation.vector;
     let q = p.rotation.coords;
@@ -484,30 +608,16 @@ impl Replay {
             .map(String::as_str)
             .ne(names.iter().copied())
         {
-            return Err(ReplayError::Mismatch(format!(
-                "the trajectory's joints ({}) are not the robot's arm joints ({})",
-                traj.joint_names.join(", "),
-                names.join(", ")
-            )));
+            return Err(ReplayError::JointsDiffer {
+                trajectory: traj.joint_names.clone(),
+                robot: names.iter().map(|n| n.to_string()).collect(),
+            });
         }
         if traj.is_empty() || steps.is_empty() {
-            return Err(ReplayError::Mismatch(
-                "an empty trajectory or no tracked steps".into(),
-            ));
+            return Err(ReplayError::Empty);
         }
         let m = names.len();
-        let rate = if traj.len() > 1 {
-            (traj.len() - 1) as Real / (traj.times[traj.len() - 1] - traj.times[0]).max(1e-9)
-        } else {
-            1.0
-        };
-        let stride = ((rate / MAX_FRAME_RATE).ceil() as usize)
-            .max(traj.len().div_ceil(MAX_FRAMES))
-            .max(1);
-        let mut samples: Vec<usize> = (0..traj.len()).step_by(stride).collect();
-        if samples.last() != Some(&(traj.len() - 1)) {
-            samples.push(traj.len() - 1);
-        }
+        let samples = frame_samples(traj);
         let model: &RobotModel = &robot.model;
         let (bodies, notes) = geometry::bodies(model, geometry::MESH_TRIANGLE_CAP);
         let notes = summarise(notes);
@@ -546,31 +656,7 @@ impl Replay {
         }
         // The tips (the tip links' poses, which the arm chains track), the box between them.
         let tip_links = PerArm::try_from_fn(|side| model.link(robot.arm(side).chain.tip_link()))?;
-        let mut tips = Vec::with_capacity(samples.len() * 6);
-        let mut box_poses = Vec::new();
-        let mut carried = None;
-        for frame in &frame_poses {
-            let pose = PerArm::from_fn(|side| frame[tip_links[side]]);
-            for side in Side::BOTH {
-                let t = pose[side].translation.vector;
-                tips.extend([t.x, t.y, t.z].map(|v| v as f32));
-            }
-            if input.box_width.is_some() {
-                let c = *carried.get_or_insert_with(|| {
-                    let x = (pose.left.translation.vector - pose.right.translation.vector)
-                        .try_normalize(1e-9)
-                        .unwrap_or_else(Vector3::y);
-                    let z = (Vector3::z() - x * x.z)
-                        .try_normalize(1e-9)
-                        .unwrap_or_else(Vector3::x);
-                    let frame = Matrix3::from_columns(&[x, z.cross(&x), z]);
-                    pose.left.rotation.to_rotation_matrix().matrix().transpose() * frame
-                });
-                let q = box_frame(&pose.left, &pose.right, &c).unwrap_or_else(UnitQuaternion::identity);
-                let centre = (pose.left.translation.vector + pose.right.translation.vector) * 0.5;
-                push_pose(&mut box_poses, &Isometry3::from_parts(centre.into(), q));
-            }
-        }
+        let (tips, box_poses) = tips_and_box(&frame_poses, &tip_links, input.box_width.is_some());
         let box_size = input.box_width.map(|w| {
             let other = (0.6 * w).clamp(0.08, 0.25);
             [w, other, other]
@@ -582,47 +668,12 @@ impl Replay {
             .iter()
             .map(|&k| (traj.times[k] * 1e6).round() / 1e6)
             .collect();
-        let (mut targets, mut human) = (Vec::new(), Vec::new());
-        let (mut flags, mut tip_errors) = (Vec::new(), Vec::new());
-        for &t in &times {
-            let i = steps.partition_point(|s| s.written_time <= t).saturating_sub(1);
-            let j = (i + 1).min(steps.len() - 1);
-            let (a, b) = (&steps[i], &steps[j]);
-            let f = if b.written_time > a.written_time {
-                ((t - a.written_time) / (b.written_time - a.written_time)).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let lerp = |x: &Vector3, y: &Vector3| x + (y - x) * f;
-            match (&a.target, &b.target) {
-                (Some(x), Some(y)) => {
-                    for side in Side::BOTH {
-                        let p = lerp(&x[side], &y[side]);
-                        targets.extend([p.x, p.y, p.z].map(|v| v as f32));
-                    }
-                }
-                _ => targets.extend([f32::NAN; 6]),
-            }
-            match (&a.human, &b.human) {
-                (Some(x), Some(y)) => {
-                    for side in Side::BOTH {
-                        for p in 0..3 {
-                            let v = lerp(&x[side][p], &y[side][p]);
-                            human.extend([v.x, v.y, v.z].map(|v| v as f32));
-                        }
-                    }
-                }
-                _ => human.extend([f32::NAN; 18]),
-            }
-            let near = if f < 0.5 { a } else { b };
-            flags.push(
-                near.flags()
-                    .iter()
-                    .enumerate()
-                    .fold(0u8, |acc, (bit, &on)| acc | (u8::from(on) << bit)),
-            );
-            tip_errors.extend([near.tip_error.left as f32, near.tip_error.right as f32]);
-        }
+        let StepSeries {
+            targets,
+            human,
+            flags,
+            tip_errors,
+        } = step_series(steps, &times);
         let marks = marks(steps, &times);
         let floor = floor_height(&bodies, &frame_poses[0], &tips);
         let camera = fit_camera(&bodies, &frame_poses, &moving, &fixed, &tips, &targets);

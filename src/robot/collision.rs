@@ -709,6 +709,6 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
 }
 
 /// The vertices of an STL (binary or ASCII) or OBJ mesh.
-fn mesh_vertices(path: &Path) -> Result<Vec<[Real; 3]>, String> {
+fn mesh_vertices(path: &Path) -> Result<Vec<[Real; 3]>, super::mesh::MeshError> {
     super::mesh::read_mesh(path).map(|m| m.vertices)
 }

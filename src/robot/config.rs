@@ -262,6 +262,9 @@ pub enum BundledRobot {
 }
 
 impl BundledRobot {
+    /// Every bundled robot.
+    pub const ALL: [Self; 2] = [Self::DualAnthro, Self::DualPanda];
+
     /// The TOML's and the URDF's text, and the names they are known by.
     fn files(self) -> (&'static str, &'static str, &'static str) {
         match self {

@@ -19,7 +19,34 @@ pub struct TriangleMesh {
 /// # Errors
 /// The file cannot be read or parsed, holds an index beyond its vertices, or has another
 /// extension; the message says which.
-pub fn read_mesh(path: &Path) -> Result<TriangleMesh, String> {
+/// Why a mesh file could not be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MeshError {
+    /// Not STL or OBJ (by the file's extension).
+    #[error("unsupported mesh format `.{extension}` (STL and OBJ are read)")]
+    Unsupported {
+        /// The extension, lower case.
+        extension: String,
+    },
+    /// The file cannot be opened or read.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// The STL or OBJ reader refused it.
+    #[error("{0}")]
+    Malformed(String),
+    /// More vertices than 32-bit indices address.
+    #[error("too many vertices")]
+    TooLarge,
+    /// A triangle names a vertex that is not there.
+    #[error("a triangle names a vertex beyond the {vertices} vertices")]
+    BadIndex {
+        /// The vertices there are.
+        vertices: usize,
+    },
+}
+
+pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -27,17 +54,17 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, String> {
         .unwrap_or_default();
     let mesh = match ext.as_str() {
         "stl" => {
-            let mut f = std::fs::File::open(path).map_err(|e| e.to_string())?;
-            let stl = stl_io::read_stl(&mut f).map_err(|e| e.to_string())?;
+            let mut f = std::fs::File::open(path)?;
+            let stl = stl_io::read_stl(&mut f).map_err(|e| MeshError::Malformed(e.to_string()))?;
             let triangles = stl
                 .faces
                 .iter()
                 .map(|f| {
                     let [a, b, c] = f.vertices;
-                    let index = |i: usize| u32::try_from(i).map_err(|_| "too many vertices".to_string());
+                    let index = |i: usize| u32::try_from(i).map_err(|_| MeshError::TooLarge);
                     Ok([index(a)?, index(b)?, index(c)?])
                 })
-                .collect::<Result<_, String>>()?;
+                .collect::<Result<_, MeshError>>()?;
             TriangleMesh {
                 vertices: stl
                     .vertices
@@ -53,10 +80,11 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, String> {
                 single_index: true,
                 ..tobj::LoadOptions::default()
             };
-            let (models, _) = tobj::load_obj(path, &options).map_err(|e| e.to_string())?;
+            let (models, _) =
+                tobj::load_obj(path, &options).map_err(|e| MeshError::Malformed(e.to_string()))?;
             let mut mesh = TriangleMesh::default();
             for m in &models {
-                let base = u32::try_from(mesh.vertices.len()).map_err(|_| "too many vertices".to_string())?;
+                let base = u32::try_from(mesh.vertices.len()).map_err(|_| MeshError::TooLarge)?;
                 mesh.vertices.extend(
                     m.mesh
                         .positions
@@ -73,14 +101,14 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, String> {
             mesh
         }
         other => {
-            return Err(format!(
-                "unsupported mesh format `.{other}` (STL and OBJ are read)"
-            ))
+            return Err(MeshError::Unsupported {
+                extension: other.to_string(),
+            })
         }
     };
     let n = mesh.vertices.len();
     if mesh.triangles.iter().flatten().any(|&i| i as usize >= n) {
-        return Err(format!("a triangle names a vertex beyond the {n} vertices"));
+        return Err(MeshError::BadIndex { vertices: n });
     }
     Ok(mesh)
 }

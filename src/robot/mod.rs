@@ -27,7 +27,7 @@ pub use config::{
 };
 pub use error::RobotError;
 pub use joint_map::{joint_vector, parse_joint_maps, JointMapError};
-pub use mesh::{read_mesh, TriangleMesh};
+pub use mesh::{read_mesh, MeshError, TriangleMesh};
 pub(crate) use model::{geometry, pose_from_urdf};
 pub use model::{
     CollisionElement, CollisionGeometry, JointData, JointKind, JointLimits, LinkData, Mimic, RobotModel,

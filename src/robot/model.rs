@@ -200,7 +200,7 @@ impl RobotModel {
 
     /// Validates the parsed tree and builds the model.
     ///
-    /// Kept whole (about 180 lines): a sequence of checks in the order urdfdom makes them
+    /// Kept whole: a sequence of checks in the order urdfdom makes them
     /// (names, parents, cycles, root, limits, mimics), each a few lines with its own error;
     /// read top to bottom it is the list of what a URDF must satisfy.
     fn from_urdf(urdf: urdf_rs::Robot, path: &Path) -> Result<Self, RobotError> {

@@ -74,7 +74,7 @@ fn elbow(s: [Real; 3], w: [Real; 3], down_out: [Real; 3]) -> [Real; 3] {
 
 /// One synthetic recording: the six arm joints per frame plus the hands, 30 Hz.
 ///
-/// Kept whole (about 120 lines): the draws from `rng` must happen in this order for the
+/// Kept whole: the draws from `rng` must happen in this order for the
 /// bundled files (seed 1) to stay what `examples/data` holds, which a test checks.
 pub fn box_lift(rng: &mut impl Rng) -> Vec<Frame> {
     let jit = |rng: &mut dyn rand::RngCore, s: Real| rng.random_range(-s..=s);

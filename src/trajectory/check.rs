@@ -55,6 +55,87 @@ pub struct JointPeaks {
     pub jerk: Real,
 }
 
+/// Which limit a sample exceeds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ViolationKind {
+    /// The joint's position range.
+    Position,
+    /// The differenced velocity.
+    Velocity,
+    /// The differenced acceleration.
+    Acceleration,
+    /// The differenced jerk.
+    Jerk,
+    /// The stated velocity is not the positions' derivative (stated minus differenced).
+    StatedVelocity,
+}
+
+impl ViolationKind {
+    /// How the failure line names it.
+    fn words(self) -> &'static str {
+        match self {
+            Self::Position => "position",
+            Self::Velocity => "velocity",
+            Self::Acceleration => "acceleration",
+            Self::Jerk => "jerk",
+            Self::StatedVelocity => "stated velocity",
+        }
+    }
+}
+
+impl std::fmt::Display for ViolationKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.words())
+    }
+}
+
+/// Samples × joints over each limit. In `report.json` (as since its first version) the array
+/// `[position, velocity, acceleration, jerk, stated_velocity]`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(into = "[usize; 5]")]
+pub struct ViolationCounts {
+    /// Outside the position range.
+    pub position: usize,
+    /// Over the velocity limit.
+    pub velocity: usize,
+    /// Over the acceleration limit.
+    pub acceleration: usize,
+    /// Over the jerk limit.
+    pub jerk: usize,
+    /// Stated velocities off the differenced ones.
+    pub stated_velocity: usize,
+}
+
+impl From<ViolationCounts> for [usize; 5] {
+    fn from(c: ViolationCounts) -> Self {
+        [c.position, c.velocity, c.acceleration, c.jerk, c.stated_velocity]
+    }
+}
+
+impl ViolationCounts {
+    fn count_mut(&mut self, kind: ViolationKind) -> &mut usize {
+        match kind {
+            ViolationKind::Position => &mut self.position,
+            ViolationKind::Velocity => &mut self.velocity,
+            ViolationKind::Acceleration => &mut self.acceleration,
+            ViolationKind::Jerk => &mut self.jerk,
+            ViolationKind::StatedVelocity => &mut self.stated_velocity,
+        }
+    }
+
+    /// The count of `kind`.
+    pub fn of(&self, kind: ViolationKind) -> usize {
+        match kind {
+            ViolationKind::Position => self.position,
+            ViolationKind::Velocity => self.velocity,
+            ViolationKind::Acceleration => self.acceleration,
+            ViolationKind::Jerk => self.jerk,
+            ViolationKind::StatedVelocity => self.stated_velocity,
+        }
+    }
+}
+
 /// One sample over a limit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Violation {
@@ -62,8 +143,8 @@ pub struct Violation {
     pub joint: String,
     /// Time (s).
     pub time: Real,
-    /// `position`, `velocity`, `acceleration`, `jerk`, `stated_velocity`.
-    pub kind: &'static str,
+    /// Which limit.
+    pub kind: ViolationKind,
     /// The value (for `stated_velocity`: stated minus differenced).
     pub value: Real,
     /// The limit it exceeds.
@@ -108,8 +189,8 @@ pub struct TrajectoryCheck {
     pub start: EndFigures,
     /// At the last sample.
     pub end: EndFigures,
-    /// Samples over a limit, by kind: position, velocity, acceleration, jerk, stated velocity.
-    pub violation_counts: [usize; 5],
+    /// Samples × joints over a limit, by kind.
+    pub violation_counts: ViolationCounts,
     /// The first violations (at most 50).
     pub violations: Vec<Violation>,
     /// Every reason the check fails, one line each.
@@ -167,37 +248,19 @@ pub(crate) fn differences(t: &JointTrajectory, k: usize, j: usize) -> [Real; 3] 
     ]
 }
 
+/// The violations listed in a [`TrajectoryCheck`] at most.
+const LISTED_VIOLATIONS: usize = 50;
+
+/// A position this far beyond its limit counts (rad or m): the written digits' rounding.
+const POSITION_SLACK: Real = 1e-9;
+
 /// Checks `trajectory` against `limits` (one per joint, in column order).
 pub fn check(trajectory: &JointTrajectory, limits: &[Limits], options: &CheckOptions) -> TrajectoryCheck {
     let n = trajectory.len();
     let m = trajectory.joint_names.len();
     let times = &trajectory.times;
-    let q = |k: usize, j: usize| trajectory.positions[k * m + j];
     let mut failures = Vec::new();
-    let mut violations = Vec::new();
-    let mut counts = [0usize; 5];
-    let mut joints: Vec<JointPeaks> = trajectory
-        .joint_names
-        .iter()
-        .map(|name| JointPeaks {
-            joint: name.clone(),
-            velocity: 0.0,
-            acceleration: 0.0,
-            jerk: 0.0,
-        })
-        .collect();
-    let (mut stated_v, mut stated_a, mut stated_error): (Real, Real, Real) = (0.0, 0.0, 0.0);
-    let mut start = EndFigures {
-        velocity: 0.0,
-        acceleration: 0.0,
-    };
-    let mut end = start;
-    let mut note = |counts: &mut [usize; 5], v: Violation, kind: usize| {
-        counts[kind] += 1;
-        if violations.len() < 50 {
-            violations.push(v);
-        }
-    };
+    let mut scan = Scan::new(trajectory);
     if n < 4 || limits.len() != m {
         failures.push(format!(
             "{n} samples of {m} joints with {} limits: need at least 4 samples and one limit per joint",
@@ -206,86 +269,22 @@ pub fn check(trajectory: &JointTrajectory, limits: &[Limits], options: &CheckOpt
     } else {
         for k in 0..n {
             for (j, l) in limits.iter().enumerate() {
-                let [v, acc, jerk] = differences(trajectory, k, j);
-                let p = &mut joints[j];
-                p.velocity = p.velocity.max(v.abs() / l.velocity);
-                p.acceleration = p.acceleration.max(acc.abs() / l.acceleration);
-                p.jerk = p.jerk.max(jerk.abs() / l.jerk);
-                let sv = trajectory.velocities[k * m + j];
-                let sa = trajectory.accelerations[k * m + j];
-                stated_v = stated_v.max(sv.abs() / l.velocity);
-                stated_a = stated_a.max(sa.abs() / l.acceleration);
-                stated_error = stated_error.max((sv - v).abs() / l.velocity);
-                let joint = &trajectory.joint_names[j];
-                let time = times[k];
-                let pos = q(k, j);
-                if l.lower.is_some_and(|lo| pos < lo - 1e-9) || l.upper.is_some_and(|hi| pos > hi + 1e-9) {
-                    let limit = if l.lower.is_some_and(|lo| pos < lo) {
-                        l.lower
-                    } else {
-                        l.upper
-                    };
-                    note(
-                        &mut counts,
-                        Violation {
-                            joint: joint.clone(),
-                            time,
-                            kind: "position",
-                            value: pos,
-                            limit: limit.unwrap_or(Real::NAN),
-                        },
-                        0,
-                    );
-                }
-                for (kind, idx, value, limit) in [
-                    ("velocity", 1, v, l.velocity),
-                    ("acceleration", 2, acc, l.acceleration),
-                    ("jerk", 3, jerk, l.jerk),
-                ] {
-                    if value.is_nan() || value.abs() > limit * (1.0 + options.slack) {
-                        note(
-                            &mut counts,
-                            Violation {
-                                joint: joint.clone(),
-                                time,
-                                kind,
-                                value,
-                                limit,
-                            },
-                            idx,
-                        );
-                    }
-                }
-                let off = (sv - v).abs();
-                if off.is_nan() || off > options.stated * l.velocity {
-                    note(
-                        &mut counts,
-                        Violation {
-                            joint: joint.clone(),
-                            time,
-                            kind: "stated_velocity",
-                            value: sv - v,
-                            limit: options.stated * l.velocity,
-                        },
-                        4,
-                    );
-                }
-                if k == 0 || k == n - 1 {
-                    let e = if k == 0 { &mut start } else { &mut end };
-                    e.velocity = e.velocity.max(v.abs());
-                    e.acceleration = e.acceleration.max(acc.abs());
-                }
+                scan.sample(trajectory, k, j, l, options);
             }
         }
-        for (kind, count) in ["position", "velocity", "acceleration", "jerk", "stated velocity"]
-            .iter()
-            .zip(counts)
-        {
+        for kind in [
+            ViolationKind::Position,
+            ViolationKind::Velocity,
+            ViolationKind::Acceleration,
+            ViolationKind::Jerk,
+            ViolationKind::StatedVelocity,
+        ] {
+            let count = scan.counts.of(kind);
             if count > 0 {
                 failures.push(format!("{count} samples × joints exceed their {kind} limit"));
             }
         }
-        for (name, e) in [("first", start), ("last", end)] {
+        for (name, e) in [("first", scan.start), ("last", scan.end)] {
             if !(e.velocity <= options.rest_velocity && e.acceleration <= options.rest_acceleration) {
                 failures.push(format!(
                     "not at rest at the {name} sample: |v| {:.3e}, |a| {:.3e} (at most {:.0e}, {:.0e})",
@@ -309,6 +308,7 @@ pub fn check(trajectory: &JointTrajectory, limits: &[Limits], options: &CheckOpt
             ));
         }
     }
+    let joints = scan.joints;
     let peak = |f: fn(&JointPeaks) -> Real| joints.iter().map(f).fold(0.0, Real::max);
     TrajectoryCheck {
         samples: n,
@@ -318,16 +318,117 @@ pub fn check(trajectory: &JointTrajectory, limits: &[Limits], options: &CheckOpt
         peak_velocity: peak(|p| p.velocity),
         peak_acceleration: peak(|p| p.acceleration),
         peak_jerk: peak(|p| p.jerk),
-        peak_stated_velocity: stated_v,
-        peak_stated_acceleration: stated_a,
-        stated_velocity_error: stated_error,
+        peak_stated_velocity: scan.stated_velocity,
+        peak_stated_acceleration: scan.stated_acceleration,
+        stated_velocity_error: scan.stated_error,
+        start: scan.start,
+        end: scan.end,
+        violation_counts: scan.counts,
+        violations: scan.violations,
         joints,
-        start,
-        end,
-        violation_counts: counts,
-        violations,
         ok: failures.is_empty(),
         failures,
+    }
+}
+
+/// What [`check`] gathers over the samples.
+struct Scan {
+    joints: Vec<JointPeaks>,
+    stated_velocity: Real,
+    stated_acceleration: Real,
+    stated_error: Real,
+    start: EndFigures,
+    end: EndFigures,
+    counts: ViolationCounts,
+    violations: Vec<Violation>,
+}
+
+impl Scan {
+    fn new(trajectory: &JointTrajectory) -> Self {
+        let rest = EndFigures {
+            velocity: 0.0,
+            acceleration: 0.0,
+        };
+        Self {
+            joints: trajectory
+                .joint_names
+                .iter()
+                .map(|name| JointPeaks {
+                    joint: name.clone(),
+                    velocity: 0.0,
+                    acceleration: 0.0,
+                    jerk: 0.0,
+                })
+                .collect(),
+            stated_velocity: 0.0,
+            stated_acceleration: 0.0,
+            stated_error: 0.0,
+            start: rest,
+            end: rest,
+            counts: ViolationCounts::default(),
+            violations: Vec::new(),
+        }
+    }
+
+    fn note(&mut self, v: Violation) {
+        *self.counts.count_mut(v.kind) += 1;
+        if self.violations.len() < LISTED_VIOLATIONS {
+            self.violations.push(v);
+        }
+    }
+
+    /// Joint `j` (limits `l`) at sample `k`.
+    fn sample(&mut self, t: &JointTrajectory, k: usize, j: usize, l: &Limits, options: &CheckOptions) {
+        let (n, m) = (t.len(), t.joint_names.len());
+        let [v, acc, jerk] = differences(t, k, j);
+        let p = &mut self.joints[j];
+        p.velocity = p.velocity.max(v.abs() / l.velocity);
+        p.acceleration = p.acceleration.max(acc.abs() / l.acceleration);
+        p.jerk = p.jerk.max(jerk.abs() / l.jerk);
+        let sv = t.velocities[k * m + j];
+        let sa = t.accelerations[k * m + j];
+        self.stated_velocity = self.stated_velocity.max(sv.abs() / l.velocity);
+        self.stated_acceleration = self.stated_acceleration.max(sa.abs() / l.acceleration);
+        self.stated_error = self.stated_error.max((sv - v).abs() / l.velocity);
+        let at = |kind, value, limit| Violation {
+            joint: t.joint_names[j].clone(),
+            time: t.times[k],
+            kind,
+            value,
+            limit,
+        };
+        let pos = t.positions[k * m + j];
+        let below = l.lower.is_some_and(|lo| pos < lo - POSITION_SLACK);
+        if below || l.upper.is_some_and(|hi| pos > hi + POSITION_SLACK) {
+            let limit = if l.lower.is_some_and(|lo| pos < lo) {
+                l.lower
+            } else {
+                l.upper
+            };
+            self.note(at(ViolationKind::Position, pos, limit.unwrap_or(Real::NAN)));
+        }
+        for (kind, value, limit) in [
+            (ViolationKind::Velocity, v, l.velocity),
+            (ViolationKind::Acceleration, acc, l.acceleration),
+            (ViolationKind::Jerk, jerk, l.jerk),
+        ] {
+            if value.is_nan() || value.abs() > limit * (1.0 + options.slack) {
+                self.note(at(kind, value, limit));
+            }
+        }
+        let off = (sv - v).abs();
+        if off.is_nan() || off > options.stated * l.velocity {
+            self.note(at(
+                ViolationKind::StatedVelocity,
+                sv - v,
+                options.stated * l.velocity,
+            ));
+        }
+        if k == 0 || k == n - 1 {
+            let e = if k == 0 { &mut self.start } else { &mut self.end };
+            e.velocity = e.velocity.max(v.abs());
+            e.acceleration = e.acceleration.max(acc.abs());
+        }
     }
 }
 
@@ -390,10 +491,10 @@ mod tests {
             "{:?}",
             c.failures
         );
-        assert_eq!(c.violation_counts, [0, 0, 0, 0, 0]);
+        assert_eq!(c.violation_counts, ViolationCounts::default());
         t.velocities = vec![0.0; n];
         let c = check(&t, &[limits()], &CheckOptions::default());
-        assert!(c.violation_counts[4] > 0, "stated velocities of 0");
+        assert!(c.violation_counts.stated_velocity > 0, "stated velocities of 0");
         // Another rate than asked for.
         let c = check(
             &t,
@@ -407,6 +508,6 @@ mod tests {
         // A position past its limit.
         t.positions[50] = 1.5;
         let c = check(&t, &[limits()], &CheckOptions::default());
-        assert_eq!(c.violation_counts[0], 1);
+        assert_eq!(c.violation_counts.position, 1);
     }
 }

@@ -76,8 +76,29 @@ pub enum TrajectoryError {
         s: Real,
     },
     /// A trajectory file that is not ROS `trajectory_msgs/JointTrajectory` JSON.
-    #[error("not a JointTrajectory JSON: {0}")]
-    Json(String),
+    #[error("not a JointTrajectory JSON: {message}")]
+    Json {
+        /// 1-based line of the text.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What the JSON reader says (with the line and column).
+        message: String,
+    },
+    /// A point whose arrays do not have one value per joint.
+    #[error("not a JointTrajectory JSON: point {point} has {positions} positions, {velocities} velocities, {accelerations} accelerations for {joints} joints")]
+    PointWidth {
+        /// The point (0-based).
+        point: usize,
+        /// Its positions.
+        positions: usize,
+        /// Its velocities (after an empty array became zeros).
+        velocities: usize,
+        /// Its accelerations (likewise).
+        accelerations: usize,
+        /// The joints named.
+        joints: usize,
+    },
 }
 
 /// The most samples a timed trajectory may have (2·10⁷: 100 Hz for 55 hours).
@@ -235,7 +256,11 @@ impl JointTrajectory {
             joint_names: Vec<String>,
             points: Vec<Point>,
         }
-        let file: File = serde_json::from_str(text).map_err(|e| TrajectoryError::Json(e.to_string()))?;
+        let file: File = serde_json::from_str(text).map_err(|e| TrajectoryError::Json {
+            line: e.line(),
+            column: e.column(),
+            message: e.to_string(),
+        })?;
         let m = file.joint_names.len();
         let n = file.points.len();
         let mut t = Self {
@@ -249,12 +274,13 @@ impl JointTrajectory {
             let fill = |v: Vec<Real>| if v.is_empty() { vec![0.0; m] } else { v };
             let (v, a) = (fill(p.velocities), fill(p.accelerations));
             if p.positions.len() != m || v.len() != m || a.len() != m {
-                return Err(TrajectoryError::Json(format!(
-                    "point {k} has {} positions, {} velocities, {} accelerations for {m} joints",
-                    p.positions.len(),
-                    v.len(),
-                    a.len()
-                )));
+                return Err(TrajectoryError::PointWidth {
+                    point: k,
+                    positions: p.positions.len(),
+                    velocities: v.len(),
+                    accelerations: a.len(),
+                    joints: m,
+                });
             }
             t.times
                 .push(p.time_from_start.sec as Real + Real::from(p.time_from_start.nanosec) * 1e-9);
