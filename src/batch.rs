@@ -34,7 +34,7 @@ pub enum BatchError {
     Read {
         /// The file.
         path: PathBuf,
-        /// Why.
+        /// The I/O error.
         source: std::io::Error,
     },
     /// A manifest row that is not a job.
@@ -50,9 +50,9 @@ pub enum BatchError {
     /// Two rows that are the same job.
     #[error("rows {first} and {second} are the same job ({name}): give one a `name`")]
     Duplicate {
-        /// Row.
+        /// The first of the two rows (1-based).
         first: usize,
-        /// Row.
+        /// The second row.
         second: usize,
         /// Their folder.
         name: String,
@@ -396,7 +396,7 @@ fn unique(jobs: Vec<BatchJob>) -> Result<Vec<BatchJob>, BatchError> {
 pub struct Shard {
     /// K, from 0.
     pub index: usize,
-    /// N.
+    /// The number of shards.
     pub count: usize,
 }
 
@@ -494,7 +494,7 @@ pub enum Status {
 pub struct SummaryRow {
     /// Position in the manifest.
     pub index: usize,
-    /// Folder.
+    /// The job's folder under the batch's output.
     pub name: String,
     /// Recordings as given.
     pub demos: String,
@@ -516,7 +516,7 @@ pub struct SummaryRow {
     pub tip_rms_right: Option<Real>,
     /// Smallest tip distance with a box (m).
     pub box_min: Option<Real>,
-    /// Largest.
+    /// Largest tip distance with a box (m).
     pub box_max: Option<Real>,
     /// Written duration (s).
     pub duration: Option<Real>,

@@ -79,7 +79,7 @@ pub type Isometry3 = nalgebra::Isometry3<Real>;
 pub type UnitQuaternion = nalgebra::UnitQuaternion<Real>;
 /// Rotation matrix.
 pub type Rotation3 = nalgebra::Rotation3<Real>;
-/// Translation.
+/// Translation vector.
 pub type Translation3 = nalgebra::Translation3<Real>;
 /// Unit-norm wrapper.
 pub type Unit<T> = nalgebra::Unit<T>;

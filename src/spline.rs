@@ -43,9 +43,9 @@ pub enum SplineError {
     /// Values not `knots × dim`, or end slopes of the wrong dimension.
     #[error("spline data has the wrong length: expected {expected}, got {got}")]
     Dimension {
-        /// Expected.
+        /// The length the spline needs.
         expected: usize,
-        /// Given.
+        /// The length given.
         got: usize,
     },
     /// NaN or infinity in knots or values.
@@ -149,7 +149,7 @@ impl CubicSpline {
         })
     }
 
-    /// Dimension.
+    /// Values per knot.
     pub fn dim(&self) -> usize {
         self.dim
     }
@@ -159,7 +159,7 @@ impl CubicSpline {
         (self.knots[0], self.knots[self.knots.len() - 1])
     }
 
-    /// Knots.
+    /// The knots (time stamps), increasing.
     pub fn knots(&self) -> &[Real] {
         &self.knots
     }

@@ -49,7 +49,10 @@ fn every_report_field_is_documented() {
     // facing, the mapping reaching) and the Panda pair placed 3 m away (the placement given,
     // every target out of reach: the verdict's misses, the failures).
     let default = run(&Job::default()).unwrap();
-    let toml = common::bundled_toml("dual_panda", "\n[retarget]\nscale = 1.0\noffset = [3.0, 0.0, 0.45]\n");
+    let toml = common::bundled_toml(
+        "dual_panda",
+        "\n[retarget]\nscale = 1.0\noffset = [3.0, 0.0, 0.45]\n",
+    );
     let (_dir, far) = common::temp_file("far.toml", &toml);
     let mut job = Job {
         robot: RobotSource::File(far),
@@ -103,7 +106,10 @@ fn the_readme_links_every_reference_page() {
     for entry in std::fs::read_dir(common::root().join("docs")).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
         if name.ends_with(".md") {
-            assert!(readme.contains(&format!("(docs/{name}")), "README does not link docs/{name}");
+            assert!(
+                readme.contains(&format!("(docs/{name}")),
+                "README does not link docs/{name}"
+            );
         }
     }
 }

@@ -183,7 +183,7 @@ pub enum BlfError {
     /// A margin that is not positive (or bounds in the wrong order) at some time.
     #[error("invalid margin at t = {t:.4} s: {why}")]
     Margin {
-        /// Time.
+        /// The sample's time (s).
         t: Real,
         /// The rule broken.
         why: String,
@@ -191,9 +191,9 @@ pub enum BlfError {
     /// A gain out of range.
     #[error("invalid BLF gain {name} = {value}: must be positive and finite")]
     Setting {
-        /// Gain.
+        /// The gain's name.
         name: &'static str,
-        /// Value.
+        /// The value given.
         value: Real,
     },
     /// The referring path's dimension differs from the DMP's.
@@ -207,7 +207,7 @@ pub enum BlfError {
     /// The referring path gave a non-finite value.
     #[error("referring path is not finite at t = {t:.4} s")]
     NonFiniteReference {
-        /// Time.
+        /// The sample's time (s).
         t: Real,
     },
     /// The DMP side failed.

@@ -13,7 +13,7 @@ pub(crate) struct DemoArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Seed.
+    /// Seed of the random draws (the same seed writes the same files).
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Number of demonstrations.

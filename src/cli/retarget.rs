@@ -37,7 +37,7 @@ enum TimingArg {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum PlacementArg {
-    /// Searched.
+    /// Searched around the mapping (module docs of `pipeline::placement`).
     Auto,
     /// Not searched.
     Off,

@@ -276,9 +276,9 @@ pub fn correct(demos: &[ArmDemo], settings: &CorrectionSettings) -> Result<Corre
 /// Smallest and largest value of a series.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Range {
-    /// Minimum.
+    /// Smallest value over the samples.
     pub min: Real,
-    /// Maximum.
+    /// Largest value over the samples.
     pub max: Real,
 }
 

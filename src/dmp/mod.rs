@@ -207,11 +207,11 @@ pub struct Demo<'a> {
 /// A sampled trajectory: `samples × dim` positions, velocities and accelerations, row-major.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
-    /// Dimension.
+    /// Values per sample.
     pub dim: usize,
     /// Time stamps (s).
     pub times: Vec<Real>,
-    /// Positions.
+    /// Positions, `samples × dim`.
     pub positions: Vec<Real>,
     /// Velocities `ẋ`.
     pub velocities: Vec<Real>,
@@ -253,7 +253,7 @@ pub struct Dmp {
     pub settings: DmpSettings,
     /// The basis.
     pub basis: Basis,
-    /// Dimension.
+    /// Values per sample.
     pub dim: usize,
     /// Weights, `n_basis × dim` row-major.
     pub weights: Vec<Real>,
@@ -570,7 +570,7 @@ impl Dmp {
 pub struct Rollout {
     /// Start position.
     pub start: Vec<Real>,
-    /// Goal.
+    /// The goal `g` (one value per dimension).
     pub goal: Vec<Real>,
     /// Temporal scaling `τ` (s).
     pub tau: Real,
@@ -626,15 +626,15 @@ impl Rollout {
 pub struct DmpState {
     /// Time since the start (s).
     pub t: Real,
-    /// Phase.
+    /// The phase `s`.
     pub s: Real,
-    /// Position.
+    /// The position `x`.
     pub x: Vec<Real>,
     /// Scaled velocity `v = τ ẋ`.
     pub v: Vec<Real>,
     /// Start (for the forcing term's scaling).
     pub start: Vec<Real>,
-    /// Goal.
+    /// The goal `g` the state moves to.
     pub goal: Vec<Real>,
     /// Temporal scaling.
     pub tau: Real,

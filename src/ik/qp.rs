@@ -25,7 +25,7 @@ pub enum StepPath {
 /// The outcome of one QP.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum StepStatus {
-    /// Solved.
+    /// Solved, and by which path.
     Solved(StepPath),
     /// Clarabel did not solve it: infeasible, iteration limit, numerical trouble.
     Failed(FailReason),

@@ -1034,6 +1034,13 @@ pub fn seeds(robot: &DualArm, random: usize) -> Vec<Vec<Real>> {
     out
 }
 
+/// Added to an approach seed's residual (m) when it ends with the arms closer than the safety
+/// distance: such a seed ranks after any that keeps the distance.
+const TOO_CLOSE_PENALTY: Real = 1e3;
+/// An approach seed that ends this close (summed tip and box-width residual, m) is kept
+/// without trying the others.
+const GOOD_ENOUGH: Real = 1e-4;
+
 impl Tracker<'_> {
     /// The approach to the first target (`clock.index` 0) from each of `seeds` in turn; keeps
     /// the one that ends with the smallest tip and box-width residual, a seed that ends with
@@ -1060,7 +1067,7 @@ impl Tracker<'_> {
             if r.min_arm_distance
                 .is_some_and(|d| d < self.settings.step.safety_distance - DISTANCE_SLACK)
             {
-                residual += 1e3;
+                residual += TOO_CLOSE_PENALTY;
             }
             if !residual.is_finite() {
                 residual = Real::INFINITY;
@@ -1070,7 +1077,7 @@ impl Tracker<'_> {
                 best = Some((residual, r, self.held_rotation));
             }
             // Good enough (0.1 mm): the earlier seed (the rest posture first) is kept.
-            if residual < 1e-4 {
+            if residual < GOOD_ENOUGH {
                 break;
             }
         }

@@ -195,6 +195,9 @@ fn side(obstacle: &Obstacle, p: [Real; 2], away: [Real; 2], t: Real) -> Side {
 /// One sparse QP: variables `(u_j, w_j)` per step and `s_k` per sample, solved by Clarabel
 /// (with its equilibration: the budgets' weights span five orders of magnitude).
 ///
+/// Kept whole: the QP's row blocks (end points, sides, turn and length budgets) are built in
+/// one pass that shares their column and row index arithmetic.
+///
 /// # Errors
 /// [`ObstacleError::NoRoute`] when Clarabel finds no solution.
 fn plan_round(

@@ -165,7 +165,7 @@ pub struct HumanSettings {
     pub margin: Real,
     /// Link lengths.
     pub links: LinkLengths,
-    /// Preprocessing.
+    /// Gap filling, repetitions and resampling of the recordings.
     pub prep: PrepSettings,
 }
 
@@ -408,7 +408,7 @@ pub struct Job {
     pub human: HumanSettings,
     /// The IK.
     pub ik: IkSettings,
-    /// Timing.
+    /// The timing of the written trajectory.
     pub timing: TimingSettings,
     /// Search the placement of the human motion on the robot and the palm axes (where the
     /// robot TOML does not give them).
@@ -810,6 +810,9 @@ pub fn run(job: &Job) -> Result<JobResult, PipelineError> {
 
 /// Runs the whole job; `progress` sees each stage and each tracked sample.
 ///
+/// Kept whole: the stages in order, one call each, their wall times taken between them and
+/// the report assembled from their outputs — the one place to read the pipeline from.
+///
 /// # Errors
 /// [`PipelineError`]; a result that misses its tolerances is not an error but a report whose
 /// verdict says so.
@@ -1142,6 +1145,11 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
     }
 }
 
+/// The factor by which `Timing::Auto` slows the tracking clock at each try.
+const SLOWDOWN_STEP: Real = 1.25;
+/// The share of the lagging steps a slower clock must remove to be kept.
+const MIN_LAG_GAIN: Real = 0.1;
+
 /// Tracks the targets, slowing the clock (`Timing::Auto`) by factors of 1.25 while the robot
 /// lags the human at its velocity limits. A slow-down is kept only when it reduces the lag
 /// by a tenth at least:
@@ -1191,7 +1199,7 @@ fn track_with_clock(
     // Two factors in a row that do not reduce the lag end the search.
     let mut no_gain = 0;
     while job.timing.mode == Timing::Auto && lagging > 0 && no_gain < 2 {
-        let next = tried * 1.25;
+        let next = tried * SLOWDOWN_STEP;
         if next > job.timing.max_slowdown * (1.0 + 1e-12) {
             break;
         }
@@ -1203,7 +1211,7 @@ fn track_with_clock(
         tried = next;
         // A slower clock must remove a tenth of the lag at least: targets out of reach lag
         // at any speed, and a step or two less is not worth a slower trajectory.
-        if (l as Real) < 0.9 * lagging as Real {
+        if (l as Real) < (1.0 - MIN_LAG_GAIN) * lagging as Real {
             (best, lagging, slowdown, no_gain) = (tracked, l, next, 0);
         } else {
             no_gain += 1;

@@ -232,7 +232,7 @@ impl Score {
 
     /// The rank: reaching first, then fidelity, then facing and room to the limits.
     fn total(&self) -> Real {
-        let rest = self.fidelity + 0.05 * self.align + 0.01 * self.crowding;
+        let rest = self.fidelity + ALIGN_WEIGHT * self.align + CROWDING_WEIGHT * self.crowding;
         if self.reaches() {
             rest
         } else {
@@ -252,6 +252,24 @@ impl Score {
 
 /// A joint this close to a limit, as a fraction of its range, crowds it.
 const LIMIT_BAND: Real = 0.1;
+/// Rank per radian of mean palm-axis angle from facing: facing counts after fidelity (a
+/// tenth of a radian off facing ranks like 0.005 arm lengths of height error).
+const ALIGN_WEIGHT: Real = 0.05;
+/// Rank per unit of crowding (summed band excess per sample): room to the limits counts
+/// last, a tie-breaker between placements of equal fidelity.
+const CROWDING_WEIGHT: Real = 0.01;
+/// Crowding is measured at every this-many-th tracked sample (it varies slowly).
+const CROWDING_STRIDE: usize = 5;
+/// Travel below this (arm lengths) is none: its ratio is not ranked.
+const MIN_TRAVEL: Real = 1e-6;
+/// The coarse grid's forward and vertical offsets, in robot arm lengths: the mapping, a
+/// little either way, and further forward or up (where reaching usually needs the room).
+const COARSE_OFFSETS: [Real; 4] = [0.0, 0.15, -0.15, 0.3];
+/// The fine grid around the coarse winner: scale factor steps, and offset steps in arm
+/// lengths (half the coarse spacing).
+const FINE_FACTORS: [Real; 3] = [0.0, -0.05, 0.05];
+/// See [`FINE_FACTORS`].
+const FINE_OFFSETS: [Real; 3] = [0.0, -0.075, 0.075];
 
 impl Search<'_> {
     /// Tracks the placement's targets at every `stride`-th sample of the path, as the tracking
@@ -308,6 +326,9 @@ impl Search<'_> {
     /// [`Self::evaluate`] (`as_run` false) or [`Self::as_run`] (true), through the crate's one
     /// tracking loop ([`track_while`]); with the score, what was tracked (`None` where the
     /// tracker could not run).
+    ///
+    /// Kept whole: the score's parts accumulate in the one callback the loop calls after each
+    /// sample, which also decides the early stop from them.
     fn evaluate_with(
         &self,
         as_run: bool,
@@ -389,7 +410,7 @@ impl Search<'_> {
             }
             score.miss += excess;
             score.align += r.align_error.left + r.align_error.right;
-            if i % 5 == 0 {
+            if i % CROWDING_STRIDE == 0 {
                 crowded += 1;
                 for (&q, &(lo, hi)) in q.iter().zip(&self.limits) {
                     let range = hi - lo;
@@ -427,7 +448,7 @@ impl Search<'_> {
             // Stopped early: the parts so far are what the bound was tested against.
             return (score, Some(tracked));
         }
-        let travel = if travel_human > 1e-6 && travel_robot > 1e-6 {
+        let travel = if travel_human > MIN_TRAVEL && travel_robot > MIN_TRAVEL {
             (travel_robot / travel_human).ln().abs()
         } else {
             0.0
@@ -510,70 +531,8 @@ pub(crate) fn place(
     }
     let mut below_floor = false;
     if !placement_given && !plain.reaches() {
-        // Coarse, on every COARSE-th sample: at or above the floor first.
-        let grid = |factors: &[Real]| {
-            let mut out = Vec::new();
-            for &factor in factors {
-                for dx in [0.0, 0.15, -0.15, 0.3] {
-                    for dz in [0.0, 0.15, -0.15, 0.3] {
-                        out.push(with(factor, dx * unit, dz * unit));
-                    }
-                }
-            }
-            out
-        };
-        let mut coarse = grid(&[1.0, 0.85, SCALE_FLOOR]);
-        if strict_miss {
-            // The mapping itself reaches only by the search's relaxed box: not a candidate.
-            coarse.retain(|c| *c != with(1.0, 0.0, 0.0));
-        }
-        candidates += coarse.len();
-        let (mut best, score) = best_of(search, geometry, &coarse, COARSE);
-        if !score.reaches() {
-            let smaller = grid(&[0.5, 0.35, 0.2]);
-            candidates += smaller.len();
-            let (b, s) = best_of(search, geometry, &smaller, COARSE);
-            if s.total() < score.total() {
-                best = b;
-            }
-        }
-        // Finer, around the best, on every FINE-th sample; not below the floor unless the
-        // best already is.
-        let floor = if best.scale_factor >= SCALE_FLOOR - 1e-9 {
-            SCALE_FLOOR
-        } else {
-            0.1
-        };
-        let (bx, bz) = (best.offset[0] - base.offset[0], best.offset[2] - base.offset[2]);
-        let mut fine = Vec::new();
-        for df in [0.0, -0.05, 0.05] {
-            for ddx in [0.0, -0.075, 0.075] {
-                for ddz in [0.0, -0.075, 0.075] {
-                    let c = with(
-                        (best.scale_factor + df).clamp(floor, 1.0),
-                        bx + ddx * unit,
-                        bz + ddz * unit,
-                    );
-                    // A clamped factor repeats a candidate: once is enough.
-                    if !fine.contains(&c) {
-                        fine.push(c);
-                    }
-                }
-            }
-        }
-        candidates += fine.len();
-        if strict_miss {
-            fine.retain(|c| *c != with(1.0, 0.0, 0.0));
-        }
-        // The best few, in rank order, checked as the run will track them (its approach, its
-        // equalities, its collision rows): the first that reaches wins, else the closest as run.
-        let scores = scores_of(fine.len(), ALWAYS_CHECKS, |i, stop| {
-            search.evaluate(geometry, &fine[i], FINE, stop)
-        });
-        let (c, checked, _) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
-            search.as_run(geometry, c, bound)
-        });
-        candidates += checked;
+        let (c, n) = search_grid(search, geometry, &with, unit, strict_miss);
+        candidates += n;
         chosen = c;
         below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
     }
@@ -595,25 +554,12 @@ pub(crate) fn place(
             worst_distance: plain.worst.0,
             worst_time: plain.worst.2,
         });
-    let why = match &plain_miss {
-        None => String::new(),
-        Some(m) => format!(
-            "at the {} mapping {} samples were out of reach, worst the {} tip {:.0} mm off at t = {:.2} s{}",
-            base.mapping.name().replace('_', "-"),
-            m.samples,
-            m.worst_arm,
-            m.worst_distance * 1e3,
-            m.worst_time,
-            if below_floor {
-                format!(
-                    "; nothing at or above {SCALE_FLOOR} of its scale reached, so the motion is scaled by {:.2}",
-                    chosen.scale_factor
-                )
-            } else {
-                String::new()
-            }
-        ),
-    };
+    let why = why_deviated(
+        plain_miss.as_ref(),
+        base.mapping.name(),
+        below_floor,
+        chosen.scale_factor,
+    );
     let report = PlacementReport {
         automatic: !placement_given,
         mapping: base.mapping.name().to_string(),
@@ -634,6 +580,108 @@ pub(crate) fn place(
         tool_axes: axes,
         report,
     }
+}
+
+/// The grids of the module docs, where the mapping does not reach: coarse at or above the
+/// floor, smaller factors only if nothing there reaches, then fine around the best; the best
+/// few checked as run. `with(factor, dx, dz)`: the base settings with that deviation;
+/// `strict_miss`: the mapping reaches only by the search's relaxed box (not a candidate).
+/// Returns the winner and the candidates evaluated.
+fn search_grid(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    with: &dyn Fn(Real, Real, Real) -> RetargetSettings,
+    unit: Real,
+    strict_miss: bool,
+) -> (RetargetSettings, usize) {
+    let mut candidates = 0;
+    let base = with(1.0, 0.0, 0.0);
+    // Coarse, on every COARSE-th sample: at or above the floor first.
+    let grid = |factors: &[Real]| {
+        let mut out = Vec::new();
+        for &factor in factors {
+            for dx in COARSE_OFFSETS {
+                for dz in COARSE_OFFSETS {
+                    out.push(with(factor, dx * unit, dz * unit));
+                }
+            }
+        }
+        out
+    };
+    let mut coarse = grid(&[1.0, 0.85, SCALE_FLOOR]);
+    if strict_miss {
+        // The mapping itself reaches only by the search's relaxed box: not a candidate.
+        coarse.retain(|c| *c != with(1.0, 0.0, 0.0));
+    }
+    candidates += coarse.len();
+    let (mut best, score) = best_of(search, geometry, &coarse, COARSE);
+    if !score.reaches() {
+        let smaller = grid(&[0.5, 0.35, 0.2]);
+        candidates += smaller.len();
+        let (b, s) = best_of(search, geometry, &smaller, COARSE);
+        if s.total() < score.total() {
+            best = b;
+        }
+    }
+    // Finer, around the best, on every FINE-th sample; not below the floor unless the
+    // best already is.
+    let floor = if best.scale_factor >= SCALE_FLOOR - 1e-9 {
+        SCALE_FLOOR
+    } else {
+        0.1
+    };
+    let (bx, bz) = (best.offset[0] - base.offset[0], best.offset[2] - base.offset[2]);
+    let mut fine = Vec::new();
+    for df in FINE_FACTORS {
+        for ddx in FINE_OFFSETS {
+            for ddz in FINE_OFFSETS {
+                let c = with(
+                    (best.scale_factor + df).clamp(floor, 1.0),
+                    bx + ddx * unit,
+                    bz + ddz * unit,
+                );
+                // A clamped factor repeats a candidate: once is enough.
+                if !fine.contains(&c) {
+                    fine.push(c);
+                }
+            }
+        }
+    }
+    candidates += fine.len();
+    if strict_miss {
+        fine.retain(|c| *c != with(1.0, 0.0, 0.0));
+    }
+    // The best few, in rank order, checked as the run will track them (its approach, its
+    // equalities, its collision rows): the first that reaches wins, else the closest as run.
+    let scores = scores_of(fine.len(), ALWAYS_CHECKS, |i, stop| {
+        search.evaluate(geometry, &fine[i], FINE, stop)
+    });
+    let (c, checked, _) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
+        search.as_run(geometry, c, bound)
+    });
+    candidates += checked;
+    (c, candidates)
+}
+
+/// `PlacementReport::why`: where the mapping missed, and whether the scale had to go below
+/// the floor (empty where the mapping reached).
+fn why_deviated(plain_miss: Option<&PlainMiss>, mapping: &str, below_floor: bool, factor: Real) -> String {
+    let Some(m) = plain_miss else {
+        return String::new();
+    };
+    format!(
+        "at the {} mapping {} samples were out of reach, worst the {} tip {:.0} mm off at t = {:.2} s{}",
+        mapping.replace('_', "-"),
+        m.samples,
+        m.worst_arm,
+        m.worst_distance * 1e3,
+        m.worst_time,
+        if below_floor {
+            format!("; nothing at or above {SCALE_FLOOR} of its scale reached, so the motion is scaled by {factor:.2}")
+        } else {
+            String::new()
+        }
+    )
 }
 
 /// The best of `candidates` (ties: the first) by rank, and its score.

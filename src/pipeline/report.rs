@@ -108,7 +108,7 @@ pub struct InputsReport {
 /// Largest and root-mean-square value of a series.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ErrorStats {
-    /// Largest.
+    /// Largest distance between the tips (m).
     pub max: Real,
     /// Root mean square.
     pub rms: Real,
@@ -172,7 +172,7 @@ pub enum MissKind {
 /// One way the result misses its tolerances.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Miss {
-    /// What.
+    /// What was missed.
     pub kind: MissKind,
     /// At how many samples (or joints × samples, for limits).
     pub count: usize,
@@ -359,7 +359,7 @@ pub(crate) fn min_arm_distance(
 pub struct WrittenTips {
     /// Smallest distance between the tips (m).
     pub tip_distance_min: Real,
-    /// Largest.
+    /// Largest distance between the tips (m).
     pub tip_distance_max: Real,
     /// Largest rotation of the right tip's frame relative to the left's since the first
     /// sample (rad): how far a held box would turn.
@@ -405,7 +405,7 @@ pub struct ApproachReport {
     /// arms have collision shapes. The approach is a straight line in joint space, or, where
     /// the arms would collide on it, one arm's line after the other's (not planned further).
     pub min_arm_distance: Option<Real>,
-    /// Samples.
+    /// Samples of the approach written.
     pub samples: usize,
     /// Duration (s).
     pub duration: Real,

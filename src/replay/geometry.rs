@@ -39,7 +39,7 @@ pub struct Body {
     pub positions: Vec<f32>,
     /// Unit normals, one per vertex.
     pub normals: Vec<f32>,
-    /// Triangles.
+    /// Triangles, three vertex indices each.
     pub indices: Vec<u32>,
 }
 
@@ -55,7 +55,7 @@ impl Body {
         }
     }
 
-    /// Triangles.
+    /// The number of triangles.
     pub fn triangles(&self) -> usize {
         self.indices.len() / 3
     }

@@ -701,7 +701,7 @@ impl Replay {
         })
     }
 
-    /// Frames.
+    /// The number of frames drawn.
     pub fn frames(&self) -> usize {
         self.samples.len()
     }

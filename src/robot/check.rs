@@ -40,7 +40,7 @@ impl Default for CheckTolerances {
 /// A joint as the report lists it.
 #[derive(Debug, Clone, Serialize)]
 pub struct JointReport {
-    /// Name.
+    /// The joint's name in the URDF.
     pub name: String,
     /// URDF type.
     pub kind: &'static str,

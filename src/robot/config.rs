@@ -353,6 +353,10 @@ impl DualArm {
 
     /// Builds from a loaded model and configuration (`config_path` is for messages).
     ///
+    /// Kept whole: the TOML's fields checked against the model in the order a user reads the
+    /// file (rest posture, held joints, both arms, shoulders and elbows, limits), each refusal
+    /// naming its field; the parts share the held values and the error constructor.
+    ///
     /// # Errors
     /// As [`Self::from_config_file`].
     pub fn new(model: RobotModel, config: RobotConfig, config_path: &Path) -> Result<Self, RobotError> {

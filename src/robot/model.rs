@@ -52,7 +52,7 @@ pub struct JointLimits {
 pub struct Mimic {
     /// Index of the leader joint in [`RobotModel::joints`].
     pub leader: usize,
-    /// Multiplier.
+    /// The follower moves by `multiplier × leader + offset`.
     pub multiplier: Real,
     /// Offset, in radians or metres.
     pub offset: Real,
@@ -71,7 +71,7 @@ pub struct JointData {
     pub origin: Isometry3,
     /// Unit axis in the joint frame.
     pub axis: Unit<Vector3>,
-    /// Limits.
+    /// Position, velocity and effort limits from the URDF.
     pub limits: JointLimits,
     /// Index of the parent link.
     pub parent: usize,
@@ -91,21 +91,21 @@ pub enum CollisionGeometry {
     },
     /// Cylinder along the local z axis.
     Cylinder {
-        /// Radius.
+        /// Radius (m).
         radius: Real,
         /// Full length.
         length: Real,
     },
     /// Capsule along the local z axis (`length` between the centres of the end spheres).
     Capsule {
-        /// Radius.
+        /// Radius (m).
         radius: Real,
         /// Length of the cylindrical part.
         length: Real,
     },
-    /// Sphere.
+    /// A sphere about the link frame's origin.
     Sphere {
-        /// Radius.
+        /// Radius (m).
         radius: Real,
     },
     /// A mesh file, resolved to a path on disk when it exists.

@@ -114,7 +114,7 @@ impl ArmJoint {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Tracking {
-    /// Measured.
+    /// Measured by the sensor.
     Tracked,
     /// Estimated by the tracker from the other joints: lower confidence.
     Inferred,
@@ -152,7 +152,7 @@ pub struct Recording {
     pub format: Format,
     /// Time stamps (s), from 0.
     pub times: Vec<Real>,
-    /// Frames.
+    /// The frames, in time order (one per time stamp).
     pub frames: Vec<Frame>,
 }
 

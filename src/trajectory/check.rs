@@ -45,7 +45,7 @@ impl Default for CheckOptions {
 /// One joint's peaks, as fractions of its limits.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct JointPeaks {
-    /// Joint.
+    /// The joint's name.
     pub joint: String,
     /// Peak differenced |velocity| / limit.
     pub velocity: Real,
@@ -139,7 +139,7 @@ impl ViolationCounts {
 /// One sample over a limit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Violation {
-    /// Joint.
+    /// The joint's name.
     pub joint: String,
     /// Time (s).
     pub time: Real,
@@ -163,7 +163,7 @@ pub struct EndFigures {
 /// What [`check`] found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TrajectoryCheck {
-    /// Samples.
+    /// Samples checked.
     pub samples: usize,
     /// Last time stamp (s).
     pub duration: Real,

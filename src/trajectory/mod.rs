@@ -28,7 +28,7 @@ pub enum TrajectoryError {
     Shape {
         /// Samples (time stamps).
         samples: usize,
-        /// Joints.
+        /// The joints the trajectory has.
         joints: usize,
         /// Positions given.
         positions: usize,
@@ -174,16 +174,16 @@ pub struct JointTrajectory {
     pub times: Vec<Real>,
     /// Positions (rad or m).
     pub positions: Vec<Real>,
-    /// Velocities.
+    /// Velocities, `samples × joints` (rad/s or m/s).
     pub velocities: Vec<Real>,
-    /// Accelerations.
+    /// Accelerations, `samples × joints`.
     pub accelerations: Vec<Real>,
 }
 
 /// A sample whose velocity exceeds its joint's limit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VelocityViolation {
-    /// Joint.
+    /// The joint whose limit it is.
     pub joint: String,
     /// Time (s).
     pub time: Real,

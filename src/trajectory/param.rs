@@ -205,7 +205,7 @@ impl JointPath {
         Self::new(&[0.0, 1.0], &positions, from.len())
     }
 
-    /// Joints.
+    /// The number of joints.
     pub fn joints(&self) -> usize {
         self.joints
     }
