@@ -18,6 +18,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::numeric::Fnv;
 use crate::pipeline::{
     run, write_outputs_with, BoxWidth, Job, LinkLengths, Orientation, RobotSource, WriteOptions,
 };
@@ -139,26 +140,6 @@ pub struct BatchJob {
     pub robot: String,
     /// The job, or why the row cannot run (a pattern that matches nothing).
     pub job: Result<Job, String>,
-}
-
-/// 64-bit FNV-1a: a hash that stays the same across Rust versions and platforms (the
-/// standard library's does not promise that), for folder names and resume markers. Written by
-/// hand: five lines, and no crate is needed for it.
-#[derive(Debug, Clone, Copy)]
-struct Fnv(u64);
-
-impl Fnv {
-    fn new() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-    fn bytes(mut self, b: &[u8]) -> Self {
-        for &x in b {
-            self.0 = (self.0 ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3);
-        }
-        // A separator, so that ("ab", "c") and ("a", "bc") differ.
-        self.0 = (self.0 ^ 0xff).wrapping_mul(0x0100_0000_01b3);
-        self
-    }
 }
 
 fn resolve(base: &Path, p: &str) -> PathBuf {

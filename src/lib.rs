@@ -36,6 +36,9 @@ pub mod trajectory;
 // The whole job: settings, stages, placement, report.
 pub mod pipeline;
 
+// Carrying skills: learned once in an object-centred form, generalised to new poses and durations.
+pub mod skill;
+
 // Files and plots of a finished job.
 pub mod output;
 
@@ -51,7 +54,7 @@ pub mod obstacle;
 // Speed figures (`bimanual bench`).
 pub mod bench;
 
-// Finite differences shared by the checks.
+// Finite differences shared by the checks, and the stable hash of folders and skills.
 pub mod numeric;
 
 // Validation of settings.

@@ -34,3 +34,23 @@ pub fn differentiate(times: &[Real], values: &[Real], dim: usize, out: &mut [Rea
         }
     }
 }
+
+/// 64-bit FNV-1a: a hash that stays the same across Rust versions and platforms (the
+/// standard library's does not promise that), for folder names and resume markers. Written by
+/// hand: five lines, and no crate is needed for it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Fnv(pub(crate) u64);
+
+impl Fnv {
+    pub(crate) fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+    pub(crate) fn bytes(mut self, b: &[u8]) -> Self {
+        for &x in b {
+            self.0 = (self.0 ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3);
+        }
+        // A separator, so that ("ab", "c") and ("a", "bc") differ.
+        self.0 = (self.0 ^ 0xff).wrapping_mul(0x0100_0000_01b3);
+        self
+    }
+}

@@ -9,6 +9,7 @@ mod correct;
 mod demo;
 mod fk;
 mod human;
+mod learn;
 mod obstacle;
 mod retarget;
 mod view;
@@ -66,6 +67,8 @@ enum Command {
     Demo(demo::DemoArgs),
     /// The human side: readers, alignment and the two-loop correction (paper Figs. 8–10).
     Correct(correct::CorrectArgs),
+    /// A carrying skill learned from demonstrations, written as JSON.
+    Learn(learn::LearnArgs),
     /// The paper's obstacle experiments (static: Exp. A, moving: Exp. B) with plots.
     Obstacle(obstacle::ObstacleArgs),
     /// Many jobs (a manifest, or recordings × robots) on all cores, sharded, resumable.
@@ -95,6 +98,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Demo(a) => demo::run(a),
         Command::Retarget(a) => retarget::run(a),
         Command::Correct(a) => correct::run(a),
+        Command::Learn(a) => learn::run(a),
         Command::Batch(a) => batch::run(a),
         Command::View(a) => view::run(a),
     }
