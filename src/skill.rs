@@ -399,10 +399,15 @@ impl Skill {
     /// frame they are given in) in `duration` s (default: the demonstrations'), sampled every
     /// `dt` s. The grip (the hands' and elbows' offsets) starts and ends as demonstrated.
     ///
-    /// The carry ends where the DMP ends at `τ = duration`: at the goal up to how closely the
-    /// DMP fits the demonstrations' ends (the bundled skill: 2 cm, 0.05 rad). Without the
-    /// forcing term's scaling (the default DMP settings) the rollout is linear in the start
-    /// and the goal, so a new goal moves the end by the goal's change (to 1e-4 of it).
+    /// The DMP ends at `τ = duration` at the goal only up to how closely it fits the
+    /// demonstrations' ends (the bundled skill: 2 cm, 0.05 rad), and it does not settle after
+    /// `τ` (with the paper's `γ = 0.7` the forcing term is still active there). The object's
+    /// pose is therefore brought to the goal exactly by removing that end error smoothly:
+    /// `x(t) − e·φ(t/τ)` with the quintic smoothstep `φ(u) = 10u³ − 15u⁴ + 6u⁵` (0 at the start,
+    /// 1 at the end, zero slope and curvature at both), and its velocity and acceleration
+    /// with it. The start is untouched; the shape is the DMP's up to that correction. Without
+    /// the forcing term's scaling (the default DMP settings) the rollout is linear in the start
+    /// and the goal, so the correction is the same for every goal.
     ///
     /// # Errors
     /// The DMP's refusal of the plan (a non-positive or non-finite duration or step).
@@ -418,13 +423,33 @@ impl Skill {
         let mut g = self.dmp.goal.clone();
         s[..POSE_DIMS].copy_from_slice(&start);
         g[..POSE_DIMS].copy_from_slice(&goal);
-        let trajectory = self.dmp.rollout(&Rollout {
+        let mut trajectory = self.dmp.rollout(&Rollout {
             start: s,
             goal: g,
             tau,
             dt,
             duration: tau,
         })?;
+        let (n, dim) = (trajectory.len(), trajectory.dim);
+        let end: [Real; POSE_DIMS] =
+            std::array::from_fn(|i| trajectory.positions[(n - 1) * dim + i] - goal[i]);
+        let t0 = trajectory.times[0];
+        let span = trajectory.times[n - 1] - t0;
+        for k in 0..n {
+            let u = if span > 0.0 {
+                (trajectory.times[k] - t0) / span
+            } else {
+                1.0
+            };
+            let phi = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
+            let dphi = 30.0 * u * u * (1.0 - u) * (1.0 - u) / span.max(Real::MIN_POSITIVE);
+            let ddphi = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (span * span).max(Real::MIN_POSITIVE);
+            for (i, e) in end.iter().enumerate() {
+                trajectory.positions[k * dim + i] -= e * phi;
+                trajectory.velocities[k * dim + i] -= e * dphi;
+                trajectory.accelerations[k * dim + i] -= e * ddphi;
+            }
+        }
         Ok(SkillPath { trajectory })
     }
 }

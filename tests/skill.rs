@@ -126,22 +126,34 @@ fn a_skill_carries_the_box_to_a_new_pose_in_a_new_time() {
     assert!(
         (c0 - Vector3::new(start[0], start[1], start[2])).norm() < 1e-12 && (h0 - start[3]).abs() < 1e-12
     );
-    // A DMP without forcing scaling is linear in its goal, and its time runs with τ: the new
-    // carry ends where the demonstrated one ends, moved by the goal's change. The spring
-    // has not quite settled at τ (a 1e-4 share of the change is left): 1e-3 of the change.
+    // The carry ends at the goal exactly (the DMP's end error removed by a smoothstep), and
+    // so the new carry's end is the demonstrated one's moved by the goal's change.
     let end = |p: &bimanual::skill::SkillPath| {
         let (c, h) = p.object(p.trajectory.len() - 1);
         [c.x, c.y, c.z, h]
     };
     let (a, b) = (end(&demo), end(&path));
     for i in 0..4 {
-        let moved = b[i] - a[i];
         assert!(
-            (moved - shift[i]).abs() < 1e-3 * shift[i].abs(),
-            "dimension {i}: moved {moved}, shift {}",
-            shift[i]
+            (b[i] - goal[i]).abs() < 1e-12 && (a[i] - d.goal[i]).abs() < 1e-12,
+            "dimension {i}"
         );
+        assert!(((b[i] - a[i]) - shift[i]).abs() < 1e-12, "dimension {i}");
     }
+    // The velocities are still the positions' derivatives: against central differences
+    // (their error is dt²/6 of the third derivative, well under 1e-3 m/s here).
+    let tr = &path.trajectory;
+    let mut worst: Real = 0.0;
+    for k in 1..n - 1 {
+        for i in 0..tr.dim {
+            let fd = (tr.positions[(k + 1) * tr.dim + i] - tr.positions[(k - 1) * tr.dim + i]) / (2.0 * dt);
+            worst = worst.max((fd - tr.velocities[k * tr.dim + i]).abs());
+        }
+    }
+    assert!(
+        worst < 1e-3,
+        "velocities off their positions' differences by {worst}"
+    );
     // And at the same phase (half-way in time), the same shape moved by a part of the shift:
     // the new carry at t is the demonstrated one at t / 2 plus b(t)·shift, b between 0 and 1.
     let k = n / 2;
