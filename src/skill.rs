@@ -361,6 +361,11 @@ impl Skill {
             return bad(format!("its features are {:?}, not {FEATURES:?}", self.features));
         }
         let d = &self.dmp;
+        d.settings.validate()?;
+        // The one basis the crate builds for these settings (a file cannot bring another).
+        if d.basis != crate::dmp::Basis::new(d.settings.n_basis, d.settings.gamma) {
+            return bad("its DMP's basis is not the one its settings give".into());
+        }
         if d.dim != FEATURES.len() || d.start.len() != d.dim || d.goal.len() != d.dim {
             return bad(format!(
                 "its DMP has {} dimensions ({} start, {} goal values) for {} features",
@@ -410,7 +415,9 @@ impl Skill {
     /// and the goal, so the correction is the same for every goal.
     ///
     /// # Errors
-    /// The DMP's refusal of the plan (a non-positive or non-finite duration or step).
+    /// The DMP's refusal of the plan (a non-positive or non-finite duration or step);
+    /// [`SkillError::Inconsistent`] where the rollout is not finite (a skill file with absurd
+    /// settings or weights).
     pub fn rollout(
         &self,
         start: [Real; POSE_DIMS],
@@ -431,6 +438,16 @@ impl Skill {
             duration: tau,
         })?;
         let (n, dim) = (trajectory.len(), trajectory.dim);
+        if trajectory
+            .positions
+            .iter()
+            .chain(&trajectory.velocities)
+            .any(|v| !v.is_finite())
+        {
+            return Err(SkillError::Inconsistent(
+                "its DMP's rollout leaves the finite numbers (its settings or weights are out of any sensible range)".into(),
+            ));
+        }
         let end: [Real; POSE_DIMS] =
             std::array::from_fn(|i| trajectory.positions[(n - 1) * dim + i] - goal[i]);
         let t0 = trajectory.times[0];

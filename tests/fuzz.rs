@@ -340,3 +340,29 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(300), ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_skill_files_are_read_or_refused(muts in prop::collection::vec(mutation(), 1..5)) {
+        watchdog();
+        // The bundled demonstrations' skill, as `bimanual learn` writes it, mutated: it reads
+        // back (and then rolls out to finite values) or is refused with an error, never a panic.
+        static SKILL: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+        let text = SKILL.get_or_init(|| {
+            let h = bimanual::pipeline::human(&bimanual::pipeline::Job::default(), &mut |_| {}).unwrap();
+            bimanual::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, Vec::new())
+                .unwrap()
+                .to_json()
+                .unwrap()
+        });
+        let mutated = apply(text, &muts);
+        if let Ok(skill) = bimanual::skill::Skill::from_json(&mutated) {
+            let d = skill.demonstrated;
+            if let Ok(path) = skill.rollout(d.start, d.goal, None, 0.01) {
+                prop_assert!(path.trajectory.positions.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}

@@ -96,6 +96,19 @@ fn a_skill_file_reads_back_exactly_and_refuses_what_it_is_not() {
         Skill::from_json(&unknown),
         Err(SkillError::Damaged { .. })
     ));
+    // A basis other than the settings give is refused on reading; absurd but finite settings
+    // are read, and their rollout (which leaves the finite numbers) refused.
+    let basis = text.replacen("\"widths\": [", "\"widths\": [1.5, ", 1);
+    assert!(matches!(
+        Skill::from_json(&basis),
+        Err(SkillError::Inconsistent(_))
+    ));
+    let stiff = Skill::from_json(&text.replacen("\"alpha_z\": 25.0", "\"alpha_z\": 1e308", 1)).unwrap();
+    let d = stiff.demonstrated;
+    assert!(matches!(
+        stiff.rollout(d.start, d.goal, None, 0.01),
+        Err(SkillError::Inconsistent(_))
+    ));
     // The provenance says where it comes from.
     assert_eq!(skill.provenance.crate_version, env!("CARGO_PKG_VERSION"));
     assert_eq!(skill.provenance.inputs.len(), 10);
