@@ -12,14 +12,14 @@ pub mod skeleton;
 // Dynamic Movement Primitives: learning, rollout, trajectories.
 pub mod dmp;
 
+// Cubic splines and the resampling of paths to a rate.
+pub mod spline;
+
 // The barrier-Lyapunov-function term and the referring paths of the constrained DMPs.
 pub mod blf;
 
 // The human side's two-loop correction: link lengths and the held box within the margin.
 pub mod correction;
-
-// Cubic splines and the resampling of paths to a rate.
-pub mod spline;
 
 // Dual-arm robots from URDF and TOML: kinematics, limits, collision shapes, checks.
 pub mod robot;

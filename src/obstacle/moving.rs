@@ -46,8 +46,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 use crate::blf::{constrained_rollout, BlfGains, BlfWorkspace, Constraint, RefSample, Reference};
-use crate::dmp::{Demo, Dmp, DmpState, Rollout, Trajectory};
-use crate::obstacle::scenes::settings;
+use crate::dmp::{DmpState, Rollout, Trajectory};
+use crate::obstacle::scenes::learn;
 use crate::obstacle::{
     count_violations, listed, pair_figures, synthetic_demos, Measured, Obstacle, ObstacleError,
     ObstacleFigures, ObstacleRun, Path2, GOAL, START,
@@ -561,15 +561,8 @@ pub fn moving_scenario(seed: u64) -> Result<ObstacleRun, ObstacleError> {
             (t, p)
         })
         .collect();
-    let d: Vec<Demo<'_>> = whole
-        .iter()
-        .map(|(t, p)| Demo {
-            times: t,
-            positions: p,
-            weights: None,
-        })
-        .collect();
-    let dmp = Dmp::learn(&d, 2, settings())?;
+    let pairs: Vec<(&[Real], &[Real])> = whole.iter().map(|(t, p)| (t.as_slice(), p.as_slice())).collect();
+    let dmp = learn(&pairs)?;
     // 200 steps over 2 τ: the route, then as long again to settle on the goal.
     let duration = 2.0 * dmp.tau;
     let plan = Rollout {

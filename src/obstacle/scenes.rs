@@ -142,7 +142,8 @@ pub(crate) fn settings() -> DmpSettings {
     DmpSettings::default().with_final_phase(FINAL_PHASE)
 }
 
-fn learn(demos: &[(&[Real], &[Real])]) -> Result<Dmp, ObstacleError> {
+/// A 2-D DMP with [`settings`] from `(times, positions)` demonstrations.
+pub(crate) fn learn(demos: &[(&[Real], &[Real])]) -> Result<Dmp, ObstacleError> {
     let d: Vec<Demo<'_>> = demos
         .iter()
         .map(|(t, p)| Demo {

@@ -348,27 +348,16 @@ impl Search<'_> {
         } else {
             (&self.settings, None, &self.seeds, self.paths, &self.human)
         };
-        let mut all = retarget(paths, geometry, s);
-        let mut times = paths.left.shoulder.times.clone();
-        let mut human: &[Option<Vector3>] = human;
+        let step = stride.max(1);
+        let all: Vec<_> = retarget(paths, geometry, s).into_iter().step_by(step).collect();
+        let times: Vec<Real> = paths.left.shoulder.times.iter().copied().step_by(step).collect();
         let picked_human: Vec<Option<Vector3>>;
-        if stride > 1 {
-            let keep = |k: usize| k.is_multiple_of(stride);
-            all = all
-                .into_iter()
-                .enumerate()
-                .filter(|&(k, _)| keep(k))
-                .map(|(_, t)| t)
-                .collect();
-            times = times
-                .into_iter()
-                .enumerate()
-                .filter(|&(k, _)| keep(k))
-                .map(|(_, t)| t)
-                .collect();
-            picked_human = human.iter().step_by(stride).copied().collect();
-            human = &picked_human;
-        }
+        let human: &[Option<Vector3>] = if step > 1 {
+            picked_human = human.iter().step_by(step).copied().collect();
+            &picked_human
+        } else {
+            human
+        };
         let start = Start {
             seeds,
             // As the run's own approach ranks its seeds where this is the run; the search

@@ -242,18 +242,19 @@ fn replay_page(r: &JobResult, steps: &[StepRow]) -> Result<String, PipelineError
     Ok(replay.html())
 }
 
+/// The panel's first miss, the same from the typed report and from `report.json`: none when
+/// the verdict is ok, else the worst miss's message.
+fn first_miss(ok: bool, worst: Option<&str>) -> Option<String> {
+    (!ok).then(|| worst.unwrap_or("missed").to_string())
+}
+
 /// The replay panel's figures of a report.
 fn headline_of(report: &super::Report) -> Headline {
     let r = &report.robot;
     let t = &r.trajectory;
     Headline {
         robot: r.name.clone(),
-        first_miss: r
-            .verdict
-            .misses
-            .first()
-            .map(|m| m.message.clone())
-            .filter(|_| !r.verdict.ok),
+        first_miss: first_miss(r.verdict.ok, r.verdict.misses.first().map(|m| m.message.as_str())),
         steps: r.steps,
         unreachable_steps: r.unreachable_steps,
         tip_error_rms: PerArm::from_fn(|side| r.ee_position_error[side].rms),
@@ -326,12 +327,10 @@ impl RobotDoc {
         let t = &self.trajectory;
         Headline {
             robot: self.name.clone(),
-            first_miss: (!self.verdict.ok).then(|| {
-                self.verdict
-                    .misses
-                    .first()
-                    .map_or_else(|| "missed".to_string(), |m| m.message.clone())
-            }),
+            first_miss: first_miss(
+                self.verdict.ok,
+                self.verdict.misses.first().map(|m| m.message.as_str()),
+            ),
             steps: self.steps,
             unreachable_steps: self.unreachable_steps,
             tip_error_rms: PerArm::from_fn(|side| self.ee_position_error[side].rms),
