@@ -142,7 +142,7 @@ fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
 #[test]
 fn written_times_match_the_tracked_steps_when_the_clock_is_slowed() {
     // One synthetic recording on which the anthropomorphic pair lags the human and the
-    // tracking clock is slowed (×1.25): tracking.csv's `written_time` must still find each
+    // tracking clock is slowed: tracking.csv's `written_time` must still find each
     // step's posture in trajectory.csv (the steps' own times are the slowed clock's, the
     // written samples' path parameters the demonstration's).
     let dir = tempfile::tempdir().unwrap();
@@ -152,15 +152,16 @@ fn written_times_match_the_tracked_steps_when_the_clock_is_slowed() {
         .args([
             "demo",
             "--count",
-            "2",
+            "10",
             "--seed",
-            "1",
+            "3",
             "--out",
             demos.to_str().unwrap(),
         ])
         .status()
         .unwrap();
     assert!(ok.success());
+    // The last of them (recording 10): the tracking clock is slowed ×1.56 there.
     let demo = std::fs::read_dir(&demos)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -271,4 +272,81 @@ fn the_metric_mapping_keeps_the_humans_metres() {
         blo > 1.05 * mhi && bhi < 1.25 * mhi,
         "body-relative: {blo}–{bhi} m against metric {mlo}–{mhi}"
     );
+}
+
+#[test]
+fn single_recordings_out_of_reach_as_run_are_placed_where_the_run_holds() {
+    // Two single synthetic recordings (`bimanual demo`, one per job) whose placement the
+    // search's relaxed box ranked as reaching, while the run, with the box held by
+    // equalities, left a tip 12–31 mm off (Centauro: seed 1, recording 4; PR2: seed 3,
+    // recording 3; both exited 3 before). The search now scales the motion down, step by
+    // step, until a check as run holds the run's tolerance. From the written files, with our
+    // own FK: every tracked step's written posture within the run's 10 mm of its target (plus
+    // 2 mm for the linear interpolation between written samples), the tips 0.33 ± h apart at
+    // every written sample; and a motion scaled below 0.7 of the mapping is said so.
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    for (name, seed, index) in [("centauro", 1, 4), ("pr2", 3, 3)] {
+        let Some(d) = common::shared_data(&format!("urdf/example_robot_data/{name}")) else {
+            return;
+        };
+        let toml = d.join(format!("{name}.toml"));
+        let demos = dir.path().join(format!("demos{seed}"));
+        let ok = std::process::Command::new(bin)
+            .args(["demo", "--count", &index.to_string(), "--seed", &seed.to_string()])
+            .args(["--out", demos.to_str().unwrap()])
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        let demo = demos.join(format!("synthetic_box_lift_{index:02}.skeleton"));
+        let out = dir.path().join(name);
+        let o = std::process::Command::new(bin)
+            .args(["retarget", "--robot", toml.to_str().unwrap()])
+            .args(["--demos", demo.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "{name}: {stderr}");
+        let robot = DualArm::from_config_file(&toml).unwrap();
+        let (_, traj) = rows(&out.join("trajectory.csv"));
+        let (header, steps) = rows(&out.join("tracking.csv"));
+        let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+        let nl = robot.left.chain.dof();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        let mut worst: f64 = 0.0;
+        for s in &steps {
+            let q = posture_at(&traj, s[col("written_time")]);
+            robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+            robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+            for (i, side) in ["left", "right"].iter().enumerate() {
+                let target = Vector3::new(
+                    s[col(&format!("target_{side}_x"))],
+                    s[col(&format!("target_{side}_y"))],
+                    s[col(&format!("target_{side}_z"))],
+                );
+                worst = worst.max((st[i].tip_position() - target).norm());
+            }
+        }
+        assert!(worst <= 0.012, "{name}: a tip {worst} m off its target");
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
+        for r in &traj {
+            robot.left.chain.forward(&r[1..=nl], &mut st[0]).unwrap();
+            robot.right.chain.forward(&r[nl + 1..], &mut st[1]).unwrap();
+            let w = (st[0].tip_position() - st[1].tip_position()).norm();
+            (lo, hi) = (lo.min(w), hi.max(w));
+        }
+        // The box is 0.33 m, its margin h = 0.01 m.
+        assert!(lo >= 0.32 && hi <= 0.34, "{name}: tips {lo}–{hi} m apart");
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        let p = &report["robot"]["placement_search"];
+        let factor = p["scale_factor"].as_f64().unwrap();
+        assert!(
+            factor < 1.0,
+            "{name}: the mapping itself reached: no longer the case"
+        );
+        let below = factor < 0.7 - 1e-9;
+        assert_eq!(p["below_floor"].as_bool(), Some(below), "{name}: ×{factor}");
+        assert_eq!(stderr.contains("below 0.7"), below, "{name}: {stderr}");
+    }
 }

@@ -47,12 +47,9 @@ const BACKTRACKS: usize = 8;
 const HOLD_TOLERANCE: Real = 1e-7;
 /// Restoring iterations at most.
 const HOLD_ITERATIONS: usize = 3;
-/// A step that leaves a tip farther than this from its target (m) while a palm axis is more
-/// than `YIELD_ALIGN` (rad) from facing is solved again with the alignment weighted
-/// `YIELD_SCALE` times less.
+/// A step that leaves a tip farther than this from its target (m) is solved again with the
+/// palm alignment weighted `YIELD_SCALE` times less (kept where the tips end closer).
 const YIELD_MISS: Real = 0.005;
-/// See `YIELD_MISS`.
-const YIELD_ALIGN: Real = 0.05;
 /// See `YIELD_MISS`.
 const YIELD_SCALE: Real = 0.01;
 
@@ -555,9 +552,11 @@ impl<'a> Tracker<'a> {
         self.orientation_scale = 1.0;
         let mut run = self.iterations(t, &poses, dt, budget, k)?;
         // Task priority: where the palm alignment cannot be had, it must not drag the tips.
-        // A step that leaves a tip off its target while a palm axis is off facing is solved
-        // again with the alignment weighted YIELD_SCALE times less, and kept if the tips end
-        // closer.
+        // A step that leaves a tip off its target is solved again with the alignment weighted
+        // YIELD_SCALE times less, and kept if the tips end closer. Whatever the palms' angle
+        // after the first solve: the alignment drags the tips even where it is nearly held
+        // (a joint at its limit; or the full-weight solve buying the alignment back after a
+        // yielding step, a jump of a centimetre in one step).
         let aligned = aligns(t);
         let mut yielded = false;
         if aligned
@@ -566,7 +565,7 @@ impl<'a> Tracker<'a> {
             && !matches!(run.status, StepStatus::Failed(_))
         {
             let miss = self.tip_miss(&poses)?;
-            if miss > YIELD_MISS && self.align_miss(t) > YIELD_ALIGN {
+            if miss > YIELD_MISS {
                 self.q_best.copy_from_slice(&self.q);
                 self.q.copy_from_slice(&self.q_entry);
                 self.q_start.copy_from_slice(&self.q_entry);
@@ -648,14 +647,6 @@ impl<'a> Tracker<'a> {
         Ok((poses[0].translation.vector - self.states[0].tip_position())
             .norm()
             .max((poses[1].translation.vector - self.states[1].tip_position()).norm()))
-    }
-
-    /// The larger palm-axis angle from its direction, at the states of the last FK.
-    fn align_miss(&self, t: &PerArm<ArmTarget>) -> Real {
-        let angle = |st: &ChainState, a: Option<crate::ik::Align>| {
-            a.map_or(0.0, |a| (st.tip_rotation() * a.tool).angle(&a.direction))
-        };
-        angle(&self.states[0], t.left.align).max(angle(&self.states[1], t.right.align))
     }
 
     /// Fills and solves one QP at the current joint values (strict, then with the distance

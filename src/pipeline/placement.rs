@@ -24,6 +24,10 @@
 //! matter ([`scores_of`]). The best few are then checked as the run will track them; such a
 //! check goes through the crate's one tracking loop ([`track_while`]) with the run's own
 //! settings, and the winner's is the tracking run's first pass (nothing is tracked twice).
+//! Where none of them reaches as run and the closest misses the run's own tolerance, the
+//! motion is scaled down around it step by step (`DESCENT`), each step checked as run, until
+//! one reaches or holds that tolerance (the search's relaxed box and its stride can hide a
+//! miss of a centimetre that only the equalities show).
 //!
 //! **Tool axis.** Without `tool_axis` in the TOML, each of the tip frame's ±x, ±y, ±z is tried
 //! for the left arm with the mirror image for the right (the right tip's axis whose rest
@@ -212,6 +216,11 @@ struct Score {
     /// start, s).
     missed: usize,
     worst: (Real, Side, Real),
+    /// Samples where a tip ended beyond the run's unreachable distance (the run's own
+    /// tolerance, looser than `REACHED`).
+    beyond: usize,
+    /// Whether every sample was tracked (not stopped early).
+    complete: bool,
 }
 
 impl Score {
@@ -223,7 +232,27 @@ impl Score {
             crowding: 0.0,
             missed: usize::MAX,
             worst: (Real::INFINITY, Side::Left, 0.0),
+            beyond: usize::MAX,
+            complete: false,
         }
+    }
+
+    /// The order of checks as run: reaching, then holding the run's tolerance, then the rank.
+    fn as_run_rank(&self) -> (u8, Real) {
+        let class = if self.reaches() {
+            0
+        } else if self.passes() {
+            1
+        } else {
+            2
+        };
+        (class, self.total())
+    }
+
+    /// Tracked in full with every tip within the run's unreachable distance: the run's
+    /// tolerance holds where this was a check as run, though not `REACHED`.
+    fn passes(&self) -> bool {
+        self.complete && self.beyond == 0 && self.miss.is_finite()
     }
 
     fn reaches(&self) -> bool {
@@ -378,6 +407,8 @@ impl Search<'_> {
             crowding: 0.0,
             missed: 0,
             worst: (0.0, Side::Left, 0.0),
+            beyond: 0,
+            complete: false,
         };
         let (mut compared, mut crowded) = (0usize, 0usize);
         let mut first: Option<(Vector3, Vector3)> = None;
@@ -388,6 +419,10 @@ impl Search<'_> {
                 excess += ((r.tip_distance - w).abs() - REACHED).max(0.0);
             }
             let excess = if excess.is_finite() { excess } else { 1.0 };
+            let farthest = r.tip_error.left.max(r.tip_error.right);
+            if farthest.is_nan() || farthest > settings.unreachable_distance {
+                score.beyond += 1;
+            }
             if excess > 0.0 {
                 score.missed += 1;
                 for side in Side::BOTH {
@@ -445,6 +480,7 @@ impl Search<'_> {
         score.fidelity = score.fidelity / compared.max(1) as Real + travel;
         score.align /= (2 * all.len().max(1)) as Real;
         score.crowding /= crowded.max(1) as Real;
+        score.complete = true;
         (score, Some(tracked))
     }
 }
@@ -532,6 +568,21 @@ pub(crate) fn place(
     let mut g = *geometry;
     if infer_axes && chosen != with(1.0, 0.0, 0.0) {
         candidates += pairs.len() + pick_axes(&mut g, &chosen, FINE);
+        let same = Side::BOTH
+            .iter()
+            .all(|&side| g[side].tool_axis == geometry[side].tool_axis);
+        // The pair the placement was checked with as run stays unless the new one does at
+        // least as well as run (the new pick may not have been checked as run at all).
+        if !same {
+            let before = search.as_run(geometry, &chosen, &never);
+            // Stops once it cannot rank before the old pair (a hopeless pair as run is slow).
+            let beaten = |miss: Real| Score::lower_bound(miss) > before.total();
+            let after = search.as_run(&g, &chosen, &beaten);
+            candidates += 2;
+            if before.as_run_rank() < after.as_run_rank() {
+                g = *geometry;
+            }
+        }
     }
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
     let inferred = infer_axes;
@@ -645,12 +696,54 @@ fn search_grid(
     let scores = scores_of(fine.len(), ALWAYS_CHECKS, |i, stop| {
         search.evaluate(geometry, &fine[i], FINE, stop)
     });
-    let (c, checked, _) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
+    let (mut c, checked, score) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
         search.as_run(geometry, c, bound)
     });
     candidates += checked;
+    // Where none reaches as run (the search's relaxed box or its stride hid a miss) and the
+    // closest misses the run's own tolerance too, smaller motions around it, step by step,
+    // until one reaches or holds that tolerance as run: a motion scaled down is a lesser
+    // defect than a miss (below the floor too, which the report then says).
+    // A level that comes no closer as run than the best so far ends the descent (the miss
+    // does not come from the motion's size: Romeo's facing grip with the hands low), and
+    // the best as run of all levels is kept.
+    let mut best = score;
+    let closest = c;
+    let (cx, cz) = (
+        closest.offset[0] - base.offset[0],
+        closest.offset[2] - base.offset[2],
+    );
+    for step in DESCENT {
+        if best.as_run_rank().0 < 2 {
+            break;
+        }
+        let factor = closest.scale_factor * step;
+        let mut level = Vec::new();
+        for ddx in FINE_OFFSETS {
+            for ddz in FINE_OFFSETS {
+                level.push(with(factor, cx + ddx * unit, cz + ddz * unit));
+            }
+        }
+        candidates += level.len();
+        let scores = scores_of(level.len(), ALWAYS_CHECKS, |i, stop| {
+            search.evaluate(geometry, &level[i], FINE, stop)
+        });
+        let (l, checked, score) = first_as_run(&rank(level, scores), ALWAYS_CHECKS, |c, bound| {
+            search.as_run(geometry, c, bound)
+        });
+        candidates += checked;
+        if score.as_run_rank() < best.as_run_rank() {
+            (c, best) = (l, score);
+        } else {
+            break;
+        }
+    }
     (c, candidates)
 }
+
+/// Where no placement of the grids reaches as run: factors on the closest one's scale tried
+/// in turn (each with the fine offsets around it), the first that reaches as run winning.
+const DESCENT: [Real; 5] = [0.9, 0.8, 0.65, 0.5, 0.35];
 
 /// `PlacementReport::why`: where the mapping missed, and whether the scale had to go below
 /// the floor (empty where the mapping reached).
@@ -778,18 +871,18 @@ fn rank<T>(items: Vec<T>, scores: Vec<Score>) -> Vec<(T, Score)> {
 /// cores ([`scores_of`], early stops against the best so far; a check stops too once one
 /// ranked before it reaches, as it can no longer be the first). Where none reaches as run, the
 /// one that came closest as run (the run's own figures decide, not the search's, which already
-/// proved wrong for them). Returns it, the checks made, and whether it reached as run.
+/// proved wrong for them). Returns it, the checks made, and its score as run.
 fn first_as_run<T: Clone + Sync>(
     ranked: &[(T, Score)],
     always: usize,
     as_run: impl Fn(&T, Stop<'_>) -> Score + Sync,
-) -> (T, usize, bool) {
+) -> (T, usize, Score) {
     let end = ranked.len().min(STRICT_CHECKS + MORE_CHECKS);
     // The first few whatever the search said (where none reaches there, the run's own
     // figures still pick the closest); further ones only if the search says they reach.
     let first = always.min(end);
     let more = (first..end).take_while(|&i| ranked[i].1.reaches()).count();
-    let mut closest: Option<(usize, Real)> = None;
+    let mut closest: Option<(usize, Score)> = None;
     let mut checked = 0;
     for batch in [0..first, first..first + more] {
         let start = batch.start;
@@ -807,15 +900,18 @@ fn first_as_run<T: Clone + Sync>(
         });
         checked += scores.len();
         if let Some(i) = scores.iter().position(Score::reaches) {
-            return (ranked[start + i].0.clone(), checked, true);
+            return (ranked[start + i].0.clone(), checked, scores[i]);
         }
         for (i, sc) in scores.iter().enumerate() {
-            if closest.is_none_or(|(_, t)| sc.total() < t) {
-                closest = Some((start + i, sc.total()));
+            if closest.is_none_or(|(_, c)| sc.total() < c.total()) {
+                closest = Some((start + i, *sc));
             }
         }
     }
-    (ranked[closest.map_or(0, |(i, _)| i)].0.clone(), checked, false)
+    match closest {
+        Some((i, score)) => (ranked[i].0.clone(), checked, score),
+        None => (ranked[0].0.clone(), checked, Score::hopeless()),
+    }
 }
 
 /// Index of the smallest value (the first of equals).
