@@ -683,11 +683,12 @@ fn run_one(j: &BatchJob, options: &BatchOptions) -> (SummaryRow, bool) {
     row.peak_velocity = Some(t.peak_velocity);
     row.peak_acceleration = Some(t.peak_acceleration);
     row.peak_jerk = Some(t.peak_jerk);
-    let f = &rb.fidelity;
-    row.height_error = Some(f.height_error);
-    row.reach_error = Some(f.reach_error);
-    row.travel_ratio = Some(f.travel_ratio);
-    row.elbow_angle_error_deg = f.elbow_angle_error_deg;
+    if let Some(f) = &rb.fidelity {
+        row.height_error = Some(f.height_error);
+        row.reach_error = Some(f.reach_error);
+        row.travel_ratio = Some(f.travel_ratio);
+        row.elbow_angle_error_deg = f.elbow_angle_error_deg;
+    }
     row.seconds = start.elapsed().as_secs_f64();
     // A folder of an older run (other inputs) goes first, so that the new one lands whole.
     if folder.exists() {

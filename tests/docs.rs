@@ -77,6 +77,23 @@ fn every_report_field_is_documented() {
     for r in [&default, &missed, &searched] {
         field_paths(&serde_json::to_value(&r.report).unwrap(), "", &mut paths);
     }
+    // And a generated carry's (`bimanual generate`: the skill of the default job's
+    // demonstrations at the bundled robot's body).
+    let h = &default.human;
+    let inputs = h.inputs.iter().map(|i| i.file.clone()).collect();
+    let skill = bimanual::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, inputs).unwrap();
+    let generated = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
+        skill,
+        skill_file: "skill.json".into(),
+        robot: RobotSource::default(),
+        start: None,
+        goal: None,
+        duration: None,
+        ik: Default::default(),
+        timing: Default::default(),
+    })
+    .unwrap();
+    field_paths(&serde_json::to_value(&generated.report).unwrap(), "", &mut paths);
     let page = std::fs::read_to_string(common::root().join("docs/report.md")).unwrap();
     let missing: Vec<&String> = paths
         .iter()
@@ -95,6 +112,8 @@ fn every_report_field_is_documented() {
         "robot.fidelity.height_error",
         "human.links.<link>.constrained.max",
         "robot.ee_position_error.<side>.rms",
+        "object.goal_error",
+        "request.start.centre",
     ] {
         assert!(paths.contains(p), "{p} not found in the reports");
     }

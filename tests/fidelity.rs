@@ -102,7 +102,10 @@ fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
         write_outputs(&out, &r, &WriteOptions { plots: false }).unwrap();
         let rb = &r.report.robot;
         assert!(rb.verdict.ok, "{name}: {:?}", rb.verdict.misses);
-        let f = &rb.fidelity;
+        let f = rb
+            .fidelity
+            .as_ref()
+            .expect("a retargeting run has fidelity figures");
         let p = rb.placement_search.as_ref().unwrap();
         let (height, reach, (lo, hi), turn) = from_files(
             &out,

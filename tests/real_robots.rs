@@ -131,7 +131,10 @@ fn the_box_lift_holds_on_nine_real_robots_with_no_tuning() {
         }
         // Faithful: the hands where the human's are relative to the shoulders, in arm lengths
         // (the bounds; tests/fidelity.rs recomputes these figures from the files).
-        let f = &rb.fidelity;
+        let f = rb
+            .fidelity
+            .as_ref()
+            .expect("a retargeting run has fidelity figures");
         assert!(
             f.height_error <= 0.2 && f.reach_error <= 0.2 && (0.6..=1.6).contains(&f.travel_ratio),
             "{name}: {f:?}"

@@ -4,7 +4,8 @@
 use std::process::ExitCode;
 
 use bimanual::arms::Side;
-use bimanual::pipeline::{JobResult, Progress};
+use bimanual::ik::Tracked;
+use bimanual::pipeline::{Progress, RobotReport};
 use bimanual::Real;
 
 /// A progress display on stderr: a line per recording, a bar per tracking pass.
@@ -44,8 +45,7 @@ pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
 }
 
 /// Prints the robot's figures and the verdict.
-pub(crate) fn print_robot(r: &JobResult) {
-    let rb = &r.report.robot;
+pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
     if let Some(p) = &rb.placement_search {
         let axis = |a: [Real; 3]| format!("[{:.0}, {:.0}, {:.0}]", a[0], a[1], a[2]);
         println!(
@@ -73,7 +73,7 @@ pub(crate) fn print_robot(r: &JobResult) {
             );
         }
     }
-    let dist = r.tracked.tip_distances();
+    let dist = tracked.tip_distances();
     println!(
         "robot {}: {} steps, {} solver failures, {} unreachable, {} relaxed, tip error rms {:.4} / {:.4} m, \
          tip distance [{:.4}, {:.4}] m, min arm distance {}, clock ×{:.3}",
@@ -89,18 +89,19 @@ pub(crate) fn print_robot(r: &JobResult) {
         rb.min_arm_distance.map_or("n/a".into(), |d| format!("{d:.4} m")),
         rb.slowdown * rb.time_scale
     );
-    let f = &rb.fidelity;
-    println!(
-        "fidelity (arm lengths): height error {:.3}, reach error {:.3}, travel ×{:.2}, elbow angle {}, duration ×{:.2}",
-        f.height_error,
-        f.reach_error,
-        f.travel_ratio,
-        f.elbow_angle_error_deg
-            .map_or("n/a".into(), |a| format!("{a:.1}°")),
-        f.duration_ratio
-    );
-    for w in &f.warnings {
-        eprintln!("warning: {w}");
+    if let Some(f) = &rb.fidelity {
+        println!(
+            "fidelity (arm lengths): height error {:.3}, reach error {:.3}, travel ×{:.2}, elbow angle {}, duration ×{:.2}",
+            f.height_error,
+            f.reach_error,
+            f.travel_ratio,
+            f.elbow_angle_error_deg
+                .map_or("n/a".into(), |a| format!("{a:.1}°")),
+            f.duration_ratio
+        );
+        for w in &f.warnings {
+            eprintln!("warning: {w}");
+        }
     }
     let t = &rb.trajectory;
     if let Some(s) = t
@@ -120,11 +121,11 @@ pub(crate) fn print_robot(r: &JobResult) {
 
 /// The exit status of a finished job: 0 when the verdict is ok, 3 otherwise (with the worst
 /// miss on stderr).
-pub(crate) fn verdict_status(r: &JobResult) -> ExitCode {
-    match r.report.robot.verdict.worst() {
+pub(crate) fn verdict_status(rb: &RobotReport) -> ExitCode {
+    match rb.verdict.worst() {
         None => ExitCode::SUCCESS,
         Some(m) => {
-            let more = r.report.robot.verdict.misses.len() - 1;
+            let more = rb.verdict.misses.len() - 1;
             eprintln!(
                 "missed tolerance: {}{}\n  hint: {}",
                 m.message,

@@ -8,10 +8,12 @@ mod common;
 mod correct;
 mod demo;
 mod fk;
+mod generate;
 mod human;
 mod learn;
 mod obstacle;
 mod retarget;
+mod track_args;
 mod view;
 
 use std::path::PathBuf;
@@ -69,6 +71,8 @@ enum Command {
     Correct(correct::CorrectArgs),
     /// A carrying skill learned from demonstrations, written as JSON.
     Learn(learn::LearnArgs),
+    /// A learned skill carried by the robot to a new start, goal and duration.
+    Generate(generate::GenerateArgs),
     /// The paper's obstacle experiments (static: Exp. A, moving: Exp. B) with plots.
     Obstacle(obstacle::ObstacleArgs),
     /// Many jobs (a manifest, or recordings × robots) on all cores, sharded, resumable.
@@ -99,6 +103,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Retarget(a) => retarget::run(a),
         Command::Correct(a) => correct::run(a),
         Command::Learn(a) => learn::run(a),
+        Command::Generate(a) => generate::run(a),
         Command::Batch(a) => batch::run(a),
         Command::View(a) => view::run(a),
     }

@@ -25,6 +25,7 @@
 //! ```
 
 mod fidelity;
+mod generate;
 mod grip;
 mod placement;
 mod report;
@@ -56,13 +57,20 @@ use crate::trajectory::{JointTrajectory, TrajectoryError};
 use crate::Real;
 
 pub use fidelity::{Fidelity, FIDELITY_WARN_ERROR, FIDELITY_WARN_TRAVEL};
+pub use generate::{
+    generate, generate_with, object_csv, GenerateJob, GenerateReport, Generated, ObjectFigures, ObjectPose,
+    ObjectPoseError, Request, SkillSummary,
+};
 pub use placement::{PlacementReport, PlainMiss, SCALE_FLOOR};
 pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
     MissKind, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION, YIELD_ANGLE,
 };
 pub use slower::{LostTime, Slower, SLOWER_WARN};
-pub use write::{replay_of_run, replay_steps, write_human, write_outputs, write_outputs_with, WriteOptions};
+pub use write::{
+    replay_of_run, replay_steps, write_generated, write_human, write_outputs, write_outputs_with,
+    WriteOptions,
+};
 
 /// Where the robot comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -571,6 +579,26 @@ pub enum PipelineError {
     /// The replay page could not be built.
     #[error("replay: {0}")]
     Replay(#[from] crate::replay::ReplayError),
+    /// A generated carry puts a hand beyond its arm's reach (`bimanual generate`): no
+    /// tracking can hold it. Give a start and goal nearer the robot's shoulders.
+    #[error(
+        "the carry cannot work on {robot}: at t = {time:.2} s the {arm} hand is {distance:.3} m from its shoulder, beyond the arm's reach of {reach:.3} m; give a start and goal nearer the robot's shoulders (its root frame)"
+    )]
+    OutOfReach {
+        /// The robot.
+        robot: String,
+        /// The first such sample (s from the start).
+        time: Real,
+        /// The arm.
+        arm: &'static str,
+        /// The hand's distance from its shoulder point (m).
+        distance: Real,
+        /// The arm's reach (m).
+        reach: Real,
+    },
+    /// A skill could not be rolled out (`bimanual generate`).
+    #[error("skill: {0}")]
+    Skill(crate::skill::SkillError),
 }
 
 impl PipelineError {
@@ -583,12 +611,14 @@ impl PipelineError {
             | Self::TooShort { .. }
             | Self::NoLinkEstimate { .. }
             | Self::BoxTooWide { .. }
+            | Self::OutOfReach { .. }
             | Self::Resample(_)
             | Self::Write(_)
             | Self::Replay(_) => true,
             Self::Correction(e) => matches!(e, CorrectionError::Settings(_)),
             Self::Track(e) => matches!(e, TrackError::Settings(_)),
             Self::Trajectory(_) => false,
+            Self::Skill(e) => generate::skill_is_bad_input(e),
         }
     }
 }
@@ -827,10 +857,6 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let paths = resample_paths(&human.corrected.corrected, rate)?;
     let mut stages = report::StageTimes::default();
     let mut lap = Instant::now();
-    let mut clock = |stage: &mut Real| {
-        *stage = lap.elapsed().as_secs_f64();
-        lap = Instant::now();
-    };
     stages.human_s = start.elapsed().as_secs_f64();
     let mut geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
     if let Some(width) = job.human.box_width {
@@ -855,7 +881,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
     let shapes = CollisionModel::new(&robot);
     let has_shapes =
         shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
-    clock(&mut stages.robot_s);
+    stages.robot_s = lap_seconds(&mut lap);
     let (retarget_settings, placement, searched) = match job.placement {
         Placement::Auto => {
             progress(Progress::Placing);
@@ -883,30 +909,33 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         }
         Placement::Off => (retarget_settings, None, None),
     };
-    clock(&mut stages.placement_s);
+    stages.placement_s = lap_seconds(&mut lap);
     let targets = retarget(&paths, &geometry, &retarget_settings);
     let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
     let times = &paths.left.shoulder.times;
-    let (tracked, slowdown) = track_with_clock(
-        job,
-        &robot,
-        has_shapes.then_some(&shapes),
-        (&targets, times),
-        &settings,
+    let done = track_and_time(
+        &RobotHalf {
+            job,
+            robot: &robot,
+            shapes: has_shapes.then_some(&shapes),
+            targets: &targets,
+            times,
+            settings: &settings,
+            rate,
+            facing,
+        },
         searched,
+        &mut stages,
         progress,
     )?;
-    clock(&mut stages.tracking_s);
-    progress(Progress::Timing);
-    let (timed, approach, too_long) = time_path(
-        &robot,
-        has_shapes.then_some(&shapes),
-        &tracked,
-        times,
-        rate,
-        job.human.box_width.is_some().then_some(facing),
-    )?;
-    clock(&mut stages.timing_s);
+    lap = Instant::now();
+    let RobotDone {
+        tracked,
+        slowdown,
+        timed,
+        approach,
+        too_long,
+    } = done;
     let demo_duration = times[times.len() - 1] - times[0];
     let fidelity = Fidelity::of_written(&fidelity::FidelityInput {
         robot: &robot,
@@ -925,7 +954,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         approach: &approach,
         rate,
         demo_duration,
-        fidelity,
+        fidelity: Some(fidelity),
         settings: &settings,
         retarget: &retarget_settings,
         margin: job.human.margin,
@@ -936,7 +965,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         placement,
         too_long,
     });
-    clock(&mut stages.report_s);
+    stages.report_s = lap_seconds(&mut lap);
     let report = Report {
         human: human.report.clone(),
         robot: robot_report,
@@ -956,6 +985,86 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
         fidelity_steps,
         approach: approach.trajectory,
         report,
+    })
+}
+
+/// The seconds since `lap`, which restarts.
+fn lap_seconds(lap: &mut Instant) -> Real {
+    let s = lap.elapsed().as_secs_f64();
+    *lap = Instant::now();
+    s
+}
+
+/// The robot half of a job, on targets already placed in the robot's root frame: what
+/// [`track_and_time`] needs (the retargeting's and `bimanual generate`'s alike).
+pub(crate) struct RobotHalf<'a> {
+    /// The job's IK and timing settings.
+    pub(crate) job: &'a Job,
+    pub(crate) robot: &'a DualArm,
+    /// The collision shapes, where both arms have some.
+    pub(crate) shapes: Option<&'a CollisionModel>,
+    /// Both arms' targets per sample.
+    pub(crate) targets: &'a [Option<PerArm<ArmTarget>>],
+    /// The samples' times (s).
+    pub(crate) times: &'a [Real],
+    pub(crate) settings: &'a TrackSettings,
+    /// The written trajectory's rate (Hz).
+    pub(crate) rate: Real,
+    /// The palms face each other (the box's relative rotation is held at every written
+    /// sample too).
+    pub(crate) facing: bool,
+}
+
+/// What [`track_and_time`] gives.
+pub(crate) struct RobotDone {
+    pub(crate) tracked: Tracked,
+    /// The tracking clock's slowdown.
+    pub(crate) slowdown: Real,
+    pub(crate) timed: Timed,
+    pub(crate) approach: Timed,
+    /// Where the timing within the limits was too long to write, the duration it needs.
+    pub(crate) too_long: Option<Real>,
+}
+
+/// Tracks the targets (the clock slowed where the robot lags; `searched`: a check as run of
+/// the same targets, the first pass), then times the path and the approach; the stages'
+/// seconds into `stages`.
+///
+/// # Errors
+/// [`PipelineError`] from the tracker or the timing.
+pub(crate) fn track_and_time(
+    h: &RobotHalf<'_>,
+    searched: Option<Tracked>,
+    stages: &mut report::StageTimes,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<RobotDone, PipelineError> {
+    let mut lap = Instant::now();
+    let (tracked, slowdown) = track_with_clock(
+        h.job,
+        h.robot,
+        h.shapes,
+        (h.targets, h.times),
+        h.settings,
+        searched,
+        progress,
+    )?;
+    stages.tracking_s = lap_seconds(&mut lap);
+    progress(Progress::Timing);
+    let (timed, approach, too_long) = time_path(
+        h.robot,
+        h.shapes,
+        &tracked,
+        h.times,
+        h.rate,
+        h.job.human.box_width.is_some().then_some(h.facing),
+    )?;
+    stages.timing_s = lap_seconds(&mut lap);
+    Ok(RobotDone {
+        tracked,
+        slowdown,
+        timed,
+        approach,
+        too_long,
     })
 }
 
@@ -1008,7 +1117,19 @@ fn time_path(
     // timing would last days) is written at the demonstration's clock instead, past its
     // limits, and reported as a miss (`too_long`): the user gets the files and the reason.
     let mut too_long = None;
-    let mut timed = match time_at(1.0) {
+    // So is one slower than the path's own clock by more than MAX_SLOWER (a jittery path's
+    // timing would write hours of samples: a generated carry out of reach, ×2,240).
+    let span = times.last().copied().unwrap_or(0.0) - times.first().copied().unwrap_or(0.0);
+    let bound = span * MAX_SLOWER;
+    let timed_at_limits = match time_at(1.0) {
+        Ok(t) if span > 0.0 && t.duration > bound => Err(crate::trajectory::TrajectoryError::TooLong {
+            duration: t.duration,
+            samples: t.trajectory.len() as Real,
+            rate,
+        }),
+        other => other,
+    };
+    let mut timed = match timed_at_limits {
         Ok(t) => t,
         Err(crate::trajectory::TrajectoryError::TooLong { duration, .. }) => {
             too_long = Some(duration);
@@ -1019,6 +1140,9 @@ fn time_path(
         }
         Err(e) => return Err(e.into()),
     };
+    // Where the timing within the limits was too long, the grip's retimings stay at the
+    // demonstration's clock too (limits a million times looser).
+    let loose = if too_long.is_some() { 1e6 } else { 1.0 };
     if let Some(orientation) = grip {
         // The projection's corrections carry the tracked path's roughness between its
         // postures; where the trajectory is timed at a limit they can push it past. Timing
@@ -1044,7 +1168,7 @@ fn time_path(
             let mut candidate = if share == 1.0 {
                 timed.clone()
             } else {
-                match time_at(share) {
+                match time_at(share * loose) {
                     Ok(t) => t,
                     Err(_) => continue,
                 }
@@ -1145,6 +1269,10 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
     }
 }
 
+/// A timing within the limits longer than this many times the path's own duration is too
+/// long to write ([`time_path`]).
+const MAX_SLOWER: Real = 20.0;
+
 /// The factor by which `Timing::Auto` slows the tracking clock at each try.
 const SLOWDOWN_STEP: Real = 1.25;
 /// The share of the lagging steps a slower clock must remove to be kept.
@@ -1223,6 +1351,36 @@ fn track_with_clock(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_timing_more_than_twenty_times_slower_than_the_path_is_written_at_its_clock() {
+        // The bundled robot's joints zig-zag by ±0.2 rad at every 10 ms sample for 1 s (the
+        // path of a tracker 2-cycling at out-of-reach targets): within the default limits
+        // (7.5 rad/s², 3,750 rad/s³) each reversal takes ~0.3 s, a timing of minutes. It is
+        // reported as too long (with the duration it would need, > 20 s) and the trajectory
+        // written at the path's own clock: ~1 s, not minutes.
+        let robot = BundledRobot::DualAnthro.load().unwrap();
+        let m = robot.joints().count();
+        let rest = robot.rest_posture();
+        let times: Vec<Real> = (0..101).map(|k| k as Real * 0.01).collect();
+        let positions: Vec<Real> = times
+            .iter()
+            .enumerate()
+            .flat_map(|(k, _)| rest.iter().map(move |q| q + if k % 2 == 0 { 0.2 } else { -0.2 }))
+            .collect();
+        assert_eq!(positions.len(), m * times.len());
+        let tracked = Tracked {
+            positions,
+            steps: Vec::new(),
+            closed_form: 0,
+            active_set: 0,
+            clarabel: 0,
+        };
+        let (timed, _, too_long) = time_path(&robot, None, &tracked, &times, 100.0, None).unwrap();
+        let needed = too_long.expect("reported as too long");
+        assert!(needed > MAX_SLOWER * 1.0, "{needed}");
+        assert!(timed.duration < 1.5, "written over {} s", timed.duration);
+    }
 
     #[test]
     fn a_job_reads_from_toml_with_every_field_optional() {

@@ -967,7 +967,7 @@ fn parallel(n: usize, k: usize, f: impl Fn(usize, &Bound) -> Real + Sync) -> Vec
 /// The six candidate palm axes of the left tip (±x, ±y, ±z of its frame), each with the right
 /// tip's axis whose rest direction best mirrors the left's across the robot's sagittal plane
 /// (world y → −y).
-fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)> {
+pub(crate) fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)> {
     let axes = [
         Vector3::x(),
         -Vector3::x(),

@@ -259,8 +259,10 @@ pub struct RobotReport {
     pub placement: RetargetSettings,
     /// How the placement and the palm axes were found (`None`: not searched).
     pub placement_search: Option<super::PlacementReport>,
-    /// How much the written motion resembles the human's ([`super::Fidelity`]).
-    pub fidelity: super::Fidelity,
+    /// How much the written motion resembles the human's ([`super::Fidelity`]); `None` where
+    /// there is no human (`bimanual generate`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fidelity: Option<super::Fidelity>,
     /// The tracker's settings.
     pub settings: TrackSettings,
     /// Whether the result holds its tolerances.
@@ -482,7 +484,7 @@ pub(crate) struct RobotFigures<'a> {
     pub(crate) approach: &'a Timed,
     pub(crate) rate: Real,
     pub(crate) demo_duration: Real,
-    pub(crate) fidelity: super::Fidelity,
+    pub(crate) fidelity: Option<super::Fidelity>,
     pub(crate) settings: &'a TrackSettings,
     pub(crate) retarget: &'a RetargetSettings,
     pub(crate) margin: Real,
@@ -766,6 +768,22 @@ fn unreachable_miss(r: &RobotReport, tracked: &Tracked, unreachable: Real) -> Op
         message,
         hint,
     })
+}
+
+/// The hints of a generated carry's misses (`bimanual generate`): what a user changes there is
+/// the request, not a placement.
+pub(crate) fn hints_for_generated(verdict: &mut Verdict) {
+    for m in &mut verdict.misses {
+        match m.kind {
+            MissKind::Unreachable if !m.hint.contains("--safety-distance") => {
+                m.hint = "the carry leaves the arms' reach: give a start and goal nearer the robot's shoulders, a longer --duration, or --orientation free".into();
+            }
+            MissKind::BoxWidth => {
+                m.hint = "the box cannot be held along this carry: give a start and goal nearer the robot's shoulders".into();
+            }
+            _ => {}
+        }
+    }
 }
 
 fn box_width_miss(r: &RobotReport, tracked: &Tracked, margin: Real) -> Option<Miss> {

@@ -230,18 +230,6 @@ pub fn replay_steps(r: &JobResult) -> Vec<StepRow> {
         .collect()
 }
 
-/// `replay.html` of a job.
-fn replay_page(r: &JobResult, steps: &[StepRow]) -> Result<String, PipelineError> {
-    let replay = Replay::build(&ReplayInput {
-        robot: &r.robot,
-        trajectory: &r.trajectory,
-        steps,
-        box_width: r.retarget.box_width,
-        headline: &headline_of(&r.report),
-    })?;
-    Ok(replay.html())
-}
-
 /// The panel's first miss, the same from the typed report and from `report.json`: none when
 /// the verdict is ok, else the worst miss's message.
 fn first_miss(ok: bool, worst: Option<&str>) -> Option<String> {
@@ -249,8 +237,7 @@ fn first_miss(ok: bool, worst: Option<&str>) -> Option<String> {
 }
 
 /// The replay panel's figures of a report.
-fn headline_of(report: &super::Report) -> Headline {
-    let r = &report.robot;
+fn headline_of(r: &super::RobotReport) -> Headline {
     let t = &r.trajectory;
     Headline {
         robot: r.name.clone(),
@@ -406,7 +393,113 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
 
 fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
     human_files(out, &r.human, options)?;
-    let traj = &r.trajectory;
+    let settings = &r.human.corrected.settings;
+    robot_files(
+        out,
+        &RobotFiles {
+            robot: &r.robot,
+            trajectory: &r.trajectory,
+            approach: &r.approach,
+            tracked: &r.tracked,
+            step_times: &r.paths.left.shoulder.times,
+            steps: &replay_steps(r),
+            robot_report: &r.report.robot,
+            box_band: settings.box_width.map(|w| (w, settings.margin)),
+        },
+        &r.report,
+        options,
+    )
+}
+
+/// Writes everything `bimanual generate` writes into `out` (all or nothing): the robot's
+/// files as a retargeting writes them ([`write_outputs`]) with `report.json` the generated
+/// carry's, and `object.csv` (the generated object path).
+///
+/// # Errors
+/// [`PipelineError::Write`] / [`PipelineError::Replay`].
+pub fn write_generated(
+    out: &Path,
+    g: &super::Generated,
+    options: &WriteOptions,
+) -> Result<(), PipelineError> {
+    if out.exists() && !out.is_dir() {
+        return Err(PipelineError::Write(OutputError::Io {
+            path: out.to_path_buf(),
+            source: std::io::Error::other("exists and is not a folder"),
+        }));
+    }
+    let step_times = &g.path.trajectory.times;
+    let written = written_times(step_times, &g.trajectory.times, &g.path_times);
+    let unreachable = g.report.robot.settings.unreachable_distance;
+    let steps: Vec<StepRow> = g
+        .tracked
+        .steps
+        .iter()
+        .enumerate()
+        .map(|(k, s)| StepRow {
+            time: s.time,
+            written_time: written[k],
+            unreachable: s.tip_error.left.max(s.tip_error.right) > unreachable,
+            failed: matches!(s.status, crate::ik::StepStatus::Failed(_)),
+            relaxed: s.relaxed,
+            velocity_limited: s.velocity_limited,
+            yielded: s.yielded,
+            tip_error: s.tip_error,
+            target: g
+                .targets
+                .get(k)
+                .and_then(Option::as_ref)
+                .map(|t| PerArm::from_fn(|side| t[side].position)),
+            human: None,
+            fidelity: None,
+        })
+        .collect();
+    let skill = &g.report.skill;
+    staged(out, |dir| {
+        robot_files(
+            dir,
+            &RobotFiles {
+                robot: &g.robot,
+                trajectory: &g.trajectory,
+                approach: &g.approach,
+                tracked: &g.tracked,
+                step_times,
+                steps: &steps,
+                robot_report: &g.report.robot,
+                box_band: skill.box_width.map(|w| (w, skill.margin)),
+            },
+            &g.report,
+            options,
+        )?;
+        write_atomic(&dir.join("object.csv"), super::object_csv(g).as_bytes())?;
+        Ok(())
+    })
+}
+
+/// What the robot's files are written from: a retargeting's and a generated carry's alike.
+pub(crate) struct RobotFiles<'a> {
+    pub(crate) robot: &'a crate::robot::DualArm,
+    pub(crate) trajectory: &'a crate::trajectory::JointTrajectory,
+    pub(crate) approach: &'a crate::trajectory::JointTrajectory,
+    pub(crate) tracked: &'a crate::ik::Tracked,
+    /// The tracked steps' times on the path's clock (s).
+    pub(crate) step_times: &'a [Real],
+    /// `tracking.csv`'s rows.
+    pub(crate) steps: &'a [StepRow],
+    pub(crate) robot_report: &'a super::RobotReport,
+    /// The box's width and margin, where one is carried (m).
+    pub(crate) box_band: Option<(Real, Real)>,
+}
+
+/// The trajectory (CSV ×3, ROS JSON), the approach, `report` as `report.json`,
+/// `tracking.csv` and, with plots, `replay.html` and `robot.png`.
+pub(crate) fn robot_files(
+    out: &Path,
+    f: &RobotFiles<'_>,
+    report: &impl serde::Serialize,
+    options: &WriteOptions,
+) -> Result<(), PipelineError> {
+    let traj = f.trajectory;
     write_atomic(&out.join("trajectory.csv"), traj.positions_csv().as_bytes())?;
     write_atomic(
         &out.join("trajectory_velocities.csv"),
@@ -417,35 +510,39 @@ fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), Pi
         traj.accelerations_csv().as_bytes(),
     )?;
     write_json(&out.join("trajectory.json"), &traj.to_ros_json())?;
-    write_atomic(&out.join("approach.csv"), r.approach.positions_csv().as_bytes())?;
-    write_json(&out.join("approach.json"), &r.approach.to_ros_json())?;
-    write_json(&out.join("report.json"), &r.report)?;
-    let steps = replay_steps(r);
+    write_atomic(&out.join("approach.csv"), f.approach.positions_csv().as_bytes())?;
+    write_json(&out.join("approach.json"), &f.approach.to_ros_json())?;
+    write_json(&out.join("report.json"), report)?;
     write_atomic(
         &out.join("tracking.csv"),
-        crate::replay::steps_csv(&steps).as_bytes(),
+        crate::replay::steps_csv(f.steps).as_bytes(),
     )?;
     if options.plots {
-        let page = replay_page(r, &steps)?;
-        write_atomic(&out.join("replay.html"), page.as_bytes())?;
-        let limits: Vec<(Option<Real>, Option<Real>)> = r
+        let replay = Replay::build(&ReplayInput {
+            robot: f.robot,
+            trajectory: traj,
+            steps: f.steps,
+            box_width: f.box_band.map(|(w, _)| w),
+            headline: &headline_of(f.robot_report),
+        })?;
+        write_atomic(&out.join("replay.html"), replay.html().as_bytes())?;
+        let limits: Vec<(Option<Real>, Option<Real>)> = f
             .robot
             .joints()
             .map(|j| (j.limits.lower, j.limits.upper))
             .collect();
-        let errors = PerArm::from_fn(|side| r.tracked.tip_errors(side));
-        let dist = r.tracked.tip_distances();
-        let settings = &r.human.corrected.settings;
+        let errors = PerArm::from_fn(|side| f.tracked.tip_errors(side));
+        let dist = f.tracked.tip_distances();
         plot_robot(
             &RobotSeries {
                 times: &traj.times,
-                step_times: &r.paths.left.shoulder.times,
+                step_times: f.step_times,
                 names: &traj.joint_names,
                 positions: &traj.positions,
                 limits: &limits,
                 tip_errors: PerArm::new(&errors.left, &errors.right),
                 tip_distance: &dist,
-                box_band: settings.box_width.map(|w| (w, settings.margin)),
+                box_band: f.box_band,
             },
             &out.join("robot.png"),
         )?;

@@ -1,0 +1,675 @@
+//! `bimanual generate`: a learned skill ([`crate::skill`]) carried by the robot to a new
+//! start, goal and duration — the paper's generalisation (Section IV), on the robot's joints.
+//!
+//! The skill's DMP is rolled out to the object's new start and goal (centre and heading, in
+//! the robot's root frame) and duration; the hands are placed on the object at exactly the
+//! skill's box width, palms facing along the hand-to-hand axis, the elbows towards where the
+//! demonstrations held them. Those targets go through the same tracking, timing, grip
+//! projection and checks as a retargeting ([`super::track_and_time`]), and the same files are
+//! written, with `object.csv` (the generated object path) instead of the human's files.
+//!
+//! **Defaults.** Without `start` or `goal`, the demonstrated one is placed at the robot's
+//! body: the robot's shoulders' midpoint plus the demonstrated offset (the demonstrations'
+//! body frame: x forward, y left, z up) times the robot's arm length over the human's, as the
+//! body-relative mapping places a human motion.
+//!
+//! **Palm axes.** Where the robot TOML gives no `tool_axis`, each candidate pair of the tip
+//! frames' axes (their mirror images, those that face at rest: as the placement search's) is
+//! tracked along the generated targets, stopping once it misses more than the best so far;
+//! the pair that misses least is kept, and its tracking is the run's first pass.
+
+use std::fmt;
+use std::ops::ControlFlow;
+use std::str::FromStr;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::arms::{PerArm, Side};
+use crate::ik::{seeds, track_while, Align, ArmTarget, Start, TrackError, Tracked};
+use crate::retarget::{robot_body, RetargetSettings, RobotArmGeometry};
+use crate::robot::{CollisionModel, DualArm};
+use crate::skill::{Skill, SkillError, SkillPath, POSE_DIMS};
+use crate::trajectory::JointTrajectory;
+use crate::{Real, Vector3};
+
+use super::report::{RobotFigures, StageTimes};
+use super::{
+    lap_seconds, track_and_time, HumanSettings, IkSettings, Job, PipelineError, Placement, Progress,
+    RobotDone, RobotHalf, RobotReport, RobotSource, TimingReport, TimingSettings,
+};
+
+/// A tip within this of its target counts as reached while the palm axes are chosen (m).
+const REACHED: Real = 0.002;
+
+/// The object's pose: its centre (m) and heading about the vertical (rad; 0: the
+/// right-to-left hand axis along +y).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ObjectPose {
+    /// Centre (m).
+    pub centre: [Real; 3],
+    /// Heading (rad).
+    pub yaw: Real,
+}
+
+impl ObjectPose {
+    fn as_array(&self) -> [Real; POSE_DIMS] {
+        [self.centre[0], self.centre[1], self.centre[2], self.yaw]
+    }
+}
+
+/// Why an object pose cannot be read.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0:?} is not X,Y,Z[,YAW] (metres, radians; finite numbers)")]
+pub struct ObjectPoseError(pub String);
+
+impl FromStr for ObjectPose {
+    type Err = ObjectPoseError;
+
+    /// `X,Y,Z` or `X,Y,Z,YAW`.
+    ///
+    /// ```
+    /// use bimanual::pipeline::ObjectPose;
+    ///
+    /// let p: ObjectPose = "0.5, 0, 1.0, 0.3".parse().unwrap();
+    /// assert_eq!((p.centre, p.yaw), ([0.5, 0.0, 1.0], 0.3));
+    /// assert_eq!("0.5,0,1".parse::<ObjectPose>().unwrap().yaw, 0.0);
+    /// assert!("0.5,0".parse::<ObjectPose>().is_err());
+    /// ```
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || ObjectPoseError(s.to_string());
+        let v: Vec<Real> = s
+            .split(',')
+            .map(|x| x.trim().parse::<Real>().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?;
+        if !(3..=4).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
+            return Err(bad());
+        }
+        Ok(Self {
+            centre: [v[0], v[1], v[2]],
+            yaw: v.get(3).copied().unwrap_or(0.0),
+        })
+    }
+}
+
+impl fmt::Display for ObjectPose {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let [x, y, z] = self.centre;
+        write!(f, "{x},{y},{z},{}", self.yaw)
+    }
+}
+
+/// A generated carry: the skill, the robot, and where the object goes.
+#[derive(Debug, Clone)]
+pub struct GenerateJob {
+    /// The skill.
+    pub skill: Skill,
+    /// Where the skill was read from (the report names it).
+    pub skill_file: String,
+    /// The robot.
+    pub robot: RobotSource,
+    /// The object's start in the robot's root frame (`None`: the demonstrated one at the
+    /// robot's body, module docs).
+    pub start: Option<ObjectPose>,
+    /// Its goal (`None`: as for `start`).
+    pub goal: Option<ObjectPose>,
+    /// The carry's duration (s; `None`: the demonstrations').
+    pub duration: Option<Real>,
+    /// The IK.
+    pub ik: IkSettings,
+    /// The timing of the written trajectory.
+    pub timing: TimingSettings,
+}
+
+/// The `skill` section of a generated carry's report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SkillSummary {
+    /// The skill file.
+    pub file: String,
+    /// Its format and version.
+    pub format: String,
+    /// See [`Skill::version`].
+    pub version: u32,
+    /// The crate version that learned it.
+    pub learned_by: String,
+    /// The demonstrations it was learned from.
+    pub demonstrations: usize,
+    /// Their hash ([`crate::skill::Provenance::demonstrations_hash`]).
+    pub demonstrations_hash: String,
+    /// The box width it holds (m; `None`: no object).
+    pub box_width: Option<Real>,
+    /// The margin `h` (m).
+    pub margin: Real,
+}
+
+/// The `request` section: what was asked, defaults filled in.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Request {
+    /// The object's start in the robot's root frame.
+    pub start: ObjectPose,
+    /// Its goal.
+    pub goal: ObjectPose,
+    /// Whether start and goal were the demonstrated ones placed at the robot's body.
+    pub start_default: bool,
+    /// See `start_default`.
+    pub goal_default: bool,
+    /// The carry's duration (s).
+    pub duration: Real,
+    /// The written trajectory's rate (Hz).
+    pub rate: Real,
+}
+
+/// How closely the written trajectory carries the object along the generated path: the
+/// tips' midpoint against the path's centre and the tips' axis against its heading, at each
+/// written sample's place on the path (FK of the written joints).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObjectFigures {
+    /// Written samples compared.
+    pub samples: usize,
+    /// Largest distance of the tips' midpoint from the path's centre (m).
+    pub centre_error_max: Real,
+    /// Its mean (m).
+    pub centre_error_mean: Real,
+    /// Largest heading difference (rad).
+    pub heading_error_max: Real,
+    /// The tips' midpoint at the first written sample from the start (m).
+    pub start_error: Real,
+    /// At the last written sample from the goal (m).
+    pub goal_error: Real,
+}
+
+/// `report.json` of a generated carry.
+#[derive(Debug, Clone, Serialize)]
+pub struct GenerateReport {
+    /// The skill.
+    pub skill: SkillSummary,
+    /// What was asked.
+    pub request: Request,
+    /// The object's path as carried.
+    pub object: ObjectFigures,
+    /// The robot side, with its verdict (as a retargeting's; no fidelity: there is no human).
+    pub robot: RobotReport,
+    /// Wall times.
+    pub timing: TimingReport,
+}
+
+/// Everything a generated carry computes.
+#[derive(Debug, Clone)]
+pub struct Generated {
+    /// The robot.
+    pub robot: DualArm,
+    /// The generated object path (the skill's rollout), at the job's rate.
+    pub path: SkillPath,
+    /// Both arms' targets per sample.
+    pub targets: Vec<Option<PerArm<ArmTarget>>>,
+    /// The tracked steps.
+    pub tracked: Tracked,
+    /// The joint trajectory, timed along its path, rest to rest.
+    pub trajectory: JointTrajectory,
+    /// Where along the path's clock each written sample is (s).
+    pub path_times: Vec<Real>,
+    /// The move from the rest posture to the first posture.
+    pub approach: JointTrajectory,
+    /// The report, with its verdict.
+    pub report: GenerateReport,
+}
+
+/// The robot-side settings of a generated carry, as a [`Job`] (the same tracker and timing
+/// settings as a retargeting's).
+fn job_of(g: &GenerateJob) -> Job {
+    Job {
+        robot: g.robot.clone(),
+        human: HumanSettings {
+            box_width: g.skill.constraints.box_width,
+            margin: g.skill.constraints.margin,
+            ..HumanSettings::default()
+        },
+        ik: g.ik,
+        timing: g.timing,
+        placement: Placement::Off,
+        ..Job::default()
+    }
+}
+
+/// The demonstrated pose `p` (body frame) placed at the robot's body (module docs).
+fn at_body(p: [Real; POSE_DIMS], mid: Vector3, ratio: Real) -> ObjectPose {
+    let c = mid + Vector3::new(p[0], p[1], p[2]) * ratio;
+    ObjectPose {
+        centre: [c.x, c.y, c.z],
+        yaw: p[3],
+    }
+}
+
+/// The targets of the generated path with the given palm axes.
+fn targets_of(
+    path: &SkillPath,
+    geometry: &PerArm<RobotArmGeometry>,
+    box_width: Option<Real>,
+    facing: bool,
+) -> Vec<Option<PerArm<ArmTarget>>> {
+    (0..path.trajectory.len())
+        .map(|k| {
+            let arms = path.arms(k, box_width);
+            Some(PerArm::from_fn(|side| {
+                let (hand, elbow) = arms[side];
+                let other = arms[side.other()].0;
+                let g = &geometry[side];
+                // The elbow towards where the demonstrations held it, at the robot's
+                // upper-arm length from its shoulder (a low-weight task).
+                let upper = (elbow - g.shoulder)
+                    .try_normalize(1e-9)
+                    .unwrap_or_else(|| -Vector3::z());
+                ArmTarget {
+                    position: hand,
+                    orientation: None,
+                    align: facing.then(|| Align {
+                        tool: g.tool_axis,
+                        direction: (other - hand).try_normalize(1e-9).unwrap_or_else(Vector3::y),
+                    }),
+                    elbow: g.shoulder + upper * g.upper_length,
+                }
+            }))
+        })
+        .collect()
+}
+
+/// The heading of the right-to-left axis `left − right` about +z (0 along +y).
+fn heading(left: Vector3, right: Vector3) -> Real {
+    let a = left - right;
+    (-a.x).atan2(a.y)
+}
+
+/// The difference of two angles, wrapped into [0, π].
+fn angle_between(a: Real, b: Real) -> Real {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+/// [`ObjectFigures`] of the written `trajectory` against `path`.
+fn object_figures(
+    robot: &DualArm,
+    path: &SkillPath,
+    trajectory: &JointTrajectory,
+    path_times: &[Real],
+) -> ObjectFigures {
+    let nl = robot.left.chain.dof();
+    let n = robot.joints().count();
+    let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());
+    let times = &path.trajectory.times;
+    let (mut max, mut sum, mut heading_max) = (0.0 as Real, 0.0 as Real, 0.0 as Real);
+    let (mut first, mut last) = (Real::NAN, Real::NAN);
+    let mut samples = 0;
+    let m = trajectory.len();
+    for k in 0..m {
+        let q = &trajectory.positions[k * n..(k + 1) * n];
+        if robot.left.chain.forward(&q[..nl], &mut sl).is_err()
+            || robot.right.chain.forward(&q[nl..], &mut sr).is_err()
+        {
+            continue;
+        }
+        let (pl, pr) = (sl.tip_position(), sr.tip_position());
+        // The path's pose at this sample's place on it (linear between its samples).
+        let t = path_times.get(k).copied().unwrap_or(times[0]);
+        let i = times
+            .partition_point(|&s| s <= t)
+            .clamp(1, times.len().max(2) - 1)
+            - 1;
+        let j = (i + 1).min(times.len() - 1);
+        let w = if j > i {
+            ((t - times[i]) / (times[j] - times[i])).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let ((ci, hi), (cj, hj)) = (path.object(i), path.object(j));
+        let centre = ci * (1.0 - w) + cj * w;
+        let e = ((pl + pr) * 0.5 - centre).norm();
+        max = max.max(e);
+        sum += e;
+        heading_max = heading_max.max(angle_between(heading(pl, pr), hi * (1.0 - w) + hj * w));
+        if k == 0 {
+            first = e;
+        }
+        if k + 1 == m {
+            last = e;
+        }
+        samples += 1;
+    }
+    ObjectFigures {
+        samples,
+        centre_error_max: max,
+        centre_error_mean: sum / samples.max(1) as Real,
+        heading_error_max: heading_max,
+        start_error: first,
+        goal_error: last,
+    }
+}
+
+/// A tracking of the generated targets with one pair of palm axes.
+struct Tried {
+    axes: PerArm<Vector3>,
+    tracked: Tracked,
+    /// Summed tip excess over `REACHED` (m).
+    miss: Real,
+    /// Steps with a tip beyond the run's unreachable distance.
+    beyond: usize,
+}
+
+/// Of the candidate palm axes (the geometry's own where `axes_given`, else the mirrored
+/// pairs of the placement search), the pair whose tracking of `path`'s targets misses least
+/// (module docs); each stops once it misses more than the best so far, and the search stops at
+/// a pair that reaches.
+///
+/// # Errors
+/// The tracker's (the first pair is always tracked in full, so there is always a best).
+fn best_tracking(
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    geometry: &PerArm<RobotArmGeometry>,
+    path: &SkillPath,
+    job: &Job,
+    facing: bool,
+    axes_given: bool,
+) -> Result<Tried, TrackError> {
+    let settings = job.track_settings(facing, job.human.box_width.is_some());
+    let start_seeds = seeds(robot, settings.random_seeds);
+    let times = &path.trajectory.times;
+    let pairs = if axes_given || !facing {
+        vec![(geometry.left.tool_axis, geometry.right.tool_axis)]
+    } else {
+        super::placement::mirrored_axes(geometry)
+    };
+    let mut best: Option<Tried> = None;
+    for (l, r) in pairs {
+        let mut g = *geometry;
+        (g.left.tool_axis, g.right.tool_axis) = (l, r);
+        let targets = targets_of(path, &g, job.human.box_width, facing);
+        let start = Start {
+            seeds: &start_seeds,
+            box_width: crate::ik::approach_width(&settings, &targets),
+        };
+        let bound = best.as_ref().map_or(Real::INFINITY, |b| b.miss);
+        let (mut miss, mut beyond) = (0.0, 0);
+        let far = settings.unreachable_distance;
+        let tracked = track_while(robot, shapes, &targets, times, &settings, &start, |_, rec, _| {
+            let excess = (rec.tip_error.left - REACHED).max(0.0) + (rec.tip_error.right - REACHED).max(0.0);
+            miss += if excess.is_finite() { excess } else { 1.0 };
+            let farthest = rec.tip_error.left.max(rec.tip_error.right);
+            if farthest.is_nan() || farthest > far {
+                beyond += 1;
+            }
+            if miss > bound {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        });
+        let tracked = tracked?;
+        if tracked.steps.len() == targets.len() && miss <= bound {
+            let reached = miss <= REACHED;
+            best = Some(Tried {
+                axes: PerArm::new(l, r),
+                tracked,
+                miss,
+                beyond,
+            });
+            if reached {
+                break;
+            }
+        }
+    }
+    // The first pair has no bound to stop at: it is complete, and the best.
+    best.ok_or(TrackError::Lengths {
+        targets: path.trajectory.len(),
+        times: 0,
+    })
+}
+
+/// The sampled reach is a lower bound of the true one (by well under 5 %): a hand is out of
+/// reach only beyond this factor on it.
+const REACH_SLACK: Real = 1.05;
+
+/// Where the generated path puts a hand beyond its arm's reach from its shoulder point: the
+/// first such sample's time (s), the arm, the distance and the reach (m).
+fn out_of_reach(
+    path: &SkillPath,
+    geometry: &PerArm<RobotArmGeometry>,
+    box_width: Option<Real>,
+) -> Option<(Real, Side, Real, Real)> {
+    (0..path.trajectory.len()).find_map(|k| {
+        let arms = path.arms(k, box_width);
+        Side::BOTH.iter().find_map(|&side| {
+            let g = &geometry[side];
+            let d = (arms[side].0 - g.shoulder).norm();
+            (d.is_nan() || d > REACH_SLACK * g.length).then_some((
+                path.trajectory.times[k],
+                side,
+                d,
+                g.length,
+            ))
+        })
+    })
+}
+
+/// Offsets (forward, vertical; in the robot's arm lengths) tried for a demonstrated start or
+/// goal placed at the robot's body, nearest first: the first at which the carry holds the
+/// run's tolerance is kept.
+const DEFAULT_OFFSETS: [(Real, Real); 9] = [
+    (0.0, 0.0),
+    (0.1, 0.0),
+    (0.0, 0.1),
+    (0.1, 0.1),
+    (0.2, 0.0),
+    (0.2, 0.1),
+    (0.0, 0.2),
+    (0.2, 0.2),
+    (0.3, 0.1),
+];
+
+/// [`generate_with`] without progress.
+///
+/// # Errors
+/// [`PipelineError`].
+pub fn generate(job: &GenerateJob) -> Result<Generated, PipelineError> {
+    generate_with(job, &mut |_| {})
+}
+
+/// Rolls the skill out to the job's start, goal and duration on its robot, and tracks and
+/// times it (module docs); `progress` sees each stage and each tracked sample.
+///
+/// # Errors
+/// [`PipelineError`]: the settings, the robot, the skill's rollout (e.g. a non-positive
+/// duration). A carry that misses its tolerances is not an error but a report whose verdict
+/// says so.
+pub fn generate_with(
+    g: &GenerateJob,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<Generated, PipelineError> {
+    let start_clock = Instant::now();
+    let job = job_of(g);
+    job.validate()?;
+    if let Some(d) = g.duration {
+        crate::settings::positive("duration", d)?;
+    }
+    let robot = job.robot.load()?;
+    let mut lap = Instant::now();
+    let mut stages = StageTimes::default();
+    let mut geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
+    let (mid, robot_length) = robot_body(&geometry);
+    let c = &g.skill.constraints;
+    let human_length = 0.5 * (c.upper_arm.left + c.forearm.left + c.upper_arm.right + c.forearm.right);
+    let ratio = robot_length / human_length;
+    let demo = &g.skill.demonstrated;
+    let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
+    let facing = job.facing();
+    let shapes = CollisionModel::new(&robot);
+    let has_shapes = shapes.has_arm_shapes(Side::Left) && shapes.has_arm_shapes(Side::Right);
+    let shapes_used = has_shapes.then_some(&shapes);
+    stages.robot_s = lap_seconds(&mut lap);
+    let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
+    if facing && !axes_given {
+        progress(Progress::Placing);
+    }
+    // The request's start and goal, or the demonstrated ones at the robot's body, moved
+    // forward and up (DEFAULT_OFFSETS) until the carry holds the run's tolerance.
+    let offsets: &[(Real, Real)] = if g.start.is_some() && g.goal.is_some() {
+        &DEFAULT_OFFSETS[..1]
+    } else {
+        &DEFAULT_OFFSETS
+    };
+    let attempt =
+        |(dx, dz): (Real, Real)| -> Result<(ObjectPose, ObjectPose, SkillPath, Tried), PipelineError> {
+            let shift = Vector3::new(dx, 0.0, dz) * robot_length;
+            let start = g.start.unwrap_or_else(|| at_body(demo.start, mid + shift, ratio));
+            let goal = g.goal.unwrap_or_else(|| at_body(demo.goal, mid + shift, ratio));
+            let path = g
+                .skill
+                .rollout(start.as_array(), goal.as_array(), g.duration, 1.0 / rate)
+                .map_err(PipelineError::Skill)?;
+            // A request that cannot work at all says so before tracking.
+            if let Some((time, side, distance, reach)) = out_of_reach(&path, &geometry, job.human.box_width) {
+                return Err(PipelineError::OutOfReach {
+                    robot: robot.config.name.clone(),
+                    time,
+                    arm: side.name(),
+                    distance,
+                    reach,
+                });
+            }
+            let tried = best_tracking(&robot, shapes_used, &geometry, &path, &job, facing, axes_given)?;
+            Ok((start, goal, path, tried))
+        };
+    let mut chosen = attempt(offsets[0])?;
+    for &offset in &offsets[1..] {
+        if chosen.3.beyond == 0 {
+            break;
+        }
+        // An offset that puts a hand out of reach is no candidate.
+        let next = match attempt(offset) {
+            Ok(next) => next,
+            Err(PipelineError::OutOfReach { .. }) => continue,
+            Err(e) => return Err(e),
+        };
+        if next.3.miss < chosen.3.miss {
+            chosen = next;
+        }
+    }
+    let (start, goal, path, tried) = chosen;
+    for side in Side::BOTH {
+        geometry[side].tool_axis = tried.axes[side];
+    }
+    let searched = Some(tried.tracked);
+    stages.placement_s = lap_seconds(&mut lap);
+    let targets = targets_of(&path, &geometry, job.human.box_width, facing);
+    let settings = job.track_settings(facing, job.human.box_width.is_some());
+    let times = &path.trajectory.times;
+    let RobotDone {
+        tracked,
+        slowdown,
+        timed,
+        approach,
+        too_long,
+    } = track_and_time(
+        &RobotHalf {
+            job: &job,
+            robot: &robot,
+            shapes: shapes_used,
+            targets: &targets,
+            times,
+            settings: &settings,
+            rate,
+            facing,
+        },
+        searched,
+        &mut stages,
+        progress,
+    )?;
+    lap = Instant::now();
+    let duration = times[times.len() - 1] - times[0];
+    let retarget = RetargetSettings {
+        box_width: job.human.box_width,
+        facing,
+        ..RetargetSettings::default()
+    };
+    let robot_report = RobotReport::new(&RobotFigures {
+        robot: &robot,
+        source: &job.robot,
+        tracked: &tracked,
+        timed: &timed,
+        approach: &approach,
+        rate,
+        demo_duration: duration,
+        fidelity: None,
+        settings: &settings,
+        retarget: &retarget,
+        margin: job.human.margin,
+        has_shapes,
+        shapes: shapes_used,
+        safety_distance: job.ik.safety_distance,
+        slowdown,
+        placement: None,
+        too_long,
+    });
+    let mut robot_report = robot_report;
+    super::report::hints_for_generated(&mut robot_report.verdict);
+    let object = object_figures(&robot, &path, &timed.trajectory, &timed.path_times);
+    stages.report_s = lap_seconds(&mut lap);
+    let p = &g.skill.provenance;
+    let report = GenerateReport {
+        skill: SkillSummary {
+            file: g.skill_file.clone(),
+            format: g.skill.format.clone(),
+            version: g.skill.version,
+            learned_by: p.crate_version.clone(),
+            demonstrations: demo.demonstrations,
+            demonstrations_hash: p.demonstrations_hash.clone(),
+            box_width: c.box_width,
+            margin: c.margin,
+        },
+        request: Request {
+            start,
+            goal,
+            start_default: g.start.is_none(),
+            goal_default: g.goal.is_none(),
+            duration,
+            rate,
+        },
+        object,
+        robot: robot_report,
+        timing: TimingReport::new(&tracked, start_clock.elapsed().as_secs_f64(), stages),
+    };
+    Ok(Generated {
+        robot,
+        path,
+        targets,
+        tracked,
+        trajectory: timed.trajectory,
+        path_times: timed.path_times,
+        approach: approach.trajectory,
+        report,
+    })
+}
+
+/// `object.csv`: the generated object path — time, centre, heading, and the hands as
+/// targeted (m, rad; the robot's root frame).
+pub fn object_csv(g: &Generated) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::from(
+        "time,centre_x,centre_y,centre_z,heading,left_hand_x,left_hand_y,left_hand_z,right_hand_x,right_hand_y,right_hand_z\n",
+    );
+    for (k, t) in g.path.trajectory.times.iter().enumerate() {
+        let (c, h) = g.path.object(k);
+        let hands = g.path.arms(k, g.report.skill.box_width);
+        let (l, r) = (hands.left.0, hands.right.0);
+        let _ = writeln!(
+            out,
+            "{t},{},{},{},{h},{},{},{},{},{},{}",
+            c.x, c.y, c.z, l.x, l.y, l.z, r.x, r.y, r.z
+        );
+    }
+    out
+}
+
+/// Skill errors of a generated carry's request are the user's (a duration or a file).
+pub(crate) fn skill_is_bad_input(e: &SkillError) -> bool {
+    !matches!(e, SkillError::Demonstrations(_))
+}

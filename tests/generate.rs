@@ -1,0 +1,273 @@
+//! `bimanual generate`: a skill learned from the bundled demonstrations carried by real robots
+//! to new object poses and durations, checked from the written files with our own FK.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use bimanual::robot::DualArm;
+use bimanual::Vector3;
+
+use common::csv_rows as rows;
+
+/// The skill of the bundled demonstrations, written by `bimanual learn` into `dir`.
+fn learn(dir: &Path) -> std::path::PathBuf {
+    let skill = dir.join("skill.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["learn", "--out", skill.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    skill
+}
+
+/// Both tips of each written sample of `trajectory.csv` in `out` (our FK).
+fn tips(out: &Path, robot: &DualArm) -> Vec<(f64, Vector3, Vector3)> {
+    let (_, traj) = rows(&out.join("trajectory.csv"));
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    traj.iter()
+        .map(|r| {
+            robot.left.chain.forward(&r[1..=nl], &mut st[0]).unwrap();
+            robot.right.chain.forward(&r[nl + 1..], &mut st[1]).unwrap();
+            (r[0], st[0].tip_position(), st[1].tip_position())
+        })
+        .collect()
+}
+
+/// The heading of the right-to-left tip axis about +z (0 along +y), computed here.
+fn heading(l: Vector3, r: Vector3) -> f64 {
+    let a = l - r;
+    (-a.x).atan2(a.y)
+}
+
+#[test]
+fn a_skill_is_carried_to_a_new_pose_in_a_new_time_on_real_robots() {
+    // TALOS, PR2 and Baxter (TOMLs naming only base and tips): the object from a start
+    // beside the demonstrated one to a goal moved sideways and up and turned by 0.3 rad, in
+    // 2.5 s (the demonstrations took 4.0 s). From the written files, with our own FK: the
+    // tips 0.33 ± h (0.01 m) apart at every written sample; their midpoint at the first and
+    // last samples within the run's 10 mm (+ 2 mm: the tips' own tolerance is per tip) of the
+    // requested start and goal, the tip axis's heading at the end within 0.02 rad of the
+    // requested one; the trajectory at least as long as asked (the timing never runs faster
+    // than the path) and `object.csv` from exactly the start to exactly the goal.
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    for (name, start, goal) in [
+        ("talos", [0.38, 0.1, -0.12], [0.42, -0.15, 0.0]),
+        ("pr2", [0.5, 0.09, 0.32], [0.56, -0.3, 0.4]),
+        ("baxter", [0.67, 0.09, -0.45], [0.74, -0.33, -0.37]),
+    ] {
+        let Some(d) = common::shared_data(&format!("urdf/example_robot_data/{name}")) else {
+            return;
+        };
+        let toml = d.join(format!("{name}.toml"));
+        let out = dir.path().join(name);
+        let arg = |p: [f64; 3], yaw: f64| format!("{},{},{},{yaw}", p[0], p[1], p[2]);
+        let o = Command::new(bin)
+            .args(["generate", "--skill", skill.to_str().unwrap()])
+            .args(["--robot", toml.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .args([
+                "--start",
+                &arg(start, 0.0),
+                "--goal",
+                &arg(goal, 0.3),
+                "--duration",
+                "2.5",
+            ])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "{name}: {stderr}");
+        let robot = DualArm::from_config_file(&toml).unwrap();
+        let written = tips(&out, &robot);
+        for (t, l, r) in &written {
+            let w = (l - r).norm();
+            assert!((w - 0.33).abs() <= 0.01, "{name}: tips {w} m apart at t = {t}");
+        }
+        let mid = |k: usize| (written[k].1 + written[k].2) * 0.5;
+        let last = written.len() - 1;
+        let (s, g) = (Vector3::from(start), Vector3::from(goal));
+        assert!(
+            (mid(0) - s).norm() <= 0.012,
+            "{name}: starts {} m off",
+            (mid(0) - s).norm()
+        );
+        assert!(
+            (mid(last) - g).norm() <= 0.012,
+            "{name}: ends {} m off",
+            (mid(last) - g).norm()
+        );
+        let h = heading(written[last].1, written[last].2);
+        assert!((h - 0.3).abs() <= 0.02, "{name}: ends at heading {h}");
+        assert!(
+            written[last].0 >= 2.5 - 1e-9,
+            "{name}: lasts {} s",
+            written[last].0
+        );
+        let (header, object) = rows(&out.join("object.csv"));
+        assert_eq!(header[0], "time");
+        let (first, end) = (&object[0], &object[object.len() - 1]);
+        for i in 0..3 {
+            assert!((first[1 + i] - start[i]).abs() < 1e-9, "{name}: object.csv start");
+            assert!((end[1 + i] - goal[i]).abs() < 1e-9, "{name}: object.csv goal");
+        }
+        assert!(
+            (end[4] - 0.3).abs() < 1e-9 && (end[0] - 2.5).abs() < 1e-6,
+            "{name}: {end:?}"
+        );
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        assert_eq!(report["robot"]["verdict"]["ok"], true, "{name}");
+        assert!(
+            report["robot"].get("fidelity").is_none(),
+            "{name}: no human, no fidelity"
+        );
+        assert_eq!(report["request"]["goal"]["yaw"], 0.3);
+    }
+}
+
+#[test]
+fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
+    // Without --start and --goal, the demonstrated ones at the bundled robot's body: exit 0,
+    // and the written tips' midpoint ends where `object.csv` ends (our FK; 12 mm as above).
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let out = dir.path().join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "generate",
+            "--skill",
+            skill.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
+    let written = tips(&out, &robot);
+    let (_, object) = rows(&out.join("object.csv"));
+    let end = &object[object.len() - 1];
+    let goal = Vector3::new(end[1], end[2], end[3]);
+    let (_, l, r) = written[written.len() - 1];
+    assert!(((l + r) * 0.5 - goal).norm() <= 0.012);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["request"]["goal_default"], true);
+    for f in [
+        "trajectory.json",
+        "approach.json",
+        "tracking.csv",
+        "replay.html",
+        "robot.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}
+
+#[test]
+fn a_request_that_cannot_work_is_refused_before_tracking() {
+    // A goal 2 m above the bundled robot's shoulders: exit 2 with the arm, the distance and
+    // the reach, and no output folder. A pose that is not X,Y,Z[,YAW]: exit 2 as well; so is
+    // a skill file that is not one.
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let out = dir.path().join("out");
+    let run = |extra: &[&str]| {
+        Command::new(bin)
+            .args([
+                "generate",
+                "--skill",
+                skill.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--goal", "0.3,0,2.5"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("beyond the arm's reach"), "{stderr}");
+    assert!(!out.exists());
+    for bad in [["--goal", "0.3,0"], ["--start", "a,b,c"], ["--duration", "-1"]] {
+        let o = run(&bad);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{bad:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(!out.exists());
+    }
+    let not_a_skill = dir.path().join("x.json");
+    std::fs::write(&not_a_skill, "{\"format\": \"other\"}").unwrap();
+    let o = Command::new(bin)
+        .args([
+            "generate",
+            "--skill",
+            not_a_skill.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("not a bimanual skill"), "{stderr}");
+}
+
+#[test]
+fn a_task_file_gives_the_same_carry_as_the_options() {
+    // The same request as options and as a task file (paths relative to it): the same
+    // trajectory.csv byte for byte; an option overrides the file's field; an unknown key, a
+    // pose of two numbers and a task without a skill are refused (exit 2) naming the problem.
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let by_options = dir.path().join("options");
+    let o = Command::new(bin)
+        .args(["generate", "--skill", skill.to_str().unwrap(), "--out", by_options.to_str().unwrap()])
+        .args(["--goal", "0.35,-0.05,0.1,0.3", "--duration", "3"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let task = dir.path().join("task.toml");
+    std::fs::write(&task, "skill = \"skill.json\"\ngoal = [0.35, -0.05, 0.1, 0.3]\nduration = 3.0\n").unwrap();
+    let by_task = dir.path().join("task");
+    let run = |task: &Path, extra: &[&str]| {
+        Command::new(bin)
+            .args(["generate", "--task", task.to_str().unwrap(), "--out", by_task.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&task, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(by_options.join("trajectory.csv")).unwrap(),
+        std::fs::read(by_task.join("trajectory.csv")).unwrap()
+    );
+    let o = run(&task, &["--duration", "3.5"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(by_task.join("report.json")).unwrap()).unwrap();
+    assert!((report["request"]["duration"].as_f64().unwrap() - 3.5).abs() < 1e-9);
+    for (text, needle) in [
+        ("skill = \"skill.json\"\nspeed = 2\n", "unknown field"),
+        ("skill = \"skill.json\"\ngoal = [0.3, 0.1]\n", "goal"),
+        ("goal = [0.3, 0.1, 0.2]\n", "--skill"),
+    ] {
+        let bad = dir.path().join("bad.toml");
+        std::fs::write(&bad, text).unwrap();
+        let o = run(&bad, &[]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {stderr}");
+        assert!(stderr.contains(needle), "{text}: {stderr}");
+    }
+}
