@@ -20,7 +20,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::numeric::Fnv;
 use crate::pipeline::{
-    run, write_outputs_with, BoxWidth, Job, LinkLengths, Orientation, RobotSource, WriteOptions,
+    generate, run, write_generated_with, write_outputs_with, BoxWidth, GenerateJob, Job, LinkLengths,
+    ObjectPose, Orientation, RobotSource, WriteOptions,
 };
 use crate::robot::RobotConfig;
 use crate::settings::InvalidSetting;
@@ -69,13 +70,28 @@ pub enum BatchError {
     Pool(String),
 }
 
-/// One row of a manifest (CSV columns or JSON Lines keys; all but `demos` optional).
+/// One row of a manifest (CSV columns or JSON Lines keys; all optional but `demos` or
+/// `skill`: a row with `demos` is a retargeting, a row with `skill` a generated carry).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ManifestRow {
     /// Recording files or glob patterns, separated by `;` (in JSON also an array); relative to
     /// the manifest's folder. All files of a row form one job (learned together).
+    #[serde(default)]
     pub demos: Demos,
+    /// A skill file (`bimanual learn`), relative to the manifest: the row is a generated
+    /// carry (`bimanual generate`) instead of a retargeting.
+    #[serde(default)]
+    pub skill: Option<String>,
+    /// The object's start, `X,Y,Z[,YAW]` (robot root frame, m, rad), for a `skill` row.
+    #[serde(default)]
+    pub start: Option<String>,
+    /// Its goal, as `start`.
+    #[serde(default)]
+    pub goal: Option<String>,
+    /// The carry's duration (s), for a `skill` row.
+    #[serde(default)]
+    pub duration: Option<Real>,
     /// Robot TOML (relative to the manifest), or `bundled:dual_panda` / `bundled:dual_anthro`;
     /// empty: the bundled anthropomorphic pair.
     #[serde(default)]
@@ -138,8 +154,18 @@ pub struct BatchJob {
     pub demos: String,
     /// The robot as given.
     pub robot: String,
-    /// The job, or why the row cannot run (a pattern that matches nothing).
-    pub job: Result<Job, String>,
+    /// The job, or why the row cannot run (a pattern that matches nothing, a skill file that
+    /// cannot be read).
+    pub job: Result<Work, String>,
+}
+
+/// What a batch job runs.
+#[derive(Debug, Clone)]
+pub enum Work {
+    /// A retargeting of recordings.
+    Retarget(Box<Job>),
+    /// A generated carry of a skill.
+    Generate(Box<GenerateJob>),
 }
 
 fn resolve(base: &Path, p: &str) -> PathBuf {
@@ -212,6 +238,15 @@ impl ManifestRow {
     /// fail the job alone.
     fn job(&self, index: usize, base: &Path) -> Result<BatchJob, String> {
         let items = self.demos.items();
+        let skill = self.skill.as_deref().map(str::trim).filter(|s| !s.is_empty());
+        match (items.is_empty(), skill) {
+            (true, None) => {
+                return Err("a row needs `demos` (a retargeting) or `skill` (a generated carry)".into())
+            }
+            (false, Some(_)) => return Err("a row has `demos` or `skill`, not both".into()),
+            (true, Some(skill)) => return self.generate_job(index, base, skill),
+            (false, None) => {}
+        }
         let robot = robot_source(base, self.robot.as_deref())?;
         let mut job = Job {
             robot: robot.clone(),
@@ -243,16 +278,7 @@ impl ManifestRow {
         }
         job.timing.rate = self.rate;
         job.validate().map_err(|e| e.to_string())?;
-        let robot_name = match &robot {
-            RobotSource::Bundled(b) => serde_json::to_value(b)
-                .ok()
-                .and_then(|v| v.as_str().map(String::from))
-                .unwrap_or_default(),
-            RobotSource::File(p) => p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-        };
+        let robot_name = robot_name(&robot);
         let first = items
             .first()
             .map(|i| {
@@ -276,8 +302,104 @@ impl ManifestRow {
             name,
             demos: items.join(";"),
             robot: self.robot.clone().unwrap_or_default(),
-            job: files.map(|demos| Job { demos, ..job }),
+            job: files.map(|demos| Work::Retarget(Box::new(Job { demos, ..job }))),
         })
+    }
+
+    /// The job of a `skill` row: its poses and duration read (errors of the manifest), the
+    /// skill file read when the job is made (a file that cannot be read fails the job alone).
+    fn generate_job(&self, index: usize, base: &Path, skill: &str) -> Result<BatchJob, String> {
+        let robot = robot_source(base, self.robot.as_deref())?;
+        let pose = |key: &str, v: &Option<String>| -> Result<Option<ObjectPose>, String> {
+            v.as_deref()
+                .map(str::trim)
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse::<ObjectPose>().map_err(|e| format!("{key}: {e}")))
+                .transpose()
+        };
+        let (start, goal) = (pose("start", &self.start)?, pose("goal", &self.goal)?);
+        for (key, given) in [("box_width", &self.box_width), ("links", &self.links)] {
+            if given.as_deref().is_some_and(|s| !s.trim().is_empty()) {
+                return Err(format!(
+                    "`{key}` is the skill's own (learned with it): not a column of a `skill` row"
+                ));
+            }
+        }
+        let mut ik = crate::pipeline::IkSettings::default();
+        if let Some(o) = self
+            .orientation
+            .as_deref()
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+        {
+            ik.orientation = o.parse::<Orientation>().map_err(|e| e.to_string())?;
+        }
+        let timing = crate::pipeline::TimingSettings {
+            rate: self.rate,
+            ..Default::default()
+        };
+        if let Some(d) = self.duration {
+            crate::settings::positive("duration", d).map_err(|e| e.to_string())?;
+        }
+        let path = resolve(base, skill);
+        let described = serde_json::to_string(&(
+            skill,
+            self.robot.as_deref(),
+            &start,
+            &goal,
+            self.duration,
+            &ik,
+            &timing,
+        ))
+        .unwrap_or_default();
+        let hash = Fnv::new().bytes(described.as_bytes()).0;
+        let stem = Path::new(skill)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let robot_name = robot_name(&robot);
+        let name = match &self.name {
+            Some(n) => slug(n),
+            None => format!("{}-{}-{:08x}", slug(&stem), slug(&robot_name), hash >> 32),
+        };
+        let job = std::fs::read_to_string(&path)
+            .map_err(|e| format!("{}: {e}", path.display()))
+            .and_then(|text| {
+                crate::skill::Skill::from_json(&text).map_err(|e| format!("{}: {e}", path.display()))
+            })
+            .map(|skill| {
+                Work::Generate(Box::new(GenerateJob {
+                    skill,
+                    skill_file: path.display().to_string(),
+                    robot,
+                    start,
+                    goal,
+                    duration: self.duration,
+                    ik,
+                    timing,
+                }))
+            });
+        Ok(BatchJob {
+            index,
+            name,
+            demos: skill.to_string(),
+            robot: self.robot.clone().unwrap_or_default(),
+            job,
+        })
+    }
+}
+
+/// A robot's short name for folder names: the bundled one's, or the TOML's file stem.
+fn robot_name(robot: &RobotSource) -> String {
+    match robot {
+        RobotSource::Bundled(b) => serde_json::to_value(b)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default(),
+        RobotSource::File(p) => p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
     }
 }
 
@@ -583,17 +705,29 @@ fn exit_code(rows: &[SummaryRow]) -> u8 {
 
 /// The hash of a job's inputs: its settings, the bytes of every recording, the robot's TOML
 /// and URDF, and this crate's version. A file that cannot be read hashes as its error.
-fn input_hash(job: &Job) -> String {
+fn input_hash(work: &Work) -> String {
     let mut h = Fnv::new().bytes(env!("CARGO_PKG_VERSION").as_bytes());
-    h = h.bytes(serde_json::to_string(job).unwrap_or_default().as_bytes());
     let file = |h: Fnv, p: &Path| match std::fs::read(p) {
         Ok(b) => h.bytes(&b),
         Err(e) => h.bytes(e.to_string().as_bytes()),
     };
-    for d in &job.demos {
-        h = file(h, d);
-    }
-    if let RobotSource::File(toml) = &job.robot {
+    let robot = match work {
+        Work::Retarget(job) => {
+            h = h.bytes(serde_json::to_string(job).unwrap_or_default().as_bytes());
+            for d in &job.demos {
+                h = file(h, d);
+            }
+            &job.robot
+        }
+        Work::Generate(g) => {
+            let request = (
+                &g.skill, &g.start, &g.goal, g.duration, &g.ik, &g.timing, &g.robot,
+            );
+            h = h.bytes(serde_json::to_string(&request).unwrap_or_default().as_bytes());
+            &g.robot
+        }
+    };
+    if let RobotSource::File(toml) = robot {
         h = file(h, toml);
         if let Ok(cfg) = RobotConfig::from_file(toml) {
             h = file(h, &cfg.urdf);
@@ -656,7 +790,14 @@ fn run_one(j: &BatchJob, options: &BatchOptions) -> (SummaryRow, bool) {
         return (row, true);
     }
     let mut row = row_of(j, hash);
-    let result = run(job);
+    enum Done {
+        Retarget(Box<crate::pipeline::JobResult>),
+        Generate(Box<crate::pipeline::Generated>),
+    }
+    let result = match job {
+        Work::Retarget(job) => run(job).map(|r| Done::Retarget(Box::new(r))),
+        Work::Generate(g) => generate(g).map(|r| Done::Generate(Box::new(r))),
+    };
     let r = match result {
         Ok(r) => r,
         Err(e) => {
@@ -666,7 +807,10 @@ fn run_one(j: &BatchJob, options: &BatchOptions) -> (SummaryRow, bool) {
             return (row, false);
         }
     };
-    let rb = &r.report.robot;
+    let rb = match &r {
+        Done::Retarget(r) => &r.report.robot,
+        Done::Generate(g) => &g.report.robot,
+    };
     row.status = if rb.verdict.ok { Status::Ok } else { Status::Missed };
     row.exit = if rb.verdict.ok { 0 } else { 3 };
     row.message = rb.verdict.worst().map(|m| m.message.clone()).unwrap_or_default();
@@ -695,12 +839,13 @@ fn run_one(j: &BatchJob, options: &BatchOptions) -> (SummaryRow, bool) {
         let _ = std::fs::remove_dir_all(&folder);
     }
     let marker = serde_json::to_vec_pretty(&row).unwrap_or_default();
-    if let Err(e) = write_outputs_with(
-        &folder,
-        &r,
-        &WriteOptions { plots: options.plots },
-        &[("batch.json", marker.as_slice())],
-    ) {
+    let extra = [("batch.json", marker.as_slice())];
+    let write_options = WriteOptions { plots: options.plots };
+    let written = match &r {
+        Done::Retarget(r) => write_outputs_with(&folder, r, &write_options, &extra),
+        Done::Generate(g) => write_generated_with(&folder, g, &write_options, &extra),
+    };
+    if let Err(e) = written {
         row.status = Status::Failed;
         row.exit = 1;
         row.message = e.to_string();
@@ -888,7 +1033,7 @@ mod tests {
                 name: "n".into(),
                 demos: "d".into(),
                 robot: "r".into(),
-                job: Ok(Job::default()),
+                job: Ok(Work::Retarget(Box::default())),
             },
             "h".into(),
         );

@@ -96,6 +96,7 @@ pub fn figures(robot: &DualArm) -> Result<Map<String, Value>, BenchError> {
     ik_figures(robot, &mut figures)?;
     dmp_figures(&mut figures)?;
     retarget_figure(&mut figures)?;
+    generate_figures(&mut figures)?;
     placement_figure(&mut figures)?;
     timing_figure(&mut figures)?;
     check_tree_figure(&mut figures)?;
@@ -280,6 +281,48 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     }
     times.sort_by(f64::total_cmp);
     figures.insert("retarget_ms".into(), Value::from(times[times.len() / 2]));
+    Ok(())
+}
+
+/// Skills: learning the bundled demonstrations' skill (after their correction), and a
+/// generated carry of it on the bundled robot (the demonstrated start and goal at its body,
+/// no files), in milliseconds: medians of 5 runs.
+fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
+    let h = crate::pipeline::human(&crate::pipeline::Job::default(), &mut |_| {})?;
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut learn = Vec::new();
+    let mut skill = None;
+    for _ in 0..5 {
+        let t = Instant::now();
+        let s = crate::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, Vec::new())
+            .map_err(|e| BenchError::Pipeline(PipelineError::Skill(e)))?;
+        learn.push(t.elapsed().as_secs_f64() * 1e3);
+        skill = Some(black_box(s));
+    }
+    let Some(skill) = skill else {
+        return Ok(());
+    };
+    let job = crate::pipeline::GenerateJob {
+        skill,
+        skill_file: "bundled".into(),
+        robot: crate::pipeline::RobotSource::default(),
+        start: None,
+        goal: None,
+        duration: None,
+        ik: Default::default(),
+        timing: Default::default(),
+    };
+    let mut generate = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        black_box(crate::pipeline::generate(&job)?);
+        generate.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    figures.insert("skill_learn_ms".into(), Value::from(median(learn)));
+    figures.insert("generate_ms".into(), Value::from(median(generate)));
     Ok(())
 }
 
@@ -471,7 +514,7 @@ pub fn batch_figures(big: usize) -> Result<Map<String, Value>, BenchError> {
             let t = Instant::now();
             single.install(|| -> Result<(), BenchError> {
                 for j in &jobs {
-                    if let Ok(job) = &j.job {
+                    if let Ok(crate::batch::Work::Retarget(job)) = &j.job {
                         let r = crate::pipeline::run(job)?;
                         crate::pipeline::write_outputs(
                             &dir.join(out).join(&j.name),

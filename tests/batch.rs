@@ -309,3 +309,80 @@ fn the_cluster_examples_run_a_sharded_batch() {
     assert_eq!(code, Some(2), "{out}");
     assert!(out.contains("absent_manifest.csv"), "{out}");
 }
+
+#[test]
+fn skill_rows_generate_carries_beside_retargetings() {
+    // A JSON Lines manifest: two generated carries of one skill (`skill`, `start`, `goal`,
+    // `duration`; one with the demonstrated start at the robot's body) and a retargeting.
+    // Each job's folder holds what `bimanual generate` / `retarget` write (with `object.csv`
+    // for the carries, and the same trajectory.csv as `bimanual generate` writes for the same
+    // request, byte for byte); a second run finds them complete. A row with both `demos` and
+    // `skill`, or a `box_width` on a skill row, stops the batch before it starts (exit 2).
+    let dir = setup();
+    let (code, log) = bimanual(dir.path(), &["learn", "--out", "skill.json"]);
+    assert_eq!(code, Some(0), "{log}");
+    let rows = [
+        r#"{"skill": "skill.json", "goal": "0.35,-0.05,0.1,0.3", "duration": 3.0, "name": "carry_a"}"#,
+        r#"{"skill": "skill.json", "start": "0.3,0.05,0.05", "goal": "0.3,-0.1,0.1,0.2", "name": "carry_b"}"#,
+        r#"{"demos": "demos/synthetic_box_lift_01.skeleton", "name": "lift"}"#,
+    ];
+    std::fs::write(dir.path().join("skills.jsonl"), rows.join("\n")).unwrap();
+    let (code, log) = bimanual(dir.path(), &["batch", "skills.jsonl", "--out", "out"]);
+    assert_eq!(code, Some(0), "{log}");
+    let summary = std::fs::read_to_string(dir.path().join("out/summary.jsonl")).unwrap();
+    let rows: Vec<serde_json::Value> = summary
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 3);
+    for r in &rows {
+        assert_eq!(r["exit"], 0, "{r}");
+    }
+    for name in ["carry_a", "carry_b"] {
+        let folder = dir.path().join("out").join(name);
+        for f in ["object.csv", "trajectory.csv", "report.json", "batch.json"] {
+            assert!(folder.join(f).exists(), "{name}/{f}");
+        }
+    }
+    assert!(!dir.path().join("out/lift/object.csv").exists());
+    let (code, log) = bimanual(
+        dir.path(),
+        &[
+            "generate",
+            "--skill",
+            "skill.json",
+            "--goal",
+            "0.35,-0.05,0.1,0.3",
+            "--duration",
+            "3",
+            "--out",
+            "alone",
+        ],
+    );
+    assert_eq!(code, Some(0), "{log}");
+    assert_eq!(
+        std::fs::read(dir.path().join("alone/trajectory.csv")).unwrap(),
+        std::fs::read(dir.path().join("out/carry_a/trajectory.csv")).unwrap()
+    );
+    let marker = std::fs::read(dir.path().join("out/carry_a/batch.json")).unwrap();
+    let (code, log) = bimanual(dir.path(), &["batch", "skills.jsonl", "--out", "out"]);
+    assert_eq!(code, Some(0), "{log}");
+    assert_eq!(
+        marker,
+        std::fs::read(dir.path().join("out/carry_a/batch.json")).unwrap(),
+        "run again"
+    );
+    for (bad, needle) in [
+        (
+            r#"{"skill": "skill.json", "demos": "demos/synthetic_box_lift_01.skeleton"}"#,
+            "not both",
+        ),
+        (r#"{"skill": "skill.json", "box_width": "0.4"}"#, "box_width"),
+        (r#"{"skill": "skill.json", "goal": "1,2"}"#, "goal"),
+    ] {
+        std::fs::write(dir.path().join("bad.jsonl"), bad).unwrap();
+        let (code, log) = bimanual(dir.path(), &["batch", "bad.jsonl", "--out", "bad"]);
+        assert_eq!(code, Some(2), "{bad}: {log}");
+        assert!(log.contains(needle), "{bad}: {log}");
+    }
+}

@@ -232,17 +232,33 @@ fn a_task_file_gives_the_same_carry_as_the_options() {
     let bin = env!("CARGO_BIN_EXE_bimanual");
     let by_options = dir.path().join("options");
     let o = Command::new(bin)
-        .args(["generate", "--skill", skill.to_str().unwrap(), "--out", by_options.to_str().unwrap()])
+        .args([
+            "generate",
+            "--skill",
+            skill.to_str().unwrap(),
+            "--out",
+            by_options.to_str().unwrap(),
+        ])
         .args(["--goal", "0.35,-0.05,0.1,0.3", "--duration", "3"])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let task = dir.path().join("task.toml");
-    std::fs::write(&task, "skill = \"skill.json\"\ngoal = [0.35, -0.05, 0.1, 0.3]\nduration = 3.0\n").unwrap();
+    std::fs::write(
+        &task,
+        "skill = \"skill.json\"\ngoal = [0.35, -0.05, 0.1, 0.3]\nduration = 3.0\n",
+    )
+    .unwrap();
     let by_task = dir.path().join("task");
     let run = |task: &Path, extra: &[&str]| {
         Command::new(bin)
-            .args(["generate", "--task", task.to_str().unwrap(), "--out", by_task.to_str().unwrap()])
+            .args([
+                "generate",
+                "--task",
+                task.to_str().unwrap(),
+                "--out",
+                by_task.to_str().unwrap(),
+            ])
             .args(extra)
             .output()
             .unwrap()

@@ -68,8 +68,8 @@ pub use report::{
 };
 pub use slower::{LostTime, Slower, SLOWER_WARN};
 pub use write::{
-    replay_of_run, replay_steps, write_generated, write_human, write_outputs, write_outputs_with,
-    WriteOptions,
+    replay_of_run, replay_steps, write_generated, write_generated_with, write_human, write_outputs,
+    write_outputs_with, WriteOptions,
 };
 
 /// Where the robot comes from.

@@ -422,6 +422,20 @@ pub fn write_generated(
     g: &super::Generated,
     options: &WriteOptions,
 ) -> Result<(), PipelineError> {
+    write_generated_with(out, g, options, &[])
+}
+
+/// [`write_generated`] with `extra` files (name, bytes) written into the same folder, in the
+/// same all-or-nothing step (`bimanual batch`'s marker).
+///
+/// # Errors
+/// As [`write_generated`].
+pub fn write_generated_with(
+    out: &Path,
+    g: &super::Generated,
+    options: &WriteOptions,
+    extra: &[(&str, &[u8])],
+) -> Result<(), PipelineError> {
     if out.exists() && !out.is_dir() {
         return Err(PipelineError::Write(OutputError::Io {
             path: out.to_path_buf(),
@@ -472,6 +486,9 @@ pub fn write_generated(
             options,
         )?;
         write_atomic(&dir.join("object.csv"), super::object_csv(g).as_bytes())?;
+        for (name, bytes) in extra {
+            write_atomic(&dir.join(name), bytes)?;
+        }
         Ok(())
     })
 }
