@@ -516,35 +516,46 @@ pub fn generate_with(
     } else {
         &DEFAULT_OFFSETS
     };
-    let attempt =
-        |(dx, dz): (Real, Real)| -> Result<(ObjectPose, ObjectPose, SkillPath, Tried), PipelineError> {
-            let shift = Vector3::new(dx, 0.0, dz) * robot_length;
-            let start = g.start.unwrap_or_else(|| at_body(demo.start, mid + shift, ratio));
-            let goal = g.goal.unwrap_or_else(|| at_body(demo.goal, mid + shift, ratio));
-            let path = g
-                .skill
-                .rollout(start.as_array(), goal.as_array(), g.duration, 1.0 / rate)
-                .map_err(PipelineError::Skill)?;
-            // A request that cannot work at all says so before tracking.
-            if let Some((time, side, distance, reach)) = out_of_reach(&path, &geometry, job.human.box_width) {
-                return Err(PipelineError::OutOfReach {
-                    robot: robot.config.name.clone(),
-                    time,
-                    arm: side.name(),
-                    distance,
-                    reach,
-                });
+    // `axes`: the palm axes to keep (the first offset's choice, at the later offsets: each
+    // offset trying every pair would multiply the search by six).
+    let attempt = |(dx, dz): (Real, Real),
+                   axes: Option<PerArm<Vector3>>|
+     -> Result<(ObjectPose, ObjectPose, SkillPath, Tried), PipelineError> {
+        let shift = Vector3::new(dx, 0.0, dz) * robot_length;
+        let start = g.start.unwrap_or_else(|| at_body(demo.start, mid + shift, ratio));
+        let goal = g.goal.unwrap_or_else(|| at_body(demo.goal, mid + shift, ratio));
+        let path = g
+            .skill
+            .rollout(start.as_array(), goal.as_array(), g.duration, 1.0 / rate)
+            .map_err(PipelineError::Skill)?;
+        // A request that cannot work at all says so before tracking.
+        if let Some((time, side, distance, reach)) = out_of_reach(&path, &geometry, job.human.box_width) {
+            return Err(PipelineError::OutOfReach {
+                robot: robot.config.name.clone(),
+                time,
+                arm: side.name(),
+                distance,
+                reach,
+            });
+        }
+        let mut with_axes = geometry;
+        if let Some(a) = axes {
+            for side in Side::BOTH {
+                with_axes[side].tool_axis = a[side];
             }
-            let tried = best_tracking(&robot, shapes_used, &geometry, &path, &job, facing, axes_given)?;
-            Ok((start, goal, path, tried))
-        };
-    let mut chosen = attempt(offsets[0])?;
+        }
+        let given = axes_given || axes.is_some();
+        let tried = best_tracking(&robot, shapes_used, &with_axes, &path, &job, facing, given)?;
+        Ok((start, goal, path, tried))
+    };
+    let mut chosen = attempt(offsets[0], None)?;
+    let first_axes = chosen.3.axes;
     for &offset in &offsets[1..] {
         if chosen.3.beyond == 0 {
             break;
         }
         // An offset that puts a hand out of reach is no candidate.
-        let next = match attempt(offset) {
+        let next = match attempt(offset, Some(first_axes)) {
             Ok(next) => next,
             Err(PipelineError::OutOfReach { .. }) => continue,
             Err(e) => return Err(e),
