@@ -166,6 +166,23 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // The replay's panel compares the duration with the one asked (there is no human), and
+    // `bimanual view` writes the same page again from the files.
+    let written = std::fs::read(out.join("replay.html")).unwrap();
+    let page = String::from_utf8_lossy(&written);
+    assert!(page.contains("the asked") && !page.contains("the human)"));
+    let view = Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .arg("view")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(
+        view.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&view.stderr)
+    );
+    assert_eq!(std::fs::read(out.join("replay.html")).unwrap(), written);
 }
 
 #[test]

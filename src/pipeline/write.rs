@@ -247,6 +247,8 @@ fn headline_of(r: &super::RobotReport) -> Headline {
         tip_error_rms: PerArm::from_fn(|side| r.ee_position_error[side].rms),
         tip_distance: r.ee_distance.as_ref().map(|d| (d.min, d.max)),
         duration: (t.duration, t.duration_ratio),
+        // A retargeting has fidelity figures; a generated carry (no human) has none.
+        generated: r.fidelity.is_none(),
         peaks: [t.peak_velocity, t.peak_acceleration, t.peak_jerk],
         min_arm_distance: r.min_arm_distance,
     }
@@ -263,6 +265,8 @@ struct ReportDoc {
 struct RobotDoc {
     name: String,
     config: Option<String>,
+    /// Present in a retargeting's report, absent in a generated carry's.
+    fidelity: Option<serde::de::IgnoredAny>,
     placement: PlacementDoc,
     verdict: VerdictDoc,
     steps: usize,
@@ -323,6 +327,7 @@ impl RobotDoc {
             tip_error_rms: PerArm::from_fn(|side| self.ee_position_error[side].rms),
             tip_distance: self.ee_distance.as_ref().map(|d| (d.min, d.max)),
             duration: (t.duration, t.duration_ratio),
+            generated: self.fidelity.is_none(),
             peaks: [t.peak_velocity, t.peak_acceleration, t.peak_jerk],
             min_arm_distance: self.min_arm_distance,
         }

@@ -414,8 +414,12 @@ pub struct Headline {
     pub tip_error_rms: PerArm<Real>,
     /// Smallest and largest tip distance (m), when a box is carried.
     pub tip_distance: Option<(Real, Real)>,
-    /// The written trajectory's duration (s) and its ratio to the demonstration's.
+    /// The written trajectory's duration (s) and its ratio to the demonstration's (a
+    /// generated carry's: to the duration asked).
     pub duration: (Real, Real),
+    /// Whether the trajectory is a generated carry's (`bimanual generate`): its duration is
+    /// then compared with the one asked, not the human's.
+    pub generated: bool,
     /// Peak velocity, acceleration and jerk as fractions of their limits.
     pub peaks: [Real; 3],
     /// Smallest arm–arm distance (m), when both arms have shapes.
@@ -960,7 +964,11 @@ impl Headline {
             out.push(("tip distance (m)".to_string(), format!("{a:.4} – {b:.4}")));
         }
         let (d, q) = self.duration;
-        out.push(("duration (s)".to_string(), format!("{d:.2} (×{q:.2} the human)")));
+        let reference = if self.generated { "the asked" } else { "the human" };
+        out.push((
+            "duration (s)".to_string(),
+            format!("{d:.2} (×{q:.2} {reference})"),
+        ));
         let [v, a, j] = self.peaks;
         out.push((
             "peak v / a / j".to_string(),
