@@ -170,7 +170,7 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
     // `bimanual view` writes the same page again from the files.
     let written = std::fs::read(out.join("replay.html")).unwrap();
     let page = String::from_utf8_lossy(&written);
-    assert!(page.contains("the asked") && !page.contains("the human)"));
+    assert!(page.contains("the time asked") && !page.contains("the human)"));
     let view = Command::new(env!("CARGO_BIN_EXE_bimanual"))
         .arg("view")
         .arg(&out)
