@@ -304,3 +304,56 @@ fn a_task_file_gives_the_same_carry_as_the_options() {
         assert!(stderr.contains(needle), "{text}: {stderr}");
     }
 }
+
+#[test]
+fn the_demonstrated_carry_reproduces_the_retargeted_one() {
+    // On the bundled robot, `retarget` of the bundled demonstrations and `generate` of their
+    // skill with the demonstrated start, goal and duration place the object alike: the tips'
+    // targets' midpoints (tracking.csv of each, step by step; both 403 steps at 100 Hz) within
+    // 5 cm at every step, while the object travels more than 20 cm. The skill learns each
+    // demonstration in its subject's body frame and the correction in the camera's: 2–3 cm
+    // apart (measured: 3.4 cm at most, 2.4 cm on average).
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let (rt, gn) = (dir.path().join("retarget"), dir.path().join("generate"));
+    let o = Command::new(bin)
+        .args(["retarget", "--out", rt.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(bin)
+        .args([
+            "generate",
+            "--skill",
+            skill.to_str().unwrap(),
+            "--out",
+            gn.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let mids = |out: &Path| {
+        let (header, steps) = rows(&out.join("tracking.csv"));
+        let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+        steps
+            .iter()
+            .map(|s| {
+                let p = |side: &str| {
+                    Vector3::new(
+                        s[col(&format!("target_{side}_x"))],
+                        s[col(&format!("target_{side}_y"))],
+                        s[col(&format!("target_{side}_z"))],
+                    )
+                };
+                (p("left") + p("right")) * 0.5
+            })
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (mids(&rt), mids(&gn));
+    assert_eq!(a.len(), b.len());
+    let worst = a.iter().zip(&b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max);
+    let travel = a.iter().map(|x| (x - a[0]).norm()).fold(0.0, f64::max);
+    assert!(travel > 0.2, "the object travels {travel} m");
+    assert!(worst <= 0.05, "{worst} m apart");
+}

@@ -964,7 +964,11 @@ impl Headline {
             out.push(("tip distance (m)".to_string(), format!("{a:.4} – {b:.4}")));
         }
         let (d, q) = self.duration;
-        let reference = if self.generated { "the time asked" } else { "the human" };
+        let reference = if self.generated {
+            "the time asked"
+        } else {
+            "the human"
+        };
         out.push((
             "duration (s)".to_string(),
             format!("{d:.2} (×{q:.2} {reference})"),
