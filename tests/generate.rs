@@ -188,7 +188,8 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
 #[test]
 fn a_request_that_cannot_work_is_refused_before_tracking() {
     // A goal 2 m above the bundled robot's shoulders: exit 2 with the arm, the distance and
-    // the reach, and no output folder. A pose that is not X,Y,Z[,YAW]: exit 2 as well; so is
+    // the reach, and no output folder. A pose that is not X,Y,Z[,YAW], a duration of fewer than
+    // three samples or of more than an hour: exit 2 as well; so is
     // a skill file that is not one.
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
@@ -212,7 +213,13 @@ fn a_request_that_cannot_work_is_refused_before_tracking() {
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("beyond the arm's reach"), "{stderr}");
     assert!(!out.exists());
-    for bad in [["--goal", "0.3,0"], ["--start", "a,b,c"], ["--duration", "-1"]] {
+    for bad in [
+        ["--goal", "0.3,0"],
+        ["--start", "a,b,c"],
+        ["--duration", "-1"],
+        ["--duration", "0.001"],
+        ["--duration", "1e9"],
+    ] {
         let o = run(&bad);
         assert_eq!(
             o.status.code(),

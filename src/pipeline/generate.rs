@@ -39,6 +39,9 @@ use super::{
     RobotDone, RobotHalf, RobotReport, RobotSource, TimingReport, TimingSettings,
 };
 
+/// The longest carry generated (s).
+const MAX_DURATION: Real = 3600.0;
+
 /// A tip within this of its target counts as reached while the palm axes are chosen (m).
 const REACHED: Real = 0.002;
 
@@ -487,8 +490,22 @@ pub fn generate_with(
     let start_clock = Instant::now();
     let job = job_of(g);
     job.validate()?;
-    if let Some(d) = g.duration {
-        crate::settings::positive("duration", d)?;
+    let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
+    {
+        // At least three samples at the rate (the timing needs them), at most an hour (a
+        // carry's samples are held in memory); without --duration, the skill's own.
+        let d = g.duration.unwrap_or(g.skill.dmp.tau);
+        crate::settings::within(
+            if g.duration.is_some() {
+                "duration"
+            } else {
+                "the skill's duration (its DMP's tau)"
+            },
+            d,
+            (3.0 / rate).max(0.1),
+            MAX_DURATION,
+            "a duration of at least 0.1 s and three samples at the rate, at most 3600 s",
+        )?;
     }
     let robot = job.robot.load()?;
     let mut lap = Instant::now();
@@ -499,7 +516,6 @@ pub fn generate_with(
     let human_length = 0.5 * (c.upper_arm.left + c.forearm.left + c.upper_arm.right + c.forearm.right);
     let ratio = robot_length / human_length;
     let demo = &g.skill.demonstrated;
-    let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
     let facing = job.facing();
     let shapes = CollisionModel::new(&robot);
     let has_shapes = shapes.has_arm_shapes(Side::Left) && shapes.has_arm_shapes(Side::Right);
