@@ -63,7 +63,7 @@ impl ObjectPose {
 
 /// Why an object pose cannot be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{0:?} is not X,Y,Z[,YAW] (metres, radians; finite numbers)")]
+#[error("{0:?} is not X,Y,Z[,YAW] (metres, radians; numbers within ±1000)")]
 pub struct ObjectPoseError(pub String);
 
 impl FromStr for ObjectPose {
@@ -78,6 +78,7 @@ impl FromStr for ObjectPose {
     /// assert_eq!((p.centre, p.yaw), ([0.5, 0.0, 1.0], 0.3));
     /// assert_eq!("0.5,0,1".parse::<ObjectPose>().unwrap().yaw, 0.0);
     /// assert!("0.5,0".parse::<ObjectPose>().is_err());
+    /// assert!("1e308,0,0".parse::<ObjectPose>().is_err());
     /// ```
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let bad = || ObjectPoseError(s.to_string());
@@ -85,7 +86,8 @@ impl FromStr for ObjectPose {
             .split(',')
             .map(|x| x.trim().parse::<Real>().map_err(|_| bad()))
             .collect::<Result<_, _>>()?;
-        if !(3..=4).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
+        // Within ±1000 (m, rad): a pose beyond that is a typo, and would overflow the DMP.
+        if !(3..=4).contains(&v.len()) || v.iter().any(|x| !(x.abs() <= 1e3)) {
             return Err(bad());
         }
         Ok(Self {
