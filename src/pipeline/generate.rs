@@ -87,7 +87,7 @@ impl FromStr for ObjectPose {
             .map(|x| x.trim().parse::<Real>().map_err(|_| bad()))
             .collect::<Result<_, _>>()?;
         // Within ±1000 (m, rad): a pose beyond that is a typo, and would overflow the DMP.
-        if !(3..=4).contains(&v.len()) || v.iter().any(|x| !(x.abs() <= 1e3)) {
+        if !(3..=4).contains(&v.len()) || v.iter().any(|x| x.is_nan() || x.abs() > 1e3) {
             return Err(bad());
         }
         Ok(Self {
