@@ -205,8 +205,28 @@ pub fn replay_steps(r: &JobResult) -> Vec<StepRow> {
     // The path parameters are the demonstration's clock; the steps' own times are the
     // tracking clock's (slowed down where the robot lagged): match by the demonstration's.
     let written = written_times(&r.paths.left.shoulder.times, &r.trajectory.times, &r.path_times);
-    let unreachable = r.report.robot.settings.unreachable_distance;
-    r.tracked
+    step_rows(
+        &r.tracked,
+        &r.targets,
+        &written,
+        r.report.robot.settings.unreachable_distance,
+        (&r.placed_human, &r.fidelity_steps),
+    )
+}
+
+/// The placed human of one step: shoulder, elbow, wrist per arm (`None`: no body frame).
+type PlacedStep = Option<PerArm<[crate::Vector3; 3]>>;
+
+/// `tracking.csv`'s rows: each tracked step with its written time, its targets and, per step
+/// where there is one, the placed human and the fidelity series (empty slices: none).
+fn step_rows(
+    tracked: &crate::ik::Tracked,
+    targets: &[Option<PerArm<crate::ik::ArmTarget>>],
+    written: &[Real],
+    unreachable: Real,
+    (human, fidelity): (&[PlacedStep], &[Option<[Real; 4]>]),
+) -> Vec<StepRow> {
+    tracked
         .steps
         .iter()
         .enumerate()
@@ -219,13 +239,12 @@ pub fn replay_steps(r: &JobResult) -> Vec<StepRow> {
             velocity_limited: s.velocity_limited,
             yielded: s.yielded,
             tip_error: s.tip_error,
-            target: r
-                .targets
+            target: targets
                 .get(k)
                 .and_then(Option::as_ref)
                 .map(|t| PerArm::from_fn(|side| t[side].position)),
-            human: r.placed_human.get(k).copied().flatten(),
-            fidelity: r.fidelity_steps.get(k).copied().flatten(),
+            human: human.get(k).copied().flatten(),
+            fidelity: fidelity.get(k).copied().flatten(),
         })
         .collect()
 }
@@ -449,30 +468,14 @@ pub fn write_generated_with(
     }
     let step_times = &g.path.trajectory.times;
     let written = written_times(step_times, &g.trajectory.times, &g.path_times);
-    let unreachable = g.report.robot.settings.unreachable_distance;
-    let steps: Vec<StepRow> = g
-        .tracked
-        .steps
-        .iter()
-        .enumerate()
-        .map(|(k, s)| StepRow {
-            time: s.time,
-            written_time: written[k],
-            unreachable: s.tip_error.left.max(s.tip_error.right) > unreachable,
-            failed: matches!(s.status, crate::ik::StepStatus::Failed(_)),
-            relaxed: s.relaxed,
-            velocity_limited: s.velocity_limited,
-            yielded: s.yielded,
-            tip_error: s.tip_error,
-            target: g
-                .targets
-                .get(k)
-                .and_then(Option::as_ref)
-                .map(|t| PerArm::from_fn(|side| t[side].position)),
-            human: None,
-            fidelity: None,
-        })
-        .collect();
+    // No human: no placed skeleton, no fidelity series.
+    let steps = step_rows(
+        &g.tracked,
+        &g.targets,
+        &written,
+        g.report.robot.settings.unreachable_distance,
+        (&[], &[]),
+    );
     let skill = &g.report.skill;
     staged(out, |dir| {
         robot_files(
