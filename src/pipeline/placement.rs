@@ -575,8 +575,11 @@ pub(crate) fn place(
         // least as well as run (the new pick may not have been checked as run at all).
         if !same {
             let before = search.as_run(geometry, &chosen, &never);
-            // Stops once it cannot rank before the old pair (a hopeless pair as run is slow).
-            let beaten = |miss: Real| Score::lower_bound(miss) > before.total();
+            // Stops once it cannot rank before the old pair (a hopeless pair as run is slow):
+            // where the old pair holds the run's tolerance, a larger miss cannot win. Where it
+            // does not, the new one may still hold it with a larger summed miss: no stop.
+            let holds = before.as_run_rank().0 < 2;
+            let beaten = |miss: Real| holds && Score::lower_bound(miss) > before.total();
             let after = search.as_run(&g, &chosen, &beaten);
             candidates += 2;
             if before.as_run_rank() < after.as_run_rank() {
