@@ -11,14 +11,33 @@ use bimanual::Vector3;
 
 use common::csv_rows as rows;
 
+/// `bimanual ARGS`: its exit status and stderr.
+fn bimanual(args: &[&str]) -> (Option<i32>, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(args)
+        .output()
+        .unwrap();
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// `bimanual generate --skill SKILL --out OUT EXTRA...`.
+fn generate(skill: &Path, out: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let mut args = vec![
+        "generate",
+        "--skill",
+        skill.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    bimanual(&args)
+}
+
 /// The skill of the bundled demonstrations, written by `bimanual learn` into `dir`.
 fn learn(dir: &Path) -> std::path::PathBuf {
     let skill = dir.join("skill.json");
-    let o = Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args(["learn", "--out", skill.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, stderr) = bimanual(&["learn", "--out", skill.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{stderr}");
     skill
 }
 
@@ -54,7 +73,6 @@ fn a_skill_is_carried_to_a_new_pose_in_a_new_time_on_real_robots() {
     // than the path) and `object.csv` from exactly the start to exactly the goal.
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
-    let bin = env!("CARGO_BIN_EXE_bimanual");
     for (name, start, goal) in [
         ("talos", [0.38, 0.1, -0.12], [0.42, -0.15, 0.0]),
         ("pr2", [0.5, 0.09, 0.32], [0.56, -0.3, 0.4]),
@@ -66,21 +84,21 @@ fn a_skill_is_carried_to_a_new_pose_in_a_new_time_on_real_robots() {
         let toml = d.join(format!("{name}.toml"));
         let out = dir.path().join(name);
         let arg = |p: [f64; 3], yaw: f64| format!("{},{},{},{yaw}", p[0], p[1], p[2]);
-        let o = Command::new(bin)
-            .args(["generate", "--skill", skill.to_str().unwrap()])
-            .args(["--robot", toml.to_str().unwrap(), "--out", out.to_str().unwrap()])
-            .args([
+        let (code, stderr) = generate(
+            &skill,
+            &out,
+            &[
+                "--robot",
+                toml.to_str().unwrap(),
                 "--start",
                 &arg(start, 0.0),
                 "--goal",
                 &arg(goal, 0.3),
                 "--duration",
                 "2.5",
-            ])
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(0), "{name}: {stderr}");
+            ],
+        );
+        assert_eq!(code, Some(0), "{name}: {stderr}");
         let robot = DualArm::from_config_file(&toml).unwrap();
         let written = tips(&out, &robot);
         for (t, l, r) in &written {
@@ -136,17 +154,8 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
     let out = dir.path().join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args([
-            "generate",
-            "--skill",
-            skill.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, stderr) = generate(&skill, &out, &[]);
+    assert_eq!(code, Some(0), "{stderr}");
     let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
     let written = tips(&out, &robot);
     let (_, object) = rows(&out.join("object.csv"));
@@ -171,17 +180,8 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
     let written = std::fs::read(out.join("replay.html")).unwrap();
     let page = String::from_utf8_lossy(&written);
     assert!(page.contains("the time asked") && !page.contains("the human)"));
-    let view = Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .arg("view")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_eq!(
-        view.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&view.stderr)
-    );
+    let (code, stderr) = bimanual(&["view", out.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{stderr}");
     assert_eq!(std::fs::read(out.join("replay.html")).unwrap(), written);
 }
 
@@ -189,28 +189,13 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
 fn a_request_that_cannot_work_is_refused_before_tracking() {
     // A goal 2 m above the bundled robot's shoulders: exit 2 with the arm, the distance and
     // the reach, and no output folder. A pose that is not X,Y,Z[,YAW], a duration of fewer than
-    // three samples or of more than an hour: exit 2 as well; so is
-    // a skill file that is not one.
+    // three samples or of more than an hour: exit 2 as well; so is a skill file that is not
+    // one.
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
-    let bin = env!("CARGO_BIN_EXE_bimanual");
     let out = dir.path().join("out");
-    let run = |extra: &[&str]| {
-        Command::new(bin)
-            .args([
-                "generate",
-                "--skill",
-                skill.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .args(extra)
-            .output()
-            .unwrap()
-    };
-    let o = run(&["--goal", "0.3,0,2.5"]);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    let (code, stderr) = generate(&skill, &out, &["--goal", "0.3,0,2.5"]);
+    assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("beyond the arm's reach"), "{stderr}");
     assert!(!out.exists());
     for bad in [
@@ -220,29 +205,14 @@ fn a_request_that_cannot_work_is_refused_before_tracking() {
         ["--duration", "0.001"],
         ["--duration", "1e9"],
     ] {
-        let o = run(&bad);
-        assert_eq!(
-            o.status.code(),
-            Some(2),
-            "{bad:?}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        let (code, stderr) = generate(&skill, &out, &bad);
+        assert_eq!(code, Some(2), "{bad:?}: {stderr}");
         assert!(!out.exists());
     }
     let not_a_skill = dir.path().join("x.json");
     std::fs::write(&not_a_skill, "{\"format\": \"other\"}").unwrap();
-    let o = Command::new(bin)
-        .args([
-            "generate",
-            "--skill",
-            not_a_skill.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    let (code, stderr) = generate(&not_a_skill, &out, &[]);
+    assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("not a bimanual skill"), "{stderr}");
 }
 
@@ -253,20 +223,13 @@ fn a_task_file_gives_the_same_carry_as_the_options() {
     // pose of two numbers and a task without a skill are refused (exit 2) naming the problem.
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
-    let bin = env!("CARGO_BIN_EXE_bimanual");
     let by_options = dir.path().join("options");
-    let o = Command::new(bin)
-        .args([
-            "generate",
-            "--skill",
-            skill.to_str().unwrap(),
-            "--out",
-            by_options.to_str().unwrap(),
-        ])
-        .args(["--goal", "0.35,-0.05,0.1,0.3", "--duration", "3"])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, stderr) = generate(
+        &skill,
+        &by_options,
+        &["--goal", "0.35,-0.05,0.1,0.3", "--duration", "3"],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
     let task = dir.path().join("task.toml");
     std::fs::write(
         &task,
@@ -275,26 +238,24 @@ fn a_task_file_gives_the_same_carry_as_the_options() {
     .unwrap();
     let by_task = dir.path().join("task");
     let run = |task: &Path, extra: &[&str]| {
-        Command::new(bin)
-            .args([
-                "generate",
-                "--task",
-                task.to_str().unwrap(),
-                "--out",
-                by_task.to_str().unwrap(),
-            ])
-            .args(extra)
-            .output()
-            .unwrap()
+        let mut args = vec![
+            "generate",
+            "--task",
+            task.to_str().unwrap(),
+            "--out",
+            by_task.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        bimanual(&args)
     };
-    let o = run(&task, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, stderr) = run(&task, &[]);
+    assert_eq!(code, Some(0), "{stderr}");
     assert_eq!(
         std::fs::read(by_options.join("trajectory.csv")).unwrap(),
         std::fs::read(by_task.join("trajectory.csv")).unwrap()
     );
-    let o = run(&task, &["--duration", "3.5"]);
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, stderr) = run(&task, &["--duration", "3.5"]);
+    assert_eq!(code, Some(0), "{stderr}");
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(by_task.join("report.json")).unwrap()).unwrap();
     assert!((report["request"]["duration"].as_f64().unwrap() - 3.5).abs() < 1e-9);
@@ -305,9 +266,8 @@ fn a_task_file_gives_the_same_carry_as_the_options() {
     ] {
         let bad = dir.path().join("bad.toml");
         std::fs::write(&bad, text).unwrap();
-        let o = run(&bad, &[]);
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{text}: {stderr}");
+        let (code, stderr) = run(&bad, &[]);
+        assert_eq!(code, Some(2), "{text}: {stderr}");
         assert!(stderr.contains(needle), "{text}: {stderr}");
     }
 }
@@ -322,24 +282,11 @@ fn the_demonstrated_carry_reproduces_the_retargeted_one() {
     // apart (measured: 3.4 cm at most, 2.4 cm on average).
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
-    let bin = env!("CARGO_BIN_EXE_bimanual");
     let (rt, gn) = (dir.path().join("retarget"), dir.path().join("generate"));
-    let o = Command::new(bin)
-        .args(["retarget", "--out", rt.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = Command::new(bin)
-        .args([
-            "generate",
-            "--skill",
-            skill.to_str().unwrap(),
-            "--out",
-            gn.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, stderr) = bimanual(&["retarget", "--out", rt.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (code, stderr) = generate(&skill, &gn, &[]);
+    assert_eq!(code, Some(0), "{stderr}");
     let mids = |out: &Path| {
         let (header, steps) = rows(&out.join("tracking.csv"));
         let col = |name: &str| header.iter().position(|h| h == name).unwrap();

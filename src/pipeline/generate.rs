@@ -33,6 +33,9 @@ use crate::skill::{Skill, SkillError, SkillPath, POSE_DIMS};
 use crate::trajectory::JointTrajectory;
 use crate::{Real, Vector3};
 
+// A tip within `REACHED` of its target counts as reached while the palm axes are chosen: the
+// placement search's threshold.
+use super::placement::REACHED;
 use super::report::{RobotFigures, StageTimes};
 use super::{
     lap_seconds, track_and_time, HumanSettings, IkSettings, Job, PipelineError, Placement, Progress,
@@ -41,9 +44,6 @@ use super::{
 
 /// The longest carry generated (s).
 const MAX_DURATION: Real = 3600.0;
-
-/// A tip within this of its target counts as reached while the palm axes are chosen (m).
-const REACHED: Real = 0.002;
 
 /// The object's pose: its centre (m) and heading about the vertical (rad; 0: the
 /// right-to-left hand axis along +y).

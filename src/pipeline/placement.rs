@@ -53,7 +53,7 @@ const COARSE: usize = 2;
 /// See [`COARSE`].
 const FINE: usize = 1;
 /// A tip within this of its target counts as reached (m).
-const REACHED: Real = 0.002;
+pub(crate) const REACHED: Real = 0.002;
 /// A candidate whose summed excess over `REACHED` is at most this reaches the path (m).
 const MISS_OK: Real = 1e-3;
 /// Added to the rank of a candidate that does not reach: any fidelity ranks below reaching.

@@ -58,6 +58,7 @@ fn skeleton_csv(h: &HumanStage) -> String {
 /// `out` — in one rename when `out` does not exist yet, file by file otherwise — so that a
 /// failure (or a kill) while writing leaves nothing in `out`. On failure the staging folder is
 /// removed.
+/// A path that exists and is not a folder is refused before anything is written.
 fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<(), PipelineError>) -> Result<(), PipelineError> {
     let io = |path: &Path, source: std::io::Error| {
         PipelineError::Write(OutputError::Io {
@@ -65,6 +66,9 @@ fn staged(out: &Path, write: impl FnOnce(&Path) -> Result<(), PipelineError>) ->
             source,
         })
     };
+    if out.exists() && !out.is_dir() {
+        return Err(io(out, std::io::Error::other("exists and is not a folder")));
+    }
     let name = out
         .file_name()
         .map_or_else(|| "out".to_string(), |n| n.to_string_lossy().into_owned());
@@ -136,12 +140,6 @@ struct HumanReportFile<'a> {
 /// # Errors
 /// The folder or a file cannot be written.
 pub fn write_human(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(), PipelineError> {
-    if out.exists() && !out.is_dir() {
-        return Err(PipelineError::Write(OutputError::Io {
-            path: out.to_path_buf(),
-            source: std::io::Error::other("exists and is not a folder"),
-        }));
-    }
     staged(out, |dir| {
         human_files(dir, h, options)?;
         let report = HumanReportFile {
@@ -185,12 +183,6 @@ pub fn write_outputs_with(
     options: &WriteOptions,
     extra: &[(&str, &[u8])],
 ) -> Result<(), PipelineError> {
-    if out.exists() && !out.is_dir() {
-        return Err(PipelineError::Write(OutputError::Io {
-            path: out.to_path_buf(),
-            source: std::io::Error::other("exists and is not a folder"),
-        }));
-    }
     staged(out, |dir| {
         job_files(dir, r, options)?;
         for (name, bytes) in extra {
@@ -460,12 +452,6 @@ pub fn write_generated_with(
     options: &WriteOptions,
     extra: &[(&str, &[u8])],
 ) -> Result<(), PipelineError> {
-    if out.exists() && !out.is_dir() {
-        return Err(PipelineError::Write(OutputError::Io {
-            path: out.to_path_buf(),
-            source: std::io::Error::other("exists and is not a folder"),
-        }));
-    }
     let step_times = &g.path.trajectory.times;
     let written = written_times(step_times, &g.trajectory.times, &g.path_times);
     // No human: no placed skeleton, no fidelity series.
