@@ -92,6 +92,9 @@ pub struct ManifestRow {
     /// The carry's duration (s), for a `skill` row.
     #[serde(default)]
     pub duration: Option<Real>,
+    /// A scene file of obstacles (`scene.toml`, relative to the manifest), for a `skill` row.
+    #[serde(default)]
+    pub obstacles: Option<String>,
     /// Robot TOML (relative to the manifest), or `bundled:dual_panda` / `bundled:dual_anthro`;
     /// empty: the bundled anthropomorphic pair.
     #[serde(default)]
@@ -342,6 +345,7 @@ impl ManifestRow {
             crate::settings::positive("duration", d).map_err(|e| e.to_string())?;
         }
         let path = resolve(base, skill);
+        let scene_file = self.obstacles.as_deref().map(str::trim).filter(|s| !s.is_empty());
         let described = serde_json::to_string(&(
             skill,
             self.robot.as_deref(),
@@ -350,6 +354,7 @@ impl ManifestRow {
             self.duration,
             &ik,
             &timing,
+            scene_file,
         ))
         .unwrap_or_default();
         let hash = Fnv::new().bytes(described.as_bytes()).0;
@@ -367,8 +372,11 @@ impl ManifestRow {
             .and_then(|text| {
                 crate::skill::Skill::from_json(&text).map_err(|e| format!("{}: {e}", path.display()))
             })
-            .map(|skill| {
-                Work::Generate(Box::new(GenerateJob {
+            .and_then(|skill| {
+                let scene = scene_file
+                    .map(|f| crate::scene::Scene::from_file(&resolve(base, f)).map_err(|e| e.to_string()))
+                    .transpose()?;
+                Ok(Work::Generate(Box::new(GenerateJob {
                     skill,
                     skill_file: path.display().to_string(),
                     robot,
@@ -377,7 +385,9 @@ impl ManifestRow {
                     duration: self.duration,
                     ik,
                     timing,
-                }))
+                    scene,
+                    object_size: crate::scene::DEFAULT_OBJECT_SIZE,
+                })))
             });
         Ok(BatchJob {
             index,

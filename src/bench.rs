@@ -286,7 +286,8 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
 
 /// Skills: learning the bundled demonstrations' skill (after their correction), and a
 /// generated carry of it on the bundled robot (the demonstrated start and goal at its body,
-/// no files), in milliseconds: medians of 5 runs.
+/// no files), and one around a sphere on the bundled Panda pair, in milliseconds: medians of 5
+/// runs.
 fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     let h = crate::pipeline::human(&crate::pipeline::Job::default(), &mut |_| {})?;
     let median = |mut v: Vec<f64>| {
@@ -314,6 +315,8 @@ fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
         duration: None,
         ik: Default::default(),
         timing: Default::default(),
+        scene: None,
+        object_size: crate::scene::DEFAULT_OBJECT_SIZE,
     };
     let mut generate = Vec::new();
     for _ in 0..5 {
@@ -321,8 +324,35 @@ fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
         black_box(crate::pipeline::generate(&job)?);
         generate.push(t.elapsed().as_secs_f64() * 1e3);
     }
+    // The figure: a 4 s carry at 100 Hz on the bundled Panda pair with one sphere
+    // in the lifted object's way (the README's worked example).
+    let pose = |c: [f64; 3]| crate::pipeline::ObjectPose { centre: c, yaw: 0.0 };
+    let around = crate::pipeline::GenerateJob {
+        robot: crate::pipeline::RobotSource::Bundled(crate::robot::BundledRobot::DualPanda),
+        start: Some(pose([0.46, 0.0, 0.86])),
+        goal: Some(pose([0.47, -0.22, 0.86])),
+        scene: Some(
+            crate::scene::Scene::from_toml(
+                "[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
+                "bench",
+            )
+            .map_err(|e| {
+                BenchError::Pipeline(PipelineError::Skill(crate::skill::SkillError::Inconsistent(
+                    e.to_string(),
+                )))
+            })?,
+        ),
+        ..job
+    };
+    let mut sphere = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        black_box(crate::pipeline::generate(&around)?);
+        sphere.push(t.elapsed().as_secs_f64() * 1e3);
+    }
     figures.insert("skill_learn_ms".into(), Value::from(median(learn)));
     figures.insert("generate_ms".into(), Value::from(median(generate)));
+    figures.insert("generate_sphere_ms".into(), Value::from(median(sphere)));
     Ok(())
 }
 

@@ -39,6 +39,9 @@ pub mod pipeline;
 // Carrying skills: learned once in an object-centred form, generalised to new poses and durations.
 pub mod skill;
 
+// Obstacles in 3-D for generated carries (`scene.toml`) and the carried object.
+pub mod scene;
+
 // Files and plots of a finished job.
 pub mod output;
 

@@ -400,6 +400,29 @@ impl Skill {
         Ok(())
     }
 
+    /// The DMP's plan for a carry from `start` to `goal` in `duration` s (default: the
+    /// demonstrations'), sampled every `dt` s: the grip's dimensions start and end as learned.
+    pub fn plan(
+        &self,
+        start: [Real; POSE_DIMS],
+        goal: [Real; POSE_DIMS],
+        duration: Option<Real>,
+        dt: Real,
+    ) -> Rollout {
+        let tau = duration.unwrap_or(self.dmp.tau);
+        let mut s = self.dmp.start.clone();
+        let mut g = self.dmp.goal.clone();
+        s[..POSE_DIMS].copy_from_slice(&start);
+        g[..POSE_DIMS].copy_from_slice(&goal);
+        Rollout {
+            start: s,
+            goal: g,
+            tau,
+            dt,
+            duration: tau,
+        }
+    }
+
     /// The skill carried from `start` to `goal` (object centre in m and heading in rad, in the
     /// frame they are given in) in `duration` s (default: the demonstrations'), sampled every
     /// `dt` s. The grip (the hands' and elbows' offsets) starts and ends as demonstrated.
@@ -425,19 +448,7 @@ impl Skill {
         duration: Option<Real>,
         dt: Real,
     ) -> Result<SkillPath, SkillError> {
-        let tau = duration.unwrap_or(self.dmp.tau);
-        let mut s = self.dmp.start.clone();
-        let mut g = self.dmp.goal.clone();
-        s[..POSE_DIMS].copy_from_slice(&start);
-        g[..POSE_DIMS].copy_from_slice(&goal);
-        let mut trajectory = self.dmp.rollout(&Rollout {
-            start: s,
-            goal: g,
-            tau,
-            dt,
-            duration: tau,
-        })?;
-        let (n, dim) = (trajectory.len(), trajectory.dim);
+        let mut trajectory = self.dmp.rollout(&self.plan(start, goal, duration, dt))?;
         if trajectory
             .positions
             .iter()
@@ -448,26 +459,36 @@ impl Skill {
                 "its DMP's rollout leaves the finite numbers (its settings or weights are out of any sensible range)".into(),
             ));
         }
-        let end: [Real; POSE_DIMS] =
-            std::array::from_fn(|i| trajectory.positions[(n - 1) * dim + i] - goal[i]);
-        let t0 = trajectory.times[0];
-        let span = trajectory.times[n - 1] - t0;
-        for k in 0..n {
-            let u = if span > 0.0 {
-                (trajectory.times[k] - t0) / span
-            } else {
-                1.0
-            };
-            let phi = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
-            let dphi = 30.0 * u * u * (1.0 - u) * (1.0 - u) / span.max(Real::MIN_POSITIVE);
-            let ddphi = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (span * span).max(Real::MIN_POSITIVE);
-            for (i, e) in end.iter().enumerate() {
-                trajectory.positions[k * dim + i] -= e * phi;
-                trajectory.velocities[k * dim + i] -= e * dphi;
-                trajectory.accelerations[k * dim + i] -= e * ddphi;
-            }
-        }
+        end_corrected(&mut trajectory, &goal);
         Ok(SkillPath { trajectory })
+    }
+}
+
+/// Brings the object's pose dimensions of `trajectory` to `goal` at its last sample by removing
+/// their end error smoothly (see [`Skill::rollout`]): `x(t) − e·φ(t/τ)`, and the velocities
+/// and accelerations with it.
+pub(crate) fn end_corrected(trajectory: &mut Trajectory, goal: &[Real; POSE_DIMS]) {
+    let (n, dim) = (trajectory.len(), trajectory.dim);
+    if n == 0 {
+        return;
+    }
+    let end: [Real; POSE_DIMS] = std::array::from_fn(|i| trajectory.positions[(n - 1) * dim + i] - goal[i]);
+    let t0 = trajectory.times[0];
+    let span = trajectory.times[n - 1] - t0;
+    for k in 0..n {
+        let u = if span > 0.0 {
+            (trajectory.times[k] - t0) / span
+        } else {
+            1.0
+        };
+        let phi = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
+        let dphi = 30.0 * u * u * (1.0 - u) * (1.0 - u) / span.max(Real::MIN_POSITIVE);
+        let ddphi = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (span * span).max(Real::MIN_POSITIVE);
+        for (i, e) in end.iter().enumerate() {
+            trajectory.positions[k * dim + i] -= e * phi;
+            trajectory.velocities[k * dim + i] -= e * dphi;
+            trajectory.accelerations[k * dim + i] -= e * ddphi;
+        }
     }
 }
 

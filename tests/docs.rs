@@ -82,6 +82,7 @@ fn every_report_field_is_documented() {
     let h = &default.human;
     let inputs = h.inputs.iter().map(|i| i.file.clone()).collect();
     let skill = bimanual::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, inputs).unwrap();
+    let generated_skill = skill.clone();
     let generated = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
         skill,
         skill_file: "skill.json".into(),
@@ -91,9 +92,34 @@ fn every_report_field_is_documented() {
         duration: None,
         ik: Default::default(),
         timing: Default::default(),
+        scene: None,
+        object_size: bimanual::scene::DEFAULT_OBJECT_SIZE,
     })
     .unwrap();
     field_paths(&serde_json::to_value(&generated.report).unwrap(), "", &mut paths);
+    // And one around an obstacle (the bundled Panda pair, a sphere where the lifted object
+    // passes: a detour).
+    let pose = |c: [f64; 3]| bimanual::pipeline::ObjectPose { centre: c, yaw: 0.0 };
+    let around = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
+        skill: generated_skill,
+        skill_file: "skill.json".into(),
+        robot: RobotSource::Bundled(BundledRobot::DualPanda),
+        start: Some(pose([0.46, 0.0, 0.86])),
+        goal: Some(pose([0.47, -0.22, 0.86])),
+        duration: None,
+        ik: Default::default(),
+        timing: Default::default(),
+        scene: Some(
+            bimanual::scene::Scene::from_toml(
+                "[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
+                "scene.toml",
+            )
+            .unwrap(),
+        ),
+        object_size: bimanual::scene::DEFAULT_OBJECT_SIZE,
+    })
+    .unwrap();
+    field_paths(&serde_json::to_value(&around.report).unwrap(), "", &mut paths);
     let page = std::fs::read_to_string(common::root().join("docs/report.md")).unwrap();
     let missing: Vec<&String> = paths
         .iter()
@@ -114,6 +140,8 @@ fn every_report_field_is_documented() {
         "robot.ee_position_error.<side>.rms",
         "object.goal_error",
         "request.start.centre",
+        "obstacles.detours.[].amplitude",
+        "obstacles.clearances.[].approach_links",
     ] {
         assert!(paths.contains(p), "{p} not found in the reports");
     }

@@ -311,3 +311,239 @@ fn the_demonstrated_carry_reproduces_the_retargeted_one() {
     assert!(travel > 0.2, "the object travels {travel} m");
     assert!(worst <= 0.05, "{worst} m apart");
 }
+
+/// The signed distance from `p` (world) to one URDF collision primitive placed at `pose`,
+/// computed here by hand (not parry): sphere, box, cylinder and capsule along local z.
+/// `None` for a mesh.
+fn primitive_distance(
+    p: &Vector3,
+    pose: &bimanual::Isometry3,
+    g: &bimanual::robot::CollisionGeometry,
+) -> Option<f64> {
+    use bimanual::robot::CollisionGeometry as G;
+    let l = pose.inverse_transform_point(&bimanual::Point3::from(*p)).coords;
+    Some(match g {
+        G::Sphere { radius } => l.norm() - radius,
+        G::Box { size } => {
+            let q = l.abs() - size * 0.5;
+            let outside = q.map(|v| v.max(0.0)).norm();
+            outside + q.x.max(q.y).max(q.z).min(0.0)
+        }
+        G::Cylinder { radius, length } => {
+            let (dr, dz) = ((l.x * l.x + l.y * l.y).sqrt() - radius, l.z.abs() - length / 2.0);
+            if dr <= 0.0 && dz <= 0.0 {
+                dr.max(dz)
+            } else {
+                (dr.max(0.0).powi(2) + dz.max(0.0).powi(2)).sqrt()
+            }
+        }
+        G::Capsule { radius, length } => {
+            let z = l.z.clamp(-length / 2.0, length / 2.0);
+            (l - Vector3::new(0.0, 0.0, z)).norm() - radius
+        }
+        _ => return None,
+    })
+}
+
+/// The signed distance from `p` to the carried object: a box `width` (along the tips' axis) ×
+/// `size[0]` × `size[1]` centred between the tips, its height along the vertical made
+/// perpendicular to the tips' axis (by hand).
+fn object_distance(p: &Vector3, l: &Vector3, r: &Vector3, size: [f64; 2]) -> f64 {
+    let y = (l - r).normalize();
+    let z = (Vector3::z() - y * y.z).normalize();
+    let x = y.cross(&z);
+    let d = p - (l + r) * 0.5;
+    let q = Vector3::new(
+        d.dot(&x).abs() - size[0] / 2.0,
+        d.dot(&y).abs() - (l - r).norm() / 2.0,
+        d.dot(&z).abs() - size[1] / 2.0,
+    );
+    q.map(|v| v.max(0.0)).norm() + q.x.max(q.y).max(q.z).min(0.0)
+}
+
+/// Per written sample of `out`'s `trajectory.csv`: its time, the smallest distance of any link
+/// of `robot` to the point `c(t)` and the carried object's (by hand, above).
+fn clearances_to(
+    out: &Path,
+    robot: &DualArm,
+    c: impl Fn(f64) -> Vector3,
+    size: [f64; 2],
+) -> Vec<(f64, f64, f64)> {
+    let (_, traj) = rows(&out.join("trajectory.csv"));
+    let column: Vec<Option<usize>> = (0..robot.model.joints.len())
+        .map(|j| robot.joints().position(|c| c.model_index == j))
+        .collect();
+    let written = tips(out, robot);
+    traj.iter()
+        .zip(&written)
+        .map(|(row, (t, l, r))| {
+            let p = c(*t);
+            let poses = robot
+                .model
+                .link_poses(|j| column[j].map_or_else(|| robot.held_value(j), |k| row[1 + k]));
+            let links = robot
+                .model
+                .links
+                .iter()
+                .enumerate()
+                .flat_map(|(i, link)| {
+                    let pose = poses[i];
+                    link.collisions
+                        .iter()
+                        .filter_map(move |e| primitive_distance(&p, &(pose * e.origin), &e.geometry))
+                })
+                .fold(f64::INFINITY, f64::min);
+            (*t, links, object_distance(&p, l, r, size))
+        })
+        .collect()
+}
+
+#[test]
+fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() {
+    // The bundled Panda pair carries the demonstrated lift (the object rises by 0.2 m and comes
+    // back) with a 4 cm sphere where the lifted object passes. From the written files, by hand
+    // (point–primitive distances of every collision shape of the URDF, FK of each row of
+    // trajectory.csv; the robot's shapes are primitives, so nothing is left out): every link and
+    // the object (0.33 × 0.2 × 0.2 m) keep the scene's 3 cm from the sphere at every written
+    // sample, the tips 0.33 ± h apart, the object's centre within 12 mm of the start and the goal
+    // (the run's 10 mm plus 2: per tip). The same carry without the scene brings the object
+    // within the margin (the sphere is in the way), and the report's figures say the same as
+    // ours (to 1 µm: parry's distances against the hand-derived ones).
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene,
+        "margin = 0.03\n[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
+    )
+    .unwrap();
+    let toml = common::root().join("robots/dual_panda.toml");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let query = [
+        "--robot",
+        toml.to_str().unwrap(),
+        "--start",
+        "0.46,0,0.86",
+        "--goal",
+        "0.47,-0.22,0.86",
+    ];
+    let centre = Vector3::new(0.40, -0.10, 1.15);
+    let plain = dir.path().join("plain");
+    let (code, stderr) = generate(&skill, &plain, &query);
+    assert_eq!(code, Some(0), "{stderr}");
+    let closest = clearances_to(&plain, &robot, |_| centre, [0.2, 0.2])
+        .iter()
+        .map(|c| c.2 - 0.04)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        closest < 0.03,
+        "without the scene the object keeps {closest} m anyway"
+    );
+    let out = dir.path().join("around");
+    let mut args = query.to_vec();
+    args.extend(["--obstacles", scene.to_str().unwrap()]);
+    let (code, stderr) = generate(&skill, &out, &args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let c = clearances_to(&out, &robot, |_| centre, [0.2, 0.2]);
+    let links = c.iter().map(|c| c.1 - 0.04).fold(f64::INFINITY, f64::min);
+    let object = c.iter().map(|c| c.2 - 0.04).fold(f64::INFINITY, f64::min);
+    assert!(
+        links >= 0.03 && object >= 0.03,
+        "links {links} m, object {object} m"
+    );
+    let written = tips(&out, &robot);
+    for (t, l, r) in &written {
+        assert!(((l - r).norm() - 0.33).abs() <= 0.01, "tips apart at t = {t}");
+    }
+    let mid = |k: usize| (written[k].1 + written[k].2) * 0.5;
+    assert!((mid(0) - Vector3::new(0.46, 0.0, 0.86)).norm() <= 0.012);
+    assert!((mid(written.len() - 1) - Vector3::new(0.47, -0.22, 0.86)).norm() <= 0.012);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let o = &report["obstacles"];
+    assert_eq!(o["held"], true);
+    assert!(o["detours"][0]["amplitude"].as_f64().unwrap() > 0.05, "{o}");
+    let figure = |k: &str| o["clearances"][0][k].as_f64().unwrap();
+    assert!(
+        (figure("links") - links).abs() < 1e-6,
+        "{} vs {links}",
+        figure("links")
+    );
+    assert!(
+        (figure("object") - object).abs() < 1e-6,
+        "{} vs {object}",
+        figure("object")
+    );
+    // A sphere moving at 0.1 m/s across the lifted object's way (from y = 0.2 at t = 0): the
+    // same checks with the sphere where it is at each written sample's time.
+    std::fs::write(
+        &scene,
+        "margin = 0.03\n[[sphere]]\ncenter = [0.40, 0.20, 1.15]\nradius = 0.04\nvelocity = [0, -0.1, 0]\n",
+    )
+    .unwrap();
+    let moving = dir.path().join("moving");
+    let (code, stderr) = generate(&skill, &moving, &args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let at = |t: f64| Vector3::new(0.40, 0.20 - 0.1 * t, 1.15);
+    let c = clearances_to(&moving, &robot, at, [0.2, 0.2]);
+    let links = c.iter().map(|c| c.1 - 0.04).fold(f64::INFINITY, f64::min);
+    let object = c.iter().map(|c| c.2 - 0.04).fold(f64::INFINITY, f64::min);
+    assert!(
+        links >= 0.03 && object >= 0.03,
+        "moving: links {links} m, object {object} m"
+    );
+    // Where it was at t = 0 it would not have been in the way of the written carry: the
+    // clearance depends on the time.
+    let still = clearances_to(&moving, &robot, |_| at(0.0), [0.2, 0.2]);
+    assert!(still.iter().zip(&c).any(|(s, m)| (s.2 - m.2).abs() > 0.01));
+}
+
+#[test]
+fn an_obstacle_at_the_start_is_a_miss_with_a_report_and_a_bad_scene_is_refused() {
+    // A sphere on the object's start: no detour can leave it (the start is not moved), so the
+    // carry is exit 3 with a report naming the obstacle; a scene with a negative radius or an
+    // unknown key is exit 2 naming the key, and writes nothing.
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let toml = common::root().join("robots/dual_panda.toml");
+    let query = [
+        "--robot",
+        toml.to_str().unwrap(),
+        "--start",
+        "0.46,0,0.86",
+        "--goal",
+        "0.47,-0.22,0.86",
+    ];
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene,
+        "[[sphere]]\nname = \"post\"\ncenter = [0.46, 0.0, 0.86]\nradius = 0.05\n",
+    )
+    .unwrap();
+    let out = dir.path().join("blocked");
+    let mut args = query.to_vec();
+    args.extend(["--obstacles", scene.to_str().unwrap()]);
+    let (code, stderr) = generate(&skill, &out, &args);
+    assert_eq!(code, Some(3), "{stderr}");
+    assert!(stderr.contains("`post`"), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["obstacles"]["held"], false);
+    assert_eq!(report["obstacles"]["no_detour"][0], "post");
+    for (text, key) in [
+        (
+            "[[sphere]]\ncenter = [0.5, 0, 1]\nradius = -0.1\n",
+            "sphere[0].radius",
+        ),
+        ("[[sphere]]\ncentre = [0.5, 0, 1]\nradius = 0.1\n", "centre"),
+    ] {
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.path().join("bad");
+        let mut args = query.to_vec();
+        args.extend(["--obstacles", scene.to_str().unwrap()]);
+        let (code, stderr) = generate(&skill, &out, &args);
+        assert_eq!(code, Some(2), "{stderr}");
+        assert!(stderr.contains(key), "{stderr}");
+        assert!(!out.exists());
+    }
+}

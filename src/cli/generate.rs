@@ -15,9 +15,9 @@ use super::CliError;
 
 #[derive(Debug, clap::Args)]
 pub(crate) struct GenerateArgs {
-    /// A task file (TOML) giving any of `skill`, `robot` (paths relative to it), `start`,
-    /// `goal` (`[x, y, z]` or `[x, y, z, yaw]`), `duration` and `rate`; the options below
-    /// override it.
+    /// A task file (TOML) giving any of `skill`, `robot`, `obstacles` (paths relative to it),
+    /// `start`, `goal` (`[x, y, z]` or `[x, y, z, yaw]`), `duration`, `rate` and `object_size`
+    /// (`[d, h]`); the options below override it.
     #[arg(long)]
     task: Option<PathBuf>,
     /// The skill file (`bimanual learn`); required here or in the task file.
@@ -37,6 +37,14 @@ pub(crate) struct GenerateArgs {
     /// The carry's duration (s). Default: the demonstrations'.
     #[arg(long)]
     duration: Option<f64>,
+    /// Obstacles to carry around (`scene.toml`: spheres, boxes, capsules, optionally moving,
+    /// and the margin kept from them).
+    #[arg(long, value_name = "SCENE.toml")]
+    obstacles: Option<PathBuf>,
+    /// The carried object's depth and height across the hands' axis (m), for the clearance
+    /// from obstacles. Default: 0.2,0.2.
+    #[arg(long, value_name = "D,H", value_parser = parse_object_size)]
+    object_size: Option<[f64; 2]>,
     #[command(flatten)]
     track: TrackArgs,
     /// Output folder.
@@ -54,6 +62,25 @@ struct TaskFile {
     goal: Option<Vec<f64>>,
     duration: Option<f64>,
     rate: Option<f64>,
+    obstacles: Option<PathBuf>,
+    object_size: Option<[f64; 2]>,
+}
+
+/// `D,H`: two positive sizes within 10 m.
+fn parse_object_size(s: &str) -> Result<[f64; 2], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("{s:?} is not D,H (metres)"))
+        })
+        .collect::<Result<_, _>>()?;
+    check_object_size(&v).ok_or_else(|| format!("{s:?} is not D,H: two positive sizes, at most 10 m"))
+}
+
+fn check_object_size(v: &[f64]) -> Option<[f64; 2]> {
+    (v.len() == 2 && v.iter().all(|x| *x > 0.0 && *x <= 10.0)).then(|| [v[0], v[1]])
 }
 
 /// A task file's pose (`[x, y, z]` or `[x, y, z, yaw]`), read as `--start` reads its text.
@@ -111,6 +138,26 @@ fn job(a: &GenerateArgs) -> Result<GenerateJob, CliError> {
     };
     let mut timing = a.track.timing();
     timing.rate = timing.rate.or(task.rate);
+    let scene_path = a
+        .obstacles
+        .clone()
+        .or_else(|| task.obstacles.as_ref().map(|p| base.join(p)));
+    let scene = scene_path
+        .map(|p| {
+            bimanual::scene::Scene::from_file(&p).map_err(|e| CliError::Input {
+                path: p.clone(),
+                message: e.message,
+            })
+        })
+        .transpose()?;
+    let object_size = match (a.object_size, task.object_size) {
+        (Some(s), _) => s,
+        (None, Some(s)) => check_object_size(&s).ok_or_else(|| CliError::Input {
+            path: task_path.clone(),
+            message: "object_size: two positive sizes (depth, height), at most 10 m".into(),
+        })?,
+        (None, None) => bimanual::scene::DEFAULT_OBJECT_SIZE,
+    };
     Ok(GenerateJob {
         skill,
         skill_file: skill_path.display().to_string(),
@@ -120,6 +167,8 @@ fn job(a: &GenerateArgs) -> Result<GenerateJob, CliError> {
         duration: a.duration.or(task.duration),
         ik: a.track.ik(),
         timing,
+        scene,
+        object_size,
     })
 }
 
@@ -149,6 +198,21 @@ pub(crate) fn run(a: GenerateArgs) -> Result<ExitCode, CliError> {
         "object as carried: centre within {:.4} m of the path (mean {:.4}), heading within {:.4} rad, {:.4} m from the goal at the end",
         o.centre_error_max, o.centre_error_mean, o.heading_error_max, o.goal_error
     );
+    if let Some(ob) = &r.obstacles {
+        for c in &ob.clearances {
+            let mm = |v: Option<f64>| v.map_or("-".to_string(), |d| format!("{:.1} mm", d * 1e3));
+            println!(
+                "obstacle `{}` ({}{}): links {}{}, object {} (margin {:.1} mm)",
+                c.name,
+                c.kind,
+                if c.velocity != [0.0; 3] { ", moving" } else { "" },
+                mm(c.links),
+                c.link.as_deref().map_or(String::new(), |l| format!(" ({l})")),
+                mm(c.object),
+                ob.margin * 1e3
+            );
+        }
+    }
     println!(
         "wrote {}/trajectory.csv, trajectory.json, object.csv, report.json, ...",
         a.out.display()

@@ -16,7 +16,7 @@
 //!   step within a window (by default `±v_max dt`).
 
 use crate::arms::Side;
-use crate::robot::{ArmPair, ChainState, DualArm, RobotError};
+use crate::robot::{ArmPair, ChainState, DualArm, ObstacleRow, RobotError, RowBody};
 use crate::{Isometry3, Matrix3, Matrix3xX, Real, Vector3};
 
 use super::qp::StepQp;
@@ -64,6 +64,11 @@ pub struct StepSettings {
     /// Pushing back is what keeps the distance: the linearisation at one witness point misses
     /// how a rotating face brings its corner closer, and the next iteration corrects that.
     pub restore_distance: bool,
+    /// At most this many body–obstacle rows (the closest; [`StepInput::obstacles`]); 0 for
+    /// no obstacle constraint.
+    pub obstacle_rows: usize,
+    /// The clearance the obstacle rows keep (m).
+    pub obstacle_distance: Real,
 }
 
 impl Default for StepSettings {
@@ -86,6 +91,8 @@ impl Default for StepSettings {
             influence_distance: 0.10,
             max_pairs: 0,
             restore_distance: true,
+            obstacle_rows: 0,
+            obstacle_distance: 0.03,
         }
     }
 }
@@ -127,7 +134,21 @@ impl StepSettings {
                 "larger than the safety distance",
             ));
         }
+        settings::within(
+            "obstacle_distance",
+            self.obstacle_distance,
+            0.0,
+            1.0,
+            "within [0, 1] m",
+        )?;
+        settings::count("obstacle_rows", self.obstacle_rows, 0, 64, "0 to 64")?;
         settings::count("max_pairs", self.max_pairs, 0, 64, "0 to 64")
+    }
+
+    /// Inequality rows of the problem these settings make: the arm–arm pairs', then the
+    /// obstacles'.
+    pub fn inequality_rows(&self) -> usize {
+        self.max_pairs + self.obstacle_rows
     }
 
     /// Equality rows of the problem these settings make.
@@ -158,6 +179,9 @@ pub struct StepInput<'a> {
     pub elbows: Option<[Vector3; 2]>,
     /// Close arm–arm body pairs at `q`, closest first (only the first `max_pairs` are used).
     pub pairs: &'a [ArmPair],
+    /// Close body–obstacle pairs at `q`, closest first (only the first `obstacle_rows` are
+    /// used).
+    pub obstacles: &'a [ObstacleRow],
     /// Tool axes to align instead of the targets' full orientations (per arm).
     pub align: [Option<Align>; 2],
     /// The relative rotation `R_lᵀR_r` the box's orientation equality holds; `None`: the
@@ -188,6 +212,7 @@ impl<'a> StepInput<'a> {
             targets,
             elbows: None,
             pairs: &[],
+            obstacles: &[],
             align: [None; 2],
             relative_rotation: None,
             relative_position: None,
@@ -261,7 +286,7 @@ impl DualArmProblem {
                 .and_then(|a| a.segment.map(|s| (s, a.offset.translation.vector)));
         }
         Ok(Self {
-            qp: StepQp::zeros(n, settings.equality_rows(), settings.max_pairs),
+            qp: StepQp::zeros(n, settings.equality_rows(), settings.inequality_rows()),
             dofs,
             rest: robot.left.rest.iter().chain(&robot.right.rest).copied().collect(),
             elbow,
@@ -289,7 +314,7 @@ impl DualArmProblem {
         let n = nl + nr;
         assert_eq!(
             self.qp.shape(),
-            (n, s.equality_rows(), s.max_pairs),
+            (n, s.equality_rows(), s.inequality_rows()),
             "settings changed shape"
         );
         assert!(
@@ -451,6 +476,41 @@ impl DualArmProblem {
                 }
             }
             let gap = p.distance - s.safety_distance;
+            qp.d[row] = if s.restore_distance { gap } else { gap.max(0.0) };
+        }
+        // Body–obstacle rows: nᵀ J(p) δq ≤ d − d_safe, n towards the obstacle; the carried
+        // object's point moves with both tips (the grip is held), so half of each arm's
+        // Jacobian at it: exact while the box equality holds, and symmetric in the arms.
+        for (i, o) in input.obstacles.iter().take(s.obstacle_rows).enumerate() {
+            let row = s.max_pairs + i;
+            let p = o.point.coords;
+            let arms: [(usize, Option<usize>, Real); 2] = match o.body {
+                RowBody::Arm(side, seg) => [(side as usize, seg, 1.0), (0, None, 0.0)],
+                RowBody::Object => [0, 1].map(|arm| {
+                    let last = robot
+                        .arm(Side::BOTH[arm])
+                        .chain
+                        .segment_links()
+                        .len()
+                        .checked_sub(1);
+                    (arm, last, 0.5)
+                }),
+            };
+            for (arm, seg, share) in arms {
+                if share == 0.0 {
+                    continue;
+                }
+                robot.arm(Side::BOTH[arm]).chain.point_jacobian(
+                    input.states[arm],
+                    seg,
+                    &p,
+                    &mut self.point_jac[arm],
+                );
+                for c in 0..self.dofs[arm] {
+                    qp.c[(row, offsets[arm] + c)] += share * o.normal.dot(&self.point_jac[arm].column(c));
+                }
+            }
+            let gap = o.distance - s.obstacle_distance;
             qp.d[row] = if s.restore_distance { gap } else { gap.max(0.0) };
         }
         for (i, jd) in robot.joints().enumerate() {

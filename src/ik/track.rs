@@ -20,7 +20,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::arms::{PerArm, Side};
-use crate::robot::{ArmPair, ChainState, CollisionModel, DualArm, RobotError};
+use crate::robot::{ArmPair, ChainState, CollisionModel, DualArm, ObstacleRow, RobotError};
 use crate::settings::{self, InvalidSetting};
 use crate::{Isometry3, Matrix3, Real, Vector3};
 
@@ -41,6 +41,8 @@ const BRAKING_SHARE: Real = 0.5;
 const OUT_OF_REACH_CARRY: Real = 0.5;
 /// Halvings of an increment before it is dropped.
 const BACKTRACKS: usize = 8;
+/// Bodies within this much more than the obstacle clearance of an obstacle get a row (m).
+const OBSTACLE_INFLUENCE: Real = 0.08;
 /// The box's relative pose is restored after a step's iterations when it drifted by more
 /// than this (m or rad): the equality rows are first-order, and the last of several large
 /// increments leaves a second-order error.
@@ -295,6 +297,15 @@ pub struct Tracker<'a> {
     trial_states: [ChainState; 2],
     pairs: Vec<ArmPair>,
     trial_pairs: Vec<ArmPair>,
+    /// Close body–obstacle pairs at the current joints, and at a trial increment.
+    obstacles: Vec<ObstacleRow>,
+    trial_obstacles: Vec<ObstacleRow>,
+    /// The time of the step being tracked (where moving obstacles are).
+    time: Real,
+    /// Whether the step is the approach to the first target: it has no obstacle rows (its
+    /// trust-region iterations are no motion in time, and a link that starts near an obstacle
+    /// would hold the whole approach back); the report says whether it clears them.
+    approaching: bool,
     /// The arm bodies' poses, the collision queries' workspace.
     pair_poses: Vec<Isometry3>,
     use_relaxed: bool,
@@ -378,14 +389,14 @@ impl<'a> Tracker<'a> {
             settings: *settings,
             relaxed_settings,
             problem: DualArmProblem::new(robot, &strict)?,
-            solver: StepSolver::new(n, strict.equality_rows(), strict.max_pairs),
+            solver: StepSolver::new(n, strict.equality_rows(), strict.inequality_rows()),
             relaxed_problem: DualArmProblem::new(robot, &relaxed_settings)?,
-            relaxed_solver: StepSolver::new(n, 0, relaxed_settings.max_pairs),
+            relaxed_solver: StepSolver::new(n, 0, relaxed_settings.inequality_rows()),
             approach_problem: DualArmProblem::new(robot, &approach_settings)?,
             approach_solver: StepSolver::new(
                 n,
                 approach_settings.equality_rows(),
-                approach_settings.max_pairs,
+                approach_settings.inequality_rows(),
             ),
             approach_settings,
             held_rotation: None,
@@ -414,6 +425,10 @@ impl<'a> Tracker<'a> {
             trial_states: [robot.left.chain.state(), robot.right.chain.state()],
             pairs: Vec::with_capacity(64),
             trial_pairs: Vec::with_capacity(64),
+            obstacles: Vec::with_capacity(64),
+            trial_obstacles: Vec::with_capacity(64),
+            time: 0.0,
+            approaching: false,
             pair_poses: Vec::with_capacity(shapes.map_or(0, |s| s.arm_bodies())),
             use_relaxed: false,
             use_approach: false,
@@ -523,6 +538,8 @@ impl<'a> Tracker<'a> {
             return Ok(self.no_target(clock.time));
         };
         let poses = [t.left.pose(), t.right.pose()];
+        self.time = clock.time;
+        self.approaching = clock.index == 0;
         self.set_windows(clock);
         let k = clock.index;
         let dt = if k == 0 { 1.0 } else { clock.dt };
@@ -675,11 +692,22 @@ impl<'a> Tracker<'a> {
             self.pairs
                 .sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
         }
+        self.obstacles.clear();
+        if let Some(shapes) = self.avoiding() {
+            shapes.obstacle_rows(
+                (&self.states[0], &self.states[1]),
+                self.time,
+                strict.obstacle_distance + OBSTACLE_INFLUENCE,
+                &mut self.pair_poses,
+                &mut self.obstacles,
+            );
+        }
         let held = aligns(t);
         let input = StepInput {
             window: Some(&self.window),
             elbows: Some([t.left.elbow, t.right.elbow]),
             pairs: &self.pairs,
+            obstacles: &self.obstacles,
             align: [t.left.align, t.right.align],
             relative_rotation: self.held_rotation.filter(|_| held),
             predicted: self.use_prediction.then_some(&self.predicted[..]),
@@ -708,7 +736,10 @@ impl<'a> Tracker<'a> {
         };
         problem.fill(robot, &input, &step_s);
         let mut status = solver.solve(&problem.qp);
-        if matches!(status, StepStatus::Failed(_)) && !self.pairs.is_empty() && strict.restore_distance {
+        if matches!(status, StepStatus::Failed(_))
+            && !(self.pairs.is_empty() && self.obstacles.is_empty())
+            && strict.restore_distance
+        {
             // Pushing the arms back out to the safety distance may not fit this step's
             // bounds: only forbid them to get closer.
             let no_closer = StepSettings {
@@ -834,6 +865,12 @@ impl<'a> Tracker<'a> {
         self.shapes.filter(|_| self.settings.step.max_pairs > 0)
     }
 
+    /// The collision model, where it has obstacles and the step constrains them.
+    fn avoiding(&self) -> Option<&'a CollisionModel> {
+        self.shapes
+            .filter(|s| !self.approaching && self.settings.step.obstacle_rows > 0 && s.scene().is_some())
+    }
+
     /// Applies the last increment, halved until parry's exact distance keeps the arms at the
     /// safety distance (or no closer than they were), and, while a tip is out of reach, until
     /// the tips' summed squared miss does not grow. Returns the fraction applied and the
@@ -867,6 +904,35 @@ impl<'a> Tracker<'a> {
                     .iter()
                     .map(|p| p.distance)
                     .fold(Real::INFINITY, Real::min);
+                if after >= floor {
+                    alpha = trial;
+                    break;
+                }
+                trial *= 0.5;
+            }
+        }
+        // The obstacle rows are first-order too: the same check against parry's distance to
+        // every obstacle, down to the clearance (or no closer where a body is inside it).
+        if let Some(shapes) = self.avoiding().filter(|_| alpha > 0.0) {
+            let floor = match self.obstacles.first() {
+                Some(closest) if closest.distance < strict.obstacle_distance => closest.distance,
+                _ => strict.obstacle_distance - DISTANCE_SLACK,
+            };
+            let mut trial = alpha;
+            alpha = 0.0;
+            for _ in 0..BACKTRACKS {
+                self.trial_at(trial)?;
+                shapes.obstacle_rows(
+                    (&self.trial_states[0], &self.trial_states[1]),
+                    self.time,
+                    strict.obstacle_distance + OBSTACLE_INFLUENCE,
+                    &mut self.pair_poses,
+                    &mut self.trial_obstacles,
+                );
+                let after = self
+                    .trial_obstacles
+                    .first()
+                    .map_or(Real::INFINITY, |o| o.distance);
                 if after >= floor {
                     alpha = trial;
                     break;

@@ -26,17 +26,19 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::arms::{PerArm, Side};
-use crate::ik::{seeds, track_while, Align, ArmTarget, Start, TrackError, Tracked};
+use crate::ik::{seeds, track_while, Align, ArmTarget, Start, TrackError, TrackSettings, Tracked};
 use crate::retarget::{robot_body, RetargetSettings, RobotArmGeometry};
 use crate::robot::{CollisionModel, DualArm};
+use crate::scene::{CarriedObject, Scene};
 use crate::skill::{Skill, SkillError, SkillPath, POSE_DIMS};
 use crate::trajectory::JointTrajectory;
 use crate::{Real, Vector3};
 
 // A tip within `REACHED` of its target counts as reached while the palm axes are chosen: the
 // placement search's threshold.
+use super::around::{around, Detour};
 use super::placement::REACHED;
-use super::report::{RobotFigures, StageTimes};
+use super::report::{Miss, MissKind, RobotFigures, StageTimes};
 use super::{
     lap_seconds, track_and_time, HumanSettings, IkSettings, Job, PipelineError, Placement, Progress,
     RobotDone, RobotHalf, RobotReport, RobotSource, TimingReport, TimingSettings,
@@ -124,6 +126,10 @@ pub struct GenerateJob {
     pub ik: IkSettings,
     /// The timing of the written trajectory.
     pub timing: TimingSettings,
+    /// Obstacles to carry around (`None`: none).
+    pub scene: Option<Scene>,
+    /// The carried object's size across the hands' axis: depth and height (m).
+    pub object_size: [Real; 2],
 }
 
 /// The `skill` section of a generated carry's report.
@@ -183,6 +189,60 @@ pub struct ObjectFigures {
     pub goal_error: Real,
 }
 
+/// The `obstacles` section: the scene, the object path's detours around it, and the smallest
+/// clearances of the written trajectory (parry distances at every written sample, each
+/// obstacle where it is at that sample's time).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObstacleReport {
+    /// The scene file.
+    pub scene: String,
+    /// The clearance kept from every obstacle (m).
+    pub margin: Real,
+    /// The carried object's box: depth and height (m; its length spans the hands).
+    pub object_size: [Real; 2],
+    /// The clearance the object's referring path aims at: the margin, twice the skill's margin
+    /// and a slack (m).
+    pub referring_needed: Real,
+    /// The referring path's displacements.
+    pub detours: Vec<Detour>,
+    /// Obstacles no detour of the object's path clears: met within the needed clearance at
+    /// the start or the goal (which are not moved), or leaving no way through within a metre.
+    pub no_detour: Vec<String>,
+    /// Per obstacle.
+    pub clearances: Vec<ObstacleClearance>,
+    /// Whether every link and the object kept the margin from every obstacle at every written
+    /// sample.
+    pub held: bool,
+}
+
+/// The clearances of one obstacle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObstacleClearance {
+    /// The obstacle.
+    pub name: String,
+    /// `sphere`, `box` or `capsule`.
+    pub kind: String,
+    /// Its velocity (m/s).
+    pub velocity: [Real; 3],
+    /// The object's referring path's smallest clearance (m).
+    pub referring: Real,
+    /// The smallest clearance of any robot link over the written samples (m; `None`: no
+    /// collision shapes).
+    pub links: Option<Real>,
+    /// That link.
+    pub link: Option<String>,
+    /// When (s since the carry's start).
+    pub links_time: Option<Real>,
+    /// The carried object's smallest clearance (m; `None`: no object).
+    pub object: Option<Real>,
+    /// When (s).
+    pub object_time: Option<Real>,
+    /// The links' smallest clearance along the approach (`approach.csv`, before the carry;
+    /// the obstacle where it is at t = 0). The approach is not steered around obstacles: this
+    /// says whether it happens to clear them.
+    pub approach_links: Option<Real>,
+}
+
 /// `report.json` of a generated carry.
 #[derive(Debug, Clone, Serialize)]
 pub struct GenerateReport {
@@ -192,6 +252,8 @@ pub struct GenerateReport {
     pub request: Request,
     /// The object's path as carried.
     pub object: ObjectFigures,
+    /// The obstacles and the clearances kept from them (`None`: no scene).
+    pub obstacles: Option<ObstacleReport>,
     /// The robot side, with its verdict (as a retargeting's; no fidelity: there is no human).
     pub robot: RobotReport,
     /// Wall times.
@@ -217,6 +279,8 @@ pub struct Generated {
     pub approach: JointTrajectory,
     /// The report, with its verdict.
     pub report: GenerateReport,
+    /// The obstacles carried around (the job's).
+    pub scene: Option<Scene>,
 }
 
 /// The robot-side settings of a generated carry, as a [`Job`] (the same tracker and timing
@@ -366,16 +430,18 @@ struct Tried {
 ///
 /// # Errors
 /// The tracker's (the first pair is always tracked in full, so there is always a best).
+#[allow(clippy::too_many_arguments)]
 fn best_tracking(
     robot: &DualArm,
     shapes: Option<&CollisionModel>,
     geometry: &PerArm<RobotArmGeometry>,
     path: &SkillPath,
     job: &Job,
+    settings: &TrackSettings,
     facing: bool,
     axes_given: bool,
 ) -> Result<Tried, TrackError> {
-    let settings = job.track_settings(facing, job.human.box_width.is_some());
+    let settings = *settings;
     let start_seeds = seeds(robot, settings.random_seeds);
     let times = &path.trajectory.times;
     let pairs = if axes_given || !facing {
@@ -426,6 +492,155 @@ fn best_tracking(
     best.ok_or(TrackError::Lengths {
         targets: path.trajectory.len(),
         times: 0,
+    })
+}
+
+/// At most this many body–obstacle rows per QP (the closest).
+const OBSTACLE_ROWS: usize = 16;
+/// The IK keeps this much more than the scene's margin from obstacles (m): the timing's
+/// spline between tracked postures cuts corners by about a millimetre.
+const OBSTACLE_SLACK: Real = 0.005;
+
+/// One start and goal tried: the object path, its tracking, and its detours around obstacles.
+struct Attempt {
+    start: ObjectPose,
+    goal: ObjectPose,
+    path: SkillPath,
+    tried: Tried,
+    detoured: Option<super::around::Around>,
+}
+
+/// The `obstacles` section from the written `trajectory` (FK per sample, parry distances to
+/// each obstacle at the sample's time since the carry's start).
+fn obstacle_report(
+    robot: &DualArm,
+    shapes: &CollisionModel,
+    scene: &Scene,
+    object_size: [Real; 2],
+    detoured: Option<&super::around::Around>,
+    trajectory: &JointTrajectory,
+    approach: &JointTrajectory,
+) -> ObstacleReport {
+    let nl = robot.left.chain.dof();
+    let n = robot.joints().count();
+    let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());
+    let m = scene.obstacles.len();
+    let mut links: Vec<Option<(Real, usize, Real)>> = vec![None; m];
+    let mut objects: Vec<Option<(Real, Real)>> = vec![None; m];
+    let t0 = trajectory.times.first().copied().unwrap_or(0.0);
+    for k in 0..trajectory.len() {
+        let q = &trajectory.positions[k * n..(k + 1) * n];
+        if robot.left.chain.forward(&q[..nl], &mut sl).is_err()
+            || robot.right.chain.forward(&q[nl..], &mut sr).is_err()
+        {
+            continue;
+        }
+        let t = trajectory.times[k] - t0;
+        for (o, c) in shapes.clearances(&sl, &sr, t).into_iter().enumerate() {
+            if let Some((d, link)) = c.link {
+                if links[o].is_none_or(|x| d < x.0) {
+                    links[o] = Some((d, link, t));
+                }
+            }
+            if let Some(d) = c.object {
+                if objects[o].is_none_or(|x| d < x.0) {
+                    objects[o] = Some((d, t));
+                }
+            }
+        }
+    }
+    let mut approach_links: Vec<Option<Real>> = vec![None; m];
+    for k in 0..approach.len() {
+        let q = &approach.positions[k * n..(k + 1) * n];
+        if robot.left.chain.forward(&q[..nl], &mut sl).is_err()
+            || robot.right.chain.forward(&q[nl..], &mut sr).is_err()
+        {
+            continue;
+        }
+        for (o, c) in shapes.clearances(&sl, &sr, 0.0).into_iter().enumerate() {
+            if let Some((d, _)) = c.link {
+                approach_links[o] = Some(approach_links[o].map_or(d, |x: Real| x.min(d)));
+            }
+        }
+    }
+    let clearances: Vec<ObstacleClearance> = scene
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(o, ob)| ObstacleClearance {
+            name: ob.name.clone(),
+            kind: ob.kind().to_string(),
+            velocity: [ob.velocity.x, ob.velocity.y, ob.velocity.z],
+            referring: detoured.map_or(Real::NAN, |a| a.referring_clearance[o]),
+            links: links[o].map(|x| x.0),
+            link: links[o].map(|x| shapes.link_name(x.1).to_string()),
+            links_time: links[o].map(|x| x.2),
+            object: objects[o].map(|x| x.0),
+            object_time: objects[o].map(|x| x.1),
+            approach_links: approach_links[o],
+        })
+        .collect();
+    let held = clearances.iter().all(|c| {
+        [c.links, c.object, c.approach_links]
+            .iter()
+            .all(|v| v.is_none_or(|d| d >= scene.margin))
+    });
+    ObstacleReport {
+        scene: scene.source.clone(),
+        margin: scene.margin,
+        object_size,
+        referring_needed: detoured.map_or(Real::NAN, |a| a.needed),
+        detours: detoured.map(|a| a.detours.clone()).unwrap_or_default(),
+        no_detour: detoured.map(|a| a.blocked.clone()).unwrap_or_default(),
+        clearances,
+        held,
+    }
+}
+
+/// The miss of a carry that came closer to an obstacle than the margin.
+fn obstacle_miss(r: &ObstacleReport) -> Option<Miss> {
+    if r.held {
+        return None;
+    }
+    let short: Vec<(&ObstacleClearance, Real, String)> = r
+        .clearances
+        .iter()
+        .flat_map(|c| {
+            let link = c
+                .links
+                .filter(|&d| d < r.margin)
+                .map(|d| (c, d, format!("link `{}`", c.link.as_deref().unwrap_or("?"))));
+            let object = c
+                .object
+                .filter(|&d| d < r.margin)
+                .map(|d| (c, d, "the carried object".to_string()));
+            let approach = c
+                .approach_links
+                .filter(|&d| d < r.margin)
+                .map(|d| (c, d, "a link on the approach".to_string()));
+            link.into_iter().chain(object).chain(approach)
+        })
+        .collect();
+    let (c, worst, what) = short.iter().min_by(|a, b| a.1.total_cmp(&b.1))?;
+    Some(Miss {
+        kind: MissKind::ObstacleClearance,
+        count: short.len(),
+        worst: *worst,
+        message: format!(
+            "{what} comes within {:.1} mm of obstacle `{}` (the scene's margin is {:.1} mm)",
+            worst * 1e3,
+            c.name,
+            r.margin * 1e3
+        ),
+        hint: if r.no_detour.contains(&c.name) {
+            format!(
+                "no detour of the object's path clears `{}` (it is within the clearance at the start or the goal, or leaves no way through): move the start and goal away from it",
+                c.name
+            )
+        } else {
+            "give a start and goal farther from the obstacle, a longer --duration, or a smaller --object-size"
+                .into()
+        },
     })
 }
 
@@ -519,9 +734,20 @@ pub fn generate_with(
     let ratio = robot_length / human_length;
     let demo = &g.skill.demonstrated;
     let facing = job.facing();
-    let shapes = CollisionModel::new(&robot);
+    let object = job.human.box_width.map(|_| CarriedObject { size: g.object_size });
+    let mut shapes = CollisionModel::new(&robot);
     let has_shapes = shapes.has_arm_shapes(Side::Left) && shapes.has_arm_shapes(Side::Right);
-    let shapes_used = has_shapes.then_some(&shapes);
+    if let Some(scene) = &g.scene {
+        shapes = shapes.with_scene(scene.clone(), object.clone());
+    }
+    // With obstacles, the links' and the object's distances to them are constrained even where
+    // the arms have no shapes to keep apart.
+    let shapes_used = (has_shapes || g.scene.is_some()).then_some(&shapes);
+    let mut settings = job.track_settings(facing, job.human.box_width.is_some());
+    if let Some(scene) = &g.scene {
+        settings.step.obstacle_rows = OBSTACLE_ROWS;
+        settings.step.obstacle_distance = scene.margin + OBSTACLE_SLACK;
+    }
     stages.robot_s = lap_seconds(&mut lap);
     let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
     if facing && !axes_given {
@@ -536,16 +762,43 @@ pub fn generate_with(
     };
     // `axes`: the palm axes to keep (the first offset's choice, at the later offsets: each
     // offset trying every pair would multiply the search by six).
-    let attempt = |(dx, dz): (Real, Real),
-                   axes: Option<PerArm<Vector3>>|
-     -> Result<(ObjectPose, ObjectPose, SkillPath, Tried), PipelineError> {
+    let attempt = |(dx, dz): (Real, Real), axes: Option<PerArm<Vector3>>| -> Result<Attempt, PipelineError> {
         let shift = Vector3::new(dx, 0.0, dz) * robot_length;
         let start = g.start.unwrap_or_else(|| at_body(demo.start, mid + shift, ratio));
         let goal = g.goal.unwrap_or_else(|| at_body(demo.goal, mid + shift, ratio));
-        let path = g
+        let mut path = g
             .skill
             .rollout(start.as_array(), goal.as_array(), g.duration, 1.0 / rate)
             .map_err(PipelineError::Skill)?;
+        let mut detoured = None;
+        if let (Some(scene), Some(object)) = (&g.scene, &object) {
+            let plain = &path;
+            let reach_share = |k: usize, shift: &Vector3| {
+                let arms = plain.arms(k, job.human.box_width);
+                Side::BOTH
+                    .iter()
+                    .map(|&side| {
+                        let g = &geometry[side];
+                        (arms[side].0 + shift - g.shoulder).norm() / g.length
+                    })
+                    .fold(0.0, Real::max)
+            };
+            let a = around(
+                &g.skill,
+                plain,
+                scene,
+                object,
+                start.as_array(),
+                goal.as_array(),
+                g.duration,
+                1.0 / rate,
+                &reach_share,
+                REACH_SLACK,
+            )
+            .map_err(PipelineError::Skill)?;
+            path = a.path.clone();
+            detoured = Some(a);
+        }
         // A request that cannot work at all says so before tracking.
         if let Some((time, side, distance, reach)) = out_of_reach(&path, &geometry, job.human.box_width) {
             return Err(PipelineError::OutOfReach {
@@ -563,13 +816,28 @@ pub fn generate_with(
             }
         }
         let given = axes_given || axes.is_some();
-        let tried = best_tracking(&robot, shapes_used, &with_axes, &path, &job, facing, given)?;
-        Ok((start, goal, path, tried))
+        let tried = best_tracking(
+            &robot,
+            shapes_used,
+            &with_axes,
+            &path,
+            &job,
+            &settings,
+            facing,
+            given,
+        )?;
+        Ok(Attempt {
+            start,
+            goal,
+            path,
+            tried,
+            detoured,
+        })
     };
     let mut chosen = attempt(offsets[0], None)?;
-    let first_axes = chosen.3.axes;
+    let first_axes = chosen.tried.axes;
     for &offset in &offsets[1..] {
-        if chosen.3.beyond == 0 {
+        if chosen.tried.beyond == 0 {
             break;
         }
         // An offset that puts a hand out of reach is no candidate.
@@ -578,18 +846,23 @@ pub fn generate_with(
             Err(PipelineError::OutOfReach { .. }) => continue,
             Err(e) => return Err(e),
         };
-        if next.3.miss < chosen.3.miss {
+        if next.tried.miss < chosen.tried.miss {
             chosen = next;
         }
     }
-    let (start, goal, path, tried) = chosen;
+    let Attempt {
+        start,
+        goal,
+        path,
+        tried,
+        detoured,
+    } = chosen;
     for side in Side::BOTH {
         geometry[side].tool_axis = tried.axes[side];
     }
     let searched = Some(tried.tracked);
     stages.placement_s = lap_seconds(&mut lap);
     let targets = targets_of(&path, &geometry, job.human.box_width, facing);
-    let settings = job.track_settings(facing, job.human.box_width.is_some());
     let times = &path.trajectory.times;
     let RobotDone {
         tracked,
@@ -641,6 +914,22 @@ pub fn generate_with(
     let mut robot_report = robot_report;
     super::report::hints_for_generated(&mut robot_report.verdict);
     let object = object_figures(&robot, &path, &timed.trajectory, &timed.path_times);
+    let obstacles = g.scene.as_ref().map(|scene| {
+        obstacle_report(
+            &robot,
+            &shapes,
+            scene,
+            g.object_size,
+            detoured.as_ref(),
+            &timed.trajectory,
+            &approach.trajectory,
+        )
+    });
+    if let Some(miss) = obstacles.as_ref().and_then(obstacle_miss) {
+        // A collision is the most serious miss: first.
+        robot_report.verdict.misses.insert(0, miss);
+        robot_report.verdict.ok = false;
+    }
     stages.report_s = lap_seconds(&mut lap);
     let p = &g.skill.provenance;
     let report = GenerateReport {
@@ -663,6 +952,7 @@ pub fn generate_with(
             rate,
         },
         object,
+        obstacles,
         robot: robot_report,
         timing: TimingReport::new(&tracked, start_clock.elapsed().as_secs_f64(), stages),
     };
@@ -675,6 +965,7 @@ pub fn generate_with(
         path_times: timed.path_times,
         approach: approach.trajectory,
         report,
+        scene: g.scene.clone(),
     })
 }
 

@@ -24,6 +24,7 @@
 //! # Ok::<(), bimanual::pipeline::PipelineError>(())
 //! ```
 
+mod around;
 mod fidelity;
 mod generate;
 mod grip;
@@ -56,10 +57,11 @@ use crate::trajectory::param::{self, JointPath, Timed, TimingOptions};
 use crate::trajectory::{JointTrajectory, TrajectoryError};
 use crate::Real;
 
+pub use around::Detour;
 pub use fidelity::{Fidelity, FIDELITY_WARN_ERROR, FIDELITY_WARN_TRAVEL};
 pub use generate::{
     generate, generate_with, object_csv, GenerateJob, GenerateReport, Generated, ObjectFigures, ObjectPose,
-    ObjectPoseError, Request, SkillSummary,
+    ObjectPoseError, ObstacleClearance, ObstacleReport, Request, SkillSummary,
 };
 pub use placement::{PlacementReport, PlainMiss, SCALE_FLOOR};
 pub use report::{

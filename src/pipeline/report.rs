@@ -167,6 +167,8 @@ pub enum MissKind {
     /// jerk over a limit, not at rest at an end, a rate other than the one asked for, or stated
     /// velocities that are not the positions' derivatives.
     TrajectoryCheck,
+    /// A link or the carried object came closer to an obstacle than the scene's margin.
+    ObstacleClearance,
 }
 
 /// One way the result misses its tolerances.

@@ -404,6 +404,7 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
         steps: &steps,
         box_width,
         headline: &report.robot.headline(),
+        scene: None,
     })?)
 }
 
@@ -421,6 +422,7 @@ fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), Pi
             steps: &replay_steps(r),
             robot_report: &r.report.robot,
             box_band: settings.box_width.map(|w| (w, settings.margin)),
+            scene: None,
         },
         &r.report,
         options,
@@ -475,6 +477,7 @@ pub fn write_generated_with(
                 steps: &steps,
                 robot_report: &g.report.robot,
                 box_band: skill.box_width.map(|w| (w, skill.margin)),
+                scene: g.scene.as_ref(),
             },
             &g.report,
             options,
@@ -500,6 +503,8 @@ pub(crate) struct RobotFiles<'a> {
     pub(crate) robot_report: &'a super::RobotReport,
     /// The box's width and margin, where one is carried (m).
     pub(crate) box_band: Option<(Real, Real)>,
+    /// Obstacles to draw.
+    pub(crate) scene: Option<&'a crate::scene::Scene>,
 }
 
 /// The trajectory (CSV ×3, ROS JSON), the approach, `report` as `report.json`,
@@ -535,6 +540,7 @@ pub(crate) fn robot_files(
             steps: f.steps,
             box_width: f.box_band.map(|(w, _)| w),
             headline: &headline_of(f.robot_report),
+            scene: f.scene,
         })?;
         write_atomic(&out.join("replay.html"), replay.html().as_bytes())?;
         let limits: Vec<(Option<Real>, Option<Real>)> = f

@@ -46,6 +46,8 @@ pub mod colors {
     pub const RIGHT_HAND: [u8; 3] = [0, 170, 255];
     /// The carried box.
     pub const BOX: [u8; 3] = [200, 150, 90];
+    /// Obstacles of a generated carry.
+    pub const OBSTACLE: [u8; 3] = [120, 110, 190];
     /// The placed human skeleton.
     pub const HUMAN: [u8; 3] = [40, 200, 120];
     /// A tip target the tip reaches.
@@ -395,6 +397,8 @@ pub struct ReplayInput<'a> {
     pub box_width: Option<Real>,
     /// The report's headline figures (the panel's).
     pub headline: &'a Headline,
+    /// Obstacles to draw (a generated carry's), moving with the frames' times.
+    pub scene: Option<&'a crate::scene::Scene>,
 }
 
 /// The figures of `report.json` the replay's panel shows: built from the typed report by the
@@ -463,6 +467,8 @@ pub struct Replay {
     pub headline: Vec<(String, String)>,
     /// Why some geometry was not drawn.
     pub notes: Vec<String>,
+    /// The obstacles (their shapes at t = 0 and velocities, as `scene.toml` gives them).
+    obstacles: Vec<serde_json::Value>,
 }
 
 /// The trajectory's samples drawn as frames: at most `MAX_FRAME_RATE` per second and
@@ -702,6 +708,20 @@ impl Replay {
             floor,
             headline: input.headline.rows(),
             notes,
+            obstacles: input
+                .scene
+                .map(|s| {
+                    s.obstacles
+                        .iter()
+                        .map(|o| {
+                            let mut v = serde_json::to_value(o.shape).unwrap_or_default();
+                            v["velocity"] = serde_json::json!([o.velocity.x, o.velocity.y, o.velocity.z]);
+                            v["name"] = serde_json::json!(o.name);
+                            v
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
         })
     }
 
@@ -759,11 +779,13 @@ impl Replay {
             "floor": self.floor,
             "headline": self.headline,
             "notes": self.notes,
+            "obstacles": self.obstacles,
             "layout": { "panel": PANEL_WIDTH, "bar": BAR_HEIGHT },
             "colors": {
                 "left": colors::LEFT_HAND, "right": colors::RIGHT_HAND, "box": colors::BOX,
                 "human": colors::HUMAN, "target": colors::TARGET,
                 "unreachable": colors::UNREACHABLE, "background": colors::BACKGROUND,
+                "obstacle": colors::OBSTACLE,
             },
         });
         // `</` inside a script element would end it; `<\/` is the same JSON string.

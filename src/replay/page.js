@@ -372,6 +372,25 @@
       const scaled = mul(m, new Float32Array([s[0], 0, 0, 0, 0, s[1], 0, 0, 0, 0, s[2], 0, 0, 0, 0, 1]));
       put(CUBE, scaled, C.box, true);
     }
+    // Obstacles (a generated carry's), where they are at this frame's time.
+    for (const o of D.obstacles || []) {
+      const dt = D.times[frame] - D.times[0];
+      const at = (p) => [p[0] + o.velocity[0] * dt, p[1] + o.velocity[1] * dt, p[2] + o.velocity[2] * dt];
+      if (o.kind === "sphere") {
+        put(SPHERE, sphereAt(at(o.center), o.radius), C.obstacle, true);
+      } else if (o.kind === "box") {
+        const c = at(o.center), h = o.half_extents;
+        const cs = Math.cos(o.yaw), sn = Math.sin(o.yaw);
+        const m = new Float32Array([2 * h[0] * cs, 2 * h[0] * sn, 0, 0, -2 * h[1] * sn, 2 * h[1] * cs, 0, 0, 0, 0, 2 * h[2], 0, c[0], c[1], c[2], 1]);
+        put(CUBE, m, C.obstacle, true);
+      } else if (o.kind === "capsule") {
+        const a = at(o.a), b = at(o.b);
+        const m = segment(a, b, o.radius);
+        if (m) put(CYLINDER, m, C.obstacle, true);
+        put(SPHERE, sphereAt(a, o.radius), C.obstacle, true);
+        put(SPHERE, sphereAt(b, o.radius), C.obstacle, true);
+      }
+    }
     // The targets (red where out of reach), then the tips over everything; markers of at
     // least 1.6 cm, larger in a view of a large robot (the opening view's distance).
     const mark = Math.max(1, D.camera.distance / 2.2);
@@ -427,6 +446,8 @@
     swatch(css(D.colors.human), "corrected human, as placed"),
     swatch(css(D.colors.box), "the box between the hands")
   );
+  if ((D.obstacles || []).length)
+    document.getElementById("legend").append(swatch(css(D.colors.obstacle), "obstacles (" + D.obstacles.map((o) => o.name).join(", ") + ")"));
   const kinds = document.getElementById("kinds");
   D.mark_kinds.forEach((k) => kinds.append(swatch(KIND_COLOR[k], KIND_TEXT[k] + " (" + D.marks.filter((m) => m.kind === k).length + ")")));
   document.getElementById("notes").textContent = D.notes.length ? D.notes.length + " geometry notes:\n" + D.notes.join("\n") : "";

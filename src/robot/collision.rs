@@ -10,6 +10,7 @@
 
 use std::collections::HashSet;
 use std::path::Path;
+use std::sync::Arc;
 
 use parry3d_f64::math::{Pose, Vector as GVector};
 use parry3d_f64::shape::SharedShape;
@@ -18,6 +19,7 @@ use crate::arms::Side;
 use crate::robot::chain::{ChainState, LinkAnchor};
 use crate::robot::config::DualArm;
 use crate::robot::model::{CollisionGeometry, RobotModel};
+use crate::scene::{CarriedObject, Obstacle, Scene};
 use crate::{Isometry3, Point3, Real, UnitQuaternion, Vector3};
 
 /// Converts a nalgebra isometry to a parry pose.
@@ -170,6 +172,49 @@ pub struct CollisionModel {
     adjacent: HashSet<(Option<usize>, Option<usize>)>,
     /// Problems met while building the shapes (unreadable meshes, ...).
     pub warnings: Vec<String>,
+    /// Obstacles around the robot and the object its hands carry ([`Self::with_scene`]).
+    surroundings: Option<Arc<Surroundings>>,
+}
+
+/// Obstacles and the carried object, for the obstacle rows of the IK.
+#[derive(Debug, Clone)]
+struct Surroundings {
+    scene: Scene,
+    object: Option<CarriedObject>,
+}
+
+/// What an obstacle row's witness point is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RowBody {
+    /// A link of an arm, on the chain segment carrying it (`None`: the chain's base).
+    Arm(Side, Option<usize>),
+    /// The carried object (moved by both tips).
+    Object,
+}
+
+/// The closest points of a moving body (an arm link or the carried object) and an obstacle:
+/// what the IK linearises, `d(q + δq) ≈ d − nᵀ J(p) δq`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleRow {
+    /// Signed distance (negative: overlap).
+    pub distance: Real,
+    /// Witness point on the body (world frame).
+    pub point: Point3,
+    /// Unit normal at the witness point, pointing towards the obstacle.
+    pub normal: Vector3,
+    /// The body.
+    pub body: RowBody,
+    /// Index of the obstacle in the scene.
+    pub obstacle: usize,
+}
+
+/// The smallest clearance to one obstacle at one posture.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clearance {
+    /// The closest link and its distance (`None`: the robot has no collision shapes).
+    pub link: Option<(Real, usize)>,
+    /// The carried object's distance (`None`: no object).
+    pub object: Option<Real>,
 }
 
 /// A distance ordered as a float by `total_cmp` (for the heap of the deepest contacts).
@@ -316,7 +361,142 @@ impl CollisionModel {
             ignore,
             adjacent,
             warnings,
+            surroundings: None,
         }
+    }
+
+    /// The same model with obstacles around it and, where the hands carry one, the object
+    /// between the tips: [`Self::obstacle_rows`] and [`Self::clearances`] see them.
+    #[must_use]
+    pub fn with_scene(mut self, scene: Scene, object: Option<CarriedObject>) -> Self {
+        self.surroundings = Some(Arc::new(Surroundings { scene, object }));
+        self
+    }
+
+    /// The scene set by [`Self::with_scene`].
+    pub fn scene(&self) -> Option<&Scene> {
+        self.surroundings.as_deref().map(|s| &s.scene)
+    }
+
+    /// The closest points of every arm body and of the carried object to every obstacle at time
+    /// `t`, where closer than `within`, into `out` (cleared first, closest first); `poses` is the
+    /// arm bodies' pose workspace as in [`Self::arm_pairs`]. Nothing is allocated once they
+    /// have grown (parry's queries on primitive and convex shapes do not allocate).
+    pub fn obstacle_rows(
+        &self,
+        (left, right): (&ChainState, &ChainState),
+        t: Real,
+        within: Real,
+        poses: &mut Vec<Isometry3>,
+        out: &mut Vec<ObstacleRow>,
+    ) {
+        out.clear();
+        let Some(sur) = self.surroundings.as_deref() else {
+            return;
+        };
+        self.arm_poses(left, right, poses);
+        for (o, obstacle) in sur.scene.obstacles.iter().enumerate() {
+            let (oc, or) = obstacle.bounding_sphere(t);
+            for (k, &ib) in self.left.iter().chain(&self.right).enumerate() {
+                let (b, pb) = (&self.bodies[ib], &poses[k]);
+                let c = pb * Point3::from(b.bound.0);
+                if sphere_gap(&c.coords, b.bound.1, &oc, or) >= within {
+                    continue;
+                }
+                let Some((distance, point, normal)) = Self::closest_to_obstacle(b, pb, obstacle, t, within)
+                else {
+                    continue;
+                };
+                if let (true, Owner::Arm(side)) = (distance < within, b.owner) {
+                    out.push(ObstacleRow {
+                        distance,
+                        point,
+                        normal,
+                        body: RowBody::Arm(side, b.anchor),
+                        obstacle: o,
+                    });
+                }
+            }
+            if let Some((shape, pose)) = sur
+                .object
+                .as_ref()
+                .and_then(|ob| ob.placed(&left.tip_position(), &right.tip_position()))
+            {
+                if let Some((distance, point, normal)) = obstacle.distance_to(t, &shape, &pose) {
+                    if distance < within {
+                        out.push(ObstacleRow {
+                            distance,
+                            point,
+                            normal,
+                            body: RowBody::Object,
+                            obstacle: o,
+                        });
+                    }
+                }
+            }
+        }
+        out.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
+    }
+
+    /// The closest shape of body `b` (placed at `pb`) to `obstacle` at `t`, skipping shapes
+    /// whose bounding spheres are `cutoff` or more away: distance, witness point on the body,
+    /// normal towards the obstacle.
+    fn closest_to_obstacle(
+        b: &Body,
+        pb: &Isometry3,
+        obstacle: &Obstacle,
+        t: Real,
+        cutoff: Real,
+    ) -> Option<(Real, Point3, Vector3)> {
+        let (oc, or) = obstacle.bounding_sphere(t);
+        let mut best: Option<(Real, Point3, Vector3)> = None;
+        for ((shape, local), (c, r)) in b.shapes.iter().zip(&b.spheres) {
+            let limit = best.as_ref().map_or(cutoff, |d| d.0.min(cutoff));
+            if sphere_gap(&(pb * Point3::from(*c)).coords, *r, &oc, or) >= limit {
+                continue;
+            }
+            if let Some(d) = obstacle.distance_to(t, shape, &(pb * local)) {
+                if best.as_ref().is_none_or(|x| d.0 < x.0) {
+                    best = Some(d);
+                }
+            }
+        }
+        best
+    }
+
+    /// Per obstacle of the scene at time `t`: the closest link of the whole robot (arms and
+    /// fixed links) and the carried object's distance. Empty without a scene. For reports
+    /// (allocates).
+    pub fn clearances(&self, left: &ChainState, right: &ChainState, t: Real) -> Vec<Clearance> {
+        let Some(sur) = self.surroundings.as_deref() else {
+            return Vec::new();
+        };
+        let object = sur
+            .object
+            .as_ref()
+            .and_then(|ob| ob.placed(&left.tip_position(), &right.tip_position()));
+        sur.scene
+            .obstacles
+            .iter()
+            .map(|obstacle| {
+                let link = self
+                    .bodies
+                    .iter()
+                    .filter_map(|b| {
+                        let pose = self.body_pose(b, left, right);
+                        Self::closest_to_obstacle(b, &pose, obstacle, t, Real::INFINITY)
+                            .map(|d| (d.0, b.link))
+                    })
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                Clearance {
+                    link,
+                    object: object
+                        .as_ref()
+                        .and_then(|(shape, pose)| obstacle.distance_to(t, shape, pose))
+                        .map(|d| d.0),
+                }
+            })
+            .collect()
     }
 
     /// Whether any arm link has a collision shape.
