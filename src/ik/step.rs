@@ -655,6 +655,101 @@ mod tests {
     }
 
     #[test]
+    fn obstacle_rows_are_the_derivative_of_the_distance() {
+        // A ball beside the left hand and one before the carried object; the arm row's
+        // −C δq against finite differences of parry's distance (h = 1e-6: the remainder is
+        // second order, ~1e-6 · ‖δq‖² · curvature). The object's row moves the object's point
+        // with half of each tip's Jacobian: exact for a motion that keeps the grip, so it is
+        // checked with both tips translated alike.
+        let robot = panda();
+        let q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        fk_both(&robot, &q, &mut st);
+        let (pl, pr) = (st[0].tip_position(), st[1].tip_position());
+        let m = (pl + pr) * 0.5;
+        let text = format!(
+            "[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.03\n[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.03\n",
+            pl.x,
+            pl.y + 0.12,
+            pl.z,
+            m.x + 0.2,
+            m.y,
+            m.z
+        );
+        let scene = crate::scene::Scene::from_toml(&text, "t").unwrap();
+        let shapes = crate::robot::CollisionModel::new(&robot)
+            .with_scene(scene, Some(crate::scene::CarriedObject { size: [0.1, 0.1] }));
+        let rows_at = |q: &[Real]| {
+            let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+            fk_both(&robot, q, &mut st);
+            let (mut poses, mut rows) = (Vec::new(), Vec::new());
+            shapes.obstacle_rows((&st[0], &st[1]), 0.0, 10.0, &mut poses, &mut rows);
+            rows
+        };
+        let rows = rows_at(&q);
+        let s = StepSettings {
+            obstacle_rows: rows.len(),
+            ..StepSettings::default()
+        };
+        let mut p = DualArmProblem::new(&robot, &s).unwrap();
+        let targets = [st[0].tip_pose(), st[1].tip_pose()];
+        p.fill(
+            &robot,
+            &StepInput {
+                obstacles: &rows,
+                ..StepInput::tips(&q, &q, [&st[0], &st[1]], [&targets[0], &targets[1]])
+            },
+            &s,
+        );
+        let key = |r: &crate::robot::ObstacleRow| (r.obstacle, r.link);
+        let h = 1e-6;
+        let arm: Vec<Real> = (0..14)
+            .map(|i| {
+                if i < 7 {
+                    0.3 * ((i as Real) * 0.7).sin()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        // Both tips translated by the same v, unturned (each arm by its Jacobian's
+        // pseudo-inverse): the grip held, the object moved rigidly by v.
+        let v = crate::nalgebra::Vector6::new(0.3, -0.2, 0.4, 0.0, 0.0, 0.0);
+        let mut held = vec![0.0; 14];
+        for arm in 0..2 {
+            let j = st[arm].jacobian.clone();
+            let dq = j.pseudo_inverse(1e-12).unwrap() * v;
+            for c in 0..7 {
+                held[7 * arm + c] = dq[c];
+            }
+        }
+        let mut checked = (0, 0);
+        for (dq, object) in [(&arm, false), (&held, true)] {
+            let q1: Vec<Real> = q.iter().zip(dq.iter()).map(|(a, b)| a + h * b).collect();
+            let after = rows_at(&q1);
+            for (i, r) in rows.iter().enumerate() {
+                if (r.body == crate::robot::RowBody::Object) != object {
+                    continue;
+                }
+                let Some(r1) = after.iter().find(|x| key(x) == key(r)) else {
+                    continue;
+                };
+                let fd = (r1.distance - r.distance) / h;
+                let row = s.max_pairs + i;
+                let pred: Real = -(0..14).map(|c| p.qp.c[(row, c)] * dq[c]).sum::<Real>();
+                let tol = 1e-5;
+                assert!((fd - pred).abs() < tol, "{:?}: {fd} vs {pred}", r.body);
+                if object {
+                    checked.1 += 1;
+                } else if pred.abs() > 1e-3 {
+                    checked.0 += 1;
+                }
+            }
+        }
+        assert!(checked.0 > 0 && checked.1 > 0, "{checked:?}");
+    }
+
+    #[test]
     fn the_smallest_rotation_between_two_axes() {
         // Hand-derived: x onto y is a quarter turn about z; onto itself none; onto −x a half
         // turn about an axis perpendicular to x.

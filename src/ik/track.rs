@@ -538,7 +538,9 @@ impl<'a> Tracker<'a> {
             return Ok(self.no_target(clock.time));
         };
         let poses = [t.left.pose(), t.right.pose()];
-        self.time = clock.time;
+        self.time = self
+            .shapes
+            .map_or(clock.time, |s| s.obstacle_time(clock.index, clock.time));
         self.approaching = clock.index == 0;
         self.set_windows(clock);
         let k = clock.index;

@@ -8,8 +8,8 @@
 //!    [`SLACK`]. Per encounter — the sample where the object is deepest, each obstacle at that
 //!    sample's time, so a moving obstacle is met where it is then — the displacement is one
 //!    smooth bump: a direction across the path's motion (of away from the obstacle's centre, up,
-//!    down and the two horizontal ones, the one whose bump keeps the hands deepest within the
-//!    arms' reach, plus its amplitude in metres), an amplitude grown until the bump clears the obstacle, full over the stretch where the
+//!    down and the two horizontal ones, the one whose bump adds least to the hands' share of
+//!    the arms' reach, plus its amplitude in metres), an amplitude grown until the bump clears the obstacle, full over the stretch where the
 //!    object is closer than that and falling to zero over [`RAMP_SHARE`] of the duration on
 //!    either side (less where the start or the goal is nearer) with the quintic smoothstep (C², so the path's velocity and acceleration stay
 //!    continuous). Encounters are taken until every obstacle is cleared or [`ROUNDS`] per
@@ -34,6 +34,8 @@ use crate::{Real, Vector3};
 pub(super) const SLACK: Real = 0.01;
 /// The bump's ramps last this share of the carry's duration on either side of an encounter.
 pub(super) const RAMP_SHARE: Real = 0.2;
+/// A detour that keeps both hands within this share of their arms' reach is preferred.
+const COMFORT: Real = 0.95;
 /// Encounters tried per obstacle.
 pub(super) const ROUNDS: usize = 3;
 /// No detour wider than this (m): beyond it the obstacle leaves no way through.
@@ -161,7 +163,8 @@ fn displacement(
         // Candidate directions across the path's motion: away from the obstacle's centre, up,
         // down, and the two horizontal ones. (Not parry's contact normal: deep inside an
         // obstacle it is the shallowest way out, which may point along the path.) The one
-        // whose bump stretches the arms least (share of reach plus amplitude in m) is taken.
+        // whose bump stretches the arms least (the share of reach it adds, plus its amplitude
+        // in m) is taken.
         let t = times[k] - t0;
         let centre = |j: usize| plain.object(j).0 + shift[j];
         let away = centre(k) - scene.obstacles[o].bounding_sphere(t).0;
@@ -185,12 +188,18 @@ fn displacement(
                 object_distance(plain, j, &s, scene, o, object, box_width).is_none_or(|d| d.0 >= needed)
             })
         };
-        // How far the hands stretch along the bump: the largest share of an arm's reach.
+        // How far the bump stretches the hands: the largest share of an arm's reach, and the
+        // largest share it adds to the path's own (negative: it brings them in).
         let stretch = |direction: &Vector3, amp: Real| {
             (0..n)
                 .filter(|&j| profile[j] > 0.0)
-                .map(|j| reach_share(j, &(shift[j] + direction * (amp * profile[j]))))
-                .fold(0.0, Real::max)
+                .map(|j| {
+                    let s = reach_share(j, &(shift[j] + direction * (amp * profile[j])));
+                    (s, s - reach_share(j, &shift[j]))
+                })
+                .fold((0.0 as Real, Real::NEG_INFINITY), |a, b| {
+                    (a.0.max(b.0), a.1.max(b.1))
+                })
         };
         let depth = (needed - distance(&shift, o, k)).max(0.01);
         let best = candidates
@@ -204,11 +213,18 @@ fn displacement(
                         return None;
                     }
                 }
-                let s = stretch(&direction, amp);
-                (s <= max_share).then_some((s + amp, amp, direction))
+                let (most, added) = stretch(&direction, amp);
+                (most <= max_share).then_some((most, added + amp, amp, direction))
             })
-            .min_by(|a, b| a.0.total_cmp(&b.0));
-        let Some((_, amp, direction)) = best else {
+            // Those that keep the hands within COMFORT of the reach by their score, else the
+            // one that stretches them least.
+            .min_by(|a, b| {
+                let key =
+                    |c: &(Real, Real, Real, Vector3)| (c.0 > COMFORT, if c.0 > COMFORT { c.0 } else { c.1 });
+                let (ka, kb) = (key(a), key(b));
+                ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+            });
+        let Some((_, _, amp, direction)) = best else {
             // No bump clears it within reach: no way through here.
             blocked[o] = true;
             continue;

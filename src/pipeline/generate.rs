@@ -495,6 +495,32 @@ fn best_tracking(
     })
 }
 
+/// Tracking passes with moving obstacles met at the written times, after the first.
+const MOVING_PASSES: usize = 3;
+
+/// Each path time of `times` at its written time: where the timing put that place of the path
+/// (linear between the written samples; `path_times` is the path clock of each).
+fn written_step_times(times: &[Real], timed: &super::Timed) -> Vec<Real> {
+    let (s, w) = (&timed.path_times, &timed.trajectory.times);
+    let w0 = w.first().copied().unwrap_or(0.0);
+    times
+        .iter()
+        .map(|&t| {
+            // The last written sample at or before t on the path's clock.
+            let j = s.partition_point(|&x| x <= t);
+            match j {
+                0 => w0,
+                j if j >= s.len() => w[s.len() - 1] - w0,
+                j => {
+                    let (a, b) = (s[j - 1], s[j]);
+                    let f = if b > a { (t - a) / (b - a) } else { 0.0 };
+                    w[j - 1] + f * (w[j] - w[j - 1]) - w0
+                }
+            }
+        })
+        .collect()
+}
+
 /// At most this many body–obstacle rows per QP (the closest).
 const OBSTACLE_ROWS: usize = 16;
 /// The IK keeps this much more than the scene's margin from obstacles (m): the timing's
@@ -864,27 +890,52 @@ pub fn generate_with(
     stages.placement_s = lap_seconds(&mut lap);
     let targets = targets_of(&path, &geometry, job.human.box_width, facing);
     let times = &path.trajectory.times;
+    let first = RobotHalf {
+        job: &job,
+        robot: &robot,
+        shapes: shapes_used,
+        targets: &targets,
+        times,
+        settings: &settings,
+        rate,
+        facing,
+    };
+    let mut done = track_and_time(&first, searched, &mut stages, progress)?;
+    // A moving obstacle is where it is at the written trajectory's time, which the timing
+    // (and the clock's slowdown) may stretch: track again with each step meeting the
+    // obstacles at its written time, until those times settle (a sample's period).
+    if g.scene
+        .as_ref()
+        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()))
+    {
+        let mut step_times = written_step_times(times, &done.timed);
+        for _ in 0..MOVING_PASSES {
+            let timed_shapes = shapes.clone().with_step_times(step_times.clone());
+            let half = RobotHalf {
+                shapes: Some(&timed_shapes),
+                ..first
+            };
+            let again = track_and_time(&half, None, &mut stages, progress)?;
+            let next = written_step_times(times, &again.timed);
+            let moved = next
+                .iter()
+                .zip(&step_times)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, Real::max);
+            done = again;
+            step_times = next;
+            if moved <= 1.0 / rate {
+                break;
+            }
+        }
+    }
     let RobotDone {
         tracked,
         slowdown,
         timed,
         approach,
         too_long,
-    } = track_and_time(
-        &RobotHalf {
-            job: &job,
-            robot: &robot,
-            shapes: shapes_used,
-            targets: &targets,
-            times,
-            settings: &settings,
-            rate,
-            facing,
-        },
-        searched,
-        &mut stages,
-        progress,
-    )?;
+    } = done;
     lap = Instant::now();
     let duration = times[times.len() - 1] - times[0];
     let retarget = RetargetSettings {

@@ -181,6 +181,9 @@ pub struct CollisionModel {
 struct Surroundings {
     scene: Scene,
     object: Option<CarriedObject>,
+    /// Per tracked step, the time at which the obstacles are where the step meets them (the
+    /// written trajectory's time of that step); `None`: the step's own time.
+    step_times: Option<Vec<Real>>,
 }
 
 /// What an obstacle row's witness point is on.
@@ -206,6 +209,8 @@ pub struct ObstacleRow {
     pub body: RowBody,
     /// Index of the obstacle in the scene.
     pub obstacle: usize,
+    /// The body's model link ([`CollisionModel::link_name`]; `None`: the carried object).
+    pub link: Option<usize>,
 }
 
 /// The smallest clearance to one obstacle at one posture.
@@ -369,8 +374,36 @@ impl CollisionModel {
     /// between the tips: [`Self::obstacle_rows`] and [`Self::clearances`] see them.
     #[must_use]
     pub fn with_scene(mut self, scene: Scene, object: Option<CarriedObject>) -> Self {
-        self.surroundings = Some(Arc::new(Surroundings { scene, object }));
+        self.surroundings = Some(Arc::new(Surroundings {
+            scene,
+            object,
+            step_times: None,
+        }));
         self
+    }
+
+    /// The same model whose obstacles a tracked step `i` meets where they are at
+    /// `times[i]` (s; a moving obstacle where the written trajectory will be at that step),
+    /// instead of at the step's own time. No effect without a scene.
+    #[must_use]
+    pub fn with_step_times(mut self, times: Vec<Real>) -> Self {
+        if let Some(s) = self.surroundings.as_deref() {
+            self.surroundings = Some(Arc::new(Surroundings {
+                step_times: Some(times),
+                ..s.clone()
+            }));
+        }
+        self
+    }
+
+    /// Where a tracked step (its index and own time) meets the obstacles in time: see
+    /// [`Self::with_step_times`].
+    pub fn obstacle_time(&self, index: usize, time: Real) -> Real {
+        self.surroundings
+            .as_deref()
+            .and_then(|s| s.step_times.as_ref())
+            .and_then(|t| t.get(index).copied())
+            .unwrap_or(time)
     }
 
     /// The scene set by [`Self::with_scene`].
@@ -414,6 +447,7 @@ impl CollisionModel {
                         normal,
                         body: RowBody::Arm(side, b.anchor),
                         obstacle: o,
+                        link: Some(b.link),
                     });
                 }
             }
@@ -430,6 +464,7 @@ impl CollisionModel {
                             normal,
                             body: RowBody::Object,
                             obstacle: o,
+                            link: None,
                         });
                     }
                 }
