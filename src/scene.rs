@@ -23,7 +23,7 @@
 
 use std::path::Path;
 
-use parry3d_f64::shape::SharedShape;
+use parry3d_f64::shape::{Cuboid, Shape, SharedShape};
 use serde::{Deserialize, Serialize};
 
 use crate::robot::to_pose;
@@ -179,12 +179,12 @@ impl Obstacle {
     pub fn distance_to(
         &self,
         t: Real,
-        shape: &SharedShape,
+        shape: &dyn Shape,
         pose: &Isometry3,
     ) -> Option<(Real, Point3, Vector3)> {
         let c = parry3d_f64::query::contact(
             &to_pose(pose),
-            shape.as_ref(),
+            shape,
             &to_pose(&self.frame_at(t)),
             self.parry.as_ref(),
             1.0e3,
@@ -398,7 +398,9 @@ impl CarriedObject {
     /// The object's box and its pose, held between hands at `left` and `right` (world): its y
     /// axis along `left − right`, its z axis the vertical made perpendicular to that; `None`
     /// where the hands coincide.
-    pub fn placed(&self, left: &Vector3, right: &Vector3) -> Option<(SharedShape, Isometry3)> {
+    /// (A plain parry `Cuboid`: nothing is allocated, so the IK's obstacle rows can place it
+    /// at every iteration.)
+    pub fn placed(&self, left: &Vector3, right: &Vector3) -> Option<(Cuboid, Isometry3)> {
         let span = left - right;
         let width = span.norm();
         let y = span.try_normalize(1e-9)?;
@@ -413,7 +415,11 @@ impl CarriedObject {
             UnitQuaternion::from_rotation_matrix(&rot),
         );
         Some((
-            SharedShape::cuboid(self.size[0] / 2.0, width / 2.0, self.size[1] / 2.0),
+            Cuboid::new(parry3d_f64::math::Vector::new(
+                self.size[0] / 2.0,
+                width / 2.0,
+                self.size[1] / 2.0,
+            )),
             pose,
         ))
     }
@@ -470,12 +476,12 @@ mod tests {
         .unwrap();
         let at = Isometry3::identity();
         for o in &s.obstacles {
-            let (d, p, n) = o.distance_to(0.0, &probe, &at).unwrap();
+            let (d, p, n) = o.distance_to(0.0, probe.as_ref(), &at).unwrap();
             assert!((d - 1.5).abs() < 1e-9, "{}: {d}", o.name);
             // The witness point is on the probe's surface, the normal towards the obstacle.
             assert!((p.coords.norm() - 1.0).abs() < 1e-9 && (n - p.coords).norm() < 1e-9);
         }
-        let (d, ..) = s.obstacles[2].distance_to(1.0, &probe, &at).unwrap();
+        let (d, ..) = s.obstacles[2].distance_to(1.0, probe.as_ref(), &at).unwrap();
         assert!((d - 0.5).abs() < 1e-9, "{d}");
     }
 
@@ -485,7 +491,7 @@ mod tests {
         let (shape, pose) = o
             .placed(&Vector3::new(0.0, 0.2, 1.0), &Vector3::new(0.0, -0.2, 1.0))
             .unwrap();
-        let c = shape.as_cuboid().unwrap().half_extents;
+        let c = shape.half_extents;
         assert_eq!((c.x, c.y, c.z), (0.1, 0.2, 0.05));
         assert!((pose.translation.vector - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-15);
         assert!((pose.rotation * Vector3::z() - Vector3::z()).norm() < 1e-12);

@@ -93,3 +93,67 @@ fn the_tracker_step_allocates_nothing() {
         .fold(0.0, f64::max);
     assert!(worst == 0.0, "tracker and job differ by {worst}");
 }
+
+#[test]
+fn the_tracker_step_with_obstacle_rows_allocates_nothing() {
+    // As above, with a sphere 9 cm in front of the carried object (0.2 m deep) at the middle
+    // of the job: the body–obstacle rows (links and the object placed at every iteration, the
+    // parry check of every increment against the obstacle) on every step that stays on the
+    // closed-form path, and on at least half of the steps the object is within the rows'
+    // reach of the sphere (so the rows are built, not skipped).
+    let r = run(&Job::default()).unwrap();
+    let count = r.targets.len();
+    let mid = r.targets[count / 2].as_ref().unwrap();
+    let c = (mid.left.position + mid.right.position) * 0.5 + bimanual::Vector3::new(0.22, 0.0, 0.0);
+    let scene = bimanual::scene::Scene::from_toml(
+        &format!(
+            "[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.03\n",
+            c.x, c.y, c.z
+        ),
+        "scene",
+    )
+    .unwrap();
+    let object = bimanual::scene::CarriedObject { size: [0.2, 0.2] };
+    let shapes = CollisionModel::new(&r.robot).with_scene(scene, Some(object.clone()));
+    let mut settings = r.report.robot.settings;
+    settings.step.obstacle_rows = 16;
+    settings.step.obstacle_distance = 0.035;
+    let mut tracker = Tracker::new(&r.robot, Some(&shapes), &settings).unwrap();
+    let times = &r.paths.left.shoulder.times;
+    let (mut checked, mut near) = (0, 0);
+    let mut st = [r.robot.left.chain.state(), r.robot.right.chain.state()];
+    let nl = r.robot.left.chain.dof();
+    for (k, target) in r.targets.iter().enumerate() {
+        let clock = StepClock {
+            index: k,
+            count,
+            time: times[k],
+            dt: if k == 0 {
+                f64::INFINITY
+            } else {
+                times[k] - times[k - 1]
+            },
+        };
+        let clarabel_before = tracker.clarabel_calls();
+        let n = allocations(|| {
+            tracker.step(&clock, target.as_ref()).unwrap();
+        });
+        if tracker.clarabel_calls() == clarabel_before {
+            assert_eq!(n, 0, "allocations at step {k}");
+            checked += 1;
+        }
+        let q = tracker.q();
+        r.robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        r.robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        let d = shapes.clearances(&st[0], &st[1], 0.0)[0].object.unwrap();
+        near += usize::from(d < 0.035 + 0.08);
+    }
+    assert!(
+        checked >= 90,
+        "only {checked} of {count} steps stayed on the closed-form path"
+    );
+    assert!(
+        2 * near >= count,
+        "the object came near the sphere at {near} of {count} steps"
+    );
+}

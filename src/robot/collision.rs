@@ -490,7 +490,7 @@ impl CollisionModel {
             if sphere_gap(&(pb * Point3::from(*c)).coords, *r, &oc, or) >= limit {
                 continue;
             }
-            if let Some(d) = obstacle.distance_to(t, shape, &(pb * local)) {
+            if let Some(d) = obstacle.distance_to(t, shape.as_ref(), &(pb * local)) {
                 if best.as_ref().is_none_or(|x| d.0 < x.0) {
                     best = Some(d);
                 }
