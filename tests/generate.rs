@@ -501,8 +501,10 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
 #[test]
 fn an_obstacle_at_the_start_is_a_miss_with_a_report_and_a_bad_scene_is_refused() {
     // A sphere on the object's start: no detour can leave it (the start is not moved), so the
-    // carry is exit 3 with a report naming the obstacle; a scene with a negative radius or an
-    // unknown key is exit 2 naming the key, and writes nothing.
+    // carry is exit 3 with a report naming the obstacle and `feasibility.start` not reachable
+    // (the robot and the object inside the sphere there); `--check-only` says so before
+    // tracking (exit 3, nothing written) and exit 0 without the sphere; a scene with a
+    // negative radius or an unknown key is exit 2 naming the key, and writes nothing.
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
     let toml = common::root().join("robots/dual_panda.toml");
@@ -530,6 +532,41 @@ fn an_obstacle_at_the_start_is_a_miss_with_a_report_and_a_bad_scene_is_refused()
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["obstacles"]["held"], false);
     assert_eq!(report["obstacles"]["no_detour"][0], "post");
+    assert_eq!(
+        report["feasibility"]["start"]["reachable"], false,
+        "{}",
+        report["feasibility"]
+    );
+    assert!(
+        report["feasibility"]["start"]["obstacle_clearance"]
+            .as_f64()
+            .unwrap()
+            < 0.0
+    );
+    // --check-only says the same before tracking, and writes nothing; without the post both
+    // ends are reachable (exit 0).
+    let checked = dir.path().join("checked");
+    let mut check = args.clone();
+    check.push("--check-only");
+    let o = Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "generate",
+            "--skill",
+            skill.to_str().unwrap(),
+            "--out",
+            checked.to_str().unwrap(),
+        ])
+        .args(&check)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(3), "{stdout}");
+    assert!(stdout.contains("NOT reachable") && !checked.exists(), "{stdout}");
+    let mut plain = query.to_vec();
+    plain.push("--check-only");
+    let (code, stderr) = generate(&skill, &checked, &plain);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(!checked.exists());
     for (text, key) in [
         (
             "[[sphere]]\ncenter = [0.5, 0, 1]\nradius = -0.1\n",

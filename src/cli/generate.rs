@@ -45,6 +45,11 @@ pub(crate) struct GenerateArgs {
     /// from obstacles. Default: 0.2,0.2.
     #[arg(long, value_name = "D,H", value_parser = parse_object_size)]
     object_size: Option<[f64; 2]>,
+    /// Only check whether the start and goal are reachable with the grip held (multi-start IK
+    /// at both ends, after the reach pre-check and the detours): print the answer, write
+    /// nothing; exit 0 when both are, 3 when not.
+    #[arg(long)]
+    check_only: bool,
     #[command(flatten)]
     track: TrackArgs,
     /// Output folder.
@@ -174,6 +179,38 @@ fn job(a: &GenerateArgs) -> Result<GenerateJob, CliError> {
 
 pub(crate) fn run(a: GenerateArgs) -> Result<ExitCode, CliError> {
     let job = job(&a)?;
+    if a.check_only {
+        let c = bimanual::pipeline::check_feasibility(&job)?;
+        let f = &c.feasibility;
+        for (name, pose, end) in [("start", &c.start, &f.start), ("goal", &c.goal, &f.goal)] {
+            println!(
+                "{name} [{:.3}, {:.3}, {:.3}] m, {:.3} rad: {} (tips {:.4} / {:.4} m off{}{})",
+                pose.centre[0],
+                pose.centre[1],
+                pose.centre[2],
+                pose.yaw,
+                if end.reachable {
+                    "reachable with the grip held"
+                } else {
+                    "NOT reachable"
+                },
+                end.tip_error.left,
+                end.tip_error.right,
+                end.box_width_error
+                    .map_or(String::new(), |e| format!(", hands {e:.4} m off the box width")),
+                end.obstacle_clearance.map_or(String::new(), |d| format!(
+                    ", {:.1} mm from the nearest obstacle",
+                    d * 1e3
+                )),
+            );
+        }
+        println!("checked in {:.3} s", f.seconds);
+        return Ok(ExitCode::from(if f.start.reachable && f.goal.reachable {
+            0
+        } else {
+            3
+        }));
+    }
     let g = generate_with(&job, &mut progress_printer())?;
     write_generated(&a.out, &g, &WriteOptions::default())?;
     let r = &g.report;

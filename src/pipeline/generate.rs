@@ -254,6 +254,8 @@ pub struct GenerateReport {
     pub object: ObjectFigures,
     /// The obstacles and the clearances kept from them (`None`: no scene).
     pub obstacles: Option<ObstacleReport>,
+    /// Whether the ends are reachable with the grip held, and the shortest duration.
+    pub feasibility: Feasibility,
     /// The robot side, with its verdict (as a retargeting's; no fidelity: there is no human).
     pub robot: RobotReport,
     /// Wall times.
@@ -495,6 +497,120 @@ fn best_tracking(
     })
 }
 
+/// One end of a carry: where the IK from several starting postures gets the hands.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EndCheck {
+    /// Both tips within the run's unreachable distance of their targets, the hands' distance
+    /// within the margin of the box width, and (with obstacles) the robot and the object at
+    /// least the scene's margin from every obstacle.
+    pub reachable: bool,
+    /// Each tip's distance from its target (m).
+    pub tip_error: PerArm<Real>,
+    /// The hands' distance from the box width (m; `None`: no box).
+    pub box_width_error: Option<Real>,
+    /// The smallest clearance of the links and the object to any obstacle there (m; `None`:
+    /// no obstacles).
+    pub obstacle_clearance: Option<Real>,
+}
+
+impl EndCheck {
+    /// The summed tip and width errors (m), for ranking palm axes.
+    fn miss(&self) -> Real {
+        let m = self.tip_error.left + self.tip_error.right + self.box_width_error.unwrap_or(0.0);
+        if m.is_finite() {
+            m
+        } else {
+            Real::INFINITY
+        }
+    }
+}
+
+/// The `feasibility` section: the carry's ends, and how fast its path could go.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Feasibility {
+    /// The start.
+    pub start: EndCheck,
+    /// The goal.
+    pub goal: EndCheck,
+    /// The shortest duration the robot's limits allow along the tracked path, timed at the
+    /// limits with no cap on the path's speed (s; `None` for a check-only run, which tracks
+    /// nothing).
+    pub shortest_duration: Option<Real>,
+    /// Wall time of the check (s; for a full run, of the whole job so far).
+    pub seconds: Real,
+}
+
+type EndChecks = (EndCheck, EndCheck);
+
+/// The IK at the first and last targets of `path` (each from the tracker's starting postures,
+/// as the approach to a first target), with the palm axes of `geometry`.
+fn end_checks(
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    settings: &TrackSettings,
+    path: &SkillPath,
+    geometry: &PerArm<RobotArmGeometry>,
+    box_band: Option<(Real, Real)>,
+    facing: bool,
+) -> Result<EndChecks, PipelineError> {
+    let targets = targets_of(path, geometry, box_band.map(|b| b.0), facing);
+    let start_seeds = seeds(robot, settings.random_seeds);
+    let times = &path.trajectory.times;
+    let margin = shapes.and_then(CollisionModel::scene).map(|s| s.margin);
+    let check = |k: usize| -> Result<EndCheck, PipelineError> {
+        let t = targets[k].as_ref().ok_or(TrackError::Lengths {
+            targets: targets.len(),
+            times: times.len(),
+        })?;
+        let mut tracker = crate::ik::Tracker::new(robot, shapes, settings)?;
+        let clock = crate::ik::StepClock::new(0, 1, times[k], None);
+        let rec = tracker.approach(&clock, Some(t), &start_seeds, box_band.map(|b| b.0))?;
+        let nl = robot.left.chain.dof();
+        let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());
+        robot.left.chain.forward(&tracker.q()[..nl], &mut sl)?;
+        robot.right.chain.forward(&tracker.q()[nl..], &mut sr)?;
+        let obstacle_clearance = shapes.filter(|s| s.scene().is_some()).map(|s| {
+            s.clearances(&sl, &sr, times[k] - times[0])
+                .iter()
+                .flat_map(|c| c.link.map(|l| l.0).into_iter().chain(c.object))
+                .fold(Real::INFINITY, Real::min)
+        });
+        let box_width_error = box_band.map(|(w, _)| (rec.tip_distance - w).abs());
+        let far = settings.unreachable_distance;
+        let reachable = rec.tip_error.left.max(rec.tip_error.right) <= far
+            && box_width_error.is_none_or(|e| e <= box_band.map_or(0.0, |b| b.1))
+            && obstacle_clearance.is_none_or(|d| d >= margin.unwrap_or(0.0));
+        Ok(EndCheck {
+            reachable,
+            tip_error: rec.tip_error,
+            box_width_error,
+            obstacle_clearance,
+        })
+    };
+    Ok((check(0)?, check(targets.len() - 1)?))
+}
+
+/// The tracked path timed at the robot's limits with no cap on its speed (s): the shortest
+/// duration they allow for it (`None` where it cannot be timed).
+fn shortest_duration(robot: &DualArm, tracked: &Tracked, times: &[Real], rate: Real) -> Option<Real> {
+    let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
+    let limits = robot.timing_limits();
+    let path =
+        crate::trajectory::param::JointPath::within_limits(times, &tracked.positions, names.len(), limits)
+            .ok()?;
+    crate::trajectory::param::parameterize(
+        &path,
+        names,
+        limits,
+        &crate::trajectory::param::TimingOptions {
+            rate,
+            speed_cap: None,
+        },
+    )
+    .ok()
+    .map(|t| t.duration)
+}
+
 /// Tracking passes with moving obstacles met at the written times, after the first.
 const MOVING_PASSES: usize = 3;
 
@@ -730,6 +846,50 @@ pub fn generate_with(
     g: &GenerateJob,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Generated, PipelineError> {
+    match run_generate(g, progress, false)? {
+        Outcome::Generated(done) => Ok(*done),
+        // Not asked for: a check-only run returns before tracking.
+        Outcome::Checked(_) => Err(PipelineError::Track(TrackError::Lengths { targets: 0, times: 0 })),
+    }
+}
+
+/// Whether the job's start and goal are reachable with the grip held (multi-start IK at both
+/// ends, palm axes as a carry picks them), without tracking the carry: what
+/// `generate --check-only` prints. The reach pre-check runs first (its refusal is an error, as
+/// for [`generate`]).
+///
+/// # Errors
+/// As [`generate`].
+pub fn check_feasibility(g: &GenerateJob) -> Result<Checked, PipelineError> {
+    match run_generate(g, &mut |_| {}, true)? {
+        Outcome::Checked(c) => Ok(c),
+        Outcome::Generated(_) => Err(PipelineError::Track(TrackError::Lengths { targets: 0, times: 0 })),
+    }
+}
+
+/// What [`run_generate`] gives.
+enum Outcome {
+    Generated(Box<Generated>),
+    Checked(Checked),
+}
+
+/// A check-only run's answer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Checked {
+    /// The start checked (the request's, or the demonstrated one at the robot's body).
+    pub start: ObjectPose,
+    /// The goal checked.
+    pub goal: ObjectPose,
+    /// The answer.
+    pub feasibility: Feasibility,
+}
+
+/// [`generate_with`], or with `check_only` the feasibility of its ends alone.
+fn run_generate(
+    g: &GenerateJob,
+    progress: &mut dyn FnMut(Progress<'_>),
+    check_only: bool,
+) -> Result<Outcome, PipelineError> {
     let start_clock = Instant::now();
     let job = job_of(g);
     job.validate()?;
@@ -788,7 +948,8 @@ pub fn generate_with(
     };
     // `axes`: the palm axes to keep (the first offset's choice, at the later offsets: each
     // offset trying every pair would multiply the search by six).
-    let attempt = |(dx, dz): (Real, Real), axes: Option<PerArm<Vector3>>| -> Result<Attempt, PipelineError> {
+    type Planned = (ObjectPose, ObjectPose, SkillPath, Option<super::around::Around>);
+    let plan = |(dx, dz): (Real, Real)| -> Result<Planned, PipelineError> {
         let shift = Vector3::new(dx, 0.0, dz) * robot_length;
         let start = g.start.unwrap_or_else(|| at_body(demo.start, mid + shift, ratio));
         let goal = g.goal.unwrap_or_else(|| at_body(demo.goal, mid + shift, ratio));
@@ -835,6 +996,61 @@ pub fn generate_with(
                 reach,
             });
         }
+        Ok((start, goal, path, detoured))
+    };
+    let box_band = job.human.box_width.map(|w| (w, job.human.margin));
+    if check_only {
+        // The start and goal the run would take: the request's, or the demonstrated ones at
+        // the first offset whose ends are both reachable (the closest of all otherwise).
+        let pairs = if axes_given || !facing {
+            vec![(geometry.left.tool_axis, geometry.right.tool_axis)]
+        } else {
+            super::placement::mirrored_axes(&geometry)
+        };
+        let mut best: Option<(Real, Checked)> = None;
+        'offsets: for &offset in offsets {
+            let (start, goal, path, _) = match plan(offset) {
+                Ok(p) => p,
+                // A later offset out of reach is no candidate; the first one's refusal is the
+                // answer.
+                Err(PipelineError::OutOfReach { .. }) if best.is_some() => continue,
+                Err(e) => return Err(e),
+            };
+            for &(l, r) in &pairs {
+                let mut gm = geometry;
+                (gm.left.tool_axis, gm.right.tool_axis) = (l, r);
+                let (a, b) = end_checks(&robot, shapes_used, &settings, &path, &gm, box_band, facing)?;
+                let miss = a.miss() + b.miss();
+                let both = a.reachable && b.reachable;
+                if best.as_ref().is_none_or(|x| miss < x.0) {
+                    let feasibility = Feasibility {
+                        start: a,
+                        goal: b,
+                        shortest_duration: None,
+                        seconds: 0.0,
+                    };
+                    best = Some((
+                        miss,
+                        Checked {
+                            start,
+                            goal,
+                            feasibility,
+                        },
+                    ));
+                }
+                if both {
+                    break 'offsets;
+                }
+            }
+        }
+        let Some((_, mut checked)) = best else {
+            return Err(PipelineError::Track(TrackError::Lengths { targets: 0, times: 0 }));
+        };
+        checked.feasibility.seconds = start_clock.elapsed().as_secs_f64();
+        return Ok(Outcome::Checked(checked));
+    }
+    let attempt = |offset: (Real, Real), axes: Option<PerArm<Vector3>>| -> Result<Attempt, PipelineError> {
+        let (start, goal, path, detoured) = plan(offset)?;
         let mut with_axes = geometry;
         if let Some(a) = axes {
             for side in Side::BOTH {
@@ -976,6 +1192,14 @@ pub fn generate_with(
             &approach.trajectory,
         )
     });
+    let (start_check, goal_check) =
+        end_checks(&robot, shapes_used, &settings, &path, &geometry, box_band, facing)?;
+    let feasibility = Feasibility {
+        start: start_check,
+        goal: goal_check,
+        shortest_duration: shortest_duration(&robot, &tracked, times, rate),
+        seconds: start_clock.elapsed().as_secs_f64(),
+    };
     if let Some(miss) = obstacles.as_ref().and_then(obstacle_miss) {
         // A collision is the most serious miss: first.
         robot_report.verdict.misses.insert(0, miss);
@@ -1004,10 +1228,11 @@ pub fn generate_with(
         },
         object,
         obstacles,
+        feasibility,
         robot: robot_report,
         timing: TimingReport::new(&tracked, start_clock.elapsed().as_secs_f64(), stages),
     };
-    Ok(Generated {
+    Ok(Outcome::Generated(Box::new(Generated {
         robot,
         path,
         targets,
@@ -1017,7 +1242,7 @@ pub fn generate_with(
         approach: approach.trajectory,
         report,
         scene: g.scene.clone(),
-    })
+    })))
 }
 
 /// `object.csv`: the generated object path — time, centre, heading, and the hands as

@@ -60,8 +60,9 @@ use crate::Real;
 pub use around::Detour;
 pub use fidelity::{Fidelity, FIDELITY_WARN_ERROR, FIDELITY_WARN_TRAVEL};
 pub use generate::{
-    generate, generate_with, object_csv, GenerateJob, GenerateReport, Generated, ObjectFigures, ObjectPose,
-    ObjectPoseError, ObstacleClearance, ObstacleReport, Request, SkillSummary,
+    check_feasibility, generate, generate_with, object_csv, Checked, EndCheck, Feasibility, GenerateJob,
+    GenerateReport, Generated, ObjectFigures, ObjectPose, ObjectPoseError, ObstacleClearance, ObstacleReport,
+    Request, SkillSummary,
 };
 pub use placement::{PlacementReport, PlainMiss, SCALE_FLOOR};
 pub use report::{
