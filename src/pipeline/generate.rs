@@ -542,8 +542,10 @@ pub struct Feasibility {
 
 type EndChecks = (EndCheck, EndCheck);
 
+#[allow(clippy::too_many_arguments)]
 /// The IK at the first and last targets of `path` (each from the tracker's starting postures,
-/// as the approach to a first target), with the palm axes of `geometry`.
+/// as the approach to a first target; `warm`: the tracked postures there, tried first), with
+/// the palm axes of `geometry`.
 fn end_checks(
     robot: &DualArm,
     shapes: Option<&CollisionModel>,
@@ -552,19 +554,34 @@ fn end_checks(
     geometry: &PerArm<RobotArmGeometry>,
     box_band: Option<(Real, Real)>,
     facing: bool,
+    warm: Option<[&[Real]; 2]>,
 ) -> Result<EndChecks, PipelineError> {
     let targets = targets_of(path, geometry, box_band.map(|b| b.0), facing);
     let start_seeds = seeds(robot, settings.random_seeds);
     let times = &path.trajectory.times;
     let margin = shapes.and_then(CollisionModel::scene).map(|s| s.margin);
-    let check = |k: usize| -> Result<EndCheck, PipelineError> {
+    let check = |k: usize, first: Option<&[Real]>| -> Result<EndCheck, PipelineError> {
         let t = targets[k].as_ref().ok_or(TrackError::Lengths {
             targets: targets.len(),
             times: times.len(),
         })?;
-        let mut tracker = crate::ik::Tracker::new(robot, shapes, settings)?;
         let clock = crate::ik::StepClock::new(0, 1, times[k], None);
-        let rec = tracker.approach(&clock, Some(t), &start_seeds, box_band.map(|b| b.0))?;
+        let far = settings.unreachable_distance;
+        let width = box_band.map(|b| b.0);
+        let mut tracker = crate::ik::Tracker::new(robot, shapes, settings)?;
+        // The tracked posture there first, where there is one: the IK ends at once where the
+        // carry got there; else (or where it did not) from every starting posture.
+        let mut rec = None;
+        if let Some(q) = first {
+            let r = tracker.approach(&clock, Some(t), std::slice::from_ref(&q.to_vec()), width)?;
+            if r.tip_error.left.max(r.tip_error.right) <= far {
+                rec = Some(r);
+            }
+        }
+        let rec = match rec {
+            Some(r) => r,
+            None => tracker.approach(&clock, Some(t), &start_seeds, width)?,
+        };
         let nl = robot.left.chain.dof();
         let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());
         robot.left.chain.forward(&tracker.q()[..nl], &mut sl)?;
@@ -576,7 +593,6 @@ fn end_checks(
                 .fold(Real::INFINITY, Real::min)
         });
         let box_width_error = box_band.map(|(w, _)| (rec.tip_distance - w).abs());
-        let far = settings.unreachable_distance;
         let reachable = rec.tip_error.left.max(rec.tip_error.right) <= far
             && box_width_error.is_none_or(|e| e <= box_band.map_or(0.0, |b| b.1))
             && obstacle_clearance.is_none_or(|d| d >= margin.unwrap_or(0.0));
@@ -587,7 +603,10 @@ fn end_checks(
             obstacle_clearance,
         })
     };
-    Ok((check(0)?, check(targets.len() - 1)?))
+    Ok((
+        check(0, warm.map(|w| w[0]))?,
+        check(targets.len() - 1, warm.map(|w| w[1]))?,
+    ))
 }
 
 /// The tracked path timed at the robot's limits with no cap on its speed (s): the shortest
@@ -1019,7 +1038,7 @@ fn run_generate(
             for &(l, r) in &pairs {
                 let mut gm = geometry;
                 (gm.left.tool_axis, gm.right.tool_axis) = (l, r);
-                let (a, b) = end_checks(&robot, shapes_used, &settings, &path, &gm, box_band, facing)?;
+                let (a, b) = end_checks(&robot, shapes_used, &settings, &path, &gm, box_band, facing, None)?;
                 let miss = a.miss() + b.miss();
                 let both = a.reachable && b.reachable;
                 if best.as_ref().is_none_or(|x| miss < x.0) {
@@ -1192,8 +1211,24 @@ fn run_generate(
             &approach.trajectory,
         )
     });
-    let (start_check, goal_check) =
-        end_checks(&robot, shapes_used, &settings, &path, &geometry, box_band, facing)?;
+    let n = robot.joints().count();
+    let steps = tracked.positions.len() / n.max(1);
+    let warm = (steps > 0).then(|| {
+        [
+            &tracked.positions[..n],
+            &tracked.positions[(steps - 1) * n..steps * n],
+        ]
+    });
+    let (start_check, goal_check) = end_checks(
+        &robot,
+        shapes_used,
+        &settings,
+        &path,
+        &geometry,
+        box_band,
+        facing,
+        warm,
+    )?;
     let feasibility = Feasibility {
         start: start_check,
         goal: goal_check,
