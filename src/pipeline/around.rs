@@ -7,13 +7,15 @@
 //!    (the BLF's allowance around the path, and the end correction's, each at most `h`) plus
 //!    [`SLACK`]. Per encounter — the sample where the object is deepest, each obstacle at that
 //!    sample's time, so a moving obstacle is met where it is then — the displacement is one
-//!    smooth bump: a direction across the path's motion (of away from the obstacle's centre, up,
-//!    down and the two horizontal ones, the one whose bump adds least to the hands' share of
-//!    the arms' reach, plus its amplitude in metres), an amplitude grown until the bump clears the obstacle, full over the stretch where the
-//!    object is closer than that and falling to zero over [`RAMP_SHARE`] of the duration on
-//!    either side (less where the start or the goal is nearer) with the quintic smoothstep (C², so the path's velocity and acceleration stay
-//!    continuous). Encounters are taken until every obstacle is cleared or [`ROUNDS`] per
-//!    obstacle are spent; the start and the goal are never moved.
+//!    smooth bump across the path's motion. Its direction is one of five (away from the
+//!    obstacle's centre, up, down, the two horizontal ones): of those that keep both hands
+//!    within [`COMFORT`] of their arms' reach, the one whose bump adds least to the hands'
+//!    share of the reach plus its amplitude in metres, else the least stretched. Its amplitude
+//!    is grown until the bump clears the obstacle; it is full over the stretch where the object
+//!    is too close and falls to zero over [`RAMP_SHARE`] of the duration on either side (less
+//!    where the start or the goal is nearer) with the quintic smoothstep (C², so the path's
+//!    velocity and acceleration stay continuous). Encounters are taken until every obstacle is
+//!    cleared or [`ROUNDS`] per obstacle are spent; the start and the goal are never moved.
 //! 2. **The BLF.** The skill's DMP is rolled out again with the paper's "stay within" term
 //!    (eq. 12) on all its dimensions, referring path as above, margin `h`, active from start to
 //!    end; then its end error (≤ `h`) is removed as in [`Skill::rollout`].
