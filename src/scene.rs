@@ -207,7 +207,7 @@ pub struct Scene {
     pub margin: Real,
     /// The obstacles.
     pub obstacles: Vec<Obstacle>,
-    /// Where it was read from.
+    /// Where it was read from (the absolute path of a file).
     pub source: String,
 }
 
@@ -260,7 +260,12 @@ impl Scene {
     /// [`SceneError`]: the file cannot be read, is not TOML of this shape, or a value is out of
     /// range (the message names the key).
     pub fn from_file(path: &Path) -> Result<Self, SceneError> {
-        let file = path.display().to_string();
+        // The absolute path where there is one: reports name it, and `bimanual view` reads it
+        // again from another folder.
+        let file = std::fs::canonicalize(path)
+            .unwrap_or_else(|_| path.to_path_buf())
+            .display()
+            .to_string();
         let text = std::fs::read_to_string(path).map_err(|e| SceneError {
             file: file.clone(),
             message: format!("cannot read the scene: {e}"),

@@ -474,6 +474,14 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
         "{} vs {object}",
         figure("object")
     );
+    // The page draws the sphere, and `bimanual view` writes the same page again (it reads the
+    // scene the report names).
+    let page = std::fs::read(out.join("replay.html")).unwrap();
+    let text = String::from_utf8_lossy(&page);
+    assert!(text.contains("\"obstacles\":[{\"kind\":\"sphere\",\"center\":[0.4,-0.1,1.15]"));
+    let (code, stderr) = bimanual(&["view", out.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(std::fs::read(out.join("replay.html")).unwrap(), page);
     // A sphere moving at 0.1 m/s across the lifted object's way (from y = 0.2 at t = 0): the
     // same checks with the sphere where it is at each written sample's time.
     std::fs::write(

@@ -270,6 +270,14 @@ fn headline_of(r: &super::RobotReport) -> Headline {
 #[derive(Debug, serde::Deserialize)]
 struct ReportDoc {
     robot: RobotDoc,
+    /// A generated carry's obstacles: the scene file is read again to draw them.
+    #[serde(default)]
+    obstacles: Option<ObstaclesDoc>,
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct ObstaclesDoc {
+    scene: String,
 }
 
 #[derive(Debug, serde::Deserialize)]
@@ -398,13 +406,20 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
         other => other,
     })?;
     let robot = source.load()?;
+    // A generated carry's scene (the report names its absolute path), where the file is still
+    // there: the page then draws the obstacles as the run's did. A scene gone since means a
+    // page without them, not an error.
+    let scene = report
+        .obstacles
+        .as_ref()
+        .and_then(|o| crate::scene::Scene::from_file(Path::new(&o.scene)).ok());
     Ok(Replay::build(&ReplayInput {
         robot: &robot,
         trajectory: &trajectory,
         steps: &steps,
         box_width,
         headline: &report.robot.headline(),
-        scene: None,
+        scene: scene.as_ref(),
     })?)
 }
 
