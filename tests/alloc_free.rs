@@ -47,6 +47,11 @@ fn allocations(f: impl FnOnce()) -> usize {
     COUNT.with(Cell::get)
 }
 
+/// Sample `k`'s clock on `times` (the approach's, without a time step, at `k = 0`).
+fn clock_at(k: usize, times: &[f64]) -> StepClock {
+    StepClock::new(k, times.len(), times[k], k.checked_sub(1).map(|j| times[j]))
+}
+
 #[test]
 fn the_tracker_step_allocates_nothing() {
     // The real per-step path: the default job's targets, tracked by `Tracker::step` with the
@@ -60,16 +65,7 @@ fn the_tracker_step_allocates_nothing() {
     let count = r.targets.len();
     let (mut checked, mut q_trace) = (0, Vec::new());
     for (k, target) in r.targets.iter().enumerate() {
-        let clock = StepClock {
-            index: k,
-            count,
-            time: times[k],
-            dt: if k == 0 {
-                f64::INFINITY
-            } else {
-                times[k] - times[k - 1]
-            },
-        };
+        let clock = clock_at(k, times);
         let clarabel_before = tracker.clarabel_calls();
         let mut record = None;
         let n = allocations(|| record = Some(tracker.step(&clock, target.as_ref()).unwrap()));
@@ -124,16 +120,7 @@ fn the_tracker_step_with_obstacle_rows_allocates_nothing() {
     let mut st = [r.robot.left.chain.state(), r.robot.right.chain.state()];
     let nl = r.robot.left.chain.dof();
     for (k, target) in r.targets.iter().enumerate() {
-        let clock = StepClock {
-            index: k,
-            count,
-            time: times[k],
-            dt: if k == 0 {
-                f64::INFINITY
-            } else {
-                times[k] - times[k - 1]
-            },
-        };
+        let clock = clock_at(k, times);
         let clarabel_before = tracker.clarabel_calls();
         let n = allocations(|| {
             tracker.step(&clock, target.as_ref()).unwrap();

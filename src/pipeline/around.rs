@@ -33,13 +33,13 @@ use crate::{Real, Vector3};
 
 /// Extra clearance the referring path keeps beyond what the object needs (m): the IK tracks
 /// the hands with a lag of millimetres.
-pub(super) const SLACK: Real = 0.01;
+const SLACK: Real = 0.01;
 /// The bump's ramps last this share of the carry's duration on either side of an encounter.
-pub(super) const RAMP_SHARE: Real = 0.2;
+const RAMP_SHARE: Real = 0.2;
 /// A detour that keeps both hands within this share of their arms' reach is preferred.
 const COMFORT: Real = 0.95;
 /// Encounters tried per obstacle.
-pub(super) const ROUNDS: usize = 3;
+const ROUNDS: usize = 3;
 /// No detour wider than this (m): beyond it the obstacle leaves no way through.
 const MAX_AMPLITUDE: Real = 1.0;
 /// A ramp of fewer samples than this (the encounter at the start or the goal) is no detour.
