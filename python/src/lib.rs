@@ -18,7 +18,8 @@ mod robot;
 use std::sync::mpsc::{channel, RecvTimeoutError};
 use std::time::Duration;
 
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::ndarray::IxDyn;
+use numpy::{PyArrayDyn, PyArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
@@ -91,13 +92,21 @@ pub(crate) fn to_python<'py>(py: Python<'py>, value: &impl serde::Serialize) -> 
     py.import("json")?.call_method1("loads", (text,))
 }
 
-/// Any array-like as contiguous float64 values and their shape.
+/// Any array-like as contiguous float64 values and their shape. A contiguous float64 numpy
+/// array is read directly (the fast path of `Robot.fk`); anything else goes through
+/// `numpy.ascontiguousarray` first.
 pub(crate) fn float_array(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        let ro = a.readonly();
+        if let Ok(values) = ro.as_slice() {
+            return Ok((values.to_vec(), ro.as_array().shape().to_vec()));
+        }
+    }
     let np = obj.py().import("numpy")?;
     let a = np
         .call_method1("ascontiguousarray", (obj, "float64"))
         .map_err(|e| BadInput::new_err(format!("{what}: not an array of numbers ({e})")))?;
-    let a = a.cast_into::<numpy::PyArrayDyn<f64>>()?;
+    let a = a.cast_into::<PyArrayDyn<f64>>()?;
     let ro = a.readonly();
     let shape = ro.as_array().shape().to_vec();
     let data = ro
@@ -107,9 +116,20 @@ pub(crate) fn float_array(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<f
     Ok((data, shape))
 }
 
-/// `values` as a numpy array of `shape`.
+/// `values` as a new numpy array of `shape` (one allocation, numpy's own).
 pub(crate) fn array<'py>(py: Python<'py>, values: Vec<f64>, shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
-    Ok(PyArray1::from_vec(py, values).reshape(shape)?.into_any())
+    if shape.iter().product::<usize>() != values.len() {
+        return Err(Error::new_err(format!(
+            "{} values for an array of shape {shape:?}",
+            values.len()
+        )));
+    }
+    let a = PyArrayDyn::<f64>::zeros(py, IxDyn(shape), false);
+    // SAFETY: the array was created just above and is not shared yet; it is C-contiguous.
+    unsafe { a.as_slice_mut() }
+        .map_err(|e| Error::new_err(e.to_string()))?
+        .copy_from_slice(&values);
+    Ok(a.into_any())
 }
 
 /// Constrained DMPs for two-arm Kinect demonstrations, retargeted to dual-arm URDF robots:
