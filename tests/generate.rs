@@ -361,6 +361,29 @@ fn object_distance(p: &Vector3, l: &Vector3, r: &Vector3, size: [f64; 2]) -> f64
     q.map(|v| v.max(0.0)).norm() + q.x.max(q.y).max(q.z).min(0.0)
 }
 
+/// The smallest distance of any link of `robot` to the point `p` at the arms' joint values `q`
+/// (a row of a written trajectory without its time; by hand, above).
+fn links_to(robot: &DualArm, q: &[f64], p: &Vector3) -> f64 {
+    let column: Vec<Option<usize>> = (0..robot.model.joints.len())
+        .map(|j| robot.joints().position(|c| c.model_index == j))
+        .collect();
+    let poses = robot
+        .model
+        .link_poses(|j| column[j].map_or_else(|| robot.held_value(j), |k| q[k]));
+    robot
+        .model
+        .links
+        .iter()
+        .enumerate()
+        .flat_map(|(i, link)| {
+            let pose = poses[i];
+            link.collisions
+                .iter()
+                .filter_map(move |e| primitive_distance(p, &(pose * e.origin), &e.geometry))
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Per written sample of `out`'s `trajectory.csv`: its time, the smallest distance of any link
 /// of `robot` to the point `c(t)` and the carried object's (by hand, above).
 fn clearances_to(
@@ -370,30 +393,16 @@ fn clearances_to(
     size: [f64; 2],
 ) -> Vec<(f64, f64, f64)> {
     let (_, traj) = rows(&out.join("trajectory.csv"));
-    let column: Vec<Option<usize>> = (0..robot.model.joints.len())
-        .map(|j| robot.joints().position(|c| c.model_index == j))
-        .collect();
     let written = tips(out, robot);
     traj.iter()
         .zip(&written)
         .map(|(row, (t, l, r))| {
             let p = c(*t);
-            let poses = robot
-                .model
-                .link_poses(|j| column[j].map_or_else(|| robot.held_value(j), |k| row[1 + k]));
-            let links = robot
-                .model
-                .links
-                .iter()
-                .enumerate()
-                .flat_map(|(i, link)| {
-                    let pose = poses[i];
-                    link.collisions
-                        .iter()
-                        .filter_map(move |e| primitive_distance(&p, &(pose * e.origin), &e.geometry))
-                })
-                .fold(f64::INFINITY, f64::min);
-            (*t, links, object_distance(&p, l, r, size))
+            (
+                *t,
+                links_to(robot, &row[1..], &p),
+                object_distance(&p, l, r, size),
+            )
         })
         .collect()
 }
@@ -504,6 +513,71 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
     // clearance depends on the time.
     let still = clearances_to(&moving, &robot, |_| at(0.0), [0.2, 0.2]);
     assert!(still.iter().zip(&c).any(|(s, m)| (s.2 - m.2).abs() > 0.01));
+}
+
+#[test]
+fn the_approach_goes_round_an_obstacle_on_its_straight_line() {
+    // The bundled Panda pair carries the demonstrated lift with a 4 cm sphere beside where the
+    // lift peaks: the carry itself clears it, but the straight joint-space line from the rest
+    // posture to the carry's first posture brings a link within the 3 cm margin (computed here,
+    // by hand, at 400 postures along it). The approach goes through a via posture instead: from
+    // the written approach.csv, every link keeps the margin at every sample, and it still starts
+    // at rest and ends at the first written posture.
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene,
+        "margin = 0.03\n[[sphere]]\ncenter = [0.412, -0.215, 1.172]\nradius = 0.04\n",
+    )
+    .unwrap();
+    let toml = common::root().join("robots/dual_panda.toml");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let out = dir.path().join("out");
+    let (code, stderr) = generate(
+        &skill,
+        &out,
+        &[
+            "--robot",
+            toml.to_str().unwrap(),
+            "--obstacles",
+            scene.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    let centre = Vector3::new(0.412, -0.215, 1.172);
+    let (_, approach) = rows(&out.join("approach.csv"));
+    let (_, traj) = rows(&out.join("trajectory.csv"));
+    let rest = robot.rest_posture();
+    let first = &traj[0][1..];
+    // Written to 17 digits: the ends are the rest posture and the first posture to 1e-12.
+    let ends = [
+        (&approach[0][1..], &rest[..]),
+        (&approach[approach.len() - 1][1..], first),
+    ];
+    for (a, b) in ends {
+        assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12));
+    }
+    let straight = (0..=400)
+        .map(|i| {
+            let u = f64::from(i) / 400.0;
+            let q: Vec<f64> = rest.iter().zip(first).map(|(a, b)| a + u * (b - a)).collect();
+            links_to(&robot, &q, &centre) - 0.04
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(straight < 0.03, "the straight line keeps {straight} m anyway");
+    let steered = approach
+        .iter()
+        .map(|row| links_to(&robot, &row[1..], &centre) - 0.04)
+        .fold(f64::INFINITY, f64::min);
+    assert!(steered >= 0.03, "the approach comes within {steered} m");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let figure = report["obstacles"]["clearances"][0]["approach_links"]
+        .as_f64()
+        .unwrap();
+    // parry's distance against ours: the same primitives, to 1 µm.
+    assert!((figure - steered).abs() < 1e-6, "{figure} vs {steered}");
 }
 
 #[test]

@@ -238,8 +238,9 @@ pub struct ObstacleClearance {
     /// When (s).
     pub object_time: Option<Real>,
     /// The links' smallest clearance along the approach (`approach.csv`, before the carry;
-    /// the obstacle where it is at t = 0). The approach is not steered around obstacles: this
-    /// says whether it happens to clear them.
+    /// the obstacle where it is at t = 0). The approach goes through a via posture where its
+    /// straight line would come within the margin (`pipeline::approach`): this says what it
+    /// keeps.
     pub approach_links: Option<Real>,
 }
 

@@ -24,6 +24,7 @@
 //! # Ok::<(), bimanual::pipeline::PipelineError>(())
 //! ```
 
+mod approach;
 mod around;
 mod fidelity;
 mod generate;
@@ -1198,7 +1199,7 @@ fn time_path(
             }
         }
     }
-    let approach = approach(
+    let approach = approach::approach(
         robot,
         shapes,
         &names,
@@ -1207,55 +1208,6 @@ fn time_path(
         &check_options,
     )?;
     Ok((timed, approach, too_long))
-}
-
-/// The move from the rest posture to `first` (the path's first posture, which may sit a few
-/// µrad inside a limit): a straight line in joint space, timed rest to rest as fast as the
-/// limits allow. Where the arms would collide on it (`shapes`), one arm moves first and then
-/// the other (left first, else right first), each a straight line; where every order
-/// collides, the straight line (the verdict reports the collision).
-fn approach(
-    robot: &DualArm,
-    shapes: Option<&CollisionModel>,
-    names: &[String],
-    first: &[Real],
-    rate: Real,
-    check_options: &crate::trajectory::check::CheckOptions,
-) -> Result<Timed, PipelineError> {
-    let limits = robot.timing_limits();
-    let options = TimingOptions {
-        rate,
-        speed_cap: None,
-    };
-    let time_line = |from: &[Real], to: &[Real]| -> Result<Timed, PipelineError> {
-        Ok(param::parameterize(
-            &JointPath::line(from, to)?,
-            names.to_vec(),
-            limits,
-            &options,
-        )?)
-    };
-    let rest = robot.rest_posture();
-    let straight = time_line(&rest, first)?;
-    let Some(shapes) = shapes else {
-        return Ok(straight);
-    };
-    let clear = |t: &JointTrajectory| report::min_arm_distance(robot, shapes, t).is_none_or(|d| d > 0.0);
-    if clear(&straight.trajectory) {
-        return Ok(straight);
-    }
-    let nl = robot.left.chain.dof();
-    for left_first in [true, false] {
-        let mut via = rest.clone();
-        let moved = if left_first { 0..nl } else { nl..rest.len() };
-        via[moved.clone()].copy_from_slice(&first[moved]);
-        let (a, b) = (time_line(&rest, &via)?, time_line(&via, first)?);
-        let joined = a.then(&b, limits, check_options);
-        if clear(&joined.trajectory) {
-            return Ok(joined);
-        }
-    }
-    Ok(straight)
 }
 
 /// The retargeting settings of a job on a robot: the job's box and orientation, the robot
