@@ -514,15 +514,19 @@ impl CollisionModel {
             .obstacles
             .iter()
             .map(|obstacle| {
-                let link = self
-                    .bodies
-                    .iter()
-                    .filter_map(|b| {
-                        let pose = self.body_pose(b, left, right);
-                        Self::closest_to_obstacle(b, &pose, obstacle, t, Real::INFINITY)
-                            .map(|d| (d.0, b.link))
-                    })
-                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                // The closest body so far bounds the rest: a body whose shapes' bounding
+                // spheres are no closer is not queried (it cannot be strictly closer, and the
+                // first of equally close bodies is kept, as a plain minimum would).
+                let mut link: Option<(Real, usize)> = None;
+                for b in &self.bodies {
+                    let pose = self.body_pose(b, left, right);
+                    let cutoff = link.map_or(Real::INFINITY, |l| l.0);
+                    if let Some(d) = Self::closest_to_obstacle(b, &pose, obstacle, t, cutoff) {
+                        if link.is_none_or(|l| d.0 < l.0) {
+                            link = Some((d.0, b.link));
+                        }
+                    }
+                }
                 Clearance {
                     link,
                     object: object
