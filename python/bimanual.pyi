@@ -96,10 +96,11 @@ class Robot:
     def rest(self) -> _Array:
         """The rest posture, (dof,)."""
     def fk(self, q: npt.ArrayLike) -> Tuple[_Array, _Array]:
-        """The tips' 4×4 poses in the root frame at ``q`` (dof,)."""
+        """The tips' 4×4 poses in the root frame at ``q`` (dof,); (m, 4, 4) each for a batch
+        ``q`` of shape (m, dof)."""
     def jacobians(self, q: npt.ArrayLike) -> Tuple[_Array, _Array]:
         """The tips' geometric Jacobians, 6 × (that arm's joints), rows [v; ω] in the root
-        frame's axes."""
+        frame's axes; (m, 6, n) each for a batch ``q`` of shape (m, dof)."""
     def check(self, samples: int = 200, seed: int = 1) -> Dict[str, Any]:
         """``bimanual check --robot --json`` as a dict."""
 

@@ -46,39 +46,69 @@ impl Robot {
         source_of_text(&text.to_string_lossy())
     }
 
-    fn q_of(&self, q: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, usize)> {
+    /// The postures of `q`: one (dof,) or a batch (m, dof); the values, the batch size
+    /// (`None` for one posture) and the left arm's joint count.
+    fn postures(&self, q: &Bound<'_, PyAny>) -> PyResult<(Vec<f64>, Option<usize>, usize)> {
         let (v, shape) = float_array(q, "q")?;
         let n = self.robot.left.chain.dof();
         let total = n + self.robot.right.chain.dof();
-        if shape != [total] {
+        let batch = match shape[..] {
+            [d] if d == total => None,
+            [m, d] if d == total => Some(m),
+            _ => {
+                return Err(BadInput::new_err(format!(
+                    "q must be ({total},) or (m, {total}): the left arm's {n} joints then the right arm's; got shape {shape:?}"
+                )))
+            }
+        };
+        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
             return Err(BadInput::new_err(format!(
-                "q must be ({total},): the left arm's {n} joints then the right arm's; got shape {shape:?}"
+                "q holds {} at index {k}: not finite",
+                v[k]
             )));
         }
-        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
-            return Err(BadInput::new_err(format!("q[{k}] = {} is not finite", v[k])));
-        }
-        Ok((v, n))
+        Ok((v, batch, n))
     }
 
-    /// Both tips' states at `q` (with the Jacobians when `jacobian`).
-    fn states(&self, q: &Bound<'_, PyAny>, jacobian: bool) -> PyResult<[ChainState; 2]> {
-        let (q, n) = self.q_of(q)?;
-        let mut out = [self.robot.left.chain.state(), self.robot.right.chain.state()];
-        for (i, (side, values)) in [(Side::Left, &q[..n]), (Side::Right, &q[n..])]
-            .into_iter()
-            .enumerate()
-        {
-            let chain = &self.robot.arm(side).chain;
-            let r = if jacobian {
-                chain.forward_with_jacobian(values, &mut out[i])
-            } else {
-                chain.forward(values, &mut out[i])
-            };
-            r.map_err(robot_error)?;
+    /// Both tips' states at each posture of `q`, handed to `each` (with the Jacobians when
+    /// `jacobian`); the batch size (`None`: one posture).
+    fn for_each_state(
+        &self,
+        q: &Bound<'_, PyAny>,
+        jacobian: bool,
+        mut each: impl FnMut(&ChainState, &ChainState),
+    ) -> PyResult<Option<usize>> {
+        let (q, batch, n) = self.postures(q)?;
+        let total = n + self.robot.right.chain.dof();
+        let mut st = [self.robot.left.chain.state(), self.robot.right.chain.state()];
+        for values in q.chunks_exact(total) {
+            for (i, (side, part)) in [(Side::Left, &values[..n]), (Side::Right, &values[n..])]
+                .into_iter()
+                .enumerate()
+            {
+                let chain = &self.robot.arm(side).chain;
+                let r = if jacobian {
+                    chain.forward_with_jacobian(part, &mut st[i])
+                } else {
+                    chain.forward(part, &mut st[i])
+                };
+                r.map_err(robot_error)?;
+            }
+            each(&st[0], &st[1]);
         }
-        Ok(out)
+        Ok(batch)
     }
+}
+
+/// `values` as one array of shape `inner`, or of a batch of them: (m, *inner).
+fn stacked<'py>(
+    py: Python<'py>,
+    values: Vec<f64>,
+    batch: Option<usize>,
+    inner: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
+    let shape: Vec<usize> = batch.into_iter().chain(inner.iter().copied()).collect();
+    array(py, values, &shape)
 }
 
 fn source_of_text(text: &str) -> PyResult<RobotSource> {
@@ -86,11 +116,17 @@ fn source_of_text(text: &str) -> PyResult<RobotSource> {
     RobotSource::parse(&cwd, text).map_err(|e| BadInput::new_err(e.to_string()))
 }
 
-fn pose<'py>(py: Python<'py>, s: &ChainState) -> PyResult<Bound<'py, PyAny>> {
+/// A tip's pose as the rows of its 4×4 homogeneous transform, appended to `out`.
+fn push_pose(out: &mut Vec<f64>, s: &ChainState) {
     let m = s.tip_pose().to_homogeneous();
     // nalgebra is column-major; numpy's rows are the matrix's rows.
-    let v: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| m[(r, c)])).collect();
-    array(py, v, &[4, 4])
+    out.extend((0..4).flat_map(|r| (0..4).map(move |c| m[(r, c)])));
+}
+
+/// A tip's 6 × n Jacobian, row by row, appended to `out`.
+fn push_jacobian(out: &mut Vec<f64>, s: &ChainState) {
+    let j = &s.jacobian;
+    out.extend((0..6).flat_map(|r| (0..j.ncols()).map(move |c| j[(r, c)])));
 }
 
 #[pymethods]
@@ -218,33 +254,35 @@ impl Robot {
     }
 
     /// The tips' poses at `q`: `(left, right)`, each a 4×4 homogeneous transform in the root
-    /// frame.
+    /// frame; for a batch `q` of shape (m, dof), each (m, 4, 4).
     fn fk<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let [l, r] = self.states(q, false)?;
-        Ok((pose(py, &l)?, pose(py, &r)?))
+        let (mut l, mut r) = (Vec::new(), Vec::new());
+        let batch = self.for_each_state(q, false, |a, b| {
+            push_pose(&mut l, a);
+            push_pose(&mut r, b);
+        })?;
+        Ok((stacked(py, l, batch, &[4, 4])?, stacked(py, r, batch, &[4, 4])?))
     }
 
     /// The tips' geometric Jacobians at `q`: `(left, right)`, 6 × (that arm's joints), rows
     /// `[vx, vy, vz, wx, wy, wz]` of the tip origin in the root frame's axes, columns in that
-    /// arm's `joint_names` order.
+    /// arm's `joint_names` order; for a batch `q` of shape (m, dof), each (m, 6, n).
     fn jacobians<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let states = self.states(q, true)?;
-        let jac = |s: &ChainState| {
-            let j = &s.jacobian;
-            let v: Vec<f64> = (0..6)
-                .flat_map(|r| (0..j.ncols()).map(move |c| j[(r, c)]))
-                .collect();
-            array(py, v, &[6, j.ncols()])
-        };
-        Ok((jac(&states[0])?, jac(&states[1])?))
+        let (mut l, mut r) = (Vec::new(), Vec::new());
+        let batch = self.for_each_state(q, true, |a, b| {
+            push_jacobian(&mut l, a);
+            push_jacobian(&mut r, b);
+        })?;
+        let (nl, nr) = self.dof();
+        Ok((stacked(py, l, batch, &[6, nl])?, stacked(py, r, batch, &[6, nr])?))
     }
 
     /// The kinematic consistency report of `bimanual check --robot --json`, as a dict.

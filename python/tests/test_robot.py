@@ -109,6 +109,25 @@ def test_limits_and_rest():
         assert lim["jerk"][i] == table[name]["jerk"]
 
 
+def test_a_batch_of_postures_gives_what_each_posture_gives():
+    robot = bimanual.Robot("bundled:dual_panda")
+    qs = np.array(random_postures(robot, 7, seed=11))
+    nl, nr = robot.dof
+    left, right = robot.fk(qs)
+    jl, jr = robot.jacobians(qs)
+    assert left.shape == (7, 4, 4) and jl.shape == (7, 6, nl) and jr.shape == (7, 6, nr)
+    for k, q in enumerate(qs):
+        one = robot.fk(q)
+        np.testing.assert_array_equal(left[k], one[0])
+        np.testing.assert_array_equal(right[k], one[1])
+        np.testing.assert_array_equal(jl[k], robot.jacobians(q)[0])
+    # The rows of a written trajectory at once: the tips 0.33 m apart (the box) at every sample.
+    r = bimanual.retarget(robot=robot)
+    l, rr = robot.fk(r.trajectory.positions)
+    d = np.linalg.norm(l[:, :3, 3] - rr[:, :3, 3], axis=1)
+    assert np.abs(d - 0.33).max() <= 0.01
+
+
 def test_bad_postures_and_links_raise_bad_input():
     robot = bimanual.Robot()
     with pytest.raises(bimanual.BadInput, match=r"q must be \(14,\)"):
