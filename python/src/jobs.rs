@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use bimanual::pipeline::{
-    self, check_feasibility, generate, human, run, write_generated, write_human, write_outputs, GenerateJob,
-    Generated, HumanSettings, HumanStage, IkSettings, Job, JobResult, LinkLengths, Mapping, ObjectPose,
-    Orientation, Placement, RobotReport, Timing, TimingSettings, WriteOptions,
+    self, check_feasibility, generate_cancellable, human, run_cancellable as run_cancellable_job,
+    write_generated, write_human, write_outputs, GenerateJob, Generated, HumanSettings, HumanStage,
+    IkSettings, Job, JobResult, LinkLengths, Mapping, ObjectPose, Orientation, Placement, RobotReport,
+    Timing, TimingSettings, WriteOptions,
 };
 use bimanual::trajectory::JointTrajectory;
 use pyo3::prelude::*;
@@ -15,7 +16,7 @@ use pyo3::types::PyDict;
 
 use crate::recording::{from_paths, parse_format, Recording};
 use crate::robot::Robot;
-use crate::{array, pipeline_error, run_detached, to_python, BadInput, Error};
+use crate::{array, pipeline_error, run_cancellable, run_detached, to_python, BadInput, Error};
 
 /// A joint trajectory: `times` (m,) s from 0; `positions`, `velocities`, `accelerations`
 /// (m, dof) in rad (m for prismatic joints), per s, per s²; `joint_names` its columns.
@@ -498,7 +499,8 @@ pub(crate) fn retarget(
     job.mapping = mapping
         .parse::<Mapping>()
         .map_err(|e| BadInput::new_err(format!("mapping: {e}")))?;
-    let r = run_detached(py, move || run(&job))?.map_err(pipeline_error)?;
+    let r = run_cancellable(py, move |cancel| run_cancellable_job(&job, &mut |_| {}, cancel))?
+        .map_err(pipeline_error)?;
     Ok(JobOutput {
         done: Arc::new(Finished::Retargeted(Box::new(r))),
     })
@@ -678,7 +680,8 @@ impl Skill {
             d.get_item("goal")?.set_item("pose", pose(&c.goal).to_vec())?;
             return Ok(d);
         }
-        let g = run_detached(py, move || generate(&job))?.map_err(pipeline_error)?;
+        let g = run_cancellable(py, move |cancel| generate_cancellable(&job, &mut |_| {}, cancel))?
+            .map_err(pipeline_error)?;
         Ok(Bound::new(
             py,
             JobOutput {

@@ -7,8 +7,9 @@
 //! The long calls (a retargeting, a correction, learning, a generated carry, writing the
 //! outputs, a robot's check) run on a worker thread while the calling thread waits without
 //! the GIL, so Python threads run jobs in parallel; the waiting thread checks for signals every
-//! 50 ms, so Ctrl-C raises `KeyboardInterrupt` at once (the worker finishes its job in the
-//! background and its result is dropped: the library has no cancellation point inside a job).
+//! 50 ms, so Ctrl-C raises `KeyboardInterrupt` at once, and cancels the job
+//! ([`bimanual::pipeline::Cancel`]): a retargeting or a generated carry stops at its next
+//! tracked step; the shorter calls finish in the background and their result is dropped.
 
 mod dmp;
 mod jobs;
@@ -18,6 +19,7 @@ mod robot;
 use std::sync::mpsc::{channel, RecvTimeoutError};
 use std::time::Duration;
 
+use bimanual::pipeline::Cancel;
 use numpy::ndarray::IxDyn;
 use numpy::{PyArrayDyn, PyArrayMethods};
 use pyo3::create_exception;
@@ -50,6 +52,18 @@ pub(crate) fn run_detached<T: Send + 'static>(
     py: Python<'_>,
     work: impl FnOnce() -> T + Send + 'static,
 ) -> PyResult<T> {
+    run_cancellable(py, |_| work())
+}
+
+/// [`run_detached`] with the job's cancellation, cancelled when a signal's handler raises
+/// (Ctrl-C).
+pub(crate) fn run_cancellable<T: Send + 'static>(
+    py: Python<'_>,
+    work: impl FnOnce(&Cancel) -> T + Send + 'static,
+) -> PyResult<T> {
+    let cancel = Cancel::default();
+    let asked = cancel.clone();
+    let work = move || work(&asked);
     let (tx, rx) = channel();
     std::thread::Builder::new()
         .name("bimanual-job".into())
@@ -62,7 +76,12 @@ pub(crate) fn run_detached<T: Send + 'static>(
     py.detach(move || loop {
         match rx.recv_timeout(SIGNAL_POLL) {
             Ok(v) => return Ok(v),
-            Err(RecvTimeoutError::Timeout) => Python::attach(|py| py.check_signals())?,
+            Err(RecvTimeoutError::Timeout) => {
+                if let Err(e) = Python::attach(|py| py.check_signals()) {
+                    cancel.cancel();
+                    return Err(e);
+                }
+            }
             Err(RecvTimeoutError::Disconnected) => {
                 return Err(Error::new_err(
                     "the job's thread ended without a result (a panic inside bimanual: please report it)",

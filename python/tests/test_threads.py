@@ -1,5 +1,5 @@
 """Long calls release the GIL (a Python thread keeps running beside them, and jobs on several
-threads give what they give alone), and Ctrl-C interrupts them."""
+threads give what they give alone), and Ctrl-C interrupts them and cancels their job."""
 
 import _thread
 import threading
@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import bimanual
+from conftest import shared
 
 # Samples of the robot's check that take ~0.5 s in a debug build (~0.06 s in release): long
 # enough for a ticking thread to tick many times if the GIL is free.
@@ -60,18 +61,23 @@ def test_jobs_on_threads_give_what_they_give_alone():
         np.testing.assert_array_equal(r, alone)
 
 
-def test_ctrl_c_interrupts_a_long_call():
-    robot = bimanual.Robot()
-    t0 = time.perf_counter()
-    robot.check(samples=CHECK_SAMPLES)
-    one = time.perf_counter() - t0
-    # A call ~10× as long, interrupted after a tenth of one check.
-    timer = threading.Timer(0.1 * one, _thread.interrupt_main)
+def test_ctrl_c_interrupts_a_long_call_and_cancels_its_job():
+    """Ctrl-C raises KeyboardInterrupt within a few polls (50 ms each), and the job stops at
+    its next tracked step: the process uses no more CPU for it (without the cancellation the
+    placement search would go on for many seconds on all cores)."""
+    demo = shared("kinect/msrc12_kinect1/P1_1_1_p21.csv")
+    toml = shared("urdf/example_robot_data/baxter/baxter.toml")  # its search takes ~11 s in release
+    timer = threading.Timer(0.5, _thread.interrupt_main)
     timer.start()
     t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
-        robot.check(samples=10 * CHECK_SAMPLES)
+        bimanual.retarget(demo, robot=toml)
     waited = time.perf_counter() - t0
     timer.join()
-    # It returns within a few polls (50 ms each) of the signal, long before the call's end.
-    assert waited < 0.1 * one + 3.0 * one, (waited, one)
+    assert waited < 1.5, waited
+    time.sleep(0.5)  # the worker notices at its next tracked step (milliseconds)
+    cpu = time.process_time()
+    time.sleep(1.0)
+    used = time.process_time() - cpu
+    # A worker still searching would use ~1 s of CPU per second per core here.
+    assert used < 0.3, f"{used} s of CPU in 1 s after the interrupt"

@@ -40,7 +40,7 @@ use super::around::{around, Detour};
 use super::placement::REACHED;
 use super::report::{Miss, MissKind, RobotFigures, StageTimes};
 use super::{
-    lap_seconds, track_and_time, HumanSettings, IkSettings, Job, PipelineError, Placement, Progress,
+    lap_seconds, track_and_time, Cancel, HumanSettings, IkSettings, Job, PipelineError, Placement, Progress,
     RobotDone, RobotHalf, RobotReport, RobotSource, TimingReport, TimingSettings,
 };
 
@@ -443,6 +443,7 @@ fn best_tracking(
     settings: &TrackSettings,
     facing: bool,
     axes_given: bool,
+    cancel: &Cancel,
 ) -> Result<Tried, TrackError> {
     let settings = *settings;
     let start_seeds = seeds(robot, settings.random_seeds);
@@ -471,13 +472,16 @@ fn best_tracking(
             if farthest.is_nan() || farthest > far {
                 beyond += 1;
             }
-            if miss > bound {
+            if miss > bound || cancel.is_cancelled() {
                 ControlFlow::Break(())
             } else {
                 ControlFlow::Continue(())
             }
         });
         let tracked = tracked?;
+        if cancel.is_cancelled() {
+            break;
+        }
         if tracked.steps.len() == targets.len() && miss <= bound {
             let reached = miss <= REACHED;
             best = Some(Tried {
@@ -866,7 +870,19 @@ pub fn generate_with(
     g: &GenerateJob,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Generated, PipelineError> {
-    match run_generate(g, progress, false)? {
+    generate_cancellable(g, progress, &Cancel::default())
+}
+
+/// [`generate_with`] that stops once `cancel` is cancelled ([`Cancel`]).
+///
+/// # Errors
+/// As [`generate_with`], and [`PipelineError::Cancelled`].
+pub fn generate_cancellable(
+    g: &GenerateJob,
+    progress: &mut dyn FnMut(Progress<'_>),
+    cancel: &Cancel,
+) -> Result<Generated, PipelineError> {
+    match run_generate(g, progress, false, cancel)? {
         Outcome::Generated(done) => Ok(*done),
         // Not asked for: a check-only run returns before tracking.
         Outcome::Checked(_) => Err(PipelineError::Track(TrackError::Lengths { targets: 0, times: 0 })),
@@ -881,7 +897,7 @@ pub fn generate_with(
 /// # Errors
 /// As [`generate`].
 pub fn check_feasibility(g: &GenerateJob) -> Result<Checked, PipelineError> {
-    match run_generate(g, &mut |_| {}, true)? {
+    match run_generate(g, &mut |_| {}, true, &Cancel::default())? {
         Outcome::Checked(c) => Ok(c),
         Outcome::Generated(_) => Err(PipelineError::Track(TrackError::Lengths { targets: 0, times: 0 })),
     }
@@ -909,6 +925,7 @@ fn run_generate(
     g: &GenerateJob,
     progress: &mut dyn FnMut(Progress<'_>),
     check_only: bool,
+    cancel: &Cancel,
 ) -> Result<Outcome, PipelineError> {
     let start_clock = Instant::now();
     let job = job_of(g);
@@ -1087,7 +1104,11 @@ fn run_generate(
             &settings,
             facing,
             given,
-        )?;
+            cancel,
+        );
+        // A cancelled search stops short of any complete pair: cancelled, not an error.
+        cancel.check()?;
+        let tried = tried?;
         Ok(Attempt {
             start,
             goal,
@@ -1135,6 +1156,7 @@ fn run_generate(
         settings: &settings,
         rate,
         facing,
+        cancel,
     };
     let mut done = track_and_time(&first, searched, &mut stages, progress)?;
     // A moving obstacle is where it is at the written trajectory's time, which the timing

@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use crate::arms::{Links, PerArm, Skeleton};
 use crate::correction::{correct, Corrected, CorrectionError, CorrectionSettings, HumanReport};
 use crate::dmp::Trajectory;
-use crate::ik::{track, ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
+use crate::ik::{ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
 use crate::output::OutputError;
 pub use crate::retarget::Mapping;
 use crate::retarget::{placed_skeleton, retarget, RetargetSettings, RobotArmGeometry};
@@ -61,9 +61,9 @@ use crate::Real;
 pub use around::Detour;
 pub use fidelity::{Fidelity, FIDELITY_WARN_ERROR, FIDELITY_WARN_TRAVEL};
 pub use generate::{
-    check_feasibility, generate, generate_with, object_csv, Checked, EndCheck, Feasibility, GenerateJob,
-    GenerateReport, Generated, ObjectFigures, ObjectPose, ObjectPoseError, ObstacleClearance, ObstacleReport,
-    Request, SkillSummary,
+    check_feasibility, generate, generate_cancellable, generate_with, object_csv, Checked, EndCheck,
+    Feasibility, GenerateJob, GenerateReport, Generated, ObjectFigures, ObjectPose, ObjectPoseError,
+    ObstacleClearance, ObstacleReport, Request, SkillSummary,
 };
 pub use placement::{PlacementReport, PlainMiss, SCALE_FLOOR};
 pub use report::{
@@ -517,6 +517,34 @@ impl Job {
     }
 }
 
+/// A job's cancellation, shared between the thread that runs it and any other: after
+/// [`Self::cancel`] the job stops at its next tracked step (of the run or of a placement
+/// candidate) or its next stage, and returns [`PipelineError::Cancelled`]; nothing else
+/// changes. Clones share the flag.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Cancel {
+    /// Asks the job to stop.
+    pub fn cancel(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Whether [`Self::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// [`PipelineError::Cancelled`] once cancelled.
+    pub(crate) fn check(&self) -> Result<(), PipelineError> {
+        if self.is_cancelled() {
+            Err(PipelineError::Cancelled)
+        } else {
+            Ok(())
+        }
+    }
+}
+
 /// Why a job could not run. [`Self::is_bad_input`] tells bad input (exit status 2) from an
 /// internal failure (1).
 #[derive(Debug, thiserror::Error)]
@@ -603,6 +631,9 @@ pub enum PipelineError {
     /// A skill could not be rolled out (`bimanual generate`).
     #[error("skill: {0}")]
     Skill(crate::skill::SkillError),
+    /// The job was cancelled ([`Cancel`]).
+    #[error("cancelled")]
+    Cancelled,
 }
 
 impl PipelineError {
@@ -621,7 +652,7 @@ impl PipelineError {
             | Self::Replay(_) => true,
             Self::Correction(e) => matches!(e, CorrectionError::Settings(_)),
             Self::Track(e) => matches!(e, TrackError::Settings(_)),
-            Self::Trajectory(_) => false,
+            Self::Trajectory(_) | Self::Cancelled => false,
             Self::Skill(e) => generate::skill_is_bad_input(e),
         }
     }
@@ -851,12 +882,25 @@ pub fn run(job: &Job) -> Result<JobResult, PipelineError> {
 /// [`PipelineError`]; a result that misses its tolerances is not an error but a report whose
 /// verdict says so.
 pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<JobResult, PipelineError> {
+    run_cancellable(job, progress, &Cancel::default())
+}
+
+/// [`run_with`] that stops once `cancel` is cancelled ([`Cancel`]).
+///
+/// # Errors
+/// As [`run_with`], and [`PipelineError::Cancelled`].
+pub fn run_cancellable(
+    job: &Job,
+    progress: &mut dyn FnMut(Progress<'_>),
+    cancel: &Cancel,
+) -> Result<JobResult, PipelineError> {
     let start = Instant::now();
     job.validate()?;
     let robot = job.robot.load()?;
     let retarget_settings = retarget_settings(job, &robot.config.retarget);
     retarget_settings.validate()?;
     let human = human(job, progress)?;
+    cancel.check()?;
     let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
     let paths = resample_paths(&human.corrected.corrected, rate)?;
     let mut stages = report::StageTimes::default();
@@ -895,6 +939,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
                 &human.corrected.corrected,
                 &paths,
                 &settings,
+                cancel,
             );
             let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
             let placed = placement::place(
@@ -904,6 +949,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
                 robot.config.retarget.is_given(),
                 axes_given,
             );
+            cancel.check()?;
             for side in crate::arms::Side::BOTH {
                 geometry[side].tool_axis = placed.tool_axes[side];
             }
@@ -927,6 +973,7 @@ pub fn run_with(job: &Job, progress: &mut dyn FnMut(Progress<'_>)) -> Result<Job
             settings: &settings,
             rate,
             facing,
+            cancel,
         },
         searched,
         &mut stages,
@@ -1017,6 +1064,8 @@ pub(crate) struct RobotHalf<'a> {
     /// The palms face each other (the box's relative rotation is held at every written
     /// sample too).
     pub(crate) facing: bool,
+    /// Stops the tracking.
+    pub(crate) cancel: &'a Cancel,
 }
 
 /// What [`track_and_time`] gives.
@@ -1043,15 +1092,8 @@ pub(crate) fn track_and_time(
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<RobotDone, PipelineError> {
     let mut lap = Instant::now();
-    let (tracked, slowdown) = track_with_clock(
-        h.job,
-        h.robot,
-        h.shapes,
-        (h.targets, h.times),
-        h.settings,
-        searched,
-        progress,
-    )?;
+    let (tracked, slowdown) = track_with_clock(h, searched, progress)?;
+    h.cancel.check()?;
     stages.tracking_s = lap_seconds(&mut lap);
     progress(Progress::Timing);
     let (timed, approach, too_long) = time_path(
@@ -1240,14 +1282,20 @@ const MIN_LAG_GAIN: Real = 0.1;
 /// tracked path and the slow-down. `searched`: the placement search's check of these targets
 /// as run, taken as the first pass.
 fn track_with_clock(
-    job: &Job,
-    robot: &DualArm,
-    shapes: Option<&CollisionModel>,
-    (targets, times): (&[Option<PerArm<ArmTarget>>], &[Real]),
-    settings: &TrackSettings,
+    h: &RobotHalf<'_>,
     searched: Option<Tracked>,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<(Tracked, Real), PipelineError> {
+    let RobotHalf {
+        job,
+        robot,
+        shapes,
+        targets,
+        times,
+        settings,
+        cancel,
+        ..
+    } = *h;
     let pass =
         |slowdown: Real, progress: &mut dyn FnMut(Progress<'_>)| -> Result<(Tracked, usize), PipelineError> {
             progress(Progress::Tracking {
@@ -1255,9 +1303,22 @@ fn track_with_clock(
                 slowdown,
             });
             let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
-            let tracked = track(robot, shapes, targets, &scaled, settings, |step| {
-                progress(Progress::Tracked { step })
-            })?;
+            // `track`'s start, and its loop stopped where the job is cancelled.
+            let seeds = crate::ik::seeds(robot, settings.random_seeds);
+            let start = crate::ik::Start {
+                seeds: &seeds,
+                box_width: crate::ik::approach_width(settings, targets),
+            };
+            let tracked =
+                crate::ik::track_while(robot, shapes, targets, &scaled, settings, &start, |step, _, _| {
+                    progress(Progress::Tracked { step });
+                    if cancel.is_cancelled() {
+                        std::ops::ControlFlow::Break(())
+                    } else {
+                        std::ops::ControlFlow::Continue(())
+                    }
+                })?;
+            cancel.check()?;
             let lagging = tracked.lagging(settings.unreachable_distance);
             Ok((tracked, lagging))
         };
@@ -1306,6 +1367,84 @@ fn track_with_clock(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ik::track;
+
+    #[test]
+    fn a_cancelled_job_stops_where_it_is_and_says_so() {
+        // Cancelled before it starts: no stage runs.
+        let cancel = Cancel::default();
+        cancel.cancel();
+        let e = run_cancellable(&Job::default(), &mut |_| {}, &cancel).unwrap_err();
+        assert!(matches!(e, PipelineError::Cancelled) && !e.is_bad_input(), "{e}");
+        // Cancelled at the 10th step of the run's tracking (no placement search: the run
+        // tracks from its first step): no step after it is tracked.
+        let job = Job {
+            placement: Placement::Off,
+            ..Job::default()
+        };
+        let cancel = Cancel::default();
+        let (asked, mut last) = (cancel.clone(), 0);
+        let e = run_cancellable(
+            &job,
+            &mut |p| {
+                if let Progress::Tracked { step } = p {
+                    last = step;
+                    if step == 10 {
+                        asked.cancel();
+                    }
+                }
+            },
+            &cancel,
+        )
+        .unwrap_err();
+        assert!(matches!(e, PipelineError::Cancelled), "{e}");
+        assert_eq!(last, 10);
+        // Cancelled when the placement search starts: its candidates stop at their first step.
+        let cancel = Cancel::default();
+        let asked = cancel.clone();
+        let e = run_cancellable(
+            &Job::default(),
+            &mut |p| {
+                if matches!(p, Progress::Placing) {
+                    asked.cancel();
+                }
+            },
+            &cancel,
+        )
+        .unwrap_err();
+        assert!(matches!(e, PipelineError::Cancelled), "{e}");
+        // And a generated carry, cancelled when its run's tracking starts.
+        let h = human(&Job::default(), &mut |_| {}).unwrap();
+        let skill = crate::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, Vec::new()).unwrap();
+        let g = GenerateJob {
+            skill,
+            skill_file: "test".into(),
+            robot: RobotSource::default(),
+            start: None,
+            goal: None,
+            duration: None,
+            ik: IkSettings::default(),
+            timing: TimingSettings::default(),
+            scene: None,
+            object_size: crate::scene::DEFAULT_OBJECT_SIZE,
+        };
+        let cancel = Cancel::default();
+        let asked = cancel.clone();
+        let r = generate_cancellable(
+            &g,
+            &mut |p| {
+                if matches!(p, Progress::Tracking { .. }) {
+                    asked.cancel();
+                }
+            },
+            &cancel,
+        );
+        assert!(matches!(r, Err(PipelineError::Cancelled)), "{:?}", r.err());
+        // Not cancelled: the same result as without a token.
+        let plain = run(&job).unwrap();
+        let with = run_cancellable(&job, &mut |_| {}, &Cancel::default()).unwrap();
+        assert_eq!(plain.trajectory.positions, with.trajectory.positions);
+    }
 
     #[test]
     fn a_timing_more_than_twenty_times_slower_than_the_path_is_written_at_its_clock() {

@@ -153,6 +153,8 @@ pub(crate) struct Search<'a> {
     run_human: Vec<Option<Vector3>>,
     /// The complete checks as run so far.
     runs: Mutex<Vec<Run>>,
+    /// The job's cancellation: a cancelled search's candidates stop at their first step.
+    cancel: super::Cancel,
 }
 
 /// The human's hands relative to the shoulders' midpoint, in arm lengths, per sample.
@@ -174,6 +176,7 @@ impl<'a> Search<'a> {
         paths: &'a Skeleton<Trajectory>,
         run_paths: &'a Skeleton<Trajectory>,
         settings: &TrackSettings,
+        cancel: &super::Cancel,
     ) -> Self {
         Self {
             robot,
@@ -196,6 +199,7 @@ impl<'a> Search<'a> {
                 .collect(),
             human: human_hands(paths),
             runs: Mutex::new(Vec::new()),
+            cancel: cancel.clone(),
         }
     }
 }
@@ -414,6 +418,9 @@ impl Search<'_> {
         let mut first: Option<(Vector3, Vector3)> = None;
         let (mut travel_robot, mut travel_human) = (0.0 as Real, 0.0 as Real);
         let tracked = track_while(self.robot, shapes, &all, &times, settings, &start, |i, r, q| {
+            if self.cancel.is_cancelled() {
+                return ControlFlow::Break(());
+            }
             let mut excess = (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
             if let Some(w) = s.box_width {
                 excess += ((r.tip_distance - w).abs() - REACHED).max(0.0);
