@@ -28,6 +28,6 @@ pub use qp::{FailReason, StepPath, StepQp, StepSolver, StepStatus};
 pub use step::{DualArmProblem, StepInput, StepSettings};
 pub use target::{Align, ArmTarget};
 pub use track::{
-    approach_width, seeds, track, track_while, Start, StepClock, StepRecord, TrackError, TrackSettings,
-    Tracked, Tracker,
+    approach_width, seeds, track, track_until, track_while, Start, StepClock, StepRecord, TrackError,
+    TrackSettings, Tracked, Tracker,
 };

@@ -1164,14 +1164,33 @@ pub fn track(
     settings: &TrackSettings,
     mut progress: impl FnMut(usize),
 ) -> Result<Tracked, TrackError> {
+    track_until(robot, shapes, targets, times, settings, |k| {
+        progress(k);
+        ControlFlow::Continue(())
+    })
+}
+
+/// [`track`], with `after(k)` called after each sample able to end the run
+/// ([`ControlFlow::Break`]: the result then holds the samples tracked so far; a job's
+/// cancellation, for instance).
+///
+/// # Errors
+/// As [`track`].
+pub fn track_until(
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    targets: &[Option<PerArm<ArmTarget>>],
+    times: &[Real],
+    settings: &TrackSettings,
+    mut after: impl FnMut(usize) -> ControlFlow<()>,
+) -> Result<Tracked, TrackError> {
     let start_seeds = seeds(robot, settings.random_seeds);
     let start = Start {
         seeds: &start_seeds,
         box_width: approach_width(settings, targets),
     };
     track_while(robot, shapes, targets, times, settings, &start, |k, _, _| {
-        progress(k);
-        ControlFlow::Continue(())
+        after(k)
     })
 }
 

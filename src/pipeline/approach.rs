@@ -68,7 +68,12 @@ pub(super) fn approach(
     let margin = shapes.scene().map(|s| s.margin);
     let clear = |t: &JointTrajectory| {
         report::min_arm_distance(robot, shapes, t).is_none_or(|d| d > 0.0)
-            && margin.is_none_or(|m| obstacle_clearance(robot, shapes, t).is_none_or(|d| d >= m))
+            && margin.is_none_or(|m| {
+                link_clearances(robot, shapes, t)
+                    .iter()
+                    .flatten()
+                    .all(|&d| d >= m)
+            })
     };
     if clear(&straight.trajectory) {
         return Ok(straight);
@@ -101,21 +106,26 @@ pub(super) fn approach(
     Ok(straight)
 }
 
-/// The smallest distance of any robot link to any obstacle over the samples of `t`, with the
-/// obstacles at the carry's start (`None`: no link has a shape).
-fn obstacle_clearance(robot: &DualArm, shapes: &CollisionModel, t: &JointTrajectory) -> Option<Real> {
+/// Per obstacle of the scene, the smallest distance of any robot link to it over the samples of
+/// `t`, with the obstacles at the carry's start (`None`: no link has a shape). The approach's
+/// figures: the report's `approach_links` too.
+pub(super) fn link_clearances(
+    robot: &DualArm,
+    shapes: &CollisionModel,
+    t: &JointTrajectory,
+) -> Vec<Option<Real>> {
     let nl = robot.left.chain.dof();
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-    let mut best: Option<Real> = None;
+    let mut best: Vec<Option<Real>> = vec![None; shapes.scene().map_or(0, |s| s.obstacles.len())];
     for q in t.positions.chunks_exact(t.joint_names.len()) {
         if robot.left.chain.forward(&q[..nl], &mut st[0]).is_err()
             || robot.right.chain.forward(&q[nl..], &mut st[1]).is_err()
         {
             continue;
         }
-        for c in shapes.clearances(&st[0], &st[1], 0.0) {
+        for (b, c) in best.iter_mut().zip(shapes.clearances(&st[0], &st[1], 0.0)) {
             if let Some((d, _)) = c.link {
-                best = Some(best.map_or(d, |b: Real| b.min(d)));
+                *b = Some(b.map_or(d, |x: Real| x.min(d)));
             }
         }
     }

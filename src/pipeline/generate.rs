@@ -715,20 +715,7 @@ fn obstacle_report(
             }
         }
     }
-    let mut approach_links: Vec<Option<Real>> = vec![None; m];
-    for k in 0..approach.len() {
-        let q = &approach.positions[k * n..(k + 1) * n];
-        if robot.left.chain.forward(&q[..nl], &mut sl).is_err()
-            || robot.right.chain.forward(&q[nl..], &mut sr).is_err()
-        {
-            continue;
-        }
-        for (o, c) in shapes.clearances(&sl, &sr, 0.0).into_iter().enumerate() {
-            if let Some((d, _)) = c.link {
-                approach_links[o] = Some(approach_links[o].map_or(d, |x: Real| x.min(d)));
-            }
-        }
-    }
+    let approach_links = super::approach::link_clearances(robot, shapes, approach);
     let clearances: Vec<ObstacleClearance> = scene
         .obstacles
         .iter()
@@ -743,7 +730,7 @@ fn obstacle_report(
             links_time: links[o].map(|x| x.2),
             object: objects[o].map(|x| x.0),
             object_time: objects[o].map(|x| x.1),
-            approach_links: approach_links[o],
+            approach_links: approach_links.get(o).copied().flatten(),
         })
         .collect();
     let held = clearances.iter().all(|c| {

@@ -1303,21 +1303,15 @@ fn track_with_clock(
                 slowdown,
             });
             let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
-            // `track`'s start, and its loop stopped where the job is cancelled.
-            let seeds = crate::ik::seeds(robot, settings.random_seeds);
-            let start = crate::ik::Start {
-                seeds: &seeds,
-                box_width: crate::ik::approach_width(settings, targets),
-            };
-            let tracked =
-                crate::ik::track_while(robot, shapes, targets, &scaled, settings, &start, |step, _, _| {
-                    progress(Progress::Tracked { step });
-                    if cancel.is_cancelled() {
-                        std::ops::ControlFlow::Break(())
-                    } else {
-                        std::ops::ControlFlow::Continue(())
-                    }
-                })?;
+            // Stopped where the job is cancelled.
+            let tracked = crate::ik::track_until(robot, shapes, targets, &scaled, settings, |step| {
+                progress(Progress::Tracked { step });
+                if cancel.is_cancelled() {
+                    std::ops::ControlFlow::Break(())
+                } else {
+                    std::ops::ControlFlow::Continue(())
+                }
+            })?;
             cancel.check()?;
             let lagging = tracked.lagging(settings.unreachable_distance);
             Ok((tracked, lagging))
