@@ -290,10 +290,6 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
 /// runs.
 fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     let h = crate::pipeline::human(&crate::pipeline::Job::default(), &mut |_| {})?;
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
     let mut learn = Vec::new();
     let mut skill = None;
     for _ in 0..5 {
@@ -356,10 +352,19 @@ fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
     Ok(())
 }
 
+/// The median of `v` (the upper of the middle two; NaN when empty).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
 /// The placement search (scale × offset grid, palm axes) on the bundled demonstrations and the
 /// bundled Panda pair (7+7; its TOML gives no `[retarget]` table, so the job searches), in
-/// milliseconds as the job reports it: median of 3 runs. The robot's files are written to a
-/// temporary folder for the job to read, and removed.
+/// milliseconds as the job reports it: median of 3 runs. `placement_ms` is the search without
+/// its check as run of the chosen placement, which is the tracking run's first pass (the
+/// job's `timing.stages.placement_s`; before the search did that check, the tracking ran after
+/// it); `placement_with_run_ms` the search's whole wall time, that check included. The
+/// robot's files are written to a temporary folder for the job to read, and removed.
 fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     use crate::pipeline::{Job, RobotSource};
     let dir = std::env::temp_dir().join(format!("bimanual-bench-{}", std::process::id()));
@@ -384,11 +389,19 @@ fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
         robot: RobotSource::File(dir.join("dual_panda.toml")),
         ..Job::default()
     };
-    let mut times = Vec::new();
+    let (mut times, mut with_run) = (Vec::new(), Vec::new());
     let mut result: Result<(), BenchError> = Ok(());
     for _ in 0..3 {
         match crate::pipeline::run(&job) {
-            Ok(r) => times.push(r.report.robot.placement_search.map_or(0.0, |p| p.seconds * 1e3)),
+            Ok(r) => {
+                let (all, first) = r
+                    .report
+                    .robot
+                    .placement_search
+                    .map_or((0.0, 0.0), |p| (p.seconds, p.first_pass_seconds));
+                times.push((all - first) * 1e3);
+                with_run.push(all * 1e3);
+            }
             Err(e) => {
                 result = Err(e.into());
                 break;
@@ -397,8 +410,8 @@ fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
     }
     let _ = std::fs::remove_dir_all(&dir);
     result?;
-    times.sort_by(f64::total_cmp);
-    figures.insert("placement_ms".into(), Value::from(times[times.len() / 2]));
+    figures.insert("placement_ms".into(), Value::from(median(times)));
+    figures.insert("placement_with_run_ms".into(), Value::from(median(with_run)));
     Ok(())
 }
 

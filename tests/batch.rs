@@ -1,7 +1,7 @@
 //! `bimanual batch` (issue 13), through the binary: shards whose union is the unsharded run,
 //! identical files whatever `--jobs`, kill and resume, failing jobs that fail alone, and the
 //! cluster examples' command lines. Files are compared byte for byte, except the wall times
-//! (`report.json`'s `timing` and `placement_search.seconds`, the summary's `seconds`), which
+//! (`report.json`'s `timing` and `placement_search.seconds` / `first_pass_seconds`, the summary's `seconds`), which
 //! are measurements, not results.
 
 mod common;
@@ -46,6 +46,7 @@ fn strip_times(v: &mut serde_json::Value) {
     if let Some(m) = v.as_object_mut() {
         m.remove("timing");
         m.remove("seconds");
+        m.remove("first_pass_seconds");
         for (_, x) in m.iter_mut() {
             strip_times(x);
         }

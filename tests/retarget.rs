@@ -160,6 +160,20 @@ fn the_panda_pair_keeps_the_arm_distance() {
     };
     let (dir, r) = job_files(&job);
     assert!(r.report.robot.verdict.ok, "{:?}", r.report.robot.verdict);
+    // Its TOML gives no placement: the search's check as run of the chosen placement is the
+    // tracking run's first pass, and its time is counted as tracking, not as search (wall
+    // times: only their order and sums are checked).
+    let p = r.report.robot.placement_search.as_ref().unwrap();
+    let (stages, total) = (r.report.timing.stages, r.report.timing.total_s);
+    assert!(
+        p.first_pass_seconds > 0.0 && p.first_pass_seconds <= p.seconds,
+        "{p:?}"
+    );
+    assert!(stages.tracking_s >= p.first_pass_seconds, "{stages:?} {p:?}");
+    assert!(
+        stages.placement_s >= 0.0 && (stages.placement_s + stages.tracking_s) <= total,
+        "{stages:?} {total}"
+    );
     let w = common::check_written(dir.path(), &r.robot);
     assert!(
         w.tip_distance.0 > 0.32 && w.tip_distance.1 < 0.34,

@@ -33,7 +33,7 @@ def assert_same_files(a, b, names):
 def without_wall_times(report):
     """A report without what differs between two runs of one job: wall times."""
     if isinstance(report, dict):
-        return {k: without_wall_times(v) for k, v in report.items() if k not in ("timing", "seconds", "total_s")}
+        return {k: without_wall_times(v) for k, v in report.items() if k not in ("timing", "seconds", "first_pass_seconds", "total_s")}
     if isinstance(report, list):
         return [without_wall_times(v) for v in report]
     return report

@@ -953,13 +953,21 @@ pub fn run_cancellable(
             for side in crate::arms::Side::BOTH {
                 geometry[side].tool_axis = placed.tool_axes[side];
             }
-            // The search's check of the winner as run is the tracking run's first pass.
-            let searched = search.take_run(&placed.settings, &placed.tool_axes);
-            (placed.settings, Some(placed.report), searched)
+            // The search's check of the winner as run is the tracking run's first pass: its
+            // time is the tracking's, not the search's.
+            let mut report = placed.report;
+            let searched = search
+                .take_run(&placed.settings, &placed.tool_axes)
+                .map(|(t, s)| {
+                    report.first_pass_seconds = s;
+                    t
+                });
+            (placed.settings, Some(report), searched)
         }
         Placement::Off => (retarget_settings, None, None),
     };
-    stages.placement_s = lap_seconds(&mut lap);
+    let first_pass_s = placement.as_ref().map_or(0.0, |p| p.first_pass_seconds);
+    stages.placement_s = lap_seconds(&mut lap) - first_pass_s;
     let targets = retarget(&paths, &geometry, &retarget_settings);
     let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
     let times = &paths.left.shoulder.times;
@@ -979,6 +987,7 @@ pub fn run_cancellable(
         &mut stages,
         progress,
     )?;
+    stages.tracking_s += first_pass_s;
     lap = Instant::now();
     let RobotDone {
         tracked,

@@ -116,6 +116,10 @@ pub struct PlacementReport {
     pub fidelity_rank: Real,
     /// Wall time of the search (s).
     pub seconds: Real,
+    /// Of `seconds`, the check as run of the chosen placement, which is the tracking run's
+    /// first pass (0 where the run tracked anew): the time the tracking would have taken
+    /// without the search.
+    pub first_pass_seconds: Real,
 }
 
 /// What the search returns: the settings, the tool axes and the report.
@@ -333,6 +337,7 @@ impl Search<'_> {
         if let Some(run) = runs().iter().find(|r| r.settings == *s && r.axes == axes) {
             return run.score;
         }
+        let started = Instant::now();
         let (score, tracked) = self.evaluate_with(true, geometry, s, 1, stop);
         if let Some(tracked) = tracked.filter(|t| t.steps.len() == self.run_paths.left.shoulder.times.len()) {
             runs().push(Run {
@@ -340,20 +345,23 @@ impl Search<'_> {
                 axes,
                 score,
                 tracked,
+                seconds: started.elapsed().as_secs_f64(),
             });
         }
         score
     }
 
     /// What the complete check as run of `s` with `axes` tracked, if there was one: exactly
-    /// what the tracking run would track at the demonstration's clock.
-    pub(crate) fn take_run(&self, s: &RetargetSettings, axes: &PerArm<Vector3>) -> Option<Tracked> {
+    /// what the tracking run would track at the demonstration's clock; with its wall time (s),
+    /// which the search's spent as the tracking run's first pass.
+    pub(crate) fn take_run(&self, s: &RetargetSettings, axes: &PerArm<Vector3>) -> Option<(Tracked, Real)> {
         let mut runs = self
             .runs
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         let i = runs.iter().position(|r| r.settings == *s && r.axes == *axes)?;
-        Some(runs.swap_remove(i).tracked)
+        let run = runs.swap_remove(i);
+        Some((run.tracked, run.seconds))
     }
 
     /// [`Self::evaluate`] (`as_run` false) or [`Self::as_run`] (true), through the crate's one
@@ -499,6 +507,8 @@ struct Run {
     axes: PerArm<Vector3>,
     score: Score,
     tracked: Tracked,
+    /// Its wall time (s).
+    seconds: Real,
 }
 
 /// The placement search (module docs). `base` carries the job's box, orientation and mapping
@@ -624,6 +634,7 @@ pub(crate) fn place(
         path_miss: final_score.miss,
         fidelity_rank: final_score.fidelity,
         seconds: start.elapsed().as_secs_f64(),
+        first_pass_seconds: 0.0,
     };
     Placed {
         settings: chosen,

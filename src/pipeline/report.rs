@@ -873,9 +873,10 @@ pub struct StageTimes {
     pub human_s: Real,
     /// The robot's arm geometry (shoulder points, sampled reach) and collision shapes.
     pub robot_s: Real,
-    /// The placement search (0 without one).
+    /// The placement search (0 without one), less its check as run of the chosen placement:
+    /// that is the tracking run's first pass, counted in `tracking_s`.
     pub placement_s: Real,
-    /// Tracking, with every clock slowdown tried.
+    /// Tracking, with every clock slowdown tried (the first pass too where the search made it).
     pub tracking_s: Real,
     /// Timing, the grip at the written samples and the approach.
     pub timing_s: Real,
