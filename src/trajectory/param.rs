@@ -667,17 +667,19 @@ const LOCAL_PASSES: usize = 12;
 /// differences' own error grows with the jerk, as `h² q⃛ / 6` (1: at the limits).
 fn excess(t: &JointTrajectory, limits: &[Limits], k: usize) -> Real {
     let m = limits.len();
-    let mut e: Real = 0.0;
+    let stated = check::CheckOptions::default().stated;
+    // The ratios' largest per root, the roots taken once (they are increasing: the same value).
+    let (mut first, mut second, mut third): (Real, Real, Real) = (0.0, 0.0, 0.0);
     for (j, l) in limits.iter().enumerate() {
         let [v, a, jerk] = check::differences(t, k, j);
         let (sv, sa) = (t.velocities[k * m + j], t.accelerations[k * m + j]);
-        e = e
-            .max(v.abs().max(sv.abs()) / l.velocity)
-            .max((a.abs().max(sa.abs()) / l.acceleration).sqrt())
-            .max((jerk.abs() / l.jerk).cbrt())
-            .max(((sv - v).abs() / (check::CheckOptions::default().stated * l.velocity)).cbrt());
+        first = first.max(v.abs().max(sv.abs()) / l.velocity);
+        second = second.max(a.abs().max(sa.abs()) / l.acceleration);
+        third = third
+            .max(jerk.abs() / l.jerk)
+            .max((sv - v).abs() / (stated * l.velocity));
     }
-    e
+    first.max(second.sqrt()).max(third.cbrt())
 }
 
 /// Lowers the caps of the grid points behind the samples whose [`excess`] is above
