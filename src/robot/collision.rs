@@ -558,7 +558,8 @@ impl CollisionModel {
 
     /// The closest pair of shapes of two placed bodies: distance, witness points and the unit
     /// normal at the first (pointing from `a` towards `b`); shape pairs whose bounding spheres
-    /// are `cutoff` or more apart are not queried (`None` where none is closer). Allocation-free.
+    /// are `cutoff` or more apart are not queried, nor followed once parry's GJK proves them
+    /// that far (`None` where no pair is closer than `cutoff`). Allocation-free.
     fn closest(
         a: &Body,
         pa: &Isometry3,
@@ -575,8 +576,12 @@ impl CollisionModel {
                     continue;
                 }
                 let (ga, gb) = (to_pose(&(pa * la)), to_pose(&(pb * lb)));
-                // A large prediction distance makes parry report the closest pair however far.
-                let Ok(Some(c)) = parry3d_f64::query::contact(&ga, sa.as_ref(), &gb, sb.as_ref(), 1.0e3)
+                // The limit as parry's prediction distance: a pair farther than it is not wanted
+                // (its GJK stops once its lower bound passes the limit); a nearer one comes out
+                // as it would with any larger prediction. Without a limit, one large enough
+                // for any pair of a robot.
+                let prediction = limit.min(1.0e3);
+                let Ok(Some(c)) = parry3d_f64::query::contact(&ga, sa.as_ref(), &gb, sb.as_ref(), prediction)
                 else {
                     continue;
                 };
