@@ -20,7 +20,7 @@ use crate::robot::chain::{ChainState, LinkAnchor};
 use crate::robot::config::DualArm;
 use crate::robot::model::{CollisionGeometry, RobotModel};
 use crate::scene::{CarriedObject, Obstacle, Scene};
-use crate::{Isometry3, Point3, Real, UnitQuaternion, Vector3};
+use crate::{Isometry3, Matrix3, Point3, Real, UnitQuaternion, Vector3};
 
 /// Converts a nalgebra isometry to a parry pose.
 pub fn to_pose(iso: &Isometry3) -> Pose {
@@ -59,6 +59,8 @@ struct Body {
     shapes: Vec<(SharedShape, Isometry3)>,
     /// Each shape's bounding sphere, in the link frame (centre, radius).
     spheres: Vec<(Vector3, Real)>,
+    /// Each shape's bounding box, in the link frame.
+    boxes: Vec<LocalBox>,
     /// A sphere enclosing all shapes, in the link frame (centre, radius): a pair whose spheres
     /// are farther apart than a query's range is skipped without a narrow-phase query.
     bound: (Vector3, Real),
@@ -82,6 +84,7 @@ impl Body {
             group,
             bound: enclosing_sphere(&spheres),
             spheres,
+            boxes: shapes.iter().map(|(s, at)| LocalBox::of(s, at)).collect(),
             shapes,
         }
     }
@@ -92,6 +95,59 @@ impl Body {
 /// the shapes, so even a penetration is no deeper than that.
 fn sphere_gap(ca: &Vector3, ra: Real, cb: &Vector3, rb: Real) -> Real {
     (ca - cb).norm() - ra - rb
+}
+
+/// A shape's bounding box (parry's local AABB) placed in its link frame: centre, axes (the
+/// columns) and half extents.
+#[derive(Debug, Clone, Copy)]
+struct LocalBox {
+    centre: Vector3,
+    axes: Matrix3,
+    half: Vector3,
+}
+
+impl LocalBox {
+    fn of(shape: &SharedShape, at: &Isometry3) -> Self {
+        let b = shape.compute_local_aabb();
+        let (lo, hi) = (b.mins, b.maxs);
+        let c = Point3::new(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y), 0.5 * (lo.z + hi.z));
+        Self {
+            centre: (at * c).coords,
+            axes: at.rotation.to_rotation_matrix().into_inner(),
+            half: Vector3::new(0.5 * (hi.x - lo.x), 0.5 * (hi.y - lo.y), 0.5 * (hi.z - lo.z)),
+        }
+    }
+
+    /// The box placed by the link's pose: world centre and axes.
+    fn placed(&self, pose: &Isometry3) -> (Vector3, Matrix3) {
+        (
+            (pose * Point3::from(self.centre)).coords,
+            pose.rotation.to_rotation_matrix().into_inner() * self.axes,
+        )
+    }
+}
+
+/// A lower bound of the signed distance between two shapes inside the placed boxes `a` and
+/// `b` (world centre, axes; half extents): the largest gap between the boxes' projections on
+/// one of their six face normals. A projection is never longer than the distance it projects,
+/// and where the boxes overlap, moving one by its overlap along any axis separates them (and
+/// so the shapes): a penetration is no deeper than that either. Tighter than the spheres for
+/// the long links of an arm.
+fn box_gap(
+    (ca, aa, ha): (&Vector3, &Matrix3, &Vector3),
+    (cb, ab, hb): (&Vector3, &Matrix3, &Vector3),
+) -> Real {
+    let d = cb - ca;
+    let mut gap = Real::NEG_INFINITY;
+    for i in 0..3 {
+        let l = aa.column(i);
+        let rb = (0..3).map(|j| hb[j] * l.dot(&ab.column(j)).abs()).sum::<Real>();
+        gap = gap.max(l.dot(&d).abs() - ha[i] - rb);
+        let l = ab.column(i);
+        let ra = (0..3).map(|j| ha[j] * l.dot(&aa.column(j)).abs()).sum::<Real>();
+        gap = gap.max(l.dot(&d).abs() - hb[i] - ra);
+    }
+    gap
 }
 
 /// Each shape's bounding sphere in the link frame (centre, radius).
@@ -272,9 +328,19 @@ impl CollisionModel {
                 }
             }
         }
+        // Meshes are read and hulled on all cores (a robot's dozens of STL files are most of
+        // its loading time); bodies and warnings then follow the links' order.
+        use rayon::prelude::*;
+        let built: Vec<(Vec<(SharedShape, Isometry3)>, Vec<String>)> = anchors
+            .par_iter()
+            .map(|(_, a)| {
+                let mut w = Vec::new();
+                (link_shapes(model, a.link, &mut w), w)
+            })
+            .collect();
         let mut bodies = Vec::new();
-        for (owner, a) in anchors {
-            let shapes = link_shapes(model, a.link, &mut warnings);
+        for ((owner, a), (shapes, w)) in anchors.into_iter().zip(built) {
+            warnings.extend(w);
             if !shapes.is_empty() {
                 bodies.push(Body::new(
                     a.link,
@@ -568,11 +634,17 @@ impl CollisionModel {
         cutoff: Real,
     ) -> Option<(Real, Point3, Point3, Vector3)> {
         let mut best: Option<(Real, Point3, Point3, Vector3)> = None;
-        for ((sa, la), (ca, ra)) in a.shapes.iter().zip(&a.spheres) {
+        for (((sa, la), (ca, ra)), box_a) in a.shapes.iter().zip(&a.spheres).zip(&a.boxes) {
             let ca = pa * Point3::from(*ca);
-            for ((sb, lb), (cb, rb)) in b.shapes.iter().zip(&b.spheres) {
+            let mut placed_a = None;
+            for (((sb, lb), (cb, rb)), box_b) in b.shapes.iter().zip(&b.spheres).zip(&b.boxes) {
                 let limit = best.as_ref().map_or(cutoff, |d| d.0.min(cutoff));
                 if sphere_gap(&ca.coords, *ra, &(pb * Point3::from(*cb)).coords, *rb) >= limit {
+                    continue;
+                }
+                let (wa, xa) = *placed_a.get_or_insert_with(|| box_a.placed(pa));
+                let (wb, xb) = box_b.placed(pb);
+                if box_gap((&wa, &xa, &box_a.half), (&wb, &xb, &box_b.half)) >= limit {
                     continue;
                 }
                 let (ga, gb) = (to_pose(&(pa * la)), to_pose(&(pb * lb)));
@@ -660,6 +732,13 @@ impl CollisionModel {
         mut f: impl FnMut(&'s Body, &Isometry3, &'s Body, &Isometry3, Real),
     ) {
         let nl = self.left.len();
+        // The right arm's bounding centres placed once per call, not once per pair (on the
+        // stack: arms have far fewer bodies than this; more are placed per pair).
+        const PLACED: usize = 64;
+        let mut right_centres = [Point3::origin(); PLACED];
+        for (k, &ib) in self.right.iter().enumerate().take(PLACED) {
+            right_centres[k] = poses[nl + k] * Point3::from(self.bodies[ib].bound.0);
+        }
         for (i, &ia) in self.left.iter().enumerate() {
             let (a, pa) = (&self.bodies[ia], &poses[i]);
             let ca = pa * Point3::from(a.bound.0);
@@ -668,7 +747,11 @@ impl CollisionModel {
                     continue;
                 }
                 let (b, pb) = (&self.bodies[ib], &poses[nl + k]);
-                let cb = pb * Point3::from(b.bound.0);
+                let cb = if k < PLACED {
+                    right_centres[k]
+                } else {
+                    pb * Point3::from(b.bound.0)
+                };
                 f(
                     a,
                     pa,
@@ -935,4 +1018,75 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
 /// The vertices of an STL (binary or ASCII) or OBJ mesh.
 fn mesh_vertices(path: &Path) -> Result<Vec<[Real; 3]>, super::mesh::MeshError> {
     super::mesh::read_mesh(path).map(|m| m.vertices)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn random_pose(rng: &mut rand_chacha::ChaCha8Rng, spread: Real) -> Isometry3 {
+        let mut v = || rng.random_range(-1.0..1.0);
+        Isometry3::from_parts(
+            crate::Translation3::new(spread * v(), spread * v(), spread * v()),
+            UnitQuaternion::from_scaled_axis(Vector3::new(3.0 * v(), 3.0 * v(), 3.0 * v())),
+        )
+    }
+
+    /// The boxes' gap never exceeds the shapes' signed distance by parry (the second method),
+    /// for boxes, cylinders, capsules and hulls at random poses, apart and overlapping (1e-12:
+    /// rounding of a few products); and for two axis-aligned cubes apart along x it is their
+    /// gap by hand.
+    #[test]
+    fn the_boxes_gap_is_a_lower_bound_of_the_distance() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let hull: Vec<GVector> = (0..30)
+            .map(|_| {
+                GVector::new(
+                    rng.random_range(-0.1..0.1),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.2..0.2),
+                )
+            })
+            .collect();
+        let shapes = [
+            SharedShape::cuboid(0.05, 0.1, 0.2),
+            SharedShape::cylinder(0.15, 0.04),
+            SharedShape::capsule_z(0.1, 0.03),
+            SharedShape::convex_hull(&hull).unwrap(),
+        ];
+        let mut below = 0;
+        for k in 0..4000 {
+            let (sa, sb) = (&shapes[k % 4], &shapes[(k / 4) % 4]);
+            let (la, lb) = (random_pose(&mut rng, 0.1), random_pose(&mut rng, 0.1));
+            let (pa, pb) = (random_pose(&mut rng, 0.3), random_pose(&mut rng, 0.3));
+            let (ba, bb) = (LocalBox::of(sa, &la), LocalBox::of(sb, &lb));
+            let ((ca, aa), (cb, ab)) = (ba.placed(&pa), bb.placed(&pb));
+            let gap = box_gap((&ca, &aa, &ba.half), (&cb, &ab, &bb.half));
+            let c = parry3d_f64::query::contact(
+                &to_pose(&(pa * la)),
+                sa.as_ref(),
+                &to_pose(&(pb * lb)),
+                sb.as_ref(),
+                1e3,
+            )
+            .unwrap()
+            .unwrap();
+            assert!(
+                gap <= c.dist + 1e-12,
+                "pair {k}: gap {gap} above the distance {}",
+                c.dist
+            );
+            below += usize::from(gap > 0.0);
+        }
+        // Most random pairs are apart, so the bound is not vacuous.
+        assert!(below > 1000, "{below}");
+        let cube = SharedShape::cuboid(0.1, 0.1, 0.1);
+        let b = LocalBox::of(&cube, &Isometry3::identity());
+        let ((ca, aa), (cb, ab)) = (
+            b.placed(&Isometry3::identity()),
+            b.placed(&Isometry3::translation(0.5, 0.0, 0.0)),
+        );
+        assert!((box_gap((&ca, &aa, &b.half), (&cb, &ab, &b.half)) - 0.3).abs() < 1e-15);
+    }
 }

@@ -14,11 +14,6 @@ pub struct TriangleMesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
-/// Reads an STL or OBJ file (by its extension, any case).
-///
-/// # Errors
-/// The file cannot be read or parsed, holds an index beyond its vertices, or has another
-/// extension; the message says which.
 /// Why a mesh file could not be read.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -46,6 +41,11 @@ pub enum MeshError {
     },
 }
 
+/// Reads an STL or OBJ file (by its extension, any case).
+///
+/// # Errors
+/// The file cannot be read or parsed, holds an index beyond its vertices, or has another
+/// extension; the message says which.
 pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshError> {
     let ext = path
         .extension()
