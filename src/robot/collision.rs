@@ -331,7 +331,7 @@ impl CollisionModel {
         // Meshes are read and hulled on all cores (a robot's dozens of STL files are most of
         // its loading time); bodies and warnings then follow the links' order.
         use rayon::prelude::*;
-        let built: Vec<(Vec<(SharedShape, Isometry3)>, Vec<String>)> = anchors
+        let built: Vec<(LinkShapes, Vec<String>)> = anchors
             .par_iter()
             .map(|(_, a)| {
                 let mut w = Vec::new();
@@ -916,7 +916,10 @@ fn rigid_group(model: &RobotModel, link: usize) -> Option<usize> {
     None
 }
 
-fn link_shapes(model: &RobotModel, link: usize, warnings: &mut Vec<String>) -> Vec<(SharedShape, Isometry3)> {
+/// A link's collision shapes, each with its pose in the link frame.
+type LinkShapes = Vec<(SharedShape, Isometry3)>;
+
+fn link_shapes(model: &RobotModel, link: usize, warnings: &mut Vec<String>) -> LinkShapes {
     let mut out = Vec::new();
     for c in &model.links[link].collisions {
         let plausible = c
