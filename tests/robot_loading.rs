@@ -53,6 +53,16 @@ fn messy() -> RobotModel {
 #[test]
 fn messy_urdf_loads_with_a_warning_for_the_missing_mesh() {
     let m = messy();
+    // The missing mesh has no shape, the cylinder is a primitive.
+    let shapes = bimanual::robot::CollisionModel::for_model(&m, |_| 0.0);
+    assert_eq!(
+        shapes.summary,
+        bimanual::robot::ShapeSummary {
+            primitives: 1,
+            mesh_hulls: 0,
+            skipped: 1
+        }
+    );
     assert_eq!(m.links[m.root].name, "base");
     assert!(
         m.warnings
@@ -274,6 +284,15 @@ fn meshes_on_disk_become_convex_hull_shapes() {
     );
     let shapes = bimanual::robot::CollisionModel::for_model(&model, |_| 0.0);
     assert_eq!(shapes.body_count(), 2);
+    // What the report's `robot.collision_shapes` says: two meshes as hulls, nothing else.
+    assert_eq!(
+        shapes.summary,
+        bimanual::robot::ShapeSummary {
+            primitives: 0,
+            mesh_hulls: 2,
+            skipped: 0
+        }
+    );
     let base = KinematicChain::new(&model, "base", "base", |_| 0.0)
         .unwrap()
         .state();

@@ -1201,6 +1201,7 @@ fn run_generate(
         retarget: &retarget,
         margin: job.human.margin,
         has_shapes,
+        collision: shapes.summary,
         shapes: shapes_used,
         safety_distance: job.ik.safety_distance,
         slowdown,

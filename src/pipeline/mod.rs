@@ -1019,6 +1019,7 @@ pub fn run_cancellable(
         retarget: &retarget_settings,
         margin: job.human.margin,
         has_shapes,
+        collision: shapes.summary,
         shapes: has_shapes.then_some(&shapes),
         safety_distance: job.ik.safety_distance,
         slowdown,

@@ -249,6 +249,9 @@ pub struct RobotReport {
     pub facing_yielded: Option<FacingYield>,
     /// Smallest arm–arm distance (m), when both arms have collision shapes.
     pub min_arm_distance: Option<Real>,
+    /// What the robot's collision shapes were made of (primitives, meshes' convex hulls,
+    /// elements without a shape).
+    pub collision_shapes: crate::robot::ShapeSummary,
     /// The safety distance kept, when the constraint is on.
     pub safety_distance: Option<Real>,
     /// Steps with a tip farther than the unreachable distance from its target.
@@ -492,6 +495,8 @@ pub(crate) struct RobotFigures<'a> {
     pub(crate) margin: Real,
     pub(crate) has_shapes: bool,
     pub(crate) shapes: Option<&'a CollisionModel>,
+    /// What the robot's collision shapes were made of (whether used or not).
+    pub(crate) collision: crate::robot::ShapeSummary,
     pub(crate) safety_distance: Real,
     pub(crate) slowdown: Real,
     pub(crate) placement: Option<super::PlacementReport>,
@@ -579,6 +584,7 @@ impl RobotReport {
                 .iter()
                 .filter_map(|s| s.min_arm_distance)
                 .min_by(Real::total_cmp),
+            collision_shapes: f.collision,
             safety_distance: (f.settings.step.max_pairs > 0 && f.has_shapes).then_some(f.safety_distance),
             unreachable_steps: tracked.unreachable(unreachable),
             orientation: if facing { "facing" } else { "free" },

@@ -228,8 +228,31 @@ pub struct CollisionModel {
     adjacent: HashSet<(Option<usize>, Option<usize>)>,
     /// Problems met while building the shapes (unreadable meshes, ...).
     pub warnings: Vec<String>,
+    /// What the shapes were made of.
+    pub summary: ShapeSummary,
     /// Obstacles around the robot and the object its hands carry ([`Self::with_scene`]).
     surroundings: Option<Arc<Surroundings>>,
+}
+
+/// What a robot's collision shapes were made of (`report.json` → `robot.collision_shapes`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ShapeSummary {
+    /// URDF collision elements taken as parry primitives (box, cylinder, sphere, capsule).
+    pub primitives: usize,
+    /// Mesh elements taken as the convex hull of their vertices: never smaller than the mesh
+    /// (exact for a convex one); no convex decomposition.
+    pub mesh_hulls: usize,
+    /// Elements without a shape: meshes not on disk, unreadable or degenerate ones, unknown
+    /// or implausible geometry (the warnings say which).
+    pub skipped: usize,
+}
+
+impl ShapeSummary {
+    fn add(&mut self, other: &Self) {
+        self.primitives += other.primitives;
+        self.mesh_hulls += other.mesh_hulls;
+        self.skipped += other.skipped;
+    }
 }
 
 /// Obstacles and the carried object, for the obstacle rows of the IK.
@@ -331,16 +354,18 @@ impl CollisionModel {
         // Meshes are read and hulled on all cores (a robot's dozens of STL files are most of
         // its loading time); bodies and warnings then follow the links' order.
         use rayon::prelude::*;
-        let built: Vec<(LinkShapes, Vec<String>)> = anchors
+        let built: Vec<(LinkShapes, Vec<String>, ShapeSummary)> = anchors
             .par_iter()
             .map(|(_, a)| {
-                let mut w = Vec::new();
-                (link_shapes(model, a.link, &mut w), w)
+                let (mut w, mut made) = (Vec::new(), ShapeSummary::default());
+                (link_shapes(model, a.link, &mut w, &mut made), w, made)
             })
             .collect();
         let mut bodies = Vec::new();
-        for ((owner, a), (shapes, w)) in anchors.into_iter().zip(built) {
+        let mut summary = ShapeSummary::default();
+        for ((owner, a), (shapes, w, made)) in anchors.into_iter().zip(built) {
             warnings.extend(w);
+            summary.add(&made);
             if !shapes.is_empty() {
                 bodies.push(Body::new(
                     a.link,
@@ -359,7 +384,7 @@ impl CollisionModel {
             .chain(&collision.srdf_pairs)
             .map(|[a, b]| (a.as_str(), b.as_str()))
             .collect();
-        Self::finish(model, bodies, &ignore_names, warnings)
+        Self::finish(model, bodies, &ignore_names, warnings, summary)
     }
 
     /// Shapes of every link of a URDF tree, all fixed at the posture `held(joint)`: for checking
@@ -367,11 +392,12 @@ impl CollisionModel {
     pub fn for_model(model: &RobotModel, held: impl Fn(usize) -> Real) -> Self {
         let mut warnings = Vec::new();
         let mut bodies = Vec::new();
+        let mut summary = ShapeSummary::default();
         for l in 0..model.links.len() {
             let Ok(pose) = model.pose_between(model.root, l, &held) else {
                 continue;
             };
-            let shapes = link_shapes(model, l, &mut warnings);
+            let shapes = link_shapes(model, l, &mut warnings, &mut summary);
             if !shapes.is_empty() {
                 bodies.push(Body::new(
                     l,
@@ -383,7 +409,7 @@ impl CollisionModel {
                 ));
             }
         }
-        Self::finish(model, bodies, &[], warnings)
+        Self::finish(model, bodies, &[], warnings, summary)
     }
 
     fn finish(
@@ -391,6 +417,7 @@ impl CollisionModel {
         bodies: Vec<Body>,
         ignore_names: &[(&str, &str)],
         warnings: Vec<String>,
+        summary: ShapeSummary,
     ) -> Self {
         let mut ignore = HashSet::new();
         for (a, b) in ignore_names {
@@ -432,6 +459,7 @@ impl CollisionModel {
             ignore,
             adjacent,
             warnings,
+            summary,
             surroundings: None,
         }
     }
@@ -919,7 +947,12 @@ fn rigid_group(model: &RobotModel, link: usize) -> Option<usize> {
 /// A link's collision shapes, each with its pose in the link frame.
 type LinkShapes = Vec<(SharedShape, Isometry3)>;
 
-fn link_shapes(model: &RobotModel, link: usize, warnings: &mut Vec<String>) -> LinkShapes {
+fn link_shapes(
+    model: &RobotModel,
+    link: usize,
+    warnings: &mut Vec<String>,
+    summary: &mut ShapeSummary,
+) -> LinkShapes {
     let mut out = Vec::new();
     for c in &model.links[link].collisions {
         let plausible = c
@@ -934,10 +967,19 @@ fn link_shapes(model: &RobotModel, link: usize, warnings: &mut Vec<String>) -> L
                 "a collision origin of link `{}` is beyond ±{MAX_SHAPE} m or not finite: skipped",
                 model.links[link].name
             ));
+            summary.skipped += 1;
             continue;
         }
-        if let Some((s, local)) = shape_of(&c.geometry, warnings) {
-            out.push((s, c.origin * local));
+        match shape_of(&c.geometry, warnings) {
+            Some((s, local)) => {
+                out.push((s, c.origin * local));
+                if matches!(c.geometry, CollisionGeometry::Mesh { .. }) {
+                    summary.mesh_hulls += 1;
+                } else {
+                    summary.primitives += 1;
+                }
+            }
+            None => summary.skipped += 1,
         }
     }
     out

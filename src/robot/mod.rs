@@ -21,7 +21,9 @@ pub use check::{
     check_dual_arm, check_model, jacobian_fd_error, random_joint_value, rotation_vector, ChainReport,
     CheckReport, CheckTolerances, JointReport, LISTED_COLLISIONS,
 };
-pub use collision::{to_pose, ArmPair, Clearance, CollisionModel, LinkDistance, ObstacleRow, Owner, RowBody};
+pub use collision::{
+    to_pose, ArmPair, Clearance, CollisionModel, LinkDistance, ObstacleRow, Owner, RowBody, ShapeSummary,
+};
 pub use config::{
     read_srdf_pairs, Arm, ArmConfig, BundledRobot, CollisionConfig, DualArm, RetargetConfig, RobotConfig,
 };
