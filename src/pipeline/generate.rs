@@ -1183,67 +1183,76 @@ fn run_generate(
     } = done;
     lap = Instant::now();
     let duration = times[times.len() - 1] - times[0];
-    let retarget = RetargetSettings {
-        box_width: job.human.box_width,
-        facing,
-        ..RetargetSettings::default()
-    };
-    let robot_report = RobotReport::new(&RobotFigures {
-        robot: &robot,
-        source: &job.robot,
-        tracked: &tracked,
-        timed: &timed,
-        approach: &approach,
-        rate,
-        demo_duration: duration,
-        fidelity: None,
-        settings: &settings,
-        retarget: &retarget,
-        margin: job.human.margin,
-        has_shapes,
-        collision: shapes.summary,
-        shapes: shapes_used,
-        safety_distance: job.ik.safety_distance,
-        slowdown,
-        placement: None,
-        too_long,
-    });
-    let mut robot_report = robot_report;
-    super::report::hints_for_generated(&mut robot_report.verdict);
-    let object = object_figures(&robot, &path, &timed.trajectory, &timed.path_times);
-    let obstacles = g.scene.as_ref().map(|scene| {
-        obstacle_report(
-            &robot,
-            &shapes,
-            scene,
-            g.object_size,
-            detoured.as_ref(),
-            &timed.trajectory,
-            &approach.trajectory,
-        )
-    });
-    let n = robot.joints().count();
-    let steps = tracked.positions.len() / n.max(1);
-    let warm = (steps > 0).then(|| {
-        [
-            &tracked.positions[..n],
-            &tracked.positions[(steps - 1) * n..steps * n],
-        ]
-    });
-    let (start_check, goal_check) = end_checks(
-        &robot,
-        shapes_used,
-        &settings,
-        &path,
-        &geometry,
-        box_band,
-        facing,
-        warm,
-    )?;
+    // The shortest duration times the path once more (a third of the report's time): beside
+    // the rest of the report, on another core.
+    let (shortest, rest) = rayon::join(
+        || shortest_duration(&robot, &tracked, times, rate),
+        || -> Result<_, PipelineError> {
+            let retarget = RetargetSettings {
+                box_width: job.human.box_width,
+                facing,
+                ..RetargetSettings::default()
+            };
+            let robot_report = RobotReport::new(&RobotFigures {
+                robot: &robot,
+                source: &job.robot,
+                tracked: &tracked,
+                timed: &timed,
+                approach: &approach,
+                rate,
+                demo_duration: duration,
+                fidelity: None,
+                settings: &settings,
+                retarget: &retarget,
+                margin: job.human.margin,
+                has_shapes,
+                collision: shapes.summary,
+                shapes: shapes_used,
+                safety_distance: job.ik.safety_distance,
+                slowdown,
+                placement: None,
+                too_long,
+            });
+            let mut robot_report = robot_report;
+            super::report::hints_for_generated(&mut robot_report.verdict);
+            let object = object_figures(&robot, &path, &timed.trajectory, &timed.path_times);
+            let obstacles = g.scene.as_ref().map(|scene| {
+                obstacle_report(
+                    &robot,
+                    &shapes,
+                    scene,
+                    g.object_size,
+                    detoured.as_ref(),
+                    &timed.trajectory,
+                    &approach.trajectory,
+                )
+            });
+            let n = robot.joints().count();
+            let steps = tracked.positions.len() / n.max(1);
+            let warm = (steps > 0).then(|| {
+                [
+                    &tracked.positions[..n],
+                    &tracked.positions[(steps - 1) * n..steps * n],
+                ]
+            });
+            let (start_check, goal_check) = end_checks(
+                &robot,
+                shapes_used,
+                &settings,
+                &path,
+                &geometry,
+                box_band,
+                facing,
+                warm,
+            )?;
+            Ok((robot_report, object, obstacles, start_check, goal_check))
+        },
+    );
+    let (mut robot_report, object, obstacles, start_check, goal_check) = rest?;
     let feasibility = Feasibility {
         start: start_check,
         goal: goal_check,
-        shortest_duration: shortest_duration(&robot, &tracked, times, rate),
+        shortest_duration: shortest,
         seconds: start_clock.elapsed().as_secs_f64(),
     };
     if let Some(miss) = obstacles.as_ref().and_then(obstacle_miss) {
