@@ -248,6 +248,9 @@ fn features(d: &ArmDemo) -> Result<(Vec<Real>, Vec<Real>), SkillError> {
     Ok((out, weights))
 }
 
+/// The longest duration a skill's DMP may have (s): `bimanual generate`'s longest carry.
+pub const MAX_SKILL_DURATION: Real = 3600.0;
+
 impl Skill {
     /// Learns a skill from aligned demonstrations (the human side's
     /// [`crate::pipeline::HumanStage::demonstrations`]), under the correction's `settings`;
@@ -396,6 +399,14 @@ impl Skill {
             || d.tau <= 0.0
         {
             return bad("a value that is not finite, or a duration that is not positive".into());
+        }
+        // `bimanual generate` carries at most an hour; a longer demonstration is no skill
+        // this crate learned (a damaged file: its rollout would not fit in memory).
+        if d.tau > MAX_SKILL_DURATION {
+            return bad(format!(
+                "its DMP's duration (tau) is {:.4e} s, beyond {MAX_SKILL_DURATION} s",
+                d.tau
+            ));
         }
         Ok(())
     }

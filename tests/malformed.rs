@@ -127,6 +127,54 @@ fn counts_read_from_a_recording_never_size_an_allocation() {
     }
 }
 
+/// Found by the fuzz harness at scale (`FUZZ_SCALE=300`): a skill file whose DMP lasts
+/// 4.021e200 s made its rollout ask for more memory than there is (an abort, or the OOM
+/// killer). Now the file is refused on reading, naming the duration, and a DMP rollout of more
+/// samples than it can hold is an error, not an allocation.
+#[test]
+fn a_skill_lasting_forever_is_refused_not_an_allocation() {
+    let dir = tempfile::tempdir().unwrap();
+    let skill = dir.path().join("skill.json");
+    let (code, err) = bimanual(dir.path(), &["learn", "--out", skill.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    let mut value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&skill).unwrap()).unwrap();
+    value["dmp"]["tau"] = serde_json::json!(4.021e200);
+    let forever = dir.path().join("forever.json");
+    std::fs::write(&forever, serde_json::to_string(&value).unwrap()).unwrap();
+    let out = dir.path().join("out");
+    let (code, err) = bimanual(
+        dir.path(),
+        &[
+            "generate",
+            "--skill",
+            "forever.json",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("tau") && err.contains("3600"), "{err}");
+    assert!(!out.exists(), "output written");
+    // The DMP itself: a rollout of an hour at 1 µs steps (3.6e9 samples) is refused.
+    let (times, positions) = ([0.0, 0.01, 0.02, 0.03], [0.0, 0.5, 1.0, 1.0]);
+    let demo = bimanual::dmp::Demo {
+        times: &times,
+        positions: &positions,
+        weights: None,
+    };
+    let dmp = bimanual::dmp::Dmp::learn(&[demo], 1, bimanual::dmp::DmpSettings::default()).unwrap();
+    let plan = bimanual::dmp::Rollout {
+        start: vec![0.0],
+        goal: vec![1.0],
+        tau: 3600.0,
+        dt: 1e-6,
+        duration: 3600.0,
+    };
+    let e = dmp.rollout(&plan).unwrap_err();
+    assert!(e.to_string().contains("4,194,304"), "{e}");
+}
+
 #[test]
 fn coordinates_no_kinect_measures_are_refused() {
     let dir = tempfile::tempdir().unwrap();

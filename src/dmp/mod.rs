@@ -58,6 +58,9 @@ pub use integrate::StepMatrices;
 
 use crate::Real;
 
+/// The most samples a rollout may have (duration / dt): an hour at about 1.2 kHz.
+pub const MAX_ROLLOUT_STEPS: usize = 1 << 22;
+
 /// Why a DMP could not be learned or rolled out.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -583,6 +586,7 @@ pub struct Rollout {
 impl Rollout {
     /// Number of steps.
     pub fn steps(&self) -> usize {
+        // (At most MAX_ROLLOUT_STEPS once validated.)
         (self.duration / self.dt).round() as usize
     }
 
@@ -615,6 +619,15 @@ impl Rollout {
                     why: "must be positive and finite",
                 });
             }
+        }
+        // The rollout holds every sample in memory: a duration of 1e200 s (a damaged skill
+        // file) must be an error, not an allocation that fails.
+        if self.duration / self.dt > MAX_ROLLOUT_STEPS as Real {
+            return Err(DmpError::Setting {
+                name: "duration",
+                value: self.duration,
+                why: "gives more than 4,194,304 samples at dt (duration / dt)",
+            });
         }
         Ok(())
     }
