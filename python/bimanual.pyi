@@ -25,6 +25,11 @@ class BadInput(Error):
     """Bad input: a missing or malformed file, an unknown joint or link, a setting out of
     range (the CLI exits 2 on it). The message is the CLI's."""
 
+class Unreachable(Error):
+    """A request the robot cannot carry out: a generated carry puts a hand beyond its arm's
+    reach, refused before tracking (the CLI exits 3 on it, writing only report.json). The
+    message is the CLI's."""
+
 class Recording:
     """Both arms' shoulder, elbow and wrist over time, in the camera's frame (m)."""
 

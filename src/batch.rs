@@ -596,7 +596,8 @@ impl Shard {
 pub enum Status {
     /// Written, within its tolerances.
     Ok,
-    /// Written, missing a tolerance (as `retarget`'s exit 3).
+    /// Missing a tolerance (as `retarget`'s exit 3): written, or not for a carry refused
+    /// before tracking (a hand beyond its arm's reach).
     Missed,
     /// Not written: bad input or an internal failure.
     Failed,
@@ -811,7 +812,18 @@ fn run_one(j: &BatchJob, options: &BatchOptions) -> (SummaryRow, bool) {
     let r = match result {
         Ok(r) => r,
         Err(e) => {
-            row.exit = if e.is_bad_input() { 2 } else { 1 };
+            // A carry refused before tracking is a miss (exit 3, as `generate` says), with no
+            // files.
+            if e.is_miss() {
+                row.status = Status::Missed;
+            }
+            row.exit = if e.is_miss() {
+                3
+            } else if e.is_bad_input() {
+                2
+            } else {
+                1
+            };
             row.message = e.to_string();
             row.seconds = start.elapsed().as_secs_f64();
             return (row, false);

@@ -83,6 +83,7 @@ fn every_report_field_is_documented() {
     let inputs = h.inputs.iter().map(|i| i.file.clone()).collect();
     let skill = bimanual::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, inputs).unwrap();
     let generated_skill = skill.clone();
+    let generated_skill_far = skill.clone();
     let generated = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
         skill,
         skill_file: "skill.json".into(),
@@ -120,6 +121,22 @@ fn every_report_field_is_documented() {
     })
     .unwrap();
     field_paths(&serde_json::to_value(&around.report).unwrap(), "", &mut paths);
+    // And a carry refused before tracking (the goal 3 m away): its report alone.
+    let e = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
+        skill: generated_skill_far,
+        skill_file: "skill.json".into(),
+        robot: RobotSource::default(),
+        start: None,
+        goal: Some(pose([3.0, 0.0, 1.0])),
+        duration: None,
+        ik: Default::default(),
+        timing: Default::default(),
+        scene: None,
+        object_size: bimanual::scene::DEFAULT_OBJECT_SIZE,
+    })
+    .unwrap_err();
+    let refusal = bimanual::pipeline::RefusalReport::of(&e).expect("a refusal");
+    field_paths(&serde_json::to_value(&refusal).unwrap(), "", &mut paths);
     let page = std::fs::read_to_string(common::root().join("docs/report.md")).unwrap();
     let missing: Vec<&String> = paths
         .iter()
@@ -134,6 +151,8 @@ fn every_report_field_is_documented() {
     // The walk found the sections it must have walked (a broken walk finds nothing missing).
     for p in [
         "robot.verdict.misses.[].hint",
+        "refused",
+        "robot.reach",
         "robot.placement_search.plain_miss.worst_time",
         "robot.fidelity.height_error",
         "human.links.<link>.constrained.max",

@@ -187,16 +187,38 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
 
 #[test]
 fn a_request_that_cannot_work_is_refused_before_tracking() {
-    // A goal 2 m above the bundled robot's shoulders: exit 2 with the arm, the distance and
-    // the reach, and no output folder. A pose that is not X,Y,Z[,YAW], a duration of fewer than
-    // three samples or of more than an hour: exit 2 as well; so is a skill file that is not
-    // one.
+    // A goal 2 m above the bundled robot's shoulders: a miss (exit 3) refused before tracking,
+    // `report.json` alone naming the arm, the distance and the reach; `--check-only` says so
+    // and writes nothing. A pose that is not X,Y,Z[,YAW], a duration of fewer than three
+    // samples or of more than an hour: exit 2 and no output folder; so is a skill file that is
+    // not one.
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
     let out = dir.path().join("out");
     let (code, stderr) = generate(&skill, &out, &["--goal", "0.3,0,2.5"]);
-    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(code, Some(3), "{stderr}");
     assert!(stderr.contains("beyond the arm's reach"), "{stderr}");
+    let written: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(written, ["report.json"], "only the report");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let r = &report["robot"];
+    assert_eq!(report["refused"], true);
+    assert!(["left", "right"].contains(&r["arm"].as_str().unwrap()), "{r}");
+    let (distance, reach) = (r["distance"].as_f64().unwrap(), r["reach"].as_f64().unwrap());
+    assert!(distance > reach && reach > 0.3, "{r}");
+    assert_eq!(r["verdict"]["ok"], false);
+    assert_eq!(r["verdict"]["misses"][0]["kind"], "out_of_reach");
+    std::fs::remove_dir_all(&out).unwrap();
+    let (code, stderr) = generate(&skill, &out, &["--goal", "0.3,0,2.5", "--check-only"]);
+    assert_eq!(code, Some(3), "{stderr}");
+    assert!(
+        stderr.contains("NOT reachable") && stderr.contains("beyond the arm's reach"),
+        "{stderr}"
+    );
     assert!(!out.exists());
     for bad in [
         ["--goal", "0.3,0"],

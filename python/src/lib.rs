@@ -39,6 +39,13 @@ create_exception!(
     "Bad input: a missing or malformed file, an unknown joint or link, a setting out of range (the CLI exits 2 on it). The message is the CLI's."
 );
 
+create_exception!(
+    bimanual,
+    Unreachable,
+    Error,
+    "A request the robot cannot carry out: a generated carry puts a hand beyond its arm's reach, refused before tracking (the CLI exits 3 on it, writing only report.json). The message is the CLI's."
+);
+
 /// How often the waiting thread looks for a signal (Ctrl-C).
 const SIGNAL_POLL: Duration = Duration::from_millis(50);
 
@@ -93,7 +100,9 @@ pub(crate) fn run_cancellable<T: Send + 'static>(
 
 /// The library's error as the exception the CLI's exit status corresponds to.
 pub(crate) fn pipeline_error(e: bimanual::pipeline::PipelineError) -> PyErr {
-    if e.is_bad_input() {
+    if e.is_miss() {
+        Unreachable::new_err(e.to_string())
+    } else if e.is_bad_input() {
         BadInput::new_err(e.to_string())
     } else {
         Error::new_err(e.to_string())
@@ -160,6 +169,7 @@ fn bimanual_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("Error", py.get_type::<Error>())?;
     m.add("BadInput", py.get_type::<BadInput>())?;
+    m.add("Unreachable", py.get_type::<Unreachable>())?;
     m.add_class::<recording::Recording>()?;
     m.add_function(wrap_pyfunction!(recording::read_recording, m)?)?;
     m.add_class::<robot::Robot>()?;

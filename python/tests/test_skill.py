@@ -76,8 +76,13 @@ def test_generate_refuses_bad_requests(tmp_path):
     skill = bimanual.learn()
     with pytest.raises(bimanual.BadInput, match="start"):
         skill.generate(start=(0.1, 0.2))
-    with pytest.raises(bimanual.BadInput, match="reach"):
+    # A goal 3 m away is no bad input but a request the robot cannot carry out (the CLI's
+    # exit 3 with a report): its own exception, not BadInput.
+    with pytest.raises(bimanual.Unreachable, match="beyond the arm's reach") as e:
         skill.generate(goal=(3.0, 0.0, 1.0))
+    assert not isinstance(e.value, bimanual.BadInput)
+    with pytest.raises(bimanual.Unreachable, match="beyond the arm's reach"):
+        skill.generate(goal=(3.0, 0.0, 1.0), check_only=True)
     scene = tmp_path / "scene.toml"
     scene.write_text("[[sphere]]\ncenter = [0, 0, 1]\nradius = -0.1\n")
     with pytest.raises(bimanual.BadInput, match="radius"):

@@ -180,7 +180,13 @@ fn job(a: &GenerateArgs) -> Result<GenerateJob, CliError> {
 pub(crate) fn run(a: GenerateArgs) -> Result<ExitCode, CliError> {
     let job = job(&a)?;
     if a.check_only {
-        let c = bimanual::pipeline::check_feasibility(&job)?;
+        let c = match bimanual::pipeline::check_feasibility(&job) {
+            Err(e) if e.is_miss() => {
+                eprintln!("NOT reachable: {e}");
+                return Ok(ExitCode::from(3));
+            }
+            other => other?,
+        };
         let f = &c.feasibility;
         for (name, pose, end) in [("start", &c.start, &f.start), ("goal", &c.goal, &f.goal)] {
             println!(
@@ -211,7 +217,10 @@ pub(crate) fn run(a: GenerateArgs) -> Result<ExitCode, CliError> {
             3
         }));
     }
-    let g = generate_with(&job, &mut progress_printer())?;
+    let g = match generate_with(&job, &mut progress_printer()) {
+        Ok(g) => g,
+        Err(e) => return refused(&a.out, e),
+    };
     write_generated(&a.out, &g, &WriteOptions::default())?;
     let r = &g.report;
     let (s, e) = (&r.request.start, &r.request.goal);
@@ -255,4 +264,23 @@ pub(crate) fn run(a: GenerateArgs) -> Result<ExitCode, CliError> {
         a.out.display()
     );
     Ok(verdict_status(&r.robot))
+}
+
+/// A carry refused before tracking (a hand beyond its arm's reach) is a miss: `report.json`
+/// in `out` says what failed ([`RefusalReport`](bimanual::pipeline::RefusalReport)), nothing
+/// else is written, exit 3. Any other error is returned as it is.
+fn refused(out: &Path, e: bimanual::pipeline::PipelineError) -> Result<ExitCode, CliError> {
+    let Some(report) = bimanual::pipeline::RefusalReport::of(&e) else {
+        return Err(e.into());
+    };
+    std::fs::create_dir_all(out).map_err(|e| CliError::Output(out.to_path_buf(), e))?;
+    bimanual::output::write_json(&out.join("report.json"), &report)?;
+    let m = &report.robot.verdict.misses[0];
+    eprintln!(
+        "missed tolerance: {}
+  hint: {}",
+        m.message, m.hint
+    );
+    println!("wrote {}/report.json (nothing was tracked)", out.display());
+    Ok(ExitCode::from(3))
 }

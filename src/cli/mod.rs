@@ -82,8 +82,12 @@ enum Command {
 }
 
 impl CliError {
-    /// The exit status: 2 for bad input or usage, 1 for an internal failure.
+    /// The exit status: 2 for bad input or usage, 3 for a request the robot cannot carry out,
+    /// 1 for an internal failure.
     pub(crate) fn exit_code(&self) -> ExitCode {
+        if matches!(self, CliError::Pipeline(e) if e.is_miss()) {
+            return ExitCode::from(3);
+        }
         let bad_input = match self {
             CliError::Pipeline(e) => e.is_bad_input(),
             CliError::Internal(_) => false,

@@ -44,8 +44,8 @@ use super::{
     RobotDone, RobotHalf, RobotReport, RobotSource, TimingReport, TimingSettings,
 };
 
-/// The longest carry generated (s).
-const MAX_DURATION: Real = 3600.0;
+/// The longest carry generated (s): a skill's longest duration.
+const MAX_DURATION: Real = crate::skill::MAX_SKILL_DURATION;
 
 /// The object's pose: its centre (m) and heading about the vertical (rad; 0: the
 /// right-to-left hand axis along +y).

@@ -68,7 +68,8 @@ pub use generate::{
 pub use placement::{PlacementReport, PlainMiss, SCALE_FLOOR};
 pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
-    MissKind, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION, YIELD_ANGLE,
+    MissKind, RefusalReport, RefusedRobot, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION,
+    YIELD_ANGLE,
 };
 pub use slower::{LostTime, Slower, SLOWER_WARN};
 pub use write::{
@@ -637,6 +638,12 @@ pub enum PipelineError {
 }
 
 impl PipelineError {
+    /// A request the robot cannot carry out ([`Self::OutOfReach`]): a miss with a report
+    /// ([`RefusalReport`]; exit status 3), neither bad input nor a failure.
+    pub fn is_miss(&self) -> bool {
+        matches!(self, Self::OutOfReach { .. })
+    }
+
     /// Bad input or usage (exit status 2) rather than an internal failure (1).
     pub fn is_bad_input(&self) -> bool {
         match self {
@@ -646,13 +653,13 @@ impl PipelineError {
             | Self::TooShort { .. }
             | Self::NoLinkEstimate { .. }
             | Self::BoxTooWide { .. }
-            | Self::OutOfReach { .. }
             | Self::Resample(_)
             | Self::Write(_)
             | Self::Replay(_) => true,
             Self::Correction(e) => matches!(e, CorrectionError::Settings(_)),
             Self::Track(e) => matches!(e, TrackError::Settings(_)),
-            Self::Trajectory(_) | Self::Cancelled => false,
+            // Not bad input but a request the robot cannot carry out: a miss (exit 3).
+            Self::Trajectory(_) | Self::Cancelled | Self::OutOfReach { .. } => false,
             Self::Skill(e) => generate::skill_is_bad_input(e),
         }
     }

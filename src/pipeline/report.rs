@@ -169,6 +169,9 @@ pub enum MissKind {
     TrajectoryCheck,
     /// A link or the carried object came closer to an obstacle than the scene's margin.
     ObstacleClearance,
+    /// A hand of the requested carry is beyond its arm's reach from its shoulder: the carry
+    /// was refused before tracking, and nothing but the report is written.
+    OutOfReach,
 }
 
 /// One way the result misses its tolerances.
@@ -776,6 +779,69 @@ fn unreachable_miss(r: &RobotReport, tracked: &Tracked, unreachable: Real) -> Op
         message,
         hint,
     })
+}
+
+/// `report.json` of a carry refused before tracking ([`super::PipelineError::OutOfReach`]):
+/// the robot, what failed and the verdict with its one miss; no trajectory is written.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RefusalReport {
+    /// Always true: nothing was tracked.
+    pub refused: bool,
+    /// The robot and the verdict.
+    pub robot: RefusedRobot,
+}
+
+/// See [`RefusalReport`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RefusedRobot {
+    /// The robot's name (TOML).
+    pub name: String,
+    /// The arm whose hand is out of reach (`left` or `right`).
+    pub arm: String,
+    /// The first sample where it is (s from the start).
+    pub time: Real,
+    /// The hand's distance from its shoulder point there (m).
+    pub distance: Real,
+    /// The arm's reach (m).
+    pub reach: Real,
+    /// Not ok, with one `out_of_reach` miss.
+    pub verdict: Verdict,
+}
+
+impl RefusalReport {
+    /// The refusal of `e`, where it is one ([`super::PipelineError::OutOfReach`]).
+    pub fn of(e: &super::PipelineError) -> Option<Self> {
+        let super::PipelineError::OutOfReach {
+            robot,
+            time,
+            arm,
+            distance,
+            reach,
+        } = e
+        else {
+            return None;
+        };
+        Some(Self {
+            refused: true,
+            robot: RefusedRobot {
+                name: robot.clone(),
+                arm: (*arm).to_string(),
+                time: *time,
+                distance: *distance,
+                reach: *reach,
+                verdict: Verdict {
+                    ok: false,
+                    misses: vec![Miss {
+                        kind: MissKind::OutOfReach,
+                        count: 1,
+                        worst: distance - reach,
+                        message: e.to_string(),
+                        hint: "give a start and goal nearer the robot's shoulders (its root frame), or check them first with --check-only".into(),
+                    }],
+                },
+            },
+        })
+    }
 }
 
 /// The hints of a generated carry's misses (`bimanual generate`): what a user changes there is
