@@ -373,6 +373,40 @@ fn skill_rows_generate_carries_beside_retargetings() {
         std::fs::read(dir.path().join("out/carry_a/batch.json")).unwrap(),
         "run again"
     );
+    // A carry beyond the arms' reach is a miss of its own row (exit 3, as `generate`'s), with
+    // no files; the batch goes on and exits 3.
+    std::fs::write(
+        dir.path().join("far.jsonl"),
+        [
+            r#"{"skill": "skill.json", "goal": "0.3,0,2.5", "name": "far"}"#,
+            r#"{"skill": "skill.json", "goal": "0.35,-0.05,0.1,0.3", "duration": 3.0, "name": "near"}"#,
+        ]
+        .join("\n"),
+    )
+    .unwrap();
+    let (code, log) = bimanual(dir.path(), &["batch", "far.jsonl", "--out", "far"]);
+    assert_eq!(code, Some(3), "{log}");
+    let summary = std::fs::read_to_string(dir.path().join("far/summary.jsonl")).unwrap();
+    let rows: Vec<serde_json::Value> = summary
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let far = rows.iter().find(|r| r["name"] == "far").unwrap();
+    assert_eq!(
+        (far["exit"].clone(), far["status"].clone()),
+        (3.into(), "missed".into()),
+        "{far}"
+    );
+    assert!(
+        far["message"]
+            .as_str()
+            .unwrap()
+            .contains("beyond the arm's reach"),
+        "{far}"
+    );
+    assert!(!dir.path().join("far/far/trajectory.csv").exists());
+    let near = rows.iter().find(|r| r["name"] == "near").unwrap();
+    assert_eq!(near["exit"], 0, "{near}");
     for (bad, needle) in [
         (
             r#"{"skill": "skill.json", "demos": "demos/synthetic_box_lift_01.skeleton"}"#,
