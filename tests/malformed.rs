@@ -129,10 +129,10 @@ fn counts_read_from_a_recording_never_size_an_allocation() {
 
 /// Found by the fuzz harness at scale (`FUZZ_SCALE=300`): a skill file whose DMP lasts
 /// 4.021e200 s made its rollout ask for more memory than there is (an abort, or the OOM
-/// killer). Now the file is refused on reading, naming the duration, and a DMP rollout of more
+/// killer); one of 2³² basis functions did the same while it was read. Now the file is refused on reading, naming the duration, and a DMP rollout of more
 /// samples than it can hold is an error, not an allocation.
 #[test]
-fn a_skill_lasting_forever_is_refused_not_an_allocation() {
+fn a_skill_lasting_forever_or_of_endless_bases_is_refused_not_an_allocation() {
     let dir = tempfile::tempdir().unwrap();
     let skill = dir.path().join("skill.json");
     let (code, err) = bimanual(dir.path(), &["learn", "--out", skill.to_str().unwrap()]);
@@ -173,6 +173,25 @@ fn a_skill_lasting_forever_is_refused_not_an_allocation() {
     };
     let e = dmp.rollout(&plan).unwrap_err();
     assert!(e.to_string().contains("4,194,304"), "{e}");
+    // And a skill whose DMP asks for 2³² basis functions (found the same way: 32 GB asked
+    // for while reading it) is refused naming n_basis.
+    let mut value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&skill).unwrap()).unwrap();
+    value["dmp"]["settings"]["n_basis"] = serde_json::json!(4294967296u64);
+    std::fs::write(&forever, serde_json::to_string(&value).unwrap()).unwrap();
+    let (code, err) = bimanual(
+        dir.path(),
+        &[
+            "generate",
+            "--skill",
+            "forever.json",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("n_basis"), "{err}");
+    assert!(!out.exists(), "output written");
 }
 
 #[test]

@@ -58,6 +58,10 @@ pub use integrate::StepMatrices;
 
 use crate::Real;
 
+/// The most basis functions a DMP may have (the paper's and the usual counts are 10–100; a
+/// skill file's `n_basis` must not size an allocation of gigabytes).
+pub const MAX_BASIS: usize = 10_000;
+
 /// The most samples a rollout may have (duration / dt): an hour at about 1.2 kHz.
 pub const MAX_ROLLOUT_STEPS: usize = 1 << 22;
 
@@ -184,11 +188,11 @@ impl DmpSettings {
                 });
             }
         }
-        if self.n_basis < 2 {
+        if !(2..=MAX_BASIS).contains(&self.n_basis) {
             return Err(DmpError::Setting {
                 name: "n_basis",
                 value: self.n_basis as Real,
-                why: "at least 2 basis functions",
+                why: "at least 2 and at most 10,000 basis functions",
             });
         }
         Ok(())
