@@ -137,25 +137,36 @@ fn a_skill_lasting_forever_or_of_endless_bases_is_refused_not_an_allocation() {
     let skill = dir.path().join("skill.json");
     let (code, err) = bimanual(dir.path(), &["learn", "--out", skill.to_str().unwrap()]);
     assert_eq!(code, Some(0), "{err}");
-    let mut value: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&skill).unwrap()).unwrap();
-    value["dmp"]["tau"] = serde_json::json!(4.021e200);
+    let learned: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&skill).unwrap()).unwrap();
+    // A DMP of 4.021e200 s, and one of 2³² basis functions (found the same way: 32 GB asked
+    // for while reading it): refused naming the value.
     let forever = dir.path().join("forever.json");
-    std::fs::write(&forever, serde_json::to_string(&value).unwrap()).unwrap();
     let out = dir.path().join("out");
-    let (code, err) = bimanual(
-        dir.path(),
-        &[
-            "generate",
-            "--skill",
-            "forever.json",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    );
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("tau") && err.contains("3600"), "{err}");
-    assert!(!out.exists(), "output written");
+    for (key, value, needle) in [
+        ("tau", serde_json::json!(4.021e200), "3600"),
+        ("n_basis", serde_json::json!(4294967296u64), "10,000"),
+    ] {
+        let mut damaged = learned.clone();
+        if key == "tau" {
+            damaged["dmp"]["tau"] = value;
+        } else {
+            damaged["dmp"]["settings"]["n_basis"] = value;
+        }
+        std::fs::write(&forever, serde_json::to_string(&damaged).unwrap()).unwrap();
+        let (code, err) = bimanual(
+            dir.path(),
+            &[
+                "generate",
+                "--skill",
+                "forever.json",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        );
+        assert_eq!(code, Some(2), "{key}: {err}");
+        assert!(err.contains(key) && err.contains(needle), "{key}: {err}");
+        assert!(!out.exists(), "{key}: output written");
+    }
     // The DMP itself: a rollout of an hour at 1 µs steps (3.6e9 samples) is refused.
     let (times, positions) = ([0.0, 0.01, 0.02, 0.03], [0.0, 0.5, 1.0, 1.0]);
     let demo = bimanual::dmp::Demo {
@@ -173,25 +184,6 @@ fn a_skill_lasting_forever_or_of_endless_bases_is_refused_not_an_allocation() {
     };
     let e = dmp.rollout(&plan).unwrap_err();
     assert!(e.to_string().contains("4,194,304"), "{e}");
-    // And a skill whose DMP asks for 2³² basis functions (found the same way: 32 GB asked
-    // for while reading it) is refused naming n_basis.
-    let mut value: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&skill).unwrap()).unwrap();
-    value["dmp"]["settings"]["n_basis"] = serde_json::json!(4294967296u64);
-    std::fs::write(&forever, serde_json::to_string(&value).unwrap()).unwrap();
-    let (code, err) = bimanual(
-        dir.path(),
-        &[
-            "generate",
-            "--skill",
-            "forever.json",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-    );
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("n_basis"), "{err}");
-    assert!(!out.exists(), "output written");
 }
 
 #[test]
