@@ -221,7 +221,9 @@ pub fn reduce(mesh: &TriangleMesh, cap: usize) -> TriangleMesh {
 }
 
 fn cluster(mesh: &TriangleMesh, lo: &[Real; 3], cell: Real) -> TriangleMesh {
-    let mut index = std::collections::HashMap::new();
+    // Lookups only (the maps are never iterated): a fast hash, not std's SipHash, which was a
+    // third of the wall time of writing a meshed robot's replay page.
+    let mut index = rustc_hash::FxHashMap::default();
     let mut sums: Vec<([Real; 3], Real)> = Vec::new();
     let of: Vec<u32> = mesh
         .vertices
@@ -239,7 +241,7 @@ fn cluster(mesh: &TriangleMesh, lo: &[Real; 3], cell: Real) -> TriangleMesh {
             i as u32
         })
         .collect();
-    let mut seen = std::collections::HashSet::new();
+    let mut seen = rustc_hash::FxHashSet::default();
     let triangles = mesh
         .triangles
         .iter()
