@@ -351,21 +351,10 @@ impl CollisionModel {
                 }
             }
         }
-        // Meshes are read and hulled on all cores (a robot's dozens of STL files are most of
-        // its loading time); bodies and warnings then follow the links' order.
-        use rayon::prelude::*;
-        let built: Vec<(LinkShapes, Vec<String>, ShapeSummary)> = anchors
-            .par_iter()
-            .map(|(_, a)| {
-                let (mut w, mut made) = (Vec::new(), ShapeSummary::default());
-                (link_shapes(model, a.link, &mut w, &mut made), w, made)
-            })
-            .collect();
+        let links: Vec<usize> = anchors.iter().map(|(_, a)| a.link).collect();
+        let (built, summary) = shapes_of_links(model, &links, &mut warnings);
         let mut bodies = Vec::new();
-        let mut summary = ShapeSummary::default();
-        for ((owner, a), (shapes, w, made)) in anchors.into_iter().zip(built) {
-            warnings.extend(w);
-            summary.add(&made);
+        for ((owner, a), shapes) in anchors.into_iter().zip(built) {
             if !shapes.is_empty() {
                 bodies.push(Body::new(
                     a.link,
@@ -391,13 +380,13 @@ impl CollisionModel {
     /// a model that has no arm configuration.
     pub fn for_model(model: &RobotModel, held: impl Fn(usize) -> Real) -> Self {
         let mut warnings = Vec::new();
+        let placed: Vec<(usize, Isometry3)> = (0..model.links.len())
+            .filter_map(|l| model.pose_between(model.root, l, &held).ok().map(|p| (l, p)))
+            .collect();
+        let links: Vec<usize> = placed.iter().map(|&(l, _)| l).collect();
+        let (built, summary) = shapes_of_links(model, &links, &mut warnings);
         let mut bodies = Vec::new();
-        let mut summary = ShapeSummary::default();
-        for l in 0..model.links.len() {
-            let Ok(pose) = model.pose_between(model.root, l, &held) else {
-                continue;
-            };
-            let shapes = link_shapes(model, l, &mut warnings, &mut summary);
+        for ((l, pose), shapes) in placed.into_iter().zip(built) {
             if !shapes.is_empty() {
                 bodies.push(Body::new(
                     l,
@@ -946,6 +935,34 @@ fn rigid_group(model: &RobotModel, link: usize) -> Option<usize> {
 
 /// A link's collision shapes, each with its pose in the link frame.
 type LinkShapes = Vec<(SharedShape, Isometry3)>;
+
+/// The shapes of each of `links`, in their order, built on all cores (a robot's dozens of STL
+/// meshes, read and hulled, are most of its loading time); their warnings appended to
+/// `warnings` in the links' order, and what they were made of.
+fn shapes_of_links(
+    model: &RobotModel,
+    links: &[usize],
+    warnings: &mut Vec<String>,
+) -> (Vec<LinkShapes>, ShapeSummary) {
+    use rayon::prelude::*;
+    let built: Vec<(LinkShapes, Vec<String>, ShapeSummary)> = links
+        .par_iter()
+        .map(|&l| {
+            let (mut w, mut made) = (Vec::new(), ShapeSummary::default());
+            (link_shapes(model, l, &mut w, &mut made), w, made)
+        })
+        .collect();
+    let mut summary = ShapeSummary::default();
+    let shapes = built
+        .into_iter()
+        .map(|(shapes, w, made)| {
+            warnings.extend(w);
+            summary.add(&made);
+            shapes
+        })
+        .collect();
+    (shapes, summary)
+}
 
 fn link_shapes(
     model: &RobotModel,
