@@ -235,8 +235,11 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     // step (~400 reversals of more than 0.02 rad in 402 steps). Counted here from
     // trajectory.csv: at most a tenth of the steps per joint. (The human's wrists and elbows
     // reverse at most twice per coordinate by 2 cm; the robot still reverses up to ~11 times
-    // on some joints, and the trajectory lasts ~2.7× the demonstration: not yet what issue 22
-    // asks.)
+    // on some joints: not yet what issue 22 asks.)
+    // And no slower than the demonstration's clock allows: a step out of reach lags at any
+    // clock, so the tracking clock is not slowed for it (it was, ×3.8, and the trajectory
+    // lasted 2.2× the demonstration): trajectory.csv within 2× the corrected recording's
+    // span (skeleton_corrected.csv), the approach written apart.
     let dir = tempfile::tempdir().unwrap();
     let toml = common::bundled_toml("dual_anthro", "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n");
     let cfg = dir.path().join("far.toml");
@@ -260,4 +263,14 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
         let n = reversals(&x, 0.02);
         assert!(n <= steps / 10, "joint {j}: {n} reversals in {steps} steps");
     }
+    let span = |rows: &[Vec<f64>]| rows[rows.len() - 1][0] - rows[0][0];
+    let demo = span(&common::csv_rows(&out.join("skeleton_corrected.csv")).1);
+    let written = span(&rows);
+    assert!(
+        written <= 2.0 * demo,
+        "the trajectory lasts {written} s for a {demo} s demonstration"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));
 }

@@ -210,14 +210,15 @@ impl Tracked {
     /// that, or whose predecessor, ran a joint at its velocity limit (a lagging arm alternates:
     /// at the limit one step, catching up just inside it the next).
     pub fn lagging(&self, distance: Real) -> usize {
-        self.steps
-            .iter()
-            .enumerate()
-            .filter(|(k, s)| {
-                let limited = s.velocity_limited || (*k > 0 && self.steps[k - 1].velocity_limited);
-                limited && s.tip_error.left.max(s.tip_error.right) > distance
-            })
-            .count()
+        self.lagging_steps(distance).count()
+    }
+
+    /// The indices of the steps [`Self::lagging`] counts.
+    pub fn lagging_steps(&self, distance: Real) -> impl Iterator<Item = usize> + '_ {
+        self.steps.iter().enumerate().filter_map(move |(k, s)| {
+            let limited = s.velocity_limited || (k > 0 && self.steps[k - 1].velocity_limited);
+            (limited && s.tip_error.left.max(s.tip_error.right) > distance).then_some(k)
+        })
     }
 
     /// Steps ending with a tip farther than `distance` from its target.
@@ -456,6 +457,30 @@ impl<'a> Tracker<'a> {
     pub fn set_q(&mut self, q: &[Real]) {
         self.q.copy_from_slice(q);
         self.held_rotation = None;
+    }
+
+    /// Sets the joint values and holds the box's relative rotation as it is there (where the
+    /// settings hold it): a tracker continuing a run from one of its postures, the grip the
+    /// run held.
+    ///
+    /// # Errors
+    /// A failing FK.
+    ///
+    /// # Panics
+    /// As [`Self::set_q`].
+    pub fn hold_at(&mut self, q: &[Real]) -> Result<(), TrackError> {
+        self.set_q(q);
+        let nl = self.robot.left.chain.dof();
+        let (ql, qr) = self.q.split_at(nl);
+        self.robot.left.chain.forward(ql, &mut self.states[0])?;
+        self.robot.right.chain.forward(qr, &mut self.states[1])?;
+        let step = &self.settings.step;
+        if step.hold_relative_orientation || step.relative_rotation_weight > 0.0 {
+            self.held_rotation =
+                Some(self.states[0].tip_rotation().transpose() * self.states[1].tip_rotation());
+        }
+        self.last_motion.fill(0.0);
+        Ok(())
     }
 
     /// The joint values now (left then right, chain order).

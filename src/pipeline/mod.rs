@@ -1287,14 +1287,67 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
 /// long to write ([`time_path`]).
 const MAX_SLOWER: Real = 20.0;
 
+/// Lagging steps [`reachable_lag`] solves without a clock, at most.
+const LAG_PROBES: usize = 12;
+/// The step length of such a solve (s): no velocity window binds over it.
+const LAG_PROBE_SECONDS: Real = 100.0;
+/// Steps of such a solve (each of the run's QP iterations).
+const LAG_PROBE_STEPS: usize = 5;
+
+/// Whether any of (up to `LAG_PROBES`, evenly spaced) lagging steps of `tracked` is within
+/// reach at all: its target solved from the posture the run had there, with the grip the run
+/// held, in steps too long for a velocity window to bind (`LAG_PROBE_STEPS` of them). A step
+/// that lags only because it is out of reach stays out of reach at any clock; where none of
+/// them is within reach, a slower clock cannot make the job reach, and slowing it would only
+/// make its miss slower and its trajectory longer (the bundled pair placed 25 cm forward:
+/// ×3.8, 1.05 s and 2.2× the demonstration, for the same miss).
+fn reachable_lag(
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    targets: &[Option<PerArm<ArmTarget>>],
+    tracked: &Tracked,
+    settings: &TrackSettings,
+) -> Result<bool, PipelineError> {
+    let distance = settings.unreachable_distance;
+    let lagging: Vec<usize> = tracked.lagging_steps(distance).filter(|&k| k > 0).collect();
+    if lagging.is_empty() {
+        return Ok(false);
+    }
+    let n = robot.left.chain.dof() + robot.right.chain.dof();
+    let probes = lagging.len().min(LAG_PROBES);
+    let mut tracker = crate::ik::Tracker::new(robot, shapes, settings)?;
+    for i in 0..probes {
+        let k = lagging[i * lagging.len() / probes];
+        let (Some(target), Some(q)) = (
+            targets.get(k).and_then(Option::as_ref),
+            tracked.positions.get(k * n..(k + 1) * n),
+        ) else {
+            continue;
+        };
+        // The grip the run held there, and a step long enough for no velocity window to
+        // bind (at the step's own index and time: moving obstacles are where they were),
+        // solved again until it settles.
+        tracker.hold_at(q)?;
+        let time = tracked.steps[k].time;
+        let clock = crate::ik::StepClock::new(k, usize::MAX, time, Some(time - LAG_PROBE_SECONDS));
+        for _ in 0..LAG_PROBE_STEPS {
+            let r = tracker.step(&clock, Some(target))?;
+            if r.tip_error.left.max(r.tip_error.right) <= distance {
+                return Ok(true);
+            }
+        }
+    }
+    Ok(false)
+}
+
 /// The factor by which `Timing::Auto` slows the tracking clock at each try.
 const SLOWDOWN_STEP: Real = 1.25;
 /// The share of the lagging steps a slower clock must remove to be kept.
 const MIN_LAG_GAIN: Real = 0.1;
 
 /// Tracks the targets, slowing the clock (`Timing::Auto`) by factors of 1.25 while the robot
-/// lags the human at its velocity limits. A slow-down is kept only when it reduces the lag
-/// by a tenth at least:
+/// lags the human at its velocity limits, where some lagging step is within reach at all
+/// ([`reachable_lag`]). A slow-down is kept only when it reduces the lag by a tenth at least:
 /// targets out of reach lag at any speed, and are not a reason to slow down. Returns the
 /// tracked path and the slow-down. `searched`: the placement search's check of these targets
 /// as run, taken as the first pass.
@@ -1353,7 +1406,12 @@ fn track_with_clock(
     let (mut slowdown, mut tried) = (1.0, 1.0);
     // Two factors in a row that do not reduce the lag end the search.
     let mut no_gain = 0;
-    while job.timing.mode == Timing::Auto && lagging > 0 && no_gain < 2 {
+    // Only where some lagging step is within reach at all (out of reach, it lags at any
+    // clock).
+    let worth_it = job.timing.mode == Timing::Auto
+        && lagging > 0
+        && reachable_lag(robot, shapes, targets, &best, settings)?;
+    while worth_it && lagging > 0 && no_gain < 2 {
         let next = tried * SLOWDOWN_STEP;
         if next > job.timing.max_slowdown * (1.0 + 1e-12) {
             break;
