@@ -273,14 +273,38 @@ fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), B
 /// milliseconds: median of 5 runs.
 fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     let job = crate::pipeline::Job::default();
-    let mut times = Vec::new();
-    for _ in 0..5 {
-        let t = Instant::now();
-        black_box(crate::pipeline::run(&job)?);
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-    }
-    times.sort_by(f64::total_cmp);
-    figures.insert("retarget_ms".into(), Value::from(times[times.len() / 2]));
+    let time = |job: &crate::pipeline::Job| -> Result<f64, BenchError> {
+        let mut times = Vec::new();
+        for _ in 0..5 {
+            let t = Instant::now();
+            black_box(crate::pipeline::run(job)?);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok(median(times))
+    };
+    let reaching = time(&job)?;
+    figures.insert("retarget_ms".into(), Value::from(reaching));
+    // The same job with the motion placed 25 cm forward and 15 cm up of the shoulders, out of
+    // reach at every step (issue 22's reproducer): a miss should cost no more than 2× the
+    // job that reaches. The robot's files written to a temporary folder, as a user's TOML.
+    let dir = std::env::temp_dir().join(format!("bimanual-miss-bench-{}", std::process::id()));
+    let io = |e: std::io::Error| BenchError::Output(format!("{}: {e}", dir.display()));
+    let result = (|| -> Result<f64, BenchError> {
+        std::fs::create_dir_all(&dir).map_err(io)?;
+        let (toml, urdf, name) = crate::robot::BundledRobot::DualAnthro.files();
+        std::fs::write(dir.join(format!("{name}.urdf")), urdf).map_err(io)?;
+        let far = dir.join("far.toml");
+        std::fs::write(&far, format!("{toml}\n[retarget]\noffset = [0.25, 0.0, 0.15]\n")).map_err(io)?;
+        time(&crate::pipeline::Job {
+            robot: crate::pipeline::RobotSource::File(far),
+            ..crate::pipeline::Job::default()
+        })
+    })();
+    // Best effort: a temporary folder left behind is not worth failing the bench for.
+    let _ = std::fs::remove_dir_all(&dir);
+    let missing = result?;
+    figures.insert("retarget_miss_ms".into(), Value::from(missing));
+    figures.insert("miss_ratio".into(), Value::from(missing / reaching));
     Ok(())
 }
 
@@ -490,6 +514,7 @@ fn timing_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     let options = TimingOptions {
         rate: 250.0,
         speed_cap: Some(1.0),
+        max_duration: None,
     };
     let mut times = Vec::new();
     for _ in 0..5 {

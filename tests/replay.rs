@@ -400,10 +400,11 @@ fn pages_of_the_yumi_and_the_dual_panda_play_in_the_browser() {
     }
 }
 
-/// The bundled anthropomorphic robot with the motion placed 25 cm forward and 15 cm up of its
-/// shoulders: the later part of the box lift is out of reach.
+/// The bundled anthropomorphic robot with the motion placed 20 cm forward and 10 cm up of its
+/// shoulders: part of the box lift is out of reach (92 of 403 steps), the rest within (the
+/// test needs both).
 fn badly_placed(dir: &Path) -> PathBuf {
-    let toml = common::bundled_toml("dual_anthro", "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n");
+    let toml = common::bundled_toml("dual_anthro", "\n[retarget]\noffset = [0.2, 0.0, 0.1]\n");
     let path = dir.join("badly_placed.toml");
     std::fs::write(&path, toml).unwrap();
     path

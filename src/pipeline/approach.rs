@@ -51,6 +51,7 @@ pub(super) fn approach(
     let options = TimingOptions {
         rate,
         speed_cap: None,
+        max_duration: None,
     };
     let time_line = |from: &[Real], to: &[Real]| -> Result<Timed, PipelineError> {
         Ok(param::parameterize(

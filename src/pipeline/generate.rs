@@ -629,6 +629,7 @@ fn shortest_duration(robot: &DualArm, tracked: &Tracked, times: &[Real], rate: R
         &crate::trajectory::param::TimingOptions {
             rate,
             speed_cap: None,
+            max_duration: None,
         },
     )
     .ok()

@@ -1155,6 +1155,11 @@ fn time_path(
         rate: Some(rate),
         ..Default::default()
     };
+    // A timing slower than the path's own clock by more than MAX_SLOWER is too long to write
+    // too (a jittery path's timing would write hours of samples: a generated carry out of
+    // reach, ×2,240).
+    let span = times.last().copied().unwrap_or(0.0) - times.first().copied().unwrap_or(0.0);
+    let bound = span * MAX_SLOWER;
     // Timed under a share of each limit (1: the limits themselves).
     let time_at = |share: Real| {
         let tighter: Vec<crate::trajectory::Limits> = limits
@@ -1173,6 +1178,9 @@ fn time_path(
             &TimingOptions {
                 rate,
                 speed_cap: Some(1.0),
+                // Abandoned as soon as it is known to be too long (below), before its samples
+                // are written: a rough path's timing of minutes took seconds to sample.
+                max_duration: (span > 0.0).then_some(bound),
             },
         )
     };
@@ -1180,10 +1188,6 @@ fn time_path(
     // timing would last days) is written at the demonstration's clock instead, past its
     // limits, and reported as a miss (`too_long`): the user gets the files and the reason.
     let mut too_long = None;
-    // So is one slower than the path's own clock by more than MAX_SLOWER (a jittery path's
-    // timing would write hours of samples: a generated carry out of reach, ×2,240).
-    let span = times.last().copied().unwrap_or(0.0) - times.first().copied().unwrap_or(0.0);
-    let bound = span * MAX_SLOWER;
     let timed_at_limits = match time_at(1.0) {
         Ok(t) if span > 0.0 && t.duration > bound => Err(crate::trajectory::TrajectoryError::TooLong {
             duration: t.duration,

@@ -310,7 +310,8 @@ pub struct TrajectoryReport {
     /// much time it cost ([`super::slower`]); `None` when it is not slower (ratio ≤ 1.01).
     pub slower: Option<super::slower::Slower>,
     /// Where the joint path was too rough to time within the limits in a writable number of
-    /// samples: the duration that timing would need (s). The trajectory is then written at
+    /// samples: the duration that timing would need at least (s; the timing is abandoned once
+    /// it is known to be too long). The trajectory is then written at
     /// the demonstration's clock, past the limits (a miss).
     pub too_long: Option<Real>,
     /// How many such intervals in all.
@@ -675,7 +676,7 @@ fn trajectory_miss(t: &TrajectoryReport) -> Option<Miss> {
         .map(|d| format!("approach: the arms collide on the way from the rest posture (distance {d:.4} m)"));
     let too_long = t.too_long.map(|d| {
         format!(
-            "the joint path is too rough to time within the limits: that timing would last {d:.0} s; written at the demonstration's clock instead, past the limits"
+            "the joint path is too rough to time within the limits: that timing would last {d:.0} s or more; written at the demonstration's clock instead, past the limits"
         )
     });
     let failures: Vec<String> = too_long

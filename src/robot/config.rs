@@ -266,7 +266,7 @@ impl BundledRobot {
     pub const ALL: [Self; 2] = [Self::DualAnthro, Self::DualPanda];
 
     /// The TOML's and the URDF's text, and the names they are known by.
-    fn files(self) -> (&'static str, &'static str, &'static str) {
+    pub(crate) fn files(self) -> (&'static str, &'static str, &'static str) {
         match self {
             Self::DualAnthro => (
                 include_str!("../../robots/dual_anthro.toml"),

@@ -60,6 +60,10 @@ pub struct TimingOptions {
     /// The largest path speed `ṡ` (`Some(1.0)` with `s` the demonstration's clock: never
     /// faster than the human); `None`: as fast as the limits allow.
     pub speed_cap: Option<Real>,
+    /// A timing found to last longer than this (s) is [`TrajectoryError::TooLong`] at once,
+    /// before its samples are written (its `duration` then a lower bound of the timing's);
+    /// `None`: only [`super::MAX_SAMPLES`] bounds it.
+    pub max_duration: Option<Real>,
 }
 
 /// A joint path `q(s)`: a natural cubic spline through postures at increasing `s`.
@@ -609,7 +613,7 @@ pub fn parameterize(
         .iter()
         .map(|l| 2.0 * ACCELERATION_SHARE * l.acceleration / (JERK_SHARE * l.jerk))
         .fold(0.0, Real::max);
-    let (mut trajectory, mut path_times) = sample(path, &profile, width, 1.0, options.rate, names.clone())?;
+    let (mut trajectory, mut path_times) = sample(path, &profile, width, 1.0, options, names.clone())?;
     // Where a differenced or stated figure still exceeds its share, slow down there: the caps
     // of the grid points whose profile made those samples drop below the profile's speed by
     // the local excess (velocity ∝ ṡ, acceleration ∝ ṡ², jerk ∝ ṡ³), and time again.
@@ -618,7 +622,7 @@ pub fn parameterize(
             break;
         }
         profile = optimal(&g, limits)?;
-        (trajectory, path_times) = sample(path, &profile, width, 1.0, options.rate, names.clone())?;
+        (trajectory, path_times) = sample(path, &profile, width, 1.0, options, names.clone())?;
     }
     let slowed = if options.speed_cap.is_some() {
         slowed_parts(&g, &profile, cap, &names)
@@ -644,7 +648,7 @@ pub fn parameterize(
             break;
         }
         stretch *= worst(&report) / TARGET;
-        (trajectory, path_times) = sample(path, &profile, width, stretch, options.rate, names.clone())?;
+        (trajectory, path_times) = sample(path, &profile, width, stretch, options, names.clone())?;
         report = check::check(&trajectory, limits, &check_options);
     }
     let duration = trajectory.times[trajectory.len() - 1];
@@ -733,14 +737,15 @@ fn sample(
     p: &Profile,
     width: Real,
     stretch: Real,
-    rate: Real,
+    options: &TimingOptions,
     names: Vec<String>,
 ) -> Result<(JointTrajectory, Vec<Real>), TrajectoryError> {
     let m = path.joints;
+    let rate = options.rate;
     let h = 1.0 / rate;
     let motion = stretch * (p.duration() + width);
     let steps = (motion / h).ceil();
-    if steps.is_nan() || steps >= super::MAX_SAMPLES {
+    if steps.is_nan() || steps >= super::MAX_SAMPLES || options.max_duration.is_some_and(|d| motion > d) {
         return Err(TrajectoryError::TooLong {
             duration: motion,
             samples: steps,
@@ -817,6 +822,7 @@ mod tests {
             &TimingOptions {
                 rate: 1000.0,
                 speed_cap: None,
+                max_duration: None,
             },
         )
         .unwrap_err();
@@ -834,6 +840,43 @@ mod tests {
     }
 
     #[test]
+    fn a_timing_longer_than_the_bound_is_abandoned_as_too_long() {
+        // 2 rad at 0.01 rad/s: ~206 s by hand (the velocity share), writable at 100 Hz. With
+        // max_duration 100 s it is too long at once, its duration a lower bound of the
+        // unbounded timing's (which is above the bound); with 300 s it is timed as without.
+        let s: Vec<Real> = (0..=20).map(|k| Real::from(k) * 0.1).collect();
+        let path = JointPath::new(&s, &s, 1).unwrap();
+        let limits = [one_joint(0.01, 1.0, 100.0)];
+        let time = |max_duration| {
+            parameterize(
+                &path,
+                vec!["j".into()],
+                &limits,
+                &TimingOptions {
+                    rate: 100.0,
+                    speed_cap: None,
+                    max_duration,
+                },
+            )
+        };
+        let full = time(None).unwrap();
+        let by_hand = 2.0 / (VELOCITY_SHARE * 0.01);
+        assert!(
+            (full.duration - by_hand).abs() < 0.05 * by_hand,
+            "{}",
+            full.duration
+        );
+        match time(Some(100.0)) {
+            Err(TrajectoryError::TooLong { duration, .. }) => {
+                assert!(duration > 100.0 && duration <= full.duration, "{duration}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let within = time(Some(300.0)).unwrap();
+        assert_eq!(within.trajectory.positions, full.trajectory.positions);
+    }
+
+    #[test]
     fn a_straight_move_takes_the_trapezoid_time_plus_the_filter() {
         // q(s) = s over 2 rad: time-optimal at shares 0.97 V and 0.9 A is the trapezoid
         // L/v + v/a (by hand: cruise at v after accelerating over v²/2a at each end).
@@ -848,6 +891,7 @@ mod tests {
             &TimingOptions {
                 rate,
                 speed_cap: None,
+                max_duration: None,
             },
         )
         .unwrap();
@@ -899,6 +943,7 @@ mod tests {
             &TimingOptions {
                 rate: 100.0,
                 speed_cap: Some(1.0),
+                max_duration: None,
             },
         )
         .unwrap();
@@ -913,6 +958,7 @@ mod tests {
             &TimingOptions {
                 rate: 100.0,
                 speed_cap: Some(1.0),
+                max_duration: None,
             },
         )
         .unwrap();
