@@ -293,3 +293,87 @@ fn the_elbow_is_found_by_geometry() {
     assert_eq!(robot.elbow_link(bimanual::arms::Side::Left), "l_elbow_flex_link");
     assert_eq!(robot.elbow_link(bimanual::arms::Side::Right), "r_elbow_flex_link");
 }
+
+#[test]
+fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
+    // TIAGo++ (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`,
+    // the first): the palm axes ranked best at the mapping (−x on both grippers) reached in
+    // the search with the palms not facing at all, then missed 142 steps as run (exit 3, the
+    // facing given way at every step, worst 2.36 rad). The search is now made again with the
+    // other candidate pair, which faces and holds. Checked from the files: exit 0, the box
+    // held (width ±h, rotation ≤ 1e-3 rad by FK) and the palms facing — each tip's tool axis
+    // (report.json's, turned by the FK of trajectory.csv) within 0.5 rad of the direction to
+    // the other tip on average (a pair that does not face is 1.5–2.4 rad off).
+    let dir = tempfile::tempdir().unwrap();
+    let Some(erd) = common::shared_data("urdf/example_robot_data") else {
+        return;
+    };
+    let folder = erd.join("tiago_dual");
+    let shipped = std::fs::read_to_string(folder.join("tiago_dual.toml")).unwrap();
+    let toml = dir.path().join("tiago_dual.toml");
+    std::fs::write(
+        &toml,
+        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
+    )
+    .unwrap();
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let demos = dir.path().join("demos");
+    let made = std::process::Command::new(bin)
+        .args(["demo", "--count", "10", "--seed", "3", "--out"])
+        .arg(&demos)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let demo = std::fs::read_dir(&demos)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "skeleton"))
+        .min()
+        .unwrap();
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(bin)
+        .args(["retarget", "--robot"])
+        .arg(&toml)
+        .arg("--demos")
+        .arg(&demo)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let ((lo, hi), turn) = box_from_files(&out, &robot);
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
+    assert!(turn <= 1e-3, "the box turned {turn} rad");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let axis = |side: &str| {
+        let a = &report["robot"]["placement_search"]["tool_axis"][side];
+        bimanual::Vector3::new(
+            a[0].as_f64().unwrap(),
+            a[1].as_f64().unwrap(),
+            a[2].as_f64().unwrap(),
+        )
+    };
+    let axes = [axis("left"), axis("right")];
+    let (_, rows) = common::csv_rows(&out.join("trajectory.csv"));
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut off = [0.0; 2];
+    for row in &rows {
+        robot.left.chain.forward(&row[1..1 + nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&row[1 + nl..], &mut st[1]).unwrap();
+        let tips = [st[0].tip_position(), st[1].tip_position()];
+        for i in 0..2 {
+            let palm = st[i].tip_pose().rotation * axes[i];
+            off[i] += palm.angle(&(tips[1 - i] - tips[i]));
+        }
+    }
+    for (i, total) in off.iter().enumerate() {
+        let mean = total / rows.len() as f64;
+        assert!(
+            mean < 0.5,
+            "arm {i}: the palm is {mean} rad off facing on average"
+        );
+    }
+}

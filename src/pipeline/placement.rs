@@ -27,12 +27,18 @@
 //! Where none of them reaches as run and the closest misses the run's own tolerance, the
 //! motion is scaled down around it step by step (`DESCENT`), each step checked as run, until
 //! one reaches or holds that tolerance (the search's relaxed box and its stride can hide a
-//! miss of a centimetre that only the equalities show).
+//! miss of a centimetre that only the equalities show). Where the best of the grids misses
+//! at every sample, neither the finer grid nor the descent is tried: a miss is found fast.
 //!
 //! **Tool axis.** Without `tool_axis` in the TOML, each of the tip frame's ±x, ±y, ±z is tried
 //! for the left arm with the mirror image for the right (the right tip's axis whose rest
 //! direction best mirrors the left's across the sagittal plane), at the chosen placement, and
-//! the pair that faces best over the path is kept.
+//! the pair that faces best over the path is kept. Where the search with that pair ends in a
+//! placement that misses the run's tolerance as run, it is made again with each other pair
+//! in turn (those that miss at every sample at the mapping aside), and the first whose
+//! placement holds as run wins: a pair that does not face can rank first in the search and
+//! then miss as run (TIAGo++), and Romeo's grippers, whose frames are not mirror images, hold
+//! some recordings only with their ±y axes.
 
 use std::ops::ControlFlow;
 use std::sync::Mutex;
@@ -351,6 +357,23 @@ impl Search<'_> {
         score
     }
 
+    /// Whether `s` with `geometry`'s tool axes holds the run's tolerance as run: every tip
+    /// within the run's unreachable distance and the box never relaxed to a cost after the
+    /// approach (checked as run where it was not yet).
+    fn holds_as_run(&self, s: &RetargetSettings, geometry: &PerArm<RobotArmGeometry>) -> bool {
+        let score = self.as_run(geometry, s, &never);
+        let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
+        let runs = self
+            .runs
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        score.passes()
+            && runs
+                .iter()
+                .find(|r| r.settings == *s && r.axes == axes)
+                .is_some_and(|r| r.tracked.steps.iter().skip(1).all(|step| !step.relaxed))
+    }
+
     /// What the complete check as run of `s` with `axes` tracked, if there was one: exactly
     /// what the tracking run would track at the demonstration's clock; with its wall time (s),
     /// which the search's spent as the tracking run's first pass.
@@ -514,6 +537,12 @@ struct Run {
 /// The placement search (module docs). `base` carries the job's box, orientation and mapping
 /// and the robot TOML's `[retarget]` values; where the TOML gave a scale or an offset, those
 /// are kept and only the tool axes are inferred (when facing and not given).
+///
+/// Where the inferred palm axes end in a placement that misses the run's tolerance as run,
+/// the search is made again with each other candidate pair in turn (best ranked at the
+/// mapping first); the first whose placement holds as run wins, else the one that came
+/// closest (TIAGo++: a pair that does not face at all reached in the search and missed 142
+/// steps as run; the pair that faces holds at a smaller scale).
 pub(crate) fn place(
     search: &Search<'_>,
     geometry: &PerArm<RobotArmGeometry>,
@@ -522,88 +551,55 @@ pub(crate) fn place(
     axes_given: bool,
 ) -> Placed {
     let start = Instant::now();
-    let mut candidates = 0;
-    let unit = robot_body(geometry).1;
-    let with = |factor: Real, dx: Real, dz: Real| RetargetSettings {
-        scale_factor: factor,
-        offset: [base.offset[0] + dx, base.offset[1], base.offset[2] + dz],
-        ..*base
-    };
-    let mut chosen = with(1.0, 0.0, 0.0);
-    // The palm axes first, at the mapping itself: a tool axis that cannot face pulls the tips
-    // off their targets and would send the search away from the mapping for nothing.
-    let mut g = *geometry;
-    let infer_axes = chosen.facing && !axes_given;
+    let infer_axes = base.facing && !axes_given;
     let pairs = mirrored_axes(geometry);
-    // The pairs ranked by the search; the best few that reach are checked as the run will
-    // track them (its approach, its equalities), and the first that reaches there wins: a
-    // pair that faces with a free box rotation can leave the tips short once the rotation is
-    // held (Centauro: +x/+x reaches in the search, −x/−x in the run).
-    let pick_axes = |g: &mut PerArm<RobotArmGeometry>, at: &RetargetSettings, stride: usize| -> usize {
-        let with_axes = |i: usize| {
-            let mut h = *g;
-            (h.left.tool_axis, h.right.tool_axis) = pairs[i];
+    let mut best = attempt(
+        search,
+        geometry,
+        base,
+        placement_given,
+        infer_axes.then_some(&pairs[..]),
+    );
+    let mut candidates = best.candidates;
+    if infer_axes && pairs.len() > 1 && !search.holds_as_run(&best.chosen, &best.geometry) {
+        let chosen = (best.geometry.left.tool_axis, best.geometry.right.tool_axis);
+        let others: Vec<(Vector3, Vector3)> = pairs.iter().copied().filter(|p| *p != chosen).collect();
+        let with_axes = |p: (Vector3, Vector3)| {
+            let mut h = *geometry;
+            (h.left.tool_axis, h.right.tool_axis) = p;
             h
         };
-        // Only those that reach matter after the first (module docs): the others may stop.
-        let scores = scores_of(pairs.len(), 1, |i, stop| {
-            search.evaluate(&with_axes(i), at, stride, stop)
+        let scores = scores_of(others.len(), others.len(), |i, stop| {
+            search.evaluate(&with_axes(others[i]), base, COARSE, stop)
         });
-        let ranked = rank((0..pairs.len()).collect(), scores);
-        let (i, checked, _) = first_as_run(&ranked, 0, |&i, bound| search.as_run(&with_axes(i), at, bound));
-        *g = with_axes(i);
-        checked
-    };
-    if infer_axes {
-        candidates += pairs.len() + pick_axes(&mut g, &chosen, COARSE);
-    }
-    let geometry = &g;
-    let mut plain = search.evaluate(geometry, &chosen, 1, &never);
-    candidates += 1;
-    // Reaching with the box held by a cost is not enough to stop at the mapping: the run holds
-    // it (and its rotation) by equalities, which can leave a tip short where a cost does not.
-    let mut strict_miss = false;
-    if plain.reaches() && !placement_given {
-        let strict = search.as_run(geometry, &chosen, &never);
-        candidates += 1;
-        if !strict.reaches() {
-            plain = strict;
-            strict_miss = true;
-        }
-    }
-    let mut below_floor = false;
-    if !placement_given && !plain.reaches() {
-        let (c, n) = search_grid(search, geometry, &with, unit, strict_miss);
-        candidates += n;
-        chosen = c;
-        below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
-    }
-    // The axes again where the placement moved (the best pair may differ there: a pair that
-    // reaches with the mapping's axes can still rank below another that faces better, and
-    // the ranking's facing term keeps the arms apart — Baxter p21 approached through itself
-    // with the mapping's pair).
-    let mut g = *geometry;
-    if infer_axes && chosen != with(1.0, 0.0, 0.0) {
-        candidates += pairs.len() + pick_axes(&mut g, &chosen, FINE);
-        let same = Side::BOTH
-            .iter()
-            .all(|&side| g[side].tool_axis == geometry[side].tool_axis);
-        // The pair the placement was checked with as run stays unless the new one does at
-        // least as well as run (the new pick may not have been checked as run at all).
-        if !same {
-            let before = search.as_run(geometry, &chosen, &never);
-            // Stops once it cannot rank before the old pair (a hopeless pair as run is slow):
-            // where the old pair holds the run's tolerance, a larger miss cannot win. Where it
-            // does not, the new one may still hold it with a larger summed miss: no stop.
-            let holds = before.as_run_rank().0 < 2;
-            let beaten = |miss: Real| holds && Score::lower_bound(miss) > before.total();
-            let after = search.as_run(&g, &chosen, &beaten);
-            candidates += 2;
-            if before.as_run_rank() < after.as_run_rank() {
-                g = *geometry;
+        candidates += others.len();
+        let mut closest = search.as_run(&best.geometry, &best.chosen, &never);
+        // Not those that miss at every sample at the mapping (a box wider than the arms can
+        // hold misses whatever the palms do: searching again would only make the miss slower).
+        let samples = search.paths.left.shoulder.times.len().div_ceil(COARSE);
+        let hopeful = rank(others, scores)
+            .into_iter()
+            .filter(|(_, score)| score.complete && score.missed < samples);
+        for (pair, _) in hopeful {
+            let a = attempt(search, &with_axes(pair), base, placement_given, None);
+            candidates += a.candidates;
+            let holds = search.holds_as_run(&a.chosen, &a.geometry);
+            let score = search.as_run(&a.geometry, &a.chosen, &never);
+            if holds || score.as_run_rank() < closest.as_run_rank() {
+                (closest, best) = (score, a);
+            }
+            if holds {
+                break;
             }
         }
     }
+    let Attempt {
+        chosen,
+        geometry: g,
+        plain,
+        below_floor,
+        ..
+    } = best;
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
     let inferred = infer_axes;
     let final_score = search.evaluate(&g, &chosen, 1, &never);
@@ -643,6 +639,119 @@ pub(crate) fn place(
     }
 }
 
+/// One search with given palm axes, or inferring them among `pairs` (at the mapping, and
+/// again where the placement moved).
+struct Attempt {
+    chosen: RetargetSettings,
+    /// The arms' geometry with the chosen tool axes.
+    geometry: PerArm<RobotArmGeometry>,
+    /// The mapping's own score (where the search deviated from it: why).
+    plain: Score,
+    below_floor: bool,
+    candidates: usize,
+}
+
+/// The search of [`place`] with the tool axes of `geometry`, or inferred among `pairs`.
+fn attempt(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    base: &RetargetSettings,
+    placement_given: bool,
+    pairs: Option<&[(Vector3, Vector3)]>,
+) -> Attempt {
+    let mut candidates = 0;
+    let unit = robot_body(geometry).1;
+    let with = |factor: Real, dx: Real, dz: Real| RetargetSettings {
+        scale_factor: factor,
+        offset: [base.offset[0] + dx, base.offset[1], base.offset[2] + dz],
+        ..*base
+    };
+    let mut chosen = with(1.0, 0.0, 0.0);
+    // The palm axes first, at the mapping itself: a tool axis that cannot face pulls the tips
+    // off their targets and would send the search away from the mapping for nothing.
+    let mut g = *geometry;
+    // The pairs ranked by the search; the best few that reach are checked as the run will
+    // track them (its approach, its equalities), and the first that reaches there wins: a
+    // pair that faces with a free box rotation can leave the tips short once the rotation is
+    // held (Centauro: +x/+x reaches in the search, −x/−x in the run).
+    let pick_axes = |g: &mut PerArm<RobotArmGeometry>,
+                     pairs: &[(Vector3, Vector3)],
+                     at: &RetargetSettings,
+                     stride: usize|
+     -> usize {
+        let with_axes = |i: usize| {
+            let mut h = *g;
+            (h.left.tool_axis, h.right.tool_axis) = pairs[i];
+            h
+        };
+        // Only those that reach matter after the first (module docs): the others may stop.
+        let scores = scores_of(pairs.len(), 1, |i, stop| {
+            search.evaluate(&with_axes(i), at, stride, stop)
+        });
+        let ranked = rank((0..pairs.len()).collect(), scores);
+        let (i, checked, _) = first_as_run(&ranked, 0, |&i, bound| search.as_run(&with_axes(i), at, bound));
+        *g = with_axes(i);
+        checked
+    };
+    if let Some(pairs) = pairs {
+        candidates += pairs.len() + pick_axes(&mut g, pairs, &chosen, COARSE);
+    }
+    let geometry = &g;
+    let mut plain = search.evaluate(geometry, &chosen, 1, &never);
+    candidates += 1;
+    // Reaching with the box held by a cost is not enough to stop at the mapping: the run holds
+    // it (and its rotation) by equalities, which can leave a tip short where a cost does not.
+    let mut strict_miss = false;
+    if plain.reaches() && !placement_given {
+        let strict = search.as_run(geometry, &chosen, &never);
+        candidates += 1;
+        if !strict.reaches() {
+            plain = strict;
+            strict_miss = true;
+        }
+    }
+    let mut below_floor = false;
+    if !placement_given && !plain.reaches() {
+        let (c, n) = search_grid(search, geometry, &with, unit, strict_miss);
+        candidates += n;
+        chosen = c;
+        below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
+    }
+    // The axes again where the placement moved (the best pair may differ there: a pair that
+    // reaches with the mapping's axes can still rank below another that faces better, and
+    // the ranking's facing term keeps the arms apart — Baxter p21 approached through itself
+    // with the mapping's pair).
+    let mut g = *geometry;
+    if let Some(pairs) = pairs.filter(|_| chosen != with(1.0, 0.0, 0.0)) {
+        candidates += pairs.len() + pick_axes(&mut g, pairs, &chosen, FINE);
+        let same = Side::BOTH
+            .iter()
+            .all(|&side| g[side].tool_axis == geometry[side].tool_axis);
+        // The pair the placement was checked with as run stays unless the new one does at
+        // least as well as run (the new pick may not have been checked as run at all).
+        if !same {
+            let before = search.as_run(geometry, &chosen, &never);
+            // Stops once it cannot rank before the old pair (a hopeless pair as run is slow):
+            // where the old pair holds the run's tolerance, a larger miss cannot win. Where it
+            // does not, the new one may still hold it with a larger summed miss: no stop.
+            let holds = before.as_run_rank().0 < 2;
+            let beaten = |miss: Real| holds && Score::lower_bound(miss) > before.total();
+            let after = search.as_run(&g, &chosen, &beaten);
+            candidates += 2;
+            if before.as_run_rank() < after.as_run_rank() {
+                g = *geometry;
+            }
+        }
+    }
+    Attempt {
+        chosen,
+        geometry: g,
+        plain,
+        below_floor,
+        candidates,
+    }
+}
+
 /// The grids of the module docs, where the mapping does not reach: coarse at or above the
 /// floor, smaller factors only if nothing there reaches, then fine around the best; the best
 /// few checked as run. `with(factor, dx, dz)`: the base settings with that deviation;
@@ -675,14 +784,22 @@ fn search_grid(
         coarse.retain(|c| *c != with(1.0, 0.0, 0.0));
     }
     candidates += coarse.len();
-    let (mut best, score) = best_of(search, geometry, &coarse, COARSE);
+    let (mut best, mut score) = best_of(search, geometry, &coarse, COARSE);
     if !score.reaches() {
         let smaller = grid(&[0.5, 0.35, 0.2]);
         candidates += smaller.len();
         let (b, s) = best_of(search, geometry, &smaller, COARSE);
         if s.total() < score.total() {
-            best = b;
+            (best, score) = (b, s);
         }
+    }
+    // Hopeless: where the best of the grids misses at every sample, the finer grid and the
+    // descent (steps of 5 % and 0.075 arm lengths around it) do not make it reach, and would
+    // only make the miss slower (PR2 with a box of 2.44 m, 2.4 m beyond its span: 2.6 s of
+    // search; a Romeo recording: a miss either way).
+    let samples = search.paths.left.shoulder.times.len().div_ceil(COARSE);
+    if !score.reaches() && score.complete && score.missed >= samples {
+        return (best, candidates);
     }
     // Finer, around the best, on every FINE-th sample; not below the floor unless the
     // best already is.
