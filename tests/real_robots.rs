@@ -377,3 +377,64 @@ fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
         );
     }
 }
+
+#[test]
+fn a_grip_lost_between_tracked_postures_is_tracked_again_at_twice_the_rate() {
+    // Centauro (base and tips only) on one synthetic recording (`demo --count 10 --seed 1`,
+    // the last): tracked at 100 Hz, the box is held at every tracked posture, but between
+    // them the written box turned by up to 0.0017 rad (allowed 1e-3): exit 3. Tracked again at
+    // 200 Hz and written at 100 Hz, it holds. Checked from the files: exit 0, trajectory.csv
+    // at 100 Hz, tracking.csv with a row per posture tracked at 200 Hz (its times 5 ms
+    // apart), and the box at every written sample by the crate's FK: width within ±h of 0.33 m,
+    // rotation from the first sample's within 1e-3 rad.
+    let dir = tempfile::tempdir().unwrap();
+    let Some(erd) = common::shared_data("urdf/example_robot_data") else {
+        return;
+    };
+    let folder = erd.join("centauro");
+    let shipped = std::fs::read_to_string(folder.join("centauro.toml")).unwrap();
+    let toml = dir.path().join("centauro.toml");
+    std::fs::write(
+        &toml,
+        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
+    )
+    .unwrap();
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let demos = dir.path().join("demos");
+    let made = std::process::Command::new(bin)
+        .args(["demo", "--count", "10", "--seed", "1", "--out"])
+        .arg(&demos)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let demo = std::fs::read_dir(&demos)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "skeleton"))
+        .max()
+        .unwrap();
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(bin)
+        .args(["retarget", "--robot"])
+        .arg(&toml)
+        .arg("--demos")
+        .arg(&demo)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (_, written) = common::csv_rows(&out.join("trajectory.csv"));
+    assert!((written[1][0] - written[0][0] - 0.01).abs() < 1e-9);
+    let (header, steps) = common::csv_rows(&out.join("tracking.csv"));
+    let time = header.iter().position(|h| h == "time").unwrap();
+    assert!(
+        (steps[2][time] - steps[1][time] - 0.005).abs() < 1e-6,
+        "{}",
+        steps[2][time] - steps[1][time]
+    );
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let ((lo, hi), turn) = box_from_files(&out, &robot);
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
+    assert!(turn <= 1e-3, "the box turned {turn} rad");
+}

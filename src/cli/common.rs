@@ -89,6 +89,12 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
         rb.min_arm_distance.map_or("n/a".into(), |d| format!("{d:.4} m")),
         rb.slowdown * rb.time_scale
     );
+    if rb.trajectory.tracking_rate > rb.trajectory.rate {
+        println!(
+            "tracked at {:.0} Hz, written at {:.0} Hz: at {:.0} Hz the box was not held between the tracked postures",
+            rb.trajectory.tracking_rate, rb.trajectory.rate, rb.trajectory.rate
+        );
+    }
     if let Some(f) = &rb.fidelity {
         println!(
             "fidelity (arm lengths): height error {:.3}, reach error {:.3}, travel ×{:.2}, elbow angle {}, duration ×{:.2}",

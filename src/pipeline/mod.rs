@@ -975,65 +975,107 @@ pub fn run_cancellable(
     };
     let first_pass_s = placement.as_ref().map_or(0.0, |p| p.first_pass_seconds);
     stages.placement_s = lap_seconds(&mut lap) - first_pass_s;
-    let targets = retarget(&paths, &geometry, &retarget_settings);
-    let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
-    let times = &paths.left.shoulder.times;
-    let done = track_and_time(
-        &RobotHalf {
-            job,
+    // The robot half at a tracking rate: the targets, their tracking and timing, the figures.
+    let robot_half = |paths: Skeleton<Trajectory>,
+                      searched: Option<Tracked>,
+                      stages: &mut report::StageTimes,
+                      progress: &mut dyn FnMut(Progress<'_>)|
+     -> Result<RobotPass, PipelineError> {
+        let targets = retarget(&paths, &geometry, &retarget_settings);
+        let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
+        let times = &paths.left.shoulder.times;
+        let done = track_and_time(
+            &RobotHalf {
+                job,
+                robot: &robot,
+                shapes: has_shapes.then_some(&shapes),
+                targets: &targets,
+                times,
+                settings: &settings,
+                rate,
+                facing,
+                cancel,
+            },
+            searched,
+            stages,
+            progress,
+        )?;
+        let mut lap = Instant::now();
+        let demo_duration = times[times.len() - 1] - times[0];
+        let fidelity = Fidelity::of_written(&fidelity::FidelityInput {
             robot: &robot,
-            shapes: has_shapes.then_some(&shapes),
-            targets: &targets,
-            times,
-            settings: &settings,
+            geometry: &geometry,
+            paths: &paths,
+            positions: &done.timed.trajectory.positions,
+            demo_times: &done.timed.path_times,
+            duration_ratio: done.timed.duration / demo_duration,
+        });
+        let fidelity_steps = fidelity::step_series(&robot, &geometry, &paths, &done.tracked.positions);
+        let report = RobotReport::new(&report::RobotFigures {
+            robot: &robot,
+            source: &job.robot,
+            tracked: &done.tracked,
+            timed: &done.timed,
+            approach: &done.approach,
             rate,
-            facing,
-            cancel,
-        },
-        searched,
-        &mut stages,
-        progress,
-    )?;
+            demo_duration,
+            fidelity: Some(fidelity),
+            settings: &settings,
+            retarget: &retarget_settings,
+            margin: job.human.margin,
+            has_shapes,
+            collision: shapes.summary,
+            shapes: has_shapes.then_some(&shapes),
+            safety_distance: job.ik.safety_distance,
+            slowdown: done.slowdown,
+            placement: placement.clone(),
+            too_long: done.too_long,
+        });
+        stages.report_s += lap_seconds(&mut lap);
+        Ok(RobotPass {
+            paths,
+            targets,
+            placed_human,
+            fidelity_steps,
+            done,
+            report,
+        })
+    };
+    let mut pass = robot_half(paths, searched, &mut stages, progress)?;
+    // The grip held at every tracked posture but not between them at the written samples
+    // (the spline through closed-chain postures does not close the chain between them): the
+    // path tracked again at twice the rate, so that the spline interpolates half as far
+    // (its deviation shrinks about fourfold), written at the job's rate; kept where its
+    // verdict holds.
+    if pass.only_written_grip_misses() {
+        let finer = resample_paths(&human.corrected.corrected, 2.0 * rate)?;
+        let mut retry_stages = report::StageTimes::default();
+        let retry = robot_half(finer, None, &mut retry_stages, progress)?;
+        stages.tracking_s += retry_stages.tracking_s;
+        stages.timing_s += retry_stages.timing_s;
+        stages.report_s += retry_stages.report_s;
+        if retry.report.verdict.ok {
+            pass = retry;
+            pass.report.trajectory.tracking_rate = 2.0 * rate;
+        }
+    }
     stages.tracking_s += first_pass_s;
     lap = Instant::now();
-    let RobotDone {
-        tracked,
-        slowdown,
-        timed,
-        approach,
-        too_long,
-    } = done;
-    let demo_duration = times[times.len() - 1] - times[0];
-    let fidelity = Fidelity::of_written(&fidelity::FidelityInput {
-        robot: &robot,
-        geometry: &geometry,
-        paths: &paths,
-        positions: &timed.trajectory.positions,
-        demo_times: &timed.path_times,
-        duration_ratio: timed.duration / demo_duration,
-    });
-    let fidelity_steps = fidelity::step_series(&robot, &geometry, &paths, &tracked.positions);
-    let robot_report = RobotReport::new(&report::RobotFigures {
-        robot: &robot,
-        source: &job.robot,
-        tracked: &tracked,
-        timed: &timed,
-        approach: &approach,
-        rate,
-        demo_duration,
-        fidelity: Some(fidelity),
-        settings: &settings,
-        retarget: &retarget_settings,
-        margin: job.human.margin,
-        has_shapes,
-        collision: shapes.summary,
-        shapes: has_shapes.then_some(&shapes),
-        safety_distance: job.ik.safety_distance,
-        slowdown,
-        placement,
-        too_long,
-    });
-    stages.report_s = lap_seconds(&mut lap);
+    let RobotPass {
+        paths,
+        targets,
+        placed_human,
+        fidelity_steps,
+        done:
+            RobotDone {
+                tracked,
+                timed,
+                approach,
+                ..
+            },
+        report: robot_report,
+    } = pass;
+    stages.report_s += lap_seconds(&mut lap);
     let report = Report {
         human: human.report.clone(),
         robot: robot_report,
@@ -1054,6 +1096,25 @@ pub fn run_cancellable(
         approach: approach.trajectory,
         report,
     })
+}
+
+/// One tracking rate's robot half of a job ([`run_cancellable`]).
+struct RobotPass {
+    paths: Skeleton<Trajectory>,
+    targets: Vec<Option<PerArm<ArmTarget>>>,
+    placed_human: Vec<Option<PerArm<[crate::Vector3; 3]>>>,
+    fidelity_steps: Vec<Option<[Real; 4]>>,
+    done: RobotDone,
+    report: RobotReport,
+}
+
+impl RobotPass {
+    /// Whether the verdict's only miss is the grip between the tracked postures (the written
+    /// samples' box width or rotation).
+    fn only_written_grip_misses(&self) -> bool {
+        let w = &self.report.trajectory.written;
+        self.report.verdict.misses.len() == 1 && (w.outside_band > 0 || w.over_rotation > 0)
+    }
 }
 
 /// The seconds since `lap`, which restarts.

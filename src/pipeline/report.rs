@@ -296,6 +296,9 @@ pub struct TrajectoryReport {
     pub samples: usize,
     /// Its rate (Hz).
     pub rate: Real,
+    /// The rate the path was tracked at (Hz): `rate`, or twice it where the grip between
+    /// the postures tracked at `rate` did not hold at the written samples.
+    pub tracking_rate: Real,
     /// Its duration (s), rests at the ends included.
     pub duration: Real,
     /// The demonstration's duration (s).
@@ -448,6 +451,7 @@ impl TrajectoryReport {
         Self {
             samples: check.samples,
             rate: f.rate,
+            tracking_rate: f.rate,
             duration: f.timed.duration,
             demo_duration: f.demo_duration,
             duration_ratio: f.timed.duration / f.demo_duration,
