@@ -150,27 +150,8 @@ fn written_times_match_the_tracked_steps_when_the_clock_is_slowed() {
     // written samples' path parameters the demonstration's).
     let dir = tempfile::tempdir().unwrap();
     let bin = env!("CARGO_BIN_EXE_bimanual");
-    let demos = dir.path().join("demos");
-    let ok = std::process::Command::new(bin)
-        .args([
-            "demo",
-            "--count",
-            "10",
-            "--seed",
-            "3",
-            "--out",
-            demos.to_str().unwrap(),
-        ])
-        .status()
-        .unwrap();
-    assert!(ok.success());
     // The last of them (recording 10): the tracking clock is slowed ×1.56 there.
-    let demo = std::fs::read_dir(&demos)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "skeleton"))
-        .max()
-        .unwrap();
+    let demo = common::synthetic_demos(dir.path(), 3).pop().unwrap();
     let out = dir.path().join("out");
     let o = std::process::Command::new(bin)
         .args([

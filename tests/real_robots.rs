@@ -294,6 +294,37 @@ fn the_elbow_is_found_by_geometry() {
     assert_eq!(robot.elbow_link(bimanual::arms::Side::Right), "r_elbow_flex_link");
 }
 
+/// A single synthetic recording (`demo --count 10 --seed <seed>`, number `index` from 0) on
+/// one robot of example-robot-data with its shipped base-and-tips TOML, through the binary:
+/// the TOML, the output folder and the command's output (`None` without `../shared`).
+fn single_recording(
+    dir: &Path,
+    name: &str,
+    seed: u64,
+    index: usize,
+) -> Option<(PathBuf, PathBuf, std::process::Output)> {
+    let folder = common::shared_data("urdf/example_robot_data")?.join(name);
+    let shipped = std::fs::read_to_string(folder.join(format!("{name}.toml"))).unwrap();
+    let toml = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &toml,
+        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
+    )
+    .unwrap();
+    let demo = common::synthetic_demos(dir, seed).swap_remove(index);
+    let out = dir.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["retarget", "--robot"])
+        .arg(&toml)
+        .arg("--demos")
+        .arg(&demo)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    Some((toml, out, o))
+}
+
 #[test]
 fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
     // TIAGo++ (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`,
@@ -305,41 +336,9 @@ fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
     // (report.json's, turned by the FK of trajectory.csv) within 0.5 rad of the direction to
     // the other tip on average (a pair that does not face is 1.5–2.4 rad off).
     let dir = tempfile::tempdir().unwrap();
-    let Some(erd) = common::shared_data("urdf/example_robot_data") else {
+    let Some((toml, out, o)) = single_recording(dir.path(), "tiago_dual", 3, 0) else {
         return;
     };
-    let folder = erd.join("tiago_dual");
-    let shipped = std::fs::read_to_string(folder.join("tiago_dual.toml")).unwrap();
-    let toml = dir.path().join("tiago_dual.toml");
-    std::fs::write(
-        &toml,
-        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
-    )
-    .unwrap();
-    let bin = env!("CARGO_BIN_EXE_bimanual");
-    let demos = dir.path().join("demos");
-    let made = std::process::Command::new(bin)
-        .args(["demo", "--count", "10", "--seed", "3", "--out"])
-        .arg(&demos)
-        .status()
-        .unwrap();
-    assert!(made.success());
-    let demo = std::fs::read_dir(&demos)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "skeleton"))
-        .min()
-        .unwrap();
-    let out = dir.path().join("out");
-    let o = std::process::Command::new(bin)
-        .args(["retarget", "--robot"])
-        .arg(&toml)
-        .arg("--demos")
-        .arg(&demo)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let robot = DualArm::from_config_file(&toml).unwrap();
     let ((lo, hi), turn) = box_from_files(&out, &robot);
@@ -388,41 +387,9 @@ fn a_grip_lost_between_tracked_postures_is_tracked_again_at_twice_the_rate() {
     // apart), and the box at every written sample by the crate's FK: width within ±h of 0.33 m,
     // rotation from the first sample's within 1e-3 rad.
     let dir = tempfile::tempdir().unwrap();
-    let Some(erd) = common::shared_data("urdf/example_robot_data") else {
+    let Some((toml, out, o)) = single_recording(dir.path(), "centauro", 1, 9) else {
         return;
     };
-    let folder = erd.join("centauro");
-    let shipped = std::fs::read_to_string(folder.join("centauro.toml")).unwrap();
-    let toml = dir.path().join("centauro.toml");
-    std::fs::write(
-        &toml,
-        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
-    )
-    .unwrap();
-    let bin = env!("CARGO_BIN_EXE_bimanual");
-    let demos = dir.path().join("demos");
-    let made = std::process::Command::new(bin)
-        .args(["demo", "--count", "10", "--seed", "1", "--out"])
-        .arg(&demos)
-        .status()
-        .unwrap();
-    assert!(made.success());
-    let demo = std::fs::read_dir(&demos)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "skeleton"))
-        .max()
-        .unwrap();
-    let out = dir.path().join("out");
-    let o = std::process::Command::new(bin)
-        .args(["retarget", "--robot"])
-        .arg(&toml)
-        .arg("--demos")
-        .arg(&demo)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let (_, written) = common::csv_rows(&out.join("trajectory.csv"));
     assert!((written[1][0] - written[0][0] - 0.01).abs() < 1e-9);

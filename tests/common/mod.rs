@@ -318,3 +318,22 @@ fn check_motion(
     );
     (1.0 / h, rv, ra, rj)
 }
+
+/// The recordings `bimanual demo --count 10 --seed <seed>` writes into `dir/demos`, sorted
+/// (one synthetic box lift each, `synthetic_box_lift_01` … `_10`).
+pub fn synthetic_demos(dir: &std::path::Path, seed: u64) -> Vec<PathBuf> {
+    let demos = dir.join("demos");
+    let made = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["demo", "--count", "10", "--seed", &seed.to_string(), "--out"])
+        .arg(&demos)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let mut out: Vec<PathBuf> = std::fs::read_dir(&demos)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "skeleton"))
+        .collect();
+    out.sort();
+    out
+}
