@@ -210,6 +210,22 @@ fn a_request_that_cannot_work_is_refused_before_tracking() {
     assert!(["left", "right"].contains(&r["arm"].as_str().unwrap()), "{r}");
     let (distance, reach) = (r["distance"].as_f64().unwrap(), r["reach"].as_f64().unwrap());
     assert!(distance > reach && reach > 0.3, "{r}");
+    // The sample named is where the hand is farthest beyond its reach: at least as far as the
+    // named hand is at the goal (the object's centre there ± half the box's 0.33 m along +y,
+    // heading 0), from the arm's shoulder point.
+    let robot = bimanual::robot::BundledRobot::DualAnthro.load().unwrap();
+    let (side, dy) = match r["arm"].as_str().unwrap() {
+        "left" => (bimanual::arms::Side::Left, 0.165),
+        _ => (bimanual::arms::Side::Right, -0.165),
+    };
+    let shoulder = bimanual::retarget::RobotArmGeometry::of(&robot, side)
+        .unwrap()
+        .shoulder;
+    let at_goal = (bimanual::Vector3::new(0.3, dy, 2.5) - shoulder).norm();
+    assert!(
+        distance >= at_goal - 1e-9,
+        "named {distance} m, the goal's {at_goal} m"
+    );
     assert_eq!(r["verdict"]["ok"], false);
     assert_eq!(r["verdict"]["misses"][0]["kind"], "out_of_reach");
     std::fs::remove_dir_all(&out).unwrap();

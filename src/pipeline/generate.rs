@@ -802,26 +802,30 @@ fn obstacle_miss(r: &ObstacleReport) -> Option<Miss> {
 /// reach only beyond this factor on it.
 const REACH_SLACK: Real = 1.05;
 
-/// Where the generated path puts a hand beyond its arm's reach from its shoulder point: the
-/// first such sample's time (s), the arm, the distance and the reach (m).
+/// Where the generated path puts a hand beyond its arm's reach from its shoulder point, the
+/// sample where a hand is farthest beyond it (by its share of the reach; a NaN position
+/// first): its time (s), the arm, the distance and the reach (m).
 fn out_of_reach(
     path: &SkillPath,
     geometry: &PerArm<RobotArmGeometry>,
     box_width: Option<Real>,
 ) -> Option<(Real, Side, Real, Real)> {
-    (0..path.trajectory.len()).find_map(|k| {
+    let mut worst: Option<(Real, (Real, Side, Real, Real))> = None;
+    for k in 0..path.trajectory.len() {
         let arms = path.arms(k, box_width);
-        Side::BOTH.iter().find_map(|&side| {
+        for side in Side::BOTH {
             let g = &geometry[side];
             let d = (arms[side].0 - g.shoulder).norm();
-            (d.is_nan() || d > REACH_SLACK * g.length).then_some((
-                path.trajectory.times[k],
-                side,
-                d,
-                g.length,
-            ))
-        })
-    })
+            if d.is_nan() {
+                return Some((path.trajectory.times[k], side, d, g.length));
+            }
+            let share = d / g.length;
+            if d > REACH_SLACK * g.length && worst.is_none_or(|(w, _)| share > w) {
+                worst = Some((share, (path.trajectory.times[k], side, d, g.length)));
+            }
+        }
+    }
+    worst.map(|(_, w)| w)
 }
 
 /// Offsets (forward, vertical; in the robot's arm lengths) tried for a demonstrated start or

@@ -620,7 +620,7 @@ pub enum PipelineError {
     OutOfReach {
         /// The robot.
         robot: String,
-        /// The first such sample (s from the start).
+        /// The sample where a hand is farthest beyond its reach (s from the start).
         time: Real,
         /// The arm.
         arm: &'static str,

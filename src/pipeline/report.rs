@@ -803,7 +803,7 @@ pub struct RefusedRobot {
     pub name: String,
     /// The arm whose hand is out of reach (`left` or `right`).
     pub arm: String,
-    /// The first sample where it is (s from the start).
+    /// The sample where a hand is farthest beyond its reach (s from the start).
     pub time: Real,
     /// The hand's distance from its shoulder point there (m).
     pub distance: Real,
