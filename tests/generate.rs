@@ -188,13 +188,18 @@ fn the_demonstrated_carry_is_generated_at_the_robots_body_by_default() {
 #[test]
 fn a_request_that_cannot_work_is_refused_before_tracking() {
     // A goal 2 m above the bundled robot's shoulders: a miss (exit 3) refused before tracking,
-    // `report.json` alone naming the arm, the distance and the reach; `--check-only` says so
+    // `report.json` alone naming the arm, the distance and the reach (a previous carry's files
+    // in the folder removed); `--check-only` says so
     // and writes nothing. A pose that is not X,Y,Z[,YAW], a duration of fewer than three
     // samples or of more than an hour: exit 2 and no output folder; so is a skill file that is
     // not one.
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
     let out = dir.path().join("out");
+    // Into a folder a carry was written to before: its files do not stay beside the refusal.
+    let (code, stderr) = generate(&skill, &out, &[]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(out.join("trajectory.csv").exists() && out.join("replay.html").exists());
     let (code, stderr) = generate(&skill, &out, &["--goal", "0.3,0,2.5"]);
     assert_eq!(code, Some(3), "{stderr}");
     assert!(stderr.contains("beyond the arm's reach"), "{stderr}");

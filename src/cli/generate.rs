@@ -273,8 +273,7 @@ fn refused(out: &Path, e: bimanual::pipeline::PipelineError) -> Result<ExitCode,
     let Some(report) = bimanual::pipeline::RefusalReport::of(&e) else {
         return Err(e.into());
     };
-    std::fs::create_dir_all(out).map_err(|e| CliError::Output(out.to_path_buf(), e))?;
-    bimanual::output::write_json(&out.join("report.json"), &report)?;
+    bimanual::pipeline::write_refusal(out, &report)?;
     let m = &report.robot.verdict.misses[0];
     eprintln!(
         "missed tolerance: {}

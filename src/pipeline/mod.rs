@@ -74,7 +74,7 @@ pub use report::{
 pub use slower::{LostTime, Slower, SLOWER_WARN};
 pub use write::{
     replay_of_run, replay_steps, write_generated, write_generated_with, write_human, write_outputs,
-    write_outputs_with, WriteOptions,
+    write_outputs_with, write_refusal, WriteOptions,
 };
 
 /// Where the robot comes from.

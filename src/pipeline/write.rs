@@ -505,6 +505,46 @@ pub fn write_generated_with(
     })
 }
 
+/// The files a generated carry writes besides `report.json` ([`write_generated`]): removed
+/// by [`write_refusal`] where a previous carry left them in the folder.
+const CARRY_FILES: [&str; 10] = [
+    "trajectory.csv",
+    "trajectory_velocities.csv",
+    "trajectory_accelerations.csv",
+    "trajectory.json",
+    "approach.csv",
+    "approach.json",
+    "tracking.csv",
+    "object.csv",
+    "replay.html",
+    "robot.png",
+];
+
+/// A carry refused before tracking ([`RefusalReport`](super::RefusalReport)) into `out`:
+/// `report.json` alone. A carry's files that an earlier run left there are removed first, so
+/// that no trajectory lies beside a report saying nothing was tracked.
+///
+/// # Errors
+/// The folder or the report cannot be written, or an old carry file cannot be removed.
+pub fn write_refusal(out: &Path, report: &super::RefusalReport) -> Result<(), PipelineError> {
+    let io = |path: &Path, source: std::io::Error| {
+        PipelineError::Write(OutputError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    };
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
+    for name in CARRY_FILES {
+        let path = out.join(name);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&path, e)),
+            _ => {}
+        }
+    }
+    write_json(&out.join("report.json"), report)?;
+    Ok(())
+}
+
 /// What the robot's files are written from: a retargeting's and a generated carry's alike.
 pub(crate) struct RobotFiles<'a> {
     pub(crate) robot: &'a crate::robot::DualArm,
