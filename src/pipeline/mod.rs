@@ -1047,16 +1047,23 @@ pub fn run_cancellable(
     // path tracked again at twice the rate, so that the spline interpolates half as far
     // (its deviation shrinks about fourfold), written at the job's rate; kept where its
     // verdict holds.
+    // A retry that cannot be made (a rate too fine to resample, a timing too long) leaves the
+    // first pass and its miss; only a cancellation ends the job.
     if pass.only_written_grip_misses() {
-        let finer = resample_paths(&human.corrected.corrected, 2.0 * rate)?;
         let mut retry_stages = report::StageTimes::default();
-        let retry = robot_half(finer, None, &mut retry_stages, progress)?;
+        let retry = resample_paths(&human.corrected.corrected, 2.0 * rate)
+            .map_err(PipelineError::from)
+            .and_then(|finer| robot_half(finer, None, &mut retry_stages, progress));
         stages.tracking_s += retry_stages.tracking_s;
         stages.timing_s += retry_stages.timing_s;
         stages.report_s += retry_stages.report_s;
-        if retry.report.verdict.ok {
-            pass = retry;
-            pass.report.trajectory.tracking_rate = 2.0 * rate;
+        match retry {
+            Ok(retry) if retry.report.verdict.ok => {
+                pass = retry;
+                pass.report.trajectory.tracking_rate = 2.0 * rate;
+            }
+            Err(PipelineError::Cancelled) => return Err(PipelineError::Cancelled),
+            _ => {}
         }
     }
     stages.tracking_s += first_pass_s;
