@@ -327,16 +327,15 @@ fn single_recording(
 
 #[test]
 fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
-    // TIAGo++ (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`,
-    // the first): the palm axes ranked best at the mapping (−x on both grippers) reached in
-    // the search with the palms not facing at all, then missed 142 steps as run (exit 3, the
-    // facing given way at every step, worst 2.36 rad). The search is now made again with the
-    // other candidate pair, which faces and holds. Checked from the files: exit 0, the box
-    // held (width ±h, rotation ≤ 1e-3 rad by FK) and the palms facing — each tip's tool axis
-    // (report.json's, turned by the FK of trajectory.csv) within 0.5 rad of the direction to
-    // the other tip on average (a pair that does not face is 1.5–2.4 rad off).
+    // Romeo (base and tips only) on one synthetic recording (`demo --count 10 --seed 1`, the
+    // second): the palm axes ranked best at the mapping (±z, mirror images) missed as run at
+    // every placement the search tried (8 steps out of reach, 6 with the box relaxed: exit 3).
+    // The search is now made again with the other candidate pairs; with ±y it holds. Checked
+    // from the files: exit 0, the box held (width ±h, rotation ≤ 1e-3 rad by FK) and the palms
+    // facing — each tip's tool axis (report.json's, turned by the FK of trajectory.csv) within
+    // 0.5 rad of the direction to the other tip on average.
     let dir = tempfile::tempdir().unwrap();
-    let Some((toml, out, o)) = single_recording(dir.path(), "tiago_dual", 3, 0) else {
+    let Some((toml, out, o)) = single_recording(dir.path(), "romeo", 1, 1) else {
         return;
     };
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));

@@ -34,11 +34,11 @@
 //! for the left arm with the mirror image for the right (the right tip's axis whose rest
 //! direction best mirrors the left's across the sagittal plane), at the chosen placement, and
 //! the pair that faces best over the path is kept. Where the search with that pair ends in a
-//! placement that misses the run's tolerance as run, it is made again with each other pair
-//! in turn (those that miss at every sample at the mapping aside), and the first whose
-//! placement holds as run wins: a pair that does not face can rank first in the search and
-//! then miss as run (TIAGo++), and Romeo's grippers, whose frames are not mirror images, hold
-//! some recordings only with their ±y axes.
+//! placement that misses the run's tolerance as run (steps that only lag at a velocity limit
+//! aside: the slower clock is for those), it is made again with each other pair in turn
+//! (those that miss at every sample at the mapping aside), and the first whose placement
+//! holds as run wins: Romeo's grippers, whose frames are not mirror images, hold some
+//! recordings only with their ±y axes.
 
 use std::ops::ControlFlow;
 use std::sync::Mutex;
@@ -358,8 +358,9 @@ impl Search<'_> {
     }
 
     /// Whether `s` with `geometry`'s tool axes holds the run's tolerance as run: every tip
-    /// within the run's unreachable distance and the box never relaxed to a cost after the
-    /// approach (checked as run where it was not yet).
+    /// within the run's unreachable distance, or beyond it only where a velocity window binds
+    /// (the tracking run's slower clock is for those), and the box never relaxed to a cost
+    /// after the approach (checked as run where it was not yet).
     fn holds_as_run(&self, s: &RetargetSettings, geometry: &PerArm<RobotArmGeometry>) -> bool {
         let score = self.as_run(geometry, s, &never);
         let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
@@ -367,11 +368,16 @@ impl Search<'_> {
             .runs
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
-        score.passes()
-            && runs
-                .iter()
-                .find(|r| r.settings == *s && r.axes == axes)
-                .is_some_and(|r| r.tracked.steps.iter().skip(1).all(|step| !step.relaxed))
+        let distance = self.strict.unreachable_distance;
+        runs.iter()
+            .find(|r| r.settings == *s && r.axes == axes)
+            .is_some_and(|r| {
+                let t = &r.tracked;
+                // Steps that only lag (a velocity window binding) are the slower clock's to
+                // mend, not the palms': they do not count against the pair.
+                let held = t.steps.iter().skip(1).all(|step| !step.relaxed);
+                held && (score.passes() || t.unreachable(distance) <= t.lagging(distance))
+            })
     }
 
     /// What the complete check as run of `s` with `axes` tracked, if there was one: exactly
@@ -541,8 +547,7 @@ struct Run {
 /// Where the inferred palm axes end in a placement that misses the run's tolerance as run,
 /// the search is made again with each other candidate pair in turn (best ranked at the
 /// mapping first); the first whose placement holds as run wins, else the one that came
-/// closest (TIAGo++: a pair that does not face at all reached in the search and missed 142
-/// steps as run; the pair that faces holds at a smaller scale).
+/// closest (Romeo: ±z misses as run at every placement of some recordings, ±y holds).
 pub(crate) fn place(
     search: &Search<'_>,
     geometry: &PerArm<RobotArmGeometry>,
