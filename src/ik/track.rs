@@ -474,13 +474,22 @@ impl<'a> Tracker<'a> {
         let (ql, qr) = self.q.split_at(nl);
         self.robot.left.chain.forward(ql, &mut self.states[0])?;
         self.robot.right.chain.forward(qr, &mut self.states[1])?;
-        let step = &self.settings.step;
-        if step.hold_relative_orientation || step.relative_rotation_weight > 0.0 {
-            self.held_rotation =
-                Some(self.states[0].tip_rotation().transpose() * self.states[1].tip_rotation());
+        if self.holds_box_rotation() {
+            self.held_rotation = Some(self.relative_rotation());
         }
         self.last_motion.fill(0.0);
         Ok(())
+    }
+
+    /// Whether the settings hold the box's relative rotation (by the equality or a cost).
+    fn holds_box_rotation(&self) -> bool {
+        let step = &self.settings.step;
+        step.hold_relative_orientation || step.relative_rotation_weight > 0.0
+    }
+
+    /// The right tip's rotation relative to the left's at the states, `R_lᵀ R_r`.
+    fn relative_rotation(&self) -> Matrix3 {
+        self.states[0].tip_rotation().transpose() * self.states[1].tip_rotation()
     }
 
     /// The joint values now (left then right, chain order).
@@ -797,8 +806,7 @@ impl<'a> Tracker<'a> {
         let dp = (st[0].tip_position() - st[1].tip_position() - want).norm();
         let dr = match self.held_rotation {
             Some(m) if self.settings.step.hold_relative_orientation => {
-                let have = st[0].tip_rotation().transpose() * st[1].tip_rotation();
-                crate::robot::rotation_vector(&(m * have.transpose())).norm()
+                crate::robot::rotation_vector(&(m * self.relative_rotation().transpose())).norm()
             }
             _ => 0.0,
         };
@@ -1026,17 +1034,13 @@ impl<'a> Tracker<'a> {
             velocity_limited |=
                 clock.index > 0 && (self.last_motion[i] <= lo + edge || self.last_motion[i] >= hi - edge);
         }
-        let st = &self.states;
-        let have = st[0].tip_rotation().transpose() * st[1].tip_rotation();
+        let have = self.relative_rotation();
         let aligned = aligns(target);
-        let step = &self.settings.step;
-        if aligned
-            && self.held_rotation.is_none()
-            && (step.hold_relative_orientation || step.relative_rotation_weight > 0.0)
-        {
+        if aligned && self.held_rotation.is_none() && self.holds_box_rotation() {
             // The end of the approach: from here on the box's orientation is held as it is.
             self.held_rotation = Some(have);
         }
+        let st = &self.states;
         let align_error = PerArm::new(
             target
                 .left

@@ -1046,9 +1046,8 @@ pub fn run_cancellable(
     // (the spline through closed-chain postures does not close the chain between them): the
     // path tracked again at twice the rate, so that the spline interpolates half as far
     // (its deviation shrinks about fourfold), written at the job's rate; kept where its
-    // verdict holds.
-    // A retry that cannot be made (a rate too fine to resample, a timing too long) leaves the
-    // first pass and its miss; only a cancellation ends the job.
+    // verdict holds. A retry that cannot be made (a rate too fine to resample, a timing that
+    // fails) leaves the first pass and its miss; only a cancellation ends the job.
     if pass.only_written_grip_misses() {
         let mut retry_stages = report::StageTimes::default();
         let retry = resample_paths(&human.corrected.corrected, 2.0 * rate)

@@ -606,7 +606,6 @@ pub(crate) fn place(
         ..
     } = best;
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
-    let inferred = infer_axes;
     let final_score = search.evaluate(&g, &chosen, 1, &never);
     let plain_miss =
         (!placement_given && !plain.reaches() && plain.missed != usize::MAX).then(|| PlainMiss {
@@ -630,7 +629,7 @@ pub(crate) fn place(
         why,
         below_floor,
         tool_axis: PerArm::from_fn(|side| axes[side].into()),
-        tool_axis_inferred: inferred,
+        tool_axis_inferred: infer_axes,
         candidates,
         path_miss: final_score.miss,
         fidelity_rank: final_score.fidelity,
