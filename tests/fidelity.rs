@@ -10,17 +10,7 @@ use bimanual::pipeline::{run, write_outputs, Job, RobotSource, WriteOptions};
 use bimanual::robot::DualArm;
 use bimanual::Vector3;
 
-use common::csv_rows as rows;
-
-/// The joint values of `traj` (rows of trajectory.csv: time, then the joints) at time `t`,
-/// linear between the two written samples around it.
-fn posture_at(traj: &[Vec<f64>], t: f64) -> Vec<f64> {
-    let k = traj.partition_point(|r| r[0] <= t).clamp(1, traj.len() - 1) - 1;
-    let w = ((t - traj[k][0]) / (traj[k + 1][0] - traj[k][0])).clamp(0.0, 1.0);
-    (1..traj[k].len())
-        .map(|j| traj[k][j] * (1.0 - w) + traj[k + 1][j] * w)
-        .collect()
-}
+use common::{csv_rows as rows, posture_at};
 
 /// Height error, reach error (arm lengths) and the box's width range and largest turn, from
 /// the files in `out`: at each tracked step, the written sample at its written time (linear

@@ -377,6 +377,55 @@ fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
 }
 
 #[test]
+fn palm_axes_that_lag_past_any_slower_clock_are_chosen_again() {
+    // TIAGo++ (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`,
+    // the first): the pair ranked best at the mapping (−x/−x) misses as run only where a
+    // velocity window binds, so it was kept for the slower clock to mend; slowed ×1.25 to
+    // ×1.95, 142 steps stayed out of reach (exit 3). The axes are now chosen again with those
+    // lagging steps counted against them. Checked from the files: exit 0, report.json's
+    // `first_choice` names other tool axes than the chosen ones, every tracked step's target
+    // (tracking.csv) within 10 mm of the tip by FK of trajectory.csv at the step's written
+    // time (+ 2 mm: linear interpolation between written samples, as in tests/fidelity.rs),
+    // and the box held (width ±h, rotation ≤ 1e-3 rad).
+    let dir = tempfile::tempdir().unwrap();
+    let Some((toml, out, o)) = single_recording(dir.path(), "tiago_dual", 3, 0) else {
+        return;
+    };
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("chosen again"), "{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let p = &report["robot"]["placement_search"];
+    assert!(p["first_choice"].is_object(), "{p}");
+    assert_ne!(p["first_choice"]["tool_axis"], p["tool_axis"], "{p}");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let (_, traj) = common::csv_rows(&out.join("trajectory.csv"));
+    let (header, steps) = common::csv_rows(&out.join("tracking.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut worst: f64 = 0.0;
+    for s in &steps {
+        let q = common::posture_at(&traj, s[col("written_time")]);
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        for (i, side) in ["left", "right"].iter().enumerate() {
+            let target = bimanual::Vector3::new(
+                s[col(&format!("target_{side}_x"))],
+                s[col(&format!("target_{side}_y"))],
+                s[col(&format!("target_{side}_z"))],
+            );
+            worst = worst.max((st[i].tip_position() - target).norm());
+        }
+    }
+    assert!(worst < 0.012, "a tip is {worst} m from its target");
+    let ((lo, hi), turn) = box_from_files(&out, &robot);
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
+    assert!(turn <= 1e-3, "the box turned {turn} rad");
+}
+
+#[test]
 fn a_grip_lost_between_tracked_postures_is_tracked_again_at_twice_the_rate() {
     // Centauro (base and tips only) on one synthetic recording (`demo --count 10 --seed 1`,
     // the last): tracked at 100 Hz, the box is held at every tracked posture, but between

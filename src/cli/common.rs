@@ -64,6 +64,21 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
         if !p.why.is_empty() {
             println!("  why: {}", p.why);
         }
+        if let Some(f) = &p.first_choice {
+            println!(
+                "  chosen again: the first choice (scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m, tool axes {} / {}) \
+                 left {} steps out of reach with the clock slowed ×{:.3}; the palm axes were chosen again \
+                 with its lagging steps counted against them",
+                f.scale_factor,
+                f.offset[0],
+                f.offset[1],
+                f.offset[2],
+                axis(f.tool_axis.left),
+                axis(f.tool_axis.right),
+                f.unreachable_steps,
+                f.slowdown
+            );
+        }
         if p.below_floor {
             eprintln!(
                 "warning: the motion is scaled by {:.2} of the {} mapping (below {}): the robot cannot reach it at its own size",

@@ -913,7 +913,7 @@ pub fn run_cancellable(
     let mut stages = report::StageTimes::default();
     let mut lap = Instant::now();
     stages.human_s = start.elapsed().as_secs_f64();
-    let mut geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
+    let geometry = PerArm::try_from_fn(|side| RobotArmGeometry::of(&robot, side))?;
     if let Some(width) = job.human.box_width {
         // Each tip is at most its reach from its shoulder point: the tips at most the
         // shoulders' distance plus both reaches apart. The reach is sampled (a lower bound
@@ -937,52 +937,68 @@ pub fn run_cancellable(
     let has_shapes =
         shapes.has_arm_shapes(crate::arms::Side::Left) && shapes.has_arm_shapes(crate::arms::Side::Right);
     stages.robot_s = lap_seconds(&mut lap);
-    let (retarget_settings, placement, searched) = match job.placement {
-        Placement::Auto => {
-            progress(Progress::Placing);
-            let search = placement::Search::new(
-                &robot,
-                has_shapes.then_some(&shapes),
-                &human.corrected.corrected,
-                &paths,
-                &settings,
-                cancel,
-            );
-            let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
-            let placed = placement::place(
-                &search,
-                &geometry,
-                &retarget_settings,
-                robot.config.retarget.is_given(),
-                axes_given,
-            );
-            cancel.check()?;
-            for side in crate::arms::Side::BOTH {
-                geometry[side].tool_axis = placed.tool_axes[side];
-            }
-            // The search's check of the winner as run is the tracking run's first pass: its
-            // time is the tracking's, not the search's.
-            let mut report = placed.report;
-            let searched = search
-                .take_run(&placed.settings, &placed.tool_axes)
-                .map(|(t, s)| {
-                    report.first_pass_seconds = s;
-                    t
-                });
-            (placed.settings, Some(report), searched)
+    let axes_given = robot.left.config.tool_axis.is_some() && robot.right.config.tool_axis.is_some();
+    let search = matches!(job.placement, Placement::Auto).then(|| {
+        placement::Search::new(
+            &robot,
+            has_shapes.then_some(&shapes),
+            &human.corrected.corrected,
+            &paths,
+            &settings,
+            cancel,
+        )
+    });
+    // A placement as the run takes it: the settings, the arms' geometry with its tool axes, the
+    // report, and the search's check as run of it (the tracking run's first pass).
+    let placing = |search: &placement::Search<'_>, placed: placement::Placed| -> Placing {
+        let mut g = geometry;
+        for side in crate::arms::Side::BOTH {
+            g[side].tool_axis = placed.tool_axes[side];
         }
-        Placement::Off => (retarget_settings, None, None),
+        // The search's check of the winner as run is the tracking run's first pass: its
+        // time is the tracking's, not the search's.
+        let mut report = placed.report;
+        let searched = search
+            .take_run(&placed.settings, &placed.tool_axes)
+            .map(|(t, s)| {
+                report.first_pass_seconds = s;
+                t
+            });
+        (placed.settings, g, Some(report), searched)
     };
-    let first_pass_s = placement.as_ref().map_or(0.0, |p| p.first_pass_seconds);
+    let mut excused = false;
+    let place = |search: &placement::Search<'_>, lag: placement::Lag| {
+        placement::place(
+            search,
+            &geometry,
+            &retarget_settings,
+            robot.config.retarget.is_given(),
+            axes_given,
+            lag,
+        )
+    };
+    let (retarget_settings, geometry, placement, searched) = match &search {
+        Some(search) => {
+            progress(Progress::Placing);
+            let placed = place(search, placement::Lag::Mendable);
+            cancel.check()?;
+            excused = placed.excused;
+            placing(search, placed)
+        }
+        None => (retarget_settings, geometry, None, None),
+    };
+    let mut first_pass_s = placement.as_ref().map_or(0.0, |p| p.first_pass_seconds);
     stages.placement_s = lap_seconds(&mut lap) - first_pass_s;
     // The robot half at a tracking rate: the targets, their tracking and timing, the figures.
     let robot_half = |paths: Skeleton<Trajectory>,
+                      placing: &Placing,
                       searched: Option<Tracked>,
                       stages: &mut report::StageTimes,
                       progress: &mut dyn FnMut(Progress<'_>)|
      -> Result<RobotPass, PipelineError> {
-        let targets = retarget(&paths, &geometry, &retarget_settings);
-        let placed_human = placed_skeleton(&paths, &geometry, &retarget_settings);
+        let (retarget_settings, geometry, placement, _) = placing;
+        let targets = retarget(&paths, geometry, retarget_settings);
+        let placed_human = placed_skeleton(&paths, geometry, retarget_settings);
         let times = &paths.left.shoulder.times;
         let done = track_and_time(
             &RobotHalf {
@@ -1004,13 +1020,13 @@ pub fn run_cancellable(
         let demo_duration = times[times.len() - 1] - times[0];
         let fidelity = Fidelity::of_written(&fidelity::FidelityInput {
             robot: &robot,
-            geometry: &geometry,
+            geometry,
             paths: &paths,
             positions: &done.timed.trajectory.positions,
             demo_times: &done.timed.path_times,
             duration_ratio: done.timed.duration / demo_duration,
         });
-        let fidelity_steps = fidelity::step_series(&robot, &geometry, &paths, &done.tracked.positions);
+        let fidelity_steps = fidelity::step_series(&robot, geometry, &paths, &done.tracked.positions);
         let report = RobotReport::new(&report::RobotFigures {
             robot: &robot,
             source: &job.robot,
@@ -1021,7 +1037,7 @@ pub fn run_cancellable(
             demo_duration,
             fidelity: Some(fidelity),
             settings: &settings,
-            retarget: &retarget_settings,
+            retarget: retarget_settings,
             margin: job.human.margin,
             has_shapes,
             collision: shapes.summary,
@@ -1034,6 +1050,7 @@ pub fn run_cancellable(
         stages.report_s += lap_seconds(&mut lap);
         Ok(RobotPass {
             paths,
+            retarget: *retarget_settings,
             targets,
             placed_human,
             fidelity_steps,
@@ -1041,34 +1058,98 @@ pub fn run_cancellable(
             report,
         })
     };
-    let mut pass = robot_half(paths, searched, &mut stages, progress)?;
-    // The grip held at every tracked posture but not between them at the written samples
-    // (the spline through closed-chain postures does not close the chain between them): the
-    // path tracked again at twice the rate, so that the spline interpolates half as far
-    // (its deviation shrinks about fourfold), written at the job's rate; kept where its
-    // verdict holds. A retry that cannot be made (a rate too fine to resample, a timing that
-    // fails) leaves the first pass and its miss; only a cancellation ends the job.
-    if pass.only_written_grip_misses() {
-        let mut retry_stages = report::StageTimes::default();
-        let retry = resample_paths(&human.corrected.corrected, 2.0 * rate)
-            .map_err(PipelineError::from)
-            .and_then(|finer| robot_half(finer, None, &mut retry_stages, progress));
-        stages.tracking_s += retry_stages.tracking_s;
-        stages.timing_s += retry_stages.timing_s;
-        stages.report_s += retry_stages.report_s;
-        match retry {
-            Ok(retry) if retry.report.verdict.ok => {
-                pass = retry;
-                pass.report.trajectory.tracking_rate = 2.0 * rate;
+    // A placement's pass at the job's rate, and where the grip held at every tracked posture
+    // but not between them at the written samples (the spline through closed-chain postures
+    // does not close the chain between them), again at twice the rate, so that the spline
+    // interpolates half as far (its deviation shrinks about fourfold), written at the job's
+    // rate; kept where its verdict holds. A retry that cannot be made (a rate too fine to
+    // resample, a timing that fails) leaves the first pass and its miss; only a cancellation
+    // ends the job.
+    let placed_pass = |mut placing: Placing,
+                       stages: &mut report::StageTimes,
+                       progress: &mut dyn FnMut(Progress<'_>)|
+     -> Result<RobotPass, PipelineError> {
+        let searched = placing.3.take();
+        let mut pass = robot_half(paths.clone(), &placing, searched, stages, progress)?;
+        if pass.only_written_grip_misses() {
+            let mut retry_stages = report::StageTimes::default();
+            let retry = resample_paths(&human.corrected.corrected, 2.0 * rate)
+                .map_err(PipelineError::from)
+                .and_then(|finer| robot_half(finer, &placing, None, &mut retry_stages, progress));
+            stages.tracking_s += retry_stages.tracking_s;
+            stages.timing_s += retry_stages.timing_s;
+            stages.report_s += retry_stages.report_s;
+            match retry {
+                Ok(retry) if retry.report.verdict.ok => {
+                    pass = retry;
+                    pass.report.trajectory.tracking_rate = 2.0 * rate;
+                }
+                Err(PipelineError::Cancelled) => return Err(PipelineError::Cancelled),
+                _ => {}
             }
-            Err(PipelineError::Cancelled) => return Err(PipelineError::Cancelled),
-            _ => {}
+        }
+        Ok(pass)
+    };
+    let mut pass = placed_pass(
+        (retarget_settings, geometry, placement, searched),
+        &mut stages,
+        progress,
+    )?;
+    // Inferred palm axes that held as run only because their misses lag (a velocity window
+    // binding) were kept for the slower clock to mend; where the run still leaves a tip beyond
+    // its unreachable distance, the axes are chosen again with those misses counted against
+    // them (TIAGo++: −x/−x lags at every placement and no clock mends it, +z/−z reaches), and
+    // that pass kept where its verdict holds.
+    let first_axes = PerArm::from_fn(|side| geometry[side].tool_axis);
+    if let Some(search) = search.as_ref().filter(|_| excused) {
+        if !pass.report.verdict.ok && pass.report.unreachable_steps > 0 {
+            let mut lap = Instant::now();
+            let placed = place(search, placement::Lag::Counts);
+            cancel.check()?;
+            let changed = placed.tool_axes != first_axes || placed.settings != pass.retarget;
+            let second = placing(search, placed);
+            // Its check as run is the second pass's first tracking (where it is tracked).
+            let second_pass_s = second
+                .2
+                .as_ref()
+                .filter(|_| changed)
+                .map_or(0.0, |p| p.first_pass_seconds);
+            stages.placement_s += lap_seconds(&mut lap) - second_pass_s;
+            if changed {
+                let mut retry_stages = report::StageTimes::default();
+                let retry = placed_pass(second, &mut retry_stages, progress)?;
+                stages.tracking_s += retry_stages.tracking_s;
+                stages.timing_s += retry_stages.timing_s;
+                stages.report_s += retry_stages.report_s;
+                first_pass_s += second_pass_s;
+                if retry.report.verdict.ok {
+                    let first = &pass.report;
+                    let first_choice = first.placement_search.as_ref().map(|p| placement::FirstChoice {
+                        scale_factor: p.scale_factor,
+                        offset: p.offset,
+                        tool_axis: p.tool_axis,
+                        unreachable_steps: first.unreachable_steps,
+                        slowdown: first.slowdown,
+                    });
+                    let (first_seconds, first_candidates) = first
+                        .placement_search
+                        .as_ref()
+                        .map_or((0.0, 0), |p| (p.seconds, p.candidates));
+                    pass = retry;
+                    if let Some(p) = &mut pass.report.placement_search {
+                        p.first_choice = first_choice;
+                        p.seconds += first_seconds;
+                        p.candidates += first_candidates;
+                    }
+                }
+            }
         }
     }
     stages.tracking_s += first_pass_s;
     lap = Instant::now();
     let RobotPass {
         paths,
+        retarget: retarget_settings,
         targets,
         placed_human,
         fidelity_steps,
@@ -1104,9 +1185,20 @@ pub fn run_cancellable(
     })
 }
 
+/// A placement: the retargeting settings, the arms' geometry with the tool axes, the search's
+/// report (`None`: placement off) and its check as run of the winner (the first pass).
+type Placing = (
+    RetargetSettings,
+    PerArm<RobotArmGeometry>,
+    Option<placement::PlacementReport>,
+    Option<Tracked>,
+);
+
 /// One tracking rate's robot half of a job ([`run_cancellable`]).
 struct RobotPass {
     paths: Skeleton<Trajectory>,
+    /// The placement's settings it tracked.
+    retarget: RetargetSettings,
     targets: Vec<Option<PerArm<ArmTarget>>>,
     placed_human: Vec<Option<PerArm<[crate::Vector3; 3]>>>,
     fidelity_steps: Vec<Option<[Real; 4]>>,

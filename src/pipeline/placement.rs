@@ -126,6 +126,25 @@ pub struct PlacementReport {
     /// first pass (0 where the run tracked anew): the time the tracking would have taken
     /// without the search.
     pub first_pass_seconds: Real,
+    /// The placement chosen first, where the run with it missed even at a slower clock and
+    /// the palm axes were chosen again with its lagging steps counted against them (`None`:
+    /// the first choice is the one tracked).
+    pub first_choice: Option<FirstChoice>,
+}
+
+/// A placement the run missed with, given up for another ([`PlacementReport::first_choice`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FirstChoice {
+    /// Its factor on the mapping's scale.
+    pub scale_factor: Real,
+    /// Its offset (m, robot root frame).
+    pub offset: [Real; 3],
+    /// Its tool axis per arm (tip frame).
+    pub tool_axis: PerArm<[Real; 3]>,
+    /// Steps its run left a tip beyond the unreachable distance.
+    pub unreachable_steps: usize,
+    /// Its run's clock slowdown.
+    pub slowdown: Real,
 }
 
 /// What the search returns: the settings, the tool axes and the report.
@@ -134,6 +153,10 @@ pub(crate) struct Placed {
     pub(crate) settings: RetargetSettings,
     pub(crate) tool_axes: PerArm<Vector3>,
     pub(crate) report: PlacementReport,
+    /// The inferred palm axes held as run only with their lagging steps excused
+    /// ([`Lag::Mendable`]): where the run still misses, choosing again with [`Lag::Counts`]
+    /// may give others.
+    pub(crate) excused: bool,
 }
 
 /// What a candidate is evaluated with.
@@ -358,10 +381,10 @@ impl Search<'_> {
     }
 
     /// Whether `s` with `geometry`'s tool axes holds the run's tolerance as run: every tip
-    /// within the run's unreachable distance, or beyond it only where a velocity window binds
-    /// (the tracking run's slower clock is for those), and the box never relaxed to a cost
-    /// after the approach (checked as run where it was not yet).
-    fn holds_as_run(&self, s: &RetargetSettings, geometry: &PerArm<RobotArmGeometry>) -> bool {
+    /// within the run's unreachable distance, or (with [`Lag::Mendable`]) beyond it only where
+    /// a velocity window binds (the tracking run's slower clock is for those), and the box
+    /// never relaxed to a cost after the approach (checked as run where it was not yet).
+    fn holds_as_run(&self, s: &RetargetSettings, geometry: &PerArm<RobotArmGeometry>, lag: Lag) -> bool {
         let score = self.as_run(geometry, s, &never);
         let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
         let runs = self
@@ -376,7 +399,8 @@ impl Search<'_> {
                 // Steps that only lag (a velocity window binding) are the slower clock's to
                 // mend, not the palms': they do not count against the pair.
                 let held = t.steps.iter().skip(1).all(|step| !step.relaxed);
-                held && (score.passes() || t.unreachable(distance) <= t.lagging(distance))
+                let mendable = lag == Lag::Mendable && t.unreachable(distance) <= t.lagging(distance);
+                held && (score.passes() || mendable)
             })
     }
 
@@ -529,6 +553,15 @@ impl Search<'_> {
     }
 }
 
+/// Whether a palm-axis pair whose misses as run all lag (a velocity window binding) holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Lag {
+    /// It holds: the tracking run's slower clock is for those steps (the first choice).
+    Mendable,
+    /// It does not: the slower clock was tried and the run still missed (the second choice).
+    Counts,
+}
+
 /// A complete check as run ([`Search::as_run`]).
 #[derive(Debug)]
 struct Run {
@@ -544,60 +577,107 @@ struct Run {
 /// and the robot TOML's `[retarget]` values; where the TOML gave a scale or an offset, those
 /// are kept and only the tool axes are inferred (when facing and not given).
 ///
-/// Where the inferred palm axes end in a placement that misses the run's tolerance as run,
-/// the search is made again with each other candidate pair in turn (best ranked at the
-/// mapping first); the first whose placement holds as run wins, else the one that came
-/// closest (Romeo: ±z misses as run at every placement of some recordings, ±y holds).
+/// Where the inferred palm axes end in a placement that misses the run's tolerance as run
+/// (with [`Lag::Mendable`], steps that only lag at a velocity limit excused: the tracking
+/// run's slower clock is for those), the search is made again with each other candidate pair
+/// in turn (best ranked at the mapping first); the first whose placement holds as run wins,
+/// else the one that came closest (Romeo: ±z misses as run at every placement of some
+/// recordings, ±y holds).
 pub(crate) fn place(
     search: &Search<'_>,
     geometry: &PerArm<RobotArmGeometry>,
     base: &RetargetSettings,
     placement_given: bool,
     axes_given: bool,
+    lag: Lag,
 ) -> Placed {
     let start = Instant::now();
     let infer_axes = base.facing && !axes_given;
     let pairs = mirrored_axes(geometry);
-    let mut best = attempt(
+    let first = attempt(
         search,
         geometry,
         base,
         placement_given,
         infer_axes.then_some(&pairs[..]),
     );
-    let mut candidates = best.candidates;
-    if infer_axes && pairs.len() > 1 && !search.holds_as_run(&best.chosen, &best.geometry) {
-        let chosen = (best.geometry.left.tool_axis, best.geometry.right.tool_axis);
-        let others: Vec<(Vector3, Vector3)> = pairs.iter().copied().filter(|p| *p != chosen).collect();
-        let with_axes = |p: (Vector3, Vector3)| {
-            let mut h = *geometry;
-            (h.left.tool_axis, h.right.tool_axis) = p;
-            h
-        };
-        let scores = scores_of(others.len(), others.len(), |i, stop| {
-            search.evaluate(&with_axes(others[i]), base, COARSE, stop)
-        });
-        candidates += others.len();
-        let mut closest = search.as_run(&best.geometry, &best.chosen, &never);
-        // Not those that miss at every sample at the mapping (a box wider than the arms can
-        // hold misses whatever the palms do: searching again would only make the miss slower).
-        let samples = search.paths.left.shoulder.times.len().div_ceil(COARSE);
-        let hopeful = rank(others, scores)
-            .into_iter()
-            .filter(|(_, score)| score.complete && score.missed < samples);
-        for (pair, _) in hopeful {
-            let a = attempt(search, &with_axes(pair), base, placement_given, None);
-            candidates += a.candidates;
-            let holds = search.holds_as_run(&a.chosen, &a.geometry);
-            let score = search.as_run(&a.geometry, &a.chosen, &never);
-            if holds || score.as_run_rank() < closest.as_run_rank() {
-                (closest, best) = (score, a);
-            }
-            if holds {
-                break;
-            }
+    let mut candidates = first.candidates;
+    let several = infer_axes && pairs.len() > 1;
+    let best = if several && !search.holds_as_run(&first.chosen, &first.geometry, lag) {
+        let (best, n) = fall_back(search, geometry, base, placement_given, first, lag);
+        candidates += n;
+        best
+    } else {
+        first
+    };
+    // Held only because its lagging steps were excused: where the slower clock does not mend
+    // them, the run may choose again with them counted.
+    let excused = several
+        && lag == Lag::Mendable
+        && search.holds_as_run(&best.chosen, &best.geometry, Lag::Mendable)
+        && !search.holds_as_run(&best.chosen, &best.geometry, Lag::Counts);
+    let mut placed = finish(search, best, base, placement_given, infer_axes, candidates, start);
+    placed.excused = excused;
+    placed
+}
+
+/// The search made again from `best` with each other mirrored pair, best ranked at the
+/// mapping first, those that miss at every sample there aside (a box wider than the arms can
+/// hold misses whatever the palms do: searching again would only make the miss slower); the
+/// first that holds as run (by `lag`) wins, else the closest as run. Returns it and the
+/// candidates evaluated.
+fn fall_back(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    base: &RetargetSettings,
+    placement_given: bool,
+    mut best: Attempt,
+    lag: Lag,
+) -> (Attempt, usize) {
+    let chosen = (best.geometry.left.tool_axis, best.geometry.right.tool_axis);
+    let others: Vec<(Vector3, Vector3)> = mirrored_axes(geometry)
+        .into_iter()
+        .filter(|p| *p != chosen)
+        .collect();
+    let with_axes = |p: (Vector3, Vector3)| {
+        let mut h = *geometry;
+        (h.left.tool_axis, h.right.tool_axis) = p;
+        h
+    };
+    let scores = scores_of(others.len(), others.len(), |i, stop| {
+        search.evaluate(&with_axes(others[i]), base, COARSE, stop)
+    });
+    let mut candidates = others.len();
+    let mut closest = search.as_run(&best.geometry, &best.chosen, &never);
+    let samples = search.paths.left.shoulder.times.len().div_ceil(COARSE);
+    let hopeful = rank(others, scores)
+        .into_iter()
+        .filter(|(_, score)| score.complete && score.missed < samples);
+    for (pair, _) in hopeful {
+        let a = attempt(search, &with_axes(pair), base, placement_given, None);
+        candidates += a.candidates;
+        let holds = search.holds_as_run(&a.chosen, &a.geometry, lag);
+        let score = search.as_run(&a.geometry, &a.chosen, &never);
+        if holds || score.as_run_rank() < closest.as_run_rank() {
+            (closest, best) = (score, a);
+        }
+        if holds {
+            break;
         }
     }
+    (best, candidates)
+}
+
+/// The placement `best` as [`place`] returns it, with its report.
+fn finish(
+    search: &Search<'_>,
+    best: Attempt,
+    base: &RetargetSettings,
+    placement_given: bool,
+    infer_axes: bool,
+    candidates: usize,
+    start: Instant,
+) -> Placed {
     let Attempt {
         chosen,
         geometry: g,
@@ -635,16 +715,19 @@ pub(crate) fn place(
         fidelity_rank: final_score.fidelity,
         seconds: start.elapsed().as_secs_f64(),
         first_pass_seconds: 0.0,
+        first_choice: None,
     };
     Placed {
         settings: chosen,
         tool_axes: axes,
         report,
+        excused: false,
     }
 }
 
 /// One search with given palm axes, or inferring them among `pairs` (at the mapping, and
 /// again where the placement moved).
+#[derive(Debug, Clone)]
 struct Attempt {
     chosen: RetargetSettings,
     /// The arms' geometry with the chosen tool axes.

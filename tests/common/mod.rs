@@ -92,6 +92,16 @@ pub fn csv_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, data)
 }
 
+/// The joint values of `traj` (rows of trajectory.csv: time, then the joints) at time `t`,
+/// linear between the two written samples around it.
+pub fn posture_at(traj: &[Vec<f64>], t: f64) -> Vec<f64> {
+    let k = traj.partition_point(|r| r[0] <= t).clamp(1, traj.len() - 1) - 1;
+    let w = ((t - traj[k][0]) / (traj[k + 1][0] - traj[k][0])).clamp(0.0, 1.0);
+    (1..traj[k].len())
+        .map(|j| traj[k][j] * (1.0 - w) + traj[k + 1][j] * w)
+        .collect()
+}
+
 /// Writes `text` to a fresh temporary file named `name` and returns its folder and path.
 pub fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().expect("temp dir");
