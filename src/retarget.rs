@@ -257,6 +257,10 @@ pub struct RetargetSettings {
     pub scale_factor: Real,
     /// Added to both arms' targets, in the robot's root frame (m).
     pub offset: [Real; 3],
+    /// Turn of the placed motion about the robot root's vertical (+z) through the shoulders'
+    /// midpoint (rad, counter-clockwise from above): the human's heading is kept where this is 0
+    /// (the placement search turns it only where the motion does not reach at that heading).
+    pub yaw: Real,
     /// Body-relative (default) or metric.
     pub mapping: Mapping,
 }
@@ -270,6 +274,7 @@ impl Default for RetargetSettings {
             reach: crate::robot::RetargetConfig::DEFAULT_REACH,
             scale_factor: 1.0,
             offset: [0.0; 3],
+            yaw: 0.0,
             mapping: Mapping::BodyRelative,
         }
     }
@@ -277,7 +282,7 @@ impl Default for RetargetSettings {
 
 impl RetargetSettings {
     /// A box width within (0, 10] m, scales within (0, 100], a reach within [0.05, 1.5], an
-    /// offset within ±100 m per axis.
+    /// offset within ±100 m per axis, a yaw within ±π.
     ///
     /// # Errors
     /// The first value out of range.
@@ -307,6 +312,8 @@ impl RetargetSettings {
                 "within [-100, 100] m",
             )?;
         }
+        let pi = std::f64::consts::PI;
+        settings::within("yaw", self.yaw, -pi, pi, "within [-pi, pi] rad")?;
         Ok(())
     }
 }
@@ -382,7 +389,12 @@ fn place(
         joints.left.shoulder.position(k),
         joints.right.shoulder.position(k),
     )?;
-    let to_body = rot.transpose();
+    // The human's body frame onto the robot's root frame, turned by the placement's yaw.
+    let to_body = if s.yaw == 0.0 {
+        rot.transpose()
+    } else {
+        crate::Rotation3::from_axis_angle(&Vector3::z_axis(), s.yaw).matrix() * rot.transpose()
+    };
     let offset = Vector3::from(s.offset);
     let (mid_robot, robot_length) = robot_body(robot);
     let human_length = human_arm_length(joints, k);

@@ -399,7 +399,14 @@ fn palm_axes_that_lag_past_any_slower_clock_are_chosen_again() {
     let p = &report["robot"]["placement_search"];
     assert!(p["first_choice"].is_object(), "{p}");
     assert_ne!(p["first_choice"]["tool_axis"], p["tool_axis"], "{p}");
-    let robot = DualArm::from_config_file(&toml).unwrap();
+    reached_and_held(&out, &DualArm::from_config_file(&toml).unwrap());
+}
+
+/// Every tracked step's target (tracking.csv) within 10 mm of the tip by FK of trajectory.csv
+/// at the step's written time (+ 2 mm: linear interpolation between written samples, as in
+/// tests/fidelity.rs), and the box held at every written sample (width ±h of 0.33 m, rotation
+/// ≤ 1e-3 rad).
+fn reached_and_held(out: &Path, robot: &DualArm) {
     let (_, traj) = common::csv_rows(&out.join("trajectory.csv"));
     let (header, steps) = common::csv_rows(&out.join("tracking.csv"));
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
@@ -420,9 +427,48 @@ fn palm_axes_that_lag_past_any_slower_clock_are_chosen_again() {
         }
     }
     assert!(worst < 0.012, "a tip is {worst} m from its target");
-    let ((lo, hi), turn) = box_from_files(&out, &robot);
+    let ((lo, hi), turn) = box_from_files(out, robot);
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
     assert!(turn <= 1e-3, "the box turned {turn} rad");
+}
+
+#[test]
+fn a_motion_out_of_reach_at_the_humans_heading_is_turned_about_the_vertical() {
+    // Romeo (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`, the
+    // third): the lift turns the box about the vertical as it rises, and at the human's heading
+    // Romeo's wrists (±0.44 rad of yaw) leave 43 steps out of reach at every placement the
+    // search tries (exit 3). The motion turned about the vertical reaches. Checked from the
+    // files: exit 0; report.json's yaw is one of the turns tried and its first choice's 0; the
+    // placed human in tracking.csv is turned by that yaw (the line from its right shoulder to
+    // its left, seen from above, is the robot's +y turned by the yaw: the body-relative
+    // mapping puts the human's lateral axis on the root's +y); the targets reached and the box
+    // held (by FK of trajectory.csv).
+    let dir = tempfile::tempdir().unwrap();
+    let Some((toml, out, o)) = single_recording(dir.path(), "romeo", 3, 2) else {
+        return;
+    };
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let p = &report["robot"]["placement_search"];
+    let yaw = p["yaw"].as_f64().unwrap();
+    assert!([0.15, -0.15, 0.3, -0.3].contains(&yaw), "{p}");
+    assert_eq!(p["first_choice"]["yaw"].as_f64(), Some(0.0), "{p}");
+    let (header, steps) = common::csv_rows(&out.join("tracking.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for s in &steps {
+        let d = |axis: &str| {
+            s[col(&format!("human_left_shoulder_{axis}"))] - s[col(&format!("human_right_shoulder_{axis}"))]
+        };
+        // atan2(−x, y): the angle from +y, counter-clockwise seen from above; rounding of the
+        // placed points only (1e-9 rad).
+        let heading = (-d("x")).atan2(d("y"));
+        assert!(
+            (heading - yaw).abs() < 1e-9,
+            "placed shoulders at {heading} rad, yaw {yaw}"
+        );
+    }
+    reached_and_held(&out, &DualArm::from_config_file(&toml).unwrap());
 }
 
 #[test]

@@ -224,6 +224,10 @@ fn dual_arm_config_errors_name_the_problem() {
     );
     let e = with("ignore = []", "ignore = []\n\n[retarget]\nscale = -inf").expect_err("scale -inf");
     assert!(e.to_string().contains("[retarget] scale"), "{e}");
+    // A turn beyond half a revolution (4 rad > π) is refused by name.
+    let e = with("ignore = []", "ignore = []\n\n[retarget]\nyaw = 4.0").expect_err("yaw 4 rad");
+    assert!(e.to_string().contains("[retarget] yaw"), "{e}");
+    assert!(with("ignore = []", "ignore = []\n\n[retarget]\nyaw = -0.3").is_ok());
 }
 
 /// A unit cube as OBJ text, centred at the origin.

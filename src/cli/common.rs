@@ -48,13 +48,21 @@ pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
 pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
     if let Some(p) = &rb.placement_search {
         let axis = |a: [Real; 3]| format!("[{:.0}, {:.0}, {:.0}]", a[0], a[1], a[2]);
+        let yaw = |y: Real| {
+            if y == 0.0 {
+                String::new()
+            } else {
+                format!(", yaw {y:+.2} rad")
+            }
+        };
         println!(
-            "placement {}: scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m, tool axes {} / {}{}, {} candidates in {:.2} s",
+            "placement {}: scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m{}, tool axes {} / {}{}, {} candidates in {:.2} s",
             if p.automatic { "searched" } else { "from the robot TOML" },
             p.scale_factor,
             p.offset[0],
             p.offset[1],
             p.offset[2],
+            yaw(p.yaw),
             axis(p.tool_axis.left),
             axis(p.tool_axis.right),
             if p.tool_axis_inferred { " (inferred)" } else { "" },
@@ -65,14 +73,19 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
             println!("  why: {}", p.why);
         }
         if let Some(f) = &p.first_choice {
+            let what = if f.yaw == p.yaw {
+                "the palm axes were chosen again with its lagging steps counted against them"
+            } else {
+                "the motion was turned about the vertical"
+            };
             println!(
-                "  chosen again: the first choice (scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m, tool axes {} / {}) \
-                 left {} steps out of reach with the clock slowed ×{:.3}; the palm axes were chosen again \
-                 with its lagging steps counted against them",
+                "  chosen again: the first choice (scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m{}, tool axes {} / {}) \
+                 left {} steps out of reach with the clock slowed ×{:.3}; {what}",
                 f.scale_factor,
                 f.offset[0],
                 f.offset[1],
                 f.offset[2],
+                yaw(f.yaw),
                 axis(f.tool_axis.left),
                 axis(f.tool_axis.right),
                 f.unreachable_steps,

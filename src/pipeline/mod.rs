@@ -967,11 +967,12 @@ pub fn run_cancellable(
         (placed.settings, g, Some(report), searched)
     };
     let mut excused = false;
-    let place = |search: &placement::Search<'_>, lag: placement::Lag| {
+    let base = retarget_settings;
+    let place = |search: &placement::Search<'_>, base: &RetargetSettings, lag: placement::Lag| {
         placement::place(
             search,
             &geometry,
-            &retarget_settings,
+            base,
             robot.config.retarget.is_given(),
             axes_given,
             lag,
@@ -980,7 +981,7 @@ pub fn run_cancellable(
     let (retarget_settings, geometry, placement, searched) = match &search {
         Some(search) => {
             progress(Progress::Placing);
-            let placed = place(search, placement::Lag::Mendable);
+            let placed = place(search, &base, placement::Lag::Mendable);
             cancel.check()?;
             excused = placed.excused;
             placing(search, placed)
@@ -1095,16 +1096,54 @@ pub fn run_cancellable(
         &mut stages,
         progress,
     )?;
-    // Inferred palm axes that held as run only because their misses lag (a velocity window
-    // binding) were kept for the slower clock to mend; where the run still leaves a tip beyond
-    // its unreachable distance, the axes are chosen again with those misses counted against
-    // them (TIAGo++: −x/−x lags at every placement and no clock mends it, +z/−z reaches), and
-    // that pass kept where its verdict holds.
+    // Second choices, tried in turn while the run still leaves a tip beyond its unreachable
+    // distance, the first whose verdict holds kept:
+    // - inferred palm axes that held as run only because their misses lag (a velocity window
+    //   binding) were kept for the slower clock to mend; they are chosen again with those
+    //   misses counted against them (TIAGo++: −x/−x lags at every placement and no clock mends
+    //   it, +z/−z reaches);
+    // - then, where the TOML does not place the motion, the motion turned about the vertical
+    //   (`YAWS`): a human who turns the box as they lift it asks for more wrist yaw on one side
+    //   than the other, and turning the whole motion shares it out (Romeo's wrists turn ±0.44 rad).
     let first_axes = PerArm::from_fn(|side| geometry[side].tool_axis);
-    if let Some(search) = search.as_ref().filter(|_| excused) {
-        if !pass.report.verdict.ok && pass.report.unreachable_steps > 0 {
+    let mut tries: Vec<(RetargetSettings, placement::Lag)> = Vec::new();
+    if excused {
+        tries.push((base, placement::Lag::Counts));
+    }
+    // Whether the turns are still to be ranked (not where the TOML places the motion).
+    let mut turn = !robot.config.retarget.is_given();
+    let first_seconds = start.elapsed().as_secs_f64();
+    if let Some(search) = &search {
+        for k in 0.. {
+            if pass.report.verdict.ok || pass.report.unreachable_steps == 0 {
+                break;
+            }
+            // A turn is started only within the budget: a motion out of reach at every
+            // heading (a long gesture on Romeo) is not searched four times more.
+            let spent = start.elapsed().as_secs_f64() - first_seconds;
+            if tries.get(k).is_some_and(|t| t.0.yaw != 0.0) && spent > TURN_BUDGET * first_seconds {
+                break;
+            }
+            if k == tries.len() {
+                if !std::mem::take(&mut turn) {
+                    break;
+                }
+                // The turns ranked at the first choice's placement (cheap); the best few
+                // searched in full.
+                let ranked = placement::rank_yaws(search, &geometry, &pass.retarget, &YAWS);
+                tries.extend(
+                    ranked
+                        .into_iter()
+                        .take(YAW_SEARCHES)
+                        .map(|yaw| (RetargetSettings { yaw, ..base }, placement::Lag::Mendable)),
+                );
+                if k == tries.len() {
+                    break;
+                }
+            }
+            let (settings_try, lag) = tries[k];
             let mut lap = Instant::now();
-            let placed = place(search, placement::Lag::Counts);
+            let placed = place(search, &settings_try, lag);
             cancel.check()?;
             let changed = placed.tool_axes != first_axes || placed.settings != pass.retarget;
             let second = placing(search, placed);
@@ -1115,33 +1154,17 @@ pub fn run_cancellable(
                 .filter(|_| changed)
                 .map_or(0.0, |p| p.first_pass_seconds);
             stages.placement_s += lap_seconds(&mut lap) - second_pass_s;
-            if changed {
-                let mut retry_stages = report::StageTimes::default();
-                let retry = placed_pass(second, &mut retry_stages, progress)?;
-                stages.tracking_s += retry_stages.tracking_s;
-                stages.timing_s += retry_stages.timing_s;
-                stages.report_s += retry_stages.report_s;
-                first_pass_s += second_pass_s;
-                if retry.report.verdict.ok {
-                    let first = &pass.report;
-                    let first_choice = first.placement_search.as_ref().map(|p| placement::FirstChoice {
-                        scale_factor: p.scale_factor,
-                        offset: p.offset,
-                        tool_axis: p.tool_axis,
-                        unreachable_steps: first.unreachable_steps,
-                        slowdown: first.slowdown,
-                    });
-                    let (first_seconds, first_candidates) = first
-                        .placement_search
-                        .as_ref()
-                        .map_or((0.0, 0), |p| (p.seconds, p.candidates));
-                    pass = retry;
-                    if let Some(p) = &mut pass.report.placement_search {
-                        p.first_choice = first_choice;
-                        p.seconds += first_seconds;
-                        p.candidates += first_candidates;
-                    }
-                }
+            if !changed {
+                continue;
+            }
+            let mut retry_stages = report::StageTimes::default();
+            let retry = placed_pass(second, &mut retry_stages, progress)?;
+            stages.tracking_s += retry_stages.tracking_s;
+            stages.timing_s += retry_stages.timing_s;
+            stages.report_s += retry_stages.report_s;
+            first_pass_s += second_pass_s;
+            if retry.report.verdict.ok {
+                pass = second_choice(&pass, retry);
             }
         }
     }
@@ -1183,6 +1206,48 @@ pub fn run_cancellable(
         approach: approach.trajectory,
         report,
     })
+}
+
+/// The turns of the placed motion about the vertical (rad) tried, in order, where the human's
+/// heading leaves tips out of reach ([`run_cancellable`]): a little either way, then more.
+const YAWS: [Real; 4] = [0.15, -0.15, 0.3, -0.3];
+/// Turns are started only while the second choices have taken at most this many times the
+/// job's time up to its first pass ([`run_cancellable`]).
+const TURN_BUDGET: Real = 8.0;
+/// Of [`YAWS`], the best ranked ones searched in full (all: the ranking at the first
+/// choice's placement does not tell well which turn a whole search makes reach, only which to
+/// try first).
+const YAW_SEARCHES: usize = YAWS.len();
+
+/// `retry`, a second choice of placement whose verdict holds where `first`'s did not, with
+/// `first`'s placement in its report (`first_choice`; the seconds and candidates of both
+/// searches counted), and why it deviates.
+fn second_choice(first: &RobotPass, mut retry: RobotPass) -> RobotPass {
+    let report = &first.report;
+    if let (Some(p), Some(q)) = (&report.placement_search, &mut retry.report.placement_search) {
+        q.first_choice = Some(placement::FirstChoice {
+            scale_factor: p.scale_factor,
+            offset: p.offset,
+            yaw: p.yaw,
+            tool_axis: p.tool_axis,
+            unreachable_steps: report.unreachable_steps,
+            slowdown: report.slowdown,
+        });
+        q.seconds += p.seconds;
+        q.candidates += p.candidates;
+        if q.yaw != p.yaw {
+            let turned = format!(
+                "turned by {:+.2} rad about the vertical: at the human's heading the run left {} steps out of reach",
+                q.yaw, report.unreachable_steps
+            );
+            q.why = if q.why.is_empty() {
+                turned
+            } else {
+                format!("{}; {turned}", q.why)
+            };
+        }
+    }
+    retry
 }
 
 /// A placement: the retargeting settings, the arms' geometry with the tool axes, the search's
@@ -1442,6 +1507,7 @@ fn retarget_settings(job: &Job, placement: &RetargetConfig) -> RetargetSettings 
         reach: placement.reach.unwrap_or(RetargetConfig::DEFAULT_REACH),
         scale_factor: 1.0,
         offset: placement.offset.unwrap_or([0.0; 3]),
+        yaw: placement.yaw.unwrap_or(0.0),
         mapping: job.mapping,
     }
 }

@@ -101,6 +101,8 @@ pub struct PlacementReport {
     pub scale_factor: Real,
     /// The offset added to both arms' targets (m, robot root frame).
     pub offset: [Real; 3],
+    /// The turn of the placed motion about the root's vertical (rad; 0: the human's heading).
+    pub yaw: Real,
     /// Where the mapping itself missed (`None`: it reached, or the TOML placed the motion).
     pub plain_miss: Option<PlainMiss>,
     /// Why the chosen placement deviates from the mapping, in words (empty: it does not).
@@ -126,9 +128,10 @@ pub struct PlacementReport {
     /// first pass (0 where the run tracked anew): the time the tracking would have taken
     /// without the search.
     pub first_pass_seconds: Real,
-    /// The placement chosen first, where the run with it missed even at a slower clock and
-    /// the palm axes were chosen again with its lagging steps counted against them (`None`:
-    /// the first choice is the one tracked).
+    /// The placement chosen first, where the run with it missed even at a slower clock and a
+    /// second choice held (the palm axes chosen again with its lagging steps counted against
+    /// them, or the motion turned about the vertical; `None`: the first choice is the one
+    /// tracked).
     pub first_choice: Option<FirstChoice>,
 }
 
@@ -139,6 +142,8 @@ pub struct FirstChoice {
     pub scale_factor: Real,
     /// Its offset (m, robot root frame).
     pub offset: [Real; 3],
+    /// Its turn about the root's vertical (rad).
+    pub yaw: Real,
     /// Its tool axis per arm (tip frame).
     pub tool_axis: PerArm<[Real; 3]>,
     /// Steps its run left a tip beyond the unreachable distance.
@@ -621,6 +626,24 @@ pub(crate) fn place(
     placed
 }
 
+/// `yaws` ordered by how well the placement `s` with `geometry`'s tool axes, turned by each,
+/// tracks in the search (every sample, no collision shapes; best first): the order in which
+/// turns are searched in full.
+pub(crate) fn rank_yaws(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    s: &RetargetSettings,
+    yaws: &[Real],
+) -> Vec<Real> {
+    let scores = scores_of(yaws.len(), yaws.len(), |i, stop| {
+        search.evaluate(geometry, &RetargetSettings { yaw: yaws[i], ..*s }, FINE, stop)
+    });
+    rank(yaws.to_vec(), scores)
+        .into_iter()
+        .map(|(yaw, _)| yaw)
+        .collect()
+}
+
 /// The search made again from `best` with each other mirrored pair, best ranked at the
 /// mapping first, those that miss at every sample there aside (a box wider than the arms can
 /// hold misses whatever the palms do: searching again would only make the miss slower); the
@@ -705,6 +728,7 @@ fn finish(
         mapping: base.mapping.name().to_string(),
         scale_factor: chosen.scale_factor,
         offset: chosen.offset,
+        yaw: chosen.yaw,
         plain_miss,
         why,
         below_floor,

@@ -103,20 +103,24 @@ pub struct RetargetConfig {
     /// comfortable workspace is smaller than its reach.
     #[serde(default)]
     pub reach: Option<Real>,
+    /// Turn of the placed motion about the root's vertical through the shoulders' midpoint
+    /// (rad, counter-clockwise from above; default 0: the human's heading).
+    #[serde(default)]
+    pub yaw: Option<Real>,
 }
 
 impl RetargetConfig {
     /// Default of `reach`.
     pub const DEFAULT_REACH: Real = 1.0;
 
-    /// Whether the TOML places the motion itself (any of `scale`, `offset`, `reach`): then the
-    /// automatic placement search is skipped.
+    /// Whether the TOML places the motion itself (any of `scale`, `offset`, `reach`, `yaw`):
+    /// then the automatic placement search is skipped.
     pub fn is_given(&self) -> bool {
-        self.scale.is_some() || self.offset.is_some() || self.reach.is_some()
+        self.scale.is_some() || self.offset.is_some() || self.reach.is_some() || self.yaw.is_some()
     }
 
     /// Where given: a scale within (0, 100], a reach within [0.05, 1.5], an offset within
-    /// ±100 m per axis (the ranges [`crate::retarget::RetargetSettings::validate`] holds the
+    /// ±100 m per axis, a yaw within ±π (the ranges [`crate::retarget::RetargetSettings::validate`] holds the
     /// job's placement to).
     ///
     /// # Errors
@@ -137,6 +141,10 @@ impl RetargetConfig {
                 100.0,
                 "within [-100, 100] m",
             )?;
+        }
+        if let Some(v) = self.yaw {
+            let pi = std::f64::consts::PI;
+            within("[retarget] yaw", v, -pi, pi, "within [-pi, pi] rad")?;
         }
         Ok(())
     }
