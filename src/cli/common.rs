@@ -3,7 +3,7 @@
 
 use std::process::ExitCode;
 
-use bimanual::arms::Side;
+use bimanual::arms::{PerArm, Side};
 use bimanual::ik::Tracked;
 use bimanual::pipeline::{Progress, RobotReport};
 use bimanual::Real;
@@ -48,23 +48,30 @@ pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
 pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
     if let Some(p) = &rb.placement_search {
         let axis = |a: [Real; 3]| format!("[{:.0}, {:.0}, {:.0}]", a[0], a[1], a[2]);
-        let yaw = |y: Real| {
-            if y == 0.0 {
+        // Scale, offset, yaw (where turned) and tool axes of a placement, in words.
+        let placed = |scale: Real, offset: [Real; 3], yaw: Real, axes: &PerArm<[Real; 3]>| {
+            let turned = if yaw == 0.0 {
                 String::new()
             } else {
-                format!(", yaw {y:+.2} rad")
-            }
+                format!(", yaw {yaw:+.2} rad")
+            };
+            format!(
+                "scale ×{scale:.3}, offset [{:.3}, {:.3}, {:.3}] m{turned}, tool axes {} / {}",
+                offset[0],
+                offset[1],
+                offset[2],
+                axis(axes.left),
+                axis(axes.right)
+            )
         };
         println!(
-            "placement {}: scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m{}, tool axes {} / {}{}, {} candidates in {:.2} s",
-            if p.automatic { "searched" } else { "from the robot TOML" },
-            p.scale_factor,
-            p.offset[0],
-            p.offset[1],
-            p.offset[2],
-            yaw(p.yaw),
-            axis(p.tool_axis.left),
-            axis(p.tool_axis.right),
+            "placement {}: {}{}, {} candidates in {:.2} s",
+            if p.automatic {
+                "searched"
+            } else {
+                "from the robot TOML"
+            },
+            placed(p.scale_factor, p.offset, p.yaw, &p.tool_axis),
             if p.tool_axis_inferred { " (inferred)" } else { "" },
             p.candidates,
             p.seconds
@@ -79,15 +86,8 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
                 "the motion was turned about the vertical"
             };
             println!(
-                "  chosen again: the first choice (scale ×{:.3}, offset [{:.3}, {:.3}, {:.3}] m{}, tool axes {} / {}) \
-                 left {} steps out of reach with the clock slowed ×{:.3}; {what}",
-                f.scale_factor,
-                f.offset[0],
-                f.offset[1],
-                f.offset[2],
-                yaw(f.yaw),
-                axis(f.tool_axis.left),
-                axis(f.tool_axis.right),
+                "  chosen again: the first choice ({}) left {} steps out of reach with the clock slowed ×{:.3}; {what}",
+                placed(f.scale_factor, f.offset, f.yaw, &f.tool_axis),
                 f.unreachable_steps,
                 f.slowdown
             );

@@ -1128,18 +1128,16 @@ pub fn run_cancellable(
                 if !std::mem::take(&mut turn) {
                     break;
                 }
-                // The turns ranked at the first choice's placement (cheap); the best few
-                // searched in full.
+                // The turns ranked at the first choice's placement (cheap), then searched in
+                // full in that order: the ranking does not tell well which turn a whole search
+                // makes reach (searching only the best two lost Romeo s1/10), only which to try
+                // first.
                 let ranked = placement::rank_yaws(search, &geometry, &pass.retarget, &YAWS);
                 tries.extend(
                     ranked
                         .into_iter()
-                        .take(YAW_SEARCHES)
                         .map(|yaw| (RetargetSettings { yaw, ..base }, placement::Lag::Mendable)),
                 );
-                if k == tries.len() {
-                    break;
-                }
             }
             let (settings_try, lag) = tries[k];
             let mut lap = Instant::now();
@@ -1214,10 +1212,6 @@ const YAWS: [Real; 4] = [0.15, -0.15, 0.3, -0.3];
 /// Turns are started only while the second choices have taken at most this many times the
 /// job's time up to its first pass ([`run_cancellable`]).
 const TURN_BUDGET: Real = 8.0;
-/// Of [`YAWS`], the best ranked ones searched in full (all: the ranking at the first
-/// choice's placement does not tell well which turn a whole search makes reach, only which to
-/// try first).
-const YAW_SEARCHES: usize = YAWS.len();
 
 /// `retry`, a second choice of placement whose verdict holds where `first`'s did not, with
 /// `first`'s placement in its report (`first_choice`; the seconds and candidates of both
