@@ -964,7 +964,12 @@ pub fn run_cancellable(
                 report.first_pass_seconds = s;
                 t
             });
-        (placed.settings, g, Some(report), searched)
+        Placing {
+            settings: placed.settings,
+            geometry: g,
+            report: Some(report),
+            searched,
+        }
     };
     let mut excused = false;
     let base = retarget_settings;
@@ -978,7 +983,7 @@ pub fn run_cancellable(
             lag,
         )
     };
-    let (retarget_settings, geometry, placement, searched) = match &search {
+    let first = match &search {
         Some(search) => {
             progress(Progress::Placing);
             let placed = place(search, &base, placement::Lag::Mendable);
@@ -986,9 +991,15 @@ pub fn run_cancellable(
             excused = placed.excused;
             placing(search, placed)
         }
-        None => (retarget_settings, geometry, None, None),
+        None => Placing {
+            settings: retarget_settings,
+            geometry,
+            report: None,
+            searched: None,
+        },
     };
-    let mut first_pass_s = placement.as_ref().map_or(0.0, |p| p.first_pass_seconds);
+    let geometry = first.geometry;
+    let mut first_pass_s = first.report.as_ref().map_or(0.0, |p| p.first_pass_seconds);
     stages.placement_s = lap_seconds(&mut lap) - first_pass_s;
     // The robot half at a tracking rate: the targets, their tracking and timing, the figures.
     let robot_half = |paths: Skeleton<Trajectory>,
@@ -997,7 +1008,12 @@ pub fn run_cancellable(
                       stages: &mut report::StageTimes,
                       progress: &mut dyn FnMut(Progress<'_>)|
      -> Result<RobotPass, PipelineError> {
-        let (retarget_settings, geometry, placement, _) = placing;
+        let Placing {
+            settings: retarget_settings,
+            geometry,
+            report: placement,
+            ..
+        } = placing;
         let targets = retarget(&paths, geometry, retarget_settings);
         let placed_human = placed_skeleton(&paths, geometry, retarget_settings);
         let times = &paths.left.shoulder.times;
@@ -1070,7 +1086,7 @@ pub fn run_cancellable(
                        stages: &mut report::StageTimes,
                        progress: &mut dyn FnMut(Progress<'_>)|
      -> Result<RobotPass, PipelineError> {
-        let searched = placing.3.take();
+        let searched = placing.searched.take();
         let mut pass = robot_half(paths.clone(), &placing, searched, stages, progress)?;
         if pass.only_written_grip_misses() {
             let mut retry_stages = report::StageTimes::default();
@@ -1091,11 +1107,7 @@ pub fn run_cancellable(
         }
         Ok(pass)
     };
-    let mut pass = placed_pass(
-        (retarget_settings, geometry, placement, searched),
-        &mut stages,
-        progress,
-    )?;
+    let mut pass = placed_pass(first, &mut stages, progress)?;
     // Second choices, tried in turn while the run still leaves a tip beyond its unreachable
     // distance, the first whose verdict holds kept:
     // - inferred palm axes that held as run only because their misses lag (a velocity window
@@ -1147,7 +1159,7 @@ pub fn run_cancellable(
             let second = placing(search, placed);
             // Its check as run is the second pass's first tracking (where it is tracked).
             let second_pass_s = second
-                .2
+                .report
                 .as_ref()
                 .filter(|_| changed)
                 .map_or(0.0, |p| p.first_pass_seconds);
@@ -1244,14 +1256,16 @@ fn second_choice(first: &RobotPass, mut retry: RobotPass) -> RobotPass {
     retry
 }
 
-/// A placement: the retargeting settings, the arms' geometry with the tool axes, the search's
-/// report (`None`: placement off) and its check as run of the winner (the first pass).
-type Placing = (
-    RetargetSettings,
-    PerArm<RobotArmGeometry>,
-    Option<placement::PlacementReport>,
-    Option<Tracked>,
-);
+/// A placement as the run takes it ([`run_cancellable`]).
+struct Placing {
+    settings: RetargetSettings,
+    /// The arms' geometry with the placement's tool axes.
+    geometry: PerArm<RobotArmGeometry>,
+    /// The search's report (`None`: placement off).
+    report: Option<placement::PlacementReport>,
+    /// The search's check as run of the winner: the tracking run's first pass.
+    searched: Option<Tracked>,
+}
 
 /// One tracking rate's robot half of a job ([`run_cancellable`]).
 struct RobotPass {

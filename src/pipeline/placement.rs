@@ -621,9 +621,52 @@ pub(crate) fn place(
         && lag == Lag::Mendable
         && search.holds_as_run(&best.chosen, &best.geometry, Lag::Mendable)
         && !search.holds_as_run(&best.chosen, &best.geometry, Lag::Counts);
-    let mut placed = finish(search, best, base, placement_given, infer_axes, candidates, start);
-    placed.excused = excused;
-    placed
+    let Attempt {
+        chosen,
+        geometry: g,
+        plain,
+        below_floor,
+        ..
+    } = best;
+    let axes = PerArm::from_fn(|side| g[side].tool_axis);
+    let final_score = search.evaluate(&g, &chosen, 1, &never);
+    let plain_miss =
+        (!placement_given && !plain.reaches() && plain.missed != usize::MAX).then(|| PlainMiss {
+            samples: plain.missed,
+            worst_arm: plain.worst.1.name().to_string(),
+            worst_distance: plain.worst.0,
+            worst_time: plain.worst.2,
+        });
+    let why = why_deviated(
+        plain_miss.as_ref(),
+        base.mapping.name(),
+        below_floor,
+        chosen.scale_factor,
+    );
+    let report = PlacementReport {
+        automatic: !placement_given,
+        mapping: base.mapping.name().to_string(),
+        scale_factor: chosen.scale_factor,
+        offset: chosen.offset,
+        yaw: chosen.yaw,
+        plain_miss,
+        why,
+        below_floor,
+        tool_axis: PerArm::from_fn(|side| axes[side].into()),
+        tool_axis_inferred: infer_axes,
+        candidates,
+        path_miss: final_score.miss,
+        fidelity_rank: final_score.fidelity,
+        seconds: start.elapsed().as_secs_f64(),
+        first_pass_seconds: 0.0,
+        first_choice: None,
+    };
+    Placed {
+        settings: chosen,
+        tool_axes: axes,
+        report,
+        excused,
+    }
 }
 
 /// `yaws` ordered by how well the placement `s` with `geometry`'s tool axes, turned by each,
@@ -691,67 +734,8 @@ fn fall_back(
     (best, candidates)
 }
 
-/// The placement `best` as [`place`] returns it, with its report.
-fn finish(
-    search: &Search<'_>,
-    best: Attempt,
-    base: &RetargetSettings,
-    placement_given: bool,
-    infer_axes: bool,
-    candidates: usize,
-    start: Instant,
-) -> Placed {
-    let Attempt {
-        chosen,
-        geometry: g,
-        plain,
-        below_floor,
-        ..
-    } = best;
-    let axes = PerArm::from_fn(|side| g[side].tool_axis);
-    let final_score = search.evaluate(&g, &chosen, 1, &never);
-    let plain_miss =
-        (!placement_given && !plain.reaches() && plain.missed != usize::MAX).then(|| PlainMiss {
-            samples: plain.missed,
-            worst_arm: plain.worst.1.name().to_string(),
-            worst_distance: plain.worst.0,
-            worst_time: plain.worst.2,
-        });
-    let why = why_deviated(
-        plain_miss.as_ref(),
-        base.mapping.name(),
-        below_floor,
-        chosen.scale_factor,
-    );
-    let report = PlacementReport {
-        automatic: !placement_given,
-        mapping: base.mapping.name().to_string(),
-        scale_factor: chosen.scale_factor,
-        offset: chosen.offset,
-        yaw: chosen.yaw,
-        plain_miss,
-        why,
-        below_floor,
-        tool_axis: PerArm::from_fn(|side| axes[side].into()),
-        tool_axis_inferred: infer_axes,
-        candidates,
-        path_miss: final_score.miss,
-        fidelity_rank: final_score.fidelity,
-        seconds: start.elapsed().as_secs_f64(),
-        first_pass_seconds: 0.0,
-        first_choice: None,
-    };
-    Placed {
-        settings: chosen,
-        tool_axes: axes,
-        report,
-        excused: false,
-    }
-}
-
 /// One search with given palm axes, or inferring them among `pairs` (at the mapping, and
 /// again where the placement moved).
-#[derive(Debug, Clone)]
 struct Attempt {
     chosen: RetargetSettings,
     /// The arms' geometry with the chosen tool axes.
