@@ -771,8 +771,14 @@ fn unreachable_miss(r: &RobotReport, tracked: &Tracked, unreachable: Real) -> Op
     } else {
         let hint =
             "the targets are out of the arms' reach: try [retarget] scale/offset/reach in the robot TOML";
+        let inferred = r
+            .placement_search
+            .as_ref()
+            .filter(|p| p.tool_axis_inferred)
+            .map(|p| other_axes_hint(&p.tool_axis))
+            .unwrap_or_default();
         if r.orientation == "facing" {
-            format!("{hint}, or --orientation free")
+            format!("{hint}{inferred}, or --orientation free")
         } else {
             hint.into()
         }
@@ -784,6 +790,20 @@ fn unreachable_miss(r: &RobotReport, tracked: &Tracked, unreachable: Real) -> Op
         message,
         hint,
     })
+}
+
+/// The unreachable miss's words on palm axes the search inferred (`axes`): those are only
+/// the pairs that face at rest with neither wrist turned by more than 90°, and another side of
+/// the hands, given in the TOML, may reach where they cannot (Romeo: its hands' edges, one
+/// wrist turned by π, reach three recordings its palms miss).
+fn other_axes_hint(axes: &PerArm<[Real; 3]>) -> String {
+    // `+ 0.0` writes a negative zero as 0.
+    let axis = |a: [Real; 3]| format!("[{}, {}, {}]", a[0] + 0.0, a[1] + 0.0, a[2] + 0.0);
+    format!(
+        ", other palm axes ([left]/[right] tool_axis; the inferred ones, {} / {}, face at rest)",
+        axis(axes.left),
+        axis(axes.right)
+    )
 }
 
 /// `report.json` of a carry refused before tracking ([`super::PipelineError::OutOfReach`]):
@@ -970,5 +990,23 @@ impl TimingReport {
             stages,
             ik_step_us_median: micros.get(micros.len() / 2).copied().unwrap_or(0.0),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_reach_hint_names_the_inferred_palm_axes_without_negative_zeros() {
+        // Romeo's inferred pair as the search writes it (its right axis mirrored: −0 entries).
+        let axes = PerArm {
+            left: [0.0, 0.0, 1.0],
+            right: [-0.0, -0.0, -1.0],
+        };
+        let hint = other_axes_hint(&axes);
+        assert!(hint.contains("tool_axis"), "{hint}");
+        assert!(hint.contains("[0, 0, 1] / [0, 0, -1]"), "{hint}");
+        assert!(!hint.contains("-0,"), "{hint}");
     }
 }
