@@ -210,14 +210,26 @@ pub fn reduce(mesh: &TriangleMesh, cap: usize) -> TriangleMesh {
         }
     }
     let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, Real::max).max(1e-12);
-    let mut cells = 256.0;
-    loop {
-        let reduced = cluster(mesh, &lo, extent / cells);
-        if reduced.triangles.len() <= cap || cells <= 2.0 {
-            return reduced;
+    // The grids are 256 cells across, coarsened by 3/4 until the cap holds (or 2 cells are
+    // left); the first that holds wins. The triangles left fall as the grid coarsens (flat
+    // while the cells are finer than the mesh's own spacing, then fast): a bisection over the
+    // grids finds that first one in a few passes instead of trying every grid from 256.
+    let cells = |k: i32| 256.0 * (0.75 as Real).powi(k);
+    let last = (0..).find(|&k| cells(k) <= 2.0).unwrap_or(0);
+    let at = |k: i32| cluster(mesh, &lo, extent / cells(k));
+    // The coarsest grid is the answer where nothing finer holds the cap.
+    let (mut fails, mut holds) = (-1, last);
+    let mut best = None;
+    while holds - fails > 1 {
+        let mid = (fails + holds) / 2;
+        let reduced = at(mid);
+        if reduced.triangles.len() <= cap {
+            (holds, best) = (mid, Some(reduced));
+        } else {
+            fails = mid;
         }
-        cells *= 0.75;
     }
+    best.unwrap_or_else(|| at(last))
 }
 
 fn cluster(mesh: &TriangleMesh, lo: &[Real; 3], cell: Real) -> TriangleMesh {
@@ -332,48 +344,58 @@ fn material_color(robot: &urdf_rs::Robot, m: Option<&urdf_rs::Material>) -> Opti
 /// child joint away from their origin, no movable parent joint — are left out), and the
 /// reasons some geometry could not be used.
 pub fn bodies(model: &RobotModel, cap: usize) -> (Vec<Body>, Vec<String>) {
+    use rayon::prelude::*;
     let urdf = model.urdf();
+    // Link by link in parallel (reading and reducing a meshed robot's visual meshes is most
+    // of its page's cost), gathered in the URDF's order.
+    let drawn: Vec<(Option<Body>, Vec<String>)> = urdf
+        .links
+        .par_iter()
+        .map(|link| {
+            let mut notes = Vec::new();
+            let Ok(index) = model.link(&link.name) else {
+                return (None, notes);
+            };
+            let mut color = None;
+            let visual = {
+                let mut b = Body::new(index, Source::Visual, DEFAULT_COLOR);
+                for v in &link.visual {
+                    match element_mesh(&geometry(&v.geometry, &model.path), cap) {
+                        Ok((mesh, scale)) => {
+                            b.append(&mesh, &crate::robot::pose_from_urdf(&v.origin), &scale);
+                            color = color.or_else(|| material_color(urdf, v.material.as_ref()));
+                        }
+                        Err(e) => notes.push(format!("link `{}`: visual {e}", link.name)),
+                    }
+                }
+                b
+            };
+            let body = if visual.triangles() > 0 {
+                Body {
+                    color: color.unwrap_or(DEFAULT_COLOR),
+                    ..visual
+                }
+            } else {
+                let mut b = Body::new(index, Source::Collision, DEFAULT_COLOR);
+                for c in &model.links[index].collisions {
+                    if let Ok((mesh, scale)) = element_mesh(&c.geometry, cap) {
+                        b.append(&mesh, &c.origin, &scale);
+                    }
+                }
+                if b.triangles() > 0 {
+                    b
+                } else {
+                    stick(model, index)
+                }
+            };
+            ((body.triangles() > 0).then_some(body), notes)
+        })
+        .collect();
     let mut out = Vec::new();
     let mut notes = Vec::new();
-    for link in &urdf.links {
-        let Ok(index) = model.link(&link.name) else {
-            continue;
-        };
-        let mut color = None;
-        let visual = {
-            let mut b = Body::new(index, Source::Visual, DEFAULT_COLOR);
-            for v in &link.visual {
-                match element_mesh(&geometry(&v.geometry, &model.path), cap) {
-                    Ok((mesh, scale)) => {
-                        b.append(&mesh, &crate::robot::pose_from_urdf(&v.origin), &scale);
-                        color = color.or_else(|| material_color(urdf, v.material.as_ref()));
-                    }
-                    Err(e) => notes.push(format!("link `{}`: visual {e}", link.name)),
-                }
-            }
-            b
-        };
-        let body = if visual.triangles() > 0 {
-            Body {
-                color: color.unwrap_or(DEFAULT_COLOR),
-                ..visual
-            }
-        } else {
-            let mut b = Body::new(index, Source::Collision, DEFAULT_COLOR);
-            for c in &model.links[index].collisions {
-                if let Ok((mesh, scale)) = element_mesh(&c.geometry, cap) {
-                    b.append(&mesh, &c.origin, &scale);
-                }
-            }
-            if b.triangles() > 0 {
-                b
-            } else {
-                stick(model, index)
-            }
-        };
-        if body.triangles() > 0 {
-            out.push(body);
-        }
+    for (body, n) in drawn {
+        out.extend(body);
+        notes.extend(n);
     }
     (out, notes)
 }

@@ -56,11 +56,7 @@ struct Body {
     /// The nearest movable joint above the link (`None`: rigid with the root). Two bodies of the
     /// same group never move relative to each other and are not checked.
     group: Option<usize>,
-    shapes: Vec<(SharedShape, Isometry3)>,
-    /// Each shape's bounding sphere, in the link frame (centre, radius).
-    spheres: Vec<(Vector3, Real)>,
-    /// Each shape's bounding box, in the link frame.
-    boxes: Vec<LocalBox>,
+    parts: Vec<Part>,
     /// A sphere enclosing all shapes, in the link frame (centre, radius): a pair whose spheres
     /// are farther apart than a query's range is skipped without a narrow-phase query.
     bound: (Vector3, Real),
@@ -75,7 +71,11 @@ impl Body {
         group: Option<usize>,
         shapes: Vec<(SharedShape, Isometry3)>,
     ) -> Self {
-        let spheres = shape_spheres(&shapes);
+        let parts: Vec<Part> = shapes
+            .into_iter()
+            .map(|(shape, local)| Part::new(shape, local))
+            .collect();
+        let spheres: Vec<(Vector3, Real)> = parts.iter().map(|p| p.sphere).collect();
         Self {
             link,
             owner,
@@ -83,11 +83,160 @@ impl Body {
             offset,
             group,
             bound: enclosing_sphere(&spheres),
-            spheres,
-            boxes: shapes.iter().map(|(s, at)| LocalBox::of(s, at)).collect(),
-            shapes,
+            parts,
         }
     }
+}
+
+/// One collision shape of a body, with what its queries are culled by and, for a convex hull,
+/// its faster support function.
+#[derive(Debug, Clone)]
+struct Part {
+    shape: SharedShape,
+    /// Its pose in the link frame.
+    local: Isometry3,
+    /// Its bounding sphere, in the link frame (centre, radius).
+    sphere: (Vector3, Real),
+    /// Its bounding box, in the link frame.
+    aabb: LocalBox,
+    /// For a convex hull (a mesh's), its support function by climbing its vertex graph.
+    climb: Option<Arc<Climb>>,
+}
+
+impl Part {
+    fn new(shape: SharedShape, local: Isometry3) -> Self {
+        let b = shape.compute_local_bounding_sphere();
+        let c = b.center();
+        Self {
+            sphere: ((local * Point3::new(c.x, c.y, c.z)).coords, b.radius()),
+            aabb: LocalBox::of(&shape, &local),
+            climb: shape.as_convex_polyhedron().map(|p| Arc::new(Climb::of(p))),
+            shape,
+            local,
+        }
+    }
+}
+
+/// A convex hull's support function by hill climbing over the edges of its triangles, from the
+/// vertex extreme along the nearest coordinate axis: a linear function's local maximum on a
+/// convex polytope's vertex graph is its maximum, so this finds the farthest vertex in a few
+/// steps instead of parry's scan of every vertex (TALOS's collision hulls hold ~250 vertices
+/// each, and GJK asks for a support point at every iteration). Written here because parry's
+/// `ConvexPolyhedron` scans, and no crate offers a climbing support map for parry.
+#[derive(Debug)]
+struct Climb {
+    points: Vec<GVector>,
+    /// Vertex `v`'s neighbours are `next[start[v]..start[v + 1]]`.
+    start: Vec<u32>,
+    next: Vec<u32>,
+    /// The vertex extreme along +x, −x, +y, −y, +z, −z.
+    seeds: [u32; 6],
+}
+
+impl Climb {
+    fn of(hull: &parry3d_f64::shape::ConvexPolyhedron) -> Self {
+        let points = hull.points().to_vec();
+        let n = points.len();
+        let mut degree = vec![0u32; n + 1];
+        for e in hull.edges() {
+            for &v in &e.vertices {
+                degree[v as usize] += 1;
+            }
+        }
+        let mut start = vec![0u32; n + 1];
+        for v in 0..n {
+            start[v + 1] = start[v] + degree[v];
+        }
+        let mut fill = start.clone();
+        let mut next = vec![0u32; start[n] as usize];
+        for e in hull.edges() {
+            let [a, b] = e.vertices;
+            next[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+            next[fill[b as usize] as usize] = a;
+            fill[b as usize] += 1;
+        }
+        let axes = [
+            GVector::X,
+            -GVector::X,
+            GVector::Y,
+            -GVector::Y,
+            GVector::Z,
+            -GVector::Z,
+        ];
+        let seeds = axes.map(|d| {
+            let mut best = 0;
+            for (i, p) in points.iter().enumerate() {
+                if p.dot(d) > points[best].dot(d) {
+                    best = i;
+                }
+            }
+            best as u32
+        });
+        Self {
+            points,
+            start,
+            next,
+            seeds,
+        }
+    }
+}
+
+impl parry3d_f64::shape::SupportMap for Climb {
+    fn local_support_point(&self, dir: GVector) -> GVector {
+        let a = dir.abs();
+        let axis = if a.x >= a.y && a.x >= a.z {
+            usize::from(dir.x < 0.0)
+        } else if a.y >= a.z {
+            2 + usize::from(dir.y < 0.0)
+        } else {
+            4 + usize::from(dir.z < 0.0)
+        };
+        let mut v = self.seeds[axis] as usize;
+        let mut best = self.points[v].dot(dir);
+        loop {
+            let mut moved = false;
+            for &w in &self.next[self.start[v] as usize..self.start[v + 1] as usize] {
+                let d = self.points[w as usize].dot(dir);
+                if d > best {
+                    (v, best, moved) = (w as usize, d, true);
+                }
+            }
+            if !moved {
+                return self.points[v];
+            }
+        }
+    }
+}
+
+/// Parry's contact of two placed parts (world witness points and normal, as
+/// `parry3d_f64::query::contact`), through [`Climb`] where one is a convex hull and neither a
+/// ball (parry's dispatcher takes GJK on the two support maps for those pairs too, with its
+/// scanning support; balls have their own routines).
+fn contact(
+    ga: &Pose,
+    a: &Part,
+    gb: &Pose,
+    b: &Part,
+    prediction: Real,
+) -> Option<parry3d_f64::query::Contact> {
+    use parry3d_f64::shape::SupportMap;
+    let climbing = (a.climb.is_some() || b.climb.is_some())
+        && a.shape.as_ball().is_none()
+        && b.shape.as_ball().is_none();
+    fn support(p: &Part) -> Option<&dyn SupportMap> {
+        match &p.climb {
+            Some(c) => Some(c.as_ref()),
+            None => p.shape.as_support_map(),
+        }
+    }
+    if let (true, Some(sa), Some(sb)) = (climbing, support(a), support(b)) {
+        let pos12 = ga.inv_mul(gb);
+        let mut c = parry3d_f64::query::details::contact_support_map_support_map(&pos12, sa, sb, prediction)?;
+        c.transform_by_mut(ga, gb);
+        return Some(c);
+    }
+    parry3d_f64::query::contact(ga, a.shape.as_ref(), gb, b.shape.as_ref(), prediction).ok()?
 }
 
 /// A lower bound of the signed distance between two shapes inside the spheres `(ca, ra)` and
@@ -148,18 +297,6 @@ fn box_gap(
         gap = gap.max(l.dot(&d).abs() - hb[i] - ra);
     }
     gap
-}
-
-/// Each shape's bounding sphere in the link frame (centre, radius).
-fn shape_spheres(shapes: &[(SharedShape, Isometry3)]) -> Vec<(Vector3, Real)> {
-    shapes
-        .iter()
-        .map(|(s, at)| {
-            let b = s.compute_local_bounding_sphere();
-            let c = b.center();
-            ((at * Point3::new(c.x, c.y, c.z)).coords, b.radius())
-        })
-        .collect()
 }
 
 /// The sphere (link frame) enclosing the `spheres`: centred at the mean of their centres,
@@ -568,12 +705,13 @@ impl CollisionModel {
     ) -> Option<(Real, Point3, Vector3)> {
         let (oc, or) = obstacle.bounding_sphere(t);
         let mut best: Option<(Real, Point3, Vector3)> = None;
-        for ((shape, local), (c, r)) in b.shapes.iter().zip(&b.spheres) {
+        for part in &b.parts {
             let limit = best.as_ref().map_or(cutoff, |d| d.0.min(cutoff));
-            if sphere_gap(&(pb * Point3::from(*c)).coords, *r, &oc, or) >= limit {
+            let (c, r) = part.sphere;
+            if sphere_gap(&(pb * Point3::from(c)).coords, r, &oc, or) >= limit {
                 continue;
             }
-            if let Some(d) = obstacle.distance_to(t, shape.as_ref(), &(pb * local)) {
+            if let Some(d) = obstacle.distance_to(t, part.shape.as_ref(), &(pb * part.local)) {
                 if best.as_ref().is_none_or(|x| d.0 < x.0) {
                     best = Some(d);
                 }
@@ -651,27 +789,27 @@ impl CollisionModel {
         cutoff: Real,
     ) -> Option<(Real, Point3, Point3, Vector3)> {
         let mut best: Option<(Real, Point3, Point3, Vector3)> = None;
-        for (((sa, la), (ca, ra)), box_a) in a.shapes.iter().zip(&a.spheres).zip(&a.boxes) {
-            let ca = pa * Point3::from(*ca);
+        for pa_part in &a.parts {
+            let ca = pa * Point3::from(pa_part.sphere.0);
             let mut placed_a = None;
-            for (((sb, lb), (cb, rb)), box_b) in b.shapes.iter().zip(&b.spheres).zip(&b.boxes) {
+            for pb_part in &b.parts {
                 let limit = best.as_ref().map_or(cutoff, |d| d.0.min(cutoff));
-                if sphere_gap(&ca.coords, *ra, &(pb * Point3::from(*cb)).coords, *rb) >= limit {
+                let (cb, rb) = pb_part.sphere;
+                if sphere_gap(&ca.coords, pa_part.sphere.1, &(pb * Point3::from(cb)).coords, rb) >= limit {
                     continue;
                 }
-                let (wa, xa) = *placed_a.get_or_insert_with(|| box_a.placed(pa));
-                let (wb, xb) = box_b.placed(pb);
-                if box_gap((&wa, &xa, &box_a.half), (&wb, &xb, &box_b.half)) >= limit {
+                let (wa, xa) = *placed_a.get_or_insert_with(|| pa_part.aabb.placed(pa));
+                let (wb, xb) = pb_part.aabb.placed(pb);
+                if box_gap((&wa, &xa, &pa_part.aabb.half), (&wb, &xb, &pb_part.aabb.half)) >= limit {
                     continue;
                 }
-                let (ga, gb) = (to_pose(&(pa * la)), to_pose(&(pb * lb)));
+                let (ga, gb) = (to_pose(&(pa * pa_part.local)), to_pose(&(pb * pb_part.local)));
                 // The limit as parry's prediction distance: a pair farther than it is not wanted
                 // (its GJK stops once its lower bound passes the limit); a nearer one comes out
                 // as it would with any larger prediction. Without a limit, one large enough
                 // for any pair of a robot.
                 let prediction = limit.min(1.0e3);
-                let Ok(Some(c)) = parry3d_f64::query::contact(&ga, sa.as_ref(), &gb, sb.as_ref(), prediction)
-                else {
+                let Some(c) = contact(&ga, pa_part, &gb, pb_part, prediction) else {
                     continue;
                 };
                 if best.as_ref().is_none_or(|d| c.dist < d.0) {
@@ -1093,6 +1231,81 @@ mod tests {
             crate::Translation3::new(spread * v(), spread * v(), spread * v()),
             UnitQuaternion::from_scaled_axis(Vector3::new(3.0 * v(), 3.0 * v(), 3.0 * v())),
         )
+    }
+
+    /// The climbing support of a convex hull gives the same support value as parry's scan of
+    /// every vertex (the second method), for hulls of random clouds and of a cube (faces of
+    /// coplanar triangles: plateaus), in random and axis directions; and the contact through
+    /// it agrees with parry's `query::contact` (1e-9 m: GJK may stop at another point of an
+    /// equally near face).
+    #[test]
+    fn the_climbing_support_is_the_scanning_one() {
+        use parry3d_f64::shape::SupportMap;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut clouds: Vec<Vec<GVector>> = (0..20)
+            .map(|_| {
+                (0..rng.random_range(8..400))
+                    .map(|_| {
+                        GVector::new(
+                            rng.random_range(-0.1..0.1),
+                            rng.random_range(-0.05..0.05),
+                            rng.random_range(-0.2..0.2),
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let corners =
+            (0..8).map(|i| GVector::new((i & 1) as Real, ((i >> 1) & 1) as Real, ((i >> 2) & 1) as Real));
+        clouds.push(corners.collect());
+        for cloud in &clouds {
+            let hull = parry3d_f64::shape::ConvexPolyhedron::from_convex_hull(cloud).unwrap();
+            let climb = Climb::of(&hull);
+            let mut dirs: Vec<GVector> = (0..200)
+                .map(|_| {
+                    GVector::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    )
+                })
+                .collect();
+            dirs.extend([GVector::X, -GVector::Y, GVector::Z, GVector::new(1.0, 1.0, 0.0)]);
+            for d in dirs {
+                let (a, b) = (
+                    climb.local_support_point(d).dot(d),
+                    hull.local_support_point(d).dot(d),
+                );
+                assert!((a - b).abs() <= 1e-15 * (1.0 + b.abs()), "{a} vs {b} along {d:?}");
+            }
+        }
+        let a = Part::new(
+            SharedShape::convex_hull(&clouds[3]).unwrap(),
+            Isometry3::identity(),
+        );
+        let b = Part::new(
+            SharedShape::convex_hull(&clouds[7]).unwrap(),
+            Isometry3::identity(),
+        );
+        let c = Part::new(SharedShape::cuboid(0.05, 0.1, 0.02), Isometry3::identity());
+        assert!(a.climb.is_some() && c.climb.is_none());
+        for k in 0..300 {
+            let (x, y) = if k % 2 == 0 { (&a, &b) } else { (&a, &c) };
+            let (pa, pb) = (
+                to_pose(&random_pose(&mut rng, 0.3)),
+                to_pose(&random_pose(&mut rng, 0.3)),
+            );
+            let ours = contact(&pa, x, &pb, y, 1e3).unwrap();
+            let parry = parry3d_f64::query::contact(&pa, x.shape.as_ref(), &pb, y.shape.as_ref(), 1e3)
+                .unwrap()
+                .unwrap();
+            assert!(
+                (ours.dist - parry.dist).abs() < 1e-9,
+                "pair {k}: {} vs {}",
+                ours.dist,
+                parry.dist
+            );
+        }
     }
 
     /// The boxes' gap never exceeds the shapes' signed distance by parry (the second method),

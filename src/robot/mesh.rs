@@ -55,24 +55,27 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshError> {
     let mesh = match ext.as_str() {
         "stl" => {
             let mut f = std::fs::File::open(path)?;
-            let stl = stl_io::read_stl(&mut f).map_err(|e| MeshError::Malformed(e.to_string()))?;
-            let triangles = stl
-                .faces
-                .iter()
-                .map(|f| {
-                    let [a, b, c] = f.vertices;
-                    let index = |i: usize| u32::try_from(i).map_err(|_| MeshError::TooLarge);
-                    Ok([index(a)?, index(b)?, index(c)?])
-                })
-                .collect::<Result<_, MeshError>>()?;
-            TriangleMesh {
-                vertices: stl
-                    .vertices
-                    .iter()
-                    .map(|v| [Real::from(v.0[0]), Real::from(v.0[1]), Real::from(v.0[2])])
-                    .collect(),
-                triangles,
+            let reader =
+                stl_io::create_stl_reader(&mut f).map_err(|e| MeshError::Malformed(e.to_string()))?;
+            // Indexed here rather than by stl_io's `read_stl`, which does the same (each corner's
+            // bit pattern mapped to its first occurrence) with std's SipHash: a third of the
+            // time of a meshed robot's job (TALOS: its replay page's visual meshes and its
+            // collision hulls). Lookups only: the map is never iterated.
+            let mut index: rustc_hash::FxHashMap<[u32; 3], u32> = rustc_hash::FxHashMap::default();
+            let mut mesh = TriangleMesh::default();
+            for t in reader {
+                let t = t.map_err(|e| MeshError::Malformed(e.to_string()))?;
+                let mut corners = [0u32; 3];
+                for (corner, v) in corners.iter_mut().zip(&t.vertices) {
+                    let next = u32::try_from(mesh.vertices.len()).map_err(|_| MeshError::TooLarge)?;
+                    *corner = *index.entry(v.0.map(f32::to_bits)).or_insert_with(|| {
+                        mesh.vertices.push(v.0.map(Real::from));
+                        next
+                    });
+                }
+                mesh.triangles.push(corners);
             }
+            mesh
         }
         "obj" => {
             let options = tobj::LoadOptions {
@@ -111,4 +114,46 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshError> {
         return Err(MeshError::BadIndex { vertices: n });
     }
     Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A binary STL of a tetrahedron's four triangles (twelve corners, four distinct) read
+    /// here gives exactly what stl_io's own indexing (`read_stl`, the second method) gives:
+    /// the same vertices in the same order and the same triangles.
+    #[test]
+    fn stl_corners_are_indexed_as_stl_io_indexes_them() {
+        let p = [
+            [0.0f32, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        let faces = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        let triangles: Vec<stl_io::Triangle> = faces
+            .iter()
+            .map(|f| stl_io::Triangle {
+                normal: stl_io::Normal::new([0.0, 0.0, 0.0]),
+                vertices: f.map(|i| stl_io::Vertex::new(p[i])),
+            })
+            .collect();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("tetra.STL");
+        let mut f = std::fs::File::create(&path).unwrap();
+        stl_io::write_stl(&mut f, triangles.iter()).unwrap();
+        drop(f);
+        let ours = read_mesh(&path).unwrap();
+        let theirs = stl_io::read_stl(&mut std::fs::File::open(&path).unwrap()).unwrap();
+        let vertices: Vec<[Real; 3]> = theirs.vertices.iter().map(|v| v.0.map(Real::from)).collect();
+        let faces: Vec<[u32; 3]> = theirs
+            .faces
+            .iter()
+            .map(|t| t.vertices.map(|i| i as u32))
+            .collect();
+        assert_eq!(ours.vertices.len(), 4);
+        assert_eq!(ours.vertices, vertices);
+        assert_eq!(ours.triangles, faces);
+    }
 }
