@@ -1225,6 +1225,16 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// `n` points drawn uniformly in the box of half extents `half` about the origin.
+    fn random_points(rng: &mut rand_chacha::ChaCha8Rng, n: usize, half: [Real; 3]) -> Vec<GVector> {
+        (0..n)
+            .map(|_| {
+                let [x, y, z] = half.map(|h| rng.random_range(-h..h));
+                GVector::new(x, y, z)
+            })
+            .collect()
+    }
+
     fn random_pose(rng: &mut rand_chacha::ChaCha8Rng, spread: Real) -> Isometry3 {
         let mut v = || rng.random_range(-1.0..1.0);
         Isometry3::from_parts(
@@ -1244,15 +1254,8 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let mut clouds: Vec<Vec<GVector>> = (0..20)
             .map(|_| {
-                (0..rng.random_range(8..400))
-                    .map(|_| {
-                        GVector::new(
-                            rng.random_range(-0.1..0.1),
-                            rng.random_range(-0.05..0.05),
-                            rng.random_range(-0.2..0.2),
-                        )
-                    })
-                    .collect()
+                let n = rng.random_range(8..400);
+                random_points(&mut rng, n, [0.1, 0.05, 0.2])
             })
             .collect();
         let corners =
@@ -1261,15 +1264,7 @@ mod tests {
         for cloud in &clouds {
             let hull = parry3d_f64::shape::ConvexPolyhedron::from_convex_hull(cloud).unwrap();
             let climb = Climb::of(&hull);
-            let mut dirs: Vec<GVector> = (0..200)
-                .map(|_| {
-                    GVector::new(
-                        rng.random_range(-1.0..1.0),
-                        rng.random_range(-1.0..1.0),
-                        rng.random_range(-1.0..1.0),
-                    )
-                })
-                .collect();
+            let mut dirs = random_points(&mut rng, 200, [1.0; 3]);
             dirs.extend([GVector::X, -GVector::Y, GVector::Z, GVector::new(1.0, 1.0, 0.0)]);
             for d in dirs {
                 let (a, b) = (
@@ -1315,15 +1310,7 @@ mod tests {
     #[test]
     fn the_boxes_gap_is_a_lower_bound_of_the_distance() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let hull: Vec<GVector> = (0..30)
-            .map(|_| {
-                GVector::new(
-                    rng.random_range(-0.1..0.1),
-                    rng.random_range(-0.05..0.05),
-                    rng.random_range(-0.2..0.2),
-                )
-            })
-            .collect();
+        let hull = random_points(&mut rng, 30, [0.1, 0.05, 0.2]);
         let shapes = [
             SharedShape::cuboid(0.05, 0.1, 0.2),
             SharedShape::cylinder(0.15, 0.04),
