@@ -287,22 +287,17 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     // The same job with the motion placed 25 cm forward and 15 cm up of the shoulders, out of
     // reach at every step (issue 22's reproducer): a miss should cost no more than 2× the
     // job that reaches. The robot's files written to a temporary folder, as a user's TOML.
-    let dir = std::env::temp_dir().join(format!("bimanual-miss-bench-{}", std::process::id()));
-    let io = |e: std::io::Error| BenchError::Output(format!("{}: {e}", dir.display()));
-    let result = (|| -> Result<f64, BenchError> {
-        std::fs::create_dir_all(&dir).map_err(io)?;
-        let (toml, urdf, name) = crate::robot::BundledRobot::DualAnthro.files();
-        std::fs::write(dir.join(format!("{name}.urdf")), urdf).map_err(io)?;
-        let far = dir.join("far.toml");
-        std::fs::write(&far, format!("{toml}\n[retarget]\noffset = [0.25, 0.0, 0.15]\n")).map_err(io)?;
-        time(&crate::pipeline::Job {
-            robot: crate::pipeline::RobotSource::File(far),
-            ..crate::pipeline::Job::default()
-        })
-    })();
-    // Best effort: a temporary folder left behind is not worth failing the bench for.
-    let _ = std::fs::remove_dir_all(&dir);
-    let missing = result?;
+    let dir = Scratch::new("miss-bench")?;
+    let (toml, urdf, name) = crate::robot::BundledRobot::DualAnthro.files();
+    dir.write(&format!("{name}.urdf"), urdf)?;
+    let far = dir.write(
+        "far.toml",
+        format!("{toml}\n[retarget]\noffset = [0.25, 0.0, 0.15]\n"),
+    )?;
+    let missing = time(&crate::pipeline::Job {
+        robot: crate::pipeline::RobotSource::File(far),
+        ..crate::pipeline::Job::default()
+    })?;
     figures.insert("retarget_miss_ms".into(), Value::from(missing));
     figures.insert("miss_ratio".into(), Value::from(missing / reaching));
     Ok(())
@@ -382,6 +377,45 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
+/// A folder of the system's temporary directory for one figure's files, named by `tag` and the
+/// process, removed when dropped (best effort: a folder left behind is not worth failing the
+/// bench for).
+#[derive(Debug)]
+struct Scratch(std::path::PathBuf);
+
+impl Scratch {
+    fn new(tag: &str) -> Result<Self, BenchError> {
+        let dir = std::env::temp_dir().join(format!("bimanual-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).map_err(|e| Self::io(&dir, &e))?;
+        Ok(Self(dir))
+    }
+
+    /// `name` inside the folder.
+    fn path(&self, name: &str) -> std::path::PathBuf {
+        self.0.join(name)
+    }
+
+    /// Writes `bytes` to `name` inside the folder (its parent folders made); returns its path.
+    fn write(&self, name: &str, bytes: impl AsRef<[u8]>) -> Result<std::path::PathBuf, BenchError> {
+        let path = self.path(name);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| Self::io(parent, &e))?;
+        }
+        std::fs::write(&path, bytes).map_err(|e| Self::io(&path, &e))?;
+        Ok(path)
+    }
+
+    fn io(path: &std::path::Path, e: &std::io::Error) -> BenchError {
+        BenchError::Output(format!("{}: {e}", path.display()))
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// The placement search (scale × offset grid, palm axes) on the bundled demonstrations and the
 /// bundled Panda pair (7+7; its TOML gives no `[retarget]` table, so the job searches), in
 /// milliseconds as the job reports it: median of 3 runs. `placement_ms` is the search without
@@ -391,49 +425,24 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// robot's files are written to a temporary folder for the job to read, and removed.
 fn placement_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     use crate::pipeline::{Job, RobotSource};
-    let dir = std::env::temp_dir().join(format!("bimanual-bench-{}", std::process::id()));
-    let io = |e: std::io::Error| {
-        BenchError::Robot(RobotError::Io {
-            path: dir.clone(),
-            source: e,
-        })
-    };
-    std::fs::create_dir_all(&dir).map_err(io)?;
-    std::fs::write(
-        dir.join("dual_panda.toml"),
-        include_str!("../robots/dual_panda.toml"),
-    )
-    .map_err(io)?;
-    std::fs::write(
-        dir.join("dual_panda.urdf"),
-        include_str!("../robots/dual_panda.urdf"),
-    )
-    .map_err(io)?;
+    let dir = Scratch::new("bench")?;
+    let toml = dir.write("dual_panda.toml", include_str!("../robots/dual_panda.toml"))?;
+    dir.write("dual_panda.urdf", include_str!("../robots/dual_panda.urdf"))?;
     let job = Job {
-        robot: RobotSource::File(dir.join("dual_panda.toml")),
+        robot: RobotSource::File(toml),
         ..Job::default()
     };
     let (mut times, mut with_run) = (Vec::new(), Vec::new());
-    let mut result: Result<(), BenchError> = Ok(());
     for _ in 0..3 {
-        match crate::pipeline::run(&job) {
-            Ok(r) => {
-                let (all, first) = r
-                    .report
-                    .robot
-                    .placement_search
-                    .map_or((0.0, 0.0), |p| (p.seconds, p.first_pass_seconds));
-                times.push((all - first) * 1e3);
-                with_run.push(all * 1e3);
-            }
-            Err(e) => {
-                result = Err(e.into());
-                break;
-            }
-        }
+        let r = crate::pipeline::run(&job)?;
+        let (all, first) = r
+            .report
+            .robot
+            .placement_search
+            .map_or((0.0, 0.0), |p| (p.seconds, p.first_pass_seconds));
+        times.push((all - first) * 1e3);
+        with_run.push(all * 1e3);
     }
-    let _ = std::fs::remove_dir_all(&dir);
-    result?;
     figures.insert("placement_ms".into(), Value::from(median(times)));
     figures.insert("placement_with_run_ms".into(), Value::from(median(with_run)));
     Ok(())
@@ -457,19 +466,11 @@ fn check_tree_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError>
         );
     }
     urdf.push_str("</robot>");
-    let path = std::env::temp_dir().join(format!("bimanual-bench-star-{}.urdf", std::process::id()));
-    std::fs::write(&path, &urdf).map_err(|e| {
-        BenchError::Robot(RobotError::Io {
-            path: path.clone(),
-            source: e,
-        })
-    })?;
+    let dir = Scratch::new("bench-star")?;
+    let path = dir.write("star.urdf", &urdf)?;
     let start = std::time::Instant::now();
-    let checked = crate::robot::RobotModel::from_file(&path)
-        .and_then(|model| crate::robot::check_model(&model, 200, 1));
+    crate::robot::RobotModel::from_file(&path).and_then(|model| crate::robot::check_model(&model, 200, 1))?;
     let ms = start.elapsed().as_secs_f64() * 1e3;
-    let _ = std::fs::remove_file(&path);
-    checked?;
     figures.insert("check_tree_1500_ms".into(), Value::from(ms));
     Ok(())
 }
@@ -552,103 +553,98 @@ pub fn peak_rss_mb() -> Option<f64> {
 pub fn batch_figures(big: usize) -> Result<Map<String, Value>, BenchError> {
     use crate::batch::{cross_product, run_batch, BatchJob, BatchOptions, ManifestRow, Shard};
     use crate::skeleton::synth::{box_lift_demos, demo_name, to_ntu};
-    let dir = std::env::temp_dir().join(format!("bimanual-batch-bench-{}", std::process::id()));
-    let io = |e: std::io::Error| BenchError::Output(format!("{}: {e}", dir.display()));
-    let result = (|| {
-        std::fs::create_dir_all(dir.join("demos")).map_err(io)?;
-        for (i, frames) in box_lift_demos(25, 1).iter().enumerate() {
-            std::fs::write(dir.join("demos").join(demo_name(i)), to_ntu(frames, 1, i + 1)).map_err(io)?;
-        }
-        let pattern = dir
-            .join("demos")
-            .join("*.skeleton")
-            .to_string_lossy()
-            .into_owned();
-        let robots = [
-            "bundled:dual_panda".to_string(),
-            "bundled:dual_anthro".to_string(),
-        ];
-        let jobs = cross_product(&[pattern], &robots, &ManifestRow::default())
-            .map_err(|e| BenchError::Output(e.to_string()))?;
-        let mut figures = Map::new();
-        figures.insert("batch_jobs".into(), Value::from(jobs.len()));
-        // The plain loop: what 50 `retarget` calls do, in one process, on one thread as a
-        // batch worker runs them (the placement search uses one thread inside a worker).
-        let single = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .map_err(|e| BenchError::Output(e.to_string()))?;
-        let plain_loop = |out: &str| -> Result<f64, BenchError> {
-            let t = Instant::now();
-            single.install(|| -> Result<(), BenchError> {
-                for j in &jobs {
-                    if let Ok(crate::batch::Work::Retarget(job)) = &j.job {
-                        let r = crate::pipeline::run(job)?;
-                        crate::pipeline::write_outputs(
-                            &dir.join(out).join(&j.name),
-                            &r,
-                            &crate::pipeline::WriteOptions { plots: false },
-                        )?;
-                    }
+    let scratch = Scratch::new("batch-bench")?;
+    let dir = scratch.0.as_path();
+    for (i, frames) in box_lift_demos(25, 1).iter().enumerate() {
+        scratch.write(&format!("demos/{}", demo_name(i)), to_ntu(frames, 1, i + 1))?;
+    }
+    let pattern = dir
+        .join("demos")
+        .join("*.skeleton")
+        .to_string_lossy()
+        .into_owned();
+    let robots = [
+        "bundled:dual_panda".to_string(),
+        "bundled:dual_anthro".to_string(),
+    ];
+    let jobs = cross_product(&[pattern], &robots, &ManifestRow::default())
+        .map_err(|e| BenchError::Output(e.to_string()))?;
+    let mut figures = Map::new();
+    figures.insert("batch_jobs".into(), Value::from(jobs.len()));
+    // The plain loop: what 50 `retarget` calls do, in one process, on one thread as a
+    // batch worker runs them (the placement search uses one thread inside a worker).
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| BenchError::Output(e.to_string()))?;
+    let plain_loop = |out: &str| -> Result<f64, BenchError> {
+        let t = Instant::now();
+        single.install(|| -> Result<(), BenchError> {
+            for j in &jobs {
+                if let Ok(crate::batch::Work::Retarget(job)) = &j.job {
+                    let r = crate::pipeline::run(job)?;
+                    crate::pipeline::write_outputs(
+                        &dir.join(out).join(&j.name),
+                        &r,
+                        &crate::pipeline::WriteOptions { plots: false },
+                    )?;
                 }
-                Ok(())
-            })?;
-            Ok(t.elapsed().as_secs_f64())
-        };
-        let cores = std::thread::available_parallelism().map_or(1, |p| p.get());
-        let batch = |jobs: &[BatchJob], workers: usize, out: &str| -> Result<f64, BenchError> {
-            let t = Instant::now();
-            run_batch(
-                jobs,
-                &BatchOptions {
-                    out: dir.join(out),
-                    jobs: Some(workers),
-                    shard: Shard::ALL,
-                    plots: false,
-                },
-                &|_| {},
-            )
-            .map_err(|e| BenchError::Output(e.to_string()))?;
-            Ok(t.elapsed().as_secs_f64())
-        };
-        // Alternated, the shorter of two runs each: the machine's drift (page cache, clock)
-        // does not go into the comparison.
-        let mut plain = f64::INFINITY;
-        let mut one = f64::INFINITY;
-        for round in 0..2 {
-            plain = plain.min(plain_loop(&format!("plain{round}"))?);
-            one = one.min(batch(&jobs, 1, &format!("one{round}"))?);
-        }
-        let all = batch(&jobs, cores, "all")?;
-        figures.insert("batch_plain_s".into(), Value::from(plain));
-        figures.insert("batch_one_worker_s".into(), Value::from(one));
-        figures.insert("batch_workers".into(), Value::from(cores));
-        figures.insert("batch_all_workers_s".into(), Value::from(all));
-        figures.insert("batch_efficiency".into(), Value::from(one / (cores as f64 * all)));
-        figures.insert("batch_overhead".into(), Value::from(one / plain - 1.0));
-        figures.insert("batch_jobs_per_s".into(), Value::from(jobs.len() as f64 / all));
-        if let Some(mb) = peak_rss_mb() {
-            figures.insert("batch_peak_rss_mb_50".into(), Value::from(mb));
-        }
-        // `big` jobs: the same inputs under new names, so that every one runs.
-        let many: Vec<BatchJob> = (0..big)
-            .map(|i| {
-                let j = &jobs[i % jobs.len()];
-                BatchJob {
-                    index: i,
-                    name: format!("{}-{i:05}", j.name),
-                    ..j.clone()
-                }
-            })
-            .collect();
-        let t = batch(&many, cores, "big")?;
-        figures.insert("batch_big_jobs".into(), Value::from(big));
-        figures.insert("batch_big_s".into(), Value::from(t));
-        if let Some(mb) = peak_rss_mb() {
-            figures.insert("batch_peak_rss_mb_big".into(), Value::from(mb));
-        }
-        Ok(figures)
-    })();
-    let _ = std::fs::remove_dir_all(&dir);
-    result
+            }
+            Ok(())
+        })?;
+        Ok(t.elapsed().as_secs_f64())
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |p| p.get());
+    let batch = |jobs: &[BatchJob], workers: usize, out: &str| -> Result<f64, BenchError> {
+        let t = Instant::now();
+        run_batch(
+            jobs,
+            &BatchOptions {
+                out: dir.join(out),
+                jobs: Some(workers),
+                shard: Shard::ALL,
+                plots: false,
+            },
+            &|_| {},
+        )
+        .map_err(|e| BenchError::Output(e.to_string()))?;
+        Ok(t.elapsed().as_secs_f64())
+    };
+    // Alternated, the shorter of two runs each: the machine's drift (page cache, clock)
+    // does not go into the comparison.
+    let mut plain = f64::INFINITY;
+    let mut one = f64::INFINITY;
+    for round in 0..2 {
+        plain = plain.min(plain_loop(&format!("plain{round}"))?);
+        one = one.min(batch(&jobs, 1, &format!("one{round}"))?);
+    }
+    let all = batch(&jobs, cores, "all")?;
+    figures.insert("batch_plain_s".into(), Value::from(plain));
+    figures.insert("batch_one_worker_s".into(), Value::from(one));
+    figures.insert("batch_workers".into(), Value::from(cores));
+    figures.insert("batch_all_workers_s".into(), Value::from(all));
+    figures.insert("batch_efficiency".into(), Value::from(one / (cores as f64 * all)));
+    figures.insert("batch_overhead".into(), Value::from(one / plain - 1.0));
+    figures.insert("batch_jobs_per_s".into(), Value::from(jobs.len() as f64 / all));
+    if let Some(mb) = peak_rss_mb() {
+        figures.insert("batch_peak_rss_mb_50".into(), Value::from(mb));
+    }
+    // `big` jobs: the same inputs under new names, so that every one runs.
+    let many: Vec<BatchJob> = (0..big)
+        .map(|i| {
+            let j = &jobs[i % jobs.len()];
+            BatchJob {
+                index: i,
+                name: format!("{}-{i:05}", j.name),
+                ..j.clone()
+            }
+        })
+        .collect();
+    let t = batch(&many, cores, "big")?;
+    figures.insert("batch_big_jobs".into(), Value::from(big));
+    figures.insert("batch_big_s".into(), Value::from(t));
+    if let Some(mb) = peak_rss_mb() {
+        figures.insert("batch_peak_rss_mb_big".into(), Value::from(mb));
+    }
+    Ok(figures)
 }
