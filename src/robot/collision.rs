@@ -9,7 +9,6 @@
 //! `from_xyzw`).
 
 use std::collections::HashSet;
-use std::path::Path;
 use std::sync::Arc;
 
 use parry3d_f64::math::{Pose, Vector as GVector};
@@ -1174,10 +1173,11 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
             resolved: Some(path),
             scale,
             filename,
-        } => match mesh_vertices(path) {
-            Ok(points)
+        } => match super::mesh::read_mesh(path) {
+            Ok(mesh)
                 if !scale.iter().all(|&v| positive(v.abs()))
-                    || points
+                    || mesh
+                        .vertices
                         .iter()
                         .flatten()
                         .any(|v| !v.is_finite() || v.abs() > MAX_SHAPE) =>
@@ -1187,12 +1187,21 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
                 ));
                 None
             }
-            Ok(points) => {
-                let scaled: Vec<GVector> = points
+            Ok(mesh) => {
+                let scaled: Vec<GVector> = mesh
+                    .vertices
                     .iter()
                     .map(|p| GVector::new(p[0] * scale.x, p[1] * scale.y, p[2] * scale.z))
                     .collect();
-                let hull = SharedShape::convex_hull(&scaled);
+                // A mesh that is convex already is its own hull: parry's quickhull is then
+                // skipped (TALOS: 39 of its 49 collision meshes; quickhull was four fifths of
+                // building their shapes).
+                let hull = convex_as_is(&scaled, &mesh.triangles)
+                    .and_then(|outward| {
+                        parry3d_f64::shape::ConvexPolyhedron::from_convex_mesh(scaled.clone(), &outward)
+                    })
+                    .map(SharedShape::new)
+                    .or_else(|| SharedShape::convex_hull(&scaled));
                 if hull.is_none() {
                     warnings.push(format!("mesh `{filename}` is degenerate: no collision shape"));
                 }
@@ -1216,8 +1225,87 @@ fn shape_of(g: &CollisionGeometry, warnings: &mut Vec<String>) -> Option<(Shared
 }
 
 /// The vertices of an STL (binary or ASCII) or OBJ mesh.
-fn mesh_vertices(path: &Path) -> Result<Vec<[Real; 3]>, super::mesh::MeshError> {
-    super::mesh::read_mesh(path).map(|m| m.vertices)
+/// Whether the triangles over `points` bound a convex solid as they are: every point used, every
+/// edge shared by exactly two triangles running it in opposite directions, one piece, a sphere's
+/// topology (V − E + F = 2), a positive volume in the triangles' orientation (or in the reverse:
+/// a mirroring scale), and at every edge each neighbour's far corner not in front of the
+/// other's plane by more than 1e-9 of the mesh's size. Such a closed, locally convex surface
+/// bounds its own convex hull (every point is a vertex of it); anything else (an open, concave,
+/// disconnected or degenerate mesh) is hulled by quickhull. Returns the triangles turned
+/// outward (`None`: not convex as it is). By hand: parry offers no convexity test of a
+/// triangle mesh.
+fn convex_as_is(points: &[GVector], triangles: &[[u32; 3]]) -> Option<Vec<[u32; 3]>> {
+    let n = points.len();
+    if n < 4 || triangles.len() < 4 || triangles.iter().flatten().any(|&i| i as usize >= n) {
+        return None;
+    }
+    // Each directed edge → its triangle; a closed oriented surface has each once, and its reverse.
+    let mut edges: rustc_hash::FxHashMap<(u32, u32), usize> = rustc_hash::FxHashMap::default();
+    for (t, tri) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            if edges.insert((tri[k], tri[(k + 1) % 3]), t).is_some() {
+                return None;
+            }
+        }
+    }
+    if edges.keys().any(|&(a, b)| !edges.contains_key(&(b, a))) {
+        return None;
+    }
+    let mut used = vec![false; n];
+    triangles.iter().flatten().for_each(|&i| used[i as usize] = true);
+    if used.contains(&false) || n as i64 - (edges.len() / 2) as i64 + triangles.len() as i64 != 2 {
+        return None;
+    }
+    // One piece: every triangle reached across shared edges from the first.
+    let mut seen = vec![false; triangles.len()];
+    let mut stack = vec![0usize];
+    seen[0] = true;
+    while let Some(t) = stack.pop() {
+        let tri = triangles[t];
+        for k in 0..3 {
+            let u = edges[&(tri[(k + 1) % 3], tri[k])];
+            if !std::mem::replace(&mut seen[u], true) {
+                stack.push(u);
+            }
+        }
+    }
+    if seen.contains(&false) {
+        return None;
+    }
+    let p = |i: u32| points[i as usize];
+    let volume: Real = triangles
+        .iter()
+        .map(|t| p(t[0]).dot(p(t[1]).cross(p(t[2]))))
+        .sum::<Real>()
+        / 6.0;
+    let (lo, hi) = points
+        .iter()
+        .fold((points[0], points[0]), |(lo, hi), q| (lo.min(*q), hi.max(*q)));
+    let size = (hi - lo).max_element();
+    if size <= 0.0 || !size.is_finite() || volume.abs() <= 1e-12 * size * size * size {
+        return None;
+    }
+    let outward = volume.signum();
+    let tolerance = 1e-9 * size;
+    let convex = triangles.iter().all(|tri| {
+        let normal = (p(tri[1]) - p(tri[0])).cross(p(tri[2]) - p(tri[0])) * outward;
+        let length = normal.length();
+        if length <= 0.0 || !length.is_finite() {
+            return false;
+        }
+        (0..3).all(|k| {
+            let u = triangles[edges[&(tri[(k + 1) % 3], tri[k])]];
+            // The neighbour's corner off the shared edge.
+            let far = u.iter().copied().find(|&v| v != tri[k] && v != tri[(k + 1) % 3]);
+            far.is_some_and(|v| normal.dot(p(v) - p(tri[0])) <= tolerance * length)
+        })
+    });
+    convex.then(|| {
+        triangles
+            .iter()
+            .map(|&[a, b, c]| if outward > 0.0 { [a, b, c] } else { [a, c, b] })
+            .collect()
+    })
 }
 
 #[cfg(test)]
@@ -1300,6 +1388,72 @@ mod tests {
                 ours.dist,
                 parry.dist
             );
+        }
+    }
+
+    /// A cube's 12 triangles (outward) over its 8 corners (0/1 coordinates, index = x + 2y + 4z).
+    fn cube() -> (Vec<GVector>, Vec<[u32; 3]>) {
+        let points = (0..8)
+            .map(|i| GVector::new((i & 1) as Real, ((i >> 1) & 1) as Real, ((i >> 2) & 1) as Real))
+            .collect();
+        let faces = [
+            [0, 2, 3, 1], // z = 0, seen from below
+            [4, 5, 7, 6], // z = 1
+            [0, 1, 5, 4], // y = 0
+            [2, 6, 7, 3], // y = 1
+            [0, 4, 6, 2], // x = 0
+            [1, 3, 7, 5], // x = 1
+        ];
+        let triangles = faces
+            .iter()
+            .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
+            .collect();
+        (points, triangles)
+    }
+
+    /// A mesh is taken as its own hull only when it is closed, one piece and convex at every
+    /// edge, in either orientation (a mirroring scale turns it inside out: the triangles come
+    /// back turned outward); and the polyhedron made from it has the support of parry's
+    /// quickhull of its points (the second method) in every direction tried.
+    #[test]
+    fn only_a_closed_convex_mesh_is_its_own_hull() {
+        let (points, triangles) = cube();
+        let outward = convex_as_is(&points, &triangles).expect("a cube is convex");
+        assert_eq!(outward, triangles);
+        let inside_out: Vec<[u32; 3]> = triangles.iter().map(|&[a, b, c]| [a, c, b]).collect();
+        assert_eq!(convex_as_is(&points, &inside_out), Some(triangles.clone()));
+        // Open: a triangle missing.
+        assert!(convex_as_is(&points, &triangles[1..]).is_none());
+        // Concave: the top face's two triangles replaced by four round a centre pushed down.
+        let mut dented = points.clone();
+        dented.push(GVector::new(0.5, 0.5, 0.8));
+        let mut tris: Vec<[u32; 3]> = triangles[..2].iter().chain(&triangles[4..]).copied().collect();
+        tris.extend([[4, 5, 8], [5, 7, 8], [7, 6, 8], [6, 4, 8]]);
+        assert!(convex_as_is(&dented, &tris).is_none());
+        // The same centre pushed up keeps it convex.
+        dented[8] = GVector::new(0.5, 0.5, 1.2);
+        let roof = convex_as_is(&dented, &tris).expect("a roof on a cube is convex");
+        // Two cubes apart in one mesh: each closed and convex, together not one piece.
+        let mut two = points.clone();
+        two.extend(points.iter().map(|p| *p + GVector::new(3.0, 0.0, 0.0)));
+        let mut both = triangles.clone();
+        both.extend(triangles.iter().map(|t| t.map(|i| i + 8)));
+        assert!(convex_as_is(&two, &both).is_none());
+        // A point no triangle uses (it could lie outside the surface).
+        let mut extra = points.clone();
+        extra.push(GVector::new(5.0, 5.0, 5.0));
+        assert!(convex_as_is(&extra, &triangles).is_none());
+        // The as-is polyhedron against quickhull's, for the roofed cube.
+        use parry3d_f64::shape::SupportMap;
+        let ours = parry3d_f64::shape::ConvexPolyhedron::from_convex_mesh(dented.clone(), &roof).unwrap();
+        let hull = parry3d_f64::shape::ConvexPolyhedron::from_convex_hull(&dented).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for d in random_points(&mut rng, 300, [1.0; 3]) {
+            let (a, b) = (
+                ours.local_support_point(d).dot(d),
+                hull.local_support_point(d).dot(d),
+            );
+            assert!((a - b).abs() <= 1e-15 * (1.0 + b.abs()), "{a} vs {b}");
         }
     }
 
