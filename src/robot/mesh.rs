@@ -58,9 +58,9 @@ pub fn read_mesh(path: &Path) -> Result<TriangleMesh, MeshError> {
             let reader =
                 stl_io::create_stl_reader(&mut f).map_err(|e| MeshError::Malformed(e.to_string()))?;
             // Indexed here rather than by stl_io's `read_stl`, which does the same (each corner's
-            // bit pattern mapped to its first occurrence) with std's SipHash: a third of the
-            // time of a meshed robot's job (TALOS: its replay page's visual meshes and its
-            // collision hulls). Lookups only: the map is never iterated.
+            // bit pattern mapped to its first occurrence) with std's SipHash: about a tenth of
+            // the CPU samples of a TALOS-with-meshes job (perf), for its collision hulls and its
+            // replay page's visual meshes. Lookups only: the map is never iterated.
             let mut index: rustc_hash::FxHashMap<[u32; 3], u32> = rustc_hash::FxHashMap::default();
             let mut mesh = TriangleMesh::default();
             for t in reader {
