@@ -41,6 +41,14 @@ fn robots(dir: &Path) -> Option<Vec<(String, PathBuf)>> {
     Some(out)
 }
 
+/// The box held at every written sample of `out`'s trajectory.csv (by [`box_from_files`]): the
+/// tips 0.33 m ± h (0.01) apart and the grip's rotation within 1e-3 rad of the first sample's.
+fn box_held(out: &Path, robot: &DualArm) {
+    let ((lo, hi), turn) = box_from_files(out, robot);
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
+    assert!(turn <= 1e-3, "the box turned {turn} rad");
+}
+
 /// The written trajectory's tip distances and the largest turn of the tips' relative rotation
 /// from the first sample's (the box held from the end of the approach on), by FK.
 fn box_from_files(out: &Path, robot: &DualArm) -> ((f64, f64), f64) {
@@ -340,9 +348,7 @@ fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
     };
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let robot = DualArm::from_config_file(&toml).unwrap();
-    let ((lo, hi), turn) = box_from_files(&out, &robot);
-    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
-    assert!(turn <= 1e-3, "the box turned {turn} rad");
+    box_held(&out, &robot);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     let axis = |side: &str| {
@@ -427,9 +433,7 @@ fn reached_and_held(out: &Path, robot: &DualArm) {
         }
     }
     assert!(worst < 0.012, "a tip is {worst} m from its target");
-    let ((lo, hi), turn) = box_from_files(out, robot);
-    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
-    assert!(turn <= 1e-3, "the box turned {turn} rad");
+    box_held(out, robot);
 }
 
 #[test]
@@ -495,7 +499,5 @@ fn a_grip_lost_between_tracked_postures_is_tracked_again_at_twice_the_rate() {
         steps[2][time] - steps[1][time]
     );
     let robot = DualArm::from_config_file(&toml).unwrap();
-    let ((lo, hi), turn) = box_from_files(&out, &robot);
-    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
-    assert!(turn <= 1e-3, "the box turned {turn} rad");
+    box_held(&out, &robot);
 }

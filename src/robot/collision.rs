@@ -136,15 +136,15 @@ impl Climb {
     fn of(hull: &parry3d_f64::shape::ConvexPolyhedron) -> Self {
         let points = hull.points().to_vec();
         let n = points.len();
-        let mut degree = vec![0u32; n + 1];
+        // Each vertex's degree at start[v + 1], then summed into offsets.
+        let mut start = vec![0u32; n + 1];
         for e in hull.edges() {
             for &v in &e.vertices {
-                degree[v as usize] += 1;
+                start[v as usize + 1] += 1;
             }
         }
-        let mut start = vec![0u32; n + 1];
         for v in 0..n {
-            start[v + 1] = start[v] + degree[v];
+            start[v + 1] += start[v];
         }
         let mut fill = start.clone();
         let mut next = vec![0u32; start[n] as usize];
@@ -163,15 +163,7 @@ impl Climb {
             GVector::Z,
             -GVector::Z,
         ];
-        let seeds = axes.map(|d| {
-            let mut best = 0;
-            for (i, p) in points.iter().enumerate() {
-                if p.dot(d) > points[best].dot(d) {
-                    best = i;
-                }
-            }
-            best as u32
-        });
+        let seeds = axes.map(|d| parry3d_f64::utils::point_cloud_support_point_id(d, &points) as u32);
         Self {
             points,
             start,
