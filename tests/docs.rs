@@ -161,6 +161,7 @@ fn every_report_field_is_documented() {
         "request.start.centre",
         "obstacles.detours.[].amplitude",
         "obstacles.clearances.[].approach_links",
+        "obstacles.clearances.[].rest_links",
         "feasibility.goal.tip_error.<side>",
     ] {
         assert!(paths.contains(p), "{p} not found in the reports");

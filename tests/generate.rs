@@ -559,6 +559,112 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
 }
 
 #[test]
+fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_named() {
+    // The bundled Panda pair's carry of the README's query, plain, then with a 4 cm sphere where
+    // the plain carry's object is highest (the top of its lift, from FK of the plain run's
+    // written trajectory). The carry goes under it: exit 0, by hand (as above) every link and
+    // the object keep the scene's 3 cm at every written sample, the tips 0.33 ± 0.01 m apart,
+    // the ends within 12 mm (as above); the object never rises as high as the sphere's centre
+    // less the object's half-height, the sphere's radius and the margin; and sideways it stays
+    // within 3 cm of the plain carry's path (the lift is lowered, not moved aside).
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let toml = common::root().join("robots/dual_panda.toml");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let query = [
+        "--robot",
+        toml.to_str().unwrap(),
+        "--start",
+        "0.46,0,0.86",
+        "--goal",
+        "0.47,-0.22,0.86",
+    ];
+    let plain = dir.path().join("plain");
+    let (code, stderr) = generate(&skill, &plain, &query);
+    assert_eq!(code, Some(0), "{stderr}");
+    let plain_mid: Vec<Vector3> = tips(&plain, &robot)
+        .iter()
+        .map(|(_, l, r)| (l + r) * 0.5)
+        .collect();
+    let top = *plain_mid.iter().max_by(|a, b| a.z.total_cmp(&b.z)).unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "margin = 0.03\n[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.04\n",
+            top.x, top.y, top.z
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("under");
+    let mut args = query.to_vec();
+    args.extend(["--obstacles", scene.to_str().unwrap()]);
+    let (code, stderr) = generate(&skill, &out, &args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let c = clearances_to(&out, &robot, |_| top, [0.2, 0.2]);
+    let links = c.iter().map(|c| c.1 - 0.04).fold(f64::INFINITY, f64::min);
+    let object = c.iter().map(|c| c.2 - 0.04).fold(f64::INFINITY, f64::min);
+    assert!(
+        links >= 0.03 && object >= 0.03,
+        "links {links} m, object {object} m"
+    );
+    let written = tips(&out, &robot);
+    for (t, l, r) in &written {
+        assert!(((l - r).norm() - 0.33).abs() <= 0.01, "tips apart at t = {t}");
+    }
+    let mid: Vec<Vector3> = written.iter().map(|(_, l, r)| (l + r) * 0.5).collect();
+    assert!((mid[0] - Vector3::new(0.46, 0.0, 0.86)).norm() <= 0.012);
+    assert!((mid[mid.len() - 1] - Vector3::new(0.47, -0.22, 0.86)).norm() <= 0.012);
+    let highest = mid.iter().map(|m| m.z).fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        highest <= top.z - 0.1 - 0.04 - 0.03,
+        "the object rises to {highest} m, the sphere is at {} m",
+        top.z
+    );
+    let aside = mid
+        .iter()
+        .map(|m| {
+            plain_mid
+                .iter()
+                .map(|p| (m.xy() - p.xy()).norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    assert!(aside <= 0.03, "{aside} m aside of the plain path");
+    // The same sphere at the bundled anthropomorphic pair's right hand at rest: no approach
+    // starts clear of it. Exit 3, the miss names the rest posture, and the report's figure is
+    // our distance at approach.csv's first row.
+    let anthro = bimanual::robot::BundledRobot::DualAnthro.load().unwrap();
+    let mut st = anthro.right.chain.state();
+    anthro.right.chain.forward(&anthro.right.rest, &mut st).unwrap();
+    let hand = st.tip_position();
+    std::fs::write(
+        &scene,
+        format!(
+            "margin = 0.03\n[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.04\n",
+            hand.x, hand.y, hand.z
+        ),
+    )
+    .unwrap();
+    let at_rest = dir.path().join("at_rest");
+    let (code, stderr) = generate(&skill, &at_rest, &["--obstacles", scene.to_str().unwrap()]);
+    assert_eq!(code, Some(3), "{stderr}");
+    assert!(
+        stderr.contains("the rest posture, where the approach starts,"),
+        "{stderr}"
+    );
+    let (_, approach) = rows(&at_rest.join("approach.csv"));
+    let ours = links_to(&anthro, &approach[0][1..], &hand) - 0.04;
+    assert!(ours < 0.03, "{ours}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(at_rest.join("report.json")).unwrap()).unwrap();
+    let figure = report["obstacles"]["clearances"][0]["rest_links"]
+        .as_f64()
+        .unwrap();
+    assert!((figure - ours).abs() < 1e-6, "{figure} vs {ours}");
+}
+
+#[test]
 fn the_approach_goes_round_an_obstacle_on_its_straight_line() {
     // The bundled Panda pair carries the demonstrated lift with a 4 cm sphere beside where the
     // lift peaks: the carry itself clears it, but the straight joint-space line from the rest

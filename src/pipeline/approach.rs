@@ -70,7 +70,7 @@ pub(super) fn approach(
     let clear = |t: &JointTrajectory| {
         report::min_arm_distance(robot, shapes, t).is_none_or(|d| d > 0.0)
             && margin.is_none_or(|m| {
-                link_clearances(robot, shapes, t)
+                link_clearances(robot, shapes, &t.positions)
                     .iter()
                     .flatten()
                     .all(|&d| d >= m)
@@ -107,18 +107,20 @@ pub(super) fn approach(
     Ok(straight)
 }
 
-/// Per obstacle of the scene, the smallest distance of any robot link to it over the samples of
-/// `t`, with the obstacles at the carry's start (`None`: no link has a shape). The approach's
-/// figures: the report's `approach_links` too.
+/// Per obstacle of the scene, the smallest distance of any robot link to it over the postures
+/// `positions` (the robot's joints, posture after posture), with the obstacles at the carry's
+/// start (`None`: no link has a shape). The approach's figures: the report's `approach_links`
+/// (and `rest_links`, of its first posture) too.
 pub(super) fn link_clearances(
     robot: &DualArm,
     shapes: &CollisionModel,
-    t: &JointTrajectory,
+    positions: &[Real],
 ) -> Vec<Option<Real>> {
     let nl = robot.left.chain.dof();
+    let n = nl + robot.right.chain.dof();
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
     let mut best: Vec<Option<Real>> = vec![None; shapes.scene().map_or(0, |s| s.obstacles.len())];
-    for q in t.positions.chunks_exact(t.joint_names.len()) {
+    for q in positions.chunks_exact(n) {
         if robot.left.chain.forward(&q[..nl], &mut st[0]).is_err()
             || robot.right.chain.forward(&q[nl..], &mut st[1]).is_err()
         {

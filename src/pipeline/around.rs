@@ -9,13 +9,14 @@
 //!    sample's time, so a moving obstacle is met where it is then — the displacement is one
 //!    smooth bump across the path's motion. Its direction is one of five (away from the
 //!    obstacle's centre, up, down, the two horizontal ones): of those that keep both hands
-//!    within [`COMFORT`] of their arms' reach, the one whose bump adds least to the hands'
-//!    share of the reach plus its amplitude in metres, else the least stretched. Its amplitude
-//!    is grown until the bump clears the obstacle; it is full over the stretch where the object
-//!    is too close and falls to zero over [`RAMP_SHARE`] of the duration on either side (less
-//!    where the start or the goal is nearer) with the quintic smoothstep (C², so the path's
-//!    velocity and acceleration stay continuous). Encounters are taken until every obstacle is
-//!    cleared or [`ROUNDS`] per obstacle are spent; the start and the goal are never moved.
+//!    within [`COMFORT`] of their arms' reach, the one that moves the object least (the least
+//!    departure from the skill), else the least stretched. Along it, each
+//!    sample of the stretch where the object is too close is moved by the least that clears it
+//!    ([`required_shift`]), and the bump is the smooth cover of those ([`smooth_cover`]): it
+//!    follows the obstacle's shape — a sphere on a lift's top lowers the lift's top, not the
+//!    whole lift — and ramps to zero over up to [`RAMP_SHARE`] of the duration on either side
+//!    (less where the start or the goal is nearer). Encounters are taken until every obstacle
+//!    is cleared or [`ROUNDS`] per obstacle are spent; the start and the goal are never moved.
 //! 2. **The BLF.** The skill's DMP is rolled out again with the paper's "stay within" term
 //!    (eq. 12) on all its dimensions, referring path as above, margin `h`, active from start to
 //!    end; then its end error (≤ `h`) is removed as in [`Skill::rollout`].
@@ -54,8 +55,9 @@ pub struct Detour {
     pub amplitude: Real,
     /// The direction it is moved in (unit, root frame).
     pub direction: [Real; 3],
-    /// Where the bump is full: from, to (s since the start of the carry).
-    pub full: [Real; 2],
+    /// Where the object's plain path came closer than the clearance it needs: from, to (s
+    /// since the start of the carry). The displacement ramps up before and down after.
+    pub near: [Real; 2],
 }
 
 /// The object path of a carry around a scene's obstacles.
@@ -74,28 +76,68 @@ pub(super) struct Around {
     pub blocked: Vec<String>,
 }
 
-/// The quintic smoothstep on [0, 1] (0 before, 1 after).
-fn smoothstep(u: Real) -> Real {
-    let u = u.clamp(0.0, 1.0);
-    u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+/// The smallest displacement `a ≥ 0` (to 1/1024 of the last growth step, so within 0.3 mm
+/// below 0.5 m) at which `distance(a)` reaches `needed`, found by growing `a` by factors of 1.5
+/// from 1 cm and bisecting the last step; `None` beyond [`MAX_AMPLITUDE`].
+fn required_shift(distance: impl Fn(Real) -> Real, needed: Real) -> Option<Real> {
+    if distance(0.0) >= needed {
+        return Some(0.0);
+    }
+    let (mut lo, mut hi) = (0.0, 0.01);
+    while distance(hi) < needed {
+        lo = hi;
+        hi *= 1.5;
+        if hi > MAX_AMPLITUDE {
+            return None;
+        }
+    }
+    for _ in 0..10 {
+        let mid = 0.5 * (lo + hi);
+        if distance(mid) >= needed {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(hi)
 }
 
-/// The bump profile at `t`: 1 on `[a, b]`, rising over `[a − ra, a]` and falling over
-/// `[b, b + rb]`.
-fn bump(t: Real, a: Real, b: Real, ra: Real, rb: Real) -> Real {
-    if t < a {
-        if ra > 0.0 {
-            smoothstep((t - (a - ra)) / ra)
-        } else {
-            0.0
-        }
-    } else if t <= b {
-        1.0
-    } else if rb > 0.0 {
-        1.0 - smoothstep((t - b) / rb)
-    } else {
-        0.0
-    }
+/// A smooth profile at least `required` at every sample: the largest requirement within
+/// `half` samples (a running maximum), averaged over `half` samples either side with the
+/// weights `(1 − x²)³` (a compact kernel whose first two derivatives vanish at its ends, so
+/// the result is as smooth as the quintic ramps were). Each average is over samples whose
+/// running maximum is at least the requirement at its centre, so it is never below it; it is
+/// 0 wherever no requirement lies within `2 half` samples.
+fn smooth_cover(required: &[Real], half: usize) -> Vec<Real> {
+    let n = required.len();
+    let dilated: Vec<Real> = (0..n)
+        .map(|j| {
+            required[j.saturating_sub(half)..(j + half + 1).min(n)]
+                .iter()
+                .copied()
+                .fold(0.0, Real::max)
+        })
+        .collect();
+    let weights: Vec<Real> = (0..=2 * half)
+        .map(|i| {
+            let x = (i as Real - half as Real) / (half as Real + 1.0);
+            (1.0 - x * x).powi(3)
+        })
+        .collect();
+    let total: Real = weights.iter().sum();
+    (0..n)
+        .map(|j| {
+            let sum: Real = weights
+                .iter()
+                .enumerate()
+                .filter_map(|(i, w)| {
+                    let k = (j + i).checked_sub(half)?;
+                    dilated.get(k).map(|d| w * d)
+                })
+                .sum();
+            sum / total
+        })
+        .collect()
 }
 
 /// The object's distance to obstacle `o` at sample `k` of `path`, its centre displaced by `d`:
@@ -164,9 +206,7 @@ fn displacement(
         }
         // Candidate directions across the path's motion: away from the obstacle's centre, up,
         // down, and the two horizontal ones. (Not parry's contact normal: deep inside an
-        // obstacle it is the shallowest way out, which may point along the path.) The one
-        // whose bump stretches the arms least (the share of reach it adds, plus its amplitude
-        // in m) is taken.
+        // obstacle it is the shallowest way out, which may point along the path.)
         let t = times[k] - t0;
         let centre = |j: usize| plain.object(j).0 + shift[j];
         let away = centre(k) - scene.obstacles[o].bounding_sphere(t).0;
@@ -175,70 +215,69 @@ fn displacement(
         let side = tangent.map_or(Vector3::y(), |u| u.cross(&Vector3::z()));
         let candidates = [away, Vector3::z(), -Vector3::z(), side, -side];
         let (ta, tb) = (times[a], times[b]);
-        let (ra, rb) = (ramp.min(ta - t0), ramp.min(t_end - tb));
-        if ra < MIN_RAMP_SAMPLES * dt || rb < MIN_RAMP_SAMPLES * dt {
+        // The profile's ramps: at most RAMP_SHARE of the duration, and no nearer the start or
+        // the goal than the encounter is (they are not moved).
+        let ramp = ramp.min(ta - t0).min(t_end - tb);
+        if ramp < MIN_RAMP_SAMPLES * dt {
             // The encounter reaches the start or the goal, which are not moved.
             blocked[o] = true;
             continue;
         }
-        let profile: Vec<Real> = times.iter().map(|&t| bump(t, ta, tb, ra, rb)).collect();
-        // The smallest amplitude (by factors of 1.25 from the depth) that clears the obstacle
-        // along the whole bump, with the hands within reach.
-        let clears = |direction: &Vector3, amp: Real| {
-            (0..n).filter(|&j| profile[j] > 0.0).all(|j| {
-                let s = shift[j] + direction * (amp * profile[j]);
-                object_distance(plain, j, &s, scene, o, object, box_width).is_none_or(|d| d.0 >= needed)
-            })
+        let half = ((0.5 * ramp / dt).floor() as usize).max(1);
+        let distance_at = |j: usize, s: &Vector3| {
+            object_distance(plain, j, s, scene, o, object, box_width).map_or(Real::INFINITY, |d| d.0)
         };
-        // How far the bump stretches the hands: the largest share of an arm's reach, and the
-        // largest share it adds to the path's own (negative: it brings them in).
-        let stretch = |direction: &Vector3, amp: Real| {
+        // Per candidate: the displacement along it that clears the obstacle at every sample
+        // (`profile`, its largest value first), or None when none within MAX_AMPLITUDE does.
+        let displaced = |direction: &Vector3| -> Option<(Real, Vec<Real>)> {
+            let mut required = vec![0.0; n];
+            for j in a..=b {
+                required[j] = required_shift(|amp| distance_at(j, &(shift[j] + direction * amp)), needed)?;
+            }
+            let profile = smooth_cover(&required, half);
+            let clear = (0..n)
+                .filter(|&j| profile[j] > 0.0)
+                .all(|j| distance_at(j, &(shift[j] + direction * profile[j])) >= needed);
+            let top = profile.iter().copied().fold(0.0, Real::max);
+            (clear && top <= MAX_AMPLITUDE).then_some((top, profile))
+        };
+        // How far the displacement stretches the hands: the largest share of an arm's reach.
+        let stretch = |direction: &Vector3, profile: &[Real]| {
             (0..n)
                 .filter(|&j| profile[j] > 0.0)
-                .map(|j| {
-                    let s = reach_share(j, &(shift[j] + direction * (amp * profile[j])));
-                    (s, s - reach_share(j, &shift[j]))
-                })
-                .fold((0.0 as Real, Real::NEG_INFINITY), |a, b| {
-                    (a.0.max(b.0), a.1.max(b.1))
-                })
+                .map(|j| reach_share(j, &(shift[j] + direction * profile[j])))
+                .fold(0.0, Real::max)
         };
-        let depth = (needed - distance(&shift, o, k)).max(0.01);
         let best = candidates
             .iter()
             .filter_map(|&c| across(c))
             .filter_map(|direction| {
-                let mut amp = depth;
-                while !clears(&direction, amp) {
-                    amp *= 1.25;
-                    if amp > MAX_AMPLITUDE {
-                        return None;
-                    }
-                }
-                let (most, added) = stretch(&direction, amp);
-                (most <= max_share).then_some((most, added + amp, amp, direction))
+                let (amp, profile) = displaced(&direction)?;
+                let most = stretch(&direction, &profile);
+                (most <= max_share).then_some((most, amp, direction, profile))
             })
-            // Those that keep the hands within COMFORT of the reach by their score, else the
-            // one that stretches them least.
+            // Of those that keep the hands within COMFORT of the reach, the smallest (the
+            // least departure from the skill); else the one that stretches them least.
             .min_by(|a, b| {
-                let key =
-                    |c: &(Real, Real, Real, Vector3)| (c.0 > COMFORT, if c.0 > COMFORT { c.0 } else { c.1 });
+                let key = |c: &(Real, Real, Vector3, Vec<Real>)| {
+                    (c.0 > COMFORT, if c.0 > COMFORT { c.0 } else { c.1 })
+                };
                 let (ka, kb) = (key(a), key(b));
                 ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
             });
-        let Some((_, _, amp, direction)) = best else {
+        let Some((_, amp, direction, profile)) = best else {
             // No bump clears it within reach: no way through here.
             blocked[o] = true;
             continue;
         };
         for (s, p) in shift.iter_mut().zip(&profile) {
-            *s += direction * (amp * p);
+            *s += direction * *p;
         }
         detours.push(Detour {
             obstacle: scene.obstacles[o].name.clone(),
             amplitude: amp,
             direction: [direction.x, direction.y, direction.z],
-            full: [ta - t0, tb - t0],
+            near: [ta - t0, tb - t0],
         });
     }
     let blocked = scene
@@ -355,14 +394,37 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_bump_is_flat_between_its_ramps_and_zero_outside() {
-        // Hand-derived values of the quintic smoothstep: φ(0.5) = 0.5.
-        assert_eq!(bump(0.0, 1.0, 2.0, 0.5, 0.5), 0.0);
-        assert!((bump(0.75, 1.0, 2.0, 0.5, 0.5) - 0.5).abs() < 1e-15);
-        assert_eq!(bump(1.5, 1.0, 2.0, 0.5, 0.5), 1.0);
-        assert!((bump(2.25, 1.0, 2.0, 0.5, 0.5) - 0.5).abs() < 1e-15);
-        assert_eq!(bump(3.0, 1.0, 2.0, 0.5, 0.5), 0.0);
-        // No room for a ramp at the start: full from the first sample.
-        assert_eq!(bump(0.0, 0.0, 2.0, 0.0, 0.5), 1.0);
+    fn the_cover_is_never_below_the_requirement_and_zero_away_from_it() {
+        // A tall narrow requirement beside a long low one, 200 samples, half-window 10.
+        let mut required = vec![0.0; 200];
+        required[60] = 0.3;
+        for r in &mut required[61..120] {
+            *r = 0.1;
+        }
+        let cover = smooth_cover(&required, 10);
+        for (j, (c, r)) in cover.iter().zip(&required).enumerate() {
+            // Never below: each average is over values at least r (up to the sum's rounding).
+            assert!(*c >= r * (1.0 - 1e-12), "sample {j}: {c} < {r}");
+        }
+        // Zero farther than 2 half-windows from any requirement, positive nearer.
+        assert!(cover[..40].iter().chain(&cover[140..]).all(|&c| c == 0.0));
+        assert!(cover[41..139].iter().all(|&c| c > 0.0));
+        // Where the requirement is the same for more than 2 half-windows either way, the cover
+        // is that value (the weights sum to one).
+        assert!((cover[100] - 0.1).abs() < 1e-12, "{}", cover[100]);
+        // Smooth: second differences stay far below the 0.3 step's (a kink would give ~0.3).
+        let worst = (1..199)
+            .map(|j| (cover[j + 1] - 2.0 * cover[j] + cover[j - 1]).abs())
+            .fold(0.0, Real::max);
+        assert!(worst < 0.03, "second difference {worst}");
+    }
+
+    #[test]
+    fn the_required_shift_is_the_smallest_that_clears_to_a_third_of_a_millimetre() {
+        // distance(a) = a − 0.3: clear (≥ 0.05) from a = 0.35 on, by hand.
+        let a = required_shift(|a| a - 0.3, 0.05).unwrap();
+        assert!((0.35..0.35 + 3e-4).contains(&a), "{a}");
+        assert_eq!(required_shift(|a| a + 1.0, 0.05), Some(0.0));
+        assert_eq!(required_shift(|_| 0.0, 0.05), None);
     }
 }

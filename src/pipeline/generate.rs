@@ -242,6 +242,9 @@ pub struct ObstacleClearance {
     /// straight line would come within the margin (`pipeline::approach`): this says what it
     /// keeps.
     pub approach_links: Option<Real>,
+    /// The links' clearance at the rest posture, where the approach starts (m; the obstacle
+    /// where it is at t = 0). Below the margin, no approach keeps it.
+    pub rest_links: Option<Real>,
 }
 
 /// `report.json` of a generated carry.
@@ -716,7 +719,12 @@ fn obstacle_report(
             }
         }
     }
-    let approach_links = super::approach::link_clearances(robot, shapes, approach);
+    let approach_links = super::approach::link_clearances(robot, shapes, &approach.positions);
+    let rest_links = super::approach::link_clearances(
+        robot,
+        shapes,
+        &approach.positions[..n.min(approach.positions.len())],
+    );
     let clearances: Vec<ObstacleClearance> = scene
         .obstacles
         .iter()
@@ -732,6 +740,7 @@ fn obstacle_report(
             object: objects[o].map(|x| x.0),
             object_time: objects[o].map(|x| x.1),
             approach_links: approach_links.get(o).copied().flatten(),
+            rest_links: rest_links.get(o).copied().flatten(),
         })
         .collect();
     let held = clearances.iter().all(|c| {
@@ -768,10 +777,14 @@ fn obstacle_miss(r: &ObstacleReport) -> Option<Miss> {
                 .object
                 .filter(|&d| d < r.margin)
                 .map(|d| (c, d, "the carried object".to_string()));
-            let approach = c
-                .approach_links
-                .filter(|&d| d < r.margin)
-                .map(|d| (c, d, "a link on the approach".to_string()));
+            let approach = c.approach_links.filter(|&d| d < r.margin).map(|d| {
+                let what = if c.rest_links.is_some_and(|r| r <= d) {
+                    "the rest posture, where the approach starts,"
+                } else {
+                    "a link on the approach"
+                };
+                (c, d, what.to_string())
+            });
             link.into_iter().chain(object).chain(approach)
         })
         .collect();
@@ -780,13 +793,27 @@ fn obstacle_miss(r: &ObstacleReport) -> Option<Miss> {
         kind: MissKind::ObstacleClearance,
         count: short.len(),
         worst: *worst,
-        message: format!(
-            "{what} comes within {:.1} mm of obstacle `{}` (the scene's margin is {:.1} mm)",
-            worst * 1e3,
-            c.name,
-            r.margin * 1e3
-        ),
-        hint: if r.no_detour.contains(&c.name) {
+        message: if *worst < 0.0 {
+            format!(
+                "{what} overlaps obstacle `{}` by {:.1} mm (the scene's margin is {:.1} mm)",
+                c.name,
+                -worst * 1e3,
+                r.margin * 1e3
+            )
+        } else {
+            format!(
+                "{what} comes within {:.1} mm of obstacle `{}` (the scene's margin is {:.1} mm)",
+                worst * 1e3,
+                c.name,
+                r.margin * 1e3
+            )
+        },
+        hint: if c.rest_links.is_some_and(|d| d <= *worst) {
+            format!(
+                "the robot starts within the margin of `{}`: move the obstacle away from the rest posture, or give one clear of it ([left] / [right] rest in the robot TOML)",
+                c.name
+            )
+        } else if r.no_detour.contains(&c.name) {
             format!(
                 "no detour of the object's path clears `{}` (it is within the clearance at the start or the goal, or leaves no way through): move the start and goal away from it",
                 c.name
