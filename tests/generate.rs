@@ -665,6 +665,36 @@ fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_name
 }
 
 #[test]
+fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
+    // The bundled Panda pair carrying the demonstrated start to a goal turned by 0.3 rad: at
+    // 100 Hz the spline between tracked postures turns the box by more than 1e-3 rad; tracked
+    // at 200 Hz and written at 100 Hz it holds. From the written files (our FK): the tips
+    // 0.33 ± 0.01 m apart and their relative rotation within 1e-3 rad of the first sample's at
+    // every written sample, the samples 0.01 s apart; the report says it was tracked at 200 Hz.
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let toml = common::root().join("robots/dual_panda.toml");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let out = dir.path().join("turned");
+    let args = [
+        "--robot",
+        toml.to_str().unwrap(),
+        "--goal",
+        "0.5222,-0.2722,0.9125,0.2929",
+    ];
+    let (code, stderr) = generate(&skill, &out, &args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let ((lo, hi), turn) = common::box_from_files(&out, &robot);
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
+    assert!(turn <= 1e-3, "the box turned {turn} rad");
+    let (_, traj) = rows(&out.join("trajectory.csv"));
+    assert!(traj.windows(2).all(|w| ((w[1][0] - w[0][0]) - 0.01).abs() < 1e-9));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["robot"]["trajectory"]["tracking_rate"], 200.0);
+}
+
+#[test]
 fn the_approach_goes_round_an_obstacle_on_its_straight_line() {
     // The bundled Panda pair carries the demonstrated lift with a 4 cm sphere beside where the
     // lift peaks: the carry itself clears it, but the straight joint-space line from the rest

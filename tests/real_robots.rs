@@ -44,30 +44,9 @@ fn robots(dir: &Path) -> Option<Vec<(String, PathBuf)>> {
 /// The box held at every written sample of `out`'s trajectory.csv (by [`box_from_files`]): the
 /// tips 0.33 m ± h (0.01) apart and the grip's rotation within 1e-3 rad of the first sample's.
 fn box_held(out: &Path, robot: &DualArm) {
-    let ((lo, hi), turn) = box_from_files(out, robot);
+    let ((lo, hi), turn) = common::box_from_files(out, robot);
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
     assert!(turn <= 1e-3, "the box turned {turn} rad");
-}
-
-/// The written trajectory's tip distances and the largest turn of the tips' relative rotation
-/// from the first sample's (the box held from the end of the approach on), by FK.
-fn box_from_files(out: &Path, robot: &DualArm) -> ((f64, f64), f64) {
-    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    let nl = robot.left.chain.dof();
-    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-    let (mut lo, mut hi, mut turn) = (f64::INFINITY, 0.0_f64, 0.0_f64);
-    let mut first = None;
-    for line in csv.lines().skip(1) {
-        let q: Vec<f64> = line.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
-        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
-        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
-        let d = (st[0].tip_position() - st[1].tip_position()).norm();
-        (lo, hi) = (lo.min(d), hi.max(d));
-        let m = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
-        let m0 = *first.get_or_insert(m);
-        turn = turn.max(m0.angle_to(&m));
-    }
-    ((lo, hi), turn)
 }
 
 #[test]
@@ -119,7 +98,7 @@ fn the_box_lift_holds_on_nine_real_robots_with_no_tuning() {
         assert!((w.rate - 100.0).abs() < 1e-6, "{name}: {} Hz", w.rate);
         // The box width 0.33 m within its margin 0.01 m at every written sample, and the box's
         // relative rotation within 1e-3 rad (the tolerances), from the files.
-        let ((lo, hi), turn) = box_from_files(&out, &r.robot);
+        let ((lo, hi), turn) = common::box_from_files(&out, &r.robot);
         assert!(lo >= 0.32 && hi <= 0.34, "{name}: tips {lo}–{hi} m apart");
         assert!(turn < 1e-3, "{name}: the box turned {turn} rad");
         // The report's figures of the written samples are those of the file (the CSV prints

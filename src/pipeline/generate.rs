@@ -901,7 +901,21 @@ pub fn generate_cancellable(
     progress: &mut dyn FnMut(Progress<'_>),
     cancel: &Cancel,
 ) -> Result<Generated, PipelineError> {
-    match run_generate(g, progress, false, cancel)? {
+    let started = Instant::now();
+    match run_generate(g, progress, false, cancel, started, 1.0)? {
+        // Where the grip held at every tracked posture but not between them at the written
+        // samples (the spline through closed-chain postures does not close the chain between
+        // them), again with the path tracked at twice the rate, so that the spline
+        // interpolates half as far, written at the job's rate; kept where its verdict holds
+        // (as a retargeting does). A retry that fails leaves the first run and its miss; only
+        // a cancellation ends the job.
+        Outcome::Generated(done) if done.report.robot.only_written_grip_misses() => {
+            match run_generate(g, progress, false, cancel, started, 2.0) {
+                Ok(Outcome::Generated(finer)) if finer.report.robot.verdict.ok => Ok(*finer),
+                Err(PipelineError::Cancelled) => Err(PipelineError::Cancelled),
+                _ => Ok(*done),
+            }
+        }
         Outcome::Generated(done) => Ok(*done),
         // Not asked for: a check-only run returns before tracking.
         Outcome::Checked(_) => Err(PipelineError::Track(TrackError::Lengths { targets: 0, times: 0 })),
@@ -916,7 +930,7 @@ pub fn generate_cancellable(
 /// # Errors
 /// As [`generate`].
 pub fn check_feasibility(g: &GenerateJob) -> Result<Checked, PipelineError> {
-    match run_generate(g, &mut |_| {}, true, &Cancel::default())? {
+    match run_generate(g, &mut |_| {}, true, &Cancel::default(), Instant::now(), 1.0)? {
         Outcome::Checked(c) => Ok(c),
         Outcome::Generated(_) => Err(PipelineError::Track(TrackError::Lengths { targets: 0, times: 0 })),
     }
@@ -939,17 +953,21 @@ pub struct Checked {
     pub feasibility: Feasibility,
 }
 
-/// [`generate_with`], or with `check_only` the feasibility of its ends alone.
+/// [`generate_with`], or with `check_only` the feasibility of its ends alone; the job started
+/// at `start_clock`, and its path is rolled out and tracked at `track_factor` times the rate
+/// it is written at.
 fn run_generate(
     g: &GenerateJob,
     progress: &mut dyn FnMut(Progress<'_>),
     check_only: bool,
     cancel: &Cancel,
+    start_clock: Instant,
+    track_factor: Real,
 ) -> Result<Outcome, PipelineError> {
-    let start_clock = Instant::now();
     let job = job_of(g);
     job.validate()?;
     let rate = job.timing.rate.unwrap_or(TimingSettings::DEFAULT_RATE);
+    let path_dt = 1.0 / (rate * track_factor);
     {
         // At least three samples at the rate (the timing needs them), at most an hour (a
         // carry's samples are held in memory); without --duration, the skill's own.
@@ -1011,7 +1029,7 @@ fn run_generate(
         let goal = g.goal.unwrap_or_else(|| at_body(demo.goal, mid + shift, ratio));
         let mut path = g
             .skill
-            .rollout(start.as_array(), goal.as_array(), g.duration, 1.0 / rate)
+            .rollout(start.as_array(), goal.as_array(), g.duration, path_dt)
             .map_err(PipelineError::Skill)?;
         let mut detoured = None;
         if let (Some(scene), Some(object)) = (&g.scene, &object) {
@@ -1034,7 +1052,7 @@ fn run_generate(
                 start.as_array(),
                 goal.as_array(),
                 g.duration,
-                1.0 / rate,
+                path_dt,
                 &reach_share,
                 REACH_SLACK,
             )
@@ -1246,6 +1264,7 @@ fn run_generate(
                 too_long,
             });
             let mut robot_report = robot_report;
+            robot_report.trajectory.tracking_rate = rate * track_factor;
             super::report::hints_for_generated(&mut robot_report.verdict);
             let object = object_figures(&robot, &path, &timed.trajectory, &timed.path_times);
             let obstacles = g.scene.as_ref().map(|scene| {

@@ -1283,8 +1283,7 @@ impl RobotPass {
     /// Whether the verdict's only miss is the grip between the tracked postures (the written
     /// samples' box width or rotation).
     fn only_written_grip_misses(&self) -> bool {
-        let w = &self.report.trajectory.written;
-        self.report.verdict.misses.len() == 1 && (w.outside_band > 0 || w.over_rotation > 0)
+        self.report.only_written_grip_misses()
     }
 }
 

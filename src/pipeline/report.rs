@@ -532,6 +532,14 @@ pub(crate) fn joint_limit_violations(robot: &DualArm, trajectory: &JointTrajecto
 }
 
 impl RobotReport {
+    /// Whether the one miss is the grip between the tracked postures, at the written samples
+    /// (the box's width outside its band or its rotation over the limit there): what tracking
+    /// at a finer rate mends.
+    pub(crate) fn only_written_grip_misses(&self) -> bool {
+        let w = &self.trajectory.written;
+        self.verdict.misses.len() == 1 && (w.outside_band > 0 || w.over_rotation > 0)
+    }
+
     pub(crate) fn new(f: &RobotFigures<'_>) -> Self {
         let (robot, tracked, trajectory) = (f.robot, f.tracked, &f.timed.trajectory);
         let steps = &tracked.steps;

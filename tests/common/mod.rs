@@ -161,6 +161,27 @@ pub fn differences(q: &[f64], h: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     (v, a, j)
 }
 
+/// The written trajectory's tip distances and the largest turn of the tips' relative rotation
+/// from the first sample's (the box held from the end of the approach on), by FK.
+pub fn box_from_files(out: &std::path::Path, robot: &bimanual::robot::DualArm) -> ((f64, f64), f64) {
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let (mut lo, mut hi, mut turn) = (f64::INFINITY, 0.0_f64, 0.0_f64);
+    let mut first = None;
+    for line in csv.lines().skip(1) {
+        let q: Vec<f64> = line.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        let d = (st[0].tip_position() - st[1].tip_position()).norm();
+        (lo, hi) = (lo.min(d), hi.max(d));
+        let m = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
+        let m0 = *first.get_or_insert(m);
+        turn = turn.max(m0.angle_to(&m));
+    }
+    ((lo, hi), turn)
+}
+
 /// Reads `trajectory.csv` and `trajectory.json` in `out` and checks them against `robot`,
 /// from the positions alone: the columns are the robot's joints in order; time stamps at one
 /// exact rate; every position within its URDF limits (1e-9 slack: rounding); the JSON's
