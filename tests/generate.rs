@@ -666,7 +666,7 @@ fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_name
 
 #[test]
 fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
-    // The bundled Panda pair carrying the demonstrated start to a goal turned by 0.3 rad: at
+    // The bundled Panda pair carrying the demonstrated start to a goal turned by 0.2 rad: at
     // 100 Hz the spline between tracked postures turns the box by more than 1e-3 rad; tracked
     // at 200 Hz and written at 100 Hz it holds. From the written files (our FK): the tips
     // 0.33 ± 0.01 m apart and their relative rotation within 1e-3 rad of the first sample's at
@@ -680,7 +680,7 @@ fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
         "--robot",
         toml.to_str().unwrap(),
         "--goal",
-        "0.5222,-0.2722,0.9125,0.2929",
+        "0.5222,-0.2722,0.9125,0.2",
     ];
     let (code, stderr) = generate(&skill, &out, &args);
     assert_eq!(code, Some(0), "{stderr}");
@@ -692,6 +692,38 @@ fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["robot"]["trajectory"]["tracking_rate"], 200.0);
+}
+
+#[test]
+fn a_fast_carry_puts_the_object_down_at_its_goal_within_two_millimetres() {
+    // The README's query in 2.2 s (0.55 of the demonstration's time) on the bundled Panda
+    // pair: at the demonstration's clock the arms end at their velocity limits 4 mm short of
+    // the goal; a last sample that lags beyond 2 mm slows the clock as a lagging step does.
+    // From the written files (our FK): the tips' midpoint at the last written sample within
+    // 2 mm of the goal (the tips within 2 mm of theirs; the midpoint of two points each within
+    // 2 mm is), and the first within 2 mm of the start.
+    let dir = tempfile::tempdir().unwrap();
+    let skill = learn(dir.path());
+    let toml = common::root().join("robots/dual_panda.toml");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let out = dir.path().join("fast");
+    let args = [
+        "--robot",
+        toml.to_str().unwrap(),
+        "--start",
+        "0.46,0,0.86",
+        "--goal",
+        "0.47,-0.22,0.86",
+        "--duration",
+        "2.2",
+    ];
+    let (code, stderr) = generate(&skill, &out, &args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let written = tips(&out, &robot);
+    let mid = |k: usize| (written[k].1 + written[k].2) * 0.5;
+    let end = (mid(written.len() - 1) - Vector3::new(0.47, -0.22, 0.86)).norm();
+    let start = (mid(0) - Vector3::new(0.46, 0.0, 0.86)).norm();
+    assert!(end <= 2e-3 && start <= 2e-3, "start {start} m, end {end} m");
 }
 
 #[test]

@@ -1185,6 +1185,7 @@ fn run_generate(
     let targets = targets_of(&path, &geometry, job.human.box_width, facing);
     let times = &path.trajectory.times;
     let first = RobotHalf {
+        end_distance: Some(super::END_DISTANCE),
         job: &job,
         robot: &robot,
         shapes: shapes_used,

@@ -1019,6 +1019,7 @@ pub fn run_cancellable(
         let times = &paths.left.shoulder.times;
         let done = track_and_time(
             &RobotHalf {
+                end_distance: None,
                 job,
                 robot: &robot,
                 shapes: has_shapes.then_some(&shapes),
@@ -1314,7 +1315,15 @@ pub(crate) struct RobotHalf<'a> {
     pub(crate) facing: bool,
     /// Stops the tracking.
     pub(crate) cancel: &'a Cancel,
+    /// Where the last sample must come closer than the run's unreachable distance (m): a
+    /// generated carry puts the object down at its goal ([`END_DISTANCE`]). A last sample
+    /// that lags beyond it counts as a lagging step, which a slower clock mends.
+    pub(crate) end_distance: Option<Real>,
 }
+
+/// How close a generated carry's tips must end at their last targets (m) before the clock
+/// is slowed for them: the goal is where the object is put down.
+pub(crate) const END_DISTANCE: Real = 2e-3;
 
 /// What [`track_and_time`] gives.
 pub(crate) struct RobotDone {
@@ -1602,6 +1611,20 @@ fn track_with_clock(
         cancel,
         ..
     } = *h;
+    // The lagging steps, and the last one where it lags beyond `end_distance`.
+    let end_lag = |tracked: &Tracked| {
+        let k = tracked.steps.len().checked_sub(1)?;
+        let s = &tracked.steps[k];
+        let limited = s.velocity_limited || (k > 0 && tracked.steps[k - 1].velocity_limited);
+        let error = s.tip_error.left.max(s.tip_error.right);
+        (limited
+            && h.end_distance
+                .is_some_and(|e| error > e && error <= settings.unreachable_distance))
+        .then_some(k)
+    };
+    let lagging = |tracked: &Tracked| {
+        tracked.lagging(settings.unreachable_distance) + usize::from(end_lag(tracked).is_some())
+    };
     let pass =
         |slowdown: Real, progress: &mut dyn FnMut(Progress<'_>)| -> Result<(Tracked, usize), PipelineError> {
             progress(Progress::Tracking {
@@ -1619,7 +1642,7 @@ fn track_with_clock(
                 }
             })?;
             cancel.check()?;
-            let lagging = tracked.lagging(settings.unreachable_distance);
+            let lagging = lagging(&tracked);
             Ok((tracked, lagging))
         };
     // The first pass at the demonstration's clock: the placement search's check of the
@@ -1634,7 +1657,7 @@ fn track_with_clock(
             progress(Progress::Tracked {
                 step: targets.len() - 1,
             });
-            let lagging = tracked.lagging(settings.unreachable_distance);
+            let lagging = lagging(&tracked);
             (tracked, lagging)
         }
         _ => pass(1.0, progress)?,
@@ -1644,9 +1667,10 @@ fn track_with_clock(
     let mut no_gain = 0;
     // Only where some lagging step is within reach at all (out of reach, it lags at any
     // clock).
+    // (The last target of a generated carry is the goal, checked reachable by its feasibility.)
     let worth_it = job.timing.mode == Timing::Auto
         && lagging > 0
-        && reachable_lag(robot, shapes, targets, &best, settings)?;
+        && (end_lag(&best).is_some() || reachable_lag(robot, shapes, targets, &best, settings)?);
     while worth_it && lagging > 0 && no_gain < 2 {
         let next = tried * SLOWDOWN_STEP;
         if next > job.timing.max_slowdown * (1.0 + 1e-12) {
