@@ -666,7 +666,8 @@ fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_name
 
 #[test]
 fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
-    // The bundled Panda pair carrying the demonstrated start to a goal turned by 0.2 rad: at
+    // The bundled Panda pair carrying the object from a start low at the edge of its arms'
+    // reach (tips 5 mm short there, within the run's 10 mm) to a goal turned by 0.2 rad: at
     // 100 Hz the spline between tracked postures turns the box by more than 1e-3 rad; tracked
     // at 200 Hz and written at 100 Hz it holds. From the written files (our FK): the tips
     // 0.33 ± 0.01 m apart and their relative rotation within 1e-3 rad of the first sample's at
@@ -679,6 +680,8 @@ fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
     let args = [
         "--robot",
         toml.to_str().unwrap(),
+        "--start",
+        "0.4584,0.0090,0.6662,-0.0281",
         "--goal",
         "0.5222,-0.2722,0.9125,0.2",
     ];
@@ -695,7 +698,7 @@ fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
 }
 
 #[test]
-fn a_fast_carry_puts_the_object_down_at_its_goal_within_two_millimetres() {
+fn a_fast_carry_puts_the_object_down_at_its_goal_and_a_default_start_is_reached_within_two_millimetres() {
     // The README's query in 2.2 s (0.55 of the demonstration's time) on the bundled Panda
     // pair: at the demonstration's clock the arms end at their velocity limits 4 mm short of
     // the goal; a last sample that lags beyond 2 mm slows the clock as a lagging step does.
@@ -724,6 +727,30 @@ fn a_fast_carry_puts_the_object_down_at_its_goal_within_two_millimetres() {
     let end = (mid(written.len() - 1) - Vector3::new(0.47, -0.22, 0.86)).norm();
     let start = (mid(0) - Vector3::new(0.46, 0.0, 0.86)).norm();
     assert!(end <= 2e-3 && start <= 2e-3, "start {start} m, end {end} m");
+    // A goal turned by 0.3 rad without --start: the demonstrated start at the robot's body is
+    // 5 mm beyond the arms' reach there, so the next offset is taken. The first written sample
+    // within 2 mm of the start the report says it was asked to start from.
+    let out = dir.path().join("default_start");
+    let args = [
+        "--robot",
+        toml.to_str().unwrap(),
+        "--goal",
+        "0.5222,-0.2722,0.9125,0.2929",
+    ];
+    let (code, stderr) = generate(&skill, &out, &args);
+    assert_eq!(code, Some(0), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let c: Vec<f64> = report["request"]["start"]["centre"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let written = tips(&out, &robot);
+    let first = (written[0].1 + written[0].2) * 0.5;
+    let start = (first - Vector3::new(c[0], c[1], c[2])).norm();
+    assert!(start <= 2e-3, "start {start} m");
 }
 
 #[test]

@@ -1156,8 +1156,20 @@ fn run_generate(
     };
     let mut chosen = attempt(offsets[0], None)?;
     let first_axes = chosen.tried.axes;
+    // A default start is where the object is picked up: one the tips reach only to within
+    // more than END_DISTANCE (at the edge of the arms' reach) is no better than a miss while a
+    // later offset holds the run's tolerance with the start reached.
+    let start_off = |a: &Attempt| {
+        g.start.is_none()
+            && a.tried
+                .tracked
+                .steps
+                .first()
+                .is_some_and(|s| s.tip_error.left.max(s.tip_error.right) > super::END_DISTANCE)
+    };
+    let good = |a: &Attempt| a.tried.beyond == 0 && !start_off(a);
     for &offset in &offsets[1..] {
-        if chosen.tried.beyond == 0 {
+        if good(&chosen) {
             break;
         }
         // An offset that puts a hand out of reach is no candidate.
@@ -1166,7 +1178,7 @@ fn run_generate(
             Err(PipelineError::OutOfReach { .. }) => continue,
             Err(e) => return Err(e),
         };
-        if next.tried.miss < chosen.tried.miss {
+        if next.tried.miss < chosen.tried.miss || (good(&next) && chosen.tried.beyond == 0) {
             chosen = next;
         }
     }
