@@ -41,6 +41,20 @@ fn learn(dir: &Path) -> std::path::PathBuf {
     skill
 }
 
+/// The skill of the bundled demonstrations (in `dir`), the bundled Panda pair's TOML and the
+/// robot it loads: what most carries here run with.
+fn panda_carry(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf, DualArm) {
+    let skill = learn(dir);
+    let toml = common::root().join("robots/dual_panda.toml");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    (skill, toml, robot)
+}
+
+/// `report.json` in `out`.
+fn report_of(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
+}
+
 /// Both tips of each written sample of `trajectory.csv` in `out` (our FK).
 fn tips(out: &Path, robot: &DualArm) -> Vec<(f64, Vector3, Vector3)> {
     let (_, traj) = rows(&out.join("trajectory.csv"));
@@ -568,9 +582,7 @@ fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_name
     // less the object's half-height, the sphere's radius and the margin; and sideways it stays
     // within 3 cm of the plain carry's path (the lift is lowered, not moved aside).
     let dir = tempfile::tempdir().unwrap();
-    let skill = learn(dir.path());
-    let toml = common::root().join("robots/dual_panda.toml");
-    let robot = DualArm::from_config_file(&toml).unwrap();
+    let (skill, toml, robot) = panda_carry(dir.path());
     let query = [
         "--robot",
         toml.to_str().unwrap(),
@@ -656,8 +668,7 @@ fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_name
     let (_, approach) = rows(&at_rest.join("approach.csv"));
     let ours = links_to(&anthro, &approach[0][1..], &hand) - 0.04;
     assert!(ours < 0.03, "{ours}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(at_rest.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&at_rest);
     let figure = report["obstacles"]["clearances"][0]["rest_links"]
         .as_f64()
         .unwrap();
@@ -673,9 +684,7 @@ fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
     // 0.33 ± 0.01 m apart and their relative rotation within 1e-3 rad of the first sample's at
     // every written sample, the samples 0.01 s apart; the report says it was tracked at 200 Hz.
     let dir = tempfile::tempdir().unwrap();
-    let skill = learn(dir.path());
-    let toml = common::root().join("robots/dual_panda.toml");
-    let robot = DualArm::from_config_file(&toml).unwrap();
+    let (skill, toml, robot) = panda_carry(dir.path());
     let out = dir.path().join("turned");
     let args = [
         "--robot",
@@ -692,8 +701,7 @@ fn a_grip_lost_between_written_samples_is_tracked_again_at_twice_the_rate() {
     assert!(turn <= 1e-3, "the box turned {turn} rad");
     let (_, traj) = rows(&out.join("trajectory.csv"));
     assert!(traj.windows(2).all(|w| ((w[1][0] - w[0][0]) - 0.01).abs() < 1e-9));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&out);
     assert_eq!(report["robot"]["trajectory"]["tracking_rate"], 200.0);
 }
 
@@ -706,9 +714,7 @@ fn a_fast_carry_puts_the_object_down_at_its_goal_and_a_default_start_is_reached_
     // 2 mm of the goal (the tips within 2 mm of theirs; the midpoint of two points each within
     // 2 mm is), and the first within 2 mm of the start.
     let dir = tempfile::tempdir().unwrap();
-    let skill = learn(dir.path());
-    let toml = common::root().join("robots/dual_panda.toml");
-    let robot = DualArm::from_config_file(&toml).unwrap();
+    let (skill, toml, robot) = panda_carry(dir.path());
     let out = dir.path().join("fast");
     let args = [
         "--robot",
@@ -739,8 +745,7 @@ fn a_fast_carry_puts_the_object_down_at_its_goal_and_a_default_start_is_reached_
     ];
     let (code, stderr) = generate(&skill, &out, &args);
     assert_eq!(code, Some(0), "{stderr}");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&out);
     let c: Vec<f64> = report["request"]["start"]["centre"]
         .as_array()
         .unwrap()

@@ -104,8 +104,9 @@ fn required_shift(distance: impl Fn(Real) -> Real, needed: Real) -> Option<Real>
 
 /// A smooth profile at least `required` at every sample: the largest requirement within
 /// `half` samples (a running maximum), averaged over `half` samples either side with the
-/// weights `(1 − x²)³` (a compact kernel whose first two derivatives vanish at its ends, so
-/// the result is as smooth as the quintic ramps were). Each average is over samples whose
+/// weights `(1 − x²)³` (a compact kernel whose first two derivatives vanish at its ends: the
+/// average of any bounded sequence with it has no kink and no jump in its slope; the unit
+/// test bounds its second differences). Each average is over samples whose
 /// running maximum is at least the requirement at its centre, so it is never below it; it is
 /// 0 wherever no requirement lies within `2 half` samples.
 fn smooth_cover(required: &[Real], half: usize) -> Vec<Real> {
