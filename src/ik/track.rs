@@ -215,10 +215,14 @@ impl Tracked {
 
     /// The indices of the steps [`Self::lagging`] counts.
     pub fn lagging_steps(&self, distance: Real) -> impl Iterator<Item = usize> + '_ {
-        self.steps.iter().enumerate().filter_map(move |(k, s)| {
-            let limited = s.velocity_limited || (k > 0 && self.steps[k - 1].velocity_limited);
-            (limited && s.tip_error.left.max(s.tip_error.right) > distance).then_some(k)
-        })
+        (0..self.steps.len()).filter(move |&k| self.lags_at(k, distance))
+    }
+
+    /// Whether step `k` lags beyond `distance` (as [`Self::lagging`] counts it).
+    pub fn lags_at(&self, k: usize, distance: Real) -> bool {
+        let s = &self.steps[k];
+        let limited = s.velocity_limited || (k > 0 && self.steps[k - 1].velocity_limited);
+        limited && s.tip_error.left.max(s.tip_error.right) > distance
     }
 
     /// Steps ending with a tip farther than `distance` from its target.

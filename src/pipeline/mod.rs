@@ -1611,20 +1611,16 @@ fn track_with_clock(
         cancel,
         ..
     } = *h;
-    // The lagging steps, and the last one where it lags beyond `end_distance`.
+    // Whether the last step lags beyond `end_distance` but not beyond the unreachable distance
+    // (where `lagging` counts it already); the lagging steps with it.
     let end_lag = |tracked: &Tracked| {
-        let k = tracked.steps.len().checked_sub(1)?;
-        let s = &tracked.steps[k];
-        let limited = s.velocity_limited || (k > 0 && tracked.steps[k - 1].velocity_limited);
-        let error = s.tip_error.left.max(s.tip_error.right);
-        (limited
-            && h.end_distance
-                .is_some_and(|e| error > e && error <= settings.unreachable_distance))
-        .then_some(k)
+        tracked.steps.len().checked_sub(1).is_some_and(|k| {
+            h.end_distance.is_some_and(|e| tracked.lags_at(k, e))
+                && !tracked.lags_at(k, settings.unreachable_distance)
+        })
     };
-    let lagging = |tracked: &Tracked| {
-        tracked.lagging(settings.unreachable_distance) + usize::from(end_lag(tracked).is_some())
-    };
+    let lagging =
+        |tracked: &Tracked| tracked.lagging(settings.unreachable_distance) + usize::from(end_lag(tracked));
     let pass =
         |slowdown: Real, progress: &mut dyn FnMut(Progress<'_>)| -> Result<(Tracked, usize), PipelineError> {
             progress(Progress::Tracking {
@@ -1670,7 +1666,7 @@ fn track_with_clock(
     // (The last target of a generated carry is the goal, checked reachable by its feasibility.)
     let worth_it = job.timing.mode == Timing::Auto
         && lagging > 0
-        && (end_lag(&best).is_some() || reachable_lag(robot, shapes, targets, &best, settings)?);
+        && (end_lag(&best) || reachable_lag(robot, shapes, targets, &best, settings)?);
     while worth_it && lagging > 0 && no_gain < 2 {
         let next = tried * SLOWDOWN_STEP;
         if next > job.timing.max_slowdown * (1.0 + 1e-12) {
