@@ -324,3 +324,57 @@ fn single_recordings_out_of_reach_as_run_are_placed_where_the_run_holds() {
         assert_eq!(stderr.contains("below 0.7"), below, "{name}: {stderr}");
     }
 }
+
+#[test]
+fn a_fast_recording_keeps_the_humans_size_and_runs_slower_instead() {
+    // One single synthetic recording (`bimanual demo --count 4 --seed 1`, the fourth) on the
+    // bundled robot, whose arms have the human's lengths: the search, ranking at the
+    // demonstration's clock, found 8 samples out of reach at the mapping (velocity windows
+    // binding), and scaled the motion by 0.30 with the box 0.21 m higher — height error 0.72
+    // arm lengths. The mapping's run only lags, which the slower clock mends: the mapping now
+    // wins. From the written files, with our own FK (`from_files`): the hands' height and
+    // reach error within the 0.2 arm lengths, the grip held at every written sample;
+    // the report's placement is the mapping itself, and stderr says the run is slower.
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_bimanual");
+    let demos = dir.path().join("demos");
+    let ok = std::process::Command::new(bin)
+        .args([
+            "demo",
+            "--count",
+            "4",
+            "--seed",
+            "1",
+            "--out",
+            demos.to_str().unwrap(),
+        ])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let out = dir.path().join("out");
+    let demo = demos.join("synthetic_box_lift_04.skeleton");
+    let o = std::process::Command::new(bin)
+        .args([
+            "retarget",
+            "--demos",
+            demo.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("slower than the human"), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let p = &report["robot"]["placement_search"];
+    assert_eq!(p["scale_factor"].as_f64(), Some(1.0), "{p}");
+    assert_eq!(p["offset"], serde_json::json!([0.0, 0.0, 0.0]), "{p}");
+    let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
+    let length = report["robot"]["fidelity"]["robot_arm_length"].as_f64().unwrap();
+    let (height, reach, (lo, hi), turn) = from_files(&out, &robot, 1.0, Vector3::zeros(), length);
+    assert!(height <= 0.2 && reach <= 0.2, "height {height}, reach {reach}");
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
+    assert!(turn < 1e-3, "the box turned {turn} rad");
+}

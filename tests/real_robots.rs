@@ -290,12 +290,23 @@ fn single_recording(
     seed: u64,
     index: usize,
 ) -> Option<(PathBuf, PathBuf, std::process::Output)> {
+    single_recording_with(dir, name, seed, index, "")
+}
+
+/// [`single_recording`] with `extra` appended to the TOML.
+fn single_recording_with(
+    dir: &Path,
+    name: &str,
+    seed: u64,
+    index: usize,
+    extra: &str,
+) -> Option<(PathBuf, PathBuf, std::process::Output)> {
     let folder = common::shared_data("urdf/example_robot_data")?.join(name);
     let shipped = std::fs::read_to_string(folder.join(format!("{name}.toml"))).unwrap();
     let toml = dir.join(format!("{name}.toml"));
     std::fs::write(
         &toml,
-        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
+        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())) + extra,
     )
     .unwrap();
     let demo = common::synthetic_demos(dir, seed).swap_remove(index);
@@ -330,6 +341,16 @@ fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
     box_held(&out, &robot);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    for (i, mean) in palms_off_facing(&out, &robot, &report).iter().enumerate() {
+        assert!(
+            *mean < 0.5,
+            "arm {i}: the palm is {mean} rad off facing on average"
+        );
+    }
+}
+
+/// report.json's tool axes (tip frames), left and right.
+fn tool_axes(report: &serde_json::Value) -> [bimanual::Vector3; 2] {
     let axis = |side: &str| {
         let a = &report["robot"]["placement_search"]["tool_axis"][side];
         bimanual::Vector3::new(
@@ -338,7 +359,13 @@ fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
             a[2].as_f64().unwrap(),
         )
     };
-    let axes = [axis("left"), axis("right")];
+    [axis("left"), axis("right")]
+}
+
+/// Per arm, the mean angle (rad) over trajectory.csv's samples between the tip's tool axis
+/// (report.json's, turned by FK) and the direction to the other tip.
+fn palms_off_facing(out: &Path, robot: &DualArm, report: &serde_json::Value) -> [f64; 2] {
+    let axes = tool_axes(report);
     let (_, rows) = common::csv_rows(&out.join("trajectory.csv"));
     let nl = robot.left.chain.dof();
     let mut st = [robot.left.chain.state(), robot.right.chain.state()];
@@ -352,13 +379,52 @@ fn palm_axes_that_miss_as_run_give_way_to_a_pair_that_faces() {
             off[i] += palm.angle(&(tips[1 - i] - tips[i]));
         }
     }
-    for (i, total) in off.iter().enumerate() {
-        let mean = total / rows.len() as f64;
+    off.map(|total| total / rows.len() as f64)
+}
+
+#[test]
+fn palms_that_cannot_follow_the_box_give_way_to_a_grip_with_one_wrist_turned() {
+    // Romeo (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`, the
+    // last): the box turns about the vertical as it rises, and no mirrored pair of palm axes
+    // (its palms, +y/+y, the only pair facing at rest) holds it at any placement, turn or
+    // slower clock (113 steps out of reach, exit 3). A pair that is not a mirror image — the
+    // hands' edges, one wrist turned by about π from rest — is now the last resort. Checked
+    // from the files: exit 0 with stderr's warning; report.json's grip `one_wrist_turned`,
+    // and its axes, by FK of the rest posture here, with exactly one of the two within 90° of
+    // the other tip (a mirrored pair has both); the palms facing over the written trajectory
+    // (mean within 0.5 rad: the facing is a cost, given way at some steps), every tracked
+    // target reached and the box held (width ±h, rotation ≤ 1e-3 rad).
+    let dir = tempfile::tempdir().unwrap();
+    let Some((toml, out, o)) = single_recording(dir.path(), "romeo", 3, 9) else {
+        return;
+    };
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("one wrist turned from rest"), "{stderr}");
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let p = &report["robot"]["placement_search"];
+    assert_eq!(p["grip"], "one_wrist_turned", "{p}");
+    let rest = robot.rest_posture();
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    robot.left.chain.forward(&rest[..nl], &mut st[0]).unwrap();
+    robot.right.chain.forward(&rest[nl..], &mut st[1]).unwrap();
+    let towards = st[1].tip_position() - st[0].tip_position();
+    let axes = tool_axes(&report);
+    let facing = [
+        (st[0].tip_pose().rotation * axes[0]).dot(&towards) > 0.0,
+        (st[1].tip_pose().rotation * axes[1]).dot(&-towards) > 0.0,
+    ];
+    assert_ne!(facing[0], facing[1], "{axes:?}: facing at rest {facing:?}");
+    for (i, mean) in palms_off_facing(&out, &robot, &report).iter().enumerate() {
         assert!(
-            mean < 0.5,
+            *mean < 0.5,
             "arm {i}: the palm is {mean} rad off facing on average"
         );
     }
+    reached_and_held(&out, &robot);
 }
 
 #[test]
@@ -457,14 +523,17 @@ fn a_motion_out_of_reach_at_the_humans_heading_is_turned_about_the_vertical() {
 #[test]
 fn a_grip_lost_between_tracked_postures_is_tracked_again_at_twice_the_rate() {
     // Centauro (base and tips only) on one synthetic recording (`demo --count 10 --seed 1`,
-    // the last): tracked at 100 Hz, the box is held at every tracked posture, but between
+    // the last), placed where the search used to place it (×0.8 of the mapping, 4.9 cm
+    // forward, 14.7 cm up; the search now keeps the mapping itself, where the grip holds at
+    // 100 Hz): tracked at 100 Hz, the box is held at every tracked posture, but between
     // them the written box turned by up to 0.0017 rad (allowed 1e-3): exit 3. Tracked again at
     // 200 Hz and written at 100 Hz, it holds. Checked from the files: exit 0, trajectory.csv
     // at 100 Hz, tracking.csv with a row per posture tracked at 200 Hz (its times 5 ms
     // apart), and the box at every written sample by the crate's FK: width within ±h of 0.33 m,
     // rotation from the first sample's within 1e-3 rad.
     let dir = tempfile::tempdir().unwrap();
-    let Some((toml, out, o)) = single_recording(dir.path(), "centauro", 1, 9) else {
+    let placed = "\n[retarget]\nreach = 0.8\noffset = [0.048903540988338524, 0.0, 0.14671062296501558]\n";
+    let Some((toml, out, o)) = single_recording_with(dir.path(), "centauro", 1, 9, placed) else {
         return;
     };
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));

@@ -47,7 +47,8 @@ pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
 /// Prints the robot's figures and the verdict.
 pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
     if let Some(p) = &rb.placement_search {
-        let axis = |a: [Real; 3]| format!("[{:.0}, {:.0}, {:.0}]", a[0], a[1], a[2]);
+        // `+ 0.0`: a mirrored axis is often written −0, printed as 0.
+        let axis = |a: [Real; 3]| format!("[{:.0}, {:.0}, {:.0}]", a[0] + 0.0, a[1] + 0.0, a[2] + 0.0);
         // Scale, offset, yaw (where turned) and tool axes of a placement, in words.
         let placed = |scale: Real, offset: [Real; 3], yaw: Real, axes: &PerArm<[Real; 3]>| {
             let turned = if yaw == 0.0 {
@@ -80,16 +81,27 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
             println!("  why: {}", p.why);
         }
         if let Some(f) = &p.first_choice {
-            let what = if f.yaw == p.yaw {
-                "the palm axes were chosen again with its lagging steps counted against them"
-            } else {
-                "the motion was turned about the vertical"
+            let turned_grip = p.grip == bimanual::pipeline::Grip::OneWristTurned;
+            let what = match (f.yaw == p.yaw, turned_grip) {
+                (true, false) => {
+                    "the placement and palm axes were chosen again with its lagging steps counted against them"
+                }
+                (true, true) => "no mirrored pair of palm axes held: one wrist turned",
+                (false, false) => "the motion was turned about the vertical",
+                (false, true) => "the motion was turned about the vertical, and held with one wrist turned",
             };
             println!(
                 "  chosen again: the first choice ({}) left {} steps out of reach with the clock slowed ×{:.3}; {what}",
                 placed(f.scale_factor, f.offset, f.yaw, &f.tool_axis),
                 f.unreachable_steps,
                 f.slowdown
+            );
+        }
+        if p.grip == bimanual::pipeline::Grip::OneWristTurned {
+            eprintln!(
+                "warning: no mirrored pair of palm axes holds this motion: the object is held with one wrist turned from rest (tool axes {} / {}); give [left]/[right] tool_axis in the robot TOML to choose",
+                axis(p.tool_axis.left),
+                axis(p.tool_axis.right)
             );
         }
         if p.below_floor {

@@ -65,7 +65,7 @@ pub use generate::{
     Feasibility, GenerateJob, GenerateReport, Generated, ObjectFigures, ObjectPose, ObjectPoseError,
     ObstacleClearance, ObstacleReport, Request, SkillSummary,
 };
-pub use placement::{PlacementReport, PlainMiss, SCALE_FLOOR};
+pub use placement::{Grip, PlacementReport, PlainMiss, SCALE_FLOOR};
 pub use report::{
     EeDistance, ErrorStats, EstimatedLengths, FacingYield, FailureReport, InputReport, InputsReport, Miss,
     MissKind, RefusalReport, RefusedRobot, Report, RobotReport, TimingReport, Verdict, MAX_BOX_ROTATION,
@@ -971,9 +971,12 @@ pub fn run_cancellable(
             searched,
         }
     };
-    let mut excused = false;
+    let (mut excused, mut kept_lagging) = (false, false);
     let base = retarget_settings;
-    let place = |search: &placement::Search<'_>, base: &RetargetSettings, lag: placement::Lag| {
+    let place = |search: &placement::Search<'_>,
+                 base: &RetargetSettings,
+                 lag: placement::Lag,
+                 grip: placement::Grip| {
         placement::place(
             search,
             &geometry,
@@ -981,14 +984,17 @@ pub fn run_cancellable(
             robot.config.retarget.is_given(),
             axes_given,
             lag,
+            grip,
         )
     };
     let first = match &search {
         Some(search) => {
             progress(Progress::Placing);
-            let placed = place(search, &base, placement::Lag::Mendable);
+            let placed = place(search, &base, placement::Lag::First, placement::Grip::Mirrored)
+                .expect("the mirrored grip always places");
             cancel.check()?;
             excused = placed.excused;
+            kept_lagging = placed.lagging;
             placing(search, placed)
         }
         None => Placing {
@@ -1117,45 +1123,83 @@ pub fn run_cancellable(
     //   it, +z/−z reaches);
     // - then, where the TOML does not place the motion, the motion turned about the vertical
     //   (`YAWS`): a human who turns the box as they lift it asks for more wrist yaw on one side
-    //   than the other, and turning the whole motion shares it out (Romeo's wrists turn ±0.44 rad).
+    //   than the other, and turning the whole motion shares it out (Romeo's wrists turn ±0.44 rad);
+    // - last, where the palm axes are inferred and the TOML does not place the motion, pairs
+    //   that are not mirror images — one wrist turned by about π from rest (Romeo's hands'
+    //   edges hold box turns its palms cannot follow, whatever the placement, heading or
+    //   clock) — at the human's heading, then at the turns.
     let first_axes = PerArm::from_fn(|side| geometry[side].tool_axis);
-    let mut tries: Vec<(RetargetSettings, placement::Lag)> = Vec::new();
+    let mirrored = placement::Grip::Mirrored;
+    let mut tries: Vec<(RetargetSettings, placement::Lag, placement::Grip)> = Vec::new();
     if excused {
-        tries.push((base, placement::Lag::Counts));
+        tries.push((base, placement::Lag::Counts, mirrored));
     }
-    // Whether the turns are still to be ranked (not where the TOML places the motion).
+    // Whether the turns are still to be ranked (not where the TOML places the motion), and
+    // whether the grip with one wrist turned is still to be tried.
     let mut turn = !robot.config.retarget.is_given();
+    // The turned grip is the automatic placement's last resort: where the TOML places the
+    // motion (a scale too large for any grip, say), a miss is the TOML's to mend, and the
+    // miss's hint names the palm axes.
+    let mut turned_grip = facing
+        && !axes_given
+        && !robot.config.retarget.is_given()
+        && !placement::turned_axes(&geometry).is_empty();
+    // The turns in the order searched (where they are).
+    let mut yaws: Vec<Real> = Vec::new();
     let first_seconds = start.elapsed().as_secs_f64();
     if let Some(search) = &search {
         for k in 0.. {
-            if pass.report.verdict.ok || pass.report.unreachable_steps == 0 {
+            // (The mapping kept for its lag is chosen again whatever its run missed: the
+            // box between written samples, too.)
+            let again = kept_lagging && k == 0;
+            if pass.report.verdict.ok || (pass.report.unreachable_steps == 0 && !again) {
                 break;
             }
-            // A turn is started only within the budget: a motion out of reach at every
-            // heading (a long gesture on Romeo) is not searched four times more.
+            // A turn, or a grip with one wrist turned, is started only within the budget: a
+            // motion out of reach at every heading and grip (a long gesture on Romeo) is not
+            // searched many times more.
             let spent = start.elapsed().as_secs_f64() - first_seconds;
-            if tries.get(k).is_some_and(|t| t.0.yaw != 0.0) && spent > TURN_BUDGET * first_seconds {
-                break;
+            if let Some(&(s, _, grip)) = tries.get(k) {
+                let other = s.yaw != 0.0 || grip == placement::Grip::OneWristTurned;
+                if other && spent > TURN_BUDGET * first_seconds {
+                    continue;
+                }
             }
             if k == tries.len() {
-                if !std::mem::take(&mut turn) {
+                if std::mem::take(&mut turn) {
+                    // The turns ranked at the first choice's placement (cheap), then searched
+                    // in full in that order: the ranking does not tell well which turn a whole
+                    // search makes reach (searching only the best two lost Romeo s1/10), only
+                    // which to try first.
+                    yaws = placement::rank_yaws(search, &geometry, &pass.retarget, &YAWS);
+                    tries.extend(yaws.iter().map(|&yaw| {
+                        (
+                            RetargetSettings { yaw, ..base },
+                            placement::Lag::Mendable,
+                            mirrored,
+                        )
+                    }));
+                } else if std::mem::take(&mut turned_grip) {
+                    // The human's heading first, then the turns in the same order.
+                    let turned = placement::Grip::OneWristTurned;
+                    tries.push((base, placement::Lag::Mendable, turned));
+                    tries
+                        .extend(yaws.iter().map(|&yaw| {
+                            (RetargetSettings { yaw, ..base }, placement::Lag::Mendable, turned)
+                        }));
+                } else {
                     break;
                 }
-                // The turns ranked at the first choice's placement (cheap), then searched in
-                // full in that order: the ranking does not tell well which turn a whole search
-                // makes reach (searching only the best two lost Romeo s1/10), only which to try
-                // first.
-                let ranked = placement::rank_yaws(search, &geometry, &pass.retarget, &YAWS);
-                tries.extend(
-                    ranked
-                        .into_iter()
-                        .map(|yaw| (RetargetSettings { yaw, ..base }, placement::Lag::Mendable)),
-                );
             }
-            let (settings_try, lag) = tries[k];
+            let (settings_try, lag, grip) = tries[k];
             let mut lap = Instant::now();
-            let placed = place(search, &settings_try, lag);
+            let placed = place(search, &settings_try, lag, grip);
             cancel.check()?;
+            // No pair of that grip is worth a search here (each misses at every sample).
+            let Some(placed) = placed else {
+                stages.placement_s += lap_seconds(&mut lap);
+                continue;
+            };
             let changed = placed.tool_axes != first_axes || placed.settings != pass.retarget;
             let second = placing(search, placed);
             // Its check as run is the second pass's first tracking (where it is tracked).

@@ -21,7 +21,11 @@
 //! lengths) tracked at every `COARSE`-th sample; smaller factors (0.5, 0.35, 0.2) only when
 //! nothing at 0.7 or above reaches; then a finer grid around the best at every sample. They
 //! run on all cores, each stopping once its miss so far ranks it below the few that can still
-//! matter ([`scores_of`]). The best few are then checked as the run will track them; such a
+//! matter ([`scores_of`]). Where the grid's winner is not faithful (below the floor, or a
+//! fidelity rank beyond `FAITHFUL`) and the mapping, checked as run, leaves tips out of reach
+//! only where a velocity window binds, the mapping wins after all: the tracking run's slower
+//! clock mends those steps, and the grid, ranked at the demonstration's clock, shrank a fast
+//! motion only because a smaller one lags less. The best few are then checked as the run will track them; such a
 //! check goes through the crate's one tracking loop ([`track_while`]) with the run's own
 //! settings, and the winner's is the tracking run's first pass (nothing is tracked twice).
 //! Where none of them reaches as run and the closest misses the run's own tolerance, the
@@ -38,7 +42,11 @@
 //! aside: the slower clock is for those), it is made again with each other pair in turn
 //! (those that miss at every sample at the mapping aside), and the first whose placement
 //! holds as run wins: Romeo's grippers, whose frames are not mirror images, hold some
-//! recordings only with their ±y axes.
+//! recordings only with their ±y axes. Where no mirrored pair holds, the last resort is a pair
+//! that is not a mirror image — one wrist turned by about π from rest to face the other
+//! ([`turned_axes`], [`Grip::OneWristTurned`]; Romeo's hands' edges hold the box turns its
+//! palms cannot follow) — each such pair searched in full and the best that holds winning; a
+//! miss stays the mirrored grip's.
 
 use std::ops::ControlFlow;
 use std::sync::Mutex;
@@ -52,6 +60,18 @@ use crate::ik::{approach_width, track_while, Start, StepSettings, TrackSettings,
 use crate::retarget::{human_arm_length, retarget, robot_body, RetargetSettings, RobotArmGeometry};
 use crate::robot::DualArm;
 use crate::{Real, Vector3};
+
+/// The largest share of a path's steps that may lag for the mapping to be kept with its lag
+/// excused (`Search::holds_lagging`): a fast motion lags where it is fastest (4–12 % of the
+/// steps of single synthetic box lifts), a motion beyond reach that the arms chase lags nearly
+/// everywhere (69 % of YuMi's MSRC-12 p21 at the mapping).
+const LAG_SHARE: Real = 0.25;
+
+/// A fidelity rank (height + reach error in arm lengths + |ln travel ratio|) beyond which a
+/// deviation from the mapping is not faithful: the box lifts of the nine robots rank
+/// 0.10–0.37 where the search deviates, single recordings whose hands' height error exceeds
+/// 0.2 mostly above 0.45.
+const FAITHFUL: Real = 0.4;
 
 /// Every `COARSE`-th sample of the path is tracked for the coarse grid, every `FINE`-th for the
 /// finer grid and the tool axes; the winner is tracked at every sample.
@@ -114,6 +134,10 @@ pub struct PlacementReport {
     pub tool_axis: PerArm<[Real; 3]>,
     /// Whether the tool axes were inferred (false: the TOML gave them, or no facing).
     pub tool_axis_inferred: bool,
+    /// How the inferred tool axes hold the object (mirror images, or one wrist turned: the
+    /// last resort where no mirrored pair holds the run's tolerance).
+    #[serde(default)]
+    pub grip: Grip,
     /// Candidates evaluated (placements and axes).
     pub candidates: usize,
     /// The chosen placement's summed tip miss beyond 2 mm over the samples of the path (m),
@@ -133,6 +157,20 @@ pub struct PlacementReport {
     /// them, or the motion turned about the vertical; `None`: the first choice is the one
     /// tracked).
     pub first_choice: Option<FirstChoice>,
+}
+
+/// How the tool axes of [`PlacementReport::tool_axis`] hold the object.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Grip {
+    /// Mirror images of each other across the sagittal plane (or given by the TOML): the palms
+    /// face each other near the rest posture, no wrist turned by more than 90°.
+    #[default]
+    Mirrored,
+    /// Not mirror images: one wrist turns by about π from rest to face the other (Romeo's
+    /// hands' edges where its palms cannot follow the box's turn). Inferred only where no
+    /// mirrored pair holds the run's tolerance.
+    OneWristTurned,
 }
 
 /// A placement the run missed with, given up for another ([`PlacementReport::first_choice`]).
@@ -162,6 +200,10 @@ pub(crate) struct Placed {
     /// ([`Lag::Mendable`]): where the run still misses, choosing again with [`Lag::Counts`]
     /// may give others.
     pub(crate) excused: bool,
+    /// The mapping was kept though the search missed there, its run only lagging
+    /// ([`Lag::First`]): where the run still misses, in any way, it chooses again with
+    /// [`Lag::Counts`].
+    pub(crate) lagging: bool,
 }
 
 /// What a candidate is evaluated with.
@@ -354,7 +396,7 @@ impl Search<'_> {
         stride: usize,
         stop: Stop<'_>,
     ) -> Score {
-        self.evaluate_with(false, geometry, s, stride, stop).0
+        self.evaluate_with(false, geometry, s, stride, stop, false).0
     }
 
     /// [`Self::evaluate`] at every sample of the run's paths with the run's own settings,
@@ -372,7 +414,7 @@ impl Search<'_> {
             return run.score;
         }
         let started = Instant::now();
-        let (score, tracked) = self.evaluate_with(true, geometry, s, 1, stop);
+        let (score, tracked) = self.evaluate_with(true, geometry, s, 1, stop, false);
         if let Some(tracked) = tracked.filter(|t| t.steps.len() == self.run_paths.left.shoulder.times.len()) {
             runs().push(Run {
                 settings: *s,
@@ -404,9 +446,80 @@ impl Search<'_> {
                 // Steps that only lag (a velocity window binding) are the slower clock's to
                 // mend, not the palms': they do not count against the pair.
                 let held = t.steps.iter().skip(1).all(|step| !step.relaxed);
-                let mendable = lag == Lag::Mendable && t.unreachable(distance) <= t.lagging(distance);
+                let mendable = lag.excused() && t.unreachable(distance) <= t.lagging(distance);
                 held && (score.passes() || mendable)
             })
+    }
+
+    /// [`Self::holds_as_run`] with [`Lag::Mendable`], the check as run stopped at the first
+    /// step that cannot be excused (relaxed, or beyond the run's distance where no velocity
+    /// window binds, or lag at more than `LAG_SHARE` of the steps): a placement that misses
+    /// for want of reach is not tracked to its end; and some lagging step within reach at
+    /// all, as the run's slower clock asks (`reachable_lag`).
+    fn holds_lagging(&self, s: &RetargetSettings, geometry: &PerArm<RobotArmGeometry>) -> bool {
+        let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
+        let cached = self
+            .runs
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .iter()
+            .any(|r| r.settings == *s && r.axes == axes);
+        if !cached {
+            let started = Instant::now();
+            let (score, tracked) = self.evaluate_with(true, geometry, s, 1, &never, true);
+            match tracked.filter(|t| t.steps.len() == self.run_paths.left.shoulder.times.len()) {
+                Some(tracked) => self
+                    .runs
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .push(Run {
+                        settings: *s,
+                        axes,
+                        score,
+                        tracked,
+                        seconds: started.elapsed().as_secs_f64(),
+                    }),
+                None => return false,
+            }
+        }
+        if !self.holds_as_run(s, geometry, Lag::Mendable) {
+            return false;
+        }
+        // And, as the run's slower clock asks before it slows, some lagging step within
+        // reach at all (a target out of reach lags at any clock).
+        let runs = self
+            .runs
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let Some(run) = runs.iter().find(|r| r.settings == *s && r.axes == axes) else {
+            return false;
+        };
+        if run.tracked.unreachable(self.strict.unreachable_distance) == 0 {
+            return true;
+        }
+        let targets = retarget(self.run_paths, geometry, s);
+        super::reachable_lag(self.robot, self.shapes, &targets, &run.tracked, &self.strict).unwrap_or(false)
+    }
+
+    /// Of `pairs` (tool axes, left and right), those that do not miss at every sample at the
+    /// placement `s` (every `COARSE`-th sample tracked), best ranked first: a box wider than
+    /// the arms can hold misses whatever the palms do, and searching with such a pair would
+    /// only make the miss slower.
+    fn hopeful(
+        &self,
+        geometry: &PerArm<RobotArmGeometry>,
+        s: &RetargetSettings,
+        pairs: Vec<(Vector3, Vector3)>,
+    ) -> Vec<(Vector3, Vector3)> {
+        let samples = self.paths.left.shoulder.times.len().div_ceil(COARSE);
+        let scores = scores_of(pairs.len(), pairs.len(), |i, stop| {
+            self.evaluate(&with_tool_axes(geometry, pairs[i]), s, COARSE, stop)
+        });
+        rank(pairs, scores)
+            .into_iter()
+            .filter(|(_, score)| score.complete && score.missed < samples)
+            .map(|(pair, _)| pair)
+            .collect()
     }
 
     /// What the complete check as run of `s` with `axes` tracked, if there was one: exactly
@@ -435,6 +548,7 @@ impl Search<'_> {
         s: &RetargetSettings,
         stride: usize,
         stop: Stop<'_>,
+        lags_only: bool,
     ) -> (Score, Option<Tracked>) {
         let (settings, shapes, seeds, paths, human) = if as_run {
             (
@@ -483,9 +597,26 @@ impl Search<'_> {
         let (mut compared, mut crowded) = (0usize, 0usize);
         let mut first: Option<(Vector3, Vector3)> = None;
         let (mut travel_robot, mut travel_human) = (0.0 as Real, 0.0 as Real);
+        let (mut limited_before, mut lag_steps) = (false, 0usize);
         let tracked = track_while(self.robot, shapes, &all, &times, settings, &start, |i, r, q| {
             if self.cancel.is_cancelled() {
                 return ControlFlow::Break(());
+            }
+            // With `lags_only`, the first step after the approach that is relaxed or beyond
+            // the run's distance without a velocity window binding (as `Tracked::lags_at`
+            // counts it) ends the check: it cannot hold with its lagging steps excused; and so
+            // does lag at more than `LAG_SHARE` of the steps.
+            let limited = r.velocity_limited || limited_before;
+            limited_before = r.velocity_limited;
+            let far = r.tip_error.left.max(r.tip_error.right);
+            // A NaN error is beyond.
+            let beyond = far.is_nan() || far > settings.unreachable_distance;
+            if lags_only && i > 0 {
+                lag_steps += usize::from(beyond);
+                let too_many = lag_steps as Real > LAG_SHARE * all.len() as Real;
+                if r.relaxed || (beyond && !limited) || too_many {
+                    return ControlFlow::Break(());
+                }
             }
             let mut excess = (r.tip_error.left - REACHED).max(0.0) + (r.tip_error.right - REACHED).max(0.0);
             if let Some(w) = s.box_width {
@@ -561,10 +692,21 @@ impl Search<'_> {
 /// Whether a palm-axis pair whose misses as run all lag (a velocity window binding) holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Lag {
-    /// It holds: the tracking run's slower clock is for those steps (the first choice).
+    /// As [`Self::Mendable`], and the mapping itself is kept where its run only lags and the
+    /// grid's winner is not faithful (the run's first choice only: its second choices search
+    /// as before).
+    First,
+    /// It holds: the tracking run's slower clock is for those steps.
     Mendable,
     /// It does not: the slower clock was tried and the run still missed (the second choice).
     Counts,
+}
+
+impl Lag {
+    /// Whether lagging steps are excused ([`Self::First`] or [`Self::Mendable`]).
+    fn excused(self) -> bool {
+        self != Self::Counts
+    }
 }
 
 /// A complete check as run ([`Search::as_run`]).
@@ -587,7 +729,10 @@ struct Run {
 /// run's slower clock is for those), the search is made again with each other candidate pair
 /// in turn (best ranked at the mapping first); the first whose placement holds as run wins,
 /// else the one that came closest (Romeo: ±z misses as run at every placement of some
-/// recordings, ±y holds).
+/// recordings, ±y holds). `grip` says which pairs are candidates: the mirrored ones
+/// ([`mirrored_axes`]) or, the run's last resort, those with one wrist turned
+/// ([`turned_axes`]) that do not miss at every sample at `base` (`None` where none is left,
+/// or the axes are not inferred).
 pub(crate) fn place(
     search: &Search<'_>,
     geometry: &PerArm<RobotArmGeometry>,
@@ -595,21 +740,33 @@ pub(crate) fn place(
     placement_given: bool,
     axes_given: bool,
     lag: Lag,
-) -> Placed {
+    grip: Grip,
+) -> Option<Placed> {
     let start = Instant::now();
     let infer_axes = base.facing && !axes_given;
-    let pairs = mirrored_axes(geometry);
+    let pairs = match grip {
+        Grip::Mirrored => mirrored_axes(geometry),
+        Grip::OneWristTurned if infer_axes => {
+            let hopeful = search.hopeful(geometry, base, turned_axes(geometry));
+            if hopeful.is_empty() {
+                return None;
+            }
+            hopeful
+        }
+        Grip::OneWristTurned => return None,
+    };
     let first = attempt(
         search,
         geometry,
         base,
         placement_given,
         infer_axes.then_some(&pairs[..]),
+        lag,
     );
     let mut candidates = first.candidates;
     let several = infer_axes && pairs.len() > 1;
     let best = if several && !search.holds_as_run(&first.chosen, &first.geometry, lag) {
-        let (best, n) = fall_back(search, geometry, base, placement_given, first, lag);
+        let (best, n) = fall_back(search, geometry, base, placement_given, first, &pairs, lag);
         candidates += n;
         best
     } else {
@@ -617,21 +774,24 @@ pub(crate) fn place(
     };
     // Held only because its lagging steps were excused: where the slower clock does not mend
     // them, the run may choose again with them counted.
-    let excused = several
-        && lag == Lag::Mendable
-        && search.holds_as_run(&best.chosen, &best.geometry, Lag::Mendable)
-        && !search.holds_as_run(&best.chosen, &best.geometry, Lag::Counts);
+    // (The mapping kept for its lag is excused by definition.)
+    let excused = best.lagging
+        || (several
+            && lag.excused()
+            && search.holds_as_run(&best.chosen, &best.geometry, Lag::Mendable)
+            && !search.holds_as_run(&best.chosen, &best.geometry, Lag::Counts));
     let Attempt {
         chosen,
         geometry: g,
         plain,
         below_floor,
+        lagging,
         ..
     } = best;
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
     let final_score = search.evaluate(&g, &chosen, 1, &never);
     let plain_miss =
-        (!placement_given && !plain.reaches() && plain.missed != usize::MAX).then(|| PlainMiss {
+        (!placement_given && !plain.reaches() && !lagging && plain.missed != usize::MAX).then(|| PlainMiss {
             samples: plain.missed,
             worst_arm: plain.worst.1.name().to_string(),
             worst_distance: plain.worst.0,
@@ -654,6 +814,7 @@ pub(crate) fn place(
         below_floor,
         tool_axis: PerArm::from_fn(|side| axes[side].into()),
         tool_axis_inferred: infer_axes,
+        grip: if infer_axes { grip } else { Grip::Mirrored },
         candidates,
         path_miss: final_score.miss,
         fidelity_rank: final_score.fidelity,
@@ -661,12 +822,13 @@ pub(crate) fn place(
         first_pass_seconds: 0.0,
         first_choice: None,
     };
-    Placed {
+    Some(Placed {
         settings: chosen,
         tool_axes: axes,
         report,
         excused,
-    }
+        lagging,
+    })
 }
 
 /// `yaws` ordered by how well the placement `s` with `geometry`'s tool axes, turned by each,
@@ -687,7 +849,7 @@ pub(crate) fn rank_yaws(
         .collect()
 }
 
-/// The search made again from `best` with each other mirrored pair, best ranked at the
+/// The search made again from `best` with each other pair of `pairs`, best ranked at the
 /// mapping first, those that miss at every sample there aside (a box wider than the arms can
 /// hold misses whatever the palms do: searching again would only make the miss slower); the
 /// first that holds as run (by `lag`) wins, else the closest as run. Returns it and the
@@ -698,29 +860,16 @@ fn fall_back(
     base: &RetargetSettings,
     placement_given: bool,
     mut best: Attempt,
+    pairs: &[(Vector3, Vector3)],
     lag: Lag,
 ) -> (Attempt, usize) {
     let chosen = (best.geometry.left.tool_axis, best.geometry.right.tool_axis);
-    let others: Vec<(Vector3, Vector3)> = mirrored_axes(geometry)
-        .into_iter()
-        .filter(|p| *p != chosen)
-        .collect();
-    let with_axes = |p: (Vector3, Vector3)| {
-        let mut h = *geometry;
-        (h.left.tool_axis, h.right.tool_axis) = p;
-        h
-    };
-    let scores = scores_of(others.len(), others.len(), |i, stop| {
-        search.evaluate(&with_axes(others[i]), base, COARSE, stop)
-    });
+    let others: Vec<(Vector3, Vector3)> = pairs.iter().copied().filter(|p| *p != chosen).collect();
+    let with_axes = |p: (Vector3, Vector3)| with_tool_axes(geometry, p);
     let mut candidates = others.len();
     let mut closest = search.as_run(&best.geometry, &best.chosen, &never);
-    let samples = search.paths.left.shoulder.times.len().div_ceil(COARSE);
-    let hopeful = rank(others, scores)
-        .into_iter()
-        .filter(|(_, score)| score.complete && score.missed < samples);
-    for (pair, _) in hopeful {
-        let a = attempt(search, &with_axes(pair), base, placement_given, None);
+    for pair in search.hopeful(geometry, base, others) {
+        let a = attempt(search, &with_axes(pair), base, placement_given, None, lag);
         candidates += a.candidates;
         let holds = search.holds_as_run(&a.chosen, &a.geometry, lag);
         let score = search.as_run(&a.geometry, &a.chosen, &never);
@@ -734,6 +883,13 @@ fn fall_back(
     (best, candidates)
 }
 
+/// `geometry` with the tool axes of `pair` (left, right).
+fn with_tool_axes(geometry: &PerArm<RobotArmGeometry>, pair: (Vector3, Vector3)) -> PerArm<RobotArmGeometry> {
+    let mut g = *geometry;
+    (g.left.tool_axis, g.right.tool_axis) = pair;
+    g
+}
+
 /// One search with given palm axes, or inferring them among `pairs` (at the mapping, and
 /// again where the placement moved).
 struct Attempt {
@@ -743,6 +899,8 @@ struct Attempt {
     /// The mapping's own score (where the search deviated from it: why).
     plain: Score,
     below_floor: bool,
+    /// The mapping was kept though it missed in the search: its run as run only lags.
+    lagging: bool,
     candidates: usize,
 }
 
@@ -753,6 +911,7 @@ fn attempt(
     base: &RetargetSettings,
     placement_given: bool,
     pairs: Option<&[(Vector3, Vector3)]>,
+    lag: Lag,
 ) -> Attempt {
     let mut candidates = 0;
     let unit = robot_body(geometry).1;
@@ -806,11 +965,25 @@ fn attempt(
         }
     }
     let mut below_floor = false;
+    let mut lagging = false;
     if !placement_given && !plain.reaches() {
         let (c, n) = search_grid(search, geometry, &with, unit, strict_miss);
         candidates += n;
-        chosen = c;
-        below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
+        below_floor = c.scale_factor < SCALE_FLOOR - 1e-9;
+        // The search ranks at the demonstration's clock, where a fast motion misses only
+        // because a velocity window binds, and a smaller motion lags less: the grid can
+        // shrink the human's motion for what the tracking run's slower clock mends. Where
+        // its winner is not faithful (below the floor, or a fidelity rank beyond
+        // `FAITHFUL`) and the mapping's check as run leaves tips beyond the run's distance
+        // only where a velocity window binds (with `Lag::First`), the mapping wins.
+        let unfaithful = || below_floor || search.evaluate(geometry, &c, 1, &never).fidelity > FAITHFUL;
+        lagging = lag == Lag::First && unfaithful() && search.holds_lagging(&chosen, geometry);
+        candidates += 2;
+        if lagging {
+            below_floor = false;
+        } else {
+            chosen = c;
+        }
     }
     // The axes again where the placement moved (the best pair may differ there: a pair that
     // reaches with the mapping's axes can still rank below another that faces better, and
@@ -843,6 +1016,7 @@ fn attempt(
         geometry: g,
         plain,
         below_floor,
+        lagging,
         candidates,
     }
 }
@@ -1201,28 +1375,7 @@ fn parallel(n: usize, k: usize, f: impl Fn(usize, &Bound) -> Real + Sync) -> Vec
 /// tip's axis whose rest direction best mirrors the left's across the robot's sagittal plane
 /// (world y → −y).
 pub(crate) fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)> {
-    let axes = [
-        Vector3::x(),
-        -Vector3::x(),
-        Vector3::y(),
-        -Vector3::y(),
-        Vector3::z(),
-        -Vector3::z(),
-    ];
-    let (rl, rr) = (geometry.left.rest_rotation, geometry.right.rest_rotation);
-    let pairs: Vec<(Vector3, Vector3)> = axes
-        .iter()
-        .map(|a| {
-            let w = rl * a;
-            let mirror = Vector3::new(w.x, -w.y, w.z);
-            let right = axes
-                .iter()
-                .copied()
-                .max_by(|p, q| (rr * p).dot(&mirror).total_cmp(&(rr * q).dot(&mirror)))
-                .unwrap_or(*a);
-            (*a, right)
-        })
-        .collect();
+    let pairs = mirrored_pairs(geometry, 1.0);
     // Palms that face each other near the rest posture without turning a wrist by more than
     // 90°: both axes at most 90° from pointing at the other tip at rest. Where no pair does
     // (tips that cross at rest, or frames with no such axis), every pair stays a candidate.
@@ -1234,24 +1387,76 @@ pub(crate) fn mirrored_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3
     }
 }
 
+/// For each of the left tip's ±x, ±y, ±z, the right tip's axis whose rest direction best
+/// matches `sign` times the left's mirror image across the robot's sagittal plane (world
+/// y → −y).
+fn mirrored_pairs(geometry: &PerArm<RobotArmGeometry>, sign: Real) -> Vec<(Vector3, Vector3)> {
+    let axes = [
+        Vector3::x(),
+        -Vector3::x(),
+        Vector3::y(),
+        -Vector3::y(),
+        Vector3::z(),
+        -Vector3::z(),
+    ];
+    let (rl, rr) = (geometry.left.rest_rotation, geometry.right.rest_rotation);
+    axes.iter()
+        .map(|a| {
+            let w = rl * a;
+            let mirror = sign * Vector3::new(w.x, -w.y, w.z);
+            let right = axes
+                .iter()
+                .copied()
+                .max_by(|p, q| (rr * p).dot(&mirror).total_cmp(&(rr * q).dot(&mirror)))
+                .unwrap_or(*a);
+            (*a, right)
+        })
+        .collect()
+}
+
+/// The last resort of [`place`]'s palm axes: for each of the left tip's ±x, ±y, ±z, the right
+/// tip's axis whose rest direction best mirrors the *opposite* of the left's, kept where
+/// exactly one of the two points within 90° of the other tip at rest — a grip that is not a
+/// mirror image, one wrist turned by about π from rest to face (Romeo's hands' edges, ±z, hold
+/// recordings whose box turn its palms, +y, cannot follow). Empty where no mirrored pair faces
+/// at rest (every mirrored pair is a candidate then).
+pub(crate) fn turned_axes(geometry: &PerArm<RobotArmGeometry>) -> Vec<(Vector3, Vector3)> {
+    let all = mirrored_pairs(geometry, -1.0);
+    if pairs_facing_at_rest(geometry, &mirrored_pairs(geometry, 1.0)).is_empty() {
+        return Vec::new();
+    }
+    all.into_iter()
+        .filter(|p| {
+            let [l, r] = faces_at_rest(geometry, p);
+            l != r
+        })
+        .collect()
+}
+
 /// Of `pairs`, those whose tool axes both point within 90° of the other tip at the rest
 /// posture.
 fn pairs_facing_at_rest(
     geometry: &PerArm<RobotArmGeometry>,
     pairs: &[(Vector3, Vector3)],
 ) -> Vec<(Vector3, Vector3)> {
-    let towards = geometry.right.rest_tip - geometry.left.rest_tip;
     pairs
         .iter()
         .copied()
-        .filter(|(l, r)| {
-            // At most 90° (a rounding's worth of slack: rest frames often sit exactly square
-            // to the line between the tips).
-            let slack = -1e-9 * towards.norm();
-            (geometry.left.rest_rotation * l).dot(&towards) >= slack
-                && (geometry.right.rest_rotation * r).dot(&-towards) >= slack
-        })
+        .filter(|p| faces_at_rest(geometry, p) == [true, true])
         .collect()
+}
+
+/// Whether the left and the right tool axis of `pair` point within 90° of the other tip at
+/// the rest posture.
+fn faces_at_rest(geometry: &PerArm<RobotArmGeometry>, (l, r): &(Vector3, Vector3)) -> [bool; 2] {
+    let towards = geometry.right.rest_tip - geometry.left.rest_tip;
+    // At most 90° (a rounding's worth of slack: rest frames often sit exactly square to the
+    // line between the tips).
+    let slack = -1e-9 * towards.norm();
+    [
+        (geometry.left.rest_rotation * l).dot(&towards) >= slack,
+        (geometry.right.rest_rotation * r).dot(&-towards) >= slack,
+    ]
 }
 
 /// The tracker settings placement candidates are evaluated with: the job's, without
@@ -1288,5 +1493,47 @@ fn search_settings(job: &TrackSettings) -> TrackSettings {
         // give way ranks below one where it need not.
         yield_orientation: false,
         ..*job
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::UnitQuaternion;
+
+    /// Two tips 0.4 m apart along y (the left at +y), both frames the world's at rest.
+    fn square_tips() -> PerArm<RobotArmGeometry> {
+        let arm = |y: Real| RobotArmGeometry {
+            shoulder: Vector3::new(0.0, y, 0.3),
+            length: 0.6,
+            upper_length: 0.3,
+            rest_rotation: UnitQuaternion::identity(),
+            rest_tip: Vector3::new(0.3, y, 0.0),
+            tool_axis: Vector3::z(),
+        };
+        PerArm {
+            left: arm(0.2),
+            right: arm(-0.2),
+        }
+    }
+
+    #[test]
+    fn mirrored_axes_face_at_rest_and_turned_ones_have_exactly_one_palm_facing() {
+        // By hand: the left tip faces the right along −y, the right faces the left along +y.
+        // Mirror images across the sagittal plane (y → −y) of the left's ±x, ±y, ±z are the
+        // right's ±x, ∓y, ±z; of those, the pairs with both axes at most 90° from the other
+        // tip (perpendicular counts) are all but (+y, −y). The turned pairs pair the left's
+        // axis with the mirror of its opposite — (±x, ∓x), (±y, ±y), (±z, ∓z) — and keep those
+        // where exactly one of the two faces: (−y, −y) (the left faces, the right turned away)
+        // and (+y, +y).
+        let g = square_tips();
+        let (x, y, z) = (Vector3::x(), Vector3::y(), Vector3::z());
+        let mirrored = mirrored_axes(&g);
+        assert_eq!(mirrored, vec![(x, x), (-x, -x), (-y, y), (z, z), (-z, -z)]);
+        assert_eq!(turned_axes(&g), vec![(y, y), (-y, -y)]);
+        for pair in turned_axes(&g) {
+            let [l, r] = faces_at_rest(&g, &pair);
+            assert_ne!(l, r, "{pair:?}");
+        }
     }
 }
