@@ -68,6 +68,18 @@ fn from_files(
     (height / n as f64, reach / n as f64, (lo, hi), turn)
 }
 
+/// `bimanual retarget --demos <demo> --out <out>` on the bundled robot.
+fn retarget_demo(demo: &Path, out: &Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .arg("retarget")
+        .arg("--demos")
+        .arg(demo)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
     let dir = tempfile::tempdir().unwrap();
@@ -139,20 +151,10 @@ fn written_times_match_the_tracked_steps_when_the_clock_is_slowed() {
     // step's posture in trajectory.csv (the steps' own times are the slowed clock's, the
     // written samples' path parameters the demonstration's).
     let dir = tempfile::tempdir().unwrap();
-    let bin = env!("CARGO_BIN_EXE_bimanual");
     // The last of them (recording 10): the tracking clock is slowed ×1.56 there.
     let demo = common::synthetic_demos(dir.path(), 3).pop().unwrap();
     let out = dir.path().join("out");
-    let o = std::process::Command::new(bin)
-        .args([
-            "retarget",
-            "--demos",
-            demo.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = retarget_demo(&demo, &out);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
@@ -327,7 +329,7 @@ fn single_recordings_out_of_reach_as_run_are_placed_where_the_run_holds() {
 
 #[test]
 fn a_fast_recording_keeps_the_humans_size_and_runs_slower_instead() {
-    // One single synthetic recording (`bimanual demo --count 4 --seed 1`, the fourth) on the
+    // One single synthetic recording (`bimanual demo --count 10 --seed 1`, the fourth) on the
     // bundled robot, whose arms have the human's lengths: the search, ranking at the
     // demonstration's clock, found 8 samples out of reach at the mapping (velocity windows
     // binding), and scaled the motion by 0.30 with the box 0.21 m higher — height error 0.72
@@ -336,33 +338,9 @@ fn a_fast_recording_keeps_the_humans_size_and_runs_slower_instead() {
     // reach error within the 0.2 arm lengths, the grip held at every written sample;
     // the report's placement is the mapping itself, and stderr says the run is slower.
     let dir = tempfile::tempdir().unwrap();
-    let bin = env!("CARGO_BIN_EXE_bimanual");
-    let demos = dir.path().join("demos");
-    let ok = std::process::Command::new(bin)
-        .args([
-            "demo",
-            "--count",
-            "4",
-            "--seed",
-            "1",
-            "--out",
-            demos.to_str().unwrap(),
-        ])
-        .status()
-        .unwrap();
-    assert!(ok.success());
+    let demo = common::synthetic_demos(dir.path(), 1).swap_remove(3);
     let out = dir.path().join("out");
-    let demo = demos.join("synthetic_box_lift_04.skeleton");
-    let o = std::process::Command::new(bin)
-        .args([
-            "retarget",
-            "--demos",
-            demo.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = retarget_demo(&demo, &out);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{stderr}");
     assert!(stderr.contains("slower than the human"), "{stderr}");
