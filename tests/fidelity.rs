@@ -70,8 +70,15 @@ fn from_files(
 
 /// `bimanual retarget --demos <demo> --out <out>` on the bundled robot.
 fn retarget_demo(demo: &Path, out: &Path) -> std::process::Output {
+    retarget_demo_on(demo, out, &common::root().join("robots/dual_anthro.toml"))
+}
+
+/// The same on the robot of the TOML `robot`.
+fn retarget_demo_on(demo: &Path, out: &Path, robot: &Path) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
         .arg("retarget")
+        .arg("--robot")
+        .arg(robot)
         .arg("--demos")
         .arg(demo)
         .arg("--out")
@@ -352,6 +359,42 @@ fn a_fast_recording_keeps_the_humans_size_and_runs_slower_instead() {
     let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
     let length = report["robot"]["fidelity"]["robot_arm_length"].as_f64().unwrap();
     let (height, reach, (lo, hi), turn) = from_files(&out, &robot, 1.0, Vector3::zeros(), length);
+    assert!(height <= 0.2 && reach <= 0.2, "height {height}, reach {reach}");
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
+    assert!(turn < 1e-3, "the box turned {turn} rad");
+}
+
+#[test]
+fn a_fast_recording_that_does_not_reach_at_the_mapping_is_not_shrunk_for_speed() {
+    // The same kind of recording (`demo --count 10 --seed 1`, the first) on the bundled Panda
+    // pair: at the mapping its run leaves 2 steps 11 mm off (10 mm allowed) that the slower
+    // clock does not mend, and the grid, ranking at the demonstration's clock where a fast
+    // motion misses only because a velocity window binds, chose ×0.2 with the box 0.355 m
+    // higher: height error 0.765 arm lengths. The grid is now searched again with the lagging
+    // steps excused, and its winner (its run only lagging) taken: from the written files with
+    // our own FK, the hands' height and reach error within the 0.2 arm lengths and
+    // the motion at least 0.7 of the mapping's size; the grip held at every written sample.
+    let dir = tempfile::tempdir().unwrap();
+    let demo = common::synthetic_demos(dir.path(), 1).swap_remove(0);
+    let out = dir.path().join("out");
+    let toml = common::root().join("robots/dual_panda.toml");
+    let o = retarget_demo_on(&demo, &out, &toml);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let p = &report["robot"]["placement_search"];
+    let factor = p["scale_factor"].as_f64().unwrap();
+    assert!(factor >= 0.7, "{p}");
+    let offset = &p["offset"];
+    let offset = Vector3::new(
+        offset[0].as_f64().unwrap(),
+        offset[1].as_f64().unwrap(),
+        offset[2].as_f64().unwrap(),
+    );
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let length = report["robot"]["fidelity"]["robot_arm_length"].as_f64().unwrap();
+    let (height, reach, (lo, hi), turn) = from_files(&out, &robot, factor, offset, length);
     assert!(height <= 0.2 && reach <= 0.2, "height {height}, reach {reach}");
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
     assert!(turn < 1e-3, "the box turned {turn} rad");

@@ -25,7 +25,10 @@
 //! fidelity rank beyond `FAITHFUL`) and the mapping, checked as run, leaves tips out of reach
 //! only where a velocity window binds, the mapping wins after all: the tracking run's slower
 //! clock mends those steps, and the grid, ranked at the demonstration's clock, shrank a fast
-//! motion only because a smaller one lags less. The best few are then checked as the run will track them; such a
+//! motion only because a smaller one lags less. Where the mapping's run does not only lag, the
+//! grid is searched again with lagging steps excused from the misses, and its winner taken
+//! where it is more faithful and its run as run only lags (the bundled Panda pair on a fast
+//! single lift: ×0.9 instead of ×0.2 with the box 0.36 m higher). The best few are then checked as the run will track them; such a
 //! check goes through the crate's one tracking loop ([`track_while`]) with the run's own
 //! settings, and the winner's is the tracking run's first pass (nothing is tracked twice).
 //! Where none of them reaches as run and the closest misses the run's own tolerance, the
@@ -49,6 +52,7 @@
 //! miss stays the mirrored grip's.
 
 use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -233,6 +237,9 @@ pub(crate) struct Search<'a> {
     run_human: Vec<Option<Vector3>>,
     /// The complete checks as run so far.
     runs: Mutex<Vec<Run>>,
+    /// Whether candidates are scored with their lagging steps excused (`attempt`'s second
+    /// grid): a step beyond `REACHED` where a velocity window binds adds no miss.
+    excuse_lag: AtomicBool,
     /// The job's cancellation: a cancelled search's candidates stop at their first step.
     cancel: super::Cancel,
 }
@@ -279,6 +286,7 @@ impl<'a> Search<'a> {
                 .collect(),
             human: human_hands(paths),
             runs: Mutex::new(Vec::new()),
+            excuse_lag: AtomicBool::new(false),
             cancel: cancel.clone(),
         }
     }
@@ -410,7 +418,11 @@ impl Search<'_> {
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner)
         };
-        if let Some(run) = runs().iter().find(|r| r.settings == *s && r.axes == axes) {
+        let excused = self.excuse_lag.load(Ordering::Relaxed);
+        if let Some(run) = runs()
+            .iter()
+            .find(|r| r.settings == *s && r.axes == axes && r.excused == excused)
+        {
             return run.score;
         }
         let started = Instant::now();
@@ -419,6 +431,7 @@ impl Search<'_> {
             runs().push(Run {
                 settings: *s,
                 axes,
+                excused,
                 score,
                 tracked,
                 seconds: started.elapsed().as_secs_f64(),
@@ -475,6 +488,7 @@ impl Search<'_> {
                     .push(Run {
                         settings: *s,
                         axes,
+                        excused: false,
                         score,
                         tracked,
                         seconds: started.elapsed().as_secs_f64(),
@@ -598,6 +612,7 @@ impl Search<'_> {
         let mut first: Option<(Vector3, Vector3)> = None;
         let (mut travel_robot, mut travel_human) = (0.0 as Real, 0.0 as Real);
         let (mut limited_before, mut lag_steps) = (false, 0usize);
+        let excuse_lag = self.excuse_lag.load(Ordering::Relaxed);
         let tracked = track_while(self.robot, shapes, &all, &times, settings, &start, |i, r, q| {
             if self.cancel.is_cancelled() {
                 return ControlFlow::Break(());
@@ -623,8 +638,10 @@ impl Search<'_> {
                 excess += ((r.tip_distance - w).abs() - REACHED).max(0.0);
             }
             let excess = if excess.is_finite() { excess } else { 1.0 };
+            // Excused, a lagging step adds nothing (the run's slower clock is for it).
+            let excess = if excuse_lag && limited { 0.0 } else { excess };
             let farthest = r.tip_error.left.max(r.tip_error.right);
-            if farthest.is_nan() || farthest > settings.unreachable_distance {
+            if (farthest.is_nan() || farthest > settings.unreachable_distance) && !(excuse_lag && limited) {
                 score.beyond += 1;
             }
             if excess > 0.0 {
@@ -714,6 +731,9 @@ impl Lag {
 struct Run {
     settings: RetargetSettings,
     axes: PerArm<Vector3>,
+    /// Whether `score` excused the lagging steps ([`Search::excuse_lag`]); the tracking is
+    /// the same either way.
+    excused: bool,
     score: Score,
     tracked: Tracked,
     /// Its wall time (s).
@@ -789,14 +809,22 @@ pub(crate) fn place(
         ..
     } = best;
     let axes = PerArm::from_fn(|side| g[side].tool_axis);
+    let at_mapping = chosen
+        == RetargetSettings {
+            scale_factor: 1.0,
+            offset: base.offset,
+            ..*base
+        };
     let final_score = search.evaluate(&g, &chosen, 1, &never);
-    let plain_miss =
-        (!placement_given && !plain.reaches() && !lagging && plain.missed != usize::MAX).then(|| PlainMiss {
-            samples: plain.missed,
-            worst_arm: plain.worst.1.name().to_string(),
-            worst_distance: plain.worst.0,
-            worst_time: plain.worst.2,
-        });
+    // Where the mapping was kept for its lag, it did not miss as the run tracks it.
+    let kept_mapping = lagging && at_mapping;
+    let mapping_missed = !placement_given && !plain.reaches() && plain.missed != usize::MAX;
+    let plain_miss = (mapping_missed && !kept_mapping).then(|| PlainMiss {
+        samples: plain.missed,
+        worst_arm: plain.worst.1.name().to_string(),
+        worst_distance: plain.worst.0,
+        worst_time: plain.worst.2,
+    });
     let why = why_deviated(
         plain_miss.as_ref(),
         base.mapping.name(),
@@ -977,12 +1005,29 @@ fn attempt(
         // `FAITHFUL`) and the mapping's check as run leaves tips beyond the run's distance
         // only where a velocity window binds (with `Lag::First`), the mapping wins.
         let unfaithful = || below_floor || search.evaluate(geometry, &c, 1, &never).fidelity > FAITHFUL;
-        lagging = lag == Lag::First && unfaithful() && search.holds_lagging(&chosen, geometry);
+        let unfaithful = lag == Lag::First && unfaithful();
+        lagging = unfaithful && search.holds_lagging(&chosen, geometry);
         candidates += 2;
         if lagging {
             below_floor = false;
         } else {
             chosen = c;
+        }
+        // Where the mapping's run does not only lag, the grid again with the lagging steps
+        // excused: a small deviation that only lags beats a motion shrunk for speed, where
+        // its run as run only lags too and it is more faithful.
+        if unfaithful && !lagging {
+            search.excuse_lag.store(true, Ordering::Relaxed);
+            let (c2, n) = search_grid(search, geometry, &with, unit, strict_miss);
+            search.excuse_lag.store(false, Ordering::Relaxed);
+            candidates += n + 2;
+            let better = search.evaluate(geometry, &c2, 1, &never).fidelity
+                < search.evaluate(geometry, &c, 1, &never).fidelity;
+            if c2 != c && better && search.holds_lagging(&c2, geometry) {
+                chosen = c2;
+                lagging = true;
+                below_floor = c2.scale_factor < SCALE_FLOOR - 1e-9;
+            }
         }
     }
     // The axes again where the placement moved (the best pair may differ there: a pair that
