@@ -28,7 +28,8 @@
 //! motion only because a smaller one lags less. Where the mapping's run does not only lag, the
 //! grid is searched again with lagging steps excused from the misses, and its winner taken
 //! where it is more faithful and its run as run only lags (the bundled Panda pair on a fast
-//! single lift: ×0.9 instead of ×0.2 with the box 0.36 m higher). The best few are then checked as the run will track them; such a
+//! single lift: ×0.9 instead of ×0.2 with the box 0.36 m higher). The best few are then
+//! checked as the run will track them; such a
 //! check goes through the crate's one tracking loop ([`track_while`]) with the run's own
 //! settings, and the winner's is the tracking run's first pass (nothing is tracked twice).
 //! Where none of them reaches as run and the closest misses the run's own tolerance, the
@@ -48,8 +49,9 @@
 //! recordings only with their ±y axes. Where no mirrored pair holds, the last resort is a pair
 //! that is not a mirror image — one wrist turned by about π from rest to face the other
 //! ([`turned_axes`], [`Grip::OneWristTurned`]; Romeo's hands' edges hold the box turns its
-//! palms cannot follow) — each such pair searched in full and the best that holds winning; a
-//! miss stays the mirrored grip's.
+//! palms cannot follow), searched as the mirrored ones are (ranked at the mapping, the first
+//! that holds as run winning), at the human's heading and then at the turns; a miss stays
+//! the mirrored grip's.
 
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, Ordering};
