@@ -1146,7 +1146,8 @@ pub fn run_cancellable(
         && !placement::turned_axes(&geometry).is_empty();
     // The turns in the order searched (where they are).
     let mut yaws: Vec<Real> = Vec::new();
-    let first_seconds = start.elapsed().as_secs_f64();
+    // The job's time when the first turn or turned grip started (the budget's measure).
+    let mut turns_from: Option<Real> = None;
     if let Some(search) = &search {
         for k in 0.. {
             // (The mapping kept for its lag is chosen again whatever its run missed: the
@@ -1157,12 +1158,17 @@ pub fn run_cancellable(
             }
             // A turn, or a grip with one wrist turned, is started only within the budget: a
             // motion out of reach at every heading and grip (a long gesture on Romeo) is not
-            // searched many times more.
-            let spent = start.elapsed().as_secs_f64() - first_seconds;
+            // searched many times more. The budget counts from the first of them: the
+            // choices before it (the first, and the same again with its lag counted) are
+            // the job's time it is measured by.
             if let Some(&(s, _, grip)) = tries.get(k) {
                 let other = s.yaw != 0.0 || grip == placement::Grip::OneWristTurned;
-                if other && spent > TURN_BUDGET * first_seconds {
-                    continue;
+                if other {
+                    let now = start.elapsed().as_secs_f64();
+                    let from = *turns_from.get_or_insert(now);
+                    if now - from > TURN_BUDGET * from {
+                        continue;
+                    }
                 }
             }
             if k == tries.len() {
@@ -1266,8 +1272,8 @@ pub fn run_cancellable(
 /// The turns of the placed motion about the vertical (rad) tried, in order, where the human's
 /// heading leaves tips out of reach ([`run_cancellable`]): a little either way, then more.
 const YAWS: [Real; 4] = [0.15, -0.15, 0.3, -0.3];
-/// Turns are started only while the second choices have taken at most this many times the
-/// job's time up to its first pass ([`run_cancellable`]).
+/// Turns (and grips with one wrist turned) are started only while they have taken at most
+/// this many times the job's time before the first of them ([`run_cancellable`]).
 const TURN_BUDGET: Real = 8.0;
 
 /// `retry`, a second choice of placement whose verdict holds where `first`'s did not, with

@@ -28,8 +28,11 @@
 //! motion only because a smaller one lags less. Where the mapping's run does not only lag, the
 //! grid is searched again with lagging steps excused from the misses, and its winner taken
 //! where it is more faithful and its run as run only lags (the bundled Panda pair on a fast
-//! single lift: ×0.9 instead of ×0.2 with the box 0.36 m higher). The best few are then
-//! checked as the run will track them; such a
+//! single lift: ×0.9 instead of ×0.2 with the box 0.36 m higher). Whether the grid's winner
+//! is faithful is first judged by what it ranks first, before its checks as run: those are
+//! the search's dearest part, and they are made only where neither choice for the lag holds
+//! (Baxter's MSRC-12 p21: 11 s of search instead of 24 s, the same placement). The best few
+//! are then checked as the run will track them; such a
 //! check goes through the crate's one tracking loop ([`track_while`]) with the run's own
 //! settings, and the winner's is the tracking run's first pass (nothing is tracked twice).
 //! Where none of them reaches as run and the closest misses the run's own tolerance, the
@@ -997,40 +1000,64 @@ fn attempt(
     let mut below_floor = false;
     let mut lagging = false;
     if !placement_given && !plain.reaches() {
-        let (c, n) = search_grid(search, geometry, &with, unit, strict_miss);
-        candidates += n;
-        below_floor = c.scale_factor < SCALE_FLOOR - 1e-9;
         // The search ranks at the demonstration's clock, where a fast motion misses only
         // because a velocity window binds, and a smaller motion lags less: the grid can
         // shrink the human's motion for what the tracking run's slower clock mends. Where
         // its winner is not faithful (below the floor, or a fidelity rank beyond
         // `FAITHFUL`) and the mapping's check as run leaves tips beyond the run's distance
-        // only where a velocity window binds (with `Lag::First`), the mapping wins.
-        let unfaithful = || below_floor || search.evaluate(geometry, &c, 1, &never).fidelity > FAITHFUL;
-        let unfaithful = lag == Lag::First && unfaithful();
-        lagging = unfaithful && search.holds_lagging(&chosen, geometry);
-        candidates += 2;
-        if lagging {
-            below_floor = false;
-        } else {
-            chosen = c;
-        }
-        // Where the mapping's run does not only lag, the grid again with the lagging steps
+        // only where a velocity window binds (with `Lag::First`), the mapping wins. Where
+        // the mapping's run does not only lag, the grid again with the lagging steps
         // excused: a small deviation that only lags beats a motion shrunk for speed, where
         // its run as run only lags too and it is more faithful.
-        if unfaithful && !lagging {
+        let fidelity = |c: &RetargetSettings| search.evaluate(geometry, c, 1, &never).fidelity;
+        let unfaithful = |c: &RetargetSettings| {
+            lag == Lag::First && (c.scale_factor < SCALE_FLOOR - 1e-9 || fidelity(c) > FAITHFUL)
+        };
+        // The mapping where its run only lags, else the grid's winner with lagging steps
+        // excused where it is more faithful than `reference` and its run only lags; with the
+        // candidates evaluated.
+        let mapping = chosen;
+        let lag_choice = |reference: &RetargetSettings| -> (Option<RetargetSettings>, usize) {
+            if search.holds_lagging(&mapping, geometry) {
+                return (Some(mapping), 2);
+            }
             search.excuse_lag.store(true, Ordering::Relaxed);
             let (c2, n) = search_grid(search, geometry, &with, unit, strict_miss);
             search.excuse_lag.store(false, Ordering::Relaxed);
-            candidates += n + 2;
-            let better = search.evaluate(geometry, &c2, 1, &never).fidelity
-                < search.evaluate(geometry, &c, 1, &never).fidelity;
-            if c2 != c && better && search.holds_lagging(&c2, geometry) {
-                chosen = c2;
-                lagging = true;
-                below_floor = c2.scale_factor < SCALE_FLOOR - 1e-9;
+            let better = c2 != *reference && fidelity(&c2) < fidelity(reference);
+            (
+                (better && search.holds_lagging(&c2, geometry)).then_some(c2),
+                n + 4,
+            )
+        };
+        let ranked = rank_grid(search, geometry, &with, unit, strict_miss);
+        candidates += ranked.candidates;
+        // The grid's checks as run are the search's dearest part: where what it ranks first
+        // is not faithful, the choices for the lag come first, and the checks only where
+        // neither holds.
+        let top = ranked.top();
+        let early = unfaithful(&top);
+        let mut kept = None;
+        if early {
+            let (k, n) = lag_choice(&top);
+            (kept, candidates) = (k, candidates + n);
+        }
+        if kept.is_none() {
+            let (c, n) = check_grid(search, geometry, &with, unit, ranked);
+            candidates += n;
+            if !early && unfaithful(&c) {
+                let (k, n) = lag_choice(&c);
+                (kept, candidates) = (k, candidates + n);
+            }
+            if kept.is_none() {
+                chosen = c;
             }
         }
+        if let Some(k) = kept {
+            chosen = k;
+            lagging = true;
+        }
+        below_floor = chosen.scale_factor < SCALE_FLOOR - 1e-9;
     }
     // The axes again where the placement moved (the best pair may differ there: a pair that
     // reaches with the mapping's axes can still rank below another that faces better, and
@@ -1070,9 +1097,9 @@ fn attempt(
 
 /// The grids of the module docs, where the mapping does not reach: coarse at or above the
 /// floor, smaller factors only if nothing there reaches, then fine around the best; the best
-/// few checked as run. `with(factor, dx, dz)`: the base settings with that deviation;
-/// `strict_miss`: the mapping reaches only by the search's relaxed box (not a candidate).
-/// Returns the winner and the candidates evaluated.
+/// few checked as run ([`check_grid`]). `with(factor, dx, dz)`: the base settings with that
+/// deviation; `strict_miss`: the mapping reaches only by the search's relaxed box (not a
+/// candidate). Returns the winner and the candidates evaluated.
 fn search_grid(
     search: &Search<'_>,
     geometry: &PerArm<RobotArmGeometry>,
@@ -1080,6 +1107,37 @@ fn search_grid(
     unit: Real,
     strict_miss: bool,
 ) -> (RetargetSettings, usize) {
+    let ranked = rank_grid(search, geometry, with, unit, strict_miss);
+    let candidates = ranked.candidates;
+    let (c, n) = check_grid(search, geometry, with, unit, ranked);
+    (c, candidates + n)
+}
+
+/// The grids of [`search_grid`] ranked in the search, before any check as run.
+struct RankedGrid {
+    /// The fine grid in rank order; empty where the best of the coarse grids misses at every
+    /// sample (hopeless: [`Self::best`] is then the winner).
+    fine: Vec<(RetargetSettings, Score)>,
+    /// The best of the coarse grids.
+    best: RetargetSettings,
+    candidates: usize,
+}
+
+impl RankedGrid {
+    /// What the search ranks first: the likely winner before the checks as run.
+    fn top(&self) -> RetargetSettings {
+        self.fine.first().map_or(self.best, |(c, _)| *c)
+    }
+}
+
+/// [`search_grid`]'s ranking: the coarse grids, and the fine one around their best ranked.
+fn rank_grid(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    with: &dyn Fn(Real, Real, Real) -> RetargetSettings,
+    unit: Real,
+    strict_miss: bool,
+) -> RankedGrid {
     let mut candidates = 0;
     let base = with(1.0, 0.0, 0.0);
     // Coarse, on every COARSE-th sample: at or above the floor first.
@@ -1115,7 +1173,11 @@ fn search_grid(
     // search; a Romeo recording: a miss either way).
     let samples = search.paths.left.shoulder.times.len().div_ceil(COARSE);
     if !score.reaches() && score.complete && score.missed >= samples {
-        return (best, candidates);
+        return RankedGrid {
+            fine: Vec::new(),
+            best,
+            candidates,
+        };
     }
     // Finer, around the best, on every FINE-th sample; not below the floor unless the
     // best already is.
@@ -1145,12 +1207,34 @@ fn search_grid(
     if strict_miss {
         fine.retain(|c| *c != with(1.0, 0.0, 0.0));
     }
-    // The best few, in rank order, checked as the run will track them (its approach, its
-    // equalities, its collision rows): the first that reaches wins, else the closest as run.
     let scores = scores_of(fine.len(), ALWAYS_CHECKS, |i, stop| {
         search.evaluate(geometry, &fine[i], FINE, stop)
     });
-    let (mut c, checked, score) = first_as_run(&rank(fine, scores), ALWAYS_CHECKS, |c, bound| {
+    RankedGrid {
+        fine: rank(fine, scores),
+        best,
+        candidates,
+    }
+}
+
+/// [`search_grid`]'s checks: the best few of the ranked fine grid, in rank order, checked as
+/// the run will track them, and the descent where none reaches. Returns the winner and the
+/// candidates evaluated.
+fn check_grid(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    with: &dyn Fn(Real, Real, Real) -> RetargetSettings,
+    unit: Real,
+    ranked: RankedGrid,
+) -> (RetargetSettings, usize) {
+    if ranked.fine.is_empty() {
+        return (ranked.best, 0);
+    }
+    let base = with(1.0, 0.0, 0.0);
+    let mut candidates = 0;
+    // The best few, in rank order, checked as the run will track them (its approach, its
+    // equalities, its collision rows): the first that reaches wins, else the closest as run.
+    let (mut c, checked, score) = first_as_run(&ranked.fine, ALWAYS_CHECKS, |c, bound| {
         search.as_run(geometry, c, bound)
     });
     candidates += checked;
