@@ -153,8 +153,12 @@ pub fn write_human(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result
 fn human_files(out: &Path, h: &HumanStage, options: &WriteOptions) -> Result<(), PipelineError> {
     write_atomic(&out.join("skeleton_corrected.csv"), skeleton_csv(h).as_bytes())?;
     if options.plots {
-        plot_links(&h.corrected, &h.raw, &out.join("links.png"))?;
-        plot_paths(&h.corrected, &out.join("paths.png"))?;
+        let (links, paths) = rayon::join(
+            || plot_links(&h.corrected, &h.raw, &out.join("links.png")),
+            || plot_paths(&h.corrected, &out.join("paths.png")),
+        );
+        links?;
+        paths?;
     }
     Ok(())
 }
@@ -424,24 +428,30 @@ pub fn replay_of_run(dir: &Path, robot: Option<&super::RobotSource>) -> Result<R
 }
 
 fn job_files(out: &Path, r: &JobResult, options: &WriteOptions) -> Result<(), PipelineError> {
-    human_files(out, &r.human, options)?;
     let settings = &r.human.corrected.settings;
-    robot_files(
-        out,
-        &RobotFiles {
-            robot: &r.robot,
-            trajectory: &r.trajectory,
-            approach: &r.approach,
-            tracked: &r.tracked,
-            step_times: &r.paths.left.shoulder.times,
-            steps: &replay_steps(r),
-            robot_report: &r.report.robot,
-            box_band: settings.box_width.map(|w| (w, settings.margin)),
-            scene: None,
+    // The human's files and the robot's are independent: written side by side.
+    let (human, robot) = rayon::join(
+        || human_files(out, &r.human, options),
+        || {
+            robot_files(
+                out,
+                &RobotFiles {
+                    robot: &r.robot,
+                    trajectory: &r.trajectory,
+                    approach: &r.approach,
+                    tracked: &r.tracked,
+                    step_times: &r.paths.left.shoulder.times,
+                    steps: &replay_steps(r),
+                    robot_report: &r.report.robot,
+                    box_band: settings.box_width.map(|w| (w, settings.margin)),
+                    scene: None,
+                },
+                &r.report,
+                options,
+            )
         },
-        &r.report,
-        options,
-    )
+    );
+    human.and(robot)
 }
 
 /// Writes everything `bimanual generate` writes into `out` (all or nothing): the robot's
@@ -567,8 +577,44 @@ pub(crate) struct RobotFiles<'a> {
 pub(crate) fn robot_files(
     out: &Path,
     f: &RobotFiles<'_>,
-    report: &impl serde::Serialize,
+    report: &(impl serde::Serialize + Sync),
     options: &WriteOptions,
+) -> Result<(), PipelineError> {
+    let traj = f.trajectory;
+    // The data files, the replay page and the plot are independent: written side by side
+    // (the page and the plot take most of the time).
+    let (data, drawn) = rayon::join(
+        || data_files(out, f, report),
+        || -> Result<(), PipelineError> {
+            if !options.plots {
+                return Ok(());
+            }
+            let (page, plot) = rayon::join(
+                || -> Result<(), PipelineError> {
+                    let replay = Replay::build(&ReplayInput {
+                        robot: f.robot,
+                        trajectory: traj,
+                        steps: f.steps,
+                        box_width: f.box_band.map(|(w, _)| w),
+                        headline: &headline_of(f.robot_report),
+                        scene: f.scene,
+                    })?;
+                    write_atomic(&out.join("replay.html"), replay.html().as_bytes())?;
+                    Ok(())
+                },
+                || robot_plot(out, f),
+            );
+            page.and(plot)
+        },
+    );
+    data.and(drawn)
+}
+
+/// [`robot_files`]' data: the trajectory and approach files, `report.json`, `tracking.csv`.
+fn data_files(
+    out: &Path,
+    f: &RobotFiles<'_>,
+    report: &(impl serde::Serialize + Sync),
 ) -> Result<(), PipelineError> {
     let traj = f.trajectory;
     write_atomic(&out.join("trajectory.csv"), traj.positions_csv().as_bytes())?;
@@ -588,36 +634,31 @@ pub(crate) fn robot_files(
         &out.join("tracking.csv"),
         crate::replay::steps_csv(f.steps).as_bytes(),
     )?;
-    if options.plots {
-        let replay = Replay::build(&ReplayInput {
-            robot: f.robot,
-            trajectory: traj,
-            steps: f.steps,
-            box_width: f.box_band.map(|(w, _)| w),
-            headline: &headline_of(f.robot_report),
-            scene: f.scene,
-        })?;
-        write_atomic(&out.join("replay.html"), replay.html().as_bytes())?;
-        let limits: Vec<(Option<Real>, Option<Real>)> = f
-            .robot
-            .joints()
-            .map(|j| (j.limits.lower, j.limits.upper))
-            .collect();
-        let errors = PerArm::from_fn(|side| f.tracked.tip_errors(side));
-        let dist = f.tracked.tip_distances();
-        plot_robot(
-            &RobotSeries {
-                times: &traj.times,
-                step_times: f.step_times,
-                names: &traj.joint_names,
-                positions: &traj.positions,
-                limits: &limits,
-                tip_errors: PerArm::new(&errors.left, &errors.right),
-                tip_distance: &dist,
-                box_band: f.box_band,
-            },
-            &out.join("robot.png"),
-        )?;
-    }
+    Ok(())
+}
+
+/// [`robot_files`]' plot: `robot.png`.
+fn robot_plot(out: &Path, f: &RobotFiles<'_>) -> Result<(), PipelineError> {
+    let traj = f.trajectory;
+    let limits: Vec<(Option<Real>, Option<Real>)> = f
+        .robot
+        .joints()
+        .map(|j| (j.limits.lower, j.limits.upper))
+        .collect();
+    let errors = PerArm::from_fn(|side| f.tracked.tip_errors(side));
+    let dist = f.tracked.tip_distances();
+    plot_robot(
+        &RobotSeries {
+            times: &traj.times,
+            step_times: f.step_times,
+            names: &traj.joint_names,
+            positions: &traj.positions,
+            limits: &limits,
+            tip_errors: PerArm::new(&errors.left, &errors.right),
+            tip_distance: &dist,
+            box_band: f.box_band,
+        },
+        &out.join("robot.png"),
+    )?;
     Ok(())
 }
