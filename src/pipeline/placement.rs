@@ -418,13 +418,9 @@ impl Search<'_> {
     /// nothing, and the tracking run takes the winner's ([`Self::take_run`]).
     fn as_run(&self, geometry: &PerArm<RobotArmGeometry>, s: &RetargetSettings, stop: Stop<'_>) -> Score {
         let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
-        let runs = || {
-            self.runs
-                .lock()
-                .unwrap_or_else(std::sync::PoisonError::into_inner)
-        };
         let excused = self.excuse_lag.load(Ordering::Relaxed);
-        if let Some(run) = runs()
+        if let Some(run) = self
+            .runs()
             .iter()
             .find(|r| r.settings == *s && r.axes == axes && r.excused == excused)
         {
@@ -432,17 +428,69 @@ impl Search<'_> {
         }
         let started = Instant::now();
         let (score, tracked) = self.evaluate_with(true, geometry, s, 1, stop, false);
-        if let Some(tracked) = tracked.filter(|t| t.steps.len() == self.run_paths.left.shoulder.times.len()) {
-            runs().push(Run {
-                settings: *s,
-                axes,
-                excused,
-                score,
-                tracked,
-                seconds: started.elapsed().as_secs_f64(),
-            });
-        }
+        self.keep_run(s, axes, excused, score, tracked, started);
         score
+    }
+
+    /// `f` with the candidates scored with their lagging steps excused ([`Self::excuse_lag`]),
+    /// counted again afterwards (also where `f` unwinds).
+    fn excusing_lag<R>(&self, f: impl FnOnce() -> R) -> R {
+        struct Counted<'a>(&'a AtomicBool);
+        impl Drop for Counted<'_> {
+            fn drop(&mut self) {
+                self.0.store(false, Ordering::Relaxed);
+            }
+        }
+        self.excuse_lag.store(true, Ordering::Relaxed);
+        let _counted = Counted(&self.excuse_lag);
+        f()
+    }
+
+    /// The checks as run made so far (a poisoned lock still holds them).
+    fn runs(&self) -> std::sync::MutexGuard<'_, Vec<Run>> {
+        self.runs
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+
+    /// `f` of the complete check as run of `s` with `axes` (scored either way), if there is
+    /// one.
+    fn with_run<R>(
+        &self,
+        s: &RetargetSettings,
+        axes: &PerArm<Vector3>,
+        f: impl FnOnce(&Run) -> R,
+    ) -> Option<R> {
+        self.runs()
+            .iter()
+            .find(|r| r.settings == *s && r.axes == *axes)
+            .map(f)
+    }
+
+    /// Keeps a check as run of `s` with `axes` that tracked every sample (started at
+    /// `started`); whether it did.
+    fn keep_run(
+        &self,
+        s: &RetargetSettings,
+        axes: PerArm<Vector3>,
+        excused: bool,
+        score: Score,
+        tracked: Option<Tracked>,
+        started: Instant,
+    ) -> bool {
+        let samples = self.run_paths.left.shoulder.times.len();
+        let Some(tracked) = tracked.filter(|t| t.steps.len() == samples) else {
+            return false;
+        };
+        self.runs().push(Run {
+            settings: *s,
+            axes,
+            excused,
+            score,
+            tracked,
+            seconds: started.elapsed().as_secs_f64(),
+        });
+        true
     }
 
     /// Whether `s` with `geometry`'s tool axes holds the run's tolerance as run: every tip
@@ -452,21 +500,16 @@ impl Search<'_> {
     fn holds_as_run(&self, s: &RetargetSettings, geometry: &PerArm<RobotArmGeometry>, lag: Lag) -> bool {
         let score = self.as_run(geometry, s, &never);
         let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
-        let runs = self
-            .runs
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
         let distance = self.strict.unreachable_distance;
-        runs.iter()
-            .find(|r| r.settings == *s && r.axes == axes)
-            .is_some_and(|r| {
-                let t = &r.tracked;
-                // Steps that only lag (a velocity window binding) are the slower clock's to
-                // mend, not the palms': they do not count against the pair.
-                let held = t.steps.iter().skip(1).all(|step| !step.relaxed);
-                let mendable = lag.excused() && t.unreachable(distance) <= t.lagging(distance);
-                held && (score.passes() || mendable)
-            })
+        self.with_run(s, &axes, |r| {
+            let t = &r.tracked;
+            // Steps that only lag (a velocity window binding) are the slower clock's to
+            // mend, not the palms': they do not count against the pair.
+            let held = t.steps.iter().skip(1).all(|step| !step.relaxed);
+            let mendable = lag.excused() && t.unreachable(distance) <= t.lagging(distance);
+            held && (score.passes() || mendable)
+        })
+        .unwrap_or(false)
     }
 
     /// [`Self::holds_as_run`] with [`Lag::Mendable`], the check as run stopped at the first
@@ -474,50 +517,36 @@ impl Search<'_> {
     /// window binds, or lag at more than `LAG_SHARE` of the steps): a placement that misses
     /// for want of reach is not tracked to its end; and some lagging step within reach at
     /// all, as the run's slower clock asks (`reachable_lag`).
+    ///
+    /// Where the placement was checked as run already, that check is taken as it is, without
+    /// the early stop's share of lagging steps (`LAG_SHARE`): the two judge a run that lags at
+    /// more than a quarter of its steps differently (the session-20 note of issue 21).
     fn holds_lagging(&self, s: &RetargetSettings, geometry: &PerArm<RobotArmGeometry>) -> bool {
         let axes = PerArm::from_fn(|side| geometry[side].tool_axis);
-        let cached = self
-            .runs
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .iter()
-            .any(|r| r.settings == *s && r.axes == axes);
-        if !cached {
+        if self.with_run(s, &axes, |_| ()).is_none() {
             let started = Instant::now();
             let (score, tracked) = self.evaluate_with(true, geometry, s, 1, &never, true);
-            match tracked.filter(|t| t.steps.len() == self.run_paths.left.shoulder.times.len()) {
-                Some(tracked) => self
-                    .runs
-                    .lock()
-                    .unwrap_or_else(std::sync::PoisonError::into_inner)
-                    .push(Run {
-                        settings: *s,
-                        axes,
-                        excused: false,
-                        score,
-                        tracked,
-                        seconds: started.elapsed().as_secs_f64(),
-                    }),
-                None => return false,
+            if !self.keep_run(s, axes, false, score, tracked, started) {
+                return false;
             }
         }
         if !self.holds_as_run(s, geometry, Lag::Mendable) {
             return false;
         }
         // And, as the run's slower clock asks before it slows, some lagging step within
-        // reach at all (a target out of reach lags at any clock).
-        let runs = self
-            .runs
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        let Some(run) = runs.iter().find(|r| r.settings == *s && r.axes == axes) else {
+        // reach at all (a target out of reach lags at any clock). The probe runs on a copy of
+        // what was tracked: the other candidates' checks need the lock meanwhile.
+        let distance = self.strict.unreachable_distance;
+        let Some(lagged) = self.with_run(s, &axes, |run| {
+            (run.tracked.unreachable(distance) > 0).then(|| run.tracked.clone())
+        }) else {
             return false;
         };
-        if run.tracked.unreachable(self.strict.unreachable_distance) == 0 {
+        let Some(tracked) = lagged else {
             return true;
-        }
+        };
         let targets = retarget(self.run_paths, geometry, s);
-        super::reachable_lag(self.robot, self.shapes, &targets, &run.tracked, &self.strict).unwrap_or(false)
+        super::reachable_lag(self.robot, self.shapes, &targets, &tracked, &self.strict).unwrap_or(false)
     }
 
     /// Of `pairs` (tool axes, left and right), those that do not miss at every sample at the
@@ -545,10 +574,7 @@ impl Search<'_> {
     /// what the tracking run would track at the demonstration's clock; with its wall time (s),
     /// which the search's spent as the tracking run's first pass.
     pub(crate) fn take_run(&self, s: &RetargetSettings, axes: &PerArm<Vector3>) -> Option<(Tracked, Real)> {
-        let mut runs = self
-            .runs
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut runs = self.runs();
         let i = runs.iter().position(|r| r.settings == *s && r.axes == *axes)?;
         let run = runs.swap_remove(i);
         Some((run.tracked, run.seconds))
@@ -1021,9 +1047,7 @@ fn attempt(
             if search.holds_lagging(&mapping, geometry) {
                 return (Some(mapping), 2);
             }
-            search.excuse_lag.store(true, Ordering::Relaxed);
-            let (c2, n) = search_grid(search, geometry, &with, unit, strict_miss);
-            search.excuse_lag.store(false, Ordering::Relaxed);
+            let (c2, n) = search.excusing_lag(|| search_grid(search, geometry, &with, unit, strict_miss));
             let better = c2 != *reference && fidelity(&c2) < fidelity(reference);
             (
                 (better && search.holds_lagging(&c2, geometry)).then_some(c2),
