@@ -1156,21 +1156,6 @@ pub fn run_cancellable(
             if pass.report.verdict.ok || (pass.report.unreachable_steps == 0 && !again) {
                 break;
             }
-            // A turn, or a grip with one wrist turned, is started only within the budget: a
-            // motion out of reach at every heading and grip (a long gesture on Romeo) is not
-            // searched many times more. The budget counts from the first of them: the
-            // choices before it (the first, and the same again with its lag counted) are
-            // the job's time it is measured by.
-            if let Some(&(s, _, grip)) = tries.get(k) {
-                let other = s.yaw != 0.0 || grip == placement::Grip::OneWristTurned;
-                if other {
-                    let now = start.elapsed().as_secs_f64();
-                    let from = *turns_from.get_or_insert(now);
-                    if now - from > TURN_BUDGET * from {
-                        continue;
-                    }
-                }
-            }
             if k == tries.len() {
                 if std::mem::take(&mut turn) {
                     // The turns ranked at the first choice's placement (cheap), then searched
@@ -1198,6 +1183,18 @@ pub fn run_cancellable(
                 }
             }
             let (settings_try, lag, grip) = tries[k];
+            // A turn, or a grip with one wrist turned, is started only within the budget: a
+            // motion out of reach at every heading and grip (a long gesture on Romeo) is not
+            // searched many times more. The budget counts from the first of them: the
+            // choices before it (the first, and the same again with its lag counted) are
+            // the job's time it is measured by.
+            if settings_try.yaw != 0.0 || grip == placement::Grip::OneWristTurned {
+                let now = start.elapsed().as_secs_f64();
+                let from = *turns_from.get_or_insert(now);
+                if now - from > TURN_BUDGET * from {
+                    continue;
+                }
+            }
             let mut lap = Instant::now();
             let placed = place(search, &settings_try, lag, grip);
             cancel.check()?;
