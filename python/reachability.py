@@ -156,9 +156,9 @@ def main():
     args = parser.parse_args()
     model, q0, names, first, tips, steps = load(args.toml, args.run)
     arms = Arms(model, q0, names, tips)
-    rng = np.random.default_rng(1)
-    print(json.dumps({"reach": reach(arms, steps, args.starts, rng)}), flush=True)
-    print(json.dumps({"follow": follow(arms, steps, first, args.branches, rng)}), flush=True)
+    # Each check with its own seeded generator: the starts of one do not depend on the other.
+    print(json.dumps({"reach": reach(arms, steps, args.starts, np.random.default_rng(1))}), flush=True)
+    print(json.dumps({"follow": follow(arms, steps, first, args.branches, np.random.default_rng(1))}), flush=True)
 
 
 if __name__ == "__main__":
