@@ -17,20 +17,58 @@ pub(crate) fn three_points(k: usize, n: usize) -> (usize, usize, usize) {
 /// Derivative of `values` (`n × dim`, row-major) over `times` by three-point Lagrange
 /// differences: central in the interior, second-order one-sided at the ends.
 pub fn differentiate(times: &[Real], values: &[Real], dim: usize, out: &mut [Real]) {
-    let n = times.len();
-    debug_assert!(n >= 3 && values.len() == n * dim && out.len() == n * dim);
-    // Weights of the derivative at t_j of the parabola through (t_a, t_b, t_c).
-    let weights = |ta: Real, tb: Real, tc: Real, t: Real| {
-        let wa = ((t - tb) + (t - tc)) / ((ta - tb) * (ta - tc));
-        let wb = ((t - ta) + (t - tc)) / ((tb - ta) * (tb - tc));
-        let wc = ((t - ta) + (t - tb)) / ((tc - ta) * (tc - tb));
-        (wa, wb, wc)
-    };
-    for k in 0..n {
-        let (a, b, c) = three_points(k, n);
-        let (wa, wb, wc) = weights(times[a], times[b], times[c], times[k]);
-        for d in 0..dim {
-            out[k * dim + d] = wa * values[a * dim + d] + wb * values[b * dim + d] + wc * values[c * dim + d];
+    let mut d = Differences::default();
+    d.fill(times);
+    d.apply(values, dim, out);
+}
+
+/// The weights of [`differentiate`] for one set of time stamps, computed once and applied to
+/// any number of series on them (velocities, then accelerations from the velocities): the
+/// three divisions per sample are the dearest part of a difference.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Differences {
+    /// Per sample: the weights of its three points ([`three_points`]).
+    weights: Vec<[Real; 3]>,
+}
+
+impl Differences {
+    /// The weights for `times` (`n ≥ 3`, increasing), reusing the buffer.
+    pub(crate) fn fill(&mut self, times: &[Real]) {
+        let n = times.len();
+        debug_assert!(n >= 3);
+        self.weights.clear();
+        self.weights.extend((0..n).map(|k| {
+            let (a, b, c) = three_points(k, n);
+            let (ta, tb, tc, t) = (times[a], times[b], times[c], times[k]);
+            // The derivative at t of the parabola through (t_a, t_b, t_c).
+            [
+                ((t - tb) + (t - tc)) / ((ta - tb) * (ta - tc)),
+                ((t - ta) + (t - tc)) / ((tb - ta) * (tb - tc)),
+                ((t - ta) + (t - tb)) / ((tc - ta) * (tc - tb)),
+            ]
+        }));
+    }
+
+    /// The derivative of `values` (`n × dim`, row-major, on the filled times) into `out`.
+    pub(crate) fn apply(&self, values: &[Real], dim: usize, out: &mut [Real]) {
+        debug_assert!(values.len() == self.weights.len() * dim && out.len() == values.len());
+        for (k, out) in out.chunks_exact_mut(dim).enumerate() {
+            self.apply_at(k, values, dim, out);
+        }
+    }
+
+    /// The derivative at sample `k` alone into `out` (`dim` values).
+    #[inline(always)]
+    pub(crate) fn apply_at(&self, k: usize, values: &[Real], dim: usize, out: &mut [Real]) {
+        let [wa, wb, wc] = self.weights[k];
+        let (a, b, c) = three_points(k, self.weights.len());
+        let (va, vb, vc) = (
+            &values[a * dim..][..dim],
+            &values[b * dim..][..dim],
+            &values[c * dim..][..dim],
+        );
+        for (d, o) in out[..dim].iter_mut().enumerate() {
+            *o = wa * va[d] + wb * vb[d] + wc * vc[d];
         }
     }
 }

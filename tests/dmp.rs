@@ -214,3 +214,112 @@ fn bad_demonstrations_are_errors() {
         Err(DmpError::Setting { name: "alpha_z", .. })
     ));
 }
+
+/// The regression's weights the textbook way, from eqs. 3–4 written out: three-point
+/// differences by their Lagrange formula, the phase and every basis function with `f64::exp`
+/// (no window, no shift), then `w_i = Σ c φ_i ξ f_tar / Σ c φ_i ξ²` over all samples of all
+/// demonstrations.
+fn textbook_weights(demos: &[Demo<'_>], dim: usize, s: DmpSettings) -> Vec<f64> {
+    let nb = s.n_basis;
+    let centres: Vec<f64> = (0..nb)
+        .map(|i| (-s.gamma * i as f64 / (nb - 1) as f64).exp())
+        .collect();
+    let widths: Vec<f64> = (0..nb)
+        .map(|i| {
+            let j = i.min(nb - 2);
+            1.0 / (centres[j + 1] - centres[j]).powi(2)
+        })
+        .collect();
+    let derivative = |t: &[f64], v: &[f64], k: usize, q: usize| {
+        let n = t.len();
+        let (a, b, c) = if k == 0 {
+            (0, 1, 2)
+        } else if k == n - 1 {
+            (n - 3, n - 2, n - 1)
+        } else {
+            (k - 1, k, k + 1)
+        };
+        let (ta, tb, tc, tk) = (t[a], t[b], t[c], t[k]);
+        let la = ((tk - tb) + (tk - tc)) / ((ta - tb) * (ta - tc));
+        let lb = ((tk - ta) + (tk - tc)) / ((tb - ta) * (tb - tc));
+        let lc = ((tk - ta) + (tk - tb)) / ((tc - ta) * (tc - tb));
+        la * v[a * dim + q] + lb * v[b * dim + q] + lc * v[c * dim + q]
+    };
+    let (mut num, mut den) = (vec![0.0; nb * dim], vec![0.0; nb * dim]);
+    for d in demos {
+        let n = d.times.len();
+        let tau = d.times[n - 1] - d.times[0];
+        let vel: Vec<f64> = (0..n * dim)
+            .map(|i| derivative(d.times, d.positions, i / dim, i % dim))
+            .collect();
+        for k in 0..n {
+            let phase = (-s.gamma * (d.times[k] - d.times[0]) / tau).exp();
+            let c = d.weights.map_or(1.0, |w| w[k]);
+            for q in 0..dim {
+                let (x0, g) = (d.positions[q], d.positions[(n - 1) * dim + q]);
+                let x = d.positions[k * dim + q];
+                let acc = derivative(d.times, &vel, k, q);
+                let f_tar = tau * tau * acc - s.alpha_z * (s.beta_z * (g - x) - tau * vel[k * dim + q]);
+                let xi = if s.scale_forcing { phase * (g - x0) } else { phase };
+                for i in 0..nb {
+                    let phi = (-widths[i] * (phase - centres[i]).powi(2)).exp();
+                    num[i * dim + q] += c * phi * xi * f_tar;
+                    den[i * dim + q] += c * phi * xi * xi;
+                }
+            }
+        }
+    }
+    num.iter().zip(&den).map(|(n, d)| n / d).collect()
+}
+
+#[test]
+fn learned_weights_are_the_textbook_regression() {
+    // Two demonstrations of different lengths on uneven times, with confidences; 3 and 27
+    // dimensions (the short-row and the long-row loops of the regression), with and without
+    // the forcing term scaled by the goal offset.
+    for dim in [3, 27] {
+        let n = 157;
+        let times: Vec<f64> = (0..n).map(|k| (k as f64 * 0.011).powf(1.07)).collect();
+        let pos: Vec<f64> = (0..n * dim)
+            .map(|i| {
+                let (k, q) = ((i / dim) as f64, (i % dim) as f64);
+                0.3 * (0.02 * k + 0.4 * q).sin() + 0.002 * k * (1.0 + q)
+            })
+            .collect();
+        let conf: Vec<f64> = (0..n)
+            .map(|k| 0.4 + 0.6 * (0.05 * k as f64).cos().abs())
+            .collect();
+        for scale_forcing in [false, true] {
+            let demos = [
+                Demo {
+                    times: &times,
+                    positions: &pos,
+                    weights: Some(&conf),
+                },
+                Demo {
+                    times: &times[..120],
+                    positions: &pos[..120 * dim],
+                    weights: None,
+                },
+            ];
+            let s = DmpSettings {
+                n_basis: 40,
+                scale_forcing,
+                ..DmpSettings::default()
+            };
+            let learned = Dmp::learn(&demos, dim, s).unwrap();
+            let reference = textbook_weights(&demos, dim, s);
+            // The crate's exponentials are within 2 ulp of f64::exp and it leaves out basis
+            // functions below e^-49 of the largest; sums of a few hundred such terms agree to
+            // ~1e-14 relative. 1e-11 of the largest weight leaves room for the cancellation
+            // in f_tar, and is far below any difference a wrong formula or index would make.
+            let big = reference.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+            for (i, (a, b)) in learned.weights.iter().zip(&reference).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-11 * big,
+                    "dim {dim}, scaled {scale_forcing}, weight {i}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}

@@ -77,16 +77,46 @@ impl Basis {
     /// of ±[`HALF_WINDOW`] indices holds every basis that matters (the tests check this against
     /// the full sum), with no branch per basis.
     fn window(&self, s: Real, out: &mut [Real]) -> (usize, usize, Real) {
-        let n = self.centres.len();
-        let c = self.nearest(s);
-        let (lo, hi) = (c.saturating_sub(HALF_WINDOW), (c + HALF_WINDOW + 1).min(n));
+        let (lo, hi) = self.window_range(s);
         let mut m = Real::INFINITY;
         for i in lo..hi {
-            let e = self.widths[i] * (s - self.centres[i]) * (s - self.centres[i]);
+            let e = self.exponent(i, s);
             out[i] = e;
             m = m.min(e);
         }
         (lo, hi, m)
+    }
+
+    /// The indices `lo..hi` of the basis functions that matter at phase `s` (see
+    /// [`Self::window`]).
+    fn window_range(&self, s: Real) -> (usize, usize) {
+        self.window_around(self.nearest(s))
+    }
+
+    /// The window of [`Self::window_range`] around centre `c`.
+    fn window_around(&self, c: usize) -> (usize, usize) {
+        (
+            c.saturating_sub(HALF_WINDOW),
+            (c + HALF_WINDOW + 1).min(self.centres.len()),
+        )
+    }
+
+    /// Index of the centre nearest to the phase at `u = t/τ ≥ 0` (the phase `exp(−γ u)`):
+    /// [`Self::nearest`] without the logarithm.
+    fn nearest_at(&self, u: Real) -> usize {
+        let n = self.centres.len();
+        let i = u * (n - 1) as Real;
+        if i.is_nan() {
+            n - 1
+        } else {
+            ((i.max(0.0) + 0.5) as usize).min(n - 1)
+        }
+    }
+
+    /// The exponent `h_i (s − c_i)²` of basis `i` at phase `s`.
+    #[inline]
+    fn exponent(&self, i: usize, s: Real) -> Real {
+        self.widths[i] * (s - self.centres[i]) * (s - self.centres[i])
     }
 
     /// Writes the normalised activations `ψ_i(s)/Σψ` at phase `s` into `out[lo..hi]` and
@@ -136,24 +166,46 @@ impl ActivationTable {
     /// Fills the table with the activations of `basis` at every phase of `phases`: normalised
     /// (`ψ_i/Σψ`) or raw (`φ_i`). Reuses the table's buffers.
     pub fn fill(&mut self, basis: &Basis, phases: &[Real], normalised: bool) {
+        self.fill_with(basis, phases, normalised, |_, s| basis.nearest(s));
+    }
+
+    /// [`Self::fill`] for the phases `exp(−γ u_k)` of times `u_k = t_k/τ` (`fractions`, one
+    /// per phase): the windows are placed from the times, without a logarithm per phase. The
+    /// same activations (a window can only move where a phase lies halfway between two
+    /// centres, and then it trades basis functions below e⁻⁴⁹ of the largest).
+    pub fn fill_timed(&mut self, basis: &Basis, phases: &[Real], fractions: &[Real], normalised: bool) {
+        assert_eq!(phases.len(), fractions.len(), "one time per phase");
+        self.fill_with(basis, phases, normalised, |k, _| basis.nearest_at(fractions[k]));
+    }
+
+    fn fill_with(
+        &mut self,
+        basis: &Basis,
+        phases: &[Real],
+        normalised: bool,
+        nearest: impl Fn(usize, Real) -> usize,
+    ) {
         self.lo.clear();
         self.offsets.clear();
         self.values.clear();
-        let n = basis.len();
-        let mut scratch = [0.0; 64];
-        let mut big = Vec::new();
-        for &s in phases {
-            let buf: &mut [Real] = if n <= scratch.len() {
-                &mut scratch[..n]
-            } else {
-                big.resize(n, 0.0);
-                &mut big[..]
-            };
-            let (lo, hi, m) = basis.window(s, buf);
+        self.values.reserve(phases.len() * (2 * HALF_WINDOW + 1));
+        for (k, &s) in phases.iter().enumerate() {
+            let (lo, hi) = basis.window_around(nearest(k, s));
             self.lo.push(lo);
-            self.offsets.push(self.values.len());
-            let shift = if normalised { m } else { 0.0 };
-            self.values.extend(buf[lo..hi].iter().map(|e| shift - e));
+            let start = self.values.len();
+            self.offsets.push(start);
+            // The negated exponents, shifted by the smallest where normalised.
+            self.values.extend(
+                basis.widths[lo..hi]
+                    .iter()
+                    .zip(&basis.centres[lo..hi])
+                    .map(|(&h, &c)| -(h * (s - c) * (s - c))),
+            );
+            if normalised {
+                let w = &mut self.values[start..];
+                let m = w.iter().fold(Real::INFINITY, |m, &v| m.min(-v));
+                w.iter_mut().for_each(|v| *v += m);
+            }
         }
         self.offsets.push(self.values.len());
         exp_in_place(&mut self.values);
@@ -220,6 +272,15 @@ mod tests {
             let (tlo, vals) = table.get(k);
             assert_eq!((tlo, tlo + vals.len()), (lo, hi));
             assert_eq!(vals, &out[lo..hi]);
+        }
+        // Placed from the times instead of the phases' logarithms: the same table (here no
+        // phase lies halfway between two centres, so not even a window moves).
+        let fractions: Vec<Real> = (0..=200).map(|k| k as Real / 200.0 * 1.3).collect();
+        for normalised in [true, false] {
+            let mut timed = ActivationTable::default();
+            timed.fill_timed(&b, &phases, &fractions, normalised);
+            table.fill(&b, &phases, normalised);
+            assert_eq!(timed, table, "normalised {normalised}");
         }
         // Far past the last centre every plain exp underflows; the shifted form still works
         // and gives all weight to the last basis.

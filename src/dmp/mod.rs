@@ -52,7 +52,6 @@ mod integrate;
 
 use serde::{Deserialize, Serialize};
 
-use crate::numeric::differentiate;
 pub use basis::{ActivationTable, Basis};
 pub use integrate::StepMatrices;
 
@@ -296,15 +295,51 @@ fn check_demo(i: usize, d: &Demo<'_>, dim: usize) -> Result<usize, DmpError> {
             return Err(DmpError::NonFinite { demo: i, sample: k });
         }
     }
-    for k in 0..n {
-        if !d.times[k].is_finite() || d.positions[k * dim..(k + 1) * dim].iter().any(|v| !v.is_finite()) {
-            return Err(DmpError::NonFinite { demo: i, sample: k });
-        }
-        if k > 0 && d.times[k] <= d.times[k - 1] {
-            return Err(DmpError::Time { demo: i, sample: k });
-        }
+    // One pass without early exit (it vectorises); the sample only where it fails.
+    let finite = |v: &[Real]| v.iter().fold(true, |ok, x| ok & x.is_finite());
+    if !(finite(d.times) && finite(d.positions)) {
+        let k = (0..n)
+            .find(|&k| !d.times[k].is_finite() || !finite(&d.positions[k * dim..(k + 1) * dim]))
+            .unwrap_or(0);
+        return Err(DmpError::NonFinite { demo: i, sample: k });
+    }
+    if let Some(k) = (1..n).find(|&k| d.times[k] <= d.times[k - 1]) {
+        return Err(DmpError::Time { demo: i, sample: k });
     }
     Ok(n)
+}
+
+/// `num[j·dim + q] += φ_j t_q` over a window's rows (`dim = t.len()`): the numerator of the
+/// regression, the inner loop of [`Dmp::learn`]. Short rows (a 3-D DMP) get a loop of fixed
+/// length the compiler unrolls.
+#[inline(always)]
+fn accumulate(num: &mut [Real], phi: &[Real], t: &[Real]) {
+    match t.len() {
+        1 => accumulate_fixed::<1>(num, phi, t),
+        2 => accumulate_fixed::<2>(num, phi, t),
+        3 => accumulate_fixed::<3>(num, phi, t),
+        4 => accumulate_fixed::<4>(num, phi, t),
+        _ => accumulate_rows(num, phi, t),
+    }
+}
+
+#[inline(always)]
+fn accumulate_fixed<const D: usize>(num: &mut [Real], phi: &[Real], t: &[Real]) {
+    let t: &[Real; D] = t.try_into().expect("row of D values");
+    for (row, &p) in num.chunks_exact_mut(D).zip(phi) {
+        for q in 0..D {
+            row[q] += p * t[q];
+        }
+    }
+}
+
+#[inline(always)]
+fn accumulate_rows(num: &mut [Real], phi: &[Real], t: &[Real]) {
+    for (row, &p) in num.chunks_exact_mut(t.len()).zip(phi) {
+        for (n, &v) in row.iter_mut().zip(t) {
+            *n += p * v;
+        }
+    }
 }
 
 impl Dmp {
@@ -318,6 +353,26 @@ impl Dmp {
     /// Bad settings, no or too short demonstrations, mismatched lengths, NaN, time not
     /// increasing.
     pub fn learn(demos: &[Demo<'_>], dim: usize, settings: DmpSettings) -> Result<Self, DmpError> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has just been checked to support AVX2.
+                return unsafe { Self::learn_avx2(demos, dim, settings) };
+            }
+        }
+        Self::learn_body(demos, dim, settings)
+    }
+
+    /// [`Self::learn`] compiled for AVX2: the per-sample loops over the dimensions and the
+    /// window run four lanes at a time. No fused multiply-add, so the same bits as without.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn learn_avx2(demos: &[Demo<'_>], dim: usize, settings: DmpSettings) -> Result<Self, DmpError> {
+        Self::learn_body(demos, dim, settings)
+    }
+
+    #[inline(always)]
+    fn learn_body(demos: &[Demo<'_>], dim: usize, settings: DmpSettings) -> Result<Self, DmpError> {
         settings.validate()?;
         if demos.is_empty() {
             return Err(DmpError::NoDemonstration);
@@ -328,8 +383,10 @@ impl Dmp {
         let mut den = vec![0.0; nb];
         let mut den_scaled = vec![0.0; if settings.scale_forcing { nb * dim } else { 0 }];
         let (mut tau_sum, mut start, mut goal) = (0.0, vec![0.0; dim], vec![0.0; dim]);
-        let (mut vel, mut acc, mut target) = (Vec::new(), Vec::new(), vec![0.0; dim]);
-        let (mut phases, mut table) = (Vec::new(), ActivationTable::default());
+        let (mut vel, mut acc, mut target) = (Vec::new(), vec![0.0; dim], vec![0.0; dim]);
+        let mut scale = vec![1.0; dim];
+        let mut differences = crate::numeric::Differences::default();
+        let (mut phases, mut fractions, mut table) = (Vec::new(), Vec::new(), ActivationTable::default());
         let (a, b) = (settings.alpha_z, settings.beta_z);
         for (j, d) in demos.iter().enumerate() {
             let n = check_demo(j, d, dim)?;
@@ -337,7 +394,6 @@ impl Dmp {
             let tau = d.times[n - 1] - t0;
             let x0 = &d.positions[..dim];
             let g = &d.positions[(n - 1) * dim..];
-            let mut scale = vec![1.0; dim];
             if settings.scale_forcing {
                 for k in 0..dim {
                     scale[k] = g[k] - x0[k];
@@ -347,33 +403,37 @@ impl Dmp {
                 }
             }
             vel.resize(n * dim, 0.0);
-            acc.resize(n * dim, 0.0);
-            differentiate(d.times, d.positions, dim, &mut vel);
-            differentiate(d.times, &vel, dim, &mut acc);
+            differences.fill(d.times);
+            differences.apply(d.positions, dim, &mut vel);
+            fractions.clear();
+            fractions.extend(d.times.iter().map(|t| (t - t0) / tau));
             phases.clear();
             phases.extend(d.times.iter().map(|t| (-settings.gamma * (t - t0) / tau).exp()));
-            table.fill(&basis, &phases, false);
+            table.fill_timed(&basis, &phases, &fractions, false);
             for k in 0..n {
-                let s = phases[k];
-                let c = d.weights.map_or(1.0, |w| w[k]);
-                let x = &d.positions[k * dim..(k + 1) * dim];
+                // The acceleration of sample k (the velocities' difference), then
                 // f_tar = τ v̇ − α(β(g − x) − v) with v = τ ẋ, τ v̇ = τ² ẍ, weighted by c ξ
                 // (ξ = s, or s (g − x0) when scaled): the numerator's per-sample factor.
+                differences.apply_at(k, &vel, dim, &mut acc);
+                let s = phases[k];
+                let c = d.weights.map_or(1.0, |w| w[k]);
+                let (x, v) = (&d.positions[k * dim..][..dim], &vel[k * dim..][..dim]);
+                let cs = c * s;
+                // Every slice cut to `dim` so that the loop runs without bounds checks.
+                let (ac, gl, sc, tg) = (&acc[..dim], &g[..dim], &scale[..dim], &mut target[..dim]);
                 for q in 0..dim {
-                    let v = tau * vel[k * dim + q];
-                    let f_tar = tau * tau * acc[k * dim + q] - a * (b * (g[q] - x[q]) - v);
-                    target[q] = c * s * scale[q] * f_tar;
+                    let f_tar = tau * tau * ac[q] - a * (b * (gl[q] - x[q]) - tau * v[q]);
+                    tg[q] = cs * sc[q] * f_tar;
                 }
                 let (lo, phi) = table.get(k);
-                let num = &mut num[lo * dim..(lo + phi.len()) * dim];
                 let cs2 = c * s * s;
-                for (j, &p) in phi.iter().enumerate() {
-                    for (n, t) in num[j * dim..(j + 1) * dim].iter_mut().zip(&target[..dim]) {
-                        *n += p * t;
-                    }
-                    // Without scaling the denominator is the same in every dimension.
-                    den[lo + j] += p * cs2;
-                    if settings.scale_forcing {
+                accumulate(&mut num[lo * dim..(lo + phi.len()) * dim], phi, &target);
+                // Without scaling the denominator is the same in every dimension.
+                for (den, &p) in den[lo..lo + phi.len()].iter_mut().zip(phi) {
+                    *den += p * cs2;
+                }
+                if settings.scale_forcing {
+                    for (j, &p) in phi.iter().enumerate() {
                         for q in 0..dim {
                             den_scaled[(lo + j) * dim + q] += p * cs2 * scale[q] * scale[q];
                         }
