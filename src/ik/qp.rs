@@ -310,6 +310,8 @@ pub struct StepSolver {
     work_b: DVector<Real>,
     /// Per variable: 0 free, −1 fixed at its lower bound, +1 at its upper bound.
     fixed: Vec<i8>,
+    /// [`Self::feasible_active_set`]'s iterate.
+    point: DVector<Real>,
     /// Whether `fixed` holds the last optimum's active set (the next call starts from it).
     warm: bool,
     /// Active-set rounds (KKT solves) so far.
@@ -413,6 +415,7 @@ impl StepSolver {
             work_a: DMatrix::zeros(m_eq, n),
             work_b: DVector::zeros(m_eq),
             fixed: vec![0; n],
+            point: DVector::zeros(n),
             warm: false,
             rounds: 0,
             data: ClarabelData::new(n, m_eq, m_in),
@@ -449,9 +452,12 @@ impl StepSolver {
     /// steps, mostly share it: at an out-of-reach target most joints sit at their velocity
     /// window, and a cold start fixes them one round each), and from none where that does not
     /// settle. The result is then computed from the final active set alone, so where the
-    /// optimum's active set is unique the warm start changes no digit. False when a cold
-    /// start takes more than `2n + 2` rounds or a reduced problem is singular. The result is
-    /// the bounded problem's optimum exactly (tested against Clarabel).
+    /// optimum's active set is unique the warm start changes no digit. Where a cold start
+    /// takes more than `2n + 2` rounds or a reduced problem turns singular, the textbook
+    /// primal active-set method takes over, from a feasible start (the least-norm solution of
+    /// the equality rows); false when that fails too (the start outside the bounds, or more
+    /// than `4n + 4` rounds). The result is the
+    /// bounded problem's optimum exactly (tested against Clarabel).
     pub fn bounded(&mut self, qp: &StepQp) -> bool {
         assert_eq!(
             qp.shape(),
@@ -462,7 +468,7 @@ impl StepSolver {
             return true;
         }
         self.fixed.fill(0);
-        self.warm = self.active_set(qp);
+        self.warm = self.active_set(qp) || self.feasible_active_set(qp);
         self.warm
     }
 
@@ -470,39 +476,7 @@ impl StepSolver {
     fn active_set(&mut self, qp: &StepQp) -> bool {
         let n = self.shape.0;
         for _ in 0..2 * n + 2 {
-            self.rounds += 1;
-            self.work_h.copy_from(&qp.h);
-            self.work_g.copy_from(&qp.g);
-            self.work_a.copy_from(&qp.a);
-            self.work_b.copy_from(&qp.b);
-            for i in 0..n {
-                let v = match self.fixed[i] {
-                    0 => continue,
-                    -1 => qp.lo[i],
-                    _ => qp.hi[i],
-                };
-                for j in 0..n {
-                    self.work_g[j] += qp.h[(j, i)] * v;
-                }
-                for r in 0..qp.a.nrows() {
-                    self.work_b[r] -= qp.a[(r, i)] * v;
-                }
-            }
-            for i in 0..n {
-                if self.fixed[i] == 0 {
-                    continue;
-                }
-                let v = if self.fixed[i] < 0 { qp.lo[i] } else { qp.hi[i] };
-                self.work_h.row_mut(i).fill(0.0);
-                self.work_h.column_mut(i).fill(0.0);
-                self.work_h[(i, i)] = 1.0;
-                self.work_g[i] = -v;
-                self.work_a.column_mut(i).fill(0.0);
-            }
-            let ok = self
-                .kkt
-                .solve(&self.work_h, &self.work_g, &self.work_a, &self.work_b);
-            if !ok {
+            if !self.reduced_solve(qp) {
                 return false;
             }
             // The free variable farthest out of its bounds is fixed there (one at a time: fixing
@@ -522,30 +496,164 @@ impl StepSolver {
                 self.fixed[i] = if self.kkt.x[i] < qp.lo[i] { -1 } else { 1 };
                 continue;
             }
-            // Multipliers of the fixed variables from the original problem's gradient,
-            // r = Hx + g + Aᵀν: at an upper bound r ≤ 0, at a lower bound r ≥ 0.
-            let mut worst = (usize::MAX, 0.0);
+            match self.wrong_multiplier(qp) {
+                None => return true,
+                Some(i) => self.fixed[i] = 0,
+            }
+        }
+        false
+    }
+
+    /// One round: the KKT solve of the problem with the variables of `fixed` held at their
+    /// bounds (substituted into the workspace's `H`, `g`, `A`, `b`), into the closed form's
+    /// `x` and `ν`. False where the reduced problem is singular.
+    fn reduced_solve(&mut self, qp: &StepQp) -> bool {
+        let n = self.shape.0;
+        self.rounds += 1;
+        self.work_h.copy_from(&qp.h);
+        self.work_g.copy_from(&qp.g);
+        self.work_a.copy_from(&qp.a);
+        self.work_b.copy_from(&qp.b);
+        for i in 0..n {
+            let v = match self.fixed[i] {
+                0 => continue,
+                -1 => qp.lo[i],
+                _ => qp.hi[i],
+            };
+            for j in 0..n {
+                self.work_g[j] += qp.h[(j, i)] * v;
+            }
+            for r in 0..qp.a.nrows() {
+                self.work_b[r] -= qp.a[(r, i)] * v;
+            }
+        }
+        for i in 0..n {
+            if self.fixed[i] == 0 {
+                continue;
+            }
+            let v = if self.fixed[i] < 0 { qp.lo[i] } else { qp.hi[i] };
+            self.work_h.row_mut(i).fill(0.0);
+            self.work_h.column_mut(i).fill(0.0);
+            self.work_h[(i, i)] = 1.0;
+            self.work_g[i] = -v;
+            self.work_a.column_mut(i).fill(0.0);
+        }
+        self.kkt
+            .solve(&self.work_h, &self.work_g, &self.work_a, &self.work_b)
+    }
+
+    /// The fixed variable whose multiplier has the wrong sign by the most, from the original
+    /// problem's gradient `r = Hx + g + Aᵀν` at the last round's solution (at an upper bound
+    /// r ≤ 0, at a lower bound r ≥ 0); none where the KKT conditions hold.
+    fn wrong_multiplier(&self, qp: &StepQp) -> Option<usize> {
+        let n = self.shape.0;
+        let mut worst = (usize::MAX, 0.0);
+        for i in 0..n {
+            if self.fixed[i] == 0 || qp.lo[i] == qp.hi[i] {
+                continue;
+            }
+            let mut r = qp.g[i];
+            for j in 0..n {
+                r += qp.h[(i, j)] * self.kkt.x[j];
+            }
+            for e in 0..qp.a.nrows() {
+                r += qp.a[(e, i)] * self.kkt.nu[e];
+            }
+            let wrong = if self.fixed[i] > 0 { r } else { -r };
+            let tol = 1e-12 * (1.0 + qp.g[i].abs());
+            if wrong > tol && wrong > worst.1 {
+                worst = (i, wrong);
+            }
+        }
+        (worst.0 != usize::MAX).then_some(worst.0)
+    }
+
+    /// The bounded problem by the textbook primal active-set method, for where
+    /// [`Self::active_set`]'s shortcut (fix whatever leaves its bounds) fixes more variables
+    /// than the equality rows leave free and its reduced problem turns singular — at an
+    /// out-of-reach target most joints press against their velocity window. It starts from a
+    /// feasible point, the least-norm solution of the equality rows (within the bounds, or
+    /// false), and moves towards each round's reduced optimum only as far as the bounds allow,
+    /// fixing the variable that stops it. A variable fixed so is linearly dependent on the free
+    /// ones in the equality rows, so no reduced problem turns singular on its way; a fixed
+    /// variable with a wrong multiplier is freed. The result is the last round's direct KKT
+    /// solve (as in [`Self::active_set`]). False after `4n + 4` rounds.
+    fn feasible_active_set(&mut self, qp: &StepQp) -> bool {
+        let n = self.shape.0;
+        // The start: min ½‖x‖² s.t. Ax = b, the locked joints (lo = hi) at their value.
+        self.fixed.fill(0);
+        for i in 0..n {
+            if qp.lo[i] == qp.hi[i] {
+                self.fixed[i] = -1;
+            }
+        }
+        self.work_h.fill_with_identity();
+        self.work_g.fill(0.0);
+        self.work_a.copy_from(&qp.a);
+        self.work_b.copy_from(&qp.b);
+        for i in 0..n {
+            if self.fixed[i] != 0 {
+                self.work_g[i] = -qp.lo[i];
+                for r in 0..qp.a.nrows() {
+                    self.work_b[r] -= qp.a[(r, i)] * qp.lo[i];
+                }
+                self.work_a.column_mut(i).fill(0.0);
+            }
+        }
+        if !self
+            .kkt
+            .solve(&self.work_h, &self.work_g, &self.work_a, &self.work_b)
+        {
+            return false;
+        }
+        // Within the bounds to rounding, then onto them.
+        let slack = 1e-12;
+        for i in 0..n {
+            let v = self.kkt.x[i];
+            if v < qp.lo[i] - slack || v > qp.hi[i] + slack {
+                return false;
+            }
+            self.point[i] = v.clamp(qp.lo[i], qp.hi[i]);
+        }
+        for _ in 0..4 * n + 4 {
+            if !self.reduced_solve(qp) {
+                return false;
+            }
+            // The longest step towards the reduced optimum that keeps the free variables
+            // within their bounds, and the variable that limits it.
+            let (mut alpha, mut blocking) = (1.0, None);
             for i in 0..n {
-                if self.fixed[i] == 0 || qp.lo[i] == qp.hi[i] {
+                if self.fixed[i] != 0 {
                     continue;
                 }
-                let mut r = qp.g[i];
+                let (from, to) = (self.point[i], self.kkt.x[i]);
+                let (limit, side) = if to < qp.lo[i] {
+                    (qp.lo[i], -1)
+                } else if to > qp.hi[i] {
+                    (qp.hi[i], 1)
+                } else {
+                    continue;
+                };
+                let a = ((limit - from) / (to - from)).clamp(0.0, 1.0);
+                if a < alpha {
+                    (alpha, blocking) = (a, Some((i, side)));
+                }
+            }
+            if let Some((i, side)) = blocking {
                 for j in 0..n {
-                    r += qp.h[(i, j)] * self.kkt.x[j];
+                    if self.fixed[j] == 0 {
+                        self.point[j] += alpha * (self.kkt.x[j] - self.point[j]);
+                    }
                 }
-                for e in 0..qp.a.nrows() {
-                    r += qp.a[(e, i)] * self.kkt.nu[e];
-                }
-                let wrong = if self.fixed[i] > 0 { r } else { -r };
-                let tol = 1e-12 * (1.0 + qp.g[i].abs());
-                if wrong > tol && wrong > worst.1 {
-                    worst = (i, wrong);
-                }
+                self.point[i] = if side < 0 { qp.lo[i] } else { qp.hi[i] };
+                self.fixed[i] = side;
+                continue;
             }
-            if worst.0 == usize::MAX {
-                return true;
+            self.point.copy_from(&self.kkt.x);
+            match self.wrong_multiplier(qp) {
+                None => return true,
+                Some(i) => self.fixed[i] = 0,
             }
-            self.fixed[worst.0] = 0;
         }
         false
     }
@@ -726,6 +834,42 @@ mod tests {
             }
             assert!(active > 50, "m {m}: the active set solved only {active} of 100");
         }
+    }
+
+    #[test]
+    fn the_textbook_active_set_solves_what_the_shortcut_cannot() {
+        // Six equality rows on 14 variables, tight bounds, small right-hand sides (an
+        // out-of-reach step: the box equalities nearly hold, the tasks push most joints against
+        // their window). The shortcut fixes everything that leaves its bounds and runs into a
+        // singular reduced problem (more than 14 − 6 fixed); the feasible-start method must
+        // then give the optimum: Clarabel's (tolerances 1e-12, hence 1e-8 on x).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(33);
+        let (mut rescued, mut compared) = (0, 0);
+        for _ in 0..300 {
+            let mut qp = random_qp(&mut rng, 14, 6, 0, 0.05);
+            qp.g *= 20.0;
+            qp.b *= 0.05;
+            let (fresh_status, fresh) = qp.clarabel_fresh();
+            if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
+                continue;
+            }
+            let mut shortcut = StepSolver::new(14, 6, 0);
+            let short_ok = shortcut.active_set(&qp);
+            let mut solver = StepSolver::new(14, 6, 0);
+            assert!(
+                solver.bounded(&qp),
+                "the bounded problem is feasible (Clarabel solved it)"
+            );
+            let x = solver.solution();
+            assert!((x - &fresh).amax() < 1e-8, "{}", (x - &fresh).amax());
+            assert!(qp.within_inequalities(x, 1e-12));
+            compared += 1;
+            rescued += usize::from(!short_ok);
+        }
+        assert!(
+            compared > 200 && rescued > 20,
+            "{rescued} of {compared} needed the textbook method"
+        );
     }
 
     #[test]
