@@ -50,6 +50,7 @@ impl Differences {
     }
 
     /// The derivative of `values` (`n × dim`, row-major, on the filled times) into `out`.
+    #[inline(always)]
     pub(crate) fn apply(&self, values: &[Real], dim: usize, out: &mut [Real]) {
         debug_assert!(values.len() == self.weights.len() * dim && out.len() == values.len());
         for (k, out) in out.chunks_exact_mut(dim).enumerate() {

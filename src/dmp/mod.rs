@@ -419,11 +419,11 @@ impl Dmp {
                 let c = d.weights.map_or(1.0, |w| w[k]);
                 let (x, v) = (&d.positions[k * dim..][..dim], &vel[k * dim..][..dim]);
                 let cs = c * s;
-                // Every slice cut to `dim` so that the loop runs without bounds checks.
-                let (ac, gl, sc, tg) = (&acc[..dim], &g[..dim], &scale[..dim], &mut target[..dim]);
-                for q in 0..dim {
-                    let f_tar = tau * tau * ac[q] - a * (b * (gl[q] - x[q]) - tau * v[q]);
-                    tg[q] = cs * sc[q] * f_tar;
+                // Zipped slices: a loop without bounds checks, which vectorises.
+                let rows = acc.iter().zip(g).zip(x).zip(v.iter().zip(&scale));
+                for (t, (((&ac, &gq), &xq), (&vq, &sq))) in target.iter_mut().zip(rows) {
+                    let f_tar = tau * tau * ac - a * (b * (gq - xq) - tau * vq);
+                    *t = cs * sq * f_tar;
                 }
                 let (lo, phi) = table.get(k);
                 let cs2 = c * s * s;
