@@ -456,8 +456,8 @@ impl StepSolver {
     /// takes more than `2n + 2` rounds or a reduced problem turns singular, the textbook
     /// primal active-set method takes over, from a feasible start (the least-norm solution of
     /// the equality rows); false when that fails too (the start outside the bounds, or more
-    /// than `4n + 4` rounds). The result is the
-    /// bounded problem's optimum exactly (tested against Clarabel).
+    /// than `4n + 4` rounds). The result is the bounded problem's optimum exactly (tested
+    /// against Clarabel).
     pub fn bounded(&mut self, qp: &StepQp) -> bool {
         assert_eq!(
             qp.shape(),
