@@ -25,28 +25,19 @@ Prints two JSON lines:
 import argparse
 import csv
 import json
-import re
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
+from skill_queries import held_posture, urdf_and_tips
+
 
 def load(toml, run):
-    text = Path(toml).read_text()
-    urdf = (Path(toml).parent / re.search(r'^urdf\s*=\s*"([^"]+)"', text, re.M).group(1)).resolve()
-    tips = re.findall(r'^tip\s*=\s*"([^"]+)"', text, re.M)
+    urdf, tips = urdf_and_tips(toml)
     model = pin.buildModelFromUrdf(str(urdf))
-    # Joints outside the chains at zero, or mid-range where zero is outside their limits (as
-    # bimanual holds them).
-    q0 = pin.neutral(model)
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        if joint.nq == 1:
-            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
-            if np.isfinite(lo) and np.isfinite(hi) and hi > lo and (lo >= 0 or hi <= 0):
-                q0[joint.idx_q] = 0.5 * (lo + hi)
+    q0 = held_posture(model)
     written = list(csv.reader(open(Path(run) / "trajectory.csv")))
     names = written[0][1:]
     steps = list(csv.DictReader(open(Path(run) / "tracking.csv")))

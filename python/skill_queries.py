@@ -54,6 +54,19 @@ def urdf_and_tips(toml):
     return (Path(toml).parent / urdf).resolve(), re.findall(r'^tip\s*=\s*"([^"]+)"', text, re.M)
 
 
+def held_posture(model):
+    """Pinocchio's neutral posture with every 1-DOF joint as bimanual holds the joints outside the
+    chains: 0, or mid-range where 0 is outside its limits."""
+    q0 = pin.neutral(model)
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq == 1:
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if np.isfinite(lo) and np.isfinite(hi) and hi > lo and (lo >= 0 or hi <= 0):
+                q0[joint.idx_q] = 0.5 * (lo + hi)
+    return q0
+
+
 def spheres(scene):
     out = []
     for block in Path(scene).read_text().split("[[sphere]]")[1:]:
@@ -118,13 +131,7 @@ def check(folder, toml, scene=None, size=(0.2, 0.2)):
     data = model.createData()
     lines = list(csv.reader(open(folder / "trajectory.csv")))
     names, rows = lines[0][1:], [[float(x) for x in r] for r in lines[1:]]
-    q0 = pin.neutral(model)
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        if joint.nq == 1:
-            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
-            if np.isfinite(lo) and np.isfinite(hi) and hi > lo and (lo >= 0 or hi <= 0):
-                q0[joint.idx_q] = 0.5 * (lo + hi)
+    q0 = held_posture(model)
     columns = [model.joints[model.getJointId(n)].idx_q for n in names]
     frames = [model.getFrameId(t) for t in tips]
     shapes = collision_primitives(urdf)
