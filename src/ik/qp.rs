@@ -476,7 +476,7 @@ impl StepSolver {
     fn active_set(&mut self, qp: &StepQp) -> bool {
         let n = self.shape.0;
         for _ in 0..2 * n + 2 {
-            if !self.reduced_solve(qp) {
+            if !self.reduced_solve(qp, false) {
                 return false;
             }
             // The free variable farthest out of its bounds is fixed there (one at a time: fixing
@@ -506,12 +506,18 @@ impl StepSolver {
 
     /// One round: the KKT solve of the problem with the variables of `fixed` held at their
     /// bounds (substituted into the workspace's `H`, `g`, `A`, `b`), into the closed form's
-    /// `x` and `ν`. False where the reduced problem is singular.
-    fn reduced_solve(&mut self, qp: &StepQp) -> bool {
+    /// `x` and `ν`; of the least-norm problem (`H = I`, `g = 0`) where `least_norm`. False
+    /// where the reduced problem is singular.
+    fn reduced_solve(&mut self, qp: &StepQp, least_norm: bool) -> bool {
         let n = self.shape.0;
         self.rounds += 1;
-        self.work_h.copy_from(&qp.h);
-        self.work_g.copy_from(&qp.g);
+        if least_norm {
+            self.work_h.fill_with_identity();
+            self.work_g.fill(0.0);
+        } else {
+            self.work_h.copy_from(&qp.h);
+            self.work_g.copy_from(&qp.g);
+        }
         self.work_a.copy_from(&qp.a);
         self.work_b.copy_from(&qp.b);
         for i in 0..n {
@@ -521,7 +527,7 @@ impl StepSolver {
                 _ => qp.hi[i],
             };
             for j in 0..n {
-                self.work_g[j] += qp.h[(j, i)] * v;
+                self.work_g[j] += self.work_h[(j, i)] * v;
             }
             for r in 0..qp.a.nrows() {
                 self.work_b[r] -= qp.a[(r, i)] * v;
@@ -587,23 +593,7 @@ impl StepSolver {
                 self.fixed[i] = -1;
             }
         }
-        self.work_h.fill_with_identity();
-        self.work_g.fill(0.0);
-        self.work_a.copy_from(&qp.a);
-        self.work_b.copy_from(&qp.b);
-        for i in 0..n {
-            if self.fixed[i] != 0 {
-                self.work_g[i] = -qp.lo[i];
-                for r in 0..qp.a.nrows() {
-                    self.work_b[r] -= qp.a[(r, i)] * qp.lo[i];
-                }
-                self.work_a.column_mut(i).fill(0.0);
-            }
-        }
-        if !self
-            .kkt
-            .solve(&self.work_h, &self.work_g, &self.work_a, &self.work_b)
-        {
+        if !self.reduced_solve(qp, true) {
             return false;
         }
         // Within the bounds to rounding, then onto them.
@@ -616,7 +606,7 @@ impl StepSolver {
             self.point[i] = v.clamp(qp.lo[i], qp.hi[i]);
         }
         for _ in 0..4 * n + 4 {
-            if !self.reduced_solve(qp) {
+            if !self.reduced_solve(qp, false) {
                 return false;
             }
             // The longest step towards the reduced optimum that keeps the free variables
