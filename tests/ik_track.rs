@@ -274,3 +274,49 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));
 }
+
+#[test]
+fn a_set_stop_flag_ends_the_approach_after_its_first_seed() {
+    use bimanual::ik::{seeds, track_while, Start};
+    use std::ops::ControlFlow;
+    use std::sync::atomic::AtomicBool;
+    let robot = robot("dual_anthro.toml");
+    // Out of reach (5 m up): no seed ends within the approach's "good enough", so without the
+    // flag every seed is tried.
+    let path = targets(&robot, 2, |_| [Vector3::new(0.0, 0.0, 5.0); 2]);
+    let times = [0.0, 0.02];
+    let settings = TrackSettings::default();
+    let all = seeds(&robot, 4);
+    let run = |seeds: &[Vec<Real>], stop: Option<&AtomicBool>| {
+        let start = Start {
+            seeds,
+            box_width: None,
+            stop,
+        };
+        track_while(
+            &robot,
+            None,
+            &path[..1],
+            &times[..1],
+            &settings,
+            &start,
+            |_, _, _| ControlFlow::Continue(()),
+        )
+        .unwrap()
+    };
+    let qps = |t: &Tracked| t.closed_form + t.active_set + t.clarabel;
+    let set = AtomicBool::new(true);
+    let stopped = run(&all, Some(&set));
+    let first = run(&all[..1], None);
+    let every = run(&all, Some(&AtomicBool::new(false)));
+    // The same QPs solved, bit for bit the same posture as the first seed alone.
+    assert_eq!(stopped.positions, first.positions);
+    assert_eq!(qps(&stopped), qps(&first));
+    // Not set, the other five seeds are tried: more QPs (at least one per seed).
+    assert!(
+        qps(&every) >= qps(&first) + all.len() - 1,
+        "{} vs {}",
+        qps(&every),
+        qps(&first)
+    );
+}

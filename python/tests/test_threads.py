@@ -75,7 +75,9 @@ def test_ctrl_c_interrupts_a_long_call_and_cancels_its_job():
     waited = time.perf_counter() - t0
     timer.join()
     assert waited < 1.5, waited
-    time.sleep(0.5)  # the worker notices at its next tracked step (milliseconds)
+    # The worker notices at its next tracked step or approach seed (milliseconds); before the
+    # approach and the search's candidates looked, it went on for ~0.7 s on both cores.
+    time.sleep(0.2)
     cpu = time.process_time()
     time.sleep(1.0)
     used = time.process_time() - cpu

@@ -15,6 +15,7 @@
 //! at all is recorded with its status, and the joints stay where they are.
 
 use std::ops::ControlFlow;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -1137,6 +1138,7 @@ impl Tracker<'_> {
     /// The approach to the first target (`clock.index` 0) from each of `seeds` in turn; keeps
     /// the one that ends with the smallest tip and box-width residual, a seed that ends with
     /// the arms closer than the safety distance counting as worse than any that does not.
+    /// Once `stop` is set, no further seed is tried.
     ///
     /// # Errors
     /// As [`Self::step`].
@@ -1146,10 +1148,14 @@ impl Tracker<'_> {
         target: Option<&PerArm<ArmTarget>>,
         seeds: &[Vec<Real>],
         box_width: Option<Real>,
+        stop: Option<&AtomicBool>,
     ) -> Result<StepRecord, TrackError> {
         // The best seed's end: its residual, record and held rotation, its joints in q_approach.
         let mut best: Option<(Real, StepRecord, Option<Matrix3>)> = None;
         for seed in seeds {
+            if best.is_some() && stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                break;
+            }
             self.set_q(seed);
             let r = self.step(clock, target)?;
             let mut residual = r.tip_error.left + r.tip_error.right;
@@ -1221,6 +1227,7 @@ pub fn track_until(
     let start = Start {
         seeds: &start_seeds,
         box_width: approach_width(settings, targets),
+        stop: None,
     };
     track_while(robot, shapes, targets, times, settings, &start, |k, _, _| {
         after(k)
@@ -1235,6 +1242,9 @@ pub struct Start<'s> {
     pub seeds: &'s [Vec<Real>],
     /// The width between the tips the approach should end at (`None`: not ranked by it).
     pub box_width: Option<Real>,
+    /// Once set, the approach tries no further seed (it keeps the best of those tried): a
+    /// job's cancellation reaches the approach, the longest stretch without a step.
+    pub stop: Option<&'s AtomicBool>,
 }
 
 /// The box width [`track`]'s approach ranks by: the first target's distance between the tips
@@ -1287,7 +1297,7 @@ pub fn track_while(
     for (k, target) in targets.iter().enumerate() {
         let clock = StepClock::new(k, targets.len(), times[k], k.checked_sub(1).map(|p| times[p]));
         let record = if k == 0 {
-            tracker.approach(&clock, target.as_ref(), start.seeds, start.box_width)?
+            tracker.approach(&clock, target.as_ref(), start.seeds, start.box_width, start.stop)?
         } else {
             tracker.step(&clock, target.as_ref())?
         };

@@ -464,6 +464,7 @@ fn best_tracking(
         let start = Start {
             seeds: &start_seeds,
             box_width: crate::ik::approach_width(&settings, &targets),
+            stop: Some(cancel.flag()),
         };
         let bound = best.as_ref().map_or(Real::INFINITY, |b| b.miss);
         let (mut miss, mut beyond) = (0.0, 0);
@@ -581,14 +582,14 @@ fn end_checks(
         // carry got there; else (or where it did not) from every starting posture.
         let mut rec = None;
         if let Some(q) = first {
-            let r = tracker.approach(&clock, Some(t), std::slice::from_ref(&q.to_vec()), width)?;
+            let r = tracker.approach(&clock, Some(t), std::slice::from_ref(&q.to_vec()), width, None)?;
             if r.tip_error.left.max(r.tip_error.right) <= far {
                 rec = Some(r);
             }
         }
         let rec = match rec {
             Some(r) => r,
-            None => tracker.approach(&clock, Some(t), &start_seeds, width)?,
+            None => tracker.approach(&clock, Some(t), &start_seeds, width, None)?,
         };
         let nl = robot.left.chain.dof();
         let (mut sl, mut sr) = (robot.left.chain.state(), robot.right.chain.state());

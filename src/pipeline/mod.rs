@@ -536,6 +536,11 @@ impl Cancel {
         self.0.load(std::sync::atomic::Ordering::Relaxed)
     }
 
+    /// The flag itself, for the tracking's approach ([`crate::ik::Start::stop`]).
+    pub(crate) fn flag(&self) -> &std::sync::atomic::AtomicBool {
+        &self.0
+    }
+
     /// [`PipelineError::Cancelled`] once cancelled.
     pub(crate) fn check(&self) -> Result<(), PipelineError> {
         if self.is_cancelled() {

@@ -595,6 +595,11 @@ impl Search<'_> {
         stop: Stop<'_>,
         lags_only: bool,
     ) -> (Score, Option<Tracked>) {
+        // A cancelled search's remaining candidates are not tried (the job says it was
+        // cancelled once the search returns).
+        if self.cancel.is_cancelled() {
+            return (Score::hopeless(), None);
+        }
         let (settings, shapes, seeds, paths, human) = if as_run {
             (
                 &self.strict,
@@ -625,6 +630,7 @@ impl Search<'_> {
             } else {
                 s.box_width
             },
+            stop: Some(self.cancel.flag()),
         };
         let (mid_robot, robot_length) = robot_body(geometry);
         let nl = self.robot.left.chain.dof();
