@@ -379,6 +379,14 @@ fn a_fast_recording_that_does_not_reach_at_the_mapping_is_not_shrunk_for_speed()
     let out = dir.path().join("out");
     let toml = common::root().join("robots/dual_panda.toml");
     let o = retarget_demo_on(&demo, &out, &toml);
+    assert_faithful(&out, &toml, &o);
+}
+
+/// Exit 0, the motion at least 0.7 of the mapping's size (report.json), and from the written
+/// files with our own FK (`from_files`): height and reach error within the 0.2 arm
+/// lengths, the grip held at every written sample (tips 0.33 m ± 1 cm, the box turned by at
+/// most 1e-3 rad).
+fn assert_faithful(out: &Path, toml: &Path, o: &std::process::Output) {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{stderr}");
     let report: serde_json::Value =
@@ -392,10 +400,28 @@ fn a_fast_recording_that_does_not_reach_at_the_mapping_is_not_shrunk_for_speed()
         offset[1].as_f64().unwrap(),
         offset[2].as_f64().unwrap(),
     );
-    let robot = DualArm::from_config_file(&toml).unwrap();
+    let robot = DualArm::from_config_file(toml).unwrap();
     let length = report["robot"]["fidelity"]["robot_arm_length"].as_f64().unwrap();
-    let (height, reach, (lo, hi), turn) = from_files(&out, &robot, factor, offset, length);
+    let (height, reach, (lo, hi), turn) = from_files(out, &robot, factor, offset, length);
     assert!(height <= 0.2 && reach <= 0.2, "height {height}, reach {reach}");
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
     assert!(turn < 1e-3, "the box turned {turn} rad");
+}
+
+#[test]
+fn a_mapping_kept_for_its_lag_that_no_clock_mends_gives_way_to_a_small_deviation() {
+    // One single synthetic recording (`demo --count 10 --seed 3`, the tenth) on the bundled
+    // Panda pair: the search, ranking at the demonstration's clock, misses at the mapping,
+    // and its grid's winner is not faithful; the mapping's check as run only lags, so it is
+    // kept for the slower clock to mend, which does not mend it. The second choice counted
+    // the lag against every candidate and took ×0.20 (height error 0.29, reach error 0.33
+    // arm lengths). The search is now made again without the mapping, its lagging steps
+    // still excused, before the lag is counted: the human's size 14 cm back, 7 cm up, which
+    // the slower clock mends. Checked from the written files (`assert_faithful`).
+    let dir = tempfile::tempdir().unwrap();
+    let demo = common::synthetic_demos(dir.path(), 3).swap_remove(9);
+    let out = dir.path().join("out");
+    let toml = common::root().join("robots/dual_panda.toml");
+    let o = retarget_demo_on(&demo, &out, &toml);
+    assert_faithful(&out, &toml, &o);
 }

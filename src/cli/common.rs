@@ -83,8 +83,11 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
         if let Some(f) = &p.first_choice {
             let turned_grip = p.grip == bimanual::pipeline::Grip::OneWristTurned;
             let what = match (f.yaw == p.yaw, turned_grip) {
-                (true, false) => {
+                (true, false) if p.lag_counted => {
                     "the placement and palm axes were chosen again with its lagging steps counted against them"
+                }
+                (true, false) => {
+                    "the placement was chosen again without the mapping, among deviations whose lag a slower clock may mend"
                 }
                 (true, true) => "no mirrored pair of palm axes held: one wrist turned",
                 (false, false) => "the motion was turned about the vertical",

@@ -976,7 +976,7 @@ pub fn run_cancellable(
             searched,
         }
     };
-    let (mut excused, mut kept_lagging) = (false, false);
+    let (mut excused, mut kept_lagging, mut kept_mapping) = (false, false, false);
     let base = retarget_settings;
     let place = |search: &placement::Search<'_>,
                  base: &RetargetSettings,
@@ -1000,6 +1000,7 @@ pub fn run_cancellable(
             cancel.check()?;
             excused = placed.excused;
             kept_lagging = placed.lagging;
+            kept_mapping = placed.kept_mapping;
             placing(search, placed)
         }
         None => Placing {
@@ -1122,6 +1123,10 @@ pub fn run_cancellable(
     let mut pass = placed_pass(first, &mut stages, progress)?;
     // Second choices, tried in turn while the run still leaves a tip beyond its unreachable
     // distance, the first whose verdict holds kept:
+    // - the mapping kept for its lag (the search ranks at the human's clock), where the slower
+    //   clock did not mend it: the grid with the lagging steps excused, without the mapping
+    //   (`Lag::Grid`; TIAGo++ s1 #07: the mapping lags at 44 steps at any clock, 7 cm higher
+    //   it holds at ×3.05, where choosing with the lag counted shrank the motion to ×0.30);
     // - inferred palm axes that held as run only because their misses lag (a velocity window
     //   binding) were kept for the slower clock to mend; they are chosen again with those
     //   misses counted against them (TIAGo++: −x/−x lags at every placement and no clock mends
@@ -1136,6 +1141,9 @@ pub fn run_cancellable(
     let first_axes = PerArm::from_fn(|side| geometry[side].tool_axis);
     let mirrored = placement::Grip::Mirrored;
     let mut tries: Vec<(RetargetSettings, placement::Lag, placement::Grip)> = Vec::new();
+    if kept_mapping {
+        tries.push((base, placement::Lag::Grid, mirrored));
+    }
     if excused {
         tries.push((base, placement::Lag::Counts, mirrored));
     }

@@ -166,6 +166,12 @@ pub struct PlacementReport {
     /// them, or the motion turned about the vertical; `None`: the first choice is the one
     /// tracked).
     pub first_choice: Option<FirstChoice>,
+    /// Whether the candidates' lagging steps (beyond the run's distance only where a velocity
+    /// window binds) counted against them: a second choice after a first whose run the
+    /// slower clock did not mend. False where they were excused, for the tracking run's
+    /// slower clock to mend.
+    #[serde(default)]
+    pub lag_counted: bool,
 }
 
 /// How the tool axes of [`PlacementReport::tool_axis`] hold the object.
@@ -209,10 +215,13 @@ pub(crate) struct Placed {
     /// ([`Lag::Mendable`]): where the run still misses, choosing again with [`Lag::Counts`]
     /// may give others.
     pub(crate) excused: bool,
-    /// The mapping was kept though the search missed there, its run only lagging
-    /// ([`Lag::First`]): where the run still misses, in any way, it chooses again with
-    /// [`Lag::Counts`].
+    /// The mapping, or the grid's winner with lagging steps excused, was kept though the
+    /// search missed there, its run only lagging ([`Lag::First`]): where the run still misses,
+    /// in any way, it chooses again ([`Lag::Grid`] where it was the mapping, then
+    /// [`Lag::Counts`]).
     pub(crate) lagging: bool,
+    /// Of those, the mapping itself.
+    pub(crate) kept_mapping: bool,
 }
 
 /// What a candidate is evaluated with.
@@ -750,6 +759,12 @@ pub(crate) enum Lag {
     /// grid's winner is not faithful (the run's first choice only: its second choices search
     /// as before).
     First,
+    /// As [`Self::First`], except that the mapping is not kept for its lag: it was, and the
+    /// tracking run's slower clock did not mend it. The grid with the lagging steps excused
+    /// then: the mapping's lag says nothing of a small deviation's, which a slower clock may
+    /// mend (the second choice after a kept mapping, before [`Self::Counts`], which prefers
+    /// any motion that does not lag at the human's clock, however small).
+    Grid,
     /// It holds: the tracking run's slower clock is for those steps.
     Mendable,
     /// It does not: the slower clock was tried and the run still missed (the second choice).
@@ -886,6 +901,7 @@ pub(crate) fn place(
         seconds: start.elapsed().as_secs_f64(),
         first_pass_seconds: 0.0,
         first_choice: None,
+        lag_counted: lag == Lag::Counts,
     };
     Some(Placed {
         settings: chosen,
@@ -893,6 +909,7 @@ pub(crate) fn place(
         report,
         excused,
         lagging,
+        kept_mapping,
     })
 }
 
@@ -1043,14 +1060,15 @@ fn attempt(
         // its run as run only lags too and it is more faithful.
         let fidelity = |c: &RetargetSettings| search.evaluate(geometry, c, 1, &never).fidelity;
         let unfaithful = |c: &RetargetSettings| {
-            lag == Lag::First && (c.scale_factor < SCALE_FLOOR - 1e-9 || fidelity(c) > FAITHFUL)
+            matches!(lag, Lag::First | Lag::Grid)
+                && (c.scale_factor < SCALE_FLOOR - 1e-9 || fidelity(c) > FAITHFUL)
         };
         // The mapping where its run only lags, else the grid's winner with lagging steps
         // excused where it is more faithful than `reference` and its run only lags; with the
         // candidates evaluated.
         let mapping = chosen;
         let lag_choice = |reference: &RetargetSettings| -> (Option<RetargetSettings>, usize) {
-            if search.holds_lagging(&mapping, geometry) {
+            if lag == Lag::First && search.holds_lagging(&mapping, geometry) {
                 return (Some(mapping), 2);
             }
             let (c2, n) = search.excusing_lag(|| search_grid(search, geometry, &with, unit, strict_miss));
