@@ -549,3 +549,60 @@ fn a_grip_lost_between_tracked_postures_is_tracked_again_at_twice_the_rate() {
     let robot = DualArm::from_config_file(&toml).unwrap();
     box_held(&out, &robot);
 }
+
+#[test]
+fn a_miss_reports_the_choice_that_left_the_fewest_steps_out_of_reach() {
+    // NTU RGB+D A001 ("drink water": a hand to the mouth) on the bundled robot, no box: the
+    // first choice's run leaves 256 steps out of reach even at a slower clock, and no second
+    // choice holds; the miss written was the first's. It is now the second choice that left
+    // the fewest steps out of reach (the motion turned by +0.30 rad: 108). Checked from the
+    // files: exit 3; report.json's `first_choice` names the run given up and its count; the
+    // steps whose target (tracking.csv) is more than 12 mm from the tip by FK of
+    // trajectory.csv at the step's written time (10 mm, + 2 mm for the linear interpolation
+    // between written samples) are fewer than that count.
+    let Some(kinect) = common::shared_data("kinect") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args(["retarget", "--box-width", "none", "--demos"])
+        .arg(kinect.join("ntu_rgbd_kinect2/S001C001P001R001A001.skeleton"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let first = &report["robot"]["placement_search"]["first_choice"];
+    let given_up = first["unreachable_steps"]
+        .as_u64()
+        .expect("a first choice given up") as usize;
+    let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
+    let (_, traj) = common::csv_rows(&out.join("trajectory.csv"));
+    let (header, steps) = common::csv_rows(&out.join("tracking.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let mut off = 0;
+    for s in &steps {
+        let q = common::posture_at(&traj, s[col("written_time")]);
+        robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+        robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+        let far = ["left", "right"].iter().enumerate().any(|(i, side)| {
+            let target = bimanual::Vector3::new(
+                s[col(&format!("target_{side}_x"))],
+                s[col(&format!("target_{side}_y"))],
+                s[col(&format!("target_{side}_z"))],
+            );
+            (st[i].tip_position() - target).norm() > 0.012
+        });
+        off += usize::from(far);
+    }
+    assert!(off > 0, "a miss with every step within 12 mm");
+    assert!(
+        off < given_up,
+        "{off} steps off in the files, the first choice left {given_up}"
+    );
+}

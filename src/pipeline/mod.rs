@@ -1161,6 +1161,9 @@ pub fn run_cancellable(
     let mut yaws: Vec<Real> = Vec::new();
     // The job's time when the first turn or turned grip started (the budget's measure).
     let mut turns_from: Option<Real> = None;
+    // Of the second choices that did not hold, the one that left the fewest steps out of
+    // reach, where it left fewer than the first.
+    let mut fewest: Option<RobotPass> = None;
     if let Some(search) = &search {
         for k in 0.. {
             // (The mapping kept for its lag is chosen again whatever its run missed: the
@@ -1236,8 +1239,17 @@ pub fn run_cancellable(
             first_pass_s += second_pass_s;
             if retry.report.verdict.ok {
                 pass = second_choice(&pass, retry);
+            } else if retry.report.unreachable_steps
+                < fewest.as_ref().unwrap_or(&pass).report.unreachable_steps
+            {
+                fewest = Some(retry);
             }
         }
+    }
+    // Where no choice held, the one that left the fewest steps out of reach is the miss
+    // reported (the first where none left fewer).
+    if let Some(f) = fewest.filter(|_| !pass.report.verdict.ok) {
+        pass = second_choice(&pass, f);
     }
     stages.tracking_s += first_pass_s;
     lap = Instant::now();
