@@ -425,3 +425,28 @@ fn a_mapping_kept_for_its_lag_that_no_clock_mends_gives_way_to_a_small_deviation
     let o = retarget_demo_on(&demo, &out, &toml);
     assert_faithful(&out, &toml, &o);
 }
+
+#[test]
+fn a_mapping_kept_for_its_lag_gives_way_on_tiago_too() {
+    // TIAGo++ (base and tips only) on `demo --count 10 --seed 1`, the seventh: 66 samples out
+    // of reach at the mapping in the search, whose grid ranks ×0.30 lifted 0.36 m first. With
+    // the QP's solutions exact to 1e-12 the mapping's check as run only lags, so it is kept;
+    // slowed ×1.25 to ×3.05, 44 steps stay out of reach, and counting the lag chose ×0.30
+    // (height error 0.74) while 7 cm higher at the human's size the run holds at ×3.05.
+    // Checked from the written files (`assert_faithful`).
+    let Some(folder) = common::shared_data("urdf/example_robot_data/tiago_dual") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = std::fs::read_to_string(folder.join("tiago_dual.toml")).unwrap();
+    let toml = dir.path().join("tiago_dual.toml");
+    std::fs::write(
+        &toml,
+        shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
+    )
+    .unwrap();
+    let demo = common::synthetic_demos(dir.path(), 1).swap_remove(6);
+    let out = dir.path().join("out");
+    let o = retarget_demo_on(&demo, &out, &toml);
+    assert_faithful(&out, &toml, &o);
+}

@@ -312,6 +312,13 @@ pub struct StepSolver {
     fixed: Vec<i8>,
     /// [`Self::feasible_active_set`]'s iterate.
     point: DVector<Real>,
+    /// Per inequality row: whether it is in [`Self::feasible_active_set`]'s working set.
+    rows: Vec<bool>,
+    /// [`Self::feasible_active_set`]'s reduced problems, one per number of rows in the working
+    /// set (0 to `m_in`), sized once.
+    wide: Vec<Wide>,
+    /// The least-norm problem of [`Self::least_norm_within_bounds`] (no inequality rows).
+    start_qp: StepQp,
     /// Whether `fixed` holds the last optimum's active set (the next call starts from it).
     warm: bool,
     /// Active-set rounds (KKT solves) so far.
@@ -346,6 +353,17 @@ struct Kkt {
 }
 
 impl Kkt {
+    /// Buffers for `n` variables and `m` equality rows.
+    fn new(n: usize, m: usize) -> Self {
+        Self {
+            chol: DMatrix::zeros(n, n),
+            y: DMatrix::zeros(n, m),
+            s: DMatrix::zeros(m, m),
+            nu: DVector::zeros(m),
+            x: DVector::zeros(n),
+        }
+    }
+
     /// `min ½xᵀHx + gᵀx s.t. Ax = b` in closed form into `x` (and the multipliers into
     /// `nu`, with `Hx + g + Aᵀν = 0`); false when `H` or the Schur complement is not positive
     /// definite.
@@ -398,24 +416,94 @@ fn is_positive_factor(l: &DMatrix<Real>) -> bool {
     (0..l.nrows()).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0)
 }
 
+/// Row `r` of `c` times `x` (no temporary).
+fn row_dot(c: &DMatrix<Real>, r: usize, x: &DVector<Real>) -> Real {
+    (0..c.ncols()).map(|j| c[(r, j)] * x[j]).sum()
+}
+
+/// The objective `H`, `g` and equality rows `A x = b` of one round's reduced problem, filled
+/// by the caller ([`fixed_solve`]).
+struct Fixed<'w> {
+    h: &'w mut DMatrix<Real>,
+    g: &'w mut DVector<Real>,
+    a: &'w mut DMatrix<Real>,
+    b: &'w mut DVector<Real>,
+}
+
+/// The variables of `fixed` (−1: at `qp.lo`, +1: at `qp.hi`) substituted into `p` (their
+/// columns moved to the right-hand sides, their rows of `H` the identity pinning them at their
+/// value) and the KKT system solved into `kkt`: the round of [`StepSolver::reduced_solve`] and
+/// [`StepSolver::wide_solve`]. False where the reduced problem is singular.
+fn fixed_solve(qp: &StepQp, fixed: &[i8], p: Fixed<'_>, kkt: &mut Kkt) -> bool {
+    let n = fixed.len();
+    for i in 0..n {
+        let v = match fixed[i] {
+            0 => continue,
+            -1 => qp.lo[i],
+            _ => qp.hi[i],
+        };
+        for j in 0..n {
+            p.g[j] += p.h[(j, i)] * v;
+        }
+        for r in 0..p.a.nrows() {
+            p.b[r] -= p.a[(r, i)] * v;
+        }
+    }
+    for i in 0..n {
+        if fixed[i] == 0 {
+            continue;
+        }
+        let v = if fixed[i] < 0 { qp.lo[i] } else { qp.hi[i] };
+        p.h.row_mut(i).fill(0.0);
+        p.h.column_mut(i).fill(0.0);
+        p.h[(i, i)] = 1.0;
+        p.g[i] = -v;
+        p.a.column_mut(i).fill(0.0);
+    }
+    kkt.solve(p.h, p.g, p.a, p.b)
+}
+
+/// A reduced problem of [`StepSolver::feasible_active_set`] with `m` equality rows: its KKT
+/// buffers and its rows `[A; C_W]`, `[b; d_W]`.
+struct Wide {
+    kkt: Kkt,
+    a: DMatrix<Real>,
+    b: DVector<Real>,
+}
+
+impl Wide {
+    fn new(n: usize, m: usize) -> Self {
+        Self {
+            kkt: Kkt::new(n, m),
+            a: DMatrix::zeros(m, n),
+            b: DVector::zeros(m),
+        }
+    }
+}
+
+/// What stops a step of [`StepSolver::feasible_active_set`] (or leaves its working set): a
+/// variable at its lower (−1) or upper (+1) bound, or an inequality row.
+#[derive(Debug, Clone, Copy)]
+enum Blocking {
+    Bound(usize, i8),
+    Row(usize),
+}
+
 impl StepSolver {
     /// A workspace for `n` variables, `m_eq` equality and `m_in` inequality rows.
     pub fn new(n: usize, m_eq: usize, m_in: usize) -> Self {
         Self {
             shape: (n, m_eq, m_in),
-            kkt: Kkt {
-                chol: DMatrix::zeros(n, n),
-                y: DMatrix::zeros(n, m_eq),
-                s: DMatrix::zeros(m_eq, m_eq),
-                nu: DVector::zeros(m_eq),
-                x: DVector::zeros(n),
-            },
+            kkt: Kkt::new(n, m_eq),
             work_h: DMatrix::zeros(n, n),
             work_g: DVector::zeros(n),
             work_a: DMatrix::zeros(m_eq, n),
             work_b: DVector::zeros(m_eq),
             fixed: vec![0; n],
             point: DVector::zeros(n),
+            rows: vec![false; m_in],
+            wide: (0..=m_in).map(|w| Wide::new(n, m_eq + w)).collect(),
+            start_qp: StepQp::zeros(n, m_eq, 0),
             warm: false,
             rounds: 0,
             data: ClarabelData::new(n, m_eq, m_in),
@@ -468,7 +556,7 @@ impl StepSolver {
             return true;
         }
         self.fixed.fill(0);
-        self.warm = self.active_set(qp) || self.feasible_active_set(qp);
+        self.warm = self.active_set(qp) || self.feasible_active_set(qp, false);
         self.warm
     }
 
@@ -476,7 +564,7 @@ impl StepSolver {
     fn active_set(&mut self, qp: &StepQp) -> bool {
         let n = self.shape.0;
         for _ in 0..2 * n + 2 {
-            if !self.reduced_solve(qp, false) {
+            if !self.reduced_solve(qp) {
                 return false;
             }
             // The free variable farthest out of its bounds is fixed there (one at a time: fixing
@@ -506,46 +594,24 @@ impl StepSolver {
 
     /// One round: the KKT solve of the problem with the variables of `fixed` held at their
     /// bounds (substituted into the workspace's `H`, `g`, `A`, `b`), into the closed form's
-    /// `x` and `ν`; of the least-norm problem (`H = I`, `g = 0`) where `least_norm`. False
-    /// where the reduced problem is singular.
-    fn reduced_solve(&mut self, qp: &StepQp, least_norm: bool) -> bool {
-        let n = self.shape.0;
+    /// `x` and `ν`. False where the reduced problem is singular.
+    fn reduced_solve(&mut self, qp: &StepQp) -> bool {
         self.rounds += 1;
-        if least_norm {
-            self.work_h.fill_with_identity();
-            self.work_g.fill(0.0);
-        } else {
-            self.work_h.copy_from(&qp.h);
-            self.work_g.copy_from(&qp.g);
-        }
+        self.work_h.copy_from(&qp.h);
+        self.work_g.copy_from(&qp.g);
         self.work_a.copy_from(&qp.a);
         self.work_b.copy_from(&qp.b);
-        for i in 0..n {
-            let v = match self.fixed[i] {
-                0 => continue,
-                -1 => qp.lo[i],
-                _ => qp.hi[i],
-            };
-            for j in 0..n {
-                self.work_g[j] += self.work_h[(j, i)] * v;
-            }
-            for r in 0..qp.a.nrows() {
-                self.work_b[r] -= qp.a[(r, i)] * v;
-            }
-        }
-        for i in 0..n {
-            if self.fixed[i] == 0 {
-                continue;
-            }
-            let v = if self.fixed[i] < 0 { qp.lo[i] } else { qp.hi[i] };
-            self.work_h.row_mut(i).fill(0.0);
-            self.work_h.column_mut(i).fill(0.0);
-            self.work_h[(i, i)] = 1.0;
-            self.work_g[i] = -v;
-            self.work_a.column_mut(i).fill(0.0);
-        }
-        self.kkt
-            .solve(&self.work_h, &self.work_g, &self.work_a, &self.work_b)
+        fixed_solve(
+            qp,
+            &self.fixed,
+            Fixed {
+                h: &mut self.work_h,
+                g: &mut self.work_g,
+                a: &mut self.work_a,
+                b: &mut self.work_b,
+            },
+            &mut self.kkt,
+        )
     }
 
     /// The fixed variable whose multiplier has the wrong sign by the most, from the original
@@ -577,46 +643,86 @@ impl StepSolver {
     /// The bounded problem by the textbook primal active-set method, for where
     /// [`Self::active_set`]'s shortcut (fix whatever leaves its bounds) fixes more variables
     /// than the equality rows leave free and its reduced problem turns singular — at an
-    /// out-of-reach target most joints press against their velocity window. It starts from a
-    /// feasible point, the least-norm solution of the equality rows (within the bounds, or
-    /// false), and moves towards each round's reduced optimum only as far as the bounds allow,
-    /// fixing the variable that stops it. A variable fixed so is linearly dependent on the free
-    /// ones in the equality rows, so no reduced problem turns singular on its way; a fixed
-    /// variable with a wrong multiplier is freed. The result is the last round's direct KKT
-    /// solve (as in [`Self::active_set`]). False after `4n + 4` rounds.
-    fn feasible_active_set(&mut self, qp: &StepQp) -> bool {
-        let n = self.shape.0;
-        // The start: min ½‖x‖² s.t. Ax = b, the locked joints (lo = hi) at their value.
+    /// out-of-reach target most joints press against their velocity window — and, with
+    /// `with_rows`, for the whole QP where an inequality row binds (the arm–arm and obstacle
+    /// rows, held as equalities while they are in the working set). It starts from a feasible
+    /// point, the least-norm solution of the equality rows (within the bounds and rows, or
+    /// false), and moves towards each round's reduced optimum only as far as the bounds and
+    /// rows allow, adding the constraint that stops it. A constraint added so is linearly
+    /// independent of the working set (the step along which it blocks keeps the working set's
+    /// rows), so no reduced problem turns singular on its way; a constraint whose multiplier
+    /// has the wrong sign leaves it. The result is the last round's direct KKT solve (as in
+    /// [`Self::active_set`]), in [`Self::solution`]. False after `4(n + m_in) + 4` rounds.
+    fn feasible_active_set(&mut self, qp: &StepQp, with_rows: bool) -> bool {
+        let (n, _, m_in) = self.shape;
+        let m_in = if with_rows { m_in } else { 0 };
+        // The start: min ½‖x‖² s.t. Ax = b, the locked joints (lo = hi) at their value; where
+        // it leaves a row, the rows it leaves held as equalities too, until it meets them all
+        // (they are then in the working set, met with equality).
         self.fixed.fill(0);
+        self.rows.fill(false);
         for i in 0..n {
             if qp.lo[i] == qp.hi[i] {
                 self.fixed[i] = -1;
             }
         }
-        if !self.reduced_solve(qp, true) {
-            return false;
-        }
-        // Within the bounds to rounding, then onto them.
         let slack = 1e-12;
-        for i in 0..n {
-            let v = self.kkt.x[i];
-            if v < qp.lo[i] - slack || v > qp.hi[i] + slack {
+        let mut met = false;
+        for _ in 0..=m_in {
+            let w = self.rows.iter().filter(|&&on| on).count();
+            if !self.wide_solve(qp, w, true) {
                 return false;
             }
-            self.point[i] = v.clamp(qp.lo[i], qp.hi[i]);
+            if (0..n).any(|i| {
+                let v = self.wide[w].kkt.x[i];
+                v < qp.lo[i] - slack || v > qp.hi[i] + slack
+            }) {
+                // Outside the bounds (a joint that must move, an equality too far for the
+                // window): the least-norm point within them, by the shortcut on that problem,
+                // without rows.
+                if w > 0 || !self.least_norm_within_bounds(qp) {
+                    return false;
+                }
+                self.wide[0].kkt.x.copy_from(&self.kkt.x);
+                self.fixed.fill(0);
+                for i in 0..n {
+                    if qp.lo[i] == qp.hi[i] {
+                        self.fixed[i] = -1;
+                    }
+                }
+            }
+            let x0 = &self.wide[w].kkt.x;
+            met = true;
+            for r in 0..m_in {
+                if !self.rows[r] && row_dot(&qp.c, r, x0) > qp.d[r] + slack {
+                    self.rows[r] = true;
+                    met = false;
+                }
+            }
+            if met {
+                for i in 0..n {
+                    self.point[i] = x0[i].clamp(qp.lo[i], qp.hi[i]);
+                }
+                break;
+            }
         }
-        for _ in 0..4 * n + 4 {
-            if !self.reduced_solve(qp, false) {
+        if !met {
+            return false;
+        }
+        for _ in 0..4 * (n + m_in) + 4 {
+            let w = self.rows.iter().filter(|&&on| on).count();
+            if !self.wide_solve(qp, w, false) {
                 return false;
             }
             // The longest step towards the reduced optimum that keeps the free variables
-            // within their bounds, and the variable that limits it.
+            // within their bounds and the inactive rows satisfied, and what limits it.
+            let Wide { kkt, .. } = &self.wide[w];
             let (mut alpha, mut blocking) = (1.0, None);
             for i in 0..n {
                 if self.fixed[i] != 0 {
                     continue;
                 }
-                let (from, to) = (self.point[i], self.kkt.x[i]);
+                let (from, to) = (self.point[i], kkt.x[i]);
                 let (limit, side) = if to < qp.lo[i] {
                     (qp.lo[i], -1)
                 } else if to > qp.hi[i] {
@@ -626,26 +732,138 @@ impl StepSolver {
                 };
                 let a = ((limit - from) / (to - from)).clamp(0.0, 1.0);
                 if a < alpha {
-                    (alpha, blocking) = (a, Some((i, side)));
+                    (alpha, blocking) = (a, Some(Blocking::Bound(i, side)));
                 }
             }
-            if let Some((i, side)) = blocking {
-                for j in 0..n {
-                    if self.fixed[j] == 0 {
-                        self.point[j] += alpha * (self.kkt.x[j] - self.point[j]);
+            for r in (0..m_in).filter(|&r| !self.rows[r]) {
+                let (now, then) = (row_dot(&qp.c, r, &self.point), row_dot(&qp.c, r, &kkt.x));
+                if then > qp.d[r] && then > now {
+                    let a = ((qp.d[r] - now) / (then - now)).clamp(0.0, 1.0);
+                    if a < alpha {
+                        (alpha, blocking) = (a, Some(Blocking::Row(r)));
                     }
                 }
-                self.point[i] = if side < 0 { qp.lo[i] } else { qp.hi[i] };
-                self.fixed[i] = side;
+            }
+            if let Some(block) = blocking {
+                for j in 0..n {
+                    if self.fixed[j] == 0 {
+                        self.point[j] += alpha * (kkt.x[j] - self.point[j]);
+                    }
+                }
+                match block {
+                    Blocking::Bound(i, side) => {
+                        self.point[i] = if side < 0 { qp.lo[i] } else { qp.hi[i] };
+                        self.fixed[i] = side;
+                    }
+                    Blocking::Row(r) => self.rows[r] = true,
+                }
                 continue;
             }
-            self.point.copy_from(&self.kkt.x);
-            match self.wrong_multiplier(qp) {
-                None => return true,
-                Some(i) => self.fixed[i] = 0,
+            self.point.copy_from(&kkt.x);
+            match self.wrong_sign(qp, w) {
+                None => {
+                    self.kkt.x.copy_from(&self.point);
+                    return true;
+                }
+                Some(Blocking::Bound(i, _)) => self.fixed[i] = 0,
+                Some(Blocking::Row(r)) => self.rows[r] = false,
             }
         }
         false
+    }
+
+    /// `min ½‖x‖² s.t. Ax = b, lo ≤ x ≤ hi` into [`Self::solution`] by [`Self::active_set`]
+    /// (from no fixed variable): [`Self::feasible_active_set`]'s start where the least-norm
+    /// point leaves the bounds. The problem's buffers are kept in the solver (no allocation).
+    fn least_norm_within_bounds(&mut self, qp: &StepQp) -> bool {
+        let mut start = std::mem::replace(&mut self.start_qp, StepQp::zeros(0, 0, 0));
+        start.h.fill_with_identity();
+        start.g.fill(0.0);
+        start.a.copy_from(&qp.a);
+        start.b.copy_from(&qp.b);
+        start.lo.copy_from(&qp.lo);
+        start.hi.copy_from(&qp.hi);
+        self.fixed.fill(0);
+        let ok = self.active_set(&start) && start.within_inequalities(&self.kkt.x, 1e-12);
+        self.start_qp = start;
+        ok
+    }
+
+    /// One round of [`Self::feasible_active_set`] with `w` rows in the working set: the KKT
+    /// solve of `[A; C_W] x = [b; d_W]` with the fixed variables substituted (as
+    /// [`Self::reduced_solve`] does), into `self.wide[w]`; for the least-norm point (`H = I`,
+    /// `g = 0`) where `least_norm`.
+    fn wide_solve(&mut self, qp: &StepQp, w: usize, least_norm: bool) -> bool {
+        let (n, m_eq, _) = self.shape;
+        self.rounds += 1;
+        let Wide { kkt, a, b } = &mut self.wide[w];
+        if least_norm {
+            self.work_h.fill_with_identity();
+            self.work_g.fill(0.0);
+        } else {
+            self.work_h.copy_from(&qp.h);
+            self.work_g.copy_from(&qp.g);
+        }
+        for c in 0..n {
+            for r in 0..m_eq {
+                a[(r, c)] = qp.a[(r, c)];
+            }
+        }
+        b.rows_mut(0, m_eq).copy_from(&qp.b);
+        for (k, r) in (0..self.rows.len()).filter(|&r| self.rows[r]).enumerate() {
+            for c in 0..n {
+                a[(m_eq + k, c)] = qp.c[(r, c)];
+            }
+            b[m_eq + k] = qp.d[r];
+        }
+        fixed_solve(
+            qp,
+            &self.fixed,
+            Fixed {
+                h: &mut self.work_h,
+                g: &mut self.work_g,
+                a,
+                b,
+            },
+            kkt,
+        )
+    }
+
+    /// The working-set constraint of [`Self::feasible_active_set`] (with `w` rows) whose
+    /// multiplier has the wrong sign by the most: a fixed variable as in
+    /// [`Self::wrong_multiplier`] (its gradient now with the rows' multipliers), or a row
+    /// `c·x ≤ d` whose multiplier is negative (it pulls the solution onto the row).
+    fn wrong_sign(&self, qp: &StepQp, w: usize) -> Option<Blocking> {
+        let (n, m_eq, _) = self.shape;
+        let Wide { kkt, .. } = &self.wide[w];
+        let mut worst = (None, 0.0);
+        for i in 0..n {
+            if self.fixed[i] == 0 || qp.lo[i] == qp.hi[i] {
+                continue;
+            }
+            let mut r = qp.g[i];
+            for j in 0..n {
+                r += qp.h[(i, j)] * kkt.x[j];
+            }
+            for e in 0..m_eq {
+                r += qp.a[(e, i)] * kkt.nu[e];
+            }
+            for (k, row) in (0..self.rows.len()).filter(|&r| self.rows[r]).enumerate() {
+                r += qp.c[(row, i)] * kkt.nu[m_eq + k];
+            }
+            let wrong = if self.fixed[i] > 0 { r } else { -r };
+            let tol = 1e-12 * (1.0 + qp.g[i].abs());
+            if wrong > tol && wrong > worst.1 {
+                worst = (Some(Blocking::Bound(i, self.fixed[i])), wrong);
+            }
+        }
+        for (k, row) in (0..self.rows.len()).filter(|&r| self.rows[r]).enumerate() {
+            let wrong = -kkt.nu[m_eq + k];
+            if wrong > 1e-12 && wrong > worst.1 {
+                worst = (Some(Blocking::Row(row)), wrong);
+            }
+        }
+        worst.0
     }
 
     /// Solved by the persistent Clarabel solver (built on first use, then updated in place).
@@ -720,6 +938,14 @@ impl StepSolver {
             return StepStatus::Solved(StepPath::ClosedForm);
         }
         if self.bounded(qp) && qp.within_inequalities(&self.kkt.x, 1e-12) {
+            return StepStatus::Solved(StepPath::ActiveSet);
+        }
+        // An inequality row binds (or the bounded problem did not settle): the rows in the
+        // working set too.
+        if self.shape.2 > 0
+            && self.feasible_active_set(qp, true)
+            && qp.within_inequalities(&self.kkt.x, 1e-12)
+        {
             return StepStatus::Solved(StepPath::ActiveSet);
         }
         self.clarabel(qp)
@@ -860,6 +1086,79 @@ mod tests {
             compared > 200 && rescued > 20,
             "{rescued} of {compared} needed the textbook method"
         );
+    }
+
+    #[test]
+    fn binding_inequality_rows_are_solved_by_the_active_set_not_clarabel() {
+        // Four inequality rows that bind (right-hand sides in [0, 0.05) against unconstrained
+        // optima of order 1) on top of bounds and 0, 3 or 6 equality rows: the feasible-start
+        // method holds the binding rows as equalities. The optimum is unique: Clarabel's
+        // (tolerances 1e-12, hence 1e-8 on x). Where the least-norm start leaves a row (a
+        // right-hand side near 0), that row is held from the start: Clarabel is not needed.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(41);
+        for m in [0, 3, 6] {
+            let mut solver = StepSolver::new(14, m, 4);
+            let (mut compared, mut rows_bound) = (0, 0);
+            for _ in 0..150 {
+                let mut qp = random_qp(&mut rng, 14, m, 4, 0.05);
+                qp.g *= 5.0;
+                qp.b *= 0.05;
+                let (fresh_status, fresh) = qp.clarabel_fresh();
+                if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
+                    continue;
+                }
+                let status = solver.solve(&qp);
+                assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
+                let x = solver.solution();
+                assert!((x - &fresh).amax() < 1e-8, "m {m}: {}", (x - &fresh).amax());
+                assert!(qp.within_inequalities(x, 1e-12));
+                compared += 1;
+                rows_bound += usize::from((0..4).any(|r| (row_dot(&qp.c, r, x) - qp.d[r]).abs() < 1e-9));
+            }
+            assert!(
+                compared > 100 && rows_bound > 50,
+                "m {m}: {rows_bound} of {compared} with a row binding"
+            );
+            assert!(
+                solver.clarabel_calls() == 0,
+                "m {m}: Clarabel solved {} of {compared}",
+                solver.clarabel_calls()
+            );
+        }
+    }
+
+    #[test]
+    fn a_start_outside_the_bounds_is_found_within_them_first() {
+        // Windows that exclude 0 for some joints (a joint beyond its braking distance must
+        // move) and equality rows the least-norm point cannot meet within the window: the
+        // start is the least-norm point within the bounds. Against Clarabel, as above.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(57);
+        for (m, m_in) in [(6, 0), (6, 4), (3, 4)] {
+            let mut solver = StepSolver::new(14, m, m_in);
+            let mut compared = 0;
+            for _ in 0..150 {
+                let mut qp = random_qp(&mut rng, 14, m, m_in, 0.05);
+                qp.g *= 5.0;
+                for i in 0..3 {
+                    qp.lo[i] = 0.01;
+                    qp.hi[i] = 0.05;
+                }
+                let (fresh_status, fresh) = qp.clarabel_fresh();
+                if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
+                    continue;
+                }
+                let status = solver.solve(&qp);
+                assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
+                let x = solver.solution();
+                assert!(
+                    (x - &fresh).amax() < 1e-8,
+                    "m {m}, m_in {m_in}: {} ({status:?})",
+                    (x - &fresh).amax()
+                );
+                compared += 1;
+            }
+            assert!(compared > 50, "m {m}, m_in {m_in}: {compared}");
+        }
     }
 
     #[test]
