@@ -1103,17 +1103,12 @@ mod tests {
                 let mut qp = random_qp(&mut rng, 14, m, 4, 0.05);
                 qp.g *= 5.0;
                 qp.b *= 0.05;
-                let (fresh_status, fresh) = qp.clarabel_fresh();
-                if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
+                let Some(x) = agrees_with_clarabel(&mut solver, &qp) else {
                     continue;
-                }
-                let status = solver.solve(&qp);
-                assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
-                let x = solver.solution();
-                assert!((x - &fresh).amax() < 1e-8, "m {m}: {}", (x - &fresh).amax());
-                assert!(qp.within_inequalities(x, 1e-12));
+                };
+                assert!(qp.within_inequalities(&x, 1e-12));
                 compared += 1;
-                rows_bound += usize::from((0..4).any(|r| (row_dot(&qp.c, r, x) - qp.d[r]).abs() < 1e-9));
+                rows_bound += usize::from((0..4).any(|r| (row_dot(&qp.c, r, &x) - qp.d[r]).abs() < 1e-9));
             }
             assert!(
                 compared > 100 && rows_bound > 50,
@@ -1125,6 +1120,20 @@ mod tests {
                 solver.clarabel_calls()
             );
         }
+    }
+
+    /// `solver`'s solution of `qp`, checked against a fresh Clarabel's to 1e-8 (the optimum is
+    /// unique; Clarabel's tolerances are 1e-12); `None` where Clarabel does not solve it.
+    fn agrees_with_clarabel(solver: &mut StepSolver, qp: &StepQp) -> Option<DVector<Real>> {
+        let (fresh_status, fresh) = qp.clarabel_fresh();
+        if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
+            return None;
+        }
+        let status = solver.solve(qp);
+        assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
+        let x = solver.solution();
+        assert!((x - &fresh).amax() < 1e-8, "{} ({status:?})", (x - &fresh).amax());
+        Some(x.clone())
     }
 
     #[test]
@@ -1143,19 +1152,9 @@ mod tests {
                     qp.lo[i] = 0.01;
                     qp.hi[i] = 0.05;
                 }
-                let (fresh_status, fresh) = qp.clarabel_fresh();
-                if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
-                    continue;
+                if agrees_with_clarabel(&mut solver, &qp).is_some() {
+                    compared += 1;
                 }
-                let status = solver.solve(&qp);
-                assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
-                let x = solver.solution();
-                assert!(
-                    (x - &fresh).amax() < 1e-8,
-                    "m {m}, m_in {m_in}: {} ({status:?})",
-                    (x - &fresh).amax()
-                );
-                compared += 1;
             }
             assert!(compared > 50, "m {m}, m_in {m_in}: {compared}");
         }
