@@ -1035,15 +1035,11 @@ mod tests {
             let mut active = 0;
             for _ in 0..100 {
                 let qp = random_qp(&mut rng, 14, m, 0, 0.05);
-                let status = solver.solve(&qp);
-                let (fresh_status, fresh) = qp.clarabel_fresh();
-                if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
-                    continue; // infeasible equalities within the box: nothing to compare
-                }
-                assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
-                let x = solver.solution();
-                assert!((x - &fresh).amax() < 1e-8, "m {m}: {}", (x - &fresh).amax());
-                assert!(qp.within_inequalities(x, 1e-12));
+                // None: infeasible equalities within the box, nothing to compare.
+                let Some((status, x)) = agrees_with_clarabel(&mut solver, &qp) else {
+                    continue;
+                };
+                assert!(qp.within_inequalities(&x, 1e-12));
                 if status == StepStatus::Solved(StepPath::ActiveSet) {
                     active += 1;
                 }
@@ -1103,7 +1099,7 @@ mod tests {
                 let mut qp = random_qp(&mut rng, 14, m, 4, 0.05);
                 qp.g *= 5.0;
                 qp.b *= 0.05;
-                let Some(x) = agrees_with_clarabel(&mut solver, &qp) else {
+                let Some((_, x)) = agrees_with_clarabel(&mut solver, &qp) else {
                     continue;
                 };
                 assert!(qp.within_inequalities(&x, 1e-12));
@@ -1122,9 +1118,10 @@ mod tests {
         }
     }
 
-    /// `solver`'s solution of `qp`, checked against a fresh Clarabel's to 1e-8 (the optimum is
-    /// unique; Clarabel's tolerances are 1e-12); `None` where Clarabel does not solve it.
-    fn agrees_with_clarabel(solver: &mut StepSolver, qp: &StepQp) -> Option<DVector<Real>> {
+    /// `solver`'s status and solution of `qp`, the solution checked against a fresh Clarabel's
+    /// to 1e-8 (the optimum is unique; Clarabel's tolerances are 1e-12); `None` where Clarabel
+    /// does not solve it.
+    fn agrees_with_clarabel(solver: &mut StepSolver, qp: &StepQp) -> Option<(StepStatus, DVector<Real>)> {
         let (fresh_status, fresh) = qp.clarabel_fresh();
         if fresh_status != StepStatus::Solved(StepPath::Clarabel) {
             return None;
@@ -1133,7 +1130,7 @@ mod tests {
         assert!(matches!(status, StepStatus::Solved(_)), "{status:?}");
         let x = solver.solution();
         assert!((x - &fresh).amax() < 1e-8, "{} ({status:?})", (x - &fresh).amax());
-        Some(x.clone())
+        Some((status, x.clone()))
     }
 
     #[test]
