@@ -7,7 +7,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use crate::nalgebra::{Cholesky, DMatrix, DVector};
+use crate::nalgebra::{DMatrix, DVector};
 use crate::Real;
 
 /// How a step was solved.
@@ -303,11 +303,9 @@ pub struct StepSolver {
     shape: (usize, usize, usize),
     /// The closed form's buffers (and the solution `x`).
     kkt: Kkt,
-    /// The active-set problem: `H`, `g`, `A`, `b` with the fixed variables substituted.
-    work_h: DMatrix<Real>,
-    work_g: DVector<Real>,
-    work_a: DMatrix<Real>,
-    work_b: DVector<Real>,
+    /// The least-norm problem's objective (`H = I`, `g = 0`) of [`Self::wide_solve`].
+    identity: DMatrix<Real>,
+    zero_g: DVector<Real>,
     /// Per variable: 0 free, −1 fixed at its lower bound, +1 at its upper bound.
     fixed: Vec<i8>,
     /// [`Self::feasible_active_set`]'s iterate.
@@ -339,26 +337,146 @@ impl std::fmt::Debug for StepSolver {
 }
 
 /// The buffers of the equality-constrained closed form ([`Kkt::solve`]), sized once.
+///
+/// The factorisations are written by hand on column-major buffers rather than with nalgebra's
+/// `Cholesky` on the dynamic matrices: an active-set round holds most variables at their bounds
+/// (an out-of-reach target presses nearly every joint against its velocity window), and only
+/// the free ones need factoring — nalgebra's factorisation of the whole matrix, with the fixed
+/// variables' rows and columns replaced by the identity, did `n³/6` work for a handful of free
+/// variables, and its generic indexing cost several times the arithmetic at these sizes. The
+/// operations are nalgebra's, in nalgebra's order (its left-looking Cholesky, its column-wise
+/// triangular solves, its eight-way dot product in the transposed solve and its `gemv`), with
+/// the fixed variables' terms — exact zeros in the substituted problem — left out: the result
+/// is the one the substituted problem gave through nalgebra, bit for bit (tested).
 struct Kkt {
-    /// Cholesky factor of `H` (lower triangle).
-    chol: DMatrix<Real>,
-    /// `H⁻¹ Aᵀ`.
-    y: DMatrix<Real>,
-    /// `A H⁻¹ Aᵀ` and then its factor.
-    s: DMatrix<Real>,
+    n: usize,
+    m: usize,
+    /// The free variables, in increasing order.
+    free: Vec<usize>,
+    /// Cholesky factor of `H` over the free variables (lower triangle, column-major `f × f`).
+    chol: Vec<Real>,
+    /// `A`'s columns of the free variables (row-major `m × f`).
+    a: Vec<Real>,
+    /// `H⁻¹ Aᵀ` over the free variables (column-major `f × m`).
+    y: Vec<Real>,
+    /// `A H⁻¹ Aᵀ` and then its factor (column-major `m × m`, lower triangle).
+    s: Vec<Real>,
+    /// `b` less the fixed variables' columns of `A` times their values.
+    b: Vec<Real>,
+    /// The free variables' gradient, then their solution.
+    xf: Vec<Real>,
     /// The equality multipliers.
     nu: DVector<Real>,
     /// The solution.
     x: DVector<Real>,
 }
 
+/// nalgebra's dot product of two slices (`Matrix::dot` on dynamic vectors): eight partial sums
+/// over the chunks of eight, combined as nalgebra combines them, then the rest in order.
+#[inline(always)]
+fn dot8(x: &[Real], y: &[Real]) -> Real {
+    let mut acc = [0.0; 8];
+    let (xc, xr) = x.split_at(x.len() / 8 * 8);
+    let (yc, yr) = y.split_at(xc.len());
+    for (x8, y8) in xc.chunks_exact(8).zip(yc.chunks_exact(8)) {
+        for r in 0..8 {
+            acc[r] += x8[r] * y8[r];
+        }
+    }
+    let mut res = 0.0;
+    res += acc[0] + acc[4];
+    res += acc[1] + acc[5];
+    res += acc[2] + acc[6];
+    res += acc[3] + acc[7];
+    for (a, b) in xr.iter().zip(yr) {
+        res += a * b;
+    }
+    res
+}
+
+/// The lower Cholesky factor, in place, of the symmetric `f × f` matrix in `l` (column-major,
+/// lower triangle read), in nalgebra's order (`Cholesky::new_unchecked`: left-looking, by
+/// columns). True when it is positive definite (every pivot finite and positive).
+fn factor(l: &mut [Real], f: usize) -> bool {
+    for j in 0..f {
+        let (done, rest) = l.split_at_mut(j * f);
+        let col = &mut rest[j..f];
+        for k in 0..j {
+            let ck = &done[k * f + j..(k + 1) * f];
+            let fk = ck[0];
+            for (v, &w) in col.iter_mut().zip(ck) {
+                *v -= fk * w;
+            }
+        }
+        let d = col[0].sqrt();
+        col[0] = d;
+        for v in &mut col[1..] {
+            *v /= d;
+        }
+    }
+    (0..f).all(|i| {
+        let d = l[i * f + i];
+        d.is_finite() && d > 0.0
+    })
+}
+
+/// `L Lᵀ z = v` in place for `L` from [`factor`] (`f × f`), in nalgebra's order (`solve_mut`:
+/// the forward solve by columns, the transposed one by dot products). `pos` holds the
+/// variables' places among `n` where the factor is of a problem with variables held fixed:
+/// nalgebra solved the whole problem, with zeros in the fixed variables' places, so each dot
+/// product's terms are grouped as their places among `n` group them (the zeros change no sum).
+fn factor_solve(l: &[Real], f: usize, pos: Option<(&[usize], usize)>, v: &mut [Real]) {
+    for p in 0..f {
+        let c = v[p] / l[p * f + p];
+        v[p] = c;
+        for (w, &lq) in v[p + 1..f].iter_mut().zip(&l[p * f + p + 1..(p + 1) * f]) {
+            *w -= c * lq;
+        }
+    }
+    for p in (0..f).rev() {
+        let col = &l[p * f + p + 1..(p + 1) * f];
+        let d = match pos {
+            None => dot8(col, &v[p + 1..f]),
+            Some((pos, n)) => {
+                // The whole column's slice starts after place i and has n − i − 1 entries;
+                // nalgebra sums its first multiple of eight in eight partial sums, the rest
+                // in order.
+                let i = pos[p];
+                let chunked = i + 1 + (n - i - 1) / 8 * 8;
+                let mut acc = [0.0; 8];
+                let mut q = p + 1;
+                while q < f && pos[q] < chunked {
+                    acc[(pos[q] - i - 1) % 8] += col[q - p - 1] * v[q];
+                    q += 1;
+                }
+                let mut res = 0.0;
+                res += acc[0] + acc[4];
+                res += acc[1] + acc[5];
+                res += acc[2] + acc[6];
+                res += acc[3] + acc[7];
+                for q in q..f {
+                    res += col[q - p - 1] * v[q];
+                }
+                res
+            }
+        };
+        v[p] = (v[p] - d) / l[p * f + p];
+    }
+}
+
 impl Kkt {
     /// Buffers for `n` variables and `m` equality rows.
     fn new(n: usize, m: usize) -> Self {
         Self {
-            chol: DMatrix::zeros(n, n),
-            y: DMatrix::zeros(n, m),
-            s: DMatrix::zeros(m, m),
+            n,
+            m,
+            free: Vec::with_capacity(n),
+            chol: vec![0.0; n * n],
+            a: vec![0.0; m * n],
+            y: vec![0.0; n * m],
+            s: vec![0.0; m * m],
+            b: vec![0.0; m],
+            xf: vec![0.0; n],
             nu: DVector::zeros(m),
             x: DVector::zeros(n),
         }
@@ -368,52 +486,132 @@ impl Kkt {
     /// `nu`, with `Hx + g + Aᵀν = 0`); false when `H` or the Schur complement is not positive
     /// definite.
     fn solve(&mut self, h: &DMatrix<Real>, g: &DVector<Real>, a: &DMatrix<Real>, b: &DVector<Real>) -> bool {
-        // nalgebra's factorisation takes its matrix by value: the buffers are moved in and
-        // moved back out (an empty matrix does not allocate), so nothing is allocated here.
-        self.chol.copy_from(h);
-        let chol = Cholesky::new_unchecked(std::mem::replace(&mut self.chol, DMatrix::zeros(0, 0)));
-        let mut ok = is_positive_factor(chol.l_dirty());
-        if ok {
-            // x0 = −H⁻¹ g.
-            self.x.copy_from(g);
-            self.x.neg_mut();
-            chol.solve_mut(&mut self.x);
+        self.free.clear();
+        self.free.extend(0..self.n);
+        self.x.copy_from(g);
+        self.b.copy_from_slice(b.as_slice());
+        self.reduced(h, a)
+    }
+
+    /// The same problem with the variables of `fixed` (−1: at `lo`, +1: at `hi`, 0: free)
+    /// held at their bounds: their columns moved to the right-hand sides, the rest solved
+    /// over the free variables alone; the fixed entries of `x` are their values.
+    #[allow(clippy::too_many_arguments)]
+    fn solve_fixed(
+        &mut self,
+        h: &DMatrix<Real>,
+        g: &DVector<Real>,
+        a: &DMatrix<Real>,
+        b: &DVector<Real>,
+        fixed: &[i8],
+        lo: &DVector<Real>,
+        hi: &DVector<Real>,
+    ) -> bool {
+        let (n, m) = (self.n, self.m);
+        self.x.copy_from(g);
+        self.b.copy_from_slice(b.as_slice());
+        self.free.clear();
+        let (hs, as_) = (h.as_slice(), a.as_slice());
+        for i in 0..n {
+            let v = match fixed[i] {
+                0 => {
+                    self.free.push(i);
+                    continue;
+                }
+                -1 => lo[i],
+                _ => hi[i],
+            };
+            for (x, &hj) in self.x.iter_mut().zip(&hs[i * n..(i + 1) * n]) {
+                *x += hj * v;
+            }
+            for (b, &ar) in self.b.iter_mut().zip(&as_[i * m..(i + 1) * m]) {
+                *b -= ar * v;
+            }
         }
-        if ok && a.nrows() > 0 {
+        for i in 0..n {
+            match fixed[i] {
+                0 => {}
+                -1 => self.x[i] = lo[i],
+                _ => self.x[i] = hi[i],
+            }
+        }
+        self.reduced(h, a)
+    }
+
+    /// The closed form over the free variables, with `x` holding their gradient (and the
+    /// fixed variables' values) and `b` the right-hand sides.
+    fn reduced(&mut self, h: &DMatrix<Real>, a: &DMatrix<Real>) -> bool {
+        let (n, m, f) = (self.n, self.m, self.free.len());
+        let (hs, as_) = (h.as_slice(), a.as_slice());
+        let free = &self.free;
+        let pos = (f < n).then_some((&free[..], n));
+        let l = &mut self.chol[..f * f];
+        for (q, &c) in free.iter().enumerate() {
+            let hc = &hs[c * n..(c + 1) * n];
+            for (p, &r) in free.iter().enumerate().skip(q) {
+                l[q * f + p] = hc[r];
+            }
+        }
+        if !factor(l, f) {
+            return false;
+        }
+        // x0 = −H⁻¹ g.
+        let xf = &mut self.xf[..f];
+        for (v, &i) in xf.iter_mut().zip(free) {
+            *v = -self.x[i];
+        }
+        factor_solve(l, f, pos, xf);
+        if m > 0 {
             // Y = H⁻¹Aᵀ, S = A Y, ν = S⁻¹(A x0 − b), x = x0 − Y ν.
-            a.transpose_to(&mut self.y);
-            chol.solve_mut(&mut self.y);
-            // S = A Y by hand: nalgebra's `gemm` hands products of this size to matrixmultiply,
-            // which allocates a packing buffer on every call.
-            let (m, nv) = (a.nrows(), a.ncols());
-            for i in 0..m {
-                for j in 0..m {
-                    let mut acc = 0.0;
-                    for c in 0..nv {
-                        acc += a[(i, c)] * self.y[(c, j)];
-                    }
-                    self.s[(i, j)] = acc;
+            let ac = &mut self.a[..m * f];
+            for (p, &c) in free.iter().enumerate() {
+                let col = &as_[c * m..(c + 1) * m];
+                for e in 0..m {
+                    ac[e * f + p] = col[e];
                 }
             }
-            let schur = Cholesky::new_unchecked(std::mem::replace(&mut self.s, DMatrix::zeros(0, 0)));
-            ok = is_positive_factor(schur.l_dirty());
-            if ok {
-                self.nu.copy_from(b);
-                self.nu.gemv(1.0, a, &self.x, -1.0);
-                schur.solve_mut(&mut self.nu);
-                self.x.gemv(-1.0, &self.y, &self.nu, 1.0);
+            let y = &mut self.y[..f * m];
+            y.copy_from_slice(ac);
+            if f > 0 {
+                for col in y.chunks_exact_mut(f) {
+                    factor_solve(l, f, pos, col);
+                }
             }
-            self.s = schur.unpack_dirty();
+            // The lower triangle of S (what its factor reads), each entry a sum in order.
+            for j in 0..m {
+                let yj = &y[j * f..(j + 1) * f];
+                for i in j..m {
+                    let mut acc = 0.0;
+                    for (&av, &yv) in ac[i * f..(i + 1) * f].iter().zip(yj) {
+                        acc += av * yv;
+                    }
+                    self.s[j * m + i] = acc;
+                }
+            }
+            if !factor(&mut self.s, m) {
+                return false;
+            }
+            for r in 0..m {
+                let mut v = -self.b[r];
+                for (&av, &xv) in ac[r * f..(r + 1) * f].iter().zip(xf.iter()) {
+                    v += av * xv;
+                }
+                self.nu[r] = v;
+            }
+            factor_solve(&self.s, m, None, self.nu.as_mut_slice());
+            for (p, xv) in xf.iter_mut().enumerate() {
+                let mut v = *xv;
+                for e in 0..m {
+                    v -= y[e * f + p] * self.nu[e];
+                }
+                *xv = v;
+            }
         }
-        self.chol = chol.unpack_dirty();
-        ok && self.x.iter().all(|v| v.is_finite())
+        for (&v, &i) in xf.iter().zip(free) {
+            self.x[i] = v;
+        }
+        self.x.iter().all(|v| v.is_finite())
     }
-}
-
-/// Whether a Cholesky factor computed without checks is a genuine one (positive finite
-/// diagonal), i.e. whether the matrix was positive definite.
-fn is_positive_factor(l: &DMatrix<Real>) -> bool {
-    (0..l.nrows()).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0)
 }
 
 /// Row `r` of `c` times `x` (no temporary).
@@ -421,46 +619,18 @@ fn row_dot(c: &DMatrix<Real>, r: usize, x: &DVector<Real>) -> Real {
     (0..c.ncols()).map(|j| c[(r, j)] * x[j]).sum()
 }
 
-/// The objective `H`, `g` and equality rows `A x = b` of one round's reduced problem, filled
-/// by the caller ([`fixed_solve`]).
-struct Fixed<'w> {
-    h: &'w mut DMatrix<Real>,
-    g: &'w mut DVector<Real>,
-    a: &'w mut DMatrix<Real>,
-    b: &'w mut DVector<Real>,
-}
-
-/// The variables of `fixed` (−1: at `qp.lo`, +1: at `qp.hi`) substituted into `p` (their
-/// columns moved to the right-hand sides, their rows of `H` the identity pinning them at their
-/// value) and the KKT system solved into `kkt`: the round of [`StepSolver::reduced_solve`] and
-/// [`StepSolver::wide_solve`]. False where the reduced problem is singular.
-fn fixed_solve(qp: &StepQp, fixed: &[i8], p: Fixed<'_>, kkt: &mut Kkt) -> bool {
-    let n = fixed.len();
-    for i in 0..n {
-        let v = match fixed[i] {
-            0 => continue,
-            -1 => qp.lo[i],
-            _ => qp.hi[i],
-        };
-        for j in 0..n {
-            p.g[j] += p.h[(j, i)] * v;
-        }
-        for r in 0..p.a.nrows() {
-            p.b[r] -= p.a[(r, i)] * v;
-        }
-    }
-    for i in 0..n {
-        if fixed[i] == 0 {
-            continue;
-        }
-        let v = if fixed[i] < 0 { qp.lo[i] } else { qp.hi[i] };
-        p.h.row_mut(i).fill(0.0);
-        p.h.column_mut(i).fill(0.0);
-        p.h[(i, i)] = 1.0;
-        p.g[i] = -v;
-        p.a.column_mut(i).fill(0.0);
-    }
-    kkt.solve(p.h, p.g, p.a, p.b)
+/// The variables of `fixed` (−1: at `qp.lo`, +1: at `qp.hi`) held at their bounds in the
+/// problem `H`, `g`, `A x = b` and the KKT system solved into `kkt`: the round of
+/// [`StepSolver::reduced_solve`] and [`StepSolver::wide_solve`]. False where the reduced
+/// problem is singular.
+fn fixed_solve(
+    qp: &StepQp,
+    fixed: &[i8],
+    (h, g): (&DMatrix<Real>, &DVector<Real>),
+    (a, b): (&DMatrix<Real>, &DVector<Real>),
+    kkt: &mut Kkt,
+) -> bool {
+    kkt.solve_fixed(h, g, a, b, fixed, &qp.lo, &qp.hi)
 }
 
 /// A reduced problem of [`StepSolver::feasible_active_set`] with `m` equality rows: its KKT
@@ -495,10 +665,8 @@ impl StepSolver {
         Self {
             shape: (n, m_eq, m_in),
             kkt: Kkt::new(n, m_eq),
-            work_h: DMatrix::zeros(n, n),
-            work_g: DVector::zeros(n),
-            work_a: DMatrix::zeros(m_eq, n),
-            work_b: DVector::zeros(m_eq),
+            identity: DMatrix::identity(n, n),
+            zero_g: DVector::zeros(n),
             fixed: vec![0; n],
             point: DVector::zeros(n),
             rows: vec![false; m_in],
@@ -597,21 +765,7 @@ impl StepSolver {
     /// `x` and `ν`. False where the reduced problem is singular.
     fn reduced_solve(&mut self, qp: &StepQp) -> bool {
         self.rounds += 1;
-        self.work_h.copy_from(&qp.h);
-        self.work_g.copy_from(&qp.g);
-        self.work_a.copy_from(&qp.a);
-        self.work_b.copy_from(&qp.b);
-        fixed_solve(
-            qp,
-            &self.fixed,
-            Fixed {
-                h: &mut self.work_h,
-                g: &mut self.work_g,
-                a: &mut self.work_a,
-                b: &mut self.work_b,
-            },
-            &mut self.kkt,
-        )
+        fixed_solve(qp, &self.fixed, (&qp.h, &qp.g), (&qp.a, &qp.b), &mut self.kkt)
     }
 
     /// The fixed variable whose multiplier has the wrong sign by the most, from the original
@@ -797,13 +951,11 @@ impl StepSolver {
         let (n, m_eq, _) = self.shape;
         self.rounds += 1;
         let Wide { kkt, a, b } = &mut self.wide[w];
-        if least_norm {
-            self.work_h.fill_with_identity();
-            self.work_g.fill(0.0);
+        let objective = if least_norm {
+            (&self.identity, &self.zero_g)
         } else {
-            self.work_h.copy_from(&qp.h);
-            self.work_g.copy_from(&qp.g);
-        }
+            (&qp.h, &qp.g)
+        };
         for c in 0..n {
             for r in 0..m_eq {
                 a[(r, c)] = qp.a[(r, c)];
@@ -816,17 +968,7 @@ impl StepSolver {
             }
             b[m_eq + k] = qp.d[r];
         }
-        fixed_solve(
-            qp,
-            &self.fixed,
-            Fixed {
-                h: &mut self.work_h,
-                g: &mut self.work_g,
-                a,
-                b,
-            },
-            kkt,
-        )
+        fixed_solve(qp, &self.fixed, objective, (a, b), kkt)
     }
 
     /// The working-set constraint of [`Self::feasible_active_set`] (with `w` rows) whose
@@ -970,6 +1112,121 @@ mod tests {
             lo: DVector::from_element(n, -bound),
             hi: DVector::from_element(n, bound),
         }
+    }
+
+    /// The reduced problem as it was solved before the free-block factorisation: the fixed
+    /// variables substituted into copies of `H`, `g`, `A`, `b` (their columns moved to the
+    /// right-hand sides, their rows and columns of `H` the identity's) and the whole system
+    /// solved with nalgebra's `Cholesky` (the reference of the bit-for-bit test below).
+    fn nalgebra_fixed_solve(qp: &StepQp, fixed: &[i8]) -> Option<(DVector<Real>, DVector<Real>)> {
+        use crate::nalgebra::Cholesky;
+        let n = fixed.len();
+        let (mut h, mut g, mut a, mut b) = (qp.h.clone(), qp.g.clone(), qp.a.clone(), qp.b.clone());
+        let value = |i: usize| if fixed[i] < 0 { qp.lo[i] } else { qp.hi[i] };
+        for i in (0..n).filter(|&i| fixed[i] != 0) {
+            for j in 0..n {
+                g[j] += h[(j, i)] * value(i);
+            }
+            for r in 0..a.nrows() {
+                b[r] -= a[(r, i)] * value(i);
+            }
+        }
+        for i in (0..n).filter(|&i| fixed[i] != 0) {
+            h.row_mut(i).fill(0.0);
+            h.column_mut(i).fill(0.0);
+            h[(i, i)] = 1.0;
+            g[i] = -value(i);
+            a.column_mut(i).fill(0.0);
+        }
+        let positive = |l: &DMatrix<Real>| (0..l.nrows()).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0);
+        let chol = Cholesky::new_unchecked(h);
+        if !positive(chol.l_dirty()) {
+            return None;
+        }
+        let mut x = -g;
+        chol.solve_mut(&mut x);
+        let mut nu = DVector::zeros(a.nrows());
+        if a.nrows() > 0 {
+            let mut y = a.transpose();
+            chol.solve_mut(&mut y);
+            let mut s = DMatrix::zeros(a.nrows(), a.nrows());
+            for i in 0..a.nrows() {
+                for j in 0..a.nrows() {
+                    let mut acc = 0.0;
+                    for c in 0..n {
+                        acc += a[(i, c)] * y[(c, j)];
+                    }
+                    s[(i, j)] = acc;
+                }
+            }
+            let schur = Cholesky::new_unchecked(s);
+            if !positive(schur.l_dirty()) {
+                return None;
+            }
+            nu.copy_from(&b);
+            nu.gemv(1.0, &a, &x, -1.0);
+            schur.solve_mut(&mut nu);
+            x.gemv(-1.0, &y, &nu, 1.0);
+        }
+        x.iter().all(|v| v.is_finite()).then_some((x, nu))
+    }
+
+    #[test]
+    fn the_free_block_factorisation_gives_nalgebras_bits() {
+        // Random problems of 7 to 17 variables (the eight-way dot product's chunks start to
+        // matter at 9), 0 to 7 equality rows, every variable fixed at its lower or upper bound
+        // or free at random (none fixed and all fixed included): the hand-written solve over
+        // the free variables gives exactly nalgebra's answer on the substituted problem —
+        // solution and multipliers bit for bit (0 ulp), and the same failures (singular
+        // reduced problems: more rows than free variables).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let (mut solved, mut singular) = (0, 0);
+        for round in 0..600 {
+            let n = [7, 9, 14, 17][round % 4];
+            let m = rng.random_range(0..8);
+            let mut qp = random_qp(&mut rng, n, m, 0, 0.05);
+            for i in 0..n {
+                qp.lo[i] = rng.random_range(-0.1..0.0);
+                qp.hi[i] = rng.random_range(0.0..0.1);
+            }
+            let share = [0.0, 1.0, 0.3, 0.7][(round / 4) % 4];
+            let fixed: Vec<i8> = (0..n)
+                .map(|_| match rng.random_bool(share) {
+                    false => 0,
+                    true if rng.random_bool(0.5) => -1,
+                    true => 1,
+                })
+                .collect();
+            let mut kkt = Kkt::new(n, m);
+            let ok = kkt.solve_fixed(&qp.h, &qp.g, &qp.a, &qp.b, &fixed, &qp.lo, &qp.hi);
+            match nalgebra_fixed_solve(&qp, &fixed) {
+                Some((x, nu)) => {
+                    assert!(ok, "round {round}: nalgebra solved it, the free block did not");
+                    assert_eq!(kkt.x.as_slice(), x.as_slice(), "round {round}");
+                    assert_eq!(kkt.nu.as_slice(), nu.as_slice(), "round {round}");
+                    solved += 1;
+                }
+                None => {
+                    assert!(
+                        !ok,
+                        "round {round}: singular for nalgebra, not for the free block"
+                    );
+                    singular += 1;
+                }
+            }
+            if fixed.iter().all(|&f| f == 0) {
+                // The closed form is the same computation with nothing fixed.
+                let mut closed = Kkt::new(n, m);
+                assert_eq!(closed.solve(&qp.h, &qp.g, &qp.a, &qp.b), ok);
+                if ok {
+                    assert_eq!(closed.x.as_slice(), kkt.x.as_slice());
+                }
+            }
+        }
+        assert!(
+            solved > 300 && singular > 20,
+            "{solved} solved, {singular} singular"
+        );
     }
 
     #[test]
