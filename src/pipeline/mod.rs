@@ -1519,10 +1519,12 @@ fn time_path(
         }
         Err(e) => return Err(e.into()),
     };
-    // Where the timing within the limits was too long, the grip's retimings stay at the
-    // demonstration's clock too (limits a million times looser).
-    let loose = if too_long.is_some() { 1e6 } else { 1.0 };
-    if let Some(orientation) = grip {
+    // Where the timing within the limits was too long, the trajectory is written at the
+    // demonstration's clock, past its limits, and the grip's retimings would be at that clock
+    // too: none of them can come within the limits the projection is checked against, so none
+    // would be kept (the bundled pair's miss tried all ten, 16 % of its job's instructions, for
+    // the unprojected trajectory it writes anyway).
+    if let Some(orientation) = grip.filter(|_| too_long.is_none()) {
         // The projection's corrections carry the tracked path's roughness between its
         // postures; where the trajectory is timed at a limit they can push it past. Timing
         // under 90 % down to 35 % of the limits leaves them room where it binds (locally: a
@@ -1547,7 +1549,7 @@ fn time_path(
             let mut candidate = if share == 1.0 {
                 timed.clone()
             } else {
-                match time_at(share * loose) {
+                match time_at(share) {
                     Ok(t) => t,
                     Err(_) => continue,
                 }
