@@ -273,6 +273,13 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));
+    // Written past the limits because the path is too rough to time within them (its own
+    // miss): the limit misses say so, not "this is a bug".
+    let misses = report["robot"]["verdict"]["misses"].as_array().unwrap();
+    for m in misses {
+        let hint = m["hint"].as_str().unwrap();
+        assert!(!hint.contains("bug"), "{}: {hint}", m["kind"]);
+    }
 }
 
 #[test]

@@ -635,11 +635,13 @@ fn verdict(r: &RobotReport, tracked: &Tracked, margin: Real, unreachable: Real) 
             MissKind::JointLimit,
             r.joint_limit_violations,
             "written joint values are outside their limits",
+            r.trajectory.too_long,
         ),
         limit_miss(
             MissKind::VelocityLimit,
             r.velocity_limit_violations,
             "written velocities exceed their limits",
+            r.trajectory.too_long,
         ),
         trajectory_miss(&r.trajectory),
         written_miss(r),
@@ -949,13 +951,22 @@ fn relaxed_miss(tracked: &Tracked) -> Option<Miss> {
     })
 }
 
-fn limit_miss(kind: MissKind, count: usize, what: &str) -> Option<Miss> {
+/// Written values past the joints' limits: a bug where the timing kept them within (it
+/// should), the expected consequence where the path was too rough to time within them and
+/// was written at the demonstration's clock instead (`too_long`, its own miss).
+fn limit_miss(kind: MissKind, count: usize, what: &str, too_long: Option<Real>) -> Option<Miss> {
     (count > 0).then(|| Miss {
         kind,
         count,
         worst: count as Real,
-        message: format!("{count} {what}"),
-        hint: "this is a bug: please report it with the robot and the recording".into(),
+        message: match too_long {
+            Some(_) => format!("{count} {what}: the path is written at the demonstration's clock, past the limits"),
+            None => format!("{count} {what}"),
+        },
+        hint: match too_long {
+            Some(_) => "the joint path is too rough to time within the limits (see the trajectory_check miss); where the targets are out of reach, a placement that reaches them mends it".into(),
+            None => "this is a bug: please report it with the robot and the recording".into(),
+        },
     })
 }
 
