@@ -164,28 +164,92 @@ pub fn read_recording_text(
     })
 }
 
-/// Whitespace tokens with their line numbers.
+/// Whitespace tokens with their line numbers: the tokens of `str::split_whitespace` on each of
+/// `str::lines` (Unicode whitespace; a line ends at `\n`), found by scanning the bytes. Written
+/// by hand rather than as that chain of iterators (boxed, with a UTF-8 decode per character):
+/// on the bundled recordings (~350,000 numbers) the chain took more instructions than parsing
+/// the numbers (88 against 64 million), the scan half of them.
 struct Tokens<'a> {
     path: &'a Path,
-    iter: Box<dyn Iterator<Item = (usize, &'a str)> + 'a>,
+    text: &'a str,
+    /// Where the next token's search starts (a character boundary).
+    at: usize,
+    /// The line of the last token returned (1-based).
     line: usize,
+    /// The line at `at`.
+    line_at: usize,
+}
+
+/// `char::is_whitespace` of an ASCII byte: tab, line feed, vertical tab, form feed, carriage
+/// return and space.
+#[inline(always)]
+fn ascii_space(b: u8) -> bool {
+    matches!(b, b'\t'..=b'\r' | b' ')
 }
 
 impl<'a> Tokens<'a> {
     fn new(path: &'a Path, text: &'a str) -> Self {
-        let iter = text
-            .lines()
-            .enumerate()
-            .flat_map(|(i, l)| l.split_whitespace().map(move |t| (i + 1, t)));
         Self {
             path,
-            iter: Box::new(iter),
+            text,
+            at: 0,
             line: 1,
+            line_at: 1,
         }
     }
 
+    /// The width in bytes of the non-ASCII whitespace character at `i`, or 0 where the
+    /// character there is not whitespace.
+    fn wide_space_at(&self, i: usize) -> usize {
+        match self.text[i..].chars().next() {
+            Some(c) if c.is_whitespace() => c.len_utf8(),
+            _ => 0,
+        }
+    }
+
+    /// The next token and its line.
+    fn token(&mut self) -> Option<(usize, &'a str)> {
+        let bytes = self.text.as_bytes();
+        let mut i = self.at;
+        loop {
+            match bytes.get(i) {
+                None => {
+                    self.at = i;
+                    return None;
+                }
+                Some(&b) if b < 0x80 => {
+                    if !ascii_space(b) {
+                        break;
+                    }
+                    self.line_at += usize::from(b == b'\n');
+                    i += 1;
+                }
+                Some(_) => match self.wide_space_at(i) {
+                    0 => break,
+                    w => i += w,
+                },
+            }
+        }
+        let start = i;
+        while let Some(&b) = bytes.get(i) {
+            if b < 0x80 {
+                if ascii_space(b) {
+                    break;
+                }
+                i += 1;
+            } else if self.wide_space_at(i) > 0 {
+                break;
+            } else {
+                // A non-ASCII character of the token: step over it whole.
+                i += self.text[i..].chars().next().map_or(1, char::len_utf8);
+            }
+        }
+        self.at = i;
+        Some((self.line_at, &self.text[start..i]))
+    }
+
     fn next<T: std::str::FromStr>(&mut self, what: &str) -> Result<T, SkeletonError> {
-        match self.iter.next() {
+        match self.token() {
             Some((l, t)) => {
                 self.line = l;
                 t.parse()
@@ -628,4 +692,52 @@ fn csv_table(path: &Path, text: &str) -> Result<(Vec<Real>, Vec<Frame>), Skeleto
     }
     let t0 = times.first().copied().unwrap_or(0.0);
     Ok((times.iter().map(|t| t - t0).collect(), frames))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Tokens;
+    use proptest::prelude::*;
+    use std::path::Path;
+
+    /// The tokens and lines of the chain of iterators the scanner replaces.
+    fn by_lines(text: &str) -> Vec<(usize, &str)> {
+        text.lines()
+            .enumerate()
+            .flat_map(|(i, l)| l.split_whitespace().map(move |t| (i + 1, t)))
+            .collect()
+    }
+
+    fn scanned(text: &str) -> Vec<(usize, &str)> {
+        let mut tok = Tokens::new(Path::new("t"), text);
+        std::iter::from_fn(|| tok.token()).collect()
+    }
+
+    proptest! {
+        // Texts of digits, signs, ASCII whitespace of every kind (\x0B and \x0C included),
+        // CR LF line ends and non-ASCII characters, whitespace (NBSP, em space, ideographic
+        // space, line separator) or not (é, ∞, 😀): the same tokens on the same lines.
+        #[test]
+        fn the_scanner_finds_the_tokens_of_lines_and_split_whitespace(
+            parts in proptest::collection::vec(
+                prop_oneof![
+                    Just("1"), Just("-0.5"), Just("e"), Just(" "), Just("\t"), Just("\n"),
+                    Just("\r\n"), Just("\r"), Just("\u{b}"), Just("\u{c}"), Just("\u{a0}"),
+                    Just("\u{2003}"), Just("\u{3000}"), Just("\u{2028}"), Just("é"), Just("∞"),
+                    Just("😀"),
+                ],
+                0..60,
+            )
+        ) {
+            let text: String = parts.concat();
+            prop_assert_eq!(scanned(&text), by_lines(&text));
+        }
+    }
+
+    #[test]
+    fn a_text_ending_without_a_line_end_keeps_its_last_token() {
+        assert_eq!(scanned("1 2\n\n 3"), vec![(1, "1"), (1, "2"), (3, "3")]);
+        assert_eq!(scanned(""), vec![]);
+        assert_eq!(scanned(" \n \t"), vec![]);
+    }
 }
