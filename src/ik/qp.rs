@@ -7,7 +7,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use crate::nalgebra::{DMatrix, DVector};
+use crate::nalgebra::{Cholesky, DMatrix, DVector};
 use crate::Real;
 
 /// How a step was solved.
@@ -338,19 +338,25 @@ impl std::fmt::Debug for StepSolver {
 
 /// The buffers of the equality-constrained closed form ([`Kkt::solve`]), sized once.
 ///
-/// The factorisations are written by hand on column-major buffers rather than with nalgebra's
-/// `Cholesky` on the dynamic matrices: an active-set round holds most variables at their bounds
-/// (an out-of-reach target presses nearly every joint against its velocity window), and only
-/// the free ones need factoring — nalgebra's factorisation of the whole matrix, with the fixed
-/// variables' rows and columns replaced by the identity, did `n³/6` work for a handful of free
-/// variables, and its generic indexing cost several times the arithmetic at these sizes. The
-/// operations are nalgebra's, in nalgebra's order (its left-looking Cholesky, its column-wise
-/// triangular solves, its eight-way dot product in the transposed solve and its `gemv`), with
-/// the fixed variables' terms — exact zeros in the substituted problem — left out: the result
-/// is the one the substituted problem gave through nalgebra, bit for bit (tested).
+/// With every variable free it is solved with nalgebra's `Cholesky`. With variables held at
+/// their bounds (an active-set round; at an out-of-reach target nearly every joint presses
+/// against its velocity window) it is solved over the free variables alone
+/// ([`Kkt::solve_fixed`]), by hand: nalgebra's factorisation had to take the whole matrix, the
+/// fixed variables' rows and columns replaced by the identity's — `n³/6` work for a handful
+/// of free variables, and copies of `H`, `g`, `A`, `b` per round. The hand-written operations
+/// are nalgebra's, in nalgebra's order (its left-looking Cholesky, its column-wise triangular
+/// solves, its eight-way dot product in the transposed solve and its `gemv`), with the fixed
+/// variables' terms — exact zeros in the substituted problem — left out: the answer is the one
+/// nalgebra gave on the substituted problem, bit for bit (tested).
 struct Kkt {
     n: usize,
     m: usize,
+    /// With every variable free: the Cholesky factor of `H` (lower triangle).
+    chol_all: DMatrix<Real>,
+    /// With every variable free: `H⁻¹ Aᵀ`.
+    y_all: DMatrix<Real>,
+    /// With every variable free: `A H⁻¹ Aᵀ` and then its factor.
+    s_all: DMatrix<Real>,
     /// The free variables, in increasing order.
     free: Vec<usize>,
     /// Cholesky factor of `H` over the free variables (lower triangle, column-major `f × f`).
@@ -470,6 +476,9 @@ impl Kkt {
         Self {
             n,
             m,
+            chol_all: DMatrix::zeros(n, n),
+            y_all: DMatrix::zeros(n, m),
+            s_all: DMatrix::zeros(m, m),
             free: Vec::with_capacity(n),
             chol: vec![0.0; n * n],
             a: vec![0.0; m * n],
@@ -486,11 +495,45 @@ impl Kkt {
     /// `nu`, with `Hx + g + Aᵀν = 0`); false when `H` or the Schur complement is not positive
     /// definite.
     fn solve(&mut self, h: &DMatrix<Real>, g: &DVector<Real>, a: &DMatrix<Real>, b: &DVector<Real>) -> bool {
-        self.free.clear();
-        self.free.extend(0..self.n);
-        self.x.copy_from(g);
-        self.b.copy_from_slice(b.as_slice());
-        self.reduced(h, a)
+        // nalgebra's factorisation takes its matrix by value: the buffers are moved in and
+        // moved back out (an empty matrix does not allocate), so nothing is allocated here.
+        self.chol_all.copy_from(h);
+        let chol = Cholesky::new_unchecked(std::mem::replace(&mut self.chol_all, DMatrix::zeros(0, 0)));
+        let mut ok = is_positive_factor(chol.l_dirty());
+        if ok {
+            // x0 = −H⁻¹ g.
+            self.x.copy_from(g);
+            self.x.neg_mut();
+            chol.solve_mut(&mut self.x);
+        }
+        if ok && a.nrows() > 0 {
+            // Y = H⁻¹Aᵀ, S = A Y, ν = S⁻¹(A x0 − b), x = x0 − Y ν.
+            a.transpose_to(&mut self.y_all);
+            chol.solve_mut(&mut self.y_all);
+            // S = A Y by hand: nalgebra's `gemm` hands products of this size to matrixmultiply,
+            // which allocates a packing buffer on every call.
+            let (m, nv) = (a.nrows(), a.ncols());
+            for i in 0..m {
+                for j in 0..m {
+                    let mut acc = 0.0;
+                    for c in 0..nv {
+                        acc += a[(i, c)] * self.y_all[(c, j)];
+                    }
+                    self.s_all[(i, j)] = acc;
+                }
+            }
+            let schur = Cholesky::new_unchecked(std::mem::replace(&mut self.s_all, DMatrix::zeros(0, 0)));
+            ok = is_positive_factor(schur.l_dirty());
+            if ok {
+                self.nu.copy_from(b);
+                self.nu.gemv(1.0, a, &self.x, -1.0);
+                schur.solve_mut(&mut self.nu);
+                self.x.gemv(-1.0, &self.y_all, &self.nu, 1.0);
+            }
+            self.s_all = schur.unpack_dirty();
+        }
+        self.chol_all = chol.unpack_dirty();
+        ok && self.x.iter().all(|v| v.is_finite())
     }
 
     /// The same problem with the variables of `fixed` (−1: at `lo`, +1: at `hi`, 0: free)
@@ -507,6 +550,9 @@ impl Kkt {
         lo: &DVector<Real>,
         hi: &DVector<Real>,
     ) -> bool {
+        if fixed.iter().all(|&f| f == 0) {
+            return self.solve(h, g, a, b);
+        }
         let (n, m) = (self.n, self.m);
         self.x.copy_from(g);
         self.b.copy_from_slice(b.as_slice());
@@ -612,6 +658,12 @@ impl Kkt {
         }
         self.x.iter().all(|v| v.is_finite())
     }
+}
+
+/// Whether a Cholesky factor computed without checks is a genuine one (positive finite
+/// diagonal), i.e. whether the matrix was positive definite.
+fn is_positive_factor(l: &DMatrix<Real>) -> bool {
+    (0..l.nrows()).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0)
 }
 
 /// Row `r` of `c` times `x` (no temporary).
