@@ -269,21 +269,12 @@ fn ik_figures(robot: &DualArm, figures: &mut Map<String, Value>) -> Result<(), B
     Ok(())
 }
 
-/// The default main job (bundled demonstrations, bundled robot) without plots or files, in
-/// milliseconds: median of 5 runs.
+/// The default main job (bundled demonstrations, bundled robot) without plots or files, and
+/// the same job out of reach, in milliseconds: medians of 9 runs each, the two jobs run in
+/// turn so that a change of the machine's load between them does not bias their ratio (run
+/// one after the other, five of each, the same build's ratio read 2.3 to 3.1).
 fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     let job = crate::pipeline::Job::default();
-    let time = |job: &crate::pipeline::Job| -> Result<f64, BenchError> {
-        let mut times = Vec::new();
-        for _ in 0..5 {
-            let t = Instant::now();
-            black_box(crate::pipeline::run(job)?);
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        Ok(median(times))
-    };
-    let reaching = time(&job)?;
-    figures.insert("retarget_ms".into(), Value::from(reaching));
     // The same job with the motion placed 25 cm forward and 15 cm up of the shoulders, out of
     // reach at every step (issue 22's reproducer): a miss should cost no more than 2× the
     // job that reaches. The robot's files written to a temporary folder, as a user's TOML.
@@ -294,10 +285,22 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
         "far.toml",
         format!("{toml}\n[retarget]\noffset = [0.25, 0.0, 0.15]\n"),
     )?;
-    let missing = time(&crate::pipeline::Job {
+    let miss = crate::pipeline::Job {
         robot: crate::pipeline::RobotSource::File(far),
         ..crate::pipeline::Job::default()
-    })?;
+    };
+    let time = |job: &crate::pipeline::Job| -> Result<f64, BenchError> {
+        let t = Instant::now();
+        black_box(crate::pipeline::run(job)?);
+        Ok(t.elapsed().as_secs_f64() * 1e3)
+    };
+    let (mut reaching, mut missing) = (Vec::new(), Vec::new());
+    for _ in 0..9 {
+        reaching.push(time(&job)?);
+        missing.push(time(&miss)?);
+    }
+    let (reaching, missing) = (median(reaching), median(missing));
+    figures.insert("retarget_ms".into(), Value::from(reaching));
     figures.insert("retarget_miss_ms".into(), Value::from(missing));
     figures.insert("miss_ratio".into(), Value::from(missing / reaching));
     Ok(())
