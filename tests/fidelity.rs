@@ -375,11 +375,17 @@ fn a_fast_recording_that_does_not_reach_at_the_mapping_is_not_shrunk_for_speed()
     // our own FK, the hands' height and reach error within the 0.2 arm lengths and
     // the motion at least 0.7 of the mapping's size; the grip held at every written sample.
     let dir = tempfile::tempdir().unwrap();
-    let demo = common::synthetic_demos(dir.path(), 1).swap_remove(0);
-    let out = dir.path().join("out");
     let toml = common::root().join("robots/dual_panda.toml");
-    let o = retarget_demo_on(&demo, &out, &toml);
-    assert_faithful(&out, &toml, &o);
+    assert_demo_faithful(dir.path(), 1, 0, &toml);
+}
+
+/// Recording `index` of `bimanual demo --count 10 --seed seed` (written in `dir`) retargeted
+/// alone on `toml`, checked by [`assert_faithful`].
+fn assert_demo_faithful(dir: &Path, seed: u64, index: usize, toml: &Path) {
+    let demo = common::synthetic_demos(dir, seed).swap_remove(index);
+    let out = dir.join("out");
+    let o = retarget_demo_on(&demo, &out, toml);
+    assert_faithful(&out, toml, &o);
 }
 
 /// Exit 0, the motion at least 0.7 of the mapping's size (report.json), and from the written
@@ -419,11 +425,8 @@ fn a_mapping_kept_for_its_lag_that_no_clock_mends_gives_way_to_a_small_deviation
     // still excused, before the lag is counted: the human's size 14 cm back, 7 cm up, which
     // the slower clock mends. Checked from the written files (`assert_faithful`).
     let dir = tempfile::tempdir().unwrap();
-    let demo = common::synthetic_demos(dir.path(), 3).swap_remove(9);
-    let out = dir.path().join("out");
     let toml = common::root().join("robots/dual_panda.toml");
-    let o = retarget_demo_on(&demo, &out, &toml);
-    assert_faithful(&out, &toml, &o);
+    assert_demo_faithful(dir.path(), 3, 9, &toml);
 }
 
 #[test]
@@ -445,8 +448,5 @@ fn a_mapping_kept_for_its_lag_gives_way_on_tiago_too() {
         shipped.replace("urdf = \"", &format!("urdf = \"{}/", folder.display())),
     )
     .unwrap();
-    let demo = common::synthetic_demos(dir.path(), 1).swap_remove(6);
-    let out = dir.path().join("out");
-    let o = retarget_demo_on(&demo, &out, &toml);
-    assert_faithful(&out, &toml, &o);
+    assert_demo_faithful(dir.path(), 1, 6, &toml);
 }

@@ -590,7 +590,9 @@ impl Kkt {
         let (n, m, f) = (self.n, self.m, self.free.len());
         let (hs, as_) = (h.as_slice(), a.as_slice());
         let free = &self.free;
-        let pos = (f < n).then_some((&free[..], n));
+        // Called with variables fixed (with none, `solve` is nalgebra's): the dot products
+        // grouped by the variables' places among all `n`.
+        let pos = Some((&free[..], n));
         let l = &mut self.chol[..f * f];
         for (q, &c) in free.iter().enumerate() {
             let hc = &hs[c * n..(c + 1) * n];
