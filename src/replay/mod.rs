@@ -479,7 +479,11 @@ fn frame_samples(traj: &JointTrajectory) -> Vec<usize> {
     } else {
         1.0
     };
-    let stride = ((rate / MAX_FRAME_RATE).ceil() as usize)
+    // The rate from the time stamps is the written rate within rounding (a job's last stamp
+    // 10.790000000000001 s read back by `view` as 10.79 s: 100.00000000000001 Hz against
+    // 99.99999999999999, and `view` drew every third sample where the job had drawn every
+    // second): the ratio is rounded up only past a relative 1e-9.
+    let stride = ((rate / MAX_FRAME_RATE * (1.0 - 1e-9)).ceil() as usize)
         .max(traj.len().div_ceil(MAX_FRAMES))
         .max(1);
     let mut samples: Vec<usize> = (0..traj.len()).step_by(stride).collect();
