@@ -238,8 +238,12 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     // on some joints: not yet what issue 22 asks.)
     // And no slower than the demonstration's clock allows: a step out of reach lags at any
     // clock, so the tracking clock is not slowed for it (it was, ×3.8, and the trajectory
-    // lasted 2.2× the demonstration): trajectory.csv within 2× the corrected recording's
-    // span (skeleton_corrected.csv), the approach written apart.
+    // lasted 2.2× the demonstration). Timed within the robot's limits (checked from the
+    // written positions by `check_written`; until the timing's greedy pass stopped braking to
+    // rest at joints turning sharply, this path's timing would have lasted 2.4·10⁶ s and it
+    // was written at the demonstration's clock, past the limits), and within issue 22's
+    // bound: trajectory.csv at most 2× the corrected recording's span
+    // (skeleton_corrected.csv) plus the approach (approach.csv, written apart).
     let dir = tempfile::tempdir().unwrap();
     let toml = common::bundled_toml("dual_anthro", "\n[retarget]\noffset = [0.25, 0.0, 0.15]\n");
     let cfg = dir.path().join("far.toml");
@@ -265,21 +269,21 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     }
     let span = |rows: &[Vec<f64>]| rows[rows.len() - 1][0] - rows[0][0];
     let demo = span(&common::csv_rows(&out.join("skeleton_corrected.csv")).1);
+    let approach = span(&common::csv_rows(&out.join("approach.csv")).1);
     let written = span(&rows);
     assert!(
-        written <= 2.0 * demo,
-        "the trajectory lasts {written} s for a {demo} s demonstration"
+        written <= 2.0 * demo + approach,
+        "the trajectory lasts {written} s for a {demo} s demonstration (approach {approach} s)"
     );
+    let w = common::check_written(&out, &robot("dual_anthro.toml"));
+    assert!(w.velocity_ratio <= 1.05 && w.acceleration_ratio <= 1.05 && w.jerk_ratio <= 1.05);
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));
-    // Written past the limits because the path is too rough to time within them (its own
-    // miss): the limit misses say so, not "this is a bug".
+    // The one miss is the reach.
     let misses = report["robot"]["verdict"]["misses"].as_array().unwrap();
-    for m in misses {
-        let hint = m["hint"].as_str().unwrap();
-        assert!(!hint.contains("bug"), "{}: {hint}", m["kind"]);
-    }
+    let kinds: Vec<&str> = misses.iter().map(|m| m["kind"].as_str().unwrap()).collect();
+    assert_eq!(kinds, ["unreachable"], "{misses:?}");
 }
 
 #[test]

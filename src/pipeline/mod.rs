@@ -1531,15 +1531,18 @@ fn time_path(
         // time-optimal timing slows only there). Where none does, the unprojected trajectory
         // is kept and the box's deviation between the postures is reported (the verdict's
         // written-sample misses).
-        // Full corrections first, under tighter limits where needed; then smoothed ones; then
-        // full ones under half or a third of the limits (slower, but the grip holds); then, at
-        // the limits themselves, 80 % or 60 % of each (the verdict judges what is left).
+        // Full corrections first, at the limits as they are or smoothed, then under tighter
+        // limits where needed (the fastest first: smoothed ones at the limits were tried after
+        // those at 70 %, and a trajectory the smoothed corrections held at the limits was then
+        // written up to ×1.2 slower); then full ones under half or a third of the limits
+        // (slower, but the grip holds); then, at the limits themselves, 80 % or 60 % of each
+        // (the verdict judges what is left).
         for (share, factor, smooth) in [
             (1.0, 1.0, false),
+            (1.0, 1.0, true),
             (0.9, 1.0, false),
             (0.8, 1.0, false),
             (0.7, 1.0, false),
-            (1.0, 1.0, true),
             (0.8, 1.0, true),
             (0.5, 1.0, false),
             (0.35, 1.0, false),

@@ -1028,4 +1028,29 @@ mod tests {
         assert!(hint.contains("[0, 0, 1] / [0, 0, -1]"), "{hint}");
         assert!(!hint.contains("-0,"), "{hint}");
     }
+
+    #[test]
+    fn a_limit_excess_is_a_bug_unless_the_path_was_written_at_the_demonstrations_clock() {
+        // The bundled pair's miss wrote this until its timing's deep brakes were mended (the
+        // timing, too long, left the trajectory at the demonstration's clock): the excess is
+        // then expected, not a bug.
+        let past = limit_miss(
+            MissKind::VelocityLimit,
+            2,
+            "written velocities exceed their limits",
+            Some(3e5),
+        )
+        .unwrap();
+        assert!(past.message.contains("past the limits"), "{}", past.message);
+        assert!(!past.hint.contains("bug"), "{}", past.hint);
+        let bug = limit_miss(
+            MissKind::VelocityLimit,
+            2,
+            "written velocities exceed their limits",
+            None,
+        )
+        .unwrap();
+        assert!(bug.hint.contains("bug"), "{}", bug.hint);
+        assert!(limit_miss(MissKind::JointLimit, 0, "positions", None).is_none());
+    }
 }

@@ -12,7 +12,10 @@
 //!    point's largest `x` from which the end can still be reached at rest (a one-dimensional
 //!    concave problem: the largest root of a piecewise-linear concave function, by Newton's
 //!    method from the right, which converges in a few steps on such a function); a forward pass
-//!    takes the largest `u` that stays inside those sets. Starting at `x_0 = 0` and ending at
+//!    takes the largest `u` that stays inside those sets. Where a joint near its reversal
+//!    (`q′` small beside `q″`) would make that greedy pass arrive so fast that it must brake
+//!    to (nearly) rest within one stage, the set's top is lowered to the speed that joint can
+//!    hold (`steady`). Starting at `x_0 = 0` and ending at
 //!    `x_N = 0` makes the motion rest to rest. A speed cap `ṡ ≤ c` (1: never faster than the
 //!    human) keeps the demonstration's timing wherever the limits allow it.
 //! 2. **Jerk limiting**: the resulting `s(t)` (piecewise quadratic) is averaged over a sliding
@@ -49,6 +52,9 @@ const JERK_SHARE: Real = 0.5;
 const TARGET: Real = 0.98;
 /// Stage-count target of the grid: the spline's knots, subdivided until about this many.
 const GRID: usize = 800;
+/// The reachable set's top is lowered (see `steady`) only where arriving there leaves the
+/// next point below this share of the `x` it could have.
+const DEEP_BRAKE: Real = 0.5;
 /// Samples held at rest at each end of the written trajectory.
 const HOLD: usize = 2;
 
@@ -439,6 +445,51 @@ fn u_bounds(g: &Grid, limits: &[Limits], i: usize, x: Real, next: Real, delta: R
     [hi, hi_slope, lo, lo_slope]
 }
 
+/// The reachable set's top `x` at grid point `i`, lowered to where arriving faster no longer
+/// leaves the next point slower.
+///
+/// From `x` the next point's largest value is `F(x) = x + 2Δ·hi(x)`, `hi` the largest `u`
+/// (concave, piecewise linear in `x`). Where the active upper line is a joint's acceleration
+/// limit with slope `−q″/q′ < −1/(2Δ)` — a joint near its reversal, `q′` small beside `q″` —
+/// `F` decreases in `x`: the forward pass, which arrives as fast as it may, must then brake
+/// to rest within one stage (the bundled pair's tracked path out of reach stopped dead at
+/// about 30 points, and its timing would have lasted 2.4·10⁶ s for 4 s of demonstration).
+/// Where `F` at the top is below [`DEEP_BRAKE`] of what a lower arrival gives, the top is
+/// lowered to where `F` stops growing, or, where it decreases from rest on, to the largest
+/// `x` that joint holds without decelerating (`hi(x) ≥ 0`: its `q″ x` within its limit, the
+/// continuous curve's bound), whichever is larger. Both are inside the reachable set (the
+/// gap is concave, non-negative at 0, with its largest root at the top), so the profile
+/// stays feasible. Found by bisection: `hi` is concave, so both conditions hold on an
+/// interval `[0, x̂]`. (Lowering it wherever `F` decreases at all changed 53 of 55 reaching
+/// jobs' timings by a few per cent either way; only the deep brakes are the defect.)
+fn steady(g: &Grid, limits: &[Limits], i: usize, x: Real, next: Real, delta: Real) -> Real {
+    let k = 1.0 / (2.0 * delta);
+    if u_bounds(g, limits, i, x, next, delta)[1] >= -k {
+        return x;
+    }
+    let largest = |holds: &dyn Fn([Real; 4]) -> bool| {
+        let (mut lo, mut hi) = (0.0, x);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if holds(u_bounds(g, limits, i, mid, next, delta)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    };
+    let growing = largest(&|b| b[1] >= -k);
+    let holding = largest(&|b| b[0] >= 0.0);
+    let lowered = growing.max(holding);
+    let after = |x: Real| x + 2.0 * delta * u_bounds(g, limits, i, x, next, delta)[0];
+    if after(x) >= DEEP_BRAKE * after(lowered) {
+        x
+    } else {
+        lowered
+    }
+}
+
 /// Stage 1: the time-optimal profile (TOPP-RA's backward and forward passes).
 fn optimal(g: &Grid, limits: &[Limits]) -> Result<Profile, TrajectoryError> {
     let n = g.s.len();
@@ -478,7 +529,7 @@ fn optimal(g: &Grid, limits: &[Limits]) -> Result<Profile, TrajectoryError> {
             }
             x = lo;
         }
-        reach[i] = x.max(0.0);
+        reach[i] = steady(g, limits, i, x, next, delta).max(0.0);
     }
     // Forward: the largest u that stays in the reachable sets.
     let mut x = vec![0.0; n];
@@ -874,6 +925,60 @@ mod tests {
         }
         let within = time(Some(300.0)).unwrap();
         assert_eq!(within.trajectory.positions, full.trajectory.positions);
+    }
+
+    #[test]
+    fn a_joint_turning_sharply_slows_the_path_without_stopping_it() {
+        // Joint 0 moves along s; joint 1 turns back at s = 0.5 on a parabola,
+        // q₁ = β/2 (s − 0.5)², so q₁″ = β everywhere and q₁′ passes through 0. Its
+        // acceleration q₁′ s̈ + β ṡ² within 0.9 A needs ṡ² ≤ 0.9 A / β (= 0.09) at the turn
+        // (q₁′ = 0), by hand. Near the turn q₁′ is small beside q₁″, the joint's upper line of
+        // u steeper than −1/(2Δ): taken greedily, the forward pass arrived at the reachable
+        // set's top there and braked to rest within one stage.
+        let beta = 100.0;
+        let s: Vec<Real> = (0..=100).map(|k| Real::from(k) * 0.01).collect();
+        let q: Vec<Real> = s
+            .iter()
+            .flat_map(|&s| [s, 0.5 * beta * (s - 0.5) * (s - 0.5)])
+            .collect();
+        let path = JointPath::new(&s, &q, 2).unwrap();
+        let limits = [one_joint(1.0, 100.0, 1e4), one_joint(100.0, 10.0, 1e4)];
+        let g = grid(&path, &limits, 1e6);
+        let p = optimal(&g, &limits).unwrap();
+        let cruise = ACCELERATION_SHARE * 10.0 / beta;
+        // Never at rest between the ends, never above the turn's bound; over the middle
+        // (where q₁′ ≤ 30 lets s̈ reach the bound well before) at it, within the grid's
+        // first-order error (u constant on a stage of 1.25 mm): 2 %.
+        let n = g.s.len();
+        for i in 1..n - 1 {
+            let (s, x) = (g.s[i], p.at_grid[i]);
+            assert!(x > 0.0 && x <= 1.02 * cruise, "x = {x} at s = {s}");
+            if (s - 0.5).abs() < 0.3 {
+                assert!((x - cruise).abs() < 0.02 * cruise, "x = {x} at s = {s}");
+            }
+        }
+        // Sampled and checked from the written positions alone: within the limits.
+        let rate = 500.0;
+        let t = parameterize(
+            &path,
+            vec!["a".into(), "b".into()],
+            &limits,
+            &TimingOptions {
+                rate,
+                speed_cap: None,
+                max_duration: None,
+            },
+        )
+        .unwrap();
+        let c = check(
+            &t.trajectory,
+            &limits,
+            &CheckOptions {
+                rate: Some(rate),
+                ..CheckOptions::default()
+            },
+        );
+        assert!(c.ok, "{:?}", c.failures);
     }
 
     #[test]
