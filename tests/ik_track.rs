@@ -275,8 +275,16 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
         written <= 2.0 * demo + approach,
         "the trajectory lasts {written} s for a {demo} s demonstration (approach {approach} s)"
     );
-    let w = common::check_written(&out, &robot("dual_anthro.toml"));
+    let anthro = robot("dual_anthro.toml");
+    let w = common::check_written(&out, &anthro);
     assert!(w.velocity_ratio <= 1.05 && w.acceleration_ratio <= 1.05 && w.jerk_ratio <= 1.05);
+    // A miss is not projected onto the closed chain where its written samples already hold
+    // the box (the projections cost half of this job): by this test's own FK of every written
+    // sample, the tips 0.33 m apart within the margin (1 cm) and the box turned by at most
+    // 1e-3 rad, the verdict's tolerances.
+    let ((lo, hi), turn) = common::box_from_files(&out, &anthro);
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}..{hi} m apart");
+    assert!(turn <= 1e-3, "the box turns by {turn} rad");
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));

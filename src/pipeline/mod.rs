@@ -1397,6 +1397,17 @@ pub(crate) struct RobotHalf<'a> {
 /// is slowed for them: the goal is where the object is put down.
 pub(crate) const END_DISTANCE: Real = 2e-3;
 
+/// The box a timed path holds, for [`time_path`]'s projections onto the closed chain.
+#[derive(Debug, Clone, Copy)]
+struct HeldBox {
+    /// The palms face each other: the relative rotation is held too.
+    orientation: bool,
+    /// The box width and the band's half width around it (m): the verdict's tolerance.
+    band: (Real, Real),
+    /// The tracking left a tip beyond its unreachable distance (the job misses anyway).
+    missed: bool,
+}
+
 /// What [`track_and_time`] gives.
 pub(crate) struct RobotDone {
     pub(crate) tracked: Tracked,
@@ -1425,14 +1436,12 @@ pub(crate) fn track_and_time(
     h.cancel.check()?;
     stages.tracking_s = lap_seconds(&mut lap);
     progress(Progress::Timing);
-    let (timed, approach, too_long) = time_path(
-        h.robot,
-        h.shapes,
-        &tracked,
-        h.times,
-        h.rate,
-        h.job.human.box_width.is_some().then_some(h.facing),
-    )?;
+    let grip = h.job.human.box_width.map(|width| HeldBox {
+        orientation: h.facing,
+        band: (width, h.job.human.margin),
+        missed: tracked.unreachable(h.settings.unreachable_distance) > 0,
+    });
+    let (timed, approach, too_long) = time_path(h.robot, h.shapes, &tracked, h.times, h.rate, grip)?;
     stages.timing_s = lap_seconds(&mut lap);
     Ok(RobotDone {
         tracked,
@@ -1448,7 +1457,8 @@ pub(crate) fn track_and_time(
 /// from the rest posture as fast as the limits allow; both at `rate`.
 ///
 /// `grip`: with a box held, every written sample is projected onto the closed chain
-/// ([`grip::hold`]; `Some(true)`: the relative rotation too) and the trajectory checked again.
+/// ([`grip::hold`]) and the trajectory checked again — except in a miss whose written samples
+/// already hold the box within the verdict's tolerances (see [`HeldBox`]).
 /// The third value: where the timing within the limits would be too long to write, the
 /// duration it would need (s); the trajectory is then at the demonstration's clock.
 fn time_path(
@@ -1457,7 +1467,7 @@ fn time_path(
     tracked: &Tracked,
     times: &[Real],
     rate: Real,
-    grip: Option<bool>,
+    grip: Option<HeldBox>,
 ) -> Result<(Timed, Timed, Option<Real>), PipelineError> {
     let names: Vec<String> = robot.joints().map(|j| j.name.clone()).collect();
     let m = names.len();
@@ -1524,7 +1534,21 @@ fn time_path(
     // too: none of them can come within the limits the projection is checked against, so none
     // would be kept (the bundled pair's miss tried all ten, 16 % of its job's instructions, for
     // the unprojected trajectory it writes anyway).
-    if let Some(orientation) = grip.filter(|_| too_long.is_none()) {
+    // A miss (a tip beyond the unreachable distance at some step) is exit 3 whatever its grip;
+    // where its written samples already hold the box within the verdict's band and rotation,
+    // the projections (and the slower timings they may need) would only refine a grip that
+    // passes: on the bundled pair's miss all ten were tried and none kept, half of its job's
+    // instructions.
+    let held = |g: &HeldBox| {
+        g.missed && {
+            let w = report::WrittenTips::of(robot, &timed.trajectory, Some(g.band), g.orientation);
+            w.outside_band == 0 && w.over_rotation == 0
+        }
+    };
+    if let Some(orientation) = grip
+        .filter(|g| too_long.is_none() && !held(g))
+        .map(|g| g.orientation)
+    {
         // The projection's corrections carry the tracked path's roughness between its
         // postures; where the trajectory is timed at a limit they can push it past. Timing
         // under 90 % down to 35 % of the limits leaves them room where it binds (locally: a

@@ -385,7 +385,7 @@ pub struct WrittenTips {
 }
 
 impl WrittenTips {
-    fn of(robot: &DualArm, t: &JointTrajectory, band: Option<(Real, Real)>, facing: bool) -> Self {
+    pub(crate) fn of(robot: &DualArm, t: &JointTrajectory, band: Option<(Real, Real)>, facing: bool) -> Self {
         let mut out = Self {
             tip_distance_min: Real::INFINITY,
             tip_distance_max: 0.0,
