@@ -165,3 +165,71 @@ fn a_trajectory_slower_than_the_human_names_the_limit_that_binds() {
     }
     assert!(!String::from_utf8_lossy(&o.stderr).contains("slower than the human"));
 }
+
+mod rough_paths {
+    //! The timing of rough joint paths — what a tracker out of reach gives: 3–4.2 s of
+    //! postures every 10 ms zig-zagging by up to ±0.03 rad per step on top of a slow drift,
+    //! three joints. The time-optimal profile once braked to rest at the sharp turns such paths
+    //! have (about 30 stops and a stage of 2.4·10⁶ s on the bundled pair's miss; on these paths,
+    //! timings of hours: without `param::steady` this test fails, e.g. "would last 6721 s").
+    //! Here, for any such path: the timing succeeds within 20× the path's own span, its samples
+    //! checked by this file's own differences are within the limits (5 % slack for the
+    //! differencing, as `check_written`), and the path parameter advances at every sample
+    //! between the rests at the ends.
+    use super::common;
+    use bimanual::trajectory::param::{parameterize, JointPath, TimingOptions};
+    use bimanual::trajectory::Limits;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+        #[test]
+        fn a_zig_zag_path_is_timed_within_its_limits_without_stopping(
+            steps in proptest::collection::vec([-0.03f64..0.03, -0.03f64..0.03, -0.03f64..0.03], 300..420),
+            drift in [-0.5f64..0.5, -0.5f64..0.5, -0.5f64..0.5],
+            acceleration in 5.0f64..40.0,
+        ) {
+            let n = steps.len() + 1;
+            let s: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+            let mut q = vec![0.0; n * 3];
+            for (k, z) in steps.iter().enumerate() {
+                for j in 0..3 {
+                    // Alternating sign: a 2-cycle on top of the drift.
+                    let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                    q[(k + 1) * 3 + j] = q[k * 3 + j] + drift[j] * 0.01 + sign * z[j].abs();
+                }
+            }
+            let limits = [Limits { lower: None, upper: None, velocity: 2.0, acceleration, jerk: 100.0 * acceleration }; 3];
+            let path = JointPath::new(&s, &q, 3).unwrap();
+            let span = s[n - 1];
+            let rate = 100.0;
+            let t = parameterize(
+                &path,
+                vec!["a".into(), "b".into(), "c".into()],
+                &limits,
+                &TimingOptions { rate, speed_cap: Some(1.0), max_duration: Some(20.0 * span) },
+            );
+            let t = match t {
+                Ok(t) => t,
+                Err(e) => return Err(TestCaseError::fail(format!("{e}"))),
+            };
+            let m = 3;
+            let len = t.trajectory.times.len();
+            for j in 0..m {
+                let x: Vec<f64> = (0..len).map(|k| t.trajectory.positions[k * m + j]).collect();
+                let (v, a, jerk) = common::differences(&x, 1.0 / rate);
+                let l = &limits[j];
+                prop_assert!(v.iter().all(|v| v.abs() <= 1.05 * l.velocity), "velocity");
+                prop_assert!(a.iter().all(|a| a.abs() <= 1.05 * l.acceleration), "acceleration");
+                prop_assert!(jerk.iter().all(|x| x.abs() <= 1.05 * l.jerk), "jerk");
+            }
+            // Strictly advancing between the held rests (two samples at each end) and the
+            // filter's ramps, where ṡ starts from and returns to 0.
+            let p = &t.path_times;
+            let ramp = (t.filter_width * rate).ceil() as usize + 3;
+            for k in ramp..len.saturating_sub(ramp) {
+                prop_assert!(p[k + 1] > p[k], "at rest at sample {} of {} (s = {})", k, len, p[k]);
+            }
+        }
+    }
+}
