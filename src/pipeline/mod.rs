@@ -1873,6 +1873,81 @@ mod tests {
     }
 
     #[test]
+    fn a_miss_that_holds_the_box_is_written_unprojected_and_a_reach_projected() {
+        // A smooth path of the bundled robot (every joint ±0.05 rad around rest over 1 s): the
+        // spline between its postures does not keep the tips' relative pose the interpolated
+        // one, so a projection moves the written samples. As a miss (`missed`) whose samples
+        // hold the band (the first posture's tip distance ± 1 m, no rotation held), it is
+        // written as timed: the same positions as timed without a box. As a reaching job, it
+        // is projected: other positions, whose tip distances (this test's own FK) keep to the
+        // ones interpolated between the tracked postures within half the unprojected samples'
+        // largest deviation (2.4e-11 m against 2.8e-5 m when written).
+        let robot = BundledRobot::DualAnthro.load().unwrap();
+        let m = robot.joints().count();
+        let rest = robot.rest_posture();
+        let times: Vec<Real> = (0..101).map(|k| k as Real * 0.01).collect();
+        let positions: Vec<Real> = times
+            .iter()
+            .flat_map(|&t| {
+                rest.iter()
+                    .enumerate()
+                    .map(move |(j, q)| q + 0.05 * (std::f64::consts::TAU * t + j as Real).sin())
+            })
+            .collect();
+        assert_eq!(positions.len(), m * times.len());
+        let tracked = Tracked {
+            positions,
+            steps: Vec::new(),
+            closed_form: 0,
+            active_set: 0,
+            clarabel: 0,
+        };
+        let nl = robot.left.chain.dof();
+        let width = |q: &[Real]| {
+            let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+            robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+            robot.right.chain.forward(&q[nl..m], &mut st[1]).unwrap();
+            (st[0].tip_position() - st[1].tip_position()).norm()
+        };
+        let w0 = width(&tracked.positions[..m]);
+        let held = |missed| HeldBox {
+            orientation: false,
+            band: (w0, 1.0),
+            missed,
+        };
+        let time = |grip| time_path(&robot, None, &tracked, &times, 100.0, grip).unwrap().0;
+        let plain = time(None);
+        let miss = time(Some(held(true)));
+        let reach = time(Some(held(false)));
+        assert_eq!(miss.trajectory.positions, plain.trajectory.positions);
+        assert_ne!(reach.trajectory.positions, plain.trajectory.positions);
+        assert!(reach.check.ok, "{:?}", reach.check.failures);
+        // The projection holds each written sample's tip distance at the one interpolated
+        // between the two tracked postures around it: compare the largest deviation from the
+        // tracked postures' distances, linearly interpolated in time.
+        let tracked_w: Vec<Real> = tracked.positions.chunks(m).map(width).collect();
+        let deviation = |t: &Timed| {
+            t.trajectory
+                .positions
+                .chunks(m)
+                .zip(&t.path_times)
+                .map(|(q, &s)| {
+                    let k = ((s / 0.01).floor() as usize).min(times.len() - 2);
+                    let f = (s - times[k]) / 0.01;
+                    let want = tracked_w[k] * (1.0 - f) + tracked_w[k + 1] * f;
+                    (width(q) - want).abs()
+                })
+                .fold(0.0, Real::max)
+        };
+        assert!(
+            deviation(&reach) < 0.5 * deviation(&plain),
+            "projected {} vs unprojected {}",
+            deviation(&reach),
+            deviation(&plain)
+        );
+    }
+
+    #[test]
     fn a_timing_more_than_twenty_times_slower_than_the_path_is_written_at_its_clock() {
         // The bundled robot's joints zig-zag by ±0.2 rad at every 10 ms sample for 1 s (the
         // path of a tracker 2-cycling at out-of-reach targets): within the default limits
