@@ -27,6 +27,8 @@ mod track;
 pub use qp::{FailReason, StepPath, StepQp, StepSolver, StepStatus};
 pub use step::{DualArmProblem, StepInput, StepSettings};
 pub use target::{Align, ArmTarget};
+#[cfg(test)]
+pub(crate) use track::test_hooks as track_test_hooks;
 pub use track::{
     approach_width, seeds, track, track_until, track_while, Start, StepClock, StepRecord, TrackError,
     TrackSettings, Tracked, Tracker,

@@ -301,6 +301,12 @@ pub struct Tracker<'a> {
     window: Vec<(Real, Real)>,
     states: [ChainState; 2],
     trial_states: [ChainState; 2],
+    /// The joints `trial_states` hold the FK of (NaN: none), and those `trial_pairs` and
+    /// `trial_obstacles` were found at: an increment's accepted share is the next iteration's
+    /// posture, whose FK and distances are then not computed again.
+    trial_q: Vec<Real>,
+    pairs_q: Vec<Real>,
+    obstacles_q: Vec<Real>,
     pairs: Vec<ArmPair>,
     trial_pairs: Vec<ArmPair>,
     /// Close body–obstacle pairs at the current joints, and at a trial increment.
@@ -429,6 +435,9 @@ impl<'a> Tracker<'a> {
             window: vec![(0.0, 0.0); n],
             states: [robot.left.chain.state(), robot.right.chain.state()],
             trial_states: [robot.left.chain.state(), robot.right.chain.state()],
+            trial_q: vec![Real::NAN; n],
+            pairs_q: vec![Real::NAN; n],
+            obstacles_q: vec![Real::NAN; n],
             pairs: Vec::with_capacity(64),
             trial_pairs: Vec::with_capacity(64),
             obstacles: Vec::with_capacity(64),
@@ -719,29 +728,51 @@ impl<'a> Tracker<'a> {
         let robot = self.robot;
         let strict = self.settings.step;
         let nl = robot.left.chain.dof();
-        let (ql, qr) = self.q.split_at(nl);
-        robot.left.chain.forward_with_jacobian(ql, &mut self.states[0])?;
-        robot.right.chain.forward_with_jacobian(qr, &mut self.states[1])?;
+        // Where the last increment's check computed this posture's FK (and distances), they
+        // are taken over: the same functions of the same joints, the same bits.
+        let reuse = !test_hooks::reference();
+        if reuse && same_bits(&self.trial_q, &self.q) {
+            test_hooks::count_reuse();
+            std::mem::swap(&mut self.states, &mut self.trial_states);
+            self.trial_q.fill(Real::NAN);
+            robot.left.chain.jacobian_of(&mut self.states[0]);
+            robot.right.chain.jacobian_of(&mut self.states[1]);
+        } else {
+            let (ql, qr) = self.q.split_at(nl);
+            robot.left.chain.forward_with_jacobian(ql, &mut self.states[0])?;
+            robot.right.chain.forward_with_jacobian(qr, &mut self.states[1])?;
+        }
         self.pairs.clear();
         if let Some(shapes) = self.constrained() {
-            shapes.arm_pairs(
-                (&self.states[0], &self.states[1]),
-                strict.influence_distance,
-                &mut self.pair_poses,
-                &mut self.pairs,
-            );
+            if reuse && same_bits(&self.pairs_q, &self.q) {
+                std::mem::swap(&mut self.pairs, &mut self.trial_pairs);
+                self.pairs_q.fill(Real::NAN);
+            } else {
+                shapes.arm_pairs(
+                    (&self.states[0], &self.states[1]),
+                    strict.influence_distance,
+                    &mut self.pair_poses,
+                    &mut self.pairs,
+                );
+            }
             self.pairs
                 .sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
         }
         self.obstacles.clear();
         if let Some(shapes) = self.avoiding() {
-            shapes.obstacle_rows(
-                (&self.states[0], &self.states[1]),
-                self.time,
-                strict.obstacle_distance + OBSTACLE_INFLUENCE,
-                &mut self.pair_poses,
-                &mut self.obstacles,
-            );
+            if reuse && same_bits(&self.obstacles_q, &self.q) {
+                test_hooks::count_obstacle_reuse();
+                std::mem::swap(&mut self.obstacles, &mut self.trial_obstacles);
+                self.obstacles_q.fill(Real::NAN);
+            } else {
+                shapes.obstacle_rows(
+                    (&self.states[0], &self.states[1]),
+                    self.time,
+                    strict.obstacle_distance + OBSTACLE_INFLUENCE,
+                    &mut self.pair_poses,
+                    &mut self.obstacles,
+                );
+            }
         }
         let held = aligns(t);
         let input = StepInput {
@@ -870,25 +901,35 @@ impl<'a> Tracker<'a> {
         Ok(())
     }
 
-    /// `q + trial · increment` (the last solve's increment, from the solver that produced
-    /// it) into `q_trial`; returns the increment's largest entry.
-    fn set_trial(&mut self, trial: Real) -> Real {
-        let dq = if self.use_relaxed {
+    /// The last solve's increment, from the solver that produced it.
+    fn increment(&self) -> &k::nalgebra::DVector<Real> {
+        if self.use_relaxed {
             self.relaxed_solver.solution()
         } else if self.use_approach {
             self.approach_solver.solution()
         } else {
             self.solver.solution()
-        };
-        for (qt, (q, d)) in self.q_trial.iter_mut().zip(self.q.iter().zip(dq.iter())) {
+        }
+    }
+
+    /// `q + trial · increment` (the last solve's increment, from the solver that produced
+    /// it) into `q_trial`; returns the increment's largest entry.
+    fn set_trial(&mut self, trial: Real) -> Real {
+        // Taken out for the loop (no allocation), so that the increment can be borrowed.
+        let mut q_trial = std::mem::take(&mut self.q_trial);
+        let dq = self.increment();
+        for (qt, (q, d)) in q_trial.iter_mut().zip(self.q.iter().zip(dq.iter())) {
             *qt = q + trial * d;
         }
-        dq.amax()
+        let largest = dq.amax();
+        self.q_trial = q_trial;
+        largest
     }
 
     /// [`Self::set_trial`], then FK of `q_trial` into the trial states.
     fn trial_at(&mut self, trial: Real) -> Result<(), TrackError> {
         self.set_trial(trial);
+        self.trial_q.copy_from_slice(&self.q_trial);
         let nl = self.robot.left.chain.dof();
         self.robot
             .left
@@ -921,6 +962,9 @@ impl<'a> Tracker<'a> {
         // than the witness point predicts. Check the step against parry's distance and
         // halve it until the arms stay at the safety distance (or no closer than they were).
         let mut alpha = 1.0;
+        // The share whose FK the trial states hold (each check's accepted share is the next
+        // check's first try: its FK is not computed twice).
+        let mut at = None;
         if let Some(shapes) = self.shapes.filter(|_| strict.max_pairs > 0) {
             // Down to the safety distance (less a rounding slack); below it, no closer. With
             // no pair in range now, a long increment (the approach to the first target) may
@@ -933,12 +977,14 @@ impl<'a> Tracker<'a> {
             let mut trial = 1.0;
             for _ in 0..BACKTRACKS {
                 self.trial_at(trial)?;
+                at = Some(trial);
                 shapes.arm_pairs(
                     (&self.trial_states[0], &self.trial_states[1]),
                     strict.influence_distance,
                     &mut self.pair_poses,
                     &mut self.trial_pairs,
                 );
+                self.pairs_q.copy_from_slice(&self.trial_q);
                 let after = self
                     .trial_pairs
                     .iter()
@@ -961,7 +1007,10 @@ impl<'a> Tracker<'a> {
             let mut trial = alpha;
             alpha = 0.0;
             for _ in 0..BACKTRACKS {
-                self.trial_at(trial)?;
+                if at != Some(trial) {
+                    self.trial_at(trial)?;
+                    at = Some(trial);
+                }
                 shapes.obstacle_rows(
                     (&self.trial_states[0], &self.trial_states[1]),
                     self.time,
@@ -969,6 +1018,7 @@ impl<'a> Tracker<'a> {
                     &mut self.pair_poses,
                     &mut self.trial_obstacles,
                 );
+                self.obstacles_q.copy_from_slice(&self.trial_q);
                 let after = self
                     .trial_obstacles
                     .first()
@@ -996,7 +1046,9 @@ impl<'a> Tracker<'a> {
             let mut trial = alpha;
             alpha = 0.0;
             for _ in 0..BACKTRACKS {
-                self.trial_at(trial)?;
+                if at != Some(trial) {
+                    self.trial_at(trial)?;
+                }
                 if miss(&self.trial_states) <= now {
                     alpha = trial;
                     break;
@@ -1312,4 +1364,64 @@ pub fn track_while(
     out.active_set = tracker.active_set;
     out.clarabel = tracker.clarabel;
     Ok(out)
+}
+
+/// Whether two joint vectors are the same bits (NaN never matches: an invalidated cache).
+fn same_bits(a: &[Real], b: &[Real]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(x, y)| x.to_bits() == y.to_bits() && !x.is_nan())
+}
+
+/// A switch for the tests to run the tracking without reusing an accepted trial's FK and
+/// distances (each iteration computes its own), and counts of the reuses: the reference the
+/// reuse is checked against. Global, not per thread (a job's tracking may run on a rayon
+/// worker); without the reuse a job computes the same result, so a test that turns it off
+/// does not disturb another running meanwhile.
+#[cfg(test)]
+pub(crate) mod test_hooks {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+    static REFERENCE: AtomicBool = AtomicBool::new(false);
+    static REUSES: AtomicUsize = AtomicUsize::new(0);
+    static OBSTACLE_REUSES: AtomicUsize = AtomicUsize::new(0);
+
+    pub(crate) fn reference() -> bool {
+        REFERENCE.load(Ordering::Relaxed)
+    }
+
+    pub(crate) fn set_reference(on: bool) {
+        REFERENCE.store(on, Ordering::Relaxed);
+    }
+
+    pub(crate) fn count_reuse() {
+        REUSES.fetch_add(1, Ordering::Relaxed);
+    }
+
+    pub(crate) fn count_obstacle_reuse() {
+        OBSTACLE_REUSES.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// (reused FKs, reused obstacle rows) so far.
+    pub(crate) fn counts() -> [usize; 2] {
+        [
+            REUSES.load(Ordering::Relaxed),
+            OBSTACLE_REUSES.load(Ordering::Relaxed),
+        ]
+    }
+}
+
+#[cfg(not(test))]
+mod test_hooks {
+    #[inline(always)]
+    pub(super) fn reference() -> bool {
+        false
+    }
+
+    #[inline(always)]
+    pub(super) fn count_reuse() {}
+
+    #[inline(always)]
+    pub(super) fn count_obstacle_reuse() {}
 }

@@ -1872,6 +1872,147 @@ mod tests {
         assert_eq!(plain.trajectory.positions, with.trajectory.positions);
     }
 
+    /// The tracked joints, the written joints and the time stamps of two results, bit for bit;
+    /// a difference is reported by its first index, not as two long lists.
+    fn assert_same_bits(
+        what: &str,
+        fast: (&Tracked, &JointTrajectory),
+        reference: (&Tracked, &JointTrajectory),
+    ) {
+        let parts = |(tracked, written): (&Tracked, &JointTrajectory)| {
+            [
+                ("tracked joints", tracked.positions.clone()),
+                ("written joints", written.positions.clone()),
+                ("time stamps", written.times.clone()),
+            ]
+        };
+        for ((part, a), (_, b)) in parts(fast).into_iter().zip(parts(reference)) {
+            assert_eq!(a.len(), b.len(), "{what}, {part}: lengths");
+            let first = a.iter().zip(&b).position(|(x, y)| x.to_bits() != y.to_bits());
+            assert_eq!(
+                first, None,
+                "{what}: {part} differ from the reference first at index {first:?}"
+            );
+        }
+    }
+
+    /// `run` once with the tracking's reuse of trial FKs and distances and once without (the
+    /// reference), and the reuses' counts over the first.
+    fn with_and_without_reuse<T>(run: impl Fn() -> Result<T, PipelineError>) -> (T, T, [usize; 2]) {
+        use crate::ik::track_test_hooks as hooks;
+        let before = hooks::counts();
+        let fast = run().unwrap();
+        let after = hooks::counts();
+        hooks::set_reference(true);
+        let reference = run();
+        hooks::set_reference(false);
+        (fast, reference.unwrap(), [0, 1].map(|i| after[i] - before[i]))
+    }
+
+    #[test]
+    fn reusing_the_trials_fk_and_distances_changes_no_written_value() {
+        // An iteration whose posture is the last increment's accepted share takes that trial's
+        // FK and distances (arm–arm pairs, obstacle rows) instead of computing them again:
+        // against the tracking without the reuse, the same bits, and the reuse was made (else
+        // the test would compare a path with itself; other tests running meanwhile can only
+        // add to the counts).
+        //
+        // The bundled job placed 25 cm forward and 15 cm up (out of reach at every step, as
+        // `bench`'s miss): its trials are checked against the arm–arm distance and the tips'
+        // miss.
+        let dir = tempfile::tempdir().unwrap();
+        let (toml, urdf, name) = BundledRobot::DualAnthro.files();
+        std::fs::write(dir.path().join(format!("{name}.urdf")), urdf).unwrap();
+        let far = dir.path().join("far.toml");
+        std::fs::write(&far, format!("{toml}\n[retarget]\noffset = [0.25, 0.0, 0.15]\n")).unwrap();
+        let job = Job {
+            robot: RobotSource::File(far),
+            ..Job::default()
+        };
+        let (fast, reference, [reuses, _]) = with_and_without_reuse(|| run(&job));
+        assert!(reuses > 0, "no FK reused in the miss");
+        assert!(fast
+            .report
+            .robot
+            .verdict
+            .misses
+            .iter()
+            .any(|m| m.kind == report::MissKind::Unreachable));
+        assert_same_bits(
+            "the bundled miss",
+            (&fast.tracked, &fast.trajectory),
+            (&reference.tracked, &reference.trajectory),
+        );
+        // The bundled box lift with the hands 12 cm apart: the grippers within the arm–arm
+        // rows' reach, whose pairs are reused.
+        let close = Job {
+            human: HumanSettings {
+                box_width: Some(0.12),
+                ..HumanSettings::default()
+            },
+            ..Job::default()
+        };
+        let (fast, reference, [reuses, _]) = with_and_without_reuse(|| run(&close));
+        assert!(reuses > 0, "no FK reused in the close grip");
+        let pairs = fast
+            .tracked
+            .steps
+            .iter()
+            .filter_map(|s| s.min_arm_distance)
+            .fold(Real::INFINITY, Real::min);
+        assert!(
+            pairs < 0.10,
+            "the arms never came within the rows' reach: {pairs} m"
+        );
+        assert_same_bits(
+            "the close grip",
+            (&fast.tracked, &fast.trajectory),
+            (&reference.tracked, &reference.trajectory),
+        );
+        // A carry of the bundled Panda pair (the README's start and goal) with a sphere 10 cm
+        // beyond the right hand halfway through (clear of the object, within the obstacle
+        // rows' reach of the hand's links): the obstacle rows' reuse too.
+        let h = human(&Job::default(), &mut |_| {}).unwrap();
+        let skill = crate::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, Vec::new()).unwrap();
+        let pose = |c: [Real; 3]| ObjectPose { centre: c, yaw: 0.0 };
+        let mut carry = GenerateJob {
+            skill,
+            skill_file: "bundled".into(),
+            robot: RobotSource::Bundled(BundledRobot::DualPanda),
+            start: Some(pose([0.46, 0.0, 0.86])),
+            goal: Some(pose([0.47, -0.22, 0.86])),
+            duration: None,
+            ik: Default::default(),
+            timing: Default::default(),
+            scene: None,
+            object_size: crate::scene::DEFAULT_OBJECT_SIZE,
+        };
+        let plain = generate(&carry).unwrap();
+        let hands = plain.path.arms(plain.targets.len() / 2, Some(0.33));
+        let (left, right) = (hands.left.0, hands.right.0);
+        let at = right + (right - left).normalize() * 0.10;
+        carry.scene = Some(
+            crate::scene::Scene::from_toml(
+                &format!(
+                    "[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.04\n",
+                    at.x, at.y, at.z
+                ),
+                "test",
+            )
+            .unwrap(),
+        );
+        let (fast, reference, [reuses, rows]) = with_and_without_reuse(|| generate(&carry));
+        assert!(
+            reuses > 0 && rows > 0,
+            "reused {reuses} FKs and {rows} obstacle rows in the carry"
+        );
+        assert_same_bits(
+            "the carry around a sphere",
+            (&fast.tracked, &fast.trajectory),
+            (&reference.tracked, &reference.trajectory),
+        );
+    }
+
     #[test]
     fn a_miss_that_holds_the_box_is_written_unprojected_and_a_reach_projected() {
         // A smooth path of the bundled robot (every joint ±0.05 rad around rest over 1 s): the

@@ -293,6 +293,14 @@ impl KinematicChain {
     /// [`RobotError::Dimension`].
     pub fn forward_with_jacobian(&self, q: &[Real], state: &mut ChainState) -> Result<(), RobotError> {
         self.forward(q, state)?;
+        self.jacobian_of(state);
+        Ok(())
+    }
+
+    /// The geometric Jacobian of the tip (in `state.jacobian`) from the frames of the last
+    /// [`Self::forward`] in `state`: the second half of [`Self::forward_with_jacobian`], for
+    /// a state whose forward kinematics are already computed.
+    pub fn jacobian_of(&self, state: &mut ChainState) {
         state.jacobian.fill(0.0);
         for (i, s) in self.segments.iter().enumerate() {
             let a = state.axes[i];
@@ -309,7 +317,6 @@ impl KinematicChain {
                 col[r + 3] += s.multiplier * ang[r];
             }
         }
-        Ok(())
     }
 
     /// Linear Jacobian (3 × dof) of a world point rigidly attached to the child frame of segment
