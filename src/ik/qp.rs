@@ -470,6 +470,58 @@ fn factor_solve(l: &[Real], f: usize, pos: Option<(&[usize], usize)>, v: &mut [R
     }
 }
 
+/// [`factor_solve`] of every column of `cols` (`f` values each, one after another) with the
+/// variables' places `pos`: the same operations in the same order on each column, so the same
+/// bits as one call per column, but the places' grouping of each row's dot product (its split
+/// and the partial sum each term goes to) is worked out once for all columns, not once per
+/// column. Rows longer than the grouping buffer go one column at a time.
+fn factor_solve_columns(l: &[Real], f: usize, (pos, n): (&[usize], usize), cols: &mut [Real]) {
+    const MAX: usize = 64;
+    if f > MAX {
+        for col in cols.chunks_exact_mut(f) {
+            factor_solve(l, f, Some((pos, n)), col);
+        }
+        return;
+    }
+    for v in cols.chunks_exact_mut(f) {
+        for p in 0..f {
+            let c = v[p] / l[p * f + p];
+            v[p] = c;
+            for (w, &lq) in v[p + 1..f].iter_mut().zip(&l[p * f + p + 1..(p + 1) * f]) {
+                *w -= c * lq;
+            }
+        }
+    }
+    let mut lanes = [0usize; MAX];
+    for p in (0..f).rev() {
+        let col = &l[p * f + p + 1..(p + 1) * f];
+        // As in `factor_solve`: terms at places before `chunked` go to partial sum
+        // (place − i − 1) mod 8, the rest are added in order.
+        let i = pos[p];
+        let chunked = i + 1 + (n - i - 1) / 8 * 8;
+        let mut split = p + 1;
+        while split < f && pos[split] < chunked {
+            lanes[split] = (pos[split] - i - 1) % 8;
+            split += 1;
+        }
+        for v in cols.chunks_exact_mut(f) {
+            let mut acc = [0.0; 8];
+            for q in p + 1..split {
+                acc[lanes[q]] += col[q - p - 1] * v[q];
+            }
+            let mut res = 0.0;
+            res += acc[0] + acc[4];
+            res += acc[1] + acc[5];
+            res += acc[2] + acc[6];
+            res += acc[3] + acc[7];
+            for q in split..f {
+                res += col[q - p - 1] * v[q];
+            }
+            v[p] = (v[p] - res) / l[p * f + p];
+        }
+    }
+}
+
 impl Kkt {
     /// Buffers for `n` variables and `m` equality rows.
     fn new(n: usize, m: usize) -> Self {
@@ -621,9 +673,7 @@ impl Kkt {
             let y = &mut self.y[..f * m];
             y.copy_from_slice(ac);
             if f > 0 {
-                for col in y.chunks_exact_mut(f) {
-                    factor_solve(l, f, pos, col);
-                }
+                factor_solve_columns(l, f, (free, n), y);
             }
             // The lower triangle of S (what its factor reads), each entry a sum in order.
             for j in 0..m {
