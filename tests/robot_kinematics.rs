@@ -9,7 +9,7 @@ use approx::assert_relative_eq;
 use bimanual::arms::Side;
 use bimanual::robot::{jacobian_fd_error, random_joint_value, DualArm, KinematicChain, RobotModel};
 use bimanual::{Rotation3, Vector3};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 
 fn robot(name: &str) -> DualArm {
     DualArm::from_config_file(common::root().join("robots").join(name)).expect("bundled robot loads")
@@ -309,4 +309,78 @@ fn point_jacobians_match_finite_differences_on_every_segment() {
             }
         }
     }
+}
+
+#[test]
+fn the_tip_stays_within_the_curvature_bound_of_its_first_order_prediction() {
+    // `KinematicChain::lever_bound` and `motion_sum`: along q + t·dq the tip is within
+    // t²·L·S² of p + t·J·dq. Checked by FK (not by the bound's own terms) on both arms of
+    // both bundled robots and of the real revolute arms at hand, at random postures within
+    // the limits and random increments of up to 0.3 rad per joint, t = 1, 1/2, …, 1/64. The
+    // bound is loose (its worst ratio is printed); it must never be exceeded (slack 1e-12 m
+    // for the FK's rounding).
+    let mut chains: Vec<(String, KinematicChain)> = Vec::new();
+    for name in ["dual_anthro.toml", "dual_panda.toml"] {
+        let r = robot(name);
+        chains.push((format!("{name} left"), r.left.chain.clone()));
+        chains.push((format!("{name} right"), r.right.chain.clone()));
+    }
+    for (rel, base, tips) in [
+        (
+            "urdf/urdf_yumi/yumi.urdf",
+            "yumi_body",
+            ["yumi_link_7_l", "yumi_link_7_r"],
+        ),
+        (
+            "urdf/example_robot_data/talos/talos_reduced.urdf",
+            "torso_2_link",
+            ["gripper_left_base_link", "gripper_right_base_link"],
+        ),
+    ] {
+        let Some(path) = common::shared_data(rel) else {
+            continue;
+        };
+        let model = RobotModel::from_file(&path).expect("real URDF loads");
+        for tip in tips {
+            let chain = KinematicChain::new(&model, base, tip, |_| 0.0).expect("chain");
+            chains.push((format!("{rel} {tip}"), chain));
+        }
+    }
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let mut worst: f64 = 0.0;
+    for (name, chain) in &chains {
+        let lever = chain.lever_bound().expect("revolute arms");
+        let n = chain.dof();
+        let mut st = chain.state();
+        let mut moved = chain.state();
+        for _ in 0..200 {
+            let q: Vec<f64> = chain
+                .joints()
+                .iter()
+                .map(|j| random_joint_value(j.kind, j.limits.lower, j.limits.upper, &mut rng))
+                .collect();
+            let dq: Vec<f64> = (0..n).map(|_| rng.random_range(-0.3..=0.3)).collect();
+            chain.forward_with_jacobian(&q, &mut st).unwrap();
+            let jd = st.jacobian.fixed_rows::<3>(0) * bimanual::nalgebra::DVector::from_column_slice(&dq);
+            let s = chain.motion_sum(&dq);
+            for k in 0..7 {
+                let t = 0.5f64.powi(k);
+                let qt: Vec<f64> = q.iter().zip(&dq).map(|(a, d)| a + t * d).collect();
+                chain.forward(&qt, &mut moved).unwrap();
+                let off = (moved.tip_position() - st.tip_position() - jd * t).norm();
+                let bound = t * t * lever * s * s;
+                assert!(
+                    off <= bound + 1e-12,
+                    "{name}: {off} m off the prediction, bound {bound} m"
+                );
+                if bound > 1e-9 {
+                    worst = worst.max(off / bound);
+                }
+            }
+        }
+    }
+    eprintln!(
+        "curvature bound: worst share used {worst:.3} over {} chains",
+        chains.len()
+    );
 }

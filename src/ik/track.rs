@@ -29,6 +29,9 @@ use super::qp::{FailReason, StepPath, StepSolver, StepStatus};
 use super::step::{DualArmProblem, StepInput, StepSettings};
 use super::target::ArmTarget;
 
+/// Relative slack of the out-of-reach backtracking's lower bound on the miss: far above the
+/// FK's rounding (about 1e-15 relative), far below any difference the bound decides on.
+const MISS_BOUND_SLACK: Real = 1e-9;
 /// Slack of the arm–arm distance check after an increment (m).
 const DISTANCE_SLACK: Real = 1e-4;
 /// Largest joint motion per QP iteration while approaching the first target (rad or m).
@@ -901,6 +904,32 @@ impl<'a> Tracker<'a> {
         Ok(())
     }
 
+    /// Per arm the tip's error `e` at the states (target − tip), the first-order change
+    /// `J dq` along the last solve's increment and the curvature bound `c = L S²` (see
+    /// [`KinematicChain::motion_sum`]); `None` where a chain has a prismatic joint, or in
+    /// the tests' reference run.
+    fn miss_bound(&self, poses: &[Isometry3; 2]) -> Option<[(Vector3, Vector3, Real); 2]> {
+        if test_hooks::reference() {
+            return None;
+        }
+        let dq = self.increment();
+        let nl = self.robot.left.chain.dof();
+        let chains = [&self.robot.left.chain, &self.robot.right.chain];
+        let mut out = [(Vector3::zeros(), Vector3::zeros(), 0.0); 2];
+        for (arm, range) in [(0, 0..nl), (1, nl..dq.len())] {
+            let lever = chains[arm].lever_bound()?;
+            let st = &self.states[arm];
+            let jd: Vector3 = st.jacobian.fixed_rows::<3>(0) * dq.rows(range.start, range.len());
+            let s = chains[arm].motion_sum(&dq.as_slice()[range]);
+            out[arm] = (
+                poses[arm].translation.vector - st.tip_position(),
+                jd,
+                lever * s * s,
+            );
+        }
+        Some(out)
+    }
+
     /// The last solve's increment, from the solver that produced it.
     fn increment(&self) -> &k::nalgebra::DVector<Real> {
         if self.use_relaxed {
@@ -1045,13 +1074,31 @@ impl<'a> Tracker<'a> {
         if alpha > 0.0 && now > far * far {
             let mut trial = alpha;
             alpha = 0.0;
+            // A share whose miss is provably larger than now needs no FK: per arm the tip is
+            // within `t² c` of its first-order prediction (`KinematicChain::motion_sum`), so
+            // the miss at `t` is at least `Σ max(0, |e − t J dq| − t² c)²`. Where that exceeds
+            // `now` (with a slack far above the FK's rounding) the share fails as its FK would
+            // say; the same shares fail and the same one is accepted.
+            let bound = self.miss_bound(poses);
             for _ in 0..BACKTRACKS {
-                if at != Some(trial) {
-                    self.trial_at(trial)?;
-                }
-                if miss(&self.trial_states) <= now {
-                    alpha = trial;
-                    break;
+                let worse = at != Some(trial)
+                    && bound.as_ref().is_some_and(|b| {
+                        let lower: Real = b
+                            .iter()
+                            .map(|(e, jd, c)| ((e - jd * trial).norm() - c * trial * trial).max(0.0).powi(2))
+                            .sum();
+                        lower > now * (1.0 + MISS_BOUND_SLACK)
+                    });
+                if worse {
+                    test_hooks::count_bounded();
+                } else {
+                    if at != Some(trial) {
+                        self.trial_at(trial)?;
+                    }
+                    if miss(&self.trial_states) <= now {
+                        alpha = trial;
+                        break;
+                    }
                 }
                 trial *= 0.5;
             }
@@ -1374,11 +1421,12 @@ fn same_bits(a: &[Real], b: &[Real]) -> bool {
             .all(|(x, y)| x.to_bits() == y.to_bits() && !x.is_nan())
 }
 
-/// A switch for the tests to run the tracking without reusing an accepted trial's FK and
-/// distances (each iteration computes its own), and counts of the reuses: the reference the
-/// reuse is checked against. Global, not per thread (a job's tracking may run on a rayon
-/// worker); without the reuse a job computes the same result, so a test that turns it off
-/// does not disturb another running meanwhile.
+/// A switch for the tests to run the tracking without its shortcuts — the reuse of an
+/// accepted trial's FK and distances (each iteration computes its own) and the out-of-reach
+/// backtracking's bound (every share gets its FK) — and counts of the shortcuts taken: the
+/// reference they are checked against. Global, not per thread (a job's tracking may run on a
+/// rayon worker); without the shortcuts a job computes the same result, so a test that turns
+/// them off does not disturb another running meanwhile.
 #[cfg(test)]
 pub(crate) mod test_hooks {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -1386,6 +1434,7 @@ pub(crate) mod test_hooks {
     static REFERENCE: AtomicBool = AtomicBool::new(false);
     static REUSES: AtomicUsize = AtomicUsize::new(0);
     static OBSTACLE_REUSES: AtomicUsize = AtomicUsize::new(0);
+    static BOUNDED: AtomicUsize = AtomicUsize::new(0);
 
     pub(crate) fn reference() -> bool {
         REFERENCE.load(Ordering::Relaxed)
@@ -1403,11 +1452,16 @@ pub(crate) mod test_hooks {
         OBSTACLE_REUSES.fetch_add(1, Ordering::Relaxed);
     }
 
-    /// (reused FKs, reused obstacle rows) so far.
-    pub(crate) fn counts() -> [usize; 2] {
+    pub(crate) fn count_bounded() {
+        BOUNDED.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// (reused FKs, reused obstacle rows, shares failed by the bound without an FK) so far.
+    pub(crate) fn counts() -> [usize; 3] {
         [
             REUSES.load(Ordering::Relaxed),
             OBSTACLE_REUSES.load(Ordering::Relaxed),
+            BOUNDED.load(Ordering::Relaxed),
         ]
     }
 }
@@ -1424,4 +1478,7 @@ mod test_hooks {
 
     #[inline(always)]
     pub(super) fn count_obstacle_reuse() {}
+
+    #[inline(always)]
+    pub(super) fn count_bounded() {}
 }

@@ -1896,9 +1896,10 @@ mod tests {
         }
     }
 
-    /// `run` once with the tracking's reuse of trial FKs and distances and once without (the
-    /// reference), and the reuses' counts over the first.
-    fn with_and_without_reuse<T>(run: impl Fn() -> Result<T, PipelineError>) -> (T, T, [usize; 2]) {
+    /// `run` once with the tracking's shortcuts (the reuse of trial FKs and distances, the
+    /// backtracking's shares failed by the miss's bound) and once without (the reference), and
+    /// the shortcuts' counts over the first.
+    fn with_and_without_shortcuts<T>(run: impl Fn() -> Result<T, PipelineError>) -> (T, T, [usize; 3]) {
         use crate::ik::track_test_hooks as hooks;
         let before = hooks::counts();
         let fast = run().unwrap();
@@ -1906,16 +1907,18 @@ mod tests {
         hooks::set_reference(true);
         let reference = run();
         hooks::set_reference(false);
-        (fast, reference.unwrap(), [0, 1].map(|i| after[i] - before[i]))
+        (fast, reference.unwrap(), [0, 1, 2].map(|i| after[i] - before[i]))
     }
 
     #[test]
-    fn reusing_the_trials_fk_and_distances_changes_no_written_value() {
-        // An iteration whose posture is the last increment's accepted share takes that trial's
-        // FK and distances (arm–arm pairs, obstacle rows) instead of computing them again:
-        // against the tracking without the reuse, the same bits, and the reuse was made (else
-        // the test would compare a path with itself; other tests running meanwhile can only
-        // add to the counts).
+    fn the_tracking_shortcuts_change_no_written_value() {
+        // Two shortcuts of the tracking, each against the tracking without it: an iteration
+        // whose posture is the last increment's accepted share takes that trial's FK and
+        // distances (arm–arm pairs, obstacle rows) instead of computing them again; and out of
+        // reach, a backtracking share whose miss is provably larger than now (the curvature
+        // bound of `KinematicChain::motion_sum`) fails without its FK. The same bits either
+        // way, and each shortcut was taken (else the test would compare a path with itself;
+        // other tests running meanwhile can only add to the counts).
         //
         // The bundled job placed 25 cm forward and 15 cm up (out of reach at every step, as
         // `bench`'s miss): its trials are checked against the arm–arm distance and the tips'
@@ -1929,8 +1932,11 @@ mod tests {
             robot: RobotSource::File(far),
             ..Job::default()
         };
-        let (fast, reference, [reuses, _]) = with_and_without_reuse(|| run(&job));
-        assert!(reuses > 0, "no FK reused in the miss");
+        let (fast, reference, [reuses, _, bounded]) = with_and_without_shortcuts(|| run(&job));
+        assert!(
+            reuses > 0 && bounded > 0,
+            "in the miss {reuses} FKs reused, {bounded} shares failed by the bound"
+        );
         assert!(fast
             .report
             .robot
@@ -1952,7 +1958,7 @@ mod tests {
             },
             ..Job::default()
         };
-        let (fast, reference, [reuses, _]) = with_and_without_reuse(|| run(&close));
+        let (fast, reference, [reuses, ..]) = with_and_without_shortcuts(|| run(&close));
         assert!(reuses > 0, "no FK reused in the close grip");
         let pairs = fast
             .tracked
@@ -2001,7 +2007,7 @@ mod tests {
             )
             .unwrap(),
         );
-        let (fast, reference, [reuses, rows]) = with_and_without_reuse(|| generate(&carry));
+        let (fast, reference, [reuses, rows, _]) = with_and_without_shortcuts(|| generate(&carry));
         assert!(
             reuses > 0 && rows > 0,
             "reused {reuses} FKs and {rows} obstacle rows in the carry"

@@ -287,6 +287,31 @@ impl KinematicChain {
         Ok(())
     }
 
+    /// An upper bound on the distance from any joint's axis point to the tip whatever the
+    /// joint values: the sum of the segments' offsets and the tip's. `None` where a joint is
+    /// prismatic (the curvature bound it serves, [`Self::motion_sum`], holds for revolute
+    /// joints).
+    pub fn lever_bound(&self) -> Option<Real> {
+        if self.segments.iter().any(|s| s.prismatic) {
+            return None;
+        }
+        Some(
+            self.segments.iter().map(|s| s.trans.norm()).sum::<Real>()
+                + self.tip_offset.translation.vector.norm(),
+        )
+    }
+
+    /// `Σ |multiplier · dq[var]|` over the chain's joints: how fast the joint angles turn along
+    /// `dq` in all. With `L` = [`Self::lever_bound`], the tip along `q + t dq` is within
+    /// `t² L S²` (`S` this sum) of its first-order prediction `p + t J dq`: each second
+    /// derivative of the tip by two revolute angles is at most `2 L` long.
+    pub fn motion_sum(&self, dq: &[Real]) -> Real {
+        self.segments
+            .iter()
+            .map(|s| (s.multiplier * dq[s.var]).abs())
+            .sum()
+    }
+
     /// Forward kinematics and the geometric Jacobian of the tip (in `state.jacobian`).
     ///
     /// # Errors
