@@ -288,17 +288,17 @@ impl KinematicChain {
     }
 
     /// An upper bound on the distance from any joint's axis point to the tip whatever the
-    /// joint values: the sum of the segments' offsets and the tip's. `None` where a joint is
+    /// joint values: the sum of the offsets after the first joint and the tip's. `None` where a joint is
     /// prismatic (the curvature bound it serves, [`Self::motion_sum`], holds for revolute
     /// joints).
     pub fn lever_bound(&self) -> Option<Real> {
         if self.segments.iter().any(|s| s.prismatic) {
             return None;
         }
-        Some(
-            self.segments.iter().map(|s| s.trans.norm()).sum::<Real>()
-                + self.tip_offset.translation.vector.norm(),
-        )
+        // Joint j's axis point is the offsets after it away from the tip; the first joint's
+        // own offset (from the base) is on no such way.
+        let after_first: Real = self.segments.iter().skip(1).map(|s| s.trans.norm()).sum();
+        Some(after_first + self.tip_offset.translation.vector.norm())
     }
 
     /// `Σ |multiplier · dq[var]|` over the chain's joints: how fast the joint angles turn along
