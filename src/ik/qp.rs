@@ -432,6 +432,19 @@ fn factor(l: &mut [Real], f: usize) -> bool {
 /// nalgebra solved the whole problem, with zeros in the fixed variables' places, so each dot
 /// product's terms are grouped as their places among `n` group them (the zeros change no sum).
 fn factor_solve(l: &[Real], f: usize, pos: Option<(&[usize], usize)>, v: &mut [Real]) {
+    let Some(pos) = pos else {
+        forward_substitution(l, f, v);
+        for p in (0..f).rev() {
+            let d = dot8(&l[p * f + p + 1..(p + 1) * f], &v[p + 1..f]);
+            v[p] = (v[p] - d) / l[p * f + p];
+        }
+        return;
+    };
+    factor_solve_columns(l, f, pos, &mut v[..f]);
+}
+
+/// `L y = v` in place (the forward half of [`factor_solve`]), by columns of `L`.
+fn forward_substitution(l: &[Real], f: usize, v: &mut [Real]) {
     for p in 0..f {
         let c = v[p] / l[p * f + p];
         v[p] = c;
@@ -439,75 +452,42 @@ fn factor_solve(l: &[Real], f: usize, pos: Option<(&[usize], usize)>, v: &mut [R
             *w -= c * lq;
         }
     }
-    for p in (0..f).rev() {
-        let col = &l[p * f + p + 1..(p + 1) * f];
-        let d = match pos {
-            None => dot8(col, &v[p + 1..f]),
-            Some((pos, n)) => {
-                // The whole column's slice starts after place i and has n − i − 1 entries;
-                // nalgebra sums its first multiple of eight in eight partial sums, the rest
-                // in order.
-                let i = pos[p];
-                let chunked = i + 1 + (n - i - 1) / 8 * 8;
-                let mut acc = [0.0; 8];
-                let mut q = p + 1;
-                while q < f && pos[q] < chunked {
-                    acc[(pos[q] - i - 1) % 8] += col[q - p - 1] * v[q];
-                    q += 1;
-                }
-                let mut res = 0.0;
-                res += acc[0] + acc[4];
-                res += acc[1] + acc[5];
-                res += acc[2] + acc[6];
-                res += acc[3] + acc[7];
-                for q in q..f {
-                    res += col[q - p - 1] * v[q];
-                }
-                res
-            }
-        };
-        v[p] = (v[p] - d) / l[p * f + p];
-    }
 }
 
-/// [`factor_solve`] of every column of `cols` (`f` values each, one after another) with the
-/// variables' places `pos`: the same operations in the same order on each column, so the same
-/// bits as one call per column, but the places' grouping of each row's dot product (its split
-/// and the partial sum each term goes to) is worked out once for all columns, not once per
-/// column. Rows longer than the grouping buffer go one column at a time.
+/// [`factor_solve`] with the variables' places `pos`, of every column of `cols` (`f` values
+/// each, one after another): the same operations in the same order on each column, so the
+/// same bits as one solve per column, but each row's grouping of its dot product by places
+/// (where the chunked part ends, and the partial sum each term goes to) is worked out once
+/// for all columns. The whole column's slice of row `p` starts after place `i = pos[p]` and
+/// has `n − i − 1` entries; nalgebra sums its first multiple of eight in eight partial sums,
+/// the rest in order.
 fn factor_solve_columns(l: &[Real], f: usize, (pos, n): (&[usize], usize), cols: &mut [Real]) {
-    const MAX: usize = 64;
-    if f > MAX {
-        for col in cols.chunks_exact_mut(f) {
-            factor_solve(l, f, Some((pos, n)), col);
-        }
+    // Rows with more terms than this work their partial sums out per term.
+    const LANES: usize = 64;
+    if f == 0 {
         return;
     }
     for v in cols.chunks_exact_mut(f) {
-        for p in 0..f {
-            let c = v[p] / l[p * f + p];
-            v[p] = c;
-            for (w, &lq) in v[p + 1..f].iter_mut().zip(&l[p * f + p + 1..(p + 1) * f]) {
-                *w -= c * lq;
-            }
-        }
+        forward_substitution(l, f, v);
     }
-    let mut lanes = [0usize; MAX];
+    let mut lanes = [0usize; LANES];
     for p in (0..f).rev() {
         let col = &l[p * f + p + 1..(p + 1) * f];
-        // As in `factor_solve`: terms at places before `chunked` go to partial sum
-        // (place − i − 1) mod 8, the rest are added in order.
         let i = pos[p];
         let chunked = i + 1 + (n - i - 1) / 8 * 8;
+        let lane = |q: usize| (pos[q] - i - 1) % 8;
         let mut split = p + 1;
         while split < f && pos[split] < chunked {
-            lanes[split] = (pos[split] - i - 1) % 8;
+            if split < LANES {
+                lanes[split] = lane(split);
+            }
             split += 1;
         }
         for v in cols.chunks_exact_mut(f) {
             let mut acc = [0.0; 8];
             for q in p + 1..split {
-                acc[lanes[q]] += col[q - p - 1] * v[q];
+                let k = if q < LANES { lanes[q] } else { lane(q) };
+                acc[k] += col[q - p - 1] * v[q];
             }
             let mut res = 0.0;
             res += acc[0] + acc[4];
@@ -672,9 +652,7 @@ impl Kkt {
             }
             let y = &mut self.y[..f * m];
             y.copy_from_slice(ac);
-            if f > 0 {
-                factor_solve_columns(l, f, (free, n), y);
-            }
+            factor_solve_columns(l, f, (free, n), y);
             // The lower triangle of S (what its factor reads), each entry a sum in order.
             for j in 0..m {
                 let yj = &y[j * f..(j + 1) * f];

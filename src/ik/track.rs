@@ -734,10 +734,15 @@ impl<'a> Tracker<'a> {
         // Where the last increment's check computed this posture's FK (and distances), they
         // are taken over: the same functions of the same joints, the same bits.
         let reuse = !test_hooks::reference();
-        if reuse && same_bits(&self.trial_q, &self.q) {
+        if reuse
+            && take_trial(
+                &mut self.trial_q,
+                &self.q,
+                &mut self.states,
+                &mut self.trial_states,
+            )
+        {
             test_hooks::count_reuse();
-            std::mem::swap(&mut self.states, &mut self.trial_states);
-            self.trial_q.fill(Real::NAN);
             robot.left.chain.jacobian_of(&mut self.states[0]);
             robot.right.chain.jacobian_of(&mut self.states[1]);
         } else {
@@ -747,10 +752,7 @@ impl<'a> Tracker<'a> {
         }
         self.pairs.clear();
         if let Some(shapes) = self.constrained() {
-            if reuse && same_bits(&self.pairs_q, &self.q) {
-                std::mem::swap(&mut self.pairs, &mut self.trial_pairs);
-                self.pairs_q.fill(Real::NAN);
-            } else {
+            if !(reuse && take_trial(&mut self.pairs_q, &self.q, &mut self.pairs, &mut self.trial_pairs)) {
                 shapes.arm_pairs(
                     (&self.states[0], &self.states[1]),
                     strict.influence_distance,
@@ -763,10 +765,15 @@ impl<'a> Tracker<'a> {
         }
         self.obstacles.clear();
         if let Some(shapes) = self.avoiding() {
-            if reuse && same_bits(&self.obstacles_q, &self.q) {
+            if reuse
+                && take_trial(
+                    &mut self.obstacles_q,
+                    &self.q,
+                    &mut self.obstacles,
+                    &mut self.trial_obstacles,
+                )
+            {
                 test_hooks::count_obstacle_reuse();
-                std::mem::swap(&mut self.obstacles, &mut self.trial_obstacles);
-                self.obstacles_q.fill(Real::NAN);
             } else {
                 shapes.obstacle_rows(
                     (&self.states[0], &self.states[1]),
@@ -1411,6 +1418,17 @@ pub fn track_while(
     out.active_set = tracker.active_set;
     out.clarabel = tracker.clarabel;
     Ok(out)
+}
+
+/// Where `at` (the joints a trial's result was computed at) are `q`'s bits, the trial's
+/// result `trial` is swapped into `here` and the cache marked stale; true then.
+fn take_trial<T>(at: &mut [Real], q: &[Real], here: &mut T, trial: &mut T) -> bool {
+    if !same_bits(at, q) {
+        return false;
+    }
+    std::mem::swap(here, trial);
+    at.fill(Real::NAN);
+    true
 }
 
 /// Whether two joint vectors are the same bits (NaN never matches: an invalidated cache).

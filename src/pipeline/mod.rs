@@ -1879,16 +1879,18 @@ mod tests {
         fast: (&Tracked, &JointTrajectory),
         reference: (&Tracked, &JointTrajectory),
     ) {
-        let parts = |(tracked, written): (&Tracked, &JointTrajectory)| {
+        fn parts<'a>(
+            (tracked, written): (&'a Tracked, &'a JointTrajectory),
+        ) -> [(&'static str, &'a [Real]); 3] {
             [
-                ("tracked joints", tracked.positions.clone()),
-                ("written joints", written.positions.clone()),
-                ("time stamps", written.times.clone()),
+                ("tracked joints", &tracked.positions),
+                ("written joints", &written.positions),
+                ("time stamps", &written.times),
             ]
-        };
+        }
         for ((part, a), (_, b)) in parts(fast).into_iter().zip(parts(reference)) {
             assert_eq!(a.len(), b.len(), "{what}, {part}: lengths");
-            let first = a.iter().zip(&b).position(|(x, y)| x.to_bits() != y.to_bits());
+            let first = a.iter().zip(b).position(|(x, y)| x.to_bits() != y.to_bits());
             assert_eq!(
                 first, None,
                 "{what}: {part} differ from the reference first at index {first:?}"
@@ -2019,6 +2021,31 @@ mod tests {
         );
     }
 
+    /// A tracked path of `robot` over 1 s at 100 Hz: joint `j` at sample `k` (time `t`) is its
+    /// rest value plus `offset(k, t, j)`; no step records.
+    fn path_around_rest(
+        robot: &DualArm,
+        offset: impl Fn(usize, Real, usize) -> Real,
+    ) -> (Vec<Real>, Tracked) {
+        let rest = robot.rest_posture();
+        let times: Vec<Real> = (0..101).map(|k| k as Real * 0.01).collect();
+        let offset = &offset;
+        let positions: Vec<Real> = times
+            .iter()
+            .enumerate()
+            .flat_map(|(k, &t)| rest.iter().enumerate().map(move |(j, q)| q + offset(k, t, j)))
+            .collect();
+        assert_eq!(positions.len(), rest.len() * times.len());
+        let tracked = Tracked {
+            positions,
+            steps: Vec::new(),
+            closed_form: 0,
+            active_set: 0,
+            clarabel: 0,
+        };
+        (times, tracked)
+    }
+
     #[test]
     fn a_miss_that_holds_the_box_is_written_unprojected_and_a_reach_projected() {
         // A smooth path of the bundled robot (every joint ±0.05 rad around rest over 1 s): the
@@ -2031,24 +2058,9 @@ mod tests {
         // largest deviation (2.4e-11 m against 2.8e-5 m when written).
         let robot = BundledRobot::DualAnthro.load().unwrap();
         let m = robot.joints().count();
-        let rest = robot.rest_posture();
-        let times: Vec<Real> = (0..101).map(|k| k as Real * 0.01).collect();
-        let positions: Vec<Real> = times
-            .iter()
-            .flat_map(|&t| {
-                rest.iter()
-                    .enumerate()
-                    .map(move |(j, q)| q + 0.05 * (std::f64::consts::TAU * t + j as Real).sin())
-            })
-            .collect();
-        assert_eq!(positions.len(), m * times.len());
-        let tracked = Tracked {
-            positions,
-            steps: Vec::new(),
-            closed_form: 0,
-            active_set: 0,
-            clarabel: 0,
-        };
+        let (times, tracked) = path_around_rest(&robot, |_, t, j| {
+            0.05 * (std::f64::consts::TAU * t + j as Real).sin()
+        });
         let nl = robot.left.chain.dof();
         let width = |q: &[Real]| {
             let mut st = [robot.left.chain.state(), robot.right.chain.state()];
@@ -2102,22 +2114,7 @@ mod tests {
         // reported as too long (with the duration it would need, > 20 s) and the trajectory
         // written at the path's own clock: ~1 s, not minutes.
         let robot = BundledRobot::DualAnthro.load().unwrap();
-        let m = robot.joints().count();
-        let rest = robot.rest_posture();
-        let times: Vec<Real> = (0..101).map(|k| k as Real * 0.01).collect();
-        let positions: Vec<Real> = times
-            .iter()
-            .enumerate()
-            .flat_map(|(k, _)| rest.iter().map(move |q| q + if k % 2 == 0 { 0.2 } else { -0.2 }))
-            .collect();
-        assert_eq!(positions.len(), m * times.len());
-        let tracked = Tracked {
-            positions,
-            steps: Vec::new(),
-            closed_form: 0,
-            active_set: 0,
-            clarabel: 0,
-        };
+        let (times, tracked) = path_around_rest(&robot, |k, _, _| if k % 2 == 0 { 0.2 } else { -0.2 });
         let (timed, _, too_long) = time_path(&robot, None, &tracked, &times, 100.0, None).unwrap();
         let needed = too_long.expect("reported as too long");
         assert!(needed > MAX_SLOWER * 1.0, "{needed}");
