@@ -12,16 +12,25 @@ use bimanual::Vector3;
 
 use common::{csv_rows as rows, posture_at};
 
-/// Height error, reach error (arm lengths) and the box's width range and largest turn, from
-/// the files in `out`: at each tracked step, the written sample at its written time (linear
-/// between the two around it) against the placed human of that step.
-fn from_files(
-    out: &Path,
-    robot: &DualArm,
-    scale: f64,
-    offset: Vector3,
-    length: f64,
-) -> (f64, f64, (f64, f64), f64) {
+/// What [`from_files`] measures.
+struct Measured {
+    /// Mean |robot − human| of the hands' midpoint height above the shoulders' midpoint (arm
+    /// lengths).
+    height: f64,
+    /// The same of its distance from the shoulders' midpoint.
+    reach: f64,
+    /// The hands' midpoint's largest distance from its first tracked place, robot / human.
+    travel: f64,
+    /// The smallest and largest distance between the tips over the written samples (m).
+    width: (f64, f64),
+    /// The box's largest turn between the hands over the written samples (rad).
+    turn: f64,
+}
+
+/// Height error, reach error (arm lengths), travel ratio and the box's width range and
+/// largest turn, from the files in `out`: at each tracked step, the written sample at its
+/// written time (linear between the two around it) against the placed human of that step.
+fn from_files(out: &Path, robot: &DualArm, scale: f64, offset: Vector3, length: f64) -> Measured {
     let (_, traj) = rows(&out.join("trajectory.csv"));
     let (header, steps) = rows(&out.join("tracking.csv"));
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
@@ -40,6 +49,7 @@ fn from_files(
         (st[0].tip_position() + st[1].tip_position()) * 0.5
     };
     let (mut height, mut reach, mut n) = (0.0, 0.0, 0);
+    let (mut start, mut travel): (Option<(Vector3, Vector3)>, (f64, f64)) = (None, (0.0, 0.0));
     for s in &steps {
         let t = s[col("written_time")];
         let q = posture_at(&traj, t);
@@ -52,6 +62,11 @@ fn from_files(
         height += (robot_rel.z - human.z).abs();
         reach += (robot_rel.norm() - human.norm()).abs();
         n += 1;
+        let (r0, h0) = *start.get_or_insert((robot_rel, human));
+        travel = (
+            travel.0.max((robot_rel - r0).norm()),
+            travel.1.max((human - h0).norm()),
+        );
     }
     // The grip at every written sample.
     let (mut lo, mut hi, mut turn) = (f64::INFINITY, 0.0_f64, 0.0_f64);
@@ -65,7 +80,13 @@ fn from_files(
         let m = st[0].tip_pose().rotation.inverse() * st[1].tip_pose().rotation;
         turn = turn.max(first.get_or_insert(m).angle_to(&m));
     }
-    (height / n as f64, reach / n as f64, (lo, hi), turn)
+    Measured {
+        height: height / n as f64,
+        reach: reach / n as f64,
+        travel: travel.0 / travel.1,
+        width: (lo, hi),
+        turn,
+    }
 }
 
 /// `bimanual retarget --demos <demo> --out <out>` on the bundled robot.
@@ -116,7 +137,13 @@ fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
             .as_ref()
             .expect("a retargeting run has fidelity figures");
         let p = rb.placement_search.as_ref().unwrap();
-        let (height, reach, (lo, hi), turn) = from_files(
+        let Measured {
+            height,
+            reach,
+            travel,
+            width: (lo, hi),
+            turn,
+        } = from_files(
             &out,
             &r.robot,
             p.scale_factor,
@@ -135,20 +162,65 @@ fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
             "{name}: reach {reach} vs {}",
             f.reach_error
         );
+        // The travel over the tracked steps against the written samples': within 0.02.
+        assert!(
+            (travel - f.travel_ratio).abs() < 0.02,
+            "{name}: travel {travel} vs {}",
+            f.travel_ratio
+        );
         // The bounds where the robot reaches the body-relative motion.
         assert!(
             height <= 0.2 && reach <= 0.2,
             "{name}: height {height}, reach {reach}"
         );
-        assert!(
-            (0.6..=1.6).contains(&f.travel_ratio),
-            "{name}: travel {}",
-            f.travel_ratio
-        );
+        assert!((0.6..=1.6).contains(&travel), "{name}: travel {travel}");
         // The grip at every written sample: width within ±h, rotation within 1e-3 rad.
         assert!(lo >= 0.32 && hi <= 0.34, "{name}: tips {lo}–{hi} m apart");
         assert!(turn < 1e-3, "{name}: the box turned {turn} rad");
     }
+}
+
+#[test]
+fn a_placement_that_is_not_faithful_is_searched_again_with_the_other_palm_axes() {
+    // PR2 on the second synthetic recording of seed 1: with the palm axes chosen at the
+    // mapping (−z/−z) the best placement that holds is ×0.70, the hands 0.20 arm lengths off
+    // the human's height on average and travelling 0.70 as far; with −y/+y ×0.95 holds, 0.02
+    // off. Checked from the written files by our own FK.
+    let Some(pr2) = common::shared_data("urdf/example_robot_data/pr2") else {
+        return;
+    };
+    let toml = pr2.join("pr2.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let demo = common::synthetic_demos(dir.path(), 1)[1].clone();
+    let out = dir.path().join("out");
+    let o = retarget_demo_on(&demo, &out, &toml);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let p = &report["robot"]["placement_search"];
+    let number = |v: &serde_json::Value| v.as_f64().unwrap();
+    let offset = Vector3::new(
+        number(&p["offset"][0]),
+        number(&p["offset"][1]),
+        number(&p["offset"][2]),
+    );
+    let length = number(&report["robot"]["fidelity"]["robot_arm_length"]);
+    let robot = DualArm::from_config_file(&toml).unwrap();
+    let m = from_files(&out, &robot, number(&p["scale_factor"]), offset, length);
+    // The bounds the first choice missed (height 0.20, travel 0.70), with a margin of the
+    // tracked steps' sampling (0.01 arm lengths).
+    assert!(m.height < 0.1, "height error {}", m.height);
+    assert!(m.reach < 0.2, "reach error {}", m.reach);
+    assert!(m.travel > 0.9, "travel ratio {}", m.travel);
+    let why = p["why"].as_str().unwrap();
+    assert!(why.contains("chosen again for fidelity"), "{why}");
+    // The grip at every written sample still holds.
+    assert!(
+        m.width.0 >= 0.32 && m.width.1 <= 0.34,
+        "tips {:?} m apart",
+        m.width
+    );
+    assert!(m.turn < 1e-3, "the box turned {} rad", m.turn);
 }
 
 #[test]
@@ -261,15 +333,17 @@ fn the_metric_mapping_keeps_the_humans_metres() {
 fn single_recordings_out_of_reach_as_run_are_placed_where_the_run_holds() {
     // Two single synthetic recordings (`bimanual demo`, one per job) whose placement the
     // search's relaxed box ranked as reaching, while the run, with the box held by
-    // equalities, left a tip 12–31 mm off (Centauro: seed 1, recording 4; PR2: seed 3,
-    // recording 3; both exited 3 before). The search now scales the motion down, step by
-    // step, until a check as run holds the run's tolerance. From the written files, with our
+    // equalities, left a tip off (Centauro: seed 1, recording 4, 12–31 mm, exited 3 before;
+    // TALOS: seed 3, recording 1). The search now scales the motion down, step by step,
+    // until a check as run holds the run's tolerance (Centauro ×0.765 = 0.85 × 0.9, TALOS
+    // ×0.72 = 0.8 × 0.9). (PR2's seed 3, recording 3, was the second case: its palm axes are
+    // now chosen again for fidelity, and the mapping itself holds with them.) From the written files, with our
     // own FK: every tracked step's written posture within the run's 10 mm of its target (plus
     // 2 mm for the linear interpolation between written samples), the tips 0.33 ± h apart at
     // every written sample; and a motion scaled below 0.7 of the mapping is said so.
     let dir = tempfile::tempdir().unwrap();
     let bin = env!("CARGO_BIN_EXE_bimanual");
-    for (name, seed, index) in [("centauro", 1, 4), ("pr2", 3, 3)] {
+    for (name, seed, index) in [("centauro", 1, 4), ("talos", 3, 1)] {
         let Some(d) = common::shared_data(&format!("urdf/example_robot_data/{name}")) else {
             return;
         };
@@ -358,7 +432,13 @@ fn a_fast_recording_keeps_the_humans_size_and_runs_slower_instead() {
     assert_eq!(p["offset"], serde_json::json!([0.0, 0.0, 0.0]), "{p}");
     let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
     let length = report["robot"]["fidelity"]["robot_arm_length"].as_f64().unwrap();
-    let (height, reach, (lo, hi), turn) = from_files(&out, &robot, 1.0, Vector3::zeros(), length);
+    let Measured {
+        height,
+        reach,
+        width: (lo, hi),
+        turn,
+        ..
+    } = from_files(&out, &robot, 1.0, Vector3::zeros(), length);
     assert!(height <= 0.2 && reach <= 0.2, "height {height}, reach {reach}");
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
     assert!(turn < 1e-3, "the box turned {turn} rad");
@@ -408,7 +488,13 @@ fn assert_faithful(out: &Path, toml: &Path, o: &std::process::Output) {
     );
     let robot = DualArm::from_config_file(toml).unwrap();
     let length = report["robot"]["fidelity"]["robot_arm_length"].as_f64().unwrap();
-    let (height, reach, (lo, hi), turn) = from_files(out, &robot, factor, offset, length);
+    let Measured {
+        height,
+        reach,
+        width: (lo, hi),
+        turn,
+        ..
+    } = from_files(out, &robot, factor, offset, length);
     assert!(height <= 0.2 && reach <= 0.2, "height {height}, reach {reach}");
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}–{hi} m apart");
     assert!(turn < 1e-3, "the box turned {turn} rad");

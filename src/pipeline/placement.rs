@@ -49,7 +49,10 @@
 //! aside: the slower clock is for those), it is made again with each other pair in turn
 //! (those that miss at every sample at the mapping aside), and the first whose placement
 //! holds as run wins: Romeo's grippers, whose frames are not mirror images, hold some
-//! recordings only with their ±y axes. Where no mirrored pair holds, the last resort is a pair
+//! recordings only with their ±y axes. Where the placement holds as run but is not faithful
+//! (a fidelity rank beyond `FAITHFUL`), it is made again with each other pair until one is
+//! ([`more_faithful`]): the pair chosen at the mapping, where the motion does not reach, need
+//! not be the one that lets the arms follow the most faithful deviation. Where no mirrored pair holds, the last resort is a pair
 //! that is not a mirror image — one wrist turned by about π from rest to face the other
 //! ([`turned_axes`], [`Grip::OneWristTurned`]; Romeo's hands' edges hold the box turns its
 //! palms cannot follow), searched as the mirrored ones are (ranked at the mapping, the first
@@ -81,6 +84,12 @@ const LAG_SHARE: Real = 0.25;
 /// 0.10–0.37 where the search deviates, single recordings whose hands' height error exceeds
 /// 0.2 mostly above 0.45.
 const FAITHFUL: Real = 0.4;
+
+/// A placement with other palm axes replaces a placement that is not faithful only where it
+/// ranks at least this much more faithful ([`more_faithful`]): the search's fidelity (tracked
+/// tips, the box held by a cost) and the written trajectory's differ by up to 0.02, and a
+/// smaller gain would be a change for nothing.
+const FAITHFUL_GAIN: Real = 0.05;
 
 /// Every `COARSE`-th sample of the path is tracked for the coarse grid, every `FINE`-th for the
 /// finer grid and the tool axes; the winner is tracked at every sample.
@@ -844,6 +853,13 @@ pub(crate) fn place(
     } else {
         first
     };
+    let (best, replaced) = if several && !placement_given {
+        let (best, n, replaced) = more_faithful(search, geometry, base, best, &pairs, lag);
+        candidates += n;
+        (best, replaced)
+    } else {
+        (best, None)
+    };
     // Held only because its lagging steps were excused: where the slower clock does not mend
     // them, the run may choose again with them counted.
     // (The mapping kept for its lag is excused by definition.)
@@ -877,12 +893,27 @@ pub(crate) fn place(
         worst_distance: plain.worst.0,
         worst_time: plain.worst.2,
     });
-    let why = why_deviated(
+    let mut why = why_deviated(
         plain_miss.as_ref(),
         base.mapping.name(),
         below_floor,
         chosen.scale_factor,
     );
+    if let Some(r) = replaced {
+        // Rounded to 1e-3, `+ 0.0` printing a mirrored −0 as 0.
+        let c = |x: Real| (x * 1e3).round() / 1e3 + 0.0;
+        let axis = |v: Vector3| format!("[{}, {}, {}]", c(v.x), c(v.y), c(v.z));
+        why.push_str(&format!(
+            "{}the palm axes were chosen again for fidelity: with {} / {} the best placement that held, \
+             ×{:.2}, ranked {:.2} (height + reach error + |ln travel|, arm lengths), with these {:.2}",
+            if why.is_empty() { "" } else { "; " },
+            axis(r.tool_axis.0),
+            axis(r.tool_axis.1),
+            r.scale_factor,
+            r.fidelity_rank,
+            final_score.fidelity,
+        ));
+    }
     let report = PlacementReport {
         automatic: !placement_given,
         mapping: base.mapping.name().to_string(),
@@ -965,6 +996,82 @@ fn fall_back(
     (best, candidates)
 }
 
+/// Where `best` holds as run but is not faithful (a fidelity rank beyond [`FAITHFUL`]), the
+/// search made again with each other pair of `pairs` that does not miss at every sample at
+/// `best`'s placement (best ranked there first), until one is faithful: a placement that
+/// holds as run without its lagging steps excused, is at least [`FAITHFUL_GAIN`] more
+/// faithful and not below the floor unless `best` is, replaces it. The palm pair is chosen
+/// at the mapping, where the motion does not reach; at a deviation another pair can let the
+/// arms follow a more faithful placement (PR2 on a synthetic lift: with −z/−z the best that
+/// holds is ×0.70, heights 0.20 arm lengths off the human's; with −y/+y ×0.95 at 0.02).
+/// Each other pair's search stops once its grid ranks first no more faithful than that, and
+/// its descent stays at or above the floor (where it ends below, the pair cannot win).
+/// Returns the winner, the candidates evaluated, and what it replaced.
+fn more_faithful(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    base: &RetargetSettings,
+    best: Attempt,
+    pairs: &[(Vector3, Vector3)],
+    lag: Lag,
+) -> (Attempt, usize, Option<Replaced>) {
+    let fidelity = |a: &Attempt| search.evaluate(&a.geometry, &a.chosen, 1, &never).fidelity;
+    if !search.holds_as_run(&best.chosen, &best.geometry, lag) {
+        return (best, 0, None);
+    }
+    let first_rank = fidelity(&best);
+    if first_rank <= FAITHFUL {
+        return (best, 0, None);
+    }
+    let first = Replaced {
+        tool_axis: (best.geometry.left.tool_axis, best.geometry.right.tool_axis),
+        scale_factor: best.chosen.scale_factor,
+        fidelity_rank: first_rank,
+    };
+    let others: Vec<(Vector3, Vector3)> = pairs.iter().copied().filter(|p| *p != first.tool_axis).collect();
+    let mut candidates = others.len();
+    let (mut best, mut rank) = (best, first_rank);
+    for pair in search.hopeful(geometry, &best.chosen, others) {
+        let bound = Some(rank - FAITHFUL_GAIN);
+        let a = match attempt_within(
+            search,
+            &with_tool_axes(geometry, pair),
+            base,
+            false,
+            None,
+            lag,
+            bound,
+        ) {
+            Ok(a) => a,
+            Err(n) => {
+                candidates += n;
+                continue;
+            }
+        };
+        candidates += a.candidates;
+        if (a.below_floor && !best.below_floor) || !search.holds_as_run(&a.chosen, &a.geometry, Lag::Counts) {
+            continue;
+        }
+        let r = fidelity(&a);
+        if r < rank - FAITHFUL_GAIN {
+            (best, rank) = (a, r);
+        }
+        if rank <= FAITHFUL {
+            break;
+        }
+    }
+    let replaced = (rank < first_rank).then_some(first);
+    (best, candidates, replaced)
+}
+
+/// The placement [`more_faithful`] replaced: its palm axes, factor and fidelity rank.
+#[derive(Debug, Clone, Copy)]
+struct Replaced {
+    tool_axis: (Vector3, Vector3),
+    scale_factor: Real,
+    fidelity_rank: Real,
+}
+
 /// `geometry` with the tool axes of `pair` (left, right).
 fn with_tool_axes(geometry: &PerArm<RobotArmGeometry>, pair: (Vector3, Vector3)) -> PerArm<RobotArmGeometry> {
     let mut g = *geometry;
@@ -995,6 +1102,25 @@ fn attempt(
     pairs: Option<&[(Vector3, Vector3)]>,
     lag: Lag,
 ) -> Attempt {
+    match attempt_within(search, geometry, base, placement_given, pairs, lag, None) {
+        Ok(a) => a,
+        Err(_) => unreachable!("only a fidelity bound gives up on an attempt"),
+    }
+}
+
+/// [`attempt`], given up (`Err`, with the candidates evaluated) once what its grid ranks
+/// first is no more faithful than `beyond` (a fidelity rank): the checks as run, the
+/// search's dearest part, pick from that ranking, so they could only end less faithful (bar
+/// the lag's choices).
+fn attempt_within(
+    search: &Search<'_>,
+    geometry: &PerArm<RobotArmGeometry>,
+    base: &RetargetSettings,
+    placement_given: bool,
+    pairs: Option<&[(Vector3, Vector3)]>,
+    lag: Lag,
+    beyond: Option<Real>,
+) -> Result<Attempt, usize> {
     let mut candidates = 0;
     let unit = robot_body(geometry).1;
     let with = |factor: Real, dx: Real, dz: Real| RetargetSettings {
@@ -1080,10 +1206,13 @@ fn attempt(
         };
         let ranked = rank_grid(search, geometry, &with, unit, strict_miss);
         candidates += ranked.candidates;
+        let top = ranked.top();
+        if beyond.is_some_and(|b| fidelity(&top) >= b) {
+            return Err(candidates);
+        }
         // The grid's checks as run are the search's dearest part: where what it ranks first
         // is not faithful, the choices for the lag come first, and the checks only where
         // neither holds.
-        let top = ranked.top();
         let early = unfaithful(&top);
         let mut kept = None;
         if early {
@@ -1091,7 +1220,14 @@ fn attempt(
             (kept, candidates) = (k, candidates + n);
         }
         if kept.is_none() {
-            let (c, n) = check_grid(search, geometry, &with, unit, ranked);
+            let (c, n) = check_grid(
+                search,
+                geometry,
+                &with,
+                unit,
+                ranked,
+                if beyond.is_some() { SCALE_FLOOR } else { 0.0 },
+            );
             candidates += n;
             if !early && unfaithful(&c) {
                 let (k, n) = lag_choice(&c);
@@ -1133,14 +1269,14 @@ fn attempt(
             }
         }
     }
-    Attempt {
+    Ok(Attempt {
         chosen,
         geometry: g,
         plain,
         below_floor,
         lagging,
         candidates,
-    }
+    })
 }
 
 /// The grids of the module docs, where the mapping does not reach: coarse at or above the
@@ -1157,7 +1293,7 @@ fn search_grid(
 ) -> (RetargetSettings, usize) {
     let ranked = rank_grid(search, geometry, with, unit, strict_miss);
     let candidates = ranked.candidates;
-    let (c, n) = check_grid(search, geometry, with, unit, ranked);
+    let (c, n) = check_grid(search, geometry, with, unit, ranked, 0.0);
     (c, candidates + n)
 }
 
@@ -1274,6 +1410,7 @@ fn check_grid(
     with: &dyn Fn(Real, Real, Real) -> RetargetSettings,
     unit: Real,
     ranked: RankedGrid,
+    descent_floor: Real,
 ) -> (RetargetSettings, usize) {
     if ranked.fine.is_empty() {
         return (ranked.best, 0);
@@ -1300,10 +1437,10 @@ fn check_grid(
         closest.offset[2] - base.offset[2],
     );
     for step in DESCENT {
-        if best.as_run_rank().0 < 2 {
+        let factor = closest.scale_factor * step;
+        if best.as_run_rank().0 < 2 || factor < descent_floor - 1e-9 {
             break;
         }
-        let factor = closest.scale_factor * step;
         let mut level = Vec::new();
         for ddx in FINE_OFFSETS {
             for ddz in FINE_OFFSETS {
