@@ -1005,7 +1005,9 @@ fn fall_back(
 /// arms follow a more faithful placement (PR2 on a synthetic lift: with −z/−z the best that
 /// holds is ×0.70, heights 0.20 arm lengths off the human's; with −y/+y ×0.95 at 0.02).
 /// Each other pair's search stops once its grid ranks first no more faithful than that, and
-/// its descent stays at or above the floor (where it ends below, the pair cannot win).
+/// its descent stays at or above the floor: below it, a pair that holds nowhere spends seconds
+/// on checks as run (Baxter, single lifts: 3.6 s on one pair), so another pair is not found
+/// there even where `best` is below the floor.
 /// Returns the winner, the candidates evaluated, and what it replaced.
 fn more_faithful(
     search: &Search<'_>,
