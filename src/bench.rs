@@ -324,18 +324,7 @@ fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
     let Some(skill) = skill else {
         return Ok(());
     };
-    let job = crate::pipeline::GenerateJob {
-        skill,
-        skill_file: "bundled".into(),
-        robot: crate::pipeline::RobotSource::default(),
-        start: None,
-        goal: None,
-        duration: None,
-        ik: Default::default(),
-        timing: Default::default(),
-        scene: None,
-        object_size: crate::scene::DEFAULT_OBJECT_SIZE,
-    };
+    let job = crate::pipeline::GenerateJob::new(skill, "bundled", crate::pipeline::RobotSource::default());
     let mut generate = Vec::new();
     for _ in 0..5 {
         let t = Instant::now();

@@ -84,32 +84,19 @@ fn every_report_field_is_documented() {
     let skill = bimanual::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, inputs).unwrap();
     let generated_skill = skill.clone();
     let generated_skill_far = skill.clone();
-    let generated = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
+    let generated = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob::new(
         skill,
-        skill_file: "skill.json".into(),
-        robot: RobotSource::default(),
-        start: None,
-        goal: None,
-        duration: None,
-        ik: Default::default(),
-        timing: Default::default(),
-        scene: None,
-        object_size: bimanual::scene::DEFAULT_OBJECT_SIZE,
-    })
+        "skill.json",
+        RobotSource::default(),
+    ))
     .unwrap();
     field_paths(&serde_json::to_value(&generated.report).unwrap(), "", &mut paths);
     // And one around an obstacle (the bundled Panda pair, a sphere where the lifted object
     // passes: a detour).
     let pose = |c: [f64; 3]| bimanual::pipeline::ObjectPose { centre: c, yaw: 0.0 };
     let around = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
-        skill: generated_skill,
-        skill_file: "skill.json".into(),
-        robot: RobotSource::Bundled(BundledRobot::DualPanda),
         start: Some(pose([0.46, 0.0, 0.86])),
         goal: Some(pose([0.47, -0.22, 0.86])),
-        duration: None,
-        ik: Default::default(),
-        timing: Default::default(),
         scene: Some(
             bimanual::scene::Scene::from_toml(
                 "[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
@@ -117,22 +104,18 @@ fn every_report_field_is_documented() {
             )
             .unwrap(),
         ),
-        object_size: bimanual::scene::DEFAULT_OBJECT_SIZE,
+        ..bimanual::pipeline::GenerateJob::new(
+            generated_skill,
+            "skill.json",
+            RobotSource::Bundled(BundledRobot::DualPanda),
+        )
     })
     .unwrap();
     field_paths(&serde_json::to_value(&around.report).unwrap(), "", &mut paths);
     // And a carry refused before tracking (the goal 3 m away): its report alone.
     let e = bimanual::pipeline::generate(&bimanual::pipeline::GenerateJob {
-        skill: generated_skill_far,
-        skill_file: "skill.json".into(),
-        robot: RobotSource::default(),
-        start: None,
         goal: Some(pose([3.0, 0.0, 1.0])),
-        duration: None,
-        ik: Default::default(),
-        timing: Default::default(),
-        scene: None,
-        object_size: bimanual::scene::DEFAULT_OBJECT_SIZE,
+        ..bimanual::pipeline::GenerateJob::new(generated_skill_far, "skill.json", RobotSource::default())
     })
     .unwrap_err();
     let refusal = bimanual::pipeline::RefusalReport::of(&e).expect("a refusal");

@@ -132,6 +132,26 @@ pub struct GenerateJob {
     pub object_size: [Real; 2],
 }
 
+impl GenerateJob {
+    /// A carry of `skill` (read from `skill_file`) on `robot` with everything else at its
+    /// default: the demonstrated start, goal and duration, the default IK and timing, no
+    /// obstacles, the default object size. Set the other fields with struct update syntax.
+    pub fn new(skill: Skill, skill_file: impl Into<String>, robot: RobotSource) -> Self {
+        Self {
+            skill,
+            skill_file: skill_file.into(),
+            robot,
+            start: None,
+            goal: None,
+            duration: None,
+            ik: IkSettings::default(),
+            timing: TimingSettings::default(),
+            scene: None,
+            object_size: crate::scene::DEFAULT_OBJECT_SIZE,
+        }
+    }
+}
+
 /// The `skill` section of a generated carry's report.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SkillSummary {

@@ -1842,18 +1842,7 @@ mod tests {
         // And a generated carry, cancelled when its run's tracking starts.
         let h = human(&Job::default(), &mut |_| {}).unwrap();
         let skill = crate::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, Vec::new()).unwrap();
-        let g = GenerateJob {
-            skill,
-            skill_file: "test".into(),
-            robot: RobotSource::default(),
-            start: None,
-            goal: None,
-            duration: None,
-            ik: IkSettings::default(),
-            timing: TimingSettings::default(),
-            scene: None,
-            object_size: crate::scene::DEFAULT_OBJECT_SIZE,
-        };
+        let g = GenerateJob::new(skill, "test", RobotSource::default());
         let cancel = Cancel::default();
         let asked = cancel.clone();
         let r = generate_cancellable(
@@ -1984,16 +1973,9 @@ mod tests {
         let skill = crate::skill::Skill::learn(&h.demonstrations, &h.corrected.settings, Vec::new()).unwrap();
         let pose = |c: [Real; 3]| ObjectPose { centre: c, yaw: 0.0 };
         let mut carry = GenerateJob {
-            skill,
-            skill_file: "bundled".into(),
-            robot: RobotSource::Bundled(BundledRobot::DualPanda),
             start: Some(pose([0.46, 0.0, 0.86])),
             goal: Some(pose([0.47, -0.22, 0.86])),
-            duration: None,
-            ik: Default::default(),
-            timing: Default::default(),
-            scene: None,
-            object_size: crate::scene::DEFAULT_OBJECT_SIZE,
+            ..GenerateJob::new(skill, "bundled", RobotSource::Bundled(BundledRobot::DualPanda))
         };
         let plain = generate(&carry).unwrap();
         let hands = plain.path.arms(plain.targets.len() / 2, Some(0.33));
