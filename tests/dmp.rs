@@ -289,7 +289,24 @@ fn learned_weights_are_the_textbook_regression() {
         let conf: Vec<f64> = (0..n)
             .map(|k| 0.4 + 0.6 * (0.05 * k as f64).cos().abs())
             .collect();
-        for scale_forcing in [false, true] {
+        // The paper's settings, and a fast-decaying phase with few basis functions (the
+        // obstacle experiments' γ = −ln 0.01 with 12 Gaussians), where the activations of
+        // centres far apart in index still matter.
+        let settings = [
+            DmpSettings {
+                n_basis: 40,
+                ..DmpSettings::default()
+            },
+            DmpSettings {
+                n_basis: 12,
+                ..DmpSettings::default()
+            }
+            .with_final_phase(0.01),
+        ];
+        for (scale_forcing, base) in [false, true]
+            .into_iter()
+            .flat_map(|f| settings.iter().map(move |s| (f, *s)))
+        {
             let demos = [
                 Demo {
                     times: &times,
@@ -303,21 +320,22 @@ fn learned_weights_are_the_textbook_regression() {
                 },
             ];
             let s = DmpSettings {
-                n_basis: 40,
                 scale_forcing,
-                ..DmpSettings::default()
+                ..base
             };
             let learned = Dmp::learn(&demos, dim, s).unwrap();
             let reference = textbook_weights(&demos, dim, s);
-            // The crate's exponentials are within 2 ulp of f64::exp and it leaves out basis
-            // functions below e^-49 of the largest; sums of a few hundred such terms agree to
+            // The crate's exponentials are within 2 ulp of f64::exp and it leaves out
+            // activations below e^-40 of their basis' peak; sums of a few hundred such terms agree to
             // ~1e-14 relative. 1e-11 of the largest weight leaves room for the cancellation
             // in f_tar, and is far below any difference a wrong formula or index would make.
             let big = reference.iter().fold(0.0f64, |m, w| m.max(w.abs()));
             for (i, (a, b)) in learned.weights.iter().zip(&reference).enumerate() {
                 assert!(
                     (a - b).abs() <= 1e-11 * big,
-                    "dim {dim}, scaled {scale_forcing}, weight {i}: {a} vs {b}"
+                    "dim {dim}, {} basis, γ {}, scaled {scale_forcing}, weight {i}: {a} vs {b}",
+                    s.n_basis,
+                    s.gamma
                 );
             }
         }

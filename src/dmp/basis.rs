@@ -6,8 +6,12 @@
 //! (the last reuses its neighbour's), so neighbouring Gaussians cross at `exp(−1/4)` of their
 //! peaks and each basis reaches `e^{-1}` at its neighbour's centre.
 //!
-//! Activations are evaluated only where they matter: the 15 Gaussians nearest the phase; the
-//! others are below 4e-28 of the largest and are skipped, which is exact to f64 rounding. The normalised activations are computed with the smallest exponent
+//! Activations are evaluated only where they matter: the Gaussians whose exponent exceeds that
+//! of the centre nearest the phase by at most [`CUTOFF`] (40: the others are below `e^−40 ≈
+//! 4e-18` of it, under half an ulp of the sum), found by walking out from that centre, so the
+//! window holds for any `γ` and number of basis functions (about ±6 indices with the paper's
+//! settings, more where a fast-decaying phase packs the later centres close). The regression
+//! keeps, for each basis, the samples where it is within [`CUTOFF`] of its peak. The normalised activations are computed with the smallest exponent
 //! subtracted first, so they stay defined for any phase, also far past the last centre (where
 //! plain `exp` would underflow every basis to zero and the ratio would be 0/0).
 
@@ -16,10 +20,13 @@ use serde::{Deserialize, Serialize};
 use crate::dmp::fastexp::exp_in_place;
 use crate::Real;
 
-/// Half-width of the activation window in basis indices: a Gaussian 8 or more indices from the
-/// nearest centre has an exponent about (8 − ½)² ≈ 56 above the smallest, i.e. it is below
-/// e^-56 ≈ 5e-25 of the largest activation, far under f64's resolution of the sum.
-const HALF_WINDOW: usize = 7;
+/// How far above the nearest centre's exponent an activation is still evaluated: `e^−40 ≈ 4e-18`
+/// of it, below half an ulp of any sum it enters. The same bound, against each basis' own peak,
+/// leaves samples out of the regression's sums.
+pub(super) const CUTOFF: Real = 40.0;
+
+/// The usual window's length (the paper's settings), to size buffers.
+const TYPICAL_WINDOW: usize = 13;
 
 /// Gaussian basis functions over the phase.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -71,11 +78,6 @@ impl Basis {
 
     /// Writes the exponents `h_i (s − c_i)²` of the basis functions that matter at phase `s`
     /// into `out[lo..hi]` and returns `(lo, hi, min exponent)`.
-    ///
-    /// With centres evenly spaced in time the widths satisfy `h_i (c_{i+1} − c_i)² = 1`, so the
-    /// basis `j` indices away from the nearest has an exponent of about `j²` more: a fixed window
-    /// of ±[`HALF_WINDOW`] indices holds every basis that matters (the tests check this against
-    /// the full sum), with no branch per basis.
     fn window(&self, s: Real, out: &mut [Real]) -> (usize, usize, Real) {
         let (lo, hi) = self.window_range(s);
         let mut m = Real::INFINITY;
@@ -90,15 +92,26 @@ impl Basis {
     /// The indices `lo..hi` of the basis functions that matter at phase `s` (see
     /// [`Self::window`]).
     fn window_range(&self, s: Real) -> (usize, usize) {
-        self.window_around(self.nearest(s))
+        self.window_around(self.nearest(s), s)
     }
 
-    /// The window of [`Self::window_range`] around centre `c`.
-    fn window_around(&self, c: usize) -> (usize, usize) {
-        (
-            c.saturating_sub(HALF_WINDOW),
-            (c + HALF_WINDOW + 1).min(self.centres.len()),
-        )
+    /// The basis functions whose exponent at `s` exceeds centre `c`'s by at most [`CUTOFF`]:
+    /// the exponent grows both ways from its smallest (below a centre the distance and the
+    /// width grow together; above, the distance grows faster than the spacing), so the walk
+    /// out from `c` stops at the first one past the bound on each side. Centre `c` itself (the
+    /// nearest in time) is within a few of the smallest, so every basis left out is below
+    /// `e^−40` of the largest activation.
+    fn window_around(&self, c: usize, s: Real) -> (usize, usize) {
+        let limit = self.exponent(c, s) + CUTOFF;
+        let mut lo = c;
+        while lo > 0 && self.exponent(lo - 1, s) <= limit {
+            lo -= 1;
+        }
+        let mut hi = c + 1;
+        while hi < self.centres.len() && self.exponent(hi, s) <= limit {
+            hi += 1;
+        }
+        (lo, hi)
     }
 
     /// Index of the centre nearest to the phase at `u = t/τ ≥ 0` (the phase `exp(−γ u)`):
@@ -110,6 +123,30 @@ impl Basis {
             n - 1
         } else {
             ((i.max(0.0) + 0.5) as usize).min(n - 1)
+        }
+    }
+
+    /// Per basis `i`, the samples `lo..hi` of `phases` (decreasing, as along increasing time)
+    /// where its raw activation is at least `e^−`[`CUTOFF`] of its peak: `h_i (s − c_i)² ≤
+    /// CUTOFF`, i.e. `|s − c_i| ≤ √(CUTOFF / h_i)`: from the widths, so it holds
+    /// for any `γ` and number of basis functions.
+    pub(super) fn supports(&self, phases: &[Real], out: &mut Vec<(usize, usize)>) {
+        out.clear();
+        let n = phases.len();
+        let (mut lo, mut hi) = (0, 0);
+        for (&c, &h) in self.centres.iter().zip(&self.widths) {
+            // Both ends decrease from basis to basis (the centres decrease geometrically and
+            // each half-width is a multiple of the spacing below its centre), so one walk along
+            // the samples finds them all.
+            let half = (CUTOFF / h).sqrt();
+            while lo < n && phases[lo] > c + half {
+                lo += 1;
+            }
+            hi = hi.max(lo);
+            while hi < n && phases[hi] >= c - half {
+                hi += 1;
+            }
+            out.push((lo, hi));
         }
     }
 
@@ -172,7 +209,7 @@ impl ActivationTable {
     /// [`Self::fill`] for the phases `exp(−γ u_k)` of times `u_k = t_k/τ` (`fractions`, one
     /// per phase): the windows are placed from the times, without a logarithm per phase. The
     /// same activations (a window can only move where a phase lies halfway between two
-    /// centres, and then it trades basis functions below e⁻⁴⁹ of the largest).
+    /// centres, and then it trades basis functions below e⁻³⁸ of the largest).
     pub fn fill_timed(&mut self, basis: &Basis, phases: &[Real], fractions: &[Real], normalised: bool) {
         assert_eq!(phases.len(), fractions.len(), "one time per phase");
         self.fill_with(basis, phases, normalised, |k, _| basis.nearest_at(fractions[k]));
@@ -188,9 +225,9 @@ impl ActivationTable {
         self.lo.clear();
         self.offsets.clear();
         self.values.clear();
-        self.values.reserve(phases.len() * (2 * HALF_WINDOW + 1));
+        self.values.reserve(phases.len() * TYPICAL_WINDOW);
         for (k, &s) in phases.iter().enumerate() {
-            let (lo, hi) = basis.window_around(nearest(k, s));
+            let (lo, hi) = basis.window_around(nearest(k, s), s);
             self.lo.push(lo);
             let start = self.values.len();
             self.offsets.push(start);
@@ -240,6 +277,30 @@ mod tests {
 
     #[test]
     fn normalised_activations_sum_to_one_and_match_the_plain_formula() {
+        // A fast-decaying phase with few basis functions (γ = −ln 0.01, 10 and 20 Gaussians)
+        // packs the later centres close: there a basis 8 indices away still carries 0.3 % of
+        // the sum, which a window of fixed width would drop.
+        for (nb, gamma) in [(10, 100f64.ln()), (20, 100f64.ln())] {
+            let b = Basis::new(nb, gamma);
+            let mut out = vec![0.0; nb];
+            for k in 0..=400 {
+                let s = (-gamma * k as Real / 400.0).exp();
+                let (lo, hi) = b.normalised(s, &mut out);
+                let raw: Vec<Real> = (0..nb)
+                    .map(|i| (-b.widths[i] * (s - b.centres[i]).powi(2)).exp())
+                    .collect();
+                let denom: Real = raw.iter().sum();
+                assert!(denom > 1e-200);
+                for i in 0..nb {
+                    let v = if (lo..hi).contains(&i) { out[i] } else { 0.0 };
+                    // A few ulps of 1 (the window's sum and its shift rounded once each).
+                    assert!(
+                        (v - raw[i] / denom).abs() < 1e-15,
+                        "{nb} bases, γ {gamma}: basis {i} at s = {s}"
+                    );
+                }
+            }
+        }
         let b = Basis::new(50, 0.7);
         let mut out = vec![0.0; 50];
         for k in 0..=200 {

@@ -49,6 +49,7 @@
 mod basis;
 mod fastexp;
 mod integrate;
+mod learn;
 
 use serde::{Deserialize, Serialize};
 
@@ -295,8 +296,20 @@ fn check_demo(i: usize, d: &Demo<'_>, dim: usize) -> Result<usize, DmpError> {
             return Err(DmpError::NonFinite { demo: i, sample: k });
         }
     }
-    // One pass without early exit (it vectorises); the sample only where it fails.
-    let finite = |v: &[Real]| v.iter().fold(true, |ok, x| ok & x.is_finite());
+    // One pass without early exit or branch, which vectorises: `x · 0` is NaN for an infinite
+    // or NaN `x` and ±0 otherwise, and a NaN stays in its lane's sum. The sample only where it
+    // fails.
+    let finite = |v: &[Real]| {
+        let (chunks, tail) = v.as_chunks::<4>();
+        let mut lanes = [0.0; 4];
+        for c in chunks {
+            for l in 0..4 {
+                lanes[l] += c[l] * 0.0;
+            }
+        }
+        let sum = tail.iter().fold(lanes.iter().sum::<Real>(), |s, x| s + x * 0.0);
+        sum == 0.0
+    };
     if !(finite(d.times) && finite(d.positions)) {
         let k = (0..n)
             .find(|&k| !d.times[k].is_finite() || !finite(&d.positions[k * dim..(k + 1) * dim]))
@@ -307,39 +320,6 @@ fn check_demo(i: usize, d: &Demo<'_>, dim: usize) -> Result<usize, DmpError> {
         return Err(DmpError::Time { demo: i, sample: k });
     }
     Ok(n)
-}
-
-/// `num[j·dim + q] += φ_j t_q` over a window's rows (`dim = t.len()`): the numerator of the
-/// regression, the inner loop of [`Dmp::learn`]. Short rows (a 3-D DMP) get a loop of fixed
-/// length the compiler unrolls.
-#[inline(always)]
-fn accumulate(num: &mut [Real], phi: &[Real], t: &[Real]) {
-    match t.len() {
-        1 => accumulate_fixed::<1>(num, phi, t),
-        2 => accumulate_fixed::<2>(num, phi, t),
-        3 => accumulate_fixed::<3>(num, phi, t),
-        4 => accumulate_fixed::<4>(num, phi, t),
-        _ => accumulate_rows(num, phi, t),
-    }
-}
-
-#[inline(always)]
-fn accumulate_fixed<const D: usize>(num: &mut [Real], phi: &[Real], t: &[Real]) {
-    let t: &[Real; D] = t.try_into().expect("row of D values");
-    for (row, &p) in num.chunks_exact_mut(D).zip(phi) {
-        for q in 0..D {
-            row[q] += p * t[q];
-        }
-    }
-}
-
-#[inline(always)]
-fn accumulate_rows(num: &mut [Real], phi: &[Real], t: &[Real]) {
-    for (row, &p) in num.chunks_exact_mut(t.len()).zip(phi) {
-        for (n, &v) in row.iter_mut().zip(t) {
-            *n += p * v;
-        }
-    }
 }
 
 impl Dmp {
@@ -379,92 +359,33 @@ impl Dmp {
         }
         let basis = Basis::new(settings.n_basis, settings.gamma);
         let nb = basis.len();
-        let mut num = vec![0.0; nb * dim];
-        let mut den = vec![0.0; nb];
-        let mut den_scaled = vec![0.0; if settings.scale_forcing { nb * dim } else { 0 }];
-        let (mut tau_sum, mut start, mut goal) = (0.0, vec![0.0; dim], vec![0.0; dim]);
-        let (mut vel, mut acc, mut target) = (Vec::new(), vec![0.0; dim], vec![0.0; dim]);
-        let mut scale = vec![1.0; dim];
-        let mut differences = crate::numeric::Differences::default();
-        let (mut phases, mut fractions, mut table) = (Vec::new(), Vec::new(), ActivationTable::default());
-        let (a, b) = (settings.alpha_z, settings.beta_z);
-        for (j, d) in demos.iter().enumerate() {
-            let n = check_demo(j, d, dim)?;
-            let t0 = d.times[0];
-            let tau = d.times[n - 1] - t0;
-            let x0 = &d.positions[..dim];
-            let g = &d.positions[(n - 1) * dim..];
-            if settings.scale_forcing {
-                for k in 0..dim {
-                    scale[k] = g[k] - x0[k];
-                    if scale[k].abs() < 1e-9 {
-                        return Err(DmpError::DegenerateScaling { demo: j, dim: k });
-                    }
-                }
-            }
-            vel.resize(n * dim, 0.0);
-            differences.fill(d.times);
-            differences.apply(d.positions, dim, &mut vel);
-            fractions.clear();
-            fractions.extend(d.times.iter().map(|t| (t - t0) / tau));
-            phases.clear();
-            phases.extend(d.times.iter().map(|t| (-settings.gamma * (t - t0) / tau).exp()));
-            table.fill_timed(&basis, &phases, &fractions, false);
-            for k in 0..n {
-                // The acceleration of sample k (the velocities' difference), then
-                // f_tar = τ v̇ − α(β(g − x) − v) with v = τ ẋ, τ v̇ = τ² ẍ, weighted by c ξ
-                // (ξ = s, or s (g − x0) when scaled): the numerator's per-sample factor.
-                differences.apply_at(k, &vel, dim, &mut acc);
-                let s = phases[k];
-                let c = d.weights.map_or(1.0, |w| w[k]);
-                let (x, v) = (&d.positions[k * dim..][..dim], &vel[k * dim..][..dim]);
-                let cs = c * s;
-                // Zipped slices: a loop without bounds checks, which vectorises.
-                let rows = acc.iter().zip(g).zip(x).zip(v.iter().zip(&scale));
-                for (t, (((&ac, &gq), &xq), (&vq, &sq))) in target.iter_mut().zip(rows) {
-                    let f_tar = tau * tau * ac - a * (b * (gq - xq) - tau * vq);
-                    *t = cs * sq * f_tar;
-                }
-                let (lo, phi) = table.get(k);
-                let cs2 = c * s * s;
-                accumulate(&mut num[lo * dim..(lo + phi.len()) * dim], phi, &target);
-                // Without scaling the denominator is the same in every dimension.
-                for (den, &p) in den[lo..lo + phi.len()].iter_mut().zip(phi) {
-                    *den += p * cs2;
-                }
-                if settings.scale_forcing {
-                    for (j, &p) in phi.iter().enumerate() {
-                        for q in 0..dim {
-                            den_scaled[(lo + j) * dim + q] += p * cs2 * scale[q] * scale[q];
-                        }
-                    }
-                }
-            }
-            tau_sum += tau;
-            for q in 0..dim {
-                start[q] += x0[q];
-                goal[q] += g[q];
-            }
-        }
+        let learn::Sums {
+            num,
+            den,
+            den_scaled,
+            tau_sum,
+            mut start,
+            mut goal,
+        } = learn::sums(demos, dim, &settings, &basis)?;
         let m = demos.len() as Real;
         start.iter_mut().for_each(|v| *v /= m);
         goal.iter_mut().for_each(|v| *v /= m);
         // A basis that no sample reaches gets weight 0 (it then never acts either, bar
         // extrapolation far outside the demonstrated phase range).
-        let weights = (0..nb * dim)
-            .map(|iq| {
-                let d = if settings.scale_forcing {
-                    den_scaled[iq]
-                } else {
-                    den[iq / dim]
-                };
-                if d > 1e-300 {
-                    num[iq] / d
-                } else {
-                    0.0
+        let mut weights = vec![0.0; nb * dim];
+        // Branch-free, so that the divisions vectorise.
+        let ratio = |n: Real, d: Real| if d > 1e-300 { n / d } else { 0.0 };
+        if settings.scale_forcing {
+            for ((w, &n), &d) in weights.iter_mut().zip(&num).zip(&den_scaled) {
+                *w = ratio(n, d);
+            }
+        } else {
+            for ((row, nums), &d) in weights.chunks_exact_mut(dim).zip(num.chunks_exact(dim)).zip(&den) {
+                for (w, &n) in row.iter_mut().zip(nums) {
+                    *w = ratio(n, d);
                 }
-            })
-            .collect();
+            }
+        }
         Ok(Self {
             settings,
             basis,
