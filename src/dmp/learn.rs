@@ -2,13 +2,13 @@
 //!
 //! Per demonstration the work is a banded product: every basis function `i` sums
 //! `φ_i(s_k) ξ_k f_k` and `φ_i(s_k) ξ_k²` over the samples `k` where it matters (where `φ_i` is
-//! within `e^−`[`super::basis::CUTOFF`] of its peak). Done sample by sample, each product is a read and a write
-//! of the basis' row of sums; done basis by basis, as here, over columns (one per dimension, the
-//! demonstration transposed), the sums stay in registers and the loads are contiguous. The
-//! columns are summed in groups of up to eight, four samples per lane, so that enough
-//! independent additions are in flight. The lanes are fixed arrays, not the CPU's vectors, so
-//! the order of the additions is the same with or without AVX; with AVX and FMA each product
-//! and sum is rounded once (as [`exp_in_place`] differs with and without FMA).
+//! within `e^−`[`super::basis::CUTOFF`] of its peak). Done sample by sample, each product is a
+//! read and a write of the basis' row of sums; done basis by basis, as here, over columns (one
+//! per dimension, the demonstration transposed), the sums stay in registers and the loads are
+//! contiguous. The columns are summed in groups of up to eight, four samples per lane, so that
+//! enough independent additions are in flight. The lanes are fixed arrays, not the CPU's
+//! vectors, so the order of the additions is the same with or without AVX; with AVX and FMA
+//! each product and sum is rounded once (as [`exp_in_place`] differs with and without FMA).
 
 use super::basis::Basis;
 use super::fastexp::exp_in_place;
@@ -308,5 +308,65 @@ fn finish<const G: usize>(
     }
     for (s, lane) in sums[q0..q0 + G].iter_mut().zip(&lanes) {
         *s = (lane[0] + lane[1]) + (lane[2] + lane[3]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The banded product by both kernels (the portable one, and the one this CPU runs)
+    /// against the plain double loop, for column counts that take every branch: the groups of
+    /// eight, the group of four, the last columns one by one, and supports of every length
+    /// modulo four (the tails), empty ones included.
+    #[test]
+    fn both_kernels_give_the_plain_sums() {
+        let n = 37;
+        for cols in [1, 3, 4, 5, 8, 13, 28] {
+            let columns: Vec<Real> = (0..n * cols)
+                .map(|i| ((i * 7919) % 101) as Real / 17.0 - 3.0)
+                .collect();
+            let supports: Vec<(usize, usize)> = (0..9).map(|i| (3 * i, (3 * i + i).min(n))).collect();
+            let phi: Vec<Real> = supports
+                .iter()
+                .flat_map(|&(lo, hi)| (lo..hi).map(|k| 0.5 + (k as Real * 0.37).sin()))
+                .collect();
+            let mut plain = vec![0.0; supports.len() * cols];
+            let mut offset = 0;
+            for (i, &(lo, hi)) in supports.iter().enumerate() {
+                for k in lo..hi {
+                    for q in 0..cols {
+                        plain[i * cols + q] += phi[offset + k - lo] * columns[q * n + k];
+                    }
+                }
+                offset += hi - lo;
+            }
+            let mut portable = vec![f64::NAN; plain.len()];
+            banded_with(
+                &phi,
+                &supports,
+                &columns,
+                n,
+                &mut portable,
+                group_sums::<GROUP>,
+                group_sums::<4>,
+            );
+            let mut dispatched = vec![f64::NAN; plain.len()];
+            banded(&phi, &supports, &columns, n, &mut dispatched);
+            // Sums of at most 8 terms of size ≤ 5 in another order (and with FMA): a few ulps
+            // of 40.
+            for (i, p) in plain.iter().enumerate() {
+                assert!(
+                    (portable[i] - p).abs() < 1e-13,
+                    "cols {cols}, sum {i}: {} vs {p}",
+                    portable[i]
+                );
+                assert!(
+                    (dispatched[i] - p).abs() < 1e-13,
+                    "cols {cols}, sum {i}: {} vs {p}",
+                    dispatched[i]
+                );
+            }
+        }
     }
 }
