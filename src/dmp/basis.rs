@@ -114,18 +114,6 @@ impl Basis {
         (lo, hi)
     }
 
-    /// Index of the centre nearest to the phase at `u = t/τ ≥ 0` (the phase `exp(−γ u)`):
-    /// [`Self::nearest`] without the logarithm.
-    fn nearest_at(&self, u: Real) -> usize {
-        let n = self.centres.len();
-        let i = u * (n - 1) as Real;
-        if i.is_nan() {
-            n - 1
-        } else {
-            ((i.max(0.0) + 0.5) as usize).min(n - 1)
-        }
-    }
-
     /// Per basis `i`, the samples `lo..hi` of `phases` (decreasing, as along increasing time)
     /// where its raw activation is at least `e^−`[`CUTOFF`] of its peak: `h_i (s − c_i)² ≤
     /// CUTOFF`, i.e. `|s − c_i| ≤ √(CUTOFF / h_i)`: from the widths, so it holds
@@ -174,8 +162,8 @@ impl Basis {
     }
 
     /// Writes the raw activations `φ_i(s) = exp(−h_i (s − c_i)²)` of the basis functions that
-    /// matter at `s` into `out[lo..hi]` and returns `(lo, hi)`. Used by locally weighted
-    /// regression, whose local fits need the raw weights.
+    /// matter at `s` into `out[lo..hi]` and returns `(lo, hi)`: the weights of locally
+    /// weighted regression's local fits.
     pub fn raw(&self, s: Real, out: &mut [Real]) -> (usize, usize) {
         let (lo, hi, _) = self.window(s, out);
         for v in &mut out[lo..hi] {
@@ -203,31 +191,12 @@ impl ActivationTable {
     /// Fills the table with the activations of `basis` at every phase of `phases`: normalised
     /// (`ψ_i/Σψ`) or raw (`φ_i`). Reuses the table's buffers.
     pub fn fill(&mut self, basis: &Basis, phases: &[Real], normalised: bool) {
-        self.fill_with(basis, phases, normalised, |_, s| basis.nearest(s));
-    }
-
-    /// [`Self::fill`] for the phases `exp(−γ u_k)` of times `u_k = t_k/τ` (`fractions`, one
-    /// per phase): the windows are placed from the times, without a logarithm per phase. The
-    /// same activations (a window can only move where a phase lies halfway between two
-    /// centres, and then it trades basis functions below e⁻³⁸ of the largest).
-    pub fn fill_timed(&mut self, basis: &Basis, phases: &[Real], fractions: &[Real], normalised: bool) {
-        assert_eq!(phases.len(), fractions.len(), "one time per phase");
-        self.fill_with(basis, phases, normalised, |k, _| basis.nearest_at(fractions[k]));
-    }
-
-    fn fill_with(
-        &mut self,
-        basis: &Basis,
-        phases: &[Real],
-        normalised: bool,
-        nearest: impl Fn(usize, Real) -> usize,
-    ) {
         self.lo.clear();
         self.offsets.clear();
         self.values.clear();
         self.values.reserve(phases.len() * TYPICAL_WINDOW);
-        for (k, &s) in phases.iter().enumerate() {
-            let (lo, hi) = basis.window_around(nearest(k, s), s);
+        for &s in phases {
+            let (lo, hi) = basis.window_range(s);
             self.lo.push(lo);
             let start = self.values.len();
             self.offsets.push(start);
@@ -333,15 +302,6 @@ mod tests {
             let (tlo, vals) = table.get(k);
             assert_eq!((tlo, tlo + vals.len()), (lo, hi));
             assert_eq!(vals, &out[lo..hi]);
-        }
-        // Placed from the times instead of the phases' logarithms: the same table (here no
-        // phase lies halfway between two centres, so not even a window moves).
-        let fractions: Vec<Real> = (0..=200).map(|k| k as Real / 200.0 * 1.3).collect();
-        for normalised in [true, false] {
-            let mut timed = ActivationTable::default();
-            timed.fill_timed(&b, &phases, &fractions, normalised);
-            table.fill(&b, &phases, normalised);
-            assert_eq!(timed, table, "normalised {normalised}");
         }
         // Far past the last centre every plain exp underflows; the shifted form still works
         // and gives all weight to the last basis.

@@ -343,8 +343,9 @@ impl Dmp {
         Self::learn_body(demos, dim, settings)
     }
 
-    /// [`Self::learn`] compiled for AVX2: the per-sample loops over the dimensions and the
-    /// window run four lanes at a time. No fused multiply-add, so the same bits as without.
+    /// [`Self::learn`] compiled for AVX2: the loops over the samples of a dimension (its
+    /// differences, its target terms) run four lanes at a time, without fused multiply-adds, so
+    /// with the same bits as without; the banded product has its own kernel (`learn::banded`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn learn_avx2(demos: &[Demo<'_>], dim: usize, settings: DmpSettings) -> Result<Self, DmpError> {
