@@ -319,6 +319,8 @@ struct Profile {
     x: Vec<Real>,
     /// `x` at the points of the [`Grid`] (no midpoints).
     at_grid: Vec<Real>,
+    /// The backward pass's values at the points of the [`Grid`]: the reachable sets' tops.
+    reach: Vec<Real>,
     /// Time at each grid point.
     t: Vec<Real>,
     /// `∫ s dt` from 0 at each grid point (`s` measured from the grid's start).
@@ -490,54 +492,112 @@ fn steady(g: &Grid, limits: &[Limits], i: usize, x: Real, next: Real, delta: Rea
     }
 }
 
+/// The backward pass's value at grid point `i` (below the next point's, `next`): the largest
+/// `x` from which the end is reachable at rest, a function of `i`'s cap and derivatives and of
+/// `next` alone.
+fn reach_at(g: &Grid, limits: &[Limits], i: usize, next: Real) -> Real {
+    let delta = g.s[i + 1] - g.s[i];
+    let gap = |x: Real| {
+        let [hi, hs, lo, ls] = u_bounds(g, limits, i, x, next, delta);
+        (hi - lo, hs - ls)
+    };
+    let mut x = g.cap[i];
+    let (mut v, mut slope) = gap(x);
+    // The gap is concave in x and ≥ 0 at x = 0: Newton from the right decreases
+    // monotonically onto its largest root.
+    let mut iterations = 0;
+    while v < 0.0 && iterations < 60 {
+        let next_x = if slope < 0.0 { x - v / slope } else { 0.5 * x };
+        x = next_x.clamp(0.0, x);
+        (v, slope) = gap(x);
+        if v < 0.0 && v > -1e-13 * (1.0 + x) {
+            break;
+        }
+        iterations += 1;
+    }
+    if v < -1e-9 * (1.0 + x) {
+        // Did not converge (not expected on a concave function): bisect, which cannot fail.
+        let (mut lo, mut hi) = (0.0, x);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if gap(mid).0 >= 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        x = lo;
+    }
+    steady(g, limits, i, x, next, delta).max(0.0)
+}
+
+/// The forward pass's value at grid point `i + 1`: the largest `u` from `x` at `i` that stays
+/// in the reachable set `reach_next` of `i + 1`.
+fn forward_at(g: &Grid, limits: &[Limits], i: usize, x: Real, reach_next: Real) -> Real {
+    let delta = g.s[i + 1] - g.s[i];
+    let [hi, ..] = u_bounds(g, limits, i, x, reach_next, delta);
+    (x + 2.0 * delta * hi).clamp(0.0, reach_next)
+}
+
 /// Stage 1: the time-optimal profile (TOPP-RA's backward and forward passes).
 fn optimal(g: &Grid, limits: &[Limits]) -> Result<Profile, TrajectoryError> {
     let n = g.s.len();
     // Backward: the largest x at each point from which the end is reachable at rest.
     let mut reach = vec![0.0; n];
     for i in (0..n - 1).rev() {
-        let delta = g.s[i + 1] - g.s[i];
-        let next = reach[i + 1];
-        let gap = |x: Real| {
-            let [hi, hs, lo, ls] = u_bounds(g, limits, i, x, next, delta);
-            (hi - lo, hs - ls)
-        };
-        let mut x = g.cap[i];
-        let (mut v, mut slope) = gap(x);
-        // The gap is concave in x and ≥ 0 at x = 0: Newton from the right decreases
-        // monotonically onto its largest root.
-        let mut iterations = 0;
-        while v < 0.0 && iterations < 60 {
-            let next_x = if slope < 0.0 { x - v / slope } else { 0.5 * x };
-            x = next_x.clamp(0.0, x);
-            (v, slope) = gap(x);
-            if v < 0.0 && v > -1e-13 * (1.0 + x) {
-                break;
-            }
-            iterations += 1;
-        }
-        if v < -1e-9 * (1.0 + x) {
-            // Did not converge (not expected on a concave function): bisect, which cannot fail.
-            let (mut lo, mut hi) = (0.0, x);
-            for _ in 0..100 {
-                let mid = 0.5 * (lo + hi);
-                if gap(mid).0 >= 0.0 {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            x = lo;
-        }
-        reach[i] = steady(g, limits, i, x, next, delta).max(0.0);
+        reach[i] = reach_at(g, limits, i, reach[i + 1]);
     }
     // Forward: the largest u that stays in the reachable sets.
     let mut x = vec![0.0; n];
     for i in 0..n - 1 {
-        let delta = g.s[i + 1] - g.s[i];
-        let [hi, ..] = u_bounds(g, limits, i, x[i], reach[i + 1], delta);
-        x[i + 1] = (x[i] + 2.0 * delta * hi).clamp(0.0, reach[i + 1]);
+        x[i + 1] = forward_at(g, limits, i, x[i], reach[i + 1]);
     }
+    finish(g, limits, reach, x)
+}
+
+/// [`optimal`] again after the caps of the grid points flagged in `lowered` were lowered from
+/// those `previous` was computed with: the same values, computing again only the points whose
+/// inputs changed. A point's backward value is a function of its cap and the next point's
+/// value; a forward value, of the previous point's and the next point's backward value. (The
+/// parameterisation's local passes lower some caps each and solved the whole grid again: most
+/// of a timing at the limits.)
+fn reoptimal(
+    g: &Grid,
+    limits: &[Limits],
+    previous: Profile,
+    lowered: &[bool],
+) -> Result<Profile, TrajectoryError> {
+    let n = g.s.len();
+    let Profile {
+        reach: mut r,
+        at_grid: mut x,
+        ..
+    } = previous;
+    // Which backward values changed (the end point's is 0 whatever its cap).
+    let mut moved = vec![false; n];
+    for i in (0..n - 1).rev() {
+        if lowered[i] || moved[i + 1] {
+            let v = reach_at(g, limits, i, r[i + 1]);
+            moved[i] = v.to_bits() != r[i].to_bits();
+            r[i] = v;
+        }
+    }
+    // x[0] is 0; x[i + 1] changes only with x[i] or r[i + 1].
+    let mut changed = false;
+    for i in 0..n - 1 {
+        if changed || moved[i + 1] {
+            let v = forward_at(g, limits, i, x[i], r[i + 1]);
+            changed = v.to_bits() != x[i + 1].to_bits();
+            x[i + 1] = v;
+        }
+    }
+    finish(g, limits, r, x)
+}
+
+/// The profile of the passes' values `reach` and `x` at the grid points: stages at rest at
+/// both ends split, times and integrals.
+fn finish(g: &Grid, limits: &[Limits], reach: Vec<Real>, x: Vec<Real>) -> Result<Profile, TrajectoryError> {
+    let n = g.s.len();
     // A stage that starts and ends at rest (the discrete profile stopped one point early,
     // at a sharp bend next to the end, say) cannot be crossed at constant u: it is split at
     // its middle, accelerating to the middle and braking after it at the joints' acceleration
@@ -579,6 +639,7 @@ fn optimal(g: &Grid, limits: &[Limits]) -> Result<Profile, TrajectoryError> {
         grid,
         x: xs,
         at_grid: x,
+        reach,
         t,
         integral,
     })
@@ -668,11 +729,17 @@ pub fn parameterize(
     // Where a differenced or stated figure still exceeds its share, slow down there: the caps
     // of the grid points whose profile made those samples drop below the profile's speed by
     // the local excess (velocity ∝ ṡ, acceleration ∝ ṡ², jerk ∝ ṡ³), and time again.
+    // (Where no cap could be lowered, the profile and its samples would come out the same
+    // again: the passes end.)
     for _ in 0..LOCAL_PASSES {
-        if !slow_where_needed(&mut g, &profile, &trajectory, limits, width, options.rate) {
+        let Some(lowered) = slow_where_needed(&mut g, &profile, &trajectory, limits, width, options.rate)
+        else {
+            break;
+        };
+        if !lowered.contains(&true) {
             break;
         }
-        profile = optimal(&g, limits)?;
+        profile = reoptimal(&g, limits, profile, &lowered)?;
         (trajectory, path_times) = sample(path, &profile, width, 1.0, options, names.clone())?;
     }
     let slowed = if options.speed_cap.is_some() {
@@ -738,7 +805,8 @@ fn excess(t: &JointTrajectory, limits: &[Limits], k: usize) -> Real {
 }
 
 /// Lowers the caps of the grid points behind the samples whose [`excess`] is above
-/// [`TARGET`]; whether any was.
+/// [`TARGET`]: `None` where none was, else per grid point whether its cap was lowered (none
+/// may have been: they are never lowered below a speed that cannot be timed).
 fn slow_where_needed(
     g: &mut Grid,
     p: &Profile,
@@ -746,10 +814,10 @@ fn slow_where_needed(
     limits: &[Limits],
     width: Real,
     rate: Real,
-) -> bool {
+) -> Option<Vec<bool>> {
     let n = t.len();
     if n < 4 {
-        return false;
+        return None;
     }
     let h = 1.0 / rate;
     let mut any = false;
@@ -772,13 +840,16 @@ fn slow_where_needed(
             *v = Real::min(*v, f);
         }
     }
+    let mut lowered = vec![false; g.s.len()];
     for (i, f) in factor.iter().enumerate() {
         if *f < 1.0 {
             // Never below a speed that cannot be timed.
-            g.cap[i] = g.cap[i].min((p.at_grid[i] * f).max(1e-12));
+            let cap = g.cap[i].min((p.at_grid[i] * f).max(1e-12));
+            lowered[i] = cap.to_bits() != g.cap[i].to_bits();
+            g.cap[i] = cap;
         }
     }
-    any
+    any.then_some(lowered)
 }
 
 /// Stages 2 and 3: the filtered, stretched profile sampled at `rate`, and the path parameter
@@ -858,6 +929,98 @@ mod tests {
             velocity,
             acceleration,
             jerk,
+        }
+    }
+
+    /// Each field of two profiles, bit for bit.
+    fn same_bits(a: &Profile, b: &Profile) -> Result<(), String> {
+        let fields = [
+            ("grid", &a.grid, &b.grid),
+            ("x", &a.x, &b.x),
+            ("at_grid", &a.at_grid, &b.at_grid),
+            ("reach", &a.reach, &b.reach),
+            ("t", &a.t, &b.t),
+            ("integral", &a.integral, &b.integral),
+        ];
+        for (name, u, v) in fields {
+            if u.len() != v.len() {
+                return Err(format!("{name}: {} against {} values", u.len(), v.len()));
+            }
+            if let Some(i) = (0..u.len()).find(|&i| u[i].to_bits() != v[i].to_bits()) {
+                return Err(format!("{name}[{i}]: {} against {}", u[i], v[i]));
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn the_local_passes_profile_again_to_the_bit_of_a_whole_new_solve() {
+        // Three joints: a smooth sweep with a 2-cycle on a stretch of it (a tracked path out of
+        // reach), so that the local passes lower caps in places and the lowered reachable sets
+        // reach back before them. Each pass's incremental profile against the whole backward
+        // and forward passes run again on the same grid: every value the same bits (the
+        // incremental one computes the same function of the same inputs, or keeps a value whose
+        // inputs did not change).
+        let n = 301;
+        let s: Vec<Real> = (0..n).map(|k| Real::from(k as u32) * 0.01).collect();
+        let mut q = vec![0.0; n * 3];
+        for k in 0..n {
+            let t = s[k];
+            let wobble = if (120..200).contains(&k) {
+                if k % 2 == 0 {
+                    0.02
+                } else {
+                    -0.02
+                }
+            } else {
+                0.0
+            };
+            q[k * 3] = (2.0 * t).sin();
+            q[k * 3 + 1] = 0.5 * t * t + wobble;
+            q[k * 3 + 2] = (3.0 * t).cos() - wobble;
+        }
+        let path = JointPath::new(&s, &q, 3).unwrap();
+        let limits = [
+            one_joint(2.0, 10.0, 500.0),
+            one_joint(1.5, 8.0, 400.0),
+            one_joint(2.5, 12.0, 600.0),
+        ];
+        let names: Vec<String> = vec!["a".into(), "b".into(), "c".into()];
+        let width = limits
+            .iter()
+            .map(|l| 2.0 * ACCELERATION_SHARE * l.acceleration / (JERK_SHARE * l.jerk))
+            .fold(0.0, Real::max);
+        for cap in [None, Some(1.0)] {
+            let options = TimingOptions {
+                rate: 100.0,
+                speed_cap: cap,
+                max_duration: None,
+            };
+            let mut g = grid(&path, &limits, cap.unwrap_or(1e6));
+            let mut profile = optimal(&g, &limits).unwrap();
+            let (mut trajectory, _) = sample(&path, &profile, width, 1.0, &options, names.clone()).unwrap();
+            let (mut passes, mut partial) = (0, 0);
+            for _ in 0..LOCAL_PASSES {
+                let Some(lowered) =
+                    slow_where_needed(&mut g, &profile, &trajectory, &limits, width, options.rate)
+                else {
+                    break;
+                };
+                let whole = optimal(&g, &limits).unwrap();
+                let lowered_count = lowered.iter().filter(|&&l| l).count();
+                partial += usize::from(lowered_count > 0 && lowered_count < g.s.len() / 2);
+                profile = reoptimal(&g, &limits, profile, &lowered).unwrap();
+                if let Err(e) = same_bits(&profile, &whole) {
+                    panic!("cap {cap:?}, pass {passes}: {e}");
+                }
+                passes += 1;
+                (trajectory, _) = sample(&path, &profile, width, 1.0, &options, names.clone()).unwrap();
+            }
+            // Not a test of nothing: passes ran, some lowering only part of the grid.
+            assert!(
+                passes >= 2 && partial >= 1,
+                "cap {cap:?}: {passes} passes, {partial} partial"
+            );
         }
     }
 
