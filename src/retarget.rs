@@ -131,9 +131,48 @@ pub fn shoulder_point(
 /// fixed seed and a local search from the best of them (a lower bound of the true maximum;
 /// not proven tight). `state` is the chain's workspace.
 ///
+/// The sampling is a fixed function of its inputs, so a process remembers its last
+/// [`REMEMBERED`] answers: a batch, a bench or a program carrying many times with one robot
+/// samples each arm once (2,448 FKs per arm: a tenth of a generated carry's work).
+///
 /// # Errors
 /// [`RobotError::Dimension`] when `rest` does not fit the chain.
 pub fn reach(
+    chain: &crate::robot::KinematicChain,
+    rest: &[Real],
+    shoulder: &Vector3,
+    state: &mut crate::robot::ChainState,
+) -> Result<Real, RobotError> {
+    // Every input as exact text: `Debug` prints each f64 so that it reads back to the same
+    // bits (and the chain's names and joint types); the rest and shoulder as their bits. Equal
+    // keys, equal inputs: the same answer to the bit.
+    let mut key = format!("{chain:?}");
+    for v in rest.iter().chain(shoulder.iter()) {
+        key.push_str(&format!(" {:x}", v.to_bits()));
+    }
+    let remembered = || REACHES.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(&(_, r)) = remembered().iter().find(|(k, _)| *k == key) {
+        return Ok(r);
+    }
+    let r = sampled_reach(chain, rest, shoulder, state)?;
+    let mut known = remembered();
+    if !known.iter().any(|(k, _)| *k == key) {
+        if known.len() >= REMEMBERED {
+            known.remove(0);
+        }
+        known.push((key, r));
+    }
+    Ok(r)
+}
+
+/// How many arms' reaches a process remembers ([`reach`]).
+pub const REMEMBERED: usize = 32;
+
+/// The reaches sampled so far, by their inputs' text, oldest first.
+static REACHES: std::sync::Mutex<Vec<(String, Real)>> = std::sync::Mutex::new(Vec::new());
+
+/// [`reach`]'s sampling, every time.
+fn sampled_reach(
     chain: &crate::robot::KinematicChain,
     rest: &[Real],
     shoulder: &Vector3,
@@ -491,6 +530,30 @@ mod tests {
             times: (0..points.len()).map(|k| k as Real).collect(),
             positions: points.iter().flatten().copied().collect(),
             ..Trajectory::default()
+        }
+    }
+
+    #[test]
+    fn a_remembered_reach_is_the_sampled_one_and_other_inputs_are_sampled_again() {
+        // Both bundled robots' left arms: the answer remembered from the first call is the
+        // sampling's (bits), and a shoulder moved by 5 cm, or the other robot's arm, is not
+        // served the remembered answer (each against its own sampling, which differs).
+        for robot in crate::robot::BundledRobot::ALL {
+            let dual = robot.load().unwrap();
+            let arm = &dual.left;
+            let mut st = arm.chain.state();
+            arm.chain.forward(&arm.rest, &mut st).unwrap();
+            let shoulder = st.tip_position() + Vector3::new(0.0, 0.0, 0.3);
+            let moved = shoulder + Vector3::new(0.05, 0.0, 0.0);
+            let first = reach(&arm.chain, &arm.rest, &shoulder, &mut st).unwrap();
+            let again = reach(&arm.chain, &arm.rest, &shoulder, &mut st).unwrap();
+            let other = reach(&arm.chain, &arm.rest, &moved, &mut st).unwrap();
+            let sampled = sampled_reach(&arm.chain, &arm.rest, &shoulder, &mut st).unwrap();
+            let sampled_moved = sampled_reach(&arm.chain, &arm.rest, &moved, &mut st).unwrap();
+            assert_eq!(first.to_bits(), sampled.to_bits(), "{robot:?}");
+            assert_eq!(again.to_bits(), sampled.to_bits(), "{robot:?}");
+            assert_eq!(other.to_bits(), sampled_moved.to_bits(), "{robot:?}");
+            assert_ne!(sampled.to_bits(), sampled_moved.to_bits(), "{robot:?}");
         }
     }
 

@@ -17,6 +17,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use serde::{Deserialize, Serialize};
 
@@ -312,6 +313,22 @@ impl BundledRobot {
     /// # Errors
     /// None for the files as shipped (a test loads both); the type is that of any robot.
     pub fn load(self) -> Result<DualArm, RobotError> {
+        // The compiled-in files never change: parsed once per process, then copied (a
+        // URDF's XML parse is most of a robot's loading; a batch or a bench loads it per job).
+        static LOADED: [OnceLock<DualArm>; 2] = [OnceLock::new(), OnceLock::new()];
+        let cell = &LOADED[match self {
+            Self::DualAnthro => 0,
+            Self::DualPanda => 1,
+        }];
+        if let Some(robot) = cell.get() {
+            return Ok(robot.clone());
+        }
+        let robot = self.parse()?;
+        Ok(cell.get_or_init(|| robot).clone())
+    }
+
+    /// [`Self::load`]'s parse of the files.
+    fn parse(self) -> Result<DualArm, RobotError> {
         let (toml_text, urdf_text, name) = self.files();
         let path = self.path();
         let config = RobotConfig::from_str_at(toml_text, &path)?;
