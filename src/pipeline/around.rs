@@ -27,6 +27,7 @@
 
 use serde::Serialize;
 
+use crate::arms::PerArm;
 use crate::blf::{constrained_rollout, BlfWorkspace, Constraint, CubicSpline, PathReference, SplineEnds};
 use crate::scene::{CarriedObject, Scene};
 use crate::skill::{end_corrected, Skill, SkillError, SkillPath, POSE_DIMS};
@@ -141,20 +142,18 @@ fn smooth_cover(required: &[Real], half: usize) -> Vec<Real> {
         .collect()
 }
 
-/// The object's distance to obstacle `o` at sample `k` of `path`, its centre displaced by `d`:
-/// distance and the normal at the object towards the obstacle.
+/// The object's distance to obstacle `o` at time `t` since the carry's start, held by `hands`
+/// (a sample's, [`SkillPath::arms`]) with its centre displaced by `d`: distance and the normal
+/// at the object towards the obstacle.
 fn object_distance(
-    path: &SkillPath,
-    k: usize,
+    hands: &PerArm<(Vector3, Vector3)>,
+    t: Real,
     d: &Vector3,
     scene: &Scene,
     o: usize,
     object: &CarriedObject,
-    box_width: Option<Real>,
 ) -> Option<(Real, Vector3)> {
-    let hands = path.arms(k, box_width);
     let (shape, pose) = object.placed(&(hands.left.0 + d), &(hands.right.0 + d))?;
-    let t = path.trajectory.times[k] - path.trajectory.times[0];
     scene.obstacles[o]
         .distance_to(t, &shape, &pose)
         .map(|(dist, _, n)| (dist, n))
@@ -163,9 +162,9 @@ fn object_distance(
 /// The referring path's displacement of the object's centre per sample (module docs, 1.).
 fn displacement(
     plain: &SkillPath,
+    hands: &[PerArm<(Vector3, Vector3)>],
     scene: &Scene,
     object: &CarriedObject,
-    box_width: Option<Real>,
     needed: Real,
     reach_share: &dyn Fn(usize, &Vector3) -> Real,
     max_share: Real,
@@ -179,9 +178,11 @@ fn displacement(
     let mut detours = Vec::new();
     // Obstacles met at the start or the goal, which no detour can leave.
     let mut blocked = vec![false; scene.obstacles.len()];
-    let distance = |shift: &[Vector3], o: usize, k: usize| {
-        object_distance(plain, k, &shift[k], scene, o, object, box_width).map_or(Real::INFINITY, |d| d.0)
+    // The object's distance at sample j displaced by s.
+    let distance_at = |j: usize, s: &Vector3, o: usize| {
+        object_distance(&hands[j], times[j] - t0, s, scene, o, object).map_or(Real::INFINITY, |d| d.0)
     };
+    let distance = |shift: &[Vector3], o: usize, k: usize| distance_at(k, &shift[k], o);
     for _ in 0..ROUNDS * scene.obstacles.len() {
         // The deepest encounter left.
         let mut worst: Option<(usize, usize, Real)> = None;
@@ -225,9 +226,7 @@ fn displacement(
             continue;
         }
         let half = ((0.5 * ramp / dt).floor() as usize).max(1);
-        let distance_at = |j: usize, s: &Vector3| {
-            object_distance(plain, j, s, scene, o, object, box_width).map_or(Real::INFINITY, |d| d.0)
-        };
+        let distance_at = |j: usize, s: &Vector3| distance_at(j, s, o);
         // Per candidate: the displacement along it that clears the obstacle at every sample
         // (`profile`, its largest value first), or None when none within MAX_AMPLITUDE does.
         let displaced = |direction: &Vector3| -> Option<(Real, Vec<Real>)> {
@@ -315,21 +314,23 @@ pub(super) fn around(
     let box_width = skill.constraints.box_width;
     let h = skill.constraints.margin;
     let needed = scene.margin + 2.0 * h + SLACK;
+    // The hands of each sample of the plain rollout (every distance below is the object's
+    // between them, displaced).
+    let hands: Vec<PerArm<(Vector3, Vector3)>> = (0..plain.trajectory.len())
+        .map(|k| plain.arms(k, box_width))
+        .collect();
     let (shift, detours, blocked) =
-        displacement(plain, scene, object, box_width, needed, reach_share, max_share);
-    let clearance = |path: &SkillPath, shift: Option<&[Vector3]>| -> Vec<Real> {
-        (0..scene.obstacles.len())
-            .map(|o| {
-                (0..path.trajectory.len())
-                    .filter_map(|k| {
-                        let s = shift.map_or(Vector3::zeros(), |s| s[k]);
-                        object_distance(path, k, &s, scene, o, object, box_width).map(|d| d.0)
-                    })
-                    .fold(Real::INFINITY, Real::min)
-            })
-            .collect()
-    };
-    let referring_clearance = clearance(plain, Some(&shift));
+        displacement(plain, &hands, scene, object, needed, reach_share, max_share);
+    let times = &plain.trajectory.times;
+    let referring_clearance: Vec<Real> = (0..scene.obstacles.len())
+        .map(|o| {
+            (0..times.len())
+                .filter_map(|k| {
+                    object_distance(&hands[k], times[k] - times[0], &shift[k], scene, o, object).map(|d| d.0)
+                })
+                .fold(Real::INFINITY, Real::min)
+        })
+        .collect();
     if detours.is_empty() {
         return Ok(Around {
             path: plain.clone(),
