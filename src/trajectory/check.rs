@@ -232,20 +232,53 @@ fn cubic(t: [Real; 4]) -> [Real; 4] {
 }
 
 /// The differenced velocity, acceleration and jerk of joint `j` at sample `k` (`n ≥ 4`).
+#[cfg(test)]
 pub(crate) fn differences(t: &JointTrajectory, k: usize, j: usize) -> [Real; 3] {
-    let n = t.len();
-    let m = t.joint_names.len();
-    let times = &t.times;
-    let q = |k: usize| t.positions[k * m + j];
-    let (a, b, c) = crate::numeric::three_points(k, n);
-    let (w1, w2) = parabola(times[a], times[b], times[c], times[k]);
-    let first = k.saturating_sub(1).min(n - 4);
-    let w3 = cubic([times[first], times[first + 1], times[first + 2], times[first + 3]]);
-    [
-        w1[0] * q(a) + w1[1] * q(b) + w1[2] * q(c),
-        w2[0] * q(a) + w2[1] * q(b) + w2[2] * q(c),
-        (0..4).map(|i| w3[i] * q(first + i)).sum::<Real>(),
-    ]
+    Differences::at(t, k).of(t, j)
+}
+
+/// The weights of [`Differences::of`] at one sample, which depend on the time stamps alone:
+/// worked out once for all joints (their ten divisions were most of a check's work).
+pub(crate) struct Differences {
+    /// The three samples of the parabola.
+    abc: [usize; 3],
+    /// Its first- and second-derivative weights.
+    w1: [Real; 3],
+    w2: [Real; 3],
+    /// The first of the cubic's four samples, and its third-derivative weights.
+    first: usize,
+    w3: [Real; 4],
+}
+
+impl Differences {
+    /// The weights at sample `k` of `t` (`n ≥ 4`).
+    pub(crate) fn at(t: &JointTrajectory, k: usize) -> Self {
+        let n = t.len();
+        let times = &t.times;
+        let (a, b, c) = crate::numeric::three_points(k, n);
+        let (w1, w2) = parabola(times[a], times[b], times[c], times[k]);
+        let first = k.saturating_sub(1).min(n - 4);
+        let w3 = cubic([times[first], times[first + 1], times[first + 2], times[first + 3]]);
+        Self {
+            abc: [a, b, c],
+            w1,
+            w2,
+            first,
+            w3,
+        }
+    }
+
+    /// The differenced velocity, acceleration and jerk of joint `j` at the sample.
+    pub(crate) fn of(&self, t: &JointTrajectory, j: usize) -> [Real; 3] {
+        let m = t.joint_names.len();
+        let q = |k: usize| t.positions[k * m + j];
+        let ([a, b, c], w1, w2, w3) = (self.abc, &self.w1, &self.w2, &self.w3);
+        [
+            w1[0] * q(a) + w1[1] * q(b) + w1[2] * q(c),
+            w2[0] * q(a) + w2[1] * q(b) + w2[2] * q(c),
+            (0..4).map(|i| w3[i] * q(self.first + i)).sum::<Real>(),
+        ]
+    }
 }
 
 /// The violations listed in a [`TrajectoryCheck`] at most.
@@ -268,8 +301,9 @@ pub fn check(trajectory: &JointTrajectory, limits: &[Limits], options: &CheckOpt
         ));
     } else {
         for k in 0..n {
+            let d = Differences::at(trajectory, k);
             for (j, l) in limits.iter().enumerate() {
-                scan.sample(trajectory, k, j, l, options);
+                scan.sample(trajectory, &d, k, j, l, options);
             }
         }
         for kind in [
@@ -377,10 +411,18 @@ impl Scan {
         }
     }
 
-    /// Joint `j` (limits `l`) at sample `k`.
-    fn sample(&mut self, t: &JointTrajectory, k: usize, j: usize, l: &Limits, options: &CheckOptions) {
+    /// Joint `j` (limits `l`) at sample `k`, whose difference weights are `d`.
+    fn sample(
+        &mut self,
+        t: &JointTrajectory,
+        d: &Differences,
+        k: usize,
+        j: usize,
+        l: &Limits,
+        options: &CheckOptions,
+    ) {
         let (n, m) = (t.len(), t.joint_names.len());
-        let [v, acc, jerk] = differences(t, k, j);
+        let [v, acc, jerk] = d.of(t, j);
         let p = &mut self.joints[j];
         p.velocity = p.velocity.max(v.abs() / l.velocity);
         p.acceleration = p.acceleration.max(acc.abs() / l.acceleration);

@@ -792,8 +792,9 @@ fn excess(t: &JointTrajectory, limits: &[Limits], k: usize) -> Real {
     let stated = check::CheckOptions::default().stated;
     // The ratios' largest per root, the roots taken once (they are increasing: the same value).
     let (mut first, mut second, mut third): (Real, Real, Real) = (0.0, 0.0, 0.0);
+    let d = check::Differences::at(t, k);
     for (j, l) in limits.iter().enumerate() {
-        let [v, a, jerk] = check::differences(t, k, j);
+        let [v, a, jerk] = d.of(t, j);
         let (sv, sa) = (t.velocities[k * m + j], t.accelerations[k * m + j]);
         first = first.max(v.abs().max(sv.abs()) / l.velocity);
         second = second.max(a.abs().max(sa.abs()) / l.acceleration);
