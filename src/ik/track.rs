@@ -323,6 +323,9 @@ pub struct Tracker<'a> {
     approaching: bool,
     /// The arm bodies' poses, the collision queries' workspace.
     pair_poses: Vec<Isometry3>,
+    /// The arm bodies nearest each other at the last step's end (their places in the arms;
+    /// where the next step's distance starts its search).
+    nearest_pair: Option<(usize, usize)>,
     use_relaxed: bool,
     use_approach: bool,
     /// The constant-velocity prediction of this step's end posture (smoothness task).
@@ -448,6 +451,7 @@ impl<'a> Tracker<'a> {
             time: 0.0,
             approaching: false,
             pair_poses: Vec::with_capacity(shapes.map_or(0, |s| s.arm_bodies())),
+            nearest_pair: None,
             use_relaxed: false,
             use_approach: false,
             predicted: vec![0.0; n],
@@ -1134,9 +1138,13 @@ impl<'a> Tracker<'a> {
         let (ql, qr) = self.q.split_at(nl);
         robot.left.chain.forward(ql, &mut self.states[0])?;
         robot.right.chain.forward(qr, &mut self.states[1])?;
-        let min_arm_distance = self
-            .shapes
-            .and_then(|s| s.arm_distance((&self.states[0], &self.states[1]), &mut self.pair_poses));
+        let min_arm_distance = self.shapes.and_then(|s| {
+            s.arm_distance_from(
+                (&self.states[0], &self.states[1]),
+                &mut self.pair_poses,
+                &mut self.nearest_pair,
+            )
+        });
         let mut velocity_limited = false;
         for i in 0..self.q.len() {
             self.last_motion[i] = self.q[i] - self.q_start[i];

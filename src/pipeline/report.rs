@@ -360,8 +360,10 @@ pub(crate) fn min_arm_distance(
 ) -> Option<Real> {
     let mut best: Option<Real> = None;
     let mut poses = Vec::with_capacity(shapes.arm_bodies());
+    // Each sample's search starts at the last one's nearest pair (the same distances).
+    let mut nearest = None;
     for_each_posture(robot, t, |left, right| {
-        if let Some(d) = shapes.arm_distance((left, right), &mut poses) {
+        if let Some(d) = shapes.arm_distance_from((left, right), &mut poses, &mut nearest) {
             best = Some(best.map_or(d, |b: Real| b.min(d)));
         }
     });

@@ -877,6 +877,16 @@ impl CollisionModel {
         poses: &[Isometry3],
         mut f: impl FnMut(&'s Body, &Isometry3, &'s Body, &Isometry3, Real),
     ) {
+        self.visit_indexed_arm_pairs(poses, |_, a, pa, b, pb, gap| f(a, pa, b, pb, gap));
+    }
+
+    /// [`Self::visit_arm_pairs`] with each pair's place `(i, k)`: `a` the left arm's `i`-th
+    /// body, `b` the right arm's `k`-th.
+    fn visit_indexed_arm_pairs<'s>(
+        &'s self,
+        poses: &[Isometry3],
+        mut f: impl FnMut((usize, usize), &'s Body, &Isometry3, &'s Body, &Isometry3, Real),
+    ) {
         let nl = self.left.len();
         // The right arm's bounding centres placed once per call, not once per pair (on the
         // stack: arms have far fewer bodies than this; more are placed per pair).
@@ -899,6 +909,7 @@ impl CollisionModel {
                     pb * Point3::from(b.bound.0)
                 };
                 f(
+                    (i, k),
                     a,
                     pa,
                     b,
@@ -943,6 +954,43 @@ impl CollisionModel {
         poses: &mut Vec<Isometry3>,
     ) -> Option<Real> {
         self.nearest_arm_bodies(left, right, poses).map(|d| d.0)
+    }
+
+    /// [`Self::arm_distance`], starting from the pair `nearest` names (the place of a left
+    /// and a right arm body, as the last call left it), and leaving there the nearest pair
+    /// found. The same distance: the smallest of the same pairs' distances, each as parry gives
+    /// it for any prediction beyond it, whatever the order; only the branch and bound's first
+    /// bound is tighter (along a path the nearest pair seldom changes from one posture to the
+    /// next, and the rest are then pruned by their bounding spheres).
+    pub fn arm_distance_from(
+        &self,
+        (left, right): (&ChainState, &ChainState),
+        poses: &mut Vec<Isometry3>,
+        nearest: &mut Option<(usize, usize)>,
+    ) -> Option<Real> {
+        self.arm_poses(left, right, poses);
+        let (nl, nr) = (self.left.len(), self.right.len());
+        let mut best: Option<(Real, (usize, usize))> = None;
+        let hint = nearest.filter(|&(i, k)| i < nl && k < nr && self.checked[i * nr + k]);
+        if let Some((i, k)) = hint {
+            let (a, b) = (&self.bodies[self.left[i]], &self.bodies[self.right[k]]);
+            if let Some((d, ..)) = Self::closest(a, &poses[i], b, &poses[nl + k], Real::INFINITY) {
+                best = Some((d, (i, k)));
+            }
+        }
+        self.visit_indexed_arm_pairs(poses, |place, a, pa, b, pb, gap| {
+            let limit = best.map_or(Real::INFINITY, |d| d.0);
+            if Some(place) == hint || gap >= limit {
+                return;
+            }
+            if let Some((d, ..)) = Self::closest(a, pa, b, pb, limit) {
+                if d < limit {
+                    best = Some((d, place));
+                }
+            }
+        });
+        *nearest = best.map(|b| b.1);
+        best.map(|b| b.0)
     }
 
     /// A link's name by model index (as in [`ArmPair`]).
@@ -1328,6 +1376,61 @@ mod tests {
     /// coplanar triangles: plateaus), in random and axis directions; and the contact through
     /// it agrees with parry's `query::contact` (1e-9 m: GJK may stop at another point of an
     /// equally near face).
+    #[test]
+    fn the_distance_from_a_hinted_pair_is_the_plain_branch_and_bounds() {
+        // The bundled Panda pair (capsules and spheres on every link): postures along a random
+        // walk within the limits, the arms brought towards each other, each distance from the
+        // last posture's nearest pair (and from every possible hint, stale or out of range)
+        // against the plain search in the fixed order: the same bits.
+        let robot = crate::robot::BundledRobot::DualPanda.load().unwrap();
+        let shapes = CollisionModel::new(&robot);
+        let nl = robot.left.chain.dof();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let limits: Vec<(Real, Real)> = robot
+            .joints()
+            .map(|j| (j.limits.lower.unwrap_or(-3.0), j.limits.upper.unwrap_or(3.0)))
+            .collect();
+        let (mut poses, mut hint) = (Vec::new(), None);
+        let (mut close, mut hinted_changes) = (0, 0);
+        for step in 0..300 {
+            for (v, &(lo, hi)) in q.iter_mut().zip(&limits) {
+                *v = (*v + rng.random_range(-0.15..0.15)).clamp(lo, hi);
+            }
+            robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+            robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+            let plain = shapes.arm_distance((&st[0], &st[1]), &mut poses).unwrap();
+            let before = hint;
+            let from = shapes
+                .arm_distance_from((&st[0], &st[1]), &mut poses, &mut hint)
+                .unwrap();
+            assert_eq!(
+                from.to_bits(),
+                plain.to_bits(),
+                "step {step}: {from} against {plain}"
+            );
+            hinted_changes += usize::from(before.is_some() && before != hint);
+            close += usize::from(plain < 0.1);
+            if step % 50 == 0 {
+                for i in 0..=shapes.left.len() {
+                    for k in 0..=shapes.right.len() {
+                        let mut other = Some((i, k));
+                        let d = shapes
+                            .arm_distance_from((&st[0], &st[1]), &mut poses, &mut other)
+                            .unwrap();
+                        assert_eq!(d.to_bits(), plain.to_bits(), "step {step}, hint ({i}, {k})");
+                    }
+                }
+            }
+        }
+        // The walk met close postures, and the nearest pair moved along it.
+        assert!(
+            close > 10 && hinted_changes > 5,
+            "{close} close, {hinted_changes} changes"
+        );
+    }
+
     #[test]
     fn the_climbing_support_is_the_scanning_one() {
         use parry3d_f64::shape::SupportMap;
