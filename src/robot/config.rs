@@ -709,3 +709,21 @@ fn timing_limits<'a>(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bundled_robot_loaded_again_is_its_files_parsed_anew() {
+        // Every load after the first copies the process's parse: each must be what parsing
+        // the compiled-in files gives (all fields, through Debug, which prints every f64 so
+        // that it reads back to the same bits).
+        for robot in BundledRobot::ALL {
+            let fresh = format!("{:?}", robot.parse().unwrap());
+            for _ in 0..2 {
+                assert_eq!(format!("{:?}", robot.load().unwrap()), fresh, "{robot:?}");
+            }
+        }
+    }
+}
