@@ -1371,11 +1371,6 @@ mod tests {
         )
     }
 
-    /// The climbing support of a convex hull gives the same support value as parry's scan of
-    /// every vertex (the second method), for hulls of random clouds and of a cube (faces of
-    /// coplanar triangles: plateaus), in random and axis directions; and the contact through
-    /// it agrees with parry's `query::contact` (1e-9 m: GJK may stop at another point of an
-    /// equally near face).
     #[test]
     fn the_distance_from_a_hinted_pair_is_the_plain_branch_and_bounds() {
         // The bundled Panda pair (capsules and spheres on every link): postures along a random
@@ -1431,6 +1426,11 @@ mod tests {
         );
     }
 
+    /// The climbing support of a convex hull gives the same support value as parry's scan of
+    /// every vertex (the second method), for hulls of random clouds and of a cube (faces of
+    /// coplanar triangles: plateaus), in random and axis directions; and the contact through
+    /// it agrees with parry's `query::contact` (1e-9 m: GJK may stop at another point of an
+    /// equally near face).
     #[test]
     fn the_climbing_support_is_the_scanning_one() {
         use parry3d_f64::shape::SupportMap;
