@@ -929,20 +929,12 @@ impl CollisionModel {
         right: &ChainState,
         poses: &mut Vec<Isometry3>,
     ) -> Option<(Real, &'s Body, &'s Body)> {
-        self.arm_poses(left, right, poses);
-        let mut best: Option<(Real, &Body, &Body)> = None;
-        self.visit_arm_pairs(poses, |a, pa, b, pb, gap| {
-            let limit = best.map_or(Real::INFINITY, |d| d.0);
-            if gap >= limit {
-                return;
-            }
-            if let Some((d, ..)) = Self::closest(a, pa, b, pb, limit) {
-                if d < limit {
-                    best = Some((d, a, b));
-                }
-            }
-        });
-        best
+        // Without a hint the search visits the pairs in the fixed order from no bound: the
+        // first of equally near pairs is the one named.
+        let mut nearest = None;
+        let d = self.arm_distance_from((left, right), poses, &mut nearest)?;
+        let (i, k) = nearest?;
+        Some((d, &self.bodies[self.left[i]], &self.bodies[self.right[k]]))
     }
 
     /// The smallest distance between any link of the left arm and any of the right arm

@@ -736,9 +736,6 @@ pub fn parameterize(
         else {
             break;
         };
-        if !lowered.contains(&true) {
-            break;
-        }
         profile = reoptimal(&g, limits, profile, &lowered)?;
         (trajectory, path_times) = sample(path, &profile, width, 1.0, options, names.clone())?;
     }
@@ -806,8 +803,9 @@ fn excess(t: &JointTrajectory, limits: &[Limits], k: usize) -> Real {
 }
 
 /// Lowers the caps of the grid points behind the samples whose [`excess`] is above
-/// [`TARGET`]: `None` where none was, else per grid point whether its cap was lowered (none
-/// may have been: they are never lowered below a speed that cannot be timed).
+/// [`TARGET`]: per grid point whether its cap was lowered, `None` where none was (no sample
+/// was above, or none of their caps could be: they are never lowered below a speed that
+/// cannot be timed).
 fn slow_where_needed(
     g: &mut Grid,
     p: &Profile,
@@ -821,7 +819,6 @@ fn slow_where_needed(
         return None;
     }
     let h = 1.0 / rate;
-    let mut any = false;
     // Per grid point, the smallest factor on x asked for.
     let mut factor = vec![1.0; g.s.len()];
     for k in 0..n {
@@ -829,7 +826,6 @@ fn slow_where_needed(
         if e <= TARGET {
             continue;
         }
-        any = true;
         // The profile's times that shaped samples k−2 … k+2: the filter's window behind them.
         let tau = |k: Real| k * h - HOLD as Real * h;
         let (lo, hi) = (tau(k as Real - 2.0) - width, tau(k as Real + 2.0));
@@ -850,7 +846,7 @@ fn slow_where_needed(
             g.cap[i] = cap;
         }
     }
-    any.then_some(lowered)
+    lowered.contains(&true).then_some(lowered)
 }
 
 /// Stages 2 and 3: the filtered, stretched profile sampled at `rate`, and the path parameter
