@@ -339,3 +339,131 @@ fn a_set_stop_flag_ends_the_approach_after_its_first_seed() {
         qps(&first)
     );
 }
+
+#[test]
+fn out_of_reach_an_alignment_that_gave_way_is_solved_yielded_once() {
+    use bimanual::ik::Align;
+    // The anthropomorphic pair holding its rest tips' distance, the targets carried `ahead`
+    // forward and swept 0.2 m up and 0.1 m across: out of reach at every step after the
+    // first, palms facing each other. With `yield_out_of_reach` a step after a yielding one is
+    // solved with the alignment yielded straight away; without it, at full weight and then
+    // yielded, the closer of the two kept (issue 22: the cost of a miss).
+    let robot = robot("dual_anthro.toml");
+    let n = 150;
+    let tool = |side: Side| {
+        let a = robot.arm(side).config.tool_axis.unwrap();
+        Vector3::new(a[0], a[1], a[2])
+    };
+    let path = |ahead: Real| -> Vec<Option<PerArm<ArmTarget>>> {
+        targets(&robot, n, |s| {
+            let d = Vector3::new(ahead, 0.1 * (3.0 * s).sin(), 0.2 * s);
+            [d, d]
+        })
+        .into_iter()
+        .map(|t| {
+            t.map(|t| {
+                let (l, r) = (t.left.position, t.right.position);
+                let facing = |side, d: Vector3| {
+                    Some(Align {
+                        tool: tool(side),
+                        direction: d.normalize(),
+                    })
+                };
+                PerArm::new(
+                    ArmTarget {
+                        align: facing(Side::Left, r - l),
+                        ..t.left
+                    },
+                    ArmTarget {
+                        align: facing(Side::Right, l - r),
+                        ..t.right
+                    },
+                )
+            })
+        })
+        .collect()
+    };
+    let times: Vec<Real> = (0..n).map(|k| k as Real * 0.02).collect();
+    let run = |path: &[Option<PerArm<ArmTarget>>], yield_out_of_reach: bool| {
+        let settings = TrackSettings {
+            step: StepSettings {
+                posture_weight: 1e-5,
+                smoothness_weight: 1e-3,
+                hold_relative: true,
+                ..StepSettings::default()
+            },
+            yield_out_of_reach,
+            ..TrackSettings::default()
+        };
+        track(&robot, None, path, &times, &settings, |_| {}).unwrap()
+    };
+    // The tips' larger miss per step, by FK of the tracked joints (not the tracker's records).
+    let misses = |t: &Tracked, path: &[Option<PerArm<ArmTarget>>]| -> Vec<Real> {
+        let nl = robot.left.chain.dof();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        t.positions
+            .chunks(nl + robot.right.chain.dof())
+            .zip(path)
+            .map(|(q, target)| {
+                let target = target.as_ref().unwrap();
+                robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+                robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+                (st[0].tip_position() - target.left.position)
+                    .norm()
+                    .max((st[1].tip_position() - target.right.position).norm())
+            })
+            .collect()
+    };
+    let qps = |t: &Tracked| t.closed_form + t.active_set + t.clarabel;
+    let yielded = |t: &Tracked| t.steps.iter().filter(|s| s.yielded).count();
+    // 0.2 m ahead (misses of 3–10 cm): the two solves' yielded one was kept at every step, so
+    // solving it alone gives the same joints, to the bit, for about a quarter fewer QPs.
+    let near = path(0.2);
+    let (once, twice) = (run(&near, true), run(&near, false));
+    let m = misses(&twice, &near);
+    assert!(m[1..].iter().all(|&m| m > 0.02), "not out of reach: {m:?}");
+    assert_eq!(yielded(&twice), n);
+    assert_eq!(once.failures().count() + twice.failures().count(), 0);
+    assert!(
+        once.positions
+            .iter()
+            .zip(&twice.positions)
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "the joints differ"
+    );
+    assert!(
+        qps(&once) * 5 <= qps(&twice) * 4,
+        "{} QPs against {}",
+        qps(&once),
+        qps(&twice)
+    );
+    // 0.45 m ahead (misses of ~0.3 m): the full-weight solve was closer at a few steps. Solving
+    // yielded there leaves the tips farther by what the alignment would have bought: under
+    // 1 mm at any step (0.35 mm seen), 0.01 mm on average.
+    let far = path(0.45);
+    let (once, twice) = (run(&far, true), run(&far, false));
+    assert!(
+        yielded(&twice) < n,
+        "the full weight was never kept: the case tests nothing"
+    );
+    let (m_once, m_twice) = (misses(&once, &far), misses(&twice, &far));
+    let worse = m_once
+        .iter()
+        .zip(&m_twice)
+        .map(|(a, b)| a - b)
+        .fold(Real::NEG_INFINITY, Real::max);
+    let mean = |m: &[Real]| m.iter().sum::<Real>() / m.len() as Real;
+    assert!(worse < 1e-3, "a step's tips farther by {worse} m");
+    assert!(
+        mean(&m_once) < mean(&m_twice) + 1e-5,
+        "{} against {}",
+        mean(&m_once),
+        mean(&m_twice)
+    );
+    assert!(
+        qps(&once) * 5 <= qps(&twice) * 4,
+        "{} QPs against {}",
+        qps(&once),
+        qps(&twice)
+    );
+}

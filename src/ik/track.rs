@@ -92,6 +92,11 @@ pub struct TrackSettings {
     /// Solve a step again with the palm alignment weighted less where it drags a tip off its
     /// target (task priority: the tips and the box first).
     pub yield_orientation: bool,
+    /// With `yield_orientation`: along an out-of-reach stretch (the last step's tips missed by
+    /// more than `unreachable_distance`), a step after one whose alignment gave way is solved
+    /// with it yielded straight away, not at full weight first (out of reach the alignment
+    /// always drags the tips: the full-weight solve was kept at 2 % of such steps).
+    pub yield_out_of_reach: bool,
     /// Seeds the first target is solved from besides the rest posture and the middle of the
     /// joint ranges (pseudo-random within the limits, seeded): the lowest residual without
     /// collision wins.
@@ -130,6 +135,7 @@ impl Default for TrackSettings {
             relaxed_weight: 100.0,
             converged_step: 1e-9,
             yield_orientation: true,
+            yield_out_of_reach: true,
             random_seeds: 4,
         }
     }
@@ -335,6 +341,8 @@ pub struct Tracker<'a> {
     use_prediction: bool,
     /// Whether the last step ended with both tips within the unreachable distance.
     last_reached: bool,
+    /// Whether the last step's palm alignment gave way to its tips ([`StepRecord::yielded`]).
+    last_yielded: bool,
     /// QPs solved in closed form so far.
     pub closed_form: usize,
     /// QPs solved in closed form with an active set of bounds so far.
@@ -457,6 +465,7 @@ impl<'a> Tracker<'a> {
             predicted: vec![0.0; n],
             use_prediction: false,
             last_reached: false,
+            last_yielded: false,
             closed_form: 0,
             active_set: 0,
             clarabel: 0,
@@ -623,21 +632,33 @@ impl<'a> Tracker<'a> {
             *p = q + carry * d;
         }
         let started = Instant::now();
-        self.orientation_scale = 1.0;
-        let mut run = self.iterations(t, &poses, dt, budget, k)?;
         // Task priority: where the palm alignment cannot be had, it must not drag the tips.
         // A step that leaves a tip off its target is solved again with the alignment weighted
         // YIELD_SCALE times less, and kept if the tips end closer. Whatever the palms' angle
         // after the first solve: the alignment drags the tips even where it is nearly held
         // (a joint at its limit; or the full-weight solve buying the alignment back after a
         // yielding step, a jump of a centimetre in one step).
-        let aligned = aligns(t);
-        let mut yielded = false;
-        if aligned
-            && self.settings.yield_orientation
-            && self.settings.step.orientation_weight > 0.0
-            && !matches!(run.status, StepStatus::Failed(_))
-        {
+        let may_yield =
+            aligns(t) && self.settings.yield_orientation && self.settings.step.orientation_weight > 0.0;
+        // Along an out-of-reach stretch, an alignment that gave way at the last step gives way
+        // again: the second solve was kept at 57,076 of 58,311 such steps of the 55-case table
+        // (issue 22), so the step is solved with the alignment yielded straight away instead of
+        // twice. Where that solve fails, the step is solved at full weight as any other.
+        let yield_first =
+            may_yield && self.settings.yield_out_of_reach && k > 0 && !self.last_reached && self.last_yielded;
+        self.orientation_scale = if yield_first { YIELD_SCALE } else { 1.0 };
+        let mut run = self.iterations(t, &poses, dt, budget, k)?;
+        let mut yielded = yield_first && !matches!(run.status, StepStatus::Failed(_));
+        if yield_first && !yielded {
+            self.q.copy_from_slice(&self.q_entry);
+            self.q_start.copy_from_slice(&self.q_entry);
+            self.orientation_scale = 1.0;
+            let done = run.iterations;
+            run = self.iterations(t, &poses, dt, budget, k)?;
+            run.iterations += done;
+        }
+        self.orientation_scale = 1.0;
+        if may_yield && !yield_first && !matches!(run.status, StepStatus::Failed(_)) {
             let miss = self.tip_miss(&poses)?;
             if miss > YIELD_MISS {
                 self.q_best.copy_from_slice(&self.q);
@@ -671,6 +692,7 @@ impl<'a> Tracker<'a> {
             micros,
         )?;
         record.yielded = yielded;
+        self.last_yielded = yielded;
         Ok(record)
     }
 
