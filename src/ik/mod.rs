@@ -16,8 +16,10 @@
 //! `[H Aᵀ; A 0] [x; ν] = [−g; b]`. If that solution satisfies the inequalities and the bounds
 //! it *is* the QP's optimum (the KKT conditions hold with zero multipliers on them). Otherwise
 //! the problem goes to Clarabel, whose solver is built once and then only has its data
-//! overwritten (`update_data`: same sparsity pattern, presolve and zero-dropping off). The fast
-//! path allocates nothing; the workspaces are sized once.
+//! overwritten (`update_data`: same sparsity pattern, presolve and zero-dropping off) — unless
+//! the equality rows provably cannot be met within the bounds ([`StepQp::equalities_beyond_bounds`],
+//! a Farkas certificate), which is infeasible without asking it. The fast path allocates
+//! nothing; the workspaces are sized once.
 
 mod qp;
 mod step;

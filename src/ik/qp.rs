@@ -122,6 +122,36 @@ impl StepQp {
             })
     }
 
+    /// Whether the equality rows provably cannot be met within the bounds: a Farkas
+    /// certificate with `y = b` — every `x` within the bounds has `bᵀAx ≤ Σᵢ max(cᵢ loᵢ, cᵢ hiᵢ)`
+    /// with `c = Aᵀb`, so where that maximum is below `bᵀb` no `x` meets `Ax = b`. (The box
+    /// equalities of an approach whose trust region cannot carry the tips to the box width in
+    /// one iteration: Clarabel takes some thirty interior-point iterations to say the same.)
+    /// Only a clear miss counts: the maximum below `0.999 bᵀb` (less 1e-9 of the terms'
+    /// magnitudes, far above their rounding), so that every `x` within the bounds misses the
+    /// equalities by more than a thousandth of `‖b‖` — no solver tolerance calls such a
+    /// problem solved. Allocation-free.
+    pub fn equalities_beyond_bounds(&self) -> bool {
+        let bb = self.b.norm_squared();
+        if !(bb > 0.0 && bb.is_finite()) {
+            return false;
+        }
+        let (mut top, mut size) = (0.0, bb);
+        for i in 0..self.a.ncols() {
+            let c = self.a.column(i).dot(&self.b);
+            if c == 0.0 {
+                continue;
+            }
+            let bound = if c > 0.0 { self.hi[i] } else { self.lo[i] };
+            if !bound.is_finite() {
+                return false;
+            }
+            top += c * bound;
+            size += (c * bound).abs();
+        }
+        top.is_finite() && top < 0.999 * bb - 1e-9 * size
+    }
+
     /// The optimum, by a fresh [`StepSolver`] (allocates; for one-off use and tests).
     pub fn solve(&self) -> (StepStatus, DVector<Real>) {
         let (n, m_eq, m_in) = self.shape();
@@ -155,6 +185,11 @@ impl StepQp {
         }
     }
 }
+
+/// QPs proved infeasible by [`StepQp::equalities_beyond_bounds`] in this test process (all
+/// solvers; the tracking-shortcuts test checks that the certificate was used).
+#[cfg(test)]
+pub(crate) static CERTIFIED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
 fn status_of(s: SolverStatus, qp: &StepQp, x: &DVector<Real>) -> StepStatus {
     match s {
@@ -324,6 +359,10 @@ pub struct StepSolver {
     data: ClarabelData,
     clarabel: Option<DefaultSolver<Real>>,
     clarabel_calls: usize,
+    /// Whether [`StepQp::equalities_beyond_bounds`] answers for Clarabel where it can (off only
+    /// in the tests' reference runs).
+    certify: bool,
+    certified: usize,
 }
 
 impl std::fmt::Debug for StepSolver {
@@ -759,7 +798,21 @@ impl StepSolver {
             data: ClarabelData::new(n, m_eq, m_in),
             clarabel: None,
             clarabel_calls: 0,
+            certify: true,
+            certified: 0,
         }
+    }
+
+    /// Whether [`Self::solve`] may answer "infeasible" from [`StepQp::equalities_beyond_bounds`]
+    /// instead of asking Clarabel (on by default; the same status either way).
+    pub fn set_certify(&mut self, on: bool) {
+        self.certify = on;
+    }
+
+    /// How many QPs [`StepQp::equalities_beyond_bounds`] proved infeasible (not sent to
+    /// Clarabel).
+    pub fn certified(&self) -> usize {
+        self.certified
     }
 
     /// The last solution (or closed-form candidate).
@@ -1172,6 +1225,12 @@ impl StepSolver {
         {
             return StepStatus::Solved(StepPath::ActiveSet);
         }
+        if self.certify && qp.equalities_beyond_bounds() {
+            self.certified += 1;
+            #[cfg(test)]
+            CERTIFIED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            return StepStatus::Failed(FailReason::Infeasible);
+        }
         self.clarabel(qp)
     }
 }
@@ -1251,6 +1310,64 @@ mod tests {
             x.gemv(-1.0, &y, &nu, 1.0);
         }
         x.iter().all(|v| v.is_finite()).then_some((x, nu))
+    }
+
+    #[test]
+    fn a_certified_infeasible_qp_is_one_clarabel_finds_infeasible() {
+        // By hand: x₁ + x₂ = b within |xᵢ| ≤ 1 holds exactly for |b| ≤ 2; the certificate
+        // (y = b: the maximum of b(x₁ + x₂) within the box is 2|b|) needs 2|b| < 0.999 b²,
+        // i.e. |b| > 2.002, a clear miss. Bounds that do not bound the rows' direction: no
+        // certificate.
+        let one = |b: Real, bound: Real| StepQp {
+            h: DMatrix::identity(2, 2),
+            g: DVector::zeros(2),
+            a: DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
+            b: DVector::from_element(1, b),
+            c: DMatrix::zeros(0, 2),
+            d: DVector::zeros(0),
+            lo: DVector::from_element(2, -bound),
+            hi: DVector::from_element(2, bound),
+        };
+        assert!(one(2.01, 1.0).equalities_beyond_bounds());
+        assert!(one(-2.01, 1.0).equalities_beyond_bounds());
+        assert!(!one(2.0, 1.0).equalities_beyond_bounds());
+        assert!(!one(2.001, 1.0).equalities_beyond_bounds());
+        assert!(!one(0.0, 1.0).equalities_beyond_bounds());
+        assert!(!one(5.0, Real::INFINITY).equalities_beyond_bounds());
+        // Random problems of the tracker's sizes (14 joints, 3 or 6 box rows, 0 or 4 arm–arm
+        // rows) with windows from tight to loose: every one the certificate calls infeasible,
+        // Clarabel (a fresh solver) calls primal infeasible too; and `StepSolver::solve` gives
+        // Clarabel's status on each, with or without the certificate.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let (mut certified, mut feasible) = (0, 0);
+        for round in 0..240 {
+            let (m, m_in) = ([3, 6][round % 2], [0, 4][round / 2 % 2]);
+            let bound = [0.002, 0.01, 0.05, 0.2][round / 4 % 4];
+            let qp = random_qp(&mut rng, 14, m, m_in, bound);
+            let (clarabel, _) = qp.clarabel_fresh();
+            if qp.equalities_beyond_bounds() {
+                certified += 1;
+                assert_eq!(
+                    clarabel,
+                    StepStatus::Failed(FailReason::Infeasible),
+                    "round {round}"
+                );
+            } else if matches!(clarabel, StepStatus::Solved(_)) {
+                feasible += 1;
+            }
+            let mut with = StepSolver::new(14, m, m_in);
+            let mut without = StepSolver::new(14, m, m_in);
+            without.set_certify(false);
+            let (a, b) = (with.solve(&qp), without.solve(&qp));
+            assert_eq!(a, b, "round {round}");
+            if matches!(a, StepStatus::Solved(_)) {
+                assert_eq!(with.solution(), without.solution(), "round {round}");
+            }
+        }
+        assert!(
+            certified > 20 && feasible > 20,
+            "{certified} certified, {feasible} feasible"
+        );
     }
 
     #[test]

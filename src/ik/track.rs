@@ -409,7 +409,7 @@ impl<'a> Tracker<'a> {
         };
         let n = robot.left.chain.dof() + robot.right.chain.dof();
         let q: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
-        Ok(Self {
+        let mut t = Self {
             robot,
             shapes,
             settings: *settings,
@@ -469,7 +469,13 @@ impl<'a> Tracker<'a> {
             closed_form: 0,
             active_set: 0,
             clarabel: 0,
-        })
+        };
+        // The tests' reference runs ask Clarabel whatever the certificate says.
+        let certify = !test_hooks::reference();
+        for solver in [&mut t.solver, &mut t.relaxed_solver, &mut t.approach_solver] {
+            solver.set_certify(certify);
+        }
+        Ok(t)
     }
 
     /// How many QPs of this run went to Clarabel (solved or not): Clarabel's own solve may
@@ -1504,12 +1510,14 @@ pub(crate) mod test_hooks {
         BOUNDED.fetch_add(1, Ordering::Relaxed);
     }
 
-    /// (reused FKs, reused obstacle rows, shares failed by the bound without an FK) so far.
-    pub(crate) fn counts() -> [usize; 3] {
+    /// (reused FKs, reused obstacle rows, shares failed by the bound without an FK, QPs
+    /// proved infeasible without Clarabel) so far.
+    pub(crate) fn counts() -> [usize; 4] {
         [
             REUSES.load(Ordering::Relaxed),
             OBSTACLE_REUSES.load(Ordering::Relaxed),
             BOUNDED.load(Ordering::Relaxed),
+            super::super::qp::CERTIFIED.load(Ordering::Relaxed),
         ]
     }
 }

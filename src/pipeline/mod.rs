@@ -1890,7 +1890,7 @@ mod tests {
     /// `run` once with the tracking's shortcuts (the reuse of trial FKs and distances, the
     /// backtracking's shares failed by the miss's bound) and once without (the reference), and
     /// the shortcuts' counts over the first.
-    fn with_and_without_shortcuts<T>(run: impl Fn() -> Result<T, PipelineError>) -> (T, T, [usize; 3]) {
+    fn with_and_without_shortcuts<T>(run: impl Fn() -> Result<T, PipelineError>) -> (T, T, [usize; 4]) {
         use crate::ik::track_test_hooks as hooks;
         let before = hooks::counts();
         let fast = run().unwrap();
@@ -1898,16 +1898,23 @@ mod tests {
         hooks::set_reference(true);
         let reference = run();
         hooks::set_reference(false);
-        (fast, reference.unwrap(), [0, 1, 2].map(|i| after[i] - before[i]))
+        (
+            fast,
+            reference.unwrap(),
+            [0, 1, 2, 3].map(|i| after[i] - before[i]),
+        )
     }
 
     #[test]
     fn the_tracking_shortcuts_change_no_written_value() {
-        // Two shortcuts of the tracking, each against the tracking without it: an iteration
+        // Three shortcuts of the tracking, each against the tracking without it: an iteration
         // whose posture is the last increment's accepted share takes that trial's FK and
-        // distances (arm–arm pairs, obstacle rows) instead of computing them again; and out of
+        // distances (arm–arm pairs, obstacle rows) instead of computing them again; out of
         // reach, a backtracking share whose miss is provably larger than now (the curvature
-        // bound of `KinematicChain::motion_sum`) fails without its FK. The same bits either
+        // bound of `KinematicChain::motion_sum`) fails without its FK; and a QP whose box
+        // equalities provably cannot be met within its bounds (`StepQp::equalities_beyond_bounds`:
+        // the miss's approach from seeds far from the box width) is infeasible without asking
+        // Clarabel. The same bits either
         // way, and each shortcut was taken (else the test would compare a path with itself;
         // other tests running meanwhile can only add to the counts).
         //
@@ -1923,10 +1930,11 @@ mod tests {
             robot: RobotSource::File(far),
             ..Job::default()
         };
-        let (fast, reference, [reuses, _, bounded]) = with_and_without_shortcuts(|| run(&job));
+        let (fast, reference, [reuses, _, bounded, certified]) = with_and_without_shortcuts(|| run(&job));
         assert!(
-            reuses > 0 && bounded > 0,
-            "in the miss {reuses} FKs reused, {bounded} shares failed by the bound"
+            reuses > 0 && bounded > 0 && certified > 0,
+            "in the miss {reuses} FKs reused, {bounded} shares failed by the bound, {certified} QPs \
+             proved infeasible without Clarabel"
         );
         assert!(fast
             .report
@@ -1991,7 +1999,7 @@ mod tests {
             )
             .unwrap(),
         );
-        let (fast, reference, [reuses, rows, _]) = with_and_without_shortcuts(|| generate(&carry));
+        let (fast, reference, [reuses, rows, ..]) = with_and_without_shortcuts(|| generate(&carry));
         assert!(
             reuses > 0 && rows > 0,
             "reused {reuses} FKs and {rows} obstacle rows in the carry"
