@@ -1327,6 +1327,10 @@ impl Tracker<'_> {
         self.q.copy_from_slice(&self.q_approach);
         self.held_rotation = held;
         self.last_motion.fill(0.0);
+        // The kept seed's end, not the last one tried, is what the next step follows.
+        self.last_reached =
+            record.tip_error.left.max(record.tip_error.right) <= self.settings.unreachable_distance;
+        self.last_yielded = record.yielded;
         Ok(record)
     }
 }
