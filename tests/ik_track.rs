@@ -467,3 +467,105 @@ fn out_of_reach_an_alignment_that_gave_way_is_solved_yielded_once() {
         qps(&twice)
     );
 }
+
+#[test]
+fn after_the_approach_the_tracking_follows_the_kept_seed_alone() {
+    use bimanual::ik::{track_while, Align, Start};
+    use std::ops::ControlFlow;
+    // Reachable targets 3 cm from the rest tips, palms facing; an approach of two iterations
+    // leaves the rest seed a few millimetres off (reached, but not "good enough" to skip the
+    // other seeds), and a second seed far from it ends out of reach with its alignment yielded.
+    // The rest seed is kept, and the tracking after it must be the tracking from it alone (the
+    // next step follows the kept seed's end, not the last one tried: with the last seed's
+    // flags, the step after took the out-of-reach yield).
+    let robot = robot("dual_anthro.toml");
+    let tool = |side: Side| {
+        let a = robot.arm(side).config.tool_axis.unwrap();
+        Vector3::new(a[0], a[1], a[2])
+    };
+    let path: Vec<Option<PerArm<ArmTarget>>> = targets(&robot, 6, |s| {
+        let d = Vector3::new(0.03, 0.0, 0.02 * s);
+        [d, d]
+    })
+    .into_iter()
+    .map(|t| {
+        t.map(|t| {
+            let (l, r) = (t.left.position, t.right.position);
+            let facing = |side, d: Vector3| {
+                Some(Align {
+                    tool: tool(side),
+                    direction: d.normalize(),
+                })
+            };
+            PerArm::new(
+                ArmTarget {
+                    align: facing(Side::Left, r - l),
+                    ..t.left
+                },
+                ArmTarget {
+                    align: facing(Side::Right, l - r),
+                    ..t.right
+                },
+            )
+        })
+    })
+    .collect();
+    let times: Vec<Real> = (0..path.len()).map(|k| k as Real * 0.02).collect();
+    let settings = TrackSettings {
+        first_iterations: 2,
+        step: StepSettings {
+            posture_weight: 1e-5,
+            smoothness_weight: 1e-3,
+            ..StepSettings::default()
+        },
+        ..TrackSettings::default()
+    };
+    let rest: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+    // Far: every joint 1.2 rad from rest, within the limits.
+    let far: Vec<Real> = robot
+        .joints()
+        .zip(&rest)
+        .map(|(j, &r)| {
+            let (lo, hi) = (j.limits.lower.unwrap_or(-3.0), j.limits.upper.unwrap_or(3.0));
+            if r + 1.2 <= hi {
+                r + 1.2
+            } else {
+                (r - 1.2).max(lo)
+            }
+        })
+        .collect();
+    let run = |seeds: &[Vec<Real>]| {
+        let start = Start {
+            seeds,
+            box_width: None,
+            stop: None,
+        };
+        track_while(&robot, None, &path, &times, &settings, &start, |_, _, _| {
+            ControlFlow::Continue(())
+        })
+        .unwrap()
+    };
+    let alone = run(std::slice::from_ref(&rest));
+    let worse = run(std::slice::from_ref(&far));
+    let both = run(&[rest, far]);
+    let miss = |t: &Tracked| t.steps[0].tip_error.left.max(t.steps[0].tip_error.right);
+    // The premises: the rest seed reaches but not within 0.1 mm (so the far one is tried);
+    // the far seed ends out of reach, yielded.
+    assert!(
+        miss(&alone) > 1e-4 && miss(&alone) < 0.01,
+        "rest seed {}",
+        miss(&alone)
+    );
+    assert!(
+        miss(&worse) > 0.01 && worse.steps[0].yielded,
+        "far seed {}",
+        miss(&worse)
+    );
+    assert!(
+        both.positions
+            .iter()
+            .zip(&alone.positions)
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "the tracking after the approach is not the kept seed's alone"
+    );
+}
