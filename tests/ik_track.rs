@@ -40,6 +40,38 @@ fn targets(
         .collect()
 }
 
+/// `targets` with each palm's tool axis (the robot TOML's `tool_axis`) aligned towards the
+/// other tip: the box-holding grip.
+fn facing(robot: &DualArm, path: Vec<Option<PerArm<ArmTarget>>>) -> Vec<Option<PerArm<ArmTarget>>> {
+    let tool = |side: Side| {
+        let a = robot.arm(side).config.tool_axis.unwrap();
+        Vector3::new(a[0], a[1], a[2])
+    };
+    path.into_iter()
+        .map(|t| {
+            t.map(|t| {
+                let (l, r) = (t.left.position, t.right.position);
+                let align = |side, d: Vector3| {
+                    Some(bimanual::ik::Align {
+                        tool: tool(side),
+                        direction: d.normalize(),
+                    })
+                };
+                PerArm::new(
+                    ArmTarget {
+                        align: align(Side::Left, r - l),
+                        ..t.left
+                    },
+                    ArmTarget {
+                        align: align(Side::Right, l - r),
+                        ..t.right
+                    },
+                )
+            })
+        })
+        .collect()
+}
+
 fn min_distance(t: &Tracked) -> Real {
     t.steps
         .iter()
@@ -342,7 +374,6 @@ fn a_set_stop_flag_ends_the_approach_after_its_first_seed() {
 
 #[test]
 fn out_of_reach_an_alignment_that_gave_way_is_solved_yielded_once() {
-    use bimanual::ik::Align;
     // The anthropomorphic pair holding its rest tips' distance, the targets carried `ahead`
     // forward and swept 0.2 m up and 0.1 m across: out of reach at every step after the
     // first, palms facing each other. With `yield_out_of_reach` a step after a yielding one is
@@ -350,38 +381,14 @@ fn out_of_reach_an_alignment_that_gave_way_is_solved_yielded_once() {
     // yielded, the closer of the two kept (issue 22: the cost of a miss).
     let robot = robot("dual_anthro.toml");
     let n = 150;
-    let tool = |side: Side| {
-        let a = robot.arm(side).config.tool_axis.unwrap();
-        Vector3::new(a[0], a[1], a[2])
-    };
-    let path = |ahead: Real| -> Vec<Option<PerArm<ArmTarget>>> {
-        targets(&robot, n, |s| {
-            let d = Vector3::new(ahead, 0.1 * (3.0 * s).sin(), 0.2 * s);
-            [d, d]
-        })
-        .into_iter()
-        .map(|t| {
-            t.map(|t| {
-                let (l, r) = (t.left.position, t.right.position);
-                let facing = |side, d: Vector3| {
-                    Some(Align {
-                        tool: tool(side),
-                        direction: d.normalize(),
-                    })
-                };
-                PerArm::new(
-                    ArmTarget {
-                        align: facing(Side::Left, r - l),
-                        ..t.left
-                    },
-                    ArmTarget {
-                        align: facing(Side::Right, l - r),
-                        ..t.right
-                    },
-                )
-            })
-        })
-        .collect()
+    let path = |ahead: Real| {
+        facing(
+            &robot,
+            targets(&robot, n, |s| {
+                let d = Vector3::new(ahead, 0.1 * (3.0 * s).sin(), 0.2 * s);
+                [d, d]
+            }),
+        )
     };
     let times: Vec<Real> = (0..n).map(|k| k as Real * 0.02).collect();
     let run = |path: &[Option<PerArm<ArmTarget>>], yield_out_of_reach: bool| {
@@ -470,7 +477,7 @@ fn out_of_reach_an_alignment_that_gave_way_is_solved_yielded_once() {
 
 #[test]
 fn after_the_approach_the_tracking_follows_the_kept_seed_alone() {
-    use bimanual::ik::{track_while, Align, Start};
+    use bimanual::ik::{track_while, Start};
     use std::ops::ControlFlow;
     // Reachable targets 3 cm from the rest tips, palms facing; an approach of two iterations
     // leaves the rest seed a few millimetres off (reached, but not "good enough" to skip the
@@ -479,37 +486,13 @@ fn after_the_approach_the_tracking_follows_the_kept_seed_alone() {
     // next step follows the kept seed's end, not the last one tried: with the last seed's
     // flags, the step after took the out-of-reach yield).
     let robot = robot("dual_anthro.toml");
-    let tool = |side: Side| {
-        let a = robot.arm(side).config.tool_axis.unwrap();
-        Vector3::new(a[0], a[1], a[2])
-    };
-    let path: Vec<Option<PerArm<ArmTarget>>> = targets(&robot, 6, |s| {
-        let d = Vector3::new(0.03, 0.0, 0.02 * s);
-        [d, d]
-    })
-    .into_iter()
-    .map(|t| {
-        t.map(|t| {
-            let (l, r) = (t.left.position, t.right.position);
-            let facing = |side, d: Vector3| {
-                Some(Align {
-                    tool: tool(side),
-                    direction: d.normalize(),
-                })
-            };
-            PerArm::new(
-                ArmTarget {
-                    align: facing(Side::Left, r - l),
-                    ..t.left
-                },
-                ArmTarget {
-                    align: facing(Side::Right, l - r),
-                    ..t.right
-                },
-            )
-        })
-    })
-    .collect();
+    let path = facing(
+        &robot,
+        targets(&robot, 6, |s| {
+            let d = Vector3::new(0.03, 0.0, 0.02 * s);
+            [d, d]
+        }),
+    );
     let times: Vec<Real> = (0..path.len()).map(|k| k as Real * 0.02).collect();
     let settings = TrackSettings {
         first_iterations: 2,

@@ -362,7 +362,6 @@ pub struct StepSolver {
     /// Whether [`StepQp::equalities_beyond_bounds`] answers for Clarabel where it can (off only
     /// in the tests' reference runs).
     certify: bool,
-    certified: usize,
 }
 
 impl std::fmt::Debug for StepSolver {
@@ -799,7 +798,6 @@ impl StepSolver {
             clarabel: None,
             clarabel_calls: 0,
             certify: true,
-            certified: 0,
         }
     }
 
@@ -807,12 +805,6 @@ impl StepSolver {
     /// instead of asking Clarabel (on by default; the same status either way).
     pub fn set_certify(&mut self, on: bool) {
         self.certify = on;
-    }
-
-    /// How many QPs [`StepQp::equalities_beyond_bounds`] proved infeasible (not sent to
-    /// Clarabel).
-    pub fn certified(&self) -> usize {
-        self.certified
     }
 
     /// The last solution (or closed-form candidate).
@@ -1226,7 +1218,6 @@ impl StepSolver {
             return StepStatus::Solved(StepPath::ActiveSet);
         }
         if self.certify && qp.equalities_beyond_bounds() {
-            self.certified += 1;
             #[cfg(test)]
             CERTIFIED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             return StepStatus::Failed(FailReason::Infeasible);

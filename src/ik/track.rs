@@ -656,11 +656,8 @@ impl<'a> Tracker<'a> {
         let mut run = self.iterations(t, &poses, dt, budget, k)?;
         let mut yielded = yield_first && !matches!(run.status, StepStatus::Failed(_));
         if yield_first && !yielded {
-            self.q.copy_from_slice(&self.q_entry);
-            self.q_start.copy_from_slice(&self.q_entry);
-            self.orientation_scale = 1.0;
             let done = run.iterations;
-            run = self.iterations(t, &poses, dt, budget, k)?;
+            run = self.iterations_from_entry(t, &poses, dt, budget, k, 1.0)?;
             run.iterations += done;
         }
         self.orientation_scale = 1.0;
@@ -668,11 +665,7 @@ impl<'a> Tracker<'a> {
             let miss = self.tip_miss(&poses)?;
             if miss > YIELD_MISS {
                 self.q_best.copy_from_slice(&self.q);
-                self.q.copy_from_slice(&self.q_entry);
-                self.q_start.copy_from_slice(&self.q_entry);
-                self.orientation_scale = YIELD_SCALE;
-                let second = self.iterations(t, &poses, dt, budget, k)?;
-                self.orientation_scale = 1.0;
+                let second = self.iterations_from_entry(t, &poses, dt, budget, k, YIELD_SCALE)?;
                 let done = run.iterations + second.iterations;
                 if !matches!(second.status, StepStatus::Failed(_)) && self.tip_miss(&poses)? < miss {
                     run = second;
@@ -700,6 +693,25 @@ impl<'a> Tracker<'a> {
         record.yielded = yielded;
         self.last_yielded = yielded;
         Ok(record)
+    }
+
+    /// The step solved again from the joints it started from, the alignment weighted by
+    /// `orientation_scale` (back to 1 after).
+    fn iterations_from_entry(
+        &mut self,
+        t: &PerArm<ArmTarget>,
+        poses: &[Isometry3; 2],
+        dt: Real,
+        budget: usize,
+        k: usize,
+        orientation_scale: Real,
+    ) -> Result<Iterations, TrackError> {
+        self.q.copy_from_slice(&self.q_entry);
+        self.q_start.copy_from_slice(&self.q_entry);
+        self.orientation_scale = orientation_scale;
+        let run = self.iterations(t, poses, dt, budget, k);
+        self.orientation_scale = 1.0;
+        run
     }
 
     /// A step's QP iterations, up to `budget`, from the current joint values.
