@@ -43,6 +43,11 @@ pub struct StepSettings {
     /// joints' second difference. It keeps the motion in the arms' redundant directions
     /// (which no tip task fixes) from reversing at every step; 0: none.
     pub smoothness_weight: Real,
+    /// Weight of the step's motion, `‖q_end − q_start‖²`, where the smoothness task acts (a
+    /// prediction is given): a damper beside the smoothness task's inertia. The smoothness
+    /// and posture (or elbow) tasks alone make a lightly damped oscillator in the arms'
+    /// redundant directions, which no tip task fixes; this damps it. 0: none.
+    pub motion_weight: Real,
     /// Hold the tips' relative position as an equality.
     pub hold_relative: bool,
     /// With `hold_relative`, hold their relative orientation too.
@@ -83,6 +88,7 @@ impl Default for StepSettings {
             elbow_weight: 0.0,
             damping: 1e-6,
             smoothness_weight: 0.0,
+            motion_weight: 0.0,
             hold_relative: false,
             hold_relative_orientation: false,
             relative_weight: 0.0,
@@ -111,6 +117,7 @@ impl StepSettings {
         settings::non_negative("elbow_weight", self.elbow_weight)?;
         settings::positive("damping", self.damping)?;
         settings::non_negative("smoothness_weight", self.smoothness_weight)?;
+        settings::non_negative("motion_weight", self.motion_weight)?;
         settings::non_negative("relative_weight", self.relative_weight)?;
         settings::non_negative("relative_rotation_weight", self.relative_rotation_weight)?;
         settings::within(
@@ -335,6 +342,13 @@ impl DualArmProblem {
             for i in 0..n {
                 qp.h[(i, i)] += s.smoothness_weight;
                 qp.g[i] -= s.smoothness_weight * (p[i] - input.q[i]);
+            }
+            if s.motion_weight > 0.0 {
+                // w ‖(q + δq) − q_start‖².
+                for i in 0..n {
+                    qp.h[(i, i)] += s.motion_weight;
+                    qp.g[i] -= s.motion_weight * (input.q_start[i] - input.q[i]);
+                }
             }
         }
         for arm in 0..2 {
@@ -608,6 +622,60 @@ mod tests {
         for (i, j) in robot.joints().enumerate() {
             assert!(q[i] >= j.limits.lower.unwrap() - 1e-9 && q[i] <= j.limits.upper.unwrap() + 1e-9);
         }
+    }
+
+    #[test]
+    fn the_motion_weight_is_a_damper_on_the_whole_step() {
+        // w ‖(q + δq) − q_start‖² = w δqᵀδq + 2w (q − q_start)ᵀδq + const: by hand, the QP's
+        // Hessian gains w on its diagonal and its linear term −w (q_start − q) (the
+        // smoothness task's form, `H += w_s`, `g −= w_s (p − q)`, with p = q_start), the rest
+        // of the QP untouched; and nothing at all where no prediction (no smoothness task) is
+        // given. Exact to rounding: the same terms added to the same entries (1e-15).
+        let robot = panda();
+        let q_start: Vec<Real> = robot.left.rest.iter().chain(&robot.right.rest).copied().collect();
+        let q: Vec<Real> = q_start
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + 0.01 * (i as Real - 6.0))
+            .collect();
+        let predicted: Vec<Real> = q.iter().map(|v| v + 0.003).collect();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+        fk_both(&robot, &q, &mut st);
+        let targets = [st[0].tip_pose(), st[1].tip_pose()];
+        let w = 3e-4;
+        let fill = |motion_weight: Real, predicted: Option<&[Real]>| {
+            let settings = StepSettings {
+                dt: 0.01,
+                smoothness_weight: 1e-3,
+                motion_weight,
+                ..StepSettings::default()
+            };
+            let mut problem = DualArmProblem::new(&robot, &settings).unwrap();
+            let input = StepInput {
+                predicted,
+                ..StepInput::tips(&q_start, &q, [&st[0], &st[1]], [&targets[0], &targets[1]])
+            };
+            problem.fill(&robot, &input, &settings);
+            problem.qp
+        };
+        let (plain, damped) = (fill(0.0, Some(&predicted)), fill(w, Some(&predicted)));
+        for i in 0..14 {
+            for j in 0..14 {
+                let want = if i == j { w } else { 0.0 };
+                assert!(
+                    (damped.h[(i, j)] - plain.h[(i, j)] - want).abs() < 1e-15,
+                    "H[{i},{j}]"
+                );
+            }
+            let want = -w * (q_start[i] - q[i]);
+            assert!((damped.g[i] - plain.g[i] - want).abs() < 1e-15, "g[{i}]");
+        }
+        assert_eq!(
+            (&damped.lo, &damped.hi, &damped.a, &damped.b),
+            (&plain.lo, &plain.hi, &plain.a, &plain.b)
+        );
+        let (plain, damped) = (fill(0.0, None), fill(w, None));
+        assert_eq!((&damped.h, &damped.g), (&plain.h, &plain.g));
     }
 
     #[test]
