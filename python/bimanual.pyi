@@ -188,6 +188,7 @@ def retarget(
     posture_weight: Optional[float] = None,
     elbow_weight: Optional[float] = None,
     smoothness_weight: Optional[float] = None,
+    motion_weight: Optional[float] = None,
     safety_distance: Optional[float] = None,
     max_pairs: Optional[int] = None,
     iterations: Optional[int] = None,

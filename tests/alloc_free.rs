@@ -56,38 +56,53 @@ fn clock_at(k: usize, times: &[f64]) -> StepClock {
 fn the_tracker_step_allocates_nothing() {
     // The real per-step path: the default job's targets, tracked by `Tracker::step` with the
     // job's own settings (pose tasks, elbows, posture, the box's relative pose held, up to 4
-    // arm–arm rows, the parry check of every increment).
-    let r = run(&Job::default()).unwrap();
+    // arm–arm rows, the parry check of every increment); without the damped pass, so that
+    // the job's written path is its first pass, the one compared below.
+    let mut job = Job::default();
+    job.ik.motion_weight = 0.0;
+    let r = run(&job).unwrap();
     let shapes = CollisionModel::new(&r.robot);
     let settings = r.report.robot.settings;
-    let mut tracker = Tracker::new(&r.robot, Some(&shapes), &settings).unwrap();
     let times = &r.paths.left.shoulder.times;
     let count = r.targets.len();
-    let (mut checked, mut q_trace) = (0, Vec::new());
-    for (k, target) in r.targets.iter().enumerate() {
-        let clock = clock_at(k, times);
-        let clarabel_before = tracker.clarabel_calls();
-        let mut record = None;
-        let n = allocations(|| record = Some(tracker.step(&clock, target.as_ref()).unwrap()));
-        // Clarabel's own solve may allocate inside the crate; every step that stayed on the
-        // closed-form path must allocate nothing.
-        if tracker.clarabel_calls() == clarabel_before {
-            assert_eq!(n, 0, "allocations at step {k} ({:?})", record.map(|s| s.status));
-            checked += 1;
+    // The first pass's settings, then the damped pass's (the step's motion damped too).
+    let mut damped = settings;
+    damped.step.motion_weight = bimanual::pipeline::MOTION_WEIGHT;
+    for (pass, settings) in [("first", settings), ("damped", damped)] {
+        let mut tracker = Tracker::new(&r.robot, Some(&shapes), &settings).unwrap();
+        let (mut checked, mut q_trace) = (0, Vec::new());
+        for (k, target) in r.targets.iter().enumerate() {
+            let clock = clock_at(k, times);
+            let clarabel_before = tracker.clarabel_calls();
+            let mut record = None;
+            let n = allocations(|| record = Some(tracker.step(&clock, target.as_ref()).unwrap()));
+            // Clarabel's own solve may allocate inside the crate; every step that stayed on
+            // the closed-form path must allocate nothing.
+            if tracker.clarabel_calls() == clarabel_before {
+                assert_eq!(
+                    n,
+                    0,
+                    "{pass} pass: allocations at step {k} ({:?})",
+                    record.map(|s| s.status)
+                );
+                checked += 1;
+            }
+            q_trace.extend_from_slice(tracker.q());
         }
-        q_trace.extend_from_slice(tracker.q());
+        assert!(
+            checked >= 90,
+            "{pass} pass: only {checked} of {count} steps stayed on the closed-form path"
+        );
+        if pass == "first" {
+            // And it is the same path the job took: the same joint values at every step.
+            let worst = q_trace
+                .iter()
+                .zip(&r.tracked.positions)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(worst == 0.0, "tracker and job differ by {worst}");
+        }
     }
-    assert!(
-        checked >= 90,
-        "only {checked} of {count} steps stayed on the closed-form path"
-    );
-    // And it is the same path the job took: the same joint values at every step (to rounding).
-    let worst = q_trace
-        .iter()
-        .zip(&r.tracked.positions)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    assert!(worst == 0.0, "tracker and job differ by {worst}");
 }
 
 #[test]

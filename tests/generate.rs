@@ -566,6 +566,16 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
         links >= 0.03 && object >= 0.03,
         "moving: links {links} m, object {object} m"
     );
+    // Not tracked again with the damper: the passes meet the sphere at the written times they
+    // were tracked for, which a damped pass, timed anew, would change (in the skill queries'
+    // carry past this sphere the links then kept 7 mm of the 30).
+    let report = report_of(&moving);
+    let damped = &report["robot"]["damped_pass"];
+    assert_eq!(damped["kept"], false);
+    assert!(
+        damped["why"].as_str().unwrap().starts_with("a moving obstacle"),
+        "{damped}"
+    );
     // Where it was at t = 0 it would not have been in the way of the written carry: the
     // clearance depends on the time.
     let still = clearances_to(&moving, &robot, |_| at(0.0), [0.2, 0.2]);

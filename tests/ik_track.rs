@@ -320,6 +320,14 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));
+    // A miss is not tracked again with the damper (it would cost a third pass of a job that
+    // fails anyway): the report says so.
+    let damped = &report["robot"]["damped_pass"];
+    assert_eq!(damped["kept"], false);
+    assert!(
+        damped["why"].as_str().unwrap().contains("403 steps out of reach"),
+        "{damped}"
+    );
     // The one miss is the reach.
     let misses = report["robot"]["verdict"]["misses"].as_array().unwrap();
     let kinds: Vec<&str> = misses.iter().map(|m| m["kind"].as_str().unwrap()).collect();
@@ -551,4 +559,124 @@ fn after_the_approach_the_tracking_follows_the_kept_seed_alone() {
             .all(|(a, b)| a.to_bits() == b.to_bits()),
         "the tracking after the approach is not the kept seed's alone"
     );
+}
+
+#[test]
+fn the_damped_pass_takes_the_wobble_out_of_the_redundant_joints() {
+    // TIAGo++ (its shared TOML: base and tips) on the bundled box lift, with the damped pass
+    // (the default) and without it (`--motion-weight 0`). Undamped, the smoothness task with
+    // the elbow and posture springs is a lightly damped oscillator in the 7-joint arms'
+    // redundant directions: the joints wobble by 0.05–0.2 rad about every half second while
+    // the tips follow (86 reversals by 0.02 rad over the 14 joints; damped, 57). Counted here
+    // from trajectory.csv: at most 80 % of the undamped count (the margin for other machines'
+    // rounding: 66 % here), and no longer a trajectory. From the written files, by this
+    // test's own FK: at every tracked step the tips within the verdict's 1 cm of the targets
+    // written in tracking.csv (the written joints at that step's written time, linear between
+    // samples: the interpolation adds ~1e-5 rad), their RMS error no worse than undamped by
+    // more than 0.2 mm, and the box held (0.33 m within the 1 cm margin, turned ≤ 1e-3 rad).
+    let Some(toml) = common::shared_data("urdf/example_robot_data/tiago_dual/tiago_dual.toml") else {
+        return;
+    };
+    let tiago = DualArm::from_config_file(&toml).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+            .args([
+                "retarget",
+                "--robot",
+                toml.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        out
+    };
+    let (damped, plain) = (run("damped", &[]), run("plain", &["--motion-weight", "0"]));
+    let report = |out: &std::path::Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
+    };
+    let (rd, rp) = (report(&damped), report(&plain));
+    assert_eq!(
+        rd["robot"]["damped_pass"]["kept"], true,
+        "{}",
+        rd["robot"]["damped_pass"]
+    );
+    assert_eq!(rp["robot"]["damped_pass"]["kept"], false);
+    // Figures from the files.
+    struct Figures {
+        reversals: usize,
+        duration: f64,
+        worst: f64,
+        rms: f64,
+    }
+    let figures = |out: &std::path::Path| {
+        let (_, traj) = common::csv_rows(&out.join("trajectory.csv"));
+        let reversals = (1..traj[0].len())
+            .map(|j| reversals(&traj.iter().map(|r| r[j]).collect::<Vec<_>>(), 0.02))
+            .sum();
+        let (h, steps) = common::csv_rows(&out.join("tracking.csv"));
+        let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+        let written = col("written_time");
+        let targets = [col("target_left_x"), col("target_right_x")];
+        let nl = tiago.left.chain.dof();
+        let mut st = [tiago.left.chain.state(), tiago.right.chain.state()];
+        let (mut worst, mut sum, mut n) = (0.0_f64, 0.0, 0);
+        for s in &steps {
+            let q = common::posture_at(&traj, s[written]);
+            tiago.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+            tiago.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+            for arm in 0..2 {
+                let t = Vector3::new(s[targets[arm]], s[targets[arm] + 1], s[targets[arm] + 2]);
+                let e = (st[arm].tip_position() - t).norm();
+                worst = worst.max(e);
+                sum += e * e;
+                n += 1;
+            }
+        }
+        let duration = traj[traj.len() - 1][0] - traj[0][0];
+        Figures {
+            reversals,
+            duration,
+            worst,
+            rms: (sum / n as f64).sqrt(),
+        }
+    };
+    let (d, p) = (figures(&damped), figures(&plain));
+    eprintln!(
+        "damped: {} reversals, {:.2} s, tips worst {:.2} mm RMS {:.3} mm; undamped: {} reversals, {:.2} s, worst {:.2} mm RMS {:.3} mm",
+        d.reversals, d.duration, d.worst * 1e3, d.rms * 1e3, p.reversals, p.duration, p.worst * 1e3, p.rms * 1e3
+    );
+    assert!(
+        (d.reversals as f64) <= 0.8 * p.reversals as f64,
+        "damped {} reversals against {} undamped",
+        d.reversals,
+        p.reversals
+    );
+    assert!(
+        d.duration <= p.duration + 1e-9,
+        "damped {} s against {} s",
+        d.duration,
+        p.duration
+    );
+    assert!(d.worst <= 0.01, "a tip {} m off", d.worst);
+    assert!(
+        d.rms <= p.rms + 2e-4,
+        "tip RMS {} m damped against {} m",
+        d.rms,
+        p.rms
+    );
+    let ((lo, hi), turn) = common::box_from_files(&damped, &tiago);
+    assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}..{hi} m apart");
+    assert!(turn <= 1e-3, "the box turns by {turn} rad");
+    let w = common::check_written(&damped, &tiago);
+    assert!(w.velocity_ratio <= 1.05 && w.acceleration_ratio <= 1.05 && w.jerk_ratio <= 1.05);
 }

@@ -377,6 +377,7 @@ struct Tracking {
     posture_weight: Option<f64>,
     elbow_weight: Option<f64>,
     smoothness_weight: Option<f64>,
+    motion_weight: Option<f64>,
     safety_distance: Option<f64>,
     max_pairs: Option<usize>,
     iterations: Option<usize>,
@@ -400,6 +401,7 @@ impl Tracking {
             posture_weight: self.posture_weight.unwrap_or(d.posture_weight),
             elbow_weight: self.elbow_weight.unwrap_or(d.elbow_weight),
             smoothness_weight: self.smoothness_weight.unwrap_or(d.smoothness_weight),
+            motion_weight: self.motion_weight.unwrap_or(d.motion_weight),
             safety_distance: self.safety_distance.unwrap_or(d.safety_distance),
             max_pairs: self.max_pairs.unwrap_or(d.max_pairs),
             iterations: self.iterations.unwrap_or(d.iterations),
@@ -441,10 +443,11 @@ impl Tracking {
     demos=None, *, robot=None, box_width=Some(0.33), margin=0.01,
     links=None, orientation=None, rate=None, placement="auto", mapping="body-relative", timing=None,
     max_slowdown=None, orientation_weight=None, posture_weight=None, elbow_weight=None,
-    smoothness_weight=None, safety_distance=None, max_pairs=None, iterations=None, format=None, body=None
+    smoothness_weight=None, motion_weight=None, safety_distance=None, max_pairs=None, iterations=None,
+    format=None, body=None
 ))]
 #[pyo3(
-    text_signature = "(demos=None, *, robot=None, box_width=0.33, margin=0.01, links=None, orientation=None, rate=None, placement='auto', mapping='body-relative', timing=None, max_slowdown=None, orientation_weight=None, posture_weight=None, elbow_weight=None, smoothness_weight=None, safety_distance=None, max_pairs=None, iterations=None, format=None, body=None)"
+    text_signature = "(demos=None, *, robot=None, box_width=0.33, margin=0.01, links=None, orientation=None, rate=None, placement='auto', mapping='body-relative', timing=None, max_slowdown=None, orientation_weight=None, posture_weight=None, elbow_weight=None, smoothness_weight=None, motion_weight=None, safety_distance=None, max_pairs=None, iterations=None, format=None, body=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn retarget(
@@ -464,6 +467,7 @@ pub(crate) fn retarget(
     posture_weight: Option<f64>,
     elbow_weight: Option<f64>,
     smoothness_weight: Option<f64>,
+    motion_weight: Option<f64>,
     safety_distance: Option<f64>,
     max_pairs: Option<usize>,
     iterations: Option<usize>,
@@ -477,6 +481,7 @@ pub(crate) fn retarget(
         posture_weight,
         elbow_weight,
         smoothness_weight,
+        motion_weight,
         safety_distance,
         max_pairs,
         iterations,

@@ -35,6 +35,15 @@ pub(crate) fn progress_printer() -> impl FnMut(Progress<'_>) {
                 bar.finish_and_clear();
             }
         }
+        Progress::Damping { steps } => {
+            bar = indicatif::ProgressBar::new(steps as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "tracking, damped {bar:30} {pos}/{len} steps {elapsed}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+        }
         Progress::Placing => eprintln!("searching the placement..."),
         Progress::SlowingDown { lagging, slowdown } => {
             bar.finish_and_clear();
@@ -132,6 +141,16 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
         rb.min_arm_distance.map_or("n/a".into(), |d| format!("{d:.4} m")),
         rb.slowdown * rb.time_scale
     );
+    let d = &rb.damped_pass;
+    if d.motion_weight > 0.0 {
+        match &d.why {
+            None => println!("damped pass (motion weight {:e}): written", d.motion_weight),
+            Some(why) => println!(
+                "damped pass (motion weight {:e}): not written, {why}",
+                d.motion_weight
+            ),
+        }
+    }
     if rb.trajectory.tracking_rate > rb.trajectory.rate {
         println!(
             "tracked at {:.0} Hz, written at {:.0} Hz: at {:.0} Hz the box was not held between the tracked postures",

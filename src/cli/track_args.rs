@@ -43,6 +43,11 @@ pub(crate) struct TrackArgs {
     /// motion continued): keeps redundant joints from reversing at every step.
     #[arg(long, default_value_t = IkSettings::default().smoothness_weight)]
     smoothness_weight: f64,
+    /// Weight of the step's motion in the damped pass: the path is tracked again with each
+    /// step's motion damped (the redundant joints' wobble), and that pass written where it
+    /// holds what the first held (report.json `robot.damped_pass`); 0: no damped pass.
+    #[arg(long, default_value_t = IkSettings::default().motion_weight)]
+    motion_weight: f64,
     /// Arm–arm distance kept by the linearised collision constraint (m); `--max-pairs 0`
     /// turns the constraint off.
     #[arg(long, default_value_t = IkSettings::default().safety_distance)]
@@ -78,6 +83,7 @@ impl TrackArgs {
             posture_weight: self.posture_weight,
             elbow_weight: self.elbow_weight,
             smoothness_weight: self.smoothness_weight,
+            motion_weight: self.motion_weight,
             safety_distance: self.safety_distance,
             max_pairs: self.max_pairs,
             iterations: self.iterations,

@@ -1261,6 +1261,7 @@ fn run_generate(
     let RobotDone {
         tracked,
         slowdown,
+        damped,
         timed,
         approach,
         too_long,
@@ -1294,6 +1295,7 @@ fn run_generate(
                 shapes: shapes_used,
                 safety_distance: job.ik.safety_distance,
                 slowdown,
+                damped: &damped,
                 placement: None,
                 too_long,
             });

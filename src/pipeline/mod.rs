@@ -34,15 +34,16 @@ mod report;
 mod slower;
 mod write;
 
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::arms::{Links, PerArm, Skeleton};
+use crate::arms::{Links, PerArm, Side, Skeleton};
 use crate::correction::{correct, Corrected, CorrectionError, CorrectionSettings, HumanReport};
 use crate::dmp::Trajectory;
-use crate::ik::{ArmTarget, StepSettings, TrackError, TrackSettings, Tracked};
+use crate::ik::{ArmTarget, Start, StepSettings, TrackError, TrackSettings, Tracked};
 use crate::output::OutputError;
 pub use crate::retarget::Mapping;
 use crate::retarget::{placed_skeleton, retarget, RetargetSettings, RobotArmGeometry};
@@ -337,6 +338,10 @@ pub struct IkSettings {
     /// Weight of the smoothness task (the step's end posture towards the previous step's
     /// motion continued): keeps the redundant joints from reversing at every step.
     pub smoothness_weight: Real,
+    /// Weight of the step's motion in the damped pass ([`DampedPass`]): the run's path is
+    /// tracked again with it, and that pass written where it holds what the first held (0:
+    /// no damped pass).
+    pub motion_weight: Real,
     /// Arm–arm distance kept by the linearised collision constraint (m).
     pub safety_distance: Real,
     /// Closest arm–arm body pairs constrained per QP (0: no constraint).
@@ -353,6 +358,7 @@ impl Default for IkSettings {
             posture_weight: 1e-5,
             elbow_weight: 1e-4,
             smoothness_weight: 1e-3,
+            motion_weight: MOTION_WEIGHT,
             safety_distance: 0.02,
             max_pairs: 4,
             iterations: 10,
@@ -450,6 +456,7 @@ impl Job {
         self.correction_settings(None)?.validate()?;
         self.human.prep.validate()?;
         self.track_settings(true, true).validate()?;
+        settings::non_negative("motion_weight", self.ik.motion_weight)?;
         settings::within(
             "max_slowdown",
             self.timing.max_slowdown,
@@ -698,6 +705,11 @@ pub enum Progress<'a> {
         steps: usize,
         /// The clock's slow-down factor.
         slowdown: Real,
+    },
+    /// The damped pass ([`DampedPass`]) starts: the same samples, at the clock chosen.
+    Damping {
+        /// Samples to track.
+        steps: usize,
     },
     /// A sample was tracked.
     Tracked {
@@ -1074,6 +1086,7 @@ pub fn run_cancellable(
             shapes: has_shapes.then_some(&shapes),
             safety_distance: job.ik.safety_distance,
             slowdown: done.slowdown,
+            damped: &done.damped,
             placement: placement.clone(),
             too_long: done.too_long,
         });
@@ -1413,6 +1426,8 @@ pub(crate) struct RobotDone {
     pub(crate) tracked: Tracked,
     /// The tracking clock's slowdown.
     pub(crate) slowdown: Real,
+    /// Whether the tracked path is the damped pass's.
+    pub(crate) damped: DampedPass,
     pub(crate) timed: Timed,
     pub(crate) approach: Timed,
     /// Where the timing within the limits was too long to write, the duration it needs.
@@ -1434,6 +1449,7 @@ pub(crate) fn track_and_time(
     let mut lap = Instant::now();
     let (tracked, slowdown) = track_with_clock(h, searched, progress)?;
     h.cancel.check()?;
+    let (tracked, damped) = damped_pass(h, tracked, slowdown, progress)?;
     stages.tracking_s = lap_seconds(&mut lap);
     progress(Progress::Timing);
     let grip = h.job.human.box_width.map(|width| HeldBox {
@@ -1446,10 +1462,151 @@ pub(crate) fn track_and_time(
     Ok(RobotDone {
         tracked,
         slowdown,
+        damped,
         timed,
         approach,
         too_long,
     })
+}
+
+/// The default [`IkSettings::motion_weight`]: about the critical damping `2√(w_s w_k)` of the
+/// oscillator the smoothness task (`w_s` = 10⁻³) and the elbow and posture springs of the
+/// arms' redundant directions (`w_k` ≈ 2·10⁻⁵) make. On the 55 cases of robots × recordings
+/// (issue 22's table) and 220 single recordings, the damped pass kept where it holds: joint
+/// reversals by 0.02 rad −36 % and −23 %, durations −10 % and −12 %, the tips' RMS error the
+/// same to 0.01 mm; a heavier damper gains little more (TIAGo++'s box lift: 86 reversals
+/// undamped, 57 at 3·10⁻⁴, 49 at 3·10⁻²).
+pub const MOTION_WEIGHT: Real = 3e-4;
+
+/// `report.json` → `robot.damped_pass`: the path tracked again with the step's motion damped
+/// ([`IkSettings::motion_weight`]), at the clock the first passes chose. The smoothness task
+/// with the posture and elbow springs is a lightly damped oscillator in the arms' redundant
+/// directions: the joints wobble (reversals of 0.05–0.2 rad every half second) where the
+/// tips follow their targets. Damped in every pass, the placement search's choices would
+/// change with it (each pass decides on its own tracking); so the decisions are made on the
+/// undamped passes, and the damped pass is written only where it holds what the first held:
+/// no step fails, leaves a tip beyond the unreachable distance or relaxes the box where the
+/// first did not. A job that misses (a tip beyond that distance somewhere) is not tracked
+/// again, nor a carry past a moving obstacle (the passes meet it at their written times).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DampedPass {
+    /// The damper's weight (0: off).
+    pub motion_weight: Real,
+    /// Whether the written trajectory is the damped pass's.
+    pub kept: bool,
+    /// Why not, where it was not kept or not tried.
+    pub why: Option<String>,
+}
+
+/// The damped pass ([`DampedPass`]) over `first`, tracked at `slowdown` from the posture
+/// `first` starts at; returns the path to write and what was done.
+///
+/// # Errors
+/// The tracker's, or a cancellation.
+fn damped_pass(
+    h: &RobotHalf<'_>,
+    first: Tracked,
+    slowdown: Real,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<(Tracked, DampedPass), PipelineError> {
+    let weight = h.job.ik.motion_weight;
+    let pass = |kept: bool, why: Option<String>| DampedPass {
+        motion_weight: weight,
+        kept,
+        why,
+    };
+    if weight == 0.0 {
+        return Ok((first, pass(false, Some("off (motion_weight = 0)".into()))));
+    }
+    // A moving obstacle is met where it is at each step's written time, which the passes
+    // tracked for (`generate`'s moving passes settle those times); a damped pass, timed
+    // anew, would meet it elsewhere (tried: the Panda pair's carry past the moving sphere
+    // then kept 7 mm of its 30 mm clearance).
+    if h.shapes
+        .and_then(CollisionModel::scene)
+        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()))
+    {
+        let why = "a moving obstacle: the passes meet it at the written times they were tracked for, \
+                   which a damped pass, timed anew, would change";
+        return Ok((first, pass(false, Some(why.into()))));
+    }
+    let far = h.settings.unreachable_distance;
+    let missed = first.unreachable(far);
+    let n = h.robot.joints().count();
+    if missed > 0 || first.steps.len() != h.targets.len() || first.positions.len() < n {
+        let why = format!("the first pass leaves {missed} steps out of reach: a miss is not tracked again");
+        return Ok((first, pass(false, Some(why))));
+    }
+    let mut settings = *h.settings;
+    settings.step.motion_weight = weight;
+    let scaled: Vec<Real> = h.times.iter().map(|t| t * slowdown).collect();
+    // From the first pass's start: its approach's choice among the seeds stands.
+    let seed = [first.positions[..n].to_vec()];
+    let start = Start {
+        seeds: &seed,
+        box_width: crate::ik::approach_width(&settings, h.targets),
+        stop: Some(h.cancel.flag()),
+    };
+    progress(Progress::Damping {
+        steps: h.targets.len(),
+    });
+    let damped = crate::ik::track_while(
+        h.robot,
+        h.shapes,
+        h.targets,
+        &scaled,
+        &settings,
+        &start,
+        |step, _, _| {
+            progress(Progress::Tracked { step });
+            if h.cancel.is_cancelled() {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        },
+    )?;
+    h.cancel.check()?;
+    match worse_step(&first, &damped, far) {
+        None => Ok((damped, pass(true, None))),
+        Some(why) => Ok((first, pass(false, Some(why)))),
+    }
+}
+
+/// Where `damped` holds less than `first` (module docs of [`DampedPass`]): the first step that
+/// fails, leaves a tip beyond `far` or relaxes the box where `first` did not, in words.
+fn worse_step(first: &Tracked, damped: &Tracked, far: Real) -> Option<String> {
+    if damped.steps.len() != first.steps.len() {
+        return Some(format!(
+            "it tracked {} of {} steps",
+            damped.steps.len(),
+            first.steps.len()
+        ));
+    }
+    let failed = |r: &crate::ik::StepRecord| matches!(r.status, crate::ik::StepStatus::Failed(_));
+    for (k, (a, b)) in first.steps.iter().zip(&damped.steps).enumerate() {
+        let at = format!("step {k} (t = {:.3} s)", b.time);
+        if failed(b) && !failed(a) {
+            return Some(format!("its QP failed at {at}"));
+        }
+        if b.relaxed && !a.relaxed {
+            return Some(format!("it relaxed the box at {at}"));
+        }
+        for side in Side::BOTH {
+            let (ea, eb) = (a.tip_error[side], b.tip_error[side]);
+            // NaN (no target) in both is no difference; a NaN error only in the damped pass is.
+            let beyond = |e: Real| e.is_nan() || e > far;
+            if beyond(eb) && !beyond(ea) && !(ea.is_nan() && eb.is_nan()) {
+                return Some(format!(
+                    "the {} tip ends {:.1} mm from its target at {at}, beyond the {:.1} mm the first pass held",
+                    side.name(),
+                    eb * 1e3,
+                    far * 1e3
+                ));
+            }
+        }
+    }
+    None
 }
 
 /// Times the tracked path along itself under the robot's limits, never faster than the
@@ -2165,13 +2322,84 @@ mod tests {
     }
 
     #[test]
+    fn a_damped_pass_that_holds_less_than_the_first_is_not_written() {
+        use crate::ik::{FailReason, StepPath, StepRecord, StepStatus};
+        // Records by hand: three steps, the tips 1 mm off (the second step's left tip
+        // 9 mm), no QP failed, nothing relaxed; the unreachable distance 1 cm.
+        let record = |time: Real, left: Real| StepRecord {
+            time,
+            status: StepStatus::Solved(StepPath::ClosedForm),
+            iterations: 2,
+            relaxed: false,
+            backtracked: false,
+            tip_error: PerArm::new(left, 1e-3),
+            tip_distance: 0.33,
+            relative_rotation_error: 0.0,
+            yielded: false,
+            align_error: PerArm::both(0.0),
+            min_arm_distance: None,
+            velocity_limited: false,
+            micros: 0.0,
+        };
+        let tracked = |steps: Vec<StepRecord>| Tracked {
+            positions: vec![0.0; 3 * steps.len()],
+            steps,
+            closed_form: 0,
+            active_set: 0,
+            clarabel: 0,
+        };
+        let first = tracked(vec![record(0.0, 1e-3), record(0.01, 9e-3), record(0.02, 1e-3)]);
+        let far = 0.01;
+        // Worse within the distance (9 mm → 9.9 mm, 1 → 5 mm) is still held: kept.
+        let within = tracked(vec![record(0.0, 5e-3), record(0.01, 9.9e-3), record(0.02, 1e-3)]);
+        assert_eq!(worse_step(&first, &within, far), None);
+        // A tip beyond the distance where the first held it.
+        let beyond = tracked(vec![record(0.0, 1e-3), record(0.01, 1.01e-2), record(0.02, 1e-3)]);
+        let why = worse_step(&first, &beyond, far).unwrap();
+        assert!(
+            why.contains("left tip ends 10.1 mm") && why.contains("step 1 (t = 0.010 s)"),
+            "{why}"
+        );
+        // A NaN error where the first had a number is beyond too.
+        let nan = tracked(vec![
+            record(0.0, 1e-3),
+            record(0.01, 9e-3),
+            record(0.02, Real::NAN),
+        ]);
+        assert!(worse_step(&first, &nan, far).unwrap().contains("step 2"));
+        // A failed QP, a relaxed box, a shorter pass.
+        let mut failed = within.clone();
+        failed.steps[2].status = StepStatus::Failed(FailReason::Numerical);
+        assert!(worse_step(&first, &failed, far)
+            .unwrap()
+            .contains("QP failed at step 2"));
+        let mut relaxed = within.clone();
+        relaxed.steps[0].relaxed = true;
+        assert!(worse_step(&first, &relaxed, far)
+            .unwrap()
+            .contains("relaxed the box at step 0"));
+        let mut short = within.clone();
+        short.steps.pop();
+        assert!(worse_step(&first, &short, far).unwrap().contains("2 of 3 steps"));
+        // Where the first pass failed or was beyond the distance already, the damped pass may too.
+        let mut first_bad = beyond.clone();
+        first_bad.steps[2].status = StepStatus::Failed(FailReason::Numerical);
+        assert_eq!(worse_step(&first_bad, &failed, far), None);
+    }
+
+    #[test]
     fn the_search_check_reused_as_the_first_pass_is_what_tracking_gives() {
         // The bundled Panda pair's box lift: the mapping misses, the search checks placements
         // as run, and the run takes the winner's check instead of tracking again. Tracking
         // the job's own targets afresh must give the same joints to the last bit (the same
         // deterministic computation), and the search must have left a check to take.
+        // Without the damped pass: the written path is then the first pass.
         let job = Job {
             robot: RobotSource::Bundled(BundledRobot::DualPanda),
+            ik: IkSettings {
+                motion_weight: 0.0,
+                ..IkSettings::default()
+            },
             ..Job::default()
         };
         // A pass tracked here reports every sample; the reused one reports its end only.

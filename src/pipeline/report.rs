@@ -235,6 +235,8 @@ pub struct RobotReport {
     pub velocity_limit_violations: usize,
     /// Clock slow-down of `timing = auto` while tracking.
     pub slowdown: Real,
+    /// The path tracked again with the step's motion damped, and whether it was written.
+    pub damped_pass: super::DampedPass,
     /// Steps where the robot lagged at its velocity limits.
     pub lagging_steps: usize,
     /// Uniform stretch of the timing after the parameterisation along the path (1: none).
@@ -509,6 +511,7 @@ pub(crate) struct RobotFigures<'a> {
     pub(crate) collision: crate::robot::ShapeSummary,
     pub(crate) safety_distance: Real,
     pub(crate) slowdown: Real,
+    pub(crate) damped: &'a super::DampedPass,
     pub(crate) placement: Option<super::PlacementReport>,
     /// Where the timing within the limits was too long to write: the duration it would need.
     pub(crate) too_long: Option<Real>,
@@ -571,6 +574,7 @@ impl RobotReport {
             joint_limit_violations: joint_limit_violations(robot, trajectory),
             velocity_limit_violations: trajectory.velocity_violations(&velocity_limits).len(),
             slowdown: f.slowdown,
+            damped_pass: f.damped.clone(),
             lagging_steps: tracked.lagging(unreachable),
             time_scale: f.timed.stretch,
             trajectory: TrajectoryReport::new(f),
