@@ -1447,17 +1447,39 @@ pub(crate) fn track_and_time(
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<RobotDone, PipelineError> {
     let mut lap = Instant::now();
-    let (tracked, slowdown) = track_with_clock(h, searched, progress)?;
+    let (first, slowdown) = track_with_clock(h, searched, progress)?;
     h.cancel.check()?;
-    let (tracked, damped) = damped_pass(h, tracked, slowdown, progress)?;
+    let (damped, mut damped_report) = damped_pass(h, &first, slowdown, progress)?;
     stages.tracking_s = lap_seconds(&mut lap);
     progress(Progress::Timing);
-    let grip = h.job.human.box_width.map(|width| HeldBox {
-        orientation: h.facing,
-        band: (width, h.job.human.margin),
-        missed: tracked.unreachable(h.settings.unreachable_distance) > 0,
-    });
-    let (timed, approach, too_long) = time_path(h.robot, h.shapes, &tracked, h.times, h.rate, grip)?;
+    let grip = |tracked: &Tracked| {
+        h.job.human.box_width.map(|width| HeldBox {
+            orientation: h.facing,
+            band: (width, h.job.human.margin),
+            missed: tracked.unreachable(h.settings.unreachable_distance) > 0,
+        })
+    };
+    // The damped pass timed, and kept where its written trajectory holds everything the
+    // verdict checks on written samples; else the first pass is timed and written.
+    let mut kept = None;
+    if let Some(d) = damped {
+        let timing = time_path(h.robot, h.shapes, &d, h.times, h.rate, grip(&d))?;
+        match written_fault(h, &timing) {
+            None => kept = Some((d, timing)),
+            Some(why) => {
+                damped_report.kept = false;
+                damped_report.why = Some(why);
+            }
+        }
+    }
+    let (tracked, (timed, approach, too_long)) = match kept {
+        Some(k) => k,
+        None => {
+            let timing = time_path(h.robot, h.shapes, &first, h.times, h.rate, grip(&first))?;
+            (first, timing)
+        }
+    };
+    let damped = damped_report;
     stages.timing_s = lap_seconds(&mut lap);
     Ok(RobotDone {
         tracked,
@@ -1473,7 +1495,7 @@ pub(crate) fn track_and_time(
 /// oscillator the smoothness task (`w_s` = 10⁻³) and the elbow and posture springs of the
 /// arms' redundant directions (`w_k` ≈ 2·10⁻⁵) make. On the 55 cases of robots × recordings
 /// (issue 22's table) and 220 single recordings, the damped pass kept where it holds: joint
-/// reversals by 0.02 rad −36 % and −23 %, durations −10 % and −12 %, the tips' RMS error the
+/// reversals by 0.02 rad −34 % and −23 %, durations −10 % and −13 %, the tips' RMS error the
 /// same to 0.01 mm; a heavier damper gains little more (TIAGo++'s box lift: 86 reversals
 /// undamped, 57 at 3·10⁻⁴, 49 at 3·10⁻²).
 pub const MOTION_WEIGHT: Real = 3e-4;
@@ -1486,7 +1508,8 @@ pub const MOTION_WEIGHT: Real = 3e-4;
 /// change with it (each pass decides on its own tracking); so the decisions are made on the
 /// undamped passes, and the damped pass is written only where it holds what the first held:
 /// no step fails, leaves a tip beyond the unreachable distance or relaxes the box where the
-/// first did not. A job that misses (a tip beyond that distance somewhere) is not tracked
+/// first did not, and its timed trajectory passes every check the verdict makes on written
+/// samples (the timing, the joint limits, the box between the tracked postures). A job that misses (a tip beyond that distance somewhere) is not tracked
 /// again, nor a carry past a moving obstacle (the passes meet it at their written times).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DampedPass {
@@ -1505,10 +1528,10 @@ pub struct DampedPass {
 /// The tracker's, or a cancellation.
 fn damped_pass(
     h: &RobotHalf<'_>,
-    first: Tracked,
+    first: &Tracked,
     slowdown: Real,
     progress: &mut dyn FnMut(Progress<'_>),
-) -> Result<(Tracked, DampedPass), PipelineError> {
+) -> Result<(Option<Tracked>, DampedPass), PipelineError> {
     let weight = h.job.ik.motion_weight;
     let pass = |kept: bool, why: Option<String>| DampedPass {
         motion_weight: weight,
@@ -1516,7 +1539,7 @@ fn damped_pass(
         why,
     };
     if weight == 0.0 {
-        return Ok((first, pass(false, Some("off (motion_weight = 0)".into()))));
+        return Ok((None, pass(false, Some("off (motion_weight = 0)".into()))));
     }
     // A moving obstacle is met where it is at each step's written time, which the passes
     // tracked for (`generate`'s moving passes settle those times); a damped pass, timed
@@ -1528,14 +1551,14 @@ fn damped_pass(
     {
         let why = "a moving obstacle: the passes meet it at the written times they were tracked for, \
                    which a damped pass, timed anew, would change";
-        return Ok((first, pass(false, Some(why.into()))));
+        return Ok((None, pass(false, Some(why.into()))));
     }
     let far = h.settings.unreachable_distance;
     let missed = first.unreachable(far);
     let n = h.robot.joints().count();
     if missed > 0 || first.steps.len() != h.targets.len() || first.positions.len() < n {
         let why = format!("the first pass leaves {missed} steps out of reach: a miss is not tracked again");
-        return Ok((first, pass(false, Some(why))));
+        return Ok((None, pass(false, Some(why))));
     }
     let mut settings = *h.settings;
     settings.step.motion_weight = weight;
@@ -1567,10 +1590,38 @@ fn damped_pass(
         },
     )?;
     h.cancel.check()?;
-    match worse_step(&first, &damped, far) {
-        None => Ok((damped, pass(true, None))),
-        Some(why) => Ok((first, pass(false, Some(why)))),
+    match worse_step(first, &damped, far) {
+        None => Ok((Some(damped), pass(true, None))),
+        Some(why) => Ok((None, pass(false, Some(why)))),
     }
+}
+
+/// What of the verdict's checks on the written samples a timed path misses, in words (`None`:
+/// none): too rough to time, the trajectory's or the approach's check, a joint beyond its
+/// limits, the box's width or rotation between the tracked postures.
+fn written_fault(
+    h: &RobotHalf<'_>,
+    (timed, approach, too_long): &(Timed, Timed, Option<Real>),
+) -> Option<String> {
+    if too_long.is_some() {
+        return Some("its timing within the limits would be too long to write".into());
+    }
+    if let Some(f) = timed.check.failures.first().or(approach.check.failures.first()) {
+        return Some(format!("its written trajectory fails its check: {f}"));
+    }
+    let outside = report::joint_limit_violations(h.robot, &timed.trajectory);
+    if outside > 0 {
+        return Some(format!("{outside} written joint values are outside their limits"));
+    }
+    let band = h.job.human.box_width.map(|w| (w, h.job.human.margin));
+    let w = report::WrittenTips::of(h.robot, &timed.trajectory, band, h.facing && band.is_some());
+    if w.outside_band > 0 || w.over_rotation > 0 {
+        return Some(format!(
+            "between its tracked postures the written box is {:.4}–{:.4} m wide and turns by up to {:.4} rad (at {} and {} samples outside the verdict's tolerances)",
+            w.tip_distance_min, w.tip_distance_max, w.relative_rotation_max, w.outside_band, w.over_rotation
+        ));
+    }
+    None
 }
 
 /// Where `damped` holds less than `first` (module docs of [`DampedPass`]): the first step that
