@@ -2373,6 +2373,63 @@ mod tests {
     }
 
     #[test]
+    fn a_written_trajectory_that_misses_a_verdict_check_is_a_fault() {
+        // The default job holds its verdict (exit 0): its tracked path, timed again here as the
+        // damped pass is, has no fault. Each of the verdict's checks on written samples broken
+        // by hand is named: a timing too long to write, a failed trajectory check, a joint
+        // beyond its limit, the right arm turned 0.05 rad at one written sample (the box then
+        // millimetres off its width and turned ~0.05 rad, beyond the 1 cm and 1e-3 rad).
+        let job = Job::default();
+        let r = run(&job).unwrap();
+        assert!(r.report.robot.verdict.ok);
+        let shapes = CollisionModel::new(&r.robot);
+        let settings = job.track_settings(r.retarget.facing, true);
+        let cancel = Cancel::default();
+        let h = RobotHalf {
+            job: &job,
+            robot: &r.robot,
+            shapes: Some(&shapes),
+            targets: &r.targets,
+            times: &r.paths.left.shoulder.times,
+            settings: &settings,
+            rate: 100.0,
+            facing: r.retarget.facing,
+            cancel: &cancel,
+            end_distance: None,
+        };
+        let grip = Some(HeldBox {
+            orientation: r.retarget.facing,
+            band: (0.33, job.human.margin),
+            missed: false,
+        });
+        let timing = time_path(&r.robot, Some(&shapes), &r.tracked, h.times, 100.0, grip).unwrap();
+        assert_eq!(written_fault(&h, &timing), None);
+        let mut long = timing.clone();
+        long.2 = Some(1e6);
+        assert!(written_fault(&h, &long).unwrap().contains("too long"));
+        let mut failed = timing.clone();
+        failed.0.check.failures.push("a jerk over its limit".into());
+        assert!(written_fault(&h, &failed)
+            .unwrap()
+            .contains("fails its check: a jerk over its limit"));
+        let n = r.robot.joints().count();
+        let upper = r.robot.joints().next().unwrap().limits.upper.unwrap();
+        let mut beyond = timing.clone();
+        beyond.0.trajectory.positions[5 * n] = upper + 0.1;
+        assert!(written_fault(&h, &beyond)
+            .unwrap()
+            .contains("1 written joint values are outside"));
+        let mut turned = timing.clone();
+        let k = turned.0.trajectory.times.len() / 2;
+        turned.0.trajectory.positions[k * n + n - 2] += 0.05;
+        let why = written_fault(&h, &turned).unwrap();
+        assert!(
+            why.starts_with("between its tracked postures the written box"),
+            "{why}"
+        );
+    }
+
+    #[test]
     fn a_damped_pass_that_holds_less_than_the_first_is_not_written() {
         use crate::ik::{FailReason, StepPath, StepRecord, StepStatus};
         // Records by hand: three steps, the tips 1 mm off (the second step's left tip
