@@ -1449,7 +1449,7 @@ pub(crate) fn track_and_time(
     let mut lap = Instant::now();
     let (first, slowdown) = track_with_clock(h, searched, progress)?;
     h.cancel.check()?;
-    let (damped, mut damped_report) = damped_pass(h, &first, slowdown, progress)?;
+    let (damped, mut damped_pass_report) = damped_pass(h, &first, slowdown, progress)?;
     stages.tracking_s = lap_seconds(&mut lap);
     progress(Progress::Timing);
     let grip = |tracked: &Tracked| {
@@ -1467,8 +1467,8 @@ pub(crate) fn track_and_time(
         match written_fault(h, &timing) {
             None => kept = Some((d, timing)),
             Some(why) => {
-                damped_report.kept = false;
-                damped_report.why = Some(why);
+                damped_pass_report.kept = false;
+                damped_pass_report.why = Some(why);
             }
         }
     }
@@ -1479,12 +1479,11 @@ pub(crate) fn track_and_time(
             (first, timing)
         }
     };
-    let damped = damped_report;
     stages.timing_s = lap_seconds(&mut lap);
     Ok(RobotDone {
         tracked,
         slowdown,
-        damped,
+        damped: damped_pass_report,
         timed,
         approach,
         too_long,
@@ -1509,8 +1508,9 @@ pub const MOTION_WEIGHT: Real = 3e-4;
 /// undamped passes, and the damped pass is written only where it holds what the first held:
 /// no step fails, leaves a tip beyond the unreachable distance or relaxes the box where the
 /// first did not, and its timed trajectory passes every check the verdict makes on written
-/// samples (the timing, the joint limits, the box between the tracked postures). A job that misses (a tip beyond that distance somewhere) is not tracked
-/// again, nor a carry past a moving obstacle (the passes meet it at their written times).
+/// samples (the timing, the joint limits, the box between the tracked postures). A job that
+/// misses (a tip beyond that distance somewhere) is not tracked again, nor a carry past a
+/// moving obstacle (the passes meet it at their written times).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DampedPass {
     /// The damper's weight (0: off).
@@ -1555,9 +1555,17 @@ fn damped_pass(
     }
     let far = h.settings.unreachable_distance;
     let missed = first.unreachable(far);
-    let n = h.robot.joints().count();
-    if missed > 0 || first.steps.len() != h.targets.len() || first.positions.len() < n {
+    if missed > 0 {
         let why = format!("the first pass leaves {missed} steps out of reach: a miss is not tracked again");
+        return Ok((None, pass(false, Some(why))));
+    }
+    let n = h.robot.joints().count();
+    if first.steps.len() != h.targets.len() || first.positions.len() < n {
+        let why = format!(
+            "the first pass tracked {} of {} steps",
+            first.steps.len(),
+            h.targets.len()
+        );
         return Ok((None, pass(false, Some(why))));
     }
     let mut settings = *h.settings;
@@ -1635,23 +1643,24 @@ fn worse_step(first: &Tracked, damped: &Tracked, far: Real) -> Option<String> {
         ));
     }
     let failed = |r: &crate::ik::StepRecord| matches!(r.status, crate::ik::StepStatus::Failed(_));
+    // A NaN error (no target, a failed FK) counts as beyond: where both are, no difference.
+    let beyond = |e: Real| e.is_nan() || e > far;
     for (k, (a, b)) in first.steps.iter().zip(&damped.steps).enumerate() {
-        let at = format!("step {k} (t = {:.3} s)", b.time);
+        let at = || format!("step {k} (t = {:.3} s)", b.time);
         if failed(b) && !failed(a) {
-            return Some(format!("its QP failed at {at}"));
+            return Some(format!("its QP failed at {}", at()));
         }
         if b.relaxed && !a.relaxed {
-            return Some(format!("it relaxed the box at {at}"));
+            return Some(format!("it relaxed the box at {}", at()));
         }
         for side in Side::BOTH {
             let (ea, eb) = (a.tip_error[side], b.tip_error[side]);
-            // NaN (no target) in both is no difference; a NaN error only in the damped pass is.
-            let beyond = |e: Real| e.is_nan() || e > far;
-            if beyond(eb) && !beyond(ea) && !(ea.is_nan() && eb.is_nan()) {
+            if beyond(eb) && !beyond(ea) {
                 return Some(format!(
-                    "the {} tip ends {:.1} mm from its target at {at}, beyond the {:.1} mm the first pass held",
+                    "the {} tip ends {:.1} mm from its target at {}, beyond the {:.1} mm the first pass held",
                     side.name(),
                     eb * 1e3,
+                    at(),
                     far * 1e3
                 ));
             }
