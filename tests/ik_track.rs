@@ -266,8 +266,9 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     // the edges of each step's velocity window: nearly every joint reversed at nearly every
     // step (~400 reversals of more than 0.02 rad in 402 steps). Counted here from
     // trajectory.csv: at most a tenth of the steps per joint. (The human's wrists and elbows
-    // reverse at most twice per coordinate by 2 cm; the robot still reverses up to ~11 times
-    // on some joints: not yet what issue 22 asks.)
+    // reverse at most twice per coordinate by 2 cm, the angles of the human's arms at most 6
+    // times by 0.02 rad; the robot's worst joint still reverses 8 times: not yet what issue
+    // 22 asks.)
     // And no slower than the demonstration's clock allows: a step out of reach lags at any
     // clock, so the tracking clock is not slowed for it (it was, ×3.8, and the trajectory
     // lasted 2.2× the demonstration). Timed within the robot's limits (checked from the
@@ -320,13 +321,45 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));
-    // A miss is not tracked again with the damper (it would cost a third pass of a job that
-    // fails anyway): the report says so.
-    let damped = &report["robot"]["damped_pass"];
-    assert_eq!(damped["kept"], false);
+    // A miss is tracked again with the damper, and that pass written (it holds what the
+    // first held): out of reach, the joints wobble all the more. Against the same job
+    // undamped (`--motion-weight 0`), from the two trajectory.csv: fewer reversals over all
+    // joints (54 against 62 here; bound: fewer, strictly) and a trajectory no longer
+    // (7.31 s against 8.66 s).
+    assert_eq!(
+        report["robot"]["damped_pass"]["kept"], true,
+        "{}",
+        report["robot"]["damped_pass"]
+    );
+    let plain = dir.path().join("plain");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .args([
+            "retarget",
+            "--robot",
+            cfg.to_str().unwrap(),
+            "--motion-weight",
+            "0",
+            "--out",
+        ])
+        .arg(&plain)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let (_, plain_rows) = common::csv_rows(&plain.join("trajectory.csv"));
+    let total = |rows: &[Vec<f64>]| -> usize {
+        (1..rows[0].len())
+            .map(|j| reversals(&rows.iter().map(|r| r[j]).collect::<Vec<_>>(), 0.02))
+            .sum()
+    };
+    let (damped, undamped) = (total(&rows), total(&plain_rows));
     assert!(
-        damped["why"].as_str().unwrap().contains("403 steps out of reach"),
-        "{damped}"
+        damped < undamped,
+        "{damped} reversals damped, {undamped} undamped"
+    );
+    assert!(
+        written <= span(&plain_rows),
+        "{written} s damped, {} s undamped",
+        span(&plain_rows)
     );
     // The one miss is the reach.
     let misses = report["robot"]["verdict"]["misses"].as_array().unwrap();

@@ -1509,8 +1509,9 @@ pub const MOTION_WEIGHT: Real = 3e-4;
 /// no step fails, leaves a tip beyond the unreachable distance or relaxes the box where the
 /// first did not, and its timed trajectory passes every check the verdict makes on written
 /// samples (the timing, the joint limits, the box between the tracked postures). A job that
-/// misses (a tip beyond that distance somewhere) is not tracked again, nor a carry past a
-/// moving obstacle (the passes meet it at their written times).
+/// misses is tracked again as well (a step beyond the unreachable distance in the first pass
+/// may be anywhere in the damped one); a carry past a moving obstacle is not (the passes meet
+/// it at their written times).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DampedPass {
     /// The damper's weight (0: off).
@@ -1553,12 +1554,13 @@ fn damped_pass(
                    which a damped pass, timed anew, would change";
         return Ok((None, pass(false, Some(why.into()))));
     }
+    // A miss is tracked again too: out of reach the tips lag and the joints wobble all the
+    // more (the bundled pair placed 25 cm forward: joint reversals 62 → 54, the trajectory
+    // 8.66 → 7.31 s), and a first pass that lagged only where the motion is fast can reach
+    // everywhere damped (Baxter with MSRC-12 p19 at scale 0.9: 80 steps out of reach
+    // undamped, none damped). It costs one pass more of a job that misses, within issue 22's
+    // bound of twice the job that reaches.
     let far = h.settings.unreachable_distance;
-    let missed = first.unreachable(far);
-    if missed > 0 {
-        let why = format!("the first pass leaves {missed} steps out of reach: a miss is not tracked again");
-        return Ok((None, pass(false, Some(why))));
-    }
     let n = h.robot.joints().count();
     if first.steps.len() != h.targets.len() || first.positions.len() < n {
         let why = format!(
