@@ -266,9 +266,9 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     // the edges of each step's velocity window: nearly every joint reversed at nearly every
     // step (~400 reversals of more than 0.02 rad in 402 steps). Counted here from
     // trajectory.csv: at most a tenth of the steps per joint. (The human's wrists and elbows
-    // reverse at most twice per coordinate by 2 cm, the angles of the human's arms at most 6
-    // times by 0.02 rad; the robot's worst joint still reverses 8 times: not yet what issue
-    // 22 asks.)
+    // reverse at most twice per coordinate by 2 cm, the components of the human's arms'
+    // directions (`robot.fidelity.reversals`) at most 6 times by 0.02; the robot's worst
+    // joint still reverses 8 times: not yet what issue 22 asks.)
     // And no slower than the demonstration's clock allows: a step out of reach lags at any
     // clock, so the tracking clock is not slowed for it (it was, ×3.8, and the trajectory
     // lasted 2.2× the demonstration). Timed within the robot's limits (checked from the
@@ -324,7 +324,7 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     // A miss is tracked again with the damper, and that pass written (it holds what the
     // first held): out of reach, the joints wobble all the more. Against the same job
     // undamped (`--motion-weight 0`), from the two trajectory.csv: fewer reversals over all
-    // joints (54 against 62 here; bound: fewer, strictly) and a trajectory no longer
+    // joints (60 against 68 here; bound: fewer, strictly) and a trajectory no longer
     // (7.31 s against 8.66 s).
     assert_eq!(
         report["robot"]["damped_pass"]["kept"], true,

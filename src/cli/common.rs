@@ -167,6 +167,17 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
                 .map_or("n/a".into(), |a| format!("{a:.1}°")),
             f.duration_ratio
         );
+        let r = &f.reversals;
+        let count = |c: &bimanual::pipeline::ReversalCount| {
+            format!("{} (most {}, {})", c.total, c.worst, c.worst_series)
+        };
+        println!(
+            "reversals by {} rad: joints {}; arms' directions robot {}, human {}",
+            r.hysteresis,
+            count(&r.joints),
+            r.robot_arms.as_ref().map_or("n/a".into(), count),
+            count(&r.human_arms)
+        );
         for w in &f.warnings {
             eprintln!("warning: {w}");
         }

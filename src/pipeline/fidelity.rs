@@ -13,7 +13,10 @@
 //!   over human;
 //! - `elbow_angle_error_deg`: mean angle between the robot's and the human's shoulder → elbow
 //!   directions (where the robot's elbow link moves with its arm);
-//! - `duration_ratio`: the written trajectory's duration over the demonstration's.
+//! - `duration_ratio`: the written trajectory's duration over the demonstration's;
+//! - `reversals`: how often the motion turns back ([`Reversals`]): the written joints, and
+//!   like for like the arms' directions of the robot (at the written samples) and of the
+//!   human (at the corrected samples).
 //!
 //! [`Fidelity::of_written`] computes them at every sample of the written trajectory (the
 //! crate's FK of its positions); [`step_series`] per tracked step, for `tracking.csv`.
@@ -31,6 +34,122 @@ pub const FIDELITY_WARN_ERROR: Real = 0.2;
 /// The travel ratio outside which a warning is given.
 pub const FIDELITY_WARN_TRAVEL: (Real, Real) = (0.6, 1.6);
 
+/// The hysteresis of [`Reversals`]: a value has turned back once it has come back by this much
+/// from its last extreme (rad; for a unit direction's component, about the angle turned).
+pub const REVERSAL_HYSTERESIS: Real = 0.02;
+
+/// `report.json` → `robot.fidelity.reversals`: how often the motion turns back, counted with
+/// a hysteresis of [`REVERSAL_HYSTERESIS`] per series. A wobble the tips do not show (motion
+/// in an arm's redundant directions) shows in the joints; a like-for-like comparison with the
+/// human, whose joints are not recorded, is in the arms' directions: the upper arm's
+/// (shoulder → elbow) and the forearm's (elbow → hand, the robot's tip) unit vectors, each
+/// component a series (12: `left_upper_arm_x` … `right_forearm_z`), in the body frame (the
+/// human's, [`crate::retarget::body_frame`]; the robot's root frame).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Reversals {
+    /// The hysteresis ([`REVERSAL_HYSTERESIS`]).
+    pub hysteresis: Real,
+    /// The written trajectory's joints.
+    pub joints: ReversalCount,
+    /// The robot's arms' directions at the written samples; `None` where an arm has no
+    /// moving elbow link.
+    pub robot_arms: Option<ReversalCount>,
+    /// The human's arms' directions at the corrected samples (`skeleton_corrected.csv`).
+    pub human_arms: ReversalCount,
+}
+
+/// Reversals over a set of series.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ReversalCount {
+    /// Series counted.
+    pub series: usize,
+    /// Reversals over all of them.
+    pub total: usize,
+    /// Reversals of the series that reverses most, and its name (the first of equals).
+    pub worst: usize,
+    pub worst_series: String,
+}
+
+impl ReversalCount {
+    fn of<'n>(names: impl IntoIterator<Item = &'n str>, counters: &[Reverser]) -> Self {
+        let mut out = Self {
+            series: counters.len(),
+            total: 0,
+            worst: 0,
+            worst_series: String::new(),
+        };
+        for (name, c) in names.into_iter().zip(counters) {
+            out.total += c.count;
+            if c.count > out.worst || out.worst_series.is_empty() {
+                out.worst = c.count;
+                out.worst_series = name.to_owned();
+            }
+        }
+        out
+    }
+}
+
+/// Counts the reversals of one series, a value at a time: the direction is set once the
+/// value has moved by more than the hysteresis from its first, and a reversal counts once it
+/// has come back by more than that from the last extreme. (A state machine of a few lines;
+/// no crate counts this.)
+#[derive(Debug, Clone, Copy, Default)]
+struct Reverser {
+    extreme: Option<Real>,
+    direction: i8,
+    count: usize,
+}
+
+impl Reverser {
+    /// The next value (a NaN is skipped).
+    fn push(&mut self, v: Real) {
+        let h = REVERSAL_HYSTERESIS;
+        if v.is_nan() {
+            return;
+        }
+        let Some(e) = self.extreme else {
+            self.extreme = Some(v);
+            return;
+        };
+        match self.direction {
+            0 if (v - e).abs() > h => (self.direction, self.extreme) = (if v > e { 1 } else { -1 }, Some(v)),
+            1 if v > e => self.extreme = Some(v),
+            -1 if v < e => self.extreme = Some(v),
+            1 if e - v > h => (self.count, self.direction, self.extreme) = (self.count + 1, -1, Some(v)),
+            -1 if v - e > h => (self.count, self.direction, self.extreme) = (self.count + 1, 1, Some(v)),
+            _ => {}
+        }
+    }
+}
+
+/// The names of the arms' direction series, in the order [`push_arms`] feeds them.
+fn arm_series_names() -> Vec<String> {
+    let mut names = Vec::with_capacity(12);
+    for side in Side::BOTH {
+        for part in ["upper_arm", "forearm"] {
+            for axis in ["x", "y", "z"] {
+                names.push(format!("{}_{part}_{axis}", side.name()));
+            }
+        }
+    }
+    names
+}
+
+/// Feeds a pose's arm directions into the 12 counters; false (nothing fed) where an arm has
+/// no direction.
+fn push_arms(pose: &Pose, counters: &mut [Reverser; 12]) -> bool {
+    let dirs = Side::BOTH.map(|side| pose.upper[side].zip(pose.fore[side]));
+    let [Some(l), Some(r)] = dirs else {
+        return false;
+    };
+    for (k, v) in [l.0, l.1, r.0, r.1].iter().enumerate() {
+        for axis in 0..3 {
+            counters[3 * k + axis].push(v[axis]);
+        }
+    }
+    true
+}
+
 /// `report.json` → `robot.fidelity`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fidelity {
@@ -47,6 +166,8 @@ pub struct Fidelity {
     pub elbow_angle_error_deg: Option<Real>,
     /// Duration of the written trajectory over the demonstration's.
     pub duration_ratio: Real,
+    /// How often the motion turns back, robot and human ([`Reversals`]).
+    pub reversals: Reversals,
     /// `height_error` in metres.
     pub height_error_m: Real,
     /// `reach_error` in metres.
@@ -62,11 +183,13 @@ pub struct Fidelity {
 }
 
 /// One side of the comparison at one instant: the hands' midpoint relative to the
-/// shoulders' midpoint (m, body or root frame) and the upper arms' unit directions.
+/// shoulders' midpoint (m, body or root frame), the upper arms' and the forearms' unit
+/// directions.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Pose {
     pub(super) hands: Vector3,
     upper: PerArm<Option<Vector3>>,
+    fore: PerArm<Option<Vector3>>,
 }
 
 /// The human's [`Pose`] at every sample of the corrected paths (`None`: no body frame).
@@ -83,6 +206,10 @@ pub(super) fn human_poses(paths: &Skeleton<Trajectory>) -> Vec<Option<Pose>> {
                 upper: PerArm::from_fn(|side| {
                     let a = &paths[side];
                     (to_body * (v(a.elbow.position(k)) - v(a.shoulder.position(k)))).try_normalize(1e-9)
+                }),
+                fore: PerArm::from_fn(|side| {
+                    let a = &paths[side];
+                    (to_body * (v(a.wrist.position(k)) - v(a.elbow.position(k)))).try_normalize(1e-9)
                 }),
             })
         })
@@ -122,13 +249,19 @@ impl<'a> RobotFk<'a> {
         self.robot.left.chain.forward(ql, &mut self.states.left).ok()?;
         self.robot.right.chain.forward(qr, &mut self.states.right).ok()?;
         let hands = (self.states.left.tip_position() + self.states.right.tip_position()) * 0.5;
+        let elbows = PerArm::from_fn(|side| {
+            let a = self.elbows[side]?;
+            Some(
+                (self.states[side].segment_pose(a.segment?) * a.offset)
+                    .translation
+                    .vector,
+            )
+        });
         Some(Pose {
             hands: hands - self.mid,
-            upper: PerArm::from_fn(|side| {
-                let a = self.elbows[side]?;
-                let st = &self.states[side];
-                let elbow = (st.segment_pose(a.segment?) * a.offset).translation.vector;
-                (elbow - self.shoulders[side]).try_normalize(1e-9)
+            upper: PerArm::from_fn(|side| (elbows[side]? - self.shoulders[side]).try_normalize(1e-9)),
+            fore: PerArm::from_fn(|side| {
+                (self.states[side].tip_position() - elbows[side]?).try_normalize(1e-9)
             }),
         })
     }
@@ -151,6 +284,10 @@ fn human_at(poses: &[Option<Pose>], times: &[Real], t: Real) -> Option<Pose> {
     Some(Pose {
         hands: a.hands * (1.0 - w) + b.hands * w,
         upper: PerArm::from_fn(|side| match (a.upper[side], b.upper[side]) {
+            (Some(x), Some(y)) => (x * (1.0 - w) + y * w).try_normalize(1e-9),
+            _ => None,
+        }),
+        fore: PerArm::from_fn(|side| match (a.fore[side], b.fore[side]) {
             (Some(x), Some(y)) => (x * (1.0 - w) + y * w).try_normalize(1e-9),
             _ => None,
         }),
@@ -208,6 +345,9 @@ pub(crate) struct FidelityInput<'a> {
     pub(crate) geometry: &'a PerArm<RobotArmGeometry>,
     /// The corrected human paths, at the tracking's samples.
     pub(crate) paths: &'a Skeleton<Trajectory>,
+    /// The corrected human paths at their own samples (`skeleton_corrected.csv`): the
+    /// human's reversals are counted there.
+    pub(crate) corrected: &'a Skeleton<Trajectory>,
     /// Joint values, `rows × joints`.
     pub(crate) positions: &'a [Real],
     /// The demonstration time of each row.
@@ -229,11 +369,30 @@ impl Fidelity {
             human_arm_length(input.paths, 0)
         };
         let mut sums = Sums::default();
+        let mut joints = vec![Reverser::default(); m];
+        let (mut robot_arms, mut robot_arms_fed) = ([Reverser::default(); 12], true);
         for (q, &t) in input.positions.chunks_exact(m.max(1)).zip(input.demo_times) {
-            if let (Some(r), Some(h)) = (fk.pose(q), human_at(&human, times, t)) {
+            for (c, &v) in joints.iter_mut().zip(q) {
+                c.push(v);
+            }
+            let r = fk.pose(q);
+            robot_arms_fed &= r.is_some_and(|r| push_arms(&r, &mut robot_arms));
+            if let (Some(r), Some(h)) = (r, human_at(&human, times, t)) {
                 sums.add(&r, &h, (robot_length, human_length));
             }
         }
+        let mut human_arms = [Reverser::default(); 12];
+        for pose in human_poses(input.corrected).iter().flatten() {
+            push_arms(pose, &mut human_arms);
+        }
+        let names = arm_series_names();
+        let reversals = Reversals {
+            hysteresis: REVERSAL_HYSTERESIS,
+            joints: ReversalCount::of(input.robot.joints().map(|j| j.name.as_str()), &joints),
+            robot_arms: robot_arms_fed
+                .then(|| ReversalCount::of(names.iter().map(String::as_str), &robot_arms)),
+            human_arms: ReversalCount::of(names.iter().map(String::as_str), &human_arms),
+        };
         let n = sums.samples.max(1) as Real;
         let mut out = Self {
             samples: sums.samples,
@@ -242,6 +401,7 @@ impl Fidelity {
             travel_ratio: ratio(sums.travel_robot[0], sums.travel_human[0]),
             elbow_angle_error_deg: (sums.angles > 0).then(|| (sums.angle / sums.angles as Real).to_degrees()),
             duration_ratio: input.duration_ratio,
+            reversals,
             height_error_m: sums.height[1] / n,
             reach_error_m: sums.reach[1] / n,
             travel_ratio_m: ratio(sums.travel_robot[1], sums.travel_human[1]),

@@ -60,7 +60,9 @@ use crate::trajectory::{JointTrajectory, TrajectoryError};
 use crate::Real;
 
 pub use around::Detour;
-pub use fidelity::{Fidelity, FIDELITY_WARN_ERROR, FIDELITY_WARN_TRAVEL};
+pub use fidelity::{
+    Fidelity, ReversalCount, Reversals, FIDELITY_WARN_ERROR, FIDELITY_WARN_TRAVEL, REVERSAL_HYSTERESIS,
+};
 pub use generate::{
     check_feasibility, generate, generate_cancellable, generate_with, object_csv, Checked, EndCheck,
     Feasibility, GenerateJob, GenerateReport, Generated, ObjectFigures, ObjectPose, ObjectPoseError,
@@ -1064,6 +1066,7 @@ pub fn run_cancellable(
             robot: &robot,
             geometry,
             paths: &paths,
+            corrected: &human.corrected.corrected,
             positions: &done.timed.trajectory.positions,
             demo_times: &done.timed.path_times,
             duration_ratio: done.timed.duration / demo_duration,
@@ -1555,11 +1558,12 @@ fn damped_pass(
         return Ok((None, pass(false, Some(why.into()))));
     }
     // A miss is tracked again too: out of reach the tips lag and the joints wobble all the
-    // more (the bundled pair placed 25 cm forward: joint reversals 62 → 54, the trajectory
+    // more (the bundled pair placed 25 cm forward: joint reversals 68 → 60, the trajectory
     // 8.66 → 7.31 s), and a first pass that lagged only where the motion is fast can reach
     // everywhere damped (Baxter with MSRC-12 p19 at scale 0.9: 80 steps out of reach
-    // undamped, none damped). It costs one pass more of a job that misses, within issue 22's
-    // bound of twice the job that reaches.
+    // undamped, none damped). It costs one pass more of a job that misses: the bundled miss
+    // takes 1.5× the job that reaches, TIAGo++ at scale 2 (six passes at slower clocks
+    // before it) 2.1× where it took 1.95×.
     let far = h.settings.unreachable_distance;
     let n = h.robot.joints().count();
     if first.steps.len() != h.targets.len() || first.positions.len() < n {
