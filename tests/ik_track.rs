@@ -594,23 +594,30 @@ fn after_the_approach_the_tracking_follows_the_kept_seed_alone() {
     );
 }
 
-#[test]
-fn the_damped_pass_takes_the_wobble_out_of_the_redundant_joints() {
-    // TIAGo++ (its shared TOML: base and tips) on the bundled box lift, with the damped pass
-    // (the default) and without it (`--motion-weight 0`). Undamped, the smoothness task with
-    // the elbow and posture springs is a lightly damped oscillator in the 7-joint arms'
-    // redundant directions: the joints wobble by 0.05–0.2 rad about every half second while
-    // the tips follow (86 reversals by 0.02 rad over the 14 joints; damped, 57). Counted here
-    // from trajectory.csv: at most 80 % of the undamped count (the margin for other machines'
-    // rounding: 66 % here), and no longer a trajectory. From the written files, by this
-    // test's own FK: at every tracked step the tips within the verdict's 1 cm of the targets
-    // written in tracking.csv (the written joints at that step's written time, linear between
-    // samples: the interpolation adds ~1e-5 rad), their RMS error no worse than undamped by
-    // more than 0.2 mm, and the box held (0.33 m within the 1 cm margin, turned ≤ 1e-3 rad).
-    let Some(toml) = common::shared_data("urdf/example_robot_data/tiago_dual/tiago_dual.toml") else {
-        return;
-    };
-    let tiago = DualArm::from_config_file(&toml).unwrap();
+/// What [`damped_against_undamped`] measures from one job's files.
+struct Figures {
+    reversals: usize,
+    duration: f64,
+    worst: f64,
+    rms: f64,
+}
+
+/// The bundled box lift on the robot of `toml`, with the damped pass (the default) and
+/// without it (`--motion-weight 0`), both exit 0; checks the damped job's files against the
+/// undamped's (below) and returns its `robot.damped_pass`. From the written files, by this
+/// test's own FK: at every tracked step the tips within the verdict's 1 cm of the targets
+/// written in tracking.csv (the written joints at that step's written time, linear between
+/// samples: the interpolation adds ~1e-5 rad), their RMS error no worse than undamped by more
+/// than `rms_slack` (m), the box held (0.33 m within the 1 cm margin, turned ≤ 1e-3 rad), the
+/// limits (`check_written`, 5 % for the finite differences); joint reversals by 0.02 rad at
+/// most `share` of the undamped count, and a trajectory at most `longer` times as long.
+fn damped_against_undamped(
+    toml: &std::path::Path,
+    share: f64,
+    rms_slack: f64,
+    longer: f64,
+) -> serde_json::Value {
+    let robot = DualArm::from_config_file(toml).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
@@ -644,13 +651,6 @@ fn the_damped_pass_takes_the_wobble_out_of_the_redundant_joints() {
         rd["robot"]["damped_pass"]
     );
     assert_eq!(rp["robot"]["damped_pass"]["kept"], false);
-    // Figures from the files.
-    struct Figures {
-        reversals: usize,
-        duration: f64,
-        worst: f64,
-        rms: f64,
-    }
     let figures = |out: &std::path::Path| {
         let (_, traj) = common::csv_rows(&out.join("trajectory.csv"));
         let reversals = (1..traj[0].len())
@@ -660,13 +660,13 @@ fn the_damped_pass_takes_the_wobble_out_of_the_redundant_joints() {
         let col = |name: &str| h.iter().position(|c| c == name).unwrap();
         let written = col("written_time");
         let targets = [col("target_left_x"), col("target_right_x")];
-        let nl = tiago.left.chain.dof();
-        let mut st = [tiago.left.chain.state(), tiago.right.chain.state()];
+        let nl = robot.left.chain.dof();
+        let mut st = [robot.left.chain.state(), robot.right.chain.state()];
         let (mut worst, mut sum, mut n) = (0.0_f64, 0.0, 0);
         for s in &steps {
             let q = common::posture_at(&traj, s[written]);
-            tiago.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
-            tiago.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
+            robot.left.chain.forward(&q[..nl], &mut st[0]).unwrap();
+            robot.right.chain.forward(&q[nl..], &mut st[1]).unwrap();
             for arm in 0..2 {
                 let t = Vector3::new(s[targets[arm]], s[targets[arm] + 1], s[targets[arm] + 2]);
                 let e = (st[arm].tip_position() - t).norm();
@@ -689,27 +689,71 @@ fn the_damped_pass_takes_the_wobble_out_of_the_redundant_joints() {
         d.reversals, d.duration, d.worst * 1e3, d.rms * 1e3, p.reversals, p.duration, p.worst * 1e3, p.rms * 1e3
     );
     assert!(
-        (d.reversals as f64) <= 0.8 * p.reversals as f64,
+        (d.reversals as f64) <= share * p.reversals as f64,
         "damped {} reversals against {} undamped",
         d.reversals,
         p.reversals
     );
     assert!(
-        d.duration <= p.duration + 1e-9,
+        d.duration <= longer * p.duration + 1e-9,
         "damped {} s against {} s",
         d.duration,
         p.duration
     );
     assert!(d.worst <= 0.01, "a tip {} m off", d.worst);
     assert!(
-        d.rms <= p.rms + 2e-4,
+        d.rms <= p.rms + rms_slack,
         "tip RMS {} m damped against {} m",
         d.rms,
         p.rms
     );
-    let ((lo, hi), turn) = common::box_from_files(&damped, &tiago);
+    let ((lo, hi), turn) = common::box_from_files(&damped, &robot);
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}..{hi} m apart");
     assert!(turn <= 1e-3, "the box turns by {turn} rad");
-    let w = common::check_written(&damped, &tiago);
+    let w = common::check_written(&damped, &robot);
     assert!(w.velocity_ratio <= 1.05 && w.acceleration_ratio <= 1.05 && w.jerk_ratio <= 1.05);
+    rd["robot"]["damped_pass"].clone()
+}
+
+#[test]
+fn the_damped_pass_takes_the_wobble_out_of_the_redundant_joints() {
+    // TIAGo++ (its shared TOML: base and tips) on the bundled box lift. Undamped, the
+    // smoothness task with the elbow and posture springs is a lightly damped oscillator in
+    // the 7-joint arms' redundant directions: the joints wobble by 0.05–0.2 rad about every
+    // half second while the tips follow (86 reversals by 0.02 rad over the 14 joints; damped,
+    // 57). Bound: at most 80 % of the undamped count (the margin for other machines'
+    // rounding: 66 % here), the tips' RMS error at most 0.2 mm worse (0.103 against 0.099 mm
+    // here), no longer a trajectory; the rest as `damped_against_undamped` checks. Written at
+    // the damper's own weight.
+    let Some(toml) = common::shared_data("urdf/example_robot_data/tiago_dual/tiago_dual.toml") else {
+        return;
+    };
+    let d = damped_against_undamped(&toml, 0.8, 2e-4, 1.0);
+    assert_eq!(
+        d["written_weight"].as_f64(),
+        Some(bimanual::pipeline::MOTION_WEIGHT),
+        "{d}"
+    );
+    assert!(d["why"].is_null(), "{d}");
+}
+
+#[test]
+fn where_the_damper_holds_less_a_lighter_one_is_written() {
+    // YuMi (a TOML naming base and tips) on the bundled box lift: damped at 3e-4, the left
+    // tip lags 10.1 mm at one step (t = 3.18 s) where the first pass held it within 1 cm, so
+    // that pass is not written; at a third of the weight the pass holds, and is written
+    // (joint reversals 79 against 104 undamped; bound: at most 90 %). The report says both.
+    // The lighter damper still lags the tips where the motion is fast: their RMS error
+    // 0.69 mm against 0.04 mm undamped, the worst 4.8 mm, within the verdict's 1 cm (bounds:
+    // 1 mm worse, 1 cm); the trajectory 5.70 s against 5.67 s (bound: 2 % longer).
+    let dir = tempfile::tempdir().unwrap();
+    let Some(robots) = common::base_tips_robots(dir.path()) else {
+        return;
+    };
+    let yumi = &robots.iter().find(|(n, _)| n == "yumi").unwrap().1;
+    let d = damped_against_undamped(yumi, 0.9, 1e-3, 1.02);
+    let lighter = bimanual::pipeline::MOTION_WEIGHT * bimanual::pipeline::LIGHTER_DAMPER;
+    assert_eq!(d["written_weight"].as_f64(), Some(lighter), "{d}");
+    let why = d["why"].as_str().unwrap();
+    assert!(why.starts_with("at 3e-4, the left tip ends"), "{why}");
 }

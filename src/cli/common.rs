@@ -143,11 +143,16 @@ pub(crate) fn print_robot(rb: &RobotReport, tracked: &Tracked) {
     );
     let d = &rb.damped_pass;
     if d.motion_weight > 0.0 {
-        match &d.why {
-            None => println!("damped pass (motion weight {:e}): written", d.motion_weight),
-            Some(why) => println!(
-                "damped pass (motion weight {:e}): not written, {why}",
+        match (d.written_weight, &d.why) {
+            (Some(_), None) => println!("damped pass (motion weight {:e}): written", d.motion_weight),
+            (Some(w), Some(why)) => println!(
+                "damped pass (motion weight {:e}): written at {w:.0e} ({why})",
                 d.motion_weight
+            ),
+            (None, why) => println!(
+                "damped pass (motion weight {:e}): not written, {}",
+                d.motion_weight,
+                why.as_deref().unwrap_or("")
             ),
         }
     }

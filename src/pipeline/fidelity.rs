@@ -94,7 +94,7 @@ impl ReversalCount {
 /// has come back by more than that from the last extreme. (A state machine of a few lines;
 /// no crate counts this.)
 #[derive(Debug, Clone, Copy, Default)]
-struct Reverser {
+pub(crate) struct Reverser {
     extreme: Option<Real>,
     direction: i8,
     count: usize,
@@ -102,7 +102,7 @@ struct Reverser {
 
 impl Reverser {
     /// The next value (a NaN is skipped).
-    fn push(&mut self, v: Real) {
+    pub(crate) fn push(&mut self, v: Real) {
         let h = REVERSAL_HYSTERESIS;
         if v.is_nan() {
             return;
@@ -120,6 +120,17 @@ impl Reverser {
             _ => {}
         }
     }
+}
+
+/// Reversals over all joints of `positions` (`rows × joints`, row-major).
+pub(crate) fn joint_reversals(positions: &[Real], joints: usize) -> usize {
+    let mut counters = vec![Reverser::default(); joints];
+    for row in positions.chunks_exact(joints.max(1)) {
+        for (c, &v) in counters.iter_mut().zip(row) {
+            c.push(v);
+        }
+    }
+    counters.iter().map(|c| c.count).sum()
 }
 
 /// The names of the arms' direction series, in the order [`push_arms`] feeds them.

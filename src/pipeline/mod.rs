@@ -1452,9 +1452,6 @@ pub(crate) fn track_and_time(
     let mut lap = Instant::now();
     let (first, slowdown) = track_with_clock(h, searched, progress)?;
     h.cancel.check()?;
-    let (damped, mut damped_pass_report) = damped_pass(h, &first, slowdown, progress)?;
-    stages.tracking_s = lap_seconds(&mut lap);
-    progress(Progress::Timing);
     let grip = |tracked: &Tracked| {
         h.job.human.box_width.map(|width| HeldBox {
             orientation: h.facing,
@@ -1463,18 +1460,44 @@ pub(crate) fn track_and_time(
         })
     };
     // The damped pass timed, and kept where its written trajectory holds everything the
-    // verdict checks on written samples; else the first pass is timed and written.
-    let mut kept = None;
-    if let Some(d) = damped {
-        let timing = time_path(h.robot, h.shapes, &d, h.times, h.rate, grip(&d))?;
-        match written_fault(h, &timing) {
-            None => kept = Some((d, timing)),
-            Some(why) => {
-                damped_pass_report.kept = false;
-                damped_pass_report.why = Some(why);
+    // verdict checks on written samples; where the damper's pass holds less than the first, a
+    // pass at a lighter one ([`LIGHTER_DAMPER`]); else the first pass is timed and written.
+    let weight = h.job.ik.motion_weight;
+    let mut damped_pass_report = DampedPass {
+        motion_weight: weight,
+        written_weight: None,
+        kept: false,
+        why: None,
+    };
+    let (mut whys, mut kept, mut damped_timing_s) = (Vec::new(), None, 0.0);
+    for w in [weight, weight * LIGHTER_DAMPER] {
+        let d = match damped_pass(h, &first, slowdown, w, progress)? {
+            Damped::NotTried(why) => {
+                whys.push(why);
+                break;
             }
+            Damped::HeldLess(why) => {
+                whys.push(format!("at {w:.0e}, {why}"));
+                continue;
+            }
+            Damped::Tracked(d) => d,
+        };
+        let timed_at = Instant::now();
+        let timing = time_path(h.robot, h.shapes, &d, h.times, h.rate, grip(&d))?;
+        damped_timing_s += timed_at.elapsed().as_secs_f64();
+        match written_fault(h, &timing) {
+            None => {
+                kept = Some((d, timing));
+                damped_pass_report.written_weight = Some(w);
+                break;
+            }
+            Some(why) => whys.push(format!("at {w:.0e}, {why}")),
         }
     }
+    damped_pass_report.kept = kept.is_some();
+    damped_pass_report.why = (!whys.is_empty()).then(|| whys.join("; "));
+    stages.tracking_s = lap_seconds(&mut lap) - damped_timing_s;
+    progress(Progress::Timing);
     let (tracked, (timed, approach, too_long)) = match kept {
         Some(k) => k,
         None => {
@@ -1482,7 +1505,7 @@ pub(crate) fn track_and_time(
             (first, timing)
         }
     };
-    stages.timing_s = lap_seconds(&mut lap);
+    stages.timing_s = lap_seconds(&mut lap) + damped_timing_s;
     Ok(RobotDone {
         tracked,
         slowdown,
@@ -1510,8 +1533,10 @@ pub const MOTION_WEIGHT: Real = 3e-4;
 /// change with it (each pass decides on its own tracking); so the decisions are made on the
 /// undamped passes, and the damped pass is written only where it holds what the first held:
 /// no step fails, leaves a tip beyond the unreachable distance or relaxes the box where the
-/// first did not, and its timed trajectory passes every check the verdict makes on written
-/// samples (the timing, the joint limits, the box between the tracked postures). A job that
+/// first did not, its joints reverse no more often than the first's, and its timed trajectory
+/// passes every check the verdict makes on written samples (the timing, the joint limits, the
+/// box between the tracked postures); where the pass does not hold, it is tracked again at
+/// [`LIGHTER_DAMPER`] times the weight. A job that
 /// misses is tracked again as well (a step beyond the unreachable distance in the first pass
 /// may be anywhere in the damped one); a carry past a moving obstacle is not (the passes meet
 /// it at their written times).
@@ -1519,14 +1544,35 @@ pub const MOTION_WEIGHT: Real = 3e-4;
 pub struct DampedPass {
     /// The damper's weight (0: off).
     pub motion_weight: Real,
-    /// Whether the written trajectory is the damped pass's.
+    /// The weight of the damped pass written: `motion_weight`, or [`LIGHTER_DAMPER`] times it
+    /// where the pass at `motion_weight` held less than the first; `None` where neither was
+    /// written.
+    pub written_weight: Option<Real>,
+    /// Whether the written trajectory is a damped pass's.
     pub kept: bool,
-    /// Why not, where it was not kept or not tried.
+    /// Why a pass was not written, per weight tried (`None` where the first tried was).
     pub why: Option<String>,
 }
 
-/// The damped pass ([`DampedPass`]) over `first`, tracked at `slowdown` from the posture
-/// `first` starts at; returns the path to write and what was done.
+/// Where the damped pass at [`IkSettings::motion_weight`] holds less than the first, the pass
+/// is tracked again at this share of it. A step that lags past the unreachable distance damped
+/// does so where the motion is fast, and a lighter damper follows it there: at a third
+/// (10⁻⁴), the pass holds on YuMi's box lift (10.1 mm at one step at 3·10⁻⁴; joint reversals
+/// 104 → 79) and on TIAGo++ with MSR Daily Activity a03 (10.0 mm at one step; 260 → 121).
+pub const LIGHTER_DAMPER: Real = 1.0 / 3.0;
+
+/// What [`damped_pass`] did.
+enum Damped {
+    /// Not tried, and why (no lighter damper would be tried either).
+    NotTried(String),
+    /// Tracked, but it holds less than the first pass (why, in words).
+    HeldLess(String),
+    /// Tracked and holds what the first held, step by step.
+    Tracked(Tracked),
+}
+
+/// The damped pass ([`DampedPass`]) at `weight` over `first`, tracked at `slowdown` from the
+/// posture `first` starts at.
 ///
 /// # Errors
 /// The tracker's, or a cancellation.
@@ -1534,16 +1580,11 @@ fn damped_pass(
     h: &RobotHalf<'_>,
     first: &Tracked,
     slowdown: Real,
+    weight: Real,
     progress: &mut dyn FnMut(Progress<'_>),
-) -> Result<(Option<Tracked>, DampedPass), PipelineError> {
-    let weight = h.job.ik.motion_weight;
-    let pass = |kept: bool, why: Option<String>| DampedPass {
-        motion_weight: weight,
-        kept,
-        why,
-    };
+) -> Result<Damped, PipelineError> {
     if weight == 0.0 {
-        return Ok((None, pass(false, Some("off (motion_weight = 0)".into()))));
+        return Ok(Damped::NotTried("off (motion_weight = 0)".into()));
     }
     // A moving obstacle is met where it is at each step's written time, which the passes
     // tracked for (`generate`'s moving passes settle those times); a damped pass, timed
@@ -1555,7 +1596,7 @@ fn damped_pass(
     {
         let why = "a moving obstacle: the passes meet it at the written times they were tracked for, \
                    which a damped pass, timed anew, would change";
-        return Ok((None, pass(false, Some(why.into()))));
+        return Ok(Damped::NotTried(why.into()));
     }
     // A miss is tracked again too: out of reach the tips lag and the joints wobble all the
     // more (the bundled pair placed 25 cm forward: joint reversals 68 → 60, the trajectory
@@ -1572,7 +1613,7 @@ fn damped_pass(
             first.steps.len(),
             h.targets.len()
         );
-        return Ok((None, pass(false, Some(why))));
+        return Ok(Damped::NotTried(why));
     }
     let mut settings = *h.settings;
     settings.step.motion_weight = weight;
@@ -1604,10 +1645,31 @@ fn damped_pass(
         },
     )?;
     h.cancel.check()?;
-    match worse_step(first, &damped, far) {
-        None => Ok((Some(damped), pass(true, None))),
-        Some(why) => Ok((None, pass(false, Some(why)))),
+    if let Some(why) = worse_step(first, &damped, far) {
+        return Ok(Damped::HeldLess(why));
     }
+    Ok(match more_reversals(first, &damped, n) {
+        Some(why) => Damped::HeldLess(why),
+        None => Damped::Tracked(damped),
+    })
+}
+
+/// Where `damped`'s joints (`n` of them) reverse more often than `first`'s over the tracked
+/// postures, in words. What the damped pass is for: on some paths the damper makes the joints
+/// wobble more, not less (of the 220 single recordings of `demo --seed 1` and `--seed 3` on
+/// the eleven robots: Romeo with seed 3's recording 03, 131 reversals at 3·10⁻⁴ against the
+/// first pass's 119, 115 at 10⁻⁴; G1 with its recording 08, 104 and 105 against 102).
+fn more_reversals(first: &Tracked, damped: &Tracked, n: usize) -> Option<String> {
+    let (a, b) = (
+        fidelity::joint_reversals(&first.positions, n),
+        fidelity::joint_reversals(&damped.positions, n),
+    );
+    (b > a).then(|| {
+        format!(
+            "its joints reverse {b} times (by {} rad) against the first pass's {a}",
+            fidelity::REVERSAL_HYSTERESIS
+        )
+    })
 }
 
 /// What of the verdict's checks on the written samples a timed path misses, in words (`None`:
@@ -2508,6 +2570,43 @@ mod tests {
         let mut first_bad = beyond.clone();
         first_bad.steps[2].status = StepStatus::Failed(FailReason::Numerical);
         assert_eq!(worse_step(&first_bad, &failed, far), None);
+    }
+
+    #[test]
+    fn a_damped_pass_that_reverses_more_than_the_first_is_not_written() {
+        // Two joints over six postures, by hand. The first pass: joint 0 rises 0.1 rad a
+        // step, joint 1 goes up 0.05 and back (one reversal by more than 0.02 rad). Damped:
+        // joint 0 zig-zags by 0.03 (0, 0.03, 0, 0.03, 0, 0.03: four reversals), joint 1 still.
+        let tracked = |positions: Vec<Real>| Tracked {
+            positions,
+            steps: Vec::new(),
+            closed_form: 0,
+            active_set: 0,
+            clarabel: 0,
+        };
+        let interleave = |a: [Real; 6], b: [Real; 6]| -> Vec<Real> {
+            a.iter().zip(&b).flat_map(|(x, y)| [*x, *y]).collect()
+        };
+        let first = tracked(interleave(
+            [0.0, 0.1, 0.2, 0.3, 0.4, 0.5],
+            [0.0, 0.05, 0.05, 0.0, 0.0, 0.0],
+        ));
+        let zigzag = tracked(interleave([0.0, 0.03, 0.0, 0.03, 0.0, 0.03], [0.0; 6]));
+        let why = more_reversals(&first, &zigzag, 2).unwrap();
+        assert!(
+            why.contains("reverse 4 times") && why.contains("first pass's 1"),
+            "{why}"
+        );
+        // As many as the first (one) or fewer: no reason.
+        let calm = tracked(interleave(
+            [0.0, 0.1, 0.2, 0.3, 0.4, 0.5],
+            [0.0, 0.03, 0.0, 0.0, 0.0, 0.0],
+        ));
+        assert_eq!(more_reversals(&first, &calm, 2), None);
+        assert_eq!(more_reversals(&first, &tracked(vec![0.0; 12]), 2), None);
+        // Reversals within the hysteresis (0.01 rad) do not count.
+        let small = tracked(interleave([0.0, 0.01, 0.0, 0.01, 0.0, 0.01], [0.0; 6]));
+        assert_eq!(more_reversals(&first, &small, 2), None);
     }
 
     #[test]
