@@ -537,38 +537,6 @@ fn a_mapping_kept_for_its_lag_gives_way_on_tiago_too() {
     assert_demo_faithful(dir.path(), 1, 6, &toml);
 }
 
-/// Reversals of direction of `x` by more than `h`: a reversal counts once the value has come
-/// back by `h` from its last extreme (the direction set once it has moved by `h` from its
-/// first value).
-fn reversals(x: &[f64], h: f64) -> usize {
-    let (mut n, mut dir, mut ext) = (0, 0i8, x[0]);
-    for &v in &x[1..] {
-        match dir {
-            0 if (v - ext).abs() > h => (dir, ext) = (if v > ext { 1 } else { -1 }, v),
-            1 if v > ext => ext = v,
-            -1 if v < ext => ext = v,
-            1 if ext - v > h => (n, dir, ext) = (n + 1, -1, v),
-            -1 if v - ext > h => (n, dir, ext) = (n + 1, 1, v),
-            _ => {}
-        }
-    }
-    n
-}
-
-/// Total and the worst series (count, name) of `series`.
-fn tally(series: &[(String, Vec<f64>)]) -> (usize, usize, String) {
-    let counts: Vec<(usize, &str)> = series
-        .iter()
-        .map(|(n, x)| (reversals(x, 0.02), n.as_str()))
-        .collect();
-    let total = counts.iter().map(|c| c.0).sum();
-    // The first of equals.
-    let worst = counts
-        .iter()
-        .fold(counts[0], |w, &c| if c.0 > w.0 { c } else { w });
-    (total, worst.0, worst.1.to_owned())
-}
-
 #[test]
 fn the_reversals_in_the_report_are_counted_from_the_written_files() {
     // `robot.fidelity.reversals` against this test's own count (hysteresis 0.02) from the
@@ -601,81 +569,11 @@ fn the_reversals_in_the_report_are_counted_from_the_written_files() {
     let joints: Vec<(String, Vec<f64>)> = (1..header.len())
         .map(|j| (header[j].clone(), traj.iter().map(|row| row[j]).collect()))
         .collect();
-    check("joints", tally(&joints), joints.len());
-    let names: Vec<String> = ["left", "right"]
-        .iter()
-        .flat_map(|s| {
-            ["upper_arm", "forearm"]
-                .iter()
-                .flat_map(move |p| ["x", "y", "z"].map(|a| format!("{s}_{p}_{a}")))
-        })
-        .collect();
-    let directions = |per_sample: Vec<[Vector3; 4]>| -> Vec<(String, Vec<f64>)> {
-        names
-            .iter()
-            .enumerate()
-            .map(|(i, n)| (n.clone(), per_sample.iter().map(|d| d[i / 3][i % 3]).collect()))
-            .collect()
-    };
-    // The human's, in the body frame of each sample.
-    let (h, skel) = rows(&out.join("skeleton_corrected.csv"));
-    let p = |row: &[f64], name: &str| {
-        let c = h.iter().position(|x| x == &format!("{name}_x")).unwrap();
-        Vector3::new(row[c], row[c + 1], row[c + 2])
-    };
-    let human: Vec<[Vector3; 4]> = skel
-        .iter()
-        .map(|row| {
-            let (sl, sr) = (p(row, "shoulder_left"), p(row, "shoulder_right"));
-            let y = (sl - sr).normalize();
-            let up = Vector3::y();
-            let z = (up - y * up.dot(&y)).normalize();
-            let x = y.cross(&z);
-            let body = |v: Vector3| Vector3::new(x.dot(&v), y.dot(&v), z.dot(&v));
-            let arm = |s: &str| {
-                let (sh, el, wr) = (
-                    p(row, &format!("shoulder_{s}")),
-                    p(row, &format!("elbow_{s}")),
-                    p(row, &format!("wrist_{s}")),
-                );
-                [body((el - sh).normalize()), body((wr - el).normalize())]
-            };
-            let (l, r) = (arm("left"), arm("right"));
-            [l[0], l[1], r[0], r[1]]
-        })
-        .collect();
-    check("human_arms", tally(&directions(human)), 12);
-    // The robot's, in its root frame.
+    check("joints", common::tally(&joints), joints.len());
     let robot = DualArm::from_config_file(common::root().join("robots/dual_anthro.toml")).unwrap();
-    let sides = [bimanual::arms::Side::Left, bimanual::arms::Side::Right];
-    let shoulders = sides.map(|s| {
-        bimanual::retarget::RobotArmGeometry::of(&robot, s)
-            .unwrap()
-            .shoulder
-    });
-    let elbows = sides.map(|s| robot.anchor(s, robot.elbow_link(s)).unwrap().unwrap());
-    let nl = robot.left.chain.dof();
-    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
-    let arms: Vec<[Vector3; 4]> = traj
-        .iter()
-        .map(|row| {
-            robot.left.chain.forward(&row[1..1 + nl], &mut st[0]).unwrap();
-            robot.right.chain.forward(&row[1 + nl..], &mut st[1]).unwrap();
-            let arm = |i: usize| {
-                let a = elbows[i];
-                let elbow = (st[i].segment_pose(a.segment.unwrap()) * a.offset)
-                    .translation
-                    .vector;
-                [
-                    (elbow - shoulders[i]).normalize(),
-                    (st[i].tip_position() - elbow).normalize(),
-                ]
-            };
-            let (l, r) = (arm(0), arm(1));
-            [l[0], l[1], r[0], r[1]]
-        })
-        .collect();
-    check("robot_arms", tally(&directions(arms)), 12);
+    let (human, arms) = common::arm_directions(&out, &robot);
+    check("human_arms", common::tally(&human), 12);
+    check("robot_arms", common::tally(&arms), 12);
     // The default job is not a single demonstration's: its human reverses (38 by 0.02 over
     // the 12 components), and so does the robot; neither count is zero by construction.
     assert!(r["human_arms"]["total"].as_u64().unwrap() > 0 && r["joints"]["total"].as_u64().unwrap() > 0);

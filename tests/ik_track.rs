@@ -238,25 +238,7 @@ fn the_approach_to_a_crossed_first_target_does_not_pass_the_arms_through_each_ot
     assert!(t.steps[0].backtracked, "the approach must have been held back");
 }
 
-/// Reversals of direction of `x` by more than `h` (a hysteresis: a reversal counts once the
-/// value has come back by `h` from its last extreme).
-fn reversals(x: &[f64], h: f64) -> usize {
-    let (mut n, mut dir, mut ext) = (0, 0i8, x[0]);
-    for &v in &x[1..] {
-        match dir {
-            0 if (v - ext).abs() > h => {
-                dir = if v > ext { 1 } else { -1 };
-                ext = v;
-            }
-            1 if v > ext => ext = v,
-            -1 if v < ext => ext = v,
-            1 if ext - v > h => (n, dir, ext) = (n + 1, -1, v),
-            -1 if v - ext > h => (n, dir, ext) = (n + 1, 1, v),
-            _ => {}
-        }
-    }
-    n
-}
+use common::reversals;
 
 #[test]
 fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
@@ -360,6 +342,18 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
         written <= span(&plain_rows),
         "{written} s damped, {} s undamped",
         span(&plain_rows)
+    );
+    // Like for like, the arms' directions (upper arm, forearm; 12 components, by 0.02):
+    // damped, the robot's arms reverse no more often than the human's (34 against 38 here).
+    // Its worst component still reverses 8 times, the human's 6: not yet issue 22's bar
+    // series by series.
+    let (human, arms) = common::arm_directions(&out, &anthro);
+    let (h, a) = (common::tally(&human), common::tally(&arms));
+    assert!(
+        a.0 <= h.0,
+        "the robot's arms reverse {} times, the human's {}",
+        a.0,
+        h.0
     );
     // The one miss is the reach.
     let misses = report["robot"]["verdict"]["misses"].as_array().unwrap();

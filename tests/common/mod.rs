@@ -368,3 +368,121 @@ pub fn synthetic_demos(dir: &std::path::Path, seed: u64) -> Vec<PathBuf> {
     out.sort();
     out
 }
+
+/// Reversals of direction of `x` by more than `h`: a reversal counts once the value has come
+/// back by `h` from its last extreme (the direction set once it has moved by `h` from its
+/// first value).
+pub fn reversals(x: &[f64], h: f64) -> usize {
+    let (mut n, mut dir, mut ext) = (0, 0i8, x[0]);
+    for &v in &x[1..] {
+        match dir {
+            0 if (v - ext).abs() > h => (dir, ext) = (if v > ext { 1 } else { -1 }, v),
+            1 if v > ext => ext = v,
+            -1 if v < ext => ext = v,
+            1 if ext - v > h => (n, dir, ext) = (n + 1, -1, v),
+            -1 if v - ext > h => (n, dir, ext) = (n + 1, 1, v),
+            _ => {}
+        }
+    }
+    n
+}
+
+/// Named series of values.
+pub type Series = Vec<(String, Vec<f64>)>;
+
+/// Reversals by 0.02 over `series` (name, values): the total, and the worst series' count
+/// and name (the first of equals).
+pub fn tally(series: &[(String, Vec<f64>)]) -> (usize, usize, String) {
+    let counts: Vec<(usize, &str)> = series
+        .iter()
+        .map(|(n, x)| (reversals(x, 0.02), n.as_str()))
+        .collect();
+    let total = counts.iter().map(|c| c.0).sum();
+    let worst = counts
+        .iter()
+        .fold(counts[0], |w, &c| if c.0 > w.0 { c } else { w });
+    (total, worst.0, worst.1.to_owned())
+}
+
+/// The arms' directions of a job's files in `out`, as 12 named series each (`left_upper_arm_x`
+/// … `right_forearm_z`: the upper arm's shoulder → elbow and the forearm's elbow → wrist unit
+/// vectors per component): the human's from `skeleton_corrected.csv` in the body frame of
+/// each sample (built here from the shoulders, camera y up), the robot's by FK of
+/// `trajectory.csv` in its root frame (shoulder points, elbow links, tips).
+pub fn arm_directions(
+    out: &std::path::Path,
+    robot: &bimanual::robot::DualArm,
+) -> (Series, Series) {
+    use bimanual::Vector3;
+    let names: Vec<String> = ["left", "right"]
+        .iter()
+        .flat_map(|s| {
+            ["upper_arm", "forearm"]
+                .iter()
+                .flat_map(move |p| ["x", "y", "z"].map(|a| format!("{s}_{p}_{a}")))
+        })
+        .collect();
+    let series = |per_sample: Vec<[Vector3; 4]>| -> Series {
+        names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (n.clone(), per_sample.iter().map(|d| d[i / 3][i % 3]).collect()))
+            .collect()
+    };
+    let (h, skel) = csv_rows(&out.join("skeleton_corrected.csv"));
+    let p = |row: &[f64], name: &str| {
+        let c = h.iter().position(|x| x == &format!("{name}_x")).unwrap();
+        Vector3::new(row[c], row[c + 1], row[c + 2])
+    };
+    let human: Vec<[Vector3; 4]> = skel
+        .iter()
+        .map(|row| {
+            let (sl, sr) = (p(row, "shoulder_left"), p(row, "shoulder_right"));
+            let y = (sl - sr).normalize();
+            let up = Vector3::y();
+            let z = (up - y * up.dot(&y)).normalize();
+            let x = y.cross(&z);
+            let body = |v: Vector3| Vector3::new(x.dot(&v), y.dot(&v), z.dot(&v));
+            let arm = |s: &str| {
+                let (sh, el, wr) = (
+                    p(row, &format!("shoulder_{s}")),
+                    p(row, &format!("elbow_{s}")),
+                    p(row, &format!("wrist_{s}")),
+                );
+                [body((el - sh).normalize()), body((wr - el).normalize())]
+            };
+            let (l, r) = (arm("left"), arm("right"));
+            [l[0], l[1], r[0], r[1]]
+        })
+        .collect();
+    let (_, traj) = csv_rows(&out.join("trajectory.csv"));
+    let sides = [bimanual::arms::Side::Left, bimanual::arms::Side::Right];
+    let shoulders = sides.map(|s| {
+        bimanual::retarget::RobotArmGeometry::of(robot, s)
+            .unwrap()
+            .shoulder
+    });
+    let elbows = sides.map(|s| robot.anchor(s, robot.elbow_link(s)).unwrap().unwrap());
+    let nl = robot.left.chain.dof();
+    let mut st = [robot.left.chain.state(), robot.right.chain.state()];
+    let arms: Vec<[Vector3; 4]> = traj
+        .iter()
+        .map(|row| {
+            robot.left.chain.forward(&row[1..1 + nl], &mut st[0]).unwrap();
+            robot.right.chain.forward(&row[1 + nl..], &mut st[1]).unwrap();
+            let arm = |i: usize| {
+                let a = elbows[i];
+                let elbow = (st[i].segment_pose(a.segment.unwrap()) * a.offset)
+                    .translation
+                    .vector;
+                [
+                    (elbow - shoulders[i]).normalize(),
+                    (st[i].tip_position() - elbow).normalize(),
+                ]
+            };
+            let (l, r) = (arm(0), arm(1));
+            [l[0], l[1], r[0], r[1]]
+        })
+        .collect();
+    (series(human), series(arms))
+}
