@@ -150,15 +150,18 @@ fn fidelity_and_grip_from_the_written_files_on_four_real_robots() {
             Vector3::from(p.offset),
             f.robot_arm_length,
         );
-        // The report's figures are over every written sample, ours over the tracked steps at
-        // their written times: the same mean up to the sampling (0.01 arm lengths).
+        // The report's figures are over every written sample weighted by the demonstration
+        // time it stands for, ours over the tracked steps (evenly spaced in that time) at
+        // their written times: the same mean up to the sampling, 1e-3 arm lengths (within
+        // 1e-4 on these four; unweighted, the report's means were up to 3e-3 off where the
+        // timing slows a stretch).
         assert!(
-            (height - f.height_error).abs() < 0.01,
+            (height - f.height_error).abs() < 1e-3,
             "{name}: height {height} vs {}",
             f.height_error
         );
         assert!(
-            (reach - f.reach_error).abs() < 0.01,
+            (reach - f.reach_error).abs() < 1e-3,
             "{name}: reach {reach} vs {}",
             f.reach_error
         );

@@ -19,7 +19,9 @@
 //!   human (at the corrected samples).
 //!
 //! [`Fidelity::of_written`] computes them at every sample of the written trajectory (the
-//! crate's FK of its positions); [`step_series`] per tracked step, for `tracking.csv`.
+//! crate's FK of its positions), the means over the demonstration's time (each sample weighs
+//! the demonstration time it stands for: where the timing slows a stretch down, its samples
+//! are denser, not heavier); [`step_series`] per tracked step, for `tracking.csv`.
 
 use serde::{Deserialize, Serialize};
 
@@ -314,27 +316,31 @@ struct Sums {
     travel_robot: [Real; 2],
     travel_human: [Real; 2],
     angle: Real,
-    angles: usize,
+    /// The weight of the samples with an elbow angle, and of all.
+    angles: Real,
+    weight: Real,
     first: Option<(Vector3, Vector3)>,
 }
 
 impl Sums {
-    /// Adds a pair of poses; `lengths` = (robot, human) arm lengths.
-    fn add(&mut self, robot: &Pose, human: &Pose, lengths: (Real, Real)) {
+    /// Adds a pair of poses with weight `w` (the demonstration time the sample stands for);
+    /// `lengths` = (robot, human) arm lengths.
+    fn add(&mut self, robot: &Pose, human: &Pose, lengths: (Real, Real), w: Real) {
         let (first_r, first_h) = *self.first.get_or_insert((robot.hands, human.hands));
         for (i, (lr, lh)) in [(lengths.0, lengths.1), (1.0, 1.0)].into_iter().enumerate() {
             let (r, h) = (robot.hands / lr, human.hands / lh);
-            self.height[i] += (r.z - h.z).abs();
-            self.reach[i] += (r.norm() - h.norm()).abs();
+            self.height[i] += w * (r.z - h.z).abs();
+            self.reach[i] += w * (r.norm() - h.norm()).abs();
             self.travel_robot[i] = self.travel_robot[i].max(((robot.hands - first_r) / lr).norm());
             self.travel_human[i] = self.travel_human[i].max(((human.hands - first_h) / lh).norm());
         }
         for side in Side::BOTH {
             if let (Some(r), Some(h)) = (robot.upper[side], human.upper[side]) {
-                self.angle += r.dot(&h).clamp(-1.0, 1.0).acos();
-                self.angles += 1;
+                self.angle += w * r.dot(&h).clamp(-1.0, 1.0).acos();
+                self.angles += w;
             }
         }
+        self.weight += w;
         self.samples += 1;
     }
 }
@@ -382,14 +388,27 @@ impl Fidelity {
         let mut sums = Sums::default();
         let mut joints = vec![Reverser::default(); m];
         let (mut robot_arms, mut robot_arms_fed) = ([Reverser::default(); 12], true);
-        for (q, &t) in input.positions.chunks_exact(m.max(1)).zip(input.demo_times) {
+        // Each written sample weighs the demonstration time it stands for (half the spans to
+        // its neighbours): a stretch the timing slows down has more samples, not more weight,
+        // so that the figures are the motion's, not its timing's.
+        let dt = input.demo_times;
+        let weight = |k: usize| {
+            let before = k.checked_sub(1).map_or(dt[k], |p| dt[p]);
+            let after = dt.get(k + 1).copied().unwrap_or(dt[k]);
+            (0.5 * (after - before)).max(0.0)
+        };
+        // (A single sample, or no demonstration time between the first and the last: each
+        // sample weighs the same.)
+        let uniform = !(dt.len() >= 2 && dt[dt.len() - 1] - dt[0] > 0.0);
+        for (k, (q, &t)) in input.positions.chunks_exact(m.max(1)).zip(dt).enumerate() {
             for (c, &v) in joints.iter_mut().zip(q) {
                 c.push(v);
             }
             let r = fk.pose(q);
             robot_arms_fed &= r.is_some_and(|r| push_arms(&r, &mut robot_arms));
             if let (Some(r), Some(h)) = (r, human_at(&human, times, t)) {
-                sums.add(&r, &h, (robot_length, human_length));
+                let w = if uniform { 1.0 } else { weight(k) };
+                sums.add(&r, &h, (robot_length, human_length), w);
             }
         }
         let mut human_arms = [Reverser::default(); 12];
@@ -404,13 +423,13 @@ impl Fidelity {
                 .then(|| ReversalCount::of(names.iter().map(String::as_str), &robot_arms)),
             human_arms: ReversalCount::of(names.iter().map(String::as_str), &human_arms),
         };
-        let n = sums.samples.max(1) as Real;
+        let n = if sums.weight > 0.0 { sums.weight } else { 1.0 };
         let mut out = Self {
             samples: sums.samples,
             height_error: sums.height[0] / n,
             reach_error: sums.reach[0] / n,
             travel_ratio: ratio(sums.travel_robot[0], sums.travel_human[0]),
-            elbow_angle_error_deg: (sums.angles > 0).then(|| (sums.angle / sums.angles as Real).to_degrees()),
+            elbow_angle_error_deg: (sums.angles > 0.0).then(|| (sums.angle / sums.angles).to_degrees()),
             duration_ratio: input.duration_ratio,
             reversals,
             height_error_m: sums.height[1] / n,

@@ -409,10 +409,7 @@ pub fn tally(series: &[(String, Vec<f64>)]) -> (usize, usize, String) {
 /// vectors per component): the human's from `skeleton_corrected.csv` in the body frame of
 /// each sample (built here from the shoulders, camera y up), the robot's by FK of
 /// `trajectory.csv` in its root frame (shoulder points, elbow links, tips).
-pub fn arm_directions(
-    out: &std::path::Path,
-    robot: &bimanual::robot::DualArm,
-) -> (Series, Series) {
+pub fn arm_directions(out: &std::path::Path, robot: &bimanual::robot::DualArm) -> (Series, Series) {
     use bimanual::Vector3;
     let names: Vec<String> = ["left", "right"]
         .iter()
