@@ -1536,10 +1536,9 @@ pub const MOTION_WEIGHT: Real = 3e-4;
 /// first did not, its joints reverse no more often than the first's, and its timed trajectory
 /// passes every check the verdict makes on written samples (the timing, the joint limits, the
 /// box between the tracked postures); where the pass does not hold, it is tracked again at
-/// [`LIGHTER_DAMPER`] times the weight. A job that
-/// misses is tracked again as well (a step beyond the unreachable distance in the first pass
-/// may be anywhere in the damped one); a carry past a moving obstacle is not (the passes meet
-/// it at their written times).
+/// [`LIGHTER_DAMPER`] times the weight. A job that misses is tracked again as well (a step
+/// beyond the unreachable distance in the first pass may be anywhere in the damped one); a
+/// carry past a moving obstacle is not (the passes meet it at their written times).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DampedPass {
     /// The damper's weight (0: off).
