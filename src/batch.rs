@@ -657,6 +657,15 @@ pub struct SummaryRow {
     /// Mean angle between the upper arms (degrees).
     #[serde(default)]
     pub elbow_angle_error_deg: Option<Real>,
+    /// Reversals by 0.02 rad over the written joints (`robot.fidelity.reversals.joints`).
+    #[serde(default)]
+    pub joint_reversals: Option<usize>,
+    /// Reversals of the robot's arms' directions (`robot.fidelity.reversals.robot_arms`).
+    #[serde(default)]
+    pub arm_reversals: Option<usize>,
+    /// Reversals of the human's arms' directions (`robot.fidelity.reversals.human_arms`).
+    #[serde(default)]
+    pub human_arm_reversals: Option<usize>,
     /// Wall time of the job (s), as first run.
     pub seconds: Real,
     /// Hash of the job's inputs (file contents) and settings: the resume marker's key.
@@ -772,6 +781,9 @@ fn row_of(j: &BatchJob, hash: String) -> SummaryRow {
         reach_error: None,
         travel_ratio: None,
         elbow_angle_error_deg: None,
+        joint_reversals: None,
+        arm_reversals: None,
+        human_arm_reversals: None,
         seconds: 0.0,
         input_hash: hash,
     }
@@ -854,6 +866,10 @@ fn run_one(j: &BatchJob, options: &BatchOptions) -> (SummaryRow, bool) {
         row.reach_error = Some(f.reach_error);
         row.travel_ratio = Some(f.travel_ratio);
         row.elbow_angle_error_deg = f.elbow_angle_error_deg;
+        let r = &f.reversals;
+        row.joint_reversals = Some(r.joints.total);
+        row.arm_reversals = r.robot_arms.as_ref().map(|c| c.total);
+        row.human_arm_reversals = Some(r.human_arms.total);
     }
     row.seconds = start.elapsed().as_secs_f64();
     // A folder of an older run (other inputs) goes first, so that the new one lands whole.
@@ -909,7 +925,7 @@ pub fn run_batch(
 }
 
 /// The summary's CSV columns, in order.
-const COLUMNS: [&str; 25] = [
+const COLUMNS: [&str; 28] = [
     "index",
     "name",
     "demos",
@@ -933,6 +949,9 @@ const COLUMNS: [&str; 25] = [
     "reach_error",
     "travel_ratio",
     "elbow_angle_error_deg",
+    "joint_reversals",
+    "arm_reversals",
+    "human_arm_reversals",
     "seconds",
     "input_hash",
 ];

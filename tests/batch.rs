@@ -346,6 +346,18 @@ fn skill_rows_generate_carries_beside_retargetings() {
         }
     }
     assert!(!dir.path().join("out/lift/object.csv").exists());
+    // The retargeting row's summary carries its report's reversal totals (recounted from the
+    // files by `tests/fidelity.rs`); a generated carry has no fidelity figures: empty.
+    let lift = rows.iter().find(|r| r["name"] == "lift").unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/lift/report.json")).unwrap()).unwrap();
+    let rev = &report["robot"]["fidelity"]["reversals"];
+    assert!(rev["joints"]["total"].as_u64().unwrap() > 0, "{rev}");
+    assert_eq!(lift["joint_reversals"], rev["joints"]["total"], "{lift}");
+    assert_eq!(lift["arm_reversals"], rev["robot_arms"]["total"], "{lift}");
+    assert_eq!(lift["human_arm_reversals"], rev["human_arms"]["total"], "{lift}");
+    let carry = rows.iter().find(|r| r["name"] == "carry_a").unwrap();
+    assert!(carry["joint_reversals"].is_null(), "{carry}");
     let (code, log) = bimanual(
         dir.path(),
         &[
