@@ -551,14 +551,9 @@ fn the_reversals_in_the_report_are_counted_from_the_written_files() {
     // a value came back by 0.02 to the last bit).
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args(["retarget", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = common::retarget::<&str>(&[], &out);
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = common::report(&out);
     let r = &report["robot"]["fidelity"]["reversals"];
     let check = |what: &str, (total, worst, name): (usize, usize, String), series: usize| {
         let c = &r[what];

@@ -264,16 +264,7 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     let cfg = dir.path().join("far.toml");
     std::fs::write(&cfg, toml).unwrap();
     let out = dir.path().join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args([
-            "retarget",
-            "--robot",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = common::retarget(&[std::ffi::OsStr::new("--robot"), cfg.as_os_str()], &out);
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let steps = common::csv_rows(&out.join("tracking.csv")).1.len();
     let (_, rows) = common::csv_rows(&out.join("trajectory.csv"));
@@ -300,8 +291,7 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
     let ((lo, hi), turn) = common::box_from_files(&out, &anthro);
     assert!(lo >= 0.32 && hi <= 0.34, "tips {lo}..{hi} m apart");
     assert!(turn <= 1e-3, "the box turns by {turn} rad");
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let report = common::report(&out);
     assert_eq!(report["robot"]["slowdown"].as_f64(), Some(1.0));
     // A miss is tracked again with the damper, and that pass written (it holds what the
     // first held): out of reach, the joints wobble all the more. Against the same job
@@ -314,26 +304,16 @@ fn out_of_reach_targets_do_not_make_the_joints_zig_zag() {
         report["robot"]["damped_pass"]
     );
     let plain = dir.path().join("plain");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-        .args([
-            "retarget",
-            "--robot",
-            cfg.to_str().unwrap(),
-            "--motion-weight",
-            "0",
-            "--out",
-        ])
-        .arg(&plain)
-        .output()
-        .unwrap();
+    let o = common::retarget(
+        &["--robot", cfg.to_str().unwrap(), "--motion-weight", "0"],
+        &plain,
+    );
     assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
     let (_, plain_rows) = common::csv_rows(&plain.join("trajectory.csv"));
-    let total = |rows: &[Vec<f64>]| -> usize {
-        (1..rows[0].len())
-            .map(|j| reversals(&rows.iter().map(|r| r[j]).collect::<Vec<_>>(), 0.02))
-            .sum()
-    };
-    let (damped, undamped) = (total(&rows), total(&plain_rows));
+    let (damped, undamped) = (
+        common::joint_reversals(&rows),
+        common::joint_reversals(&plain_rows),
+    );
     assert!(
         damped < undamped,
         "{damped} reversals damped, {undamped} undamped"
@@ -615,17 +595,8 @@ fn damped_against_undamped(
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
-            .args([
-                "retarget",
-                "--robot",
-                toml.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .args(extra)
-            .output()
-            .unwrap();
+        let args = [&["--robot", toml.to_str().unwrap()], extra].concat();
+        let o = common::retarget(&args, &out);
         assert_eq!(
             o.status.code(),
             Some(0),
@@ -635,10 +606,7 @@ fn damped_against_undamped(
         out
     };
     let (damped, plain) = (run("damped", &[]), run("plain", &["--motion-weight", "0"]));
-    let report = |out: &std::path::Path| -> serde_json::Value {
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
-    };
-    let (rd, rp) = (report(&damped), report(&plain));
+    let (rd, rp) = (common::report(&damped), common::report(&plain));
     assert_eq!(
         rd["robot"]["damped_pass"]["kept"], true,
         "{}",
@@ -647,9 +615,7 @@ fn damped_against_undamped(
     assert_eq!(rp["robot"]["damped_pass"]["kept"], false);
     let figures = |out: &std::path::Path| {
         let (_, traj) = common::csv_rows(&out.join("trajectory.csv"));
-        let reversals = (1..traj[0].len())
-            .map(|j| reversals(&traj.iter().map(|r| r[j]).collect::<Vec<_>>(), 0.02))
-            .sum();
+        let reversals = common::joint_reversals(&traj);
         let (h, steps) = common::csv_rows(&out.join("tracking.csv"));
         let col = |name: &str| h.iter().position(|c| c == name).unwrap();
         let written = col("written_time");

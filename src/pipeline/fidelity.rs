@@ -124,15 +124,20 @@ impl Reverser {
     }
 }
 
-/// Reversals over all joints of `positions` (`rows × joints`, row-major).
-pub(crate) fn joint_reversals(positions: &[Real], joints: usize) -> usize {
+/// Each joint's counter over `positions` (`rows × joints`, row-major).
+fn joint_counters(positions: &[Real], joints: usize) -> Vec<Reverser> {
     let mut counters = vec![Reverser::default(); joints];
     for row in positions.chunks_exact(joints.max(1)) {
         for (c, &v) in counters.iter_mut().zip(row) {
             c.push(v);
         }
     }
-    counters.iter().map(|c| c.count).sum()
+    counters
+}
+
+/// Reversals over all joints of `positions` (`rows × joints`, row-major).
+pub(crate) fn joint_reversals(positions: &[Real], joints: usize) -> usize {
+    joint_counters(positions, joints).iter().map(|c| c.count).sum()
 }
 
 /// The names of the arms' direction series, in the order [`push_arms`] feeds them.
@@ -294,16 +299,11 @@ fn human_at(poses: &[Option<Pose>], times: &[Real], t: Real) -> Option<Pose> {
     } else {
         0.0
     };
+    let direction = |x: Option<Vector3>, y: Option<Vector3>| (x? * (1.0 - w) + y? * w).try_normalize(1e-9);
     Some(Pose {
         hands: a.hands * (1.0 - w) + b.hands * w,
-        upper: PerArm::from_fn(|side| match (a.upper[side], b.upper[side]) {
-            (Some(x), Some(y)) => (x * (1.0 - w) + y * w).try_normalize(1e-9),
-            _ => None,
-        }),
-        fore: PerArm::from_fn(|side| match (a.fore[side], b.fore[side]) {
-            (Some(x), Some(y)) => (x * (1.0 - w) + y * w).try_normalize(1e-9),
-            _ => None,
-        }),
+        upper: PerArm::from_fn(|side| direction(a.upper[side], b.upper[side])),
+        fore: PerArm::from_fn(|side| direction(a.fore[side], b.fore[side])),
     })
 }
 
@@ -386,7 +386,6 @@ impl Fidelity {
             human_arm_length(input.paths, 0)
         };
         let mut sums = Sums::default();
-        let mut joints = vec![Reverser::default(); m];
         let (mut robot_arms, mut robot_arms_fed) = ([Reverser::default(); 12], true);
         // Each written sample weighs the demonstration time it stands for (half the spans to
         // its neighbours): a stretch the timing slows down has more samples, not more weight,
@@ -401,9 +400,6 @@ impl Fidelity {
         // sample weighs the same.)
         let uniform = !(dt.len() >= 2 && dt[dt.len() - 1] - dt[0] > 0.0);
         for (k, (q, &t)) in input.positions.chunks_exact(m.max(1)).zip(dt).enumerate() {
-            for (c, &v) in joints.iter_mut().zip(q) {
-                c.push(v);
-            }
             let r = fk.pose(q);
             robot_arms_fed &= r.is_some_and(|r| push_arms(&r, &mut robot_arms));
             if let (Some(r), Some(h)) = (r, human_at(&human, times, t)) {
@@ -418,7 +414,10 @@ impl Fidelity {
         let names = arm_series_names();
         let reversals = Reversals {
             hysteresis: REVERSAL_HYSTERESIS,
-            joints: ReversalCount::of(input.robot.joints().map(|j| j.name.as_str()), &joints),
+            joints: ReversalCount::of(
+                input.robot.joints().map(|j| j.name.as_str()),
+                &joint_counters(input.positions, m),
+            ),
             robot_arms: robot_arms_fed
                 .then(|| ReversalCount::of(names.iter().map(String::as_str), &robot_arms)),
             human_arms: ReversalCount::of(names.iter().map(String::as_str), &human_arms),

@@ -369,6 +369,22 @@ pub fn synthetic_demos(dir: &std::path::Path, seed: u64) -> Vec<PathBuf> {
     out
 }
 
+/// `bimanual retarget <args> --out <out>` through the binary; its output.
+pub fn retarget<S: AsRef<std::ffi::OsStr>>(args: &[S], out: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_bimanual"))
+        .arg("retarget")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// The `report.json` a job wrote into `out`.
+pub fn report(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
+}
+
 /// Reversals of direction of `x` by more than `h`: a reversal counts once the value has come
 /// back by `h` from its last extreme (the direction set once it has moved by `h` from its
 /// first value).
@@ -385,6 +401,14 @@ pub fn reversals(x: &[f64], h: f64) -> usize {
         }
     }
     n
+}
+
+/// Reversals by 0.02 rad over the joint columns of a `trajectory.csv`'s rows (column 0 is the
+/// time).
+pub fn joint_reversals(rows: &[Vec<f64>]) -> usize {
+    (1..rows[0].len())
+        .map(|j| reversals(&rows.iter().map(|r| r[j]).collect::<Vec<_>>(), 0.02))
+        .sum()
 }
 
 /// Named series of values.
