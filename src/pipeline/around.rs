@@ -25,6 +25,7 @@
 //! IK's obstacle rows ([`crate::robot::CollisionModel::obstacle_rows`]); this module only gives
 //! the object a path that leaves room.
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::arms::PerArm;
@@ -166,7 +167,7 @@ fn displacement(
     scene: &Scene,
     object: &CarriedObject,
     needed: Real,
-    reach_share: &dyn Fn(usize, &Vector3) -> Real,
+    reach_share: &(dyn Fn(usize, &Vector3) -> Real + Sync),
     max_share: Real,
 ) -> (Vec<Vector3>, Vec<Detour>, Vec<String>) {
     let times = &plain.trajectory.times;
@@ -248,14 +249,19 @@ fn displacement(
                 .map(|j| reach_share(j, &(shift[j] + direction * profile[j])))
                 .fold(0.0, Real::max)
         };
-        let best = candidates
-            .iter()
+        // The candidates on all cores (their distances are most of a detour's work), kept in
+        // their order.
+        let tried: Vec<_> = candidates
+            .par_iter()
             .filter_map(|&c| across(c))
             .filter_map(|direction| {
                 let (amp, profile) = displaced(&direction)?;
                 let most = stretch(&direction, &profile);
                 (most <= max_share).then_some((most, amp, direction, profile))
             })
+            .collect();
+        let best = tried
+            .into_iter()
             // Of those that keep the hands within COMFORT of the reach, the smallest (the
             // least departure from the skill); else the one that stretches them least.
             .min_by(|a, b| {
@@ -308,7 +314,7 @@ pub(super) fn around(
     goal: [Real; POSE_DIMS],
     duration: Option<Real>,
     dt: Real,
-    reach_share: &dyn Fn(usize, &Vector3) -> Real,
+    reach_share: &(dyn Fn(usize, &Vector3) -> Real + Sync),
     max_share: Real,
 ) -> Result<Around, SkillError> {
     let box_width = skill.constraints.box_width;

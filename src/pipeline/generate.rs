@@ -443,6 +443,9 @@ fn object_figures(
 struct Tried {
     axes: PerArm<Vector3>,
     tracked: Tracked,
+    /// The damped pass of `tracked` (at the job's motion weight, from its first posture), where
+    /// it was tracked alongside.
+    damped: Option<Tracked>,
     /// Summed tip excess over `REACHED` (m).
     miss: Real,
     /// Steps with a tip beyond the run's unreachable distance.
@@ -471,6 +474,17 @@ fn best_tracking(
     let settings = *settings;
     let start_seeds = seeds(robot, settings.random_seeds);
     let times = &path.trajectory.times;
+    // The damped pass alongside the first pair's, where a core is spare and the pass would
+    // be tracked (a moving obstacle is met at the written times, which `track_and_time`
+    // tracks for).
+    let moving = shapes
+        .and_then(CollisionModel::scene)
+        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()));
+    let damped_settings = (super::job_threads() > 1 && job.ik.motion_weight > 0.0 && !moving).then(|| {
+        let mut d = settings;
+        d.step.motion_weight = job.ik.motion_weight;
+        d
+    });
     let pairs = if axes_given || !facing {
         vec![(geometry.left.tool_axis, geometry.right.tool_axis)]
     } else {
@@ -489,19 +503,66 @@ fn best_tracking(
         let bound = best.as_ref().map_or(Real::INFINITY, |b| b.miss);
         let (mut miss, mut beyond) = (0.0, 0);
         let far = settings.unreachable_distance;
-        let tracked = track_while(robot, shapes, &targets, times, &settings, &start, |_, rec, _| {
-            let excess = (rec.tip_error.left - REACHED).max(0.0) + (rec.tip_error.right - REACHED).max(0.0);
-            miss += if excess.is_finite() { excess } else { 1.0 };
-            let farthest = rec.tip_error.left.max(rec.tip_error.right);
-            if farthest.is_nan() || farthest > far {
-                beyond += 1;
-            }
-            if miss > bound || cancel.is_cancelled() {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
-        });
+        // The posture after the first step goes to the damped pass where it runs alongside.
+        let mut track = |mut first_posture: Option<std::sync::mpsc::Sender<Vec<Real>>>| {
+            track_while(robot, shapes, &targets, times, &settings, &start, |_, rec, q| {
+                if let Some(to) = first_posture.take() {
+                    // A damped pass that stopped (cancelled) takes none.
+                    to.send(q.to_vec()).ok();
+                }
+                let excess =
+                    (rec.tip_error.left - REACHED).max(0.0) + (rec.tip_error.right - REACHED).max(0.0);
+                miss += if excess.is_finite() { excess } else { 1.0 };
+                let farthest = rec.tip_error.left.max(rec.tip_error.right);
+                if farthest.is_nan() || farthest > far {
+                    beyond += 1;
+                }
+                if miss > bound || cancel.is_cancelled() {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            })
+        };
+        let (tracked, damped) = match damped_settings.filter(|_| best.is_none()) {
+            // The first pair is the one chosen where it reaches: its damped pass (the one
+            // `track_and_time` makes, at the demonstration's clock from the first step's
+            // posture) on the spare core meanwhile.
+            Some(damped_settings) => std::thread::scope(|scope| {
+                let (to, from) = std::sync::mpsc::channel();
+                let targets = &targets;
+                let damped = scope.spawn(move || {
+                    let seed = [from.recv().ok()?];
+                    let start = Start {
+                        seeds: &seed,
+                        box_width: crate::ik::approach_width(&damped_settings, targets),
+                        stop: Some(cancel.flag()),
+                    };
+                    track_while(
+                        robot,
+                        shapes,
+                        targets,
+                        times,
+                        &damped_settings,
+                        &start,
+                        |_, _, _| {
+                            if cancel.is_cancelled() {
+                                ControlFlow::Break(())
+                            } else {
+                                ControlFlow::Continue(())
+                            }
+                        },
+                    )
+                    .ok()
+                });
+                let tracked = track(Some(to));
+                (
+                    tracked,
+                    damped.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
+                )
+            }),
+            None => (track(None), None),
+        };
         let tracked = tracked?;
         if cancel.is_cancelled() {
             break;
@@ -511,6 +572,7 @@ fn best_tracking(
             best = Some(Tried {
                 axes: PerArm::new(l, r),
                 tracked,
+                damped,
                 miss,
                 beyond,
             });
@@ -1213,7 +1275,7 @@ fn run_generate(
     for side in Side::BOTH {
         geometry[side].tool_axis = tried.axes[side];
     }
-    let searched = Some(tried.tracked);
+    let (searched, damped_ahead) = (Some(tried.tracked), tried.damped);
     stages.placement_s = lap_seconds(&mut lap);
     let targets = targets_of(&path, &geometry, job.human.box_width, facing);
     let times = &path.trajectory.times;
@@ -1229,7 +1291,7 @@ fn run_generate(
         facing,
         cancel,
     };
-    let mut done = track_and_time(&first, searched, &mut stages, progress)?;
+    let mut done = track_and_time(&first, searched, damped_ahead, &mut stages, progress)?;
     // A moving obstacle is where it is at the written trajectory's time, which the timing
     // (and the clock's slowdown) may stretch: track again with each step meeting the
     // obstacles at its written time, until those times settle (a sample's period).
@@ -1244,7 +1306,7 @@ fn run_generate(
                 shapes: Some(&timed_shapes),
                 ..first
             };
-            let again = track_and_time(&half, None, &mut stages, progress)?;
+            let again = track_and_time(&half, None, None, &mut stages, progress)?;
             let next = written_step_times(times, &again.timed);
             let moved = next
                 .iter()

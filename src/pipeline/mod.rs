@@ -1057,6 +1057,7 @@ pub fn run_cancellable(
                 cancel,
             },
             searched,
+            None,
             stages,
             progress,
         )?;
@@ -1446,11 +1447,18 @@ pub(crate) struct RobotDone {
 pub(crate) fn track_and_time(
     h: &RobotHalf<'_>,
     searched: Option<Tracked>,
+    damped_ahead: Option<Tracked>,
     stages: &mut report::StageTimes,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<RobotDone, PipelineError> {
     let mut lap = Instant::now();
+    let complete = searched
+        .as_ref()
+        .is_some_and(|s| !h.targets.is_empty() && s.steps.len() == h.targets.len());
     let (first, slowdown) = track_with_clock(h, searched, progress)?;
+    // The damped pass tracked alongside the search is this one's where the first pass is the
+    // search's (complete, at the demonstration's clock).
+    let mut damped_ahead = damped_ahead.filter(|_| complete && slowdown == 1.0);
     h.cancel.check()?;
     let grip = |tracked: &Tracked| {
         h.job.human.box_width.map(|width| HeldBox {
@@ -1471,7 +1479,8 @@ pub(crate) fn track_and_time(
     };
     let (mut whys, mut kept, mut damped_timing_s) = (Vec::new(), None, 0.0);
     for w in [weight, weight * LIGHTER_DAMPER] {
-        let d = match damped_pass(h, &first, slowdown, w, progress)? {
+        let ahead = if w == weight { damped_ahead.take() } else { None };
+        let d = match damped_pass(h, &first, slowdown, w, ahead, progress)? {
             Damped::NotTried(why) => {
                 whys.push(why);
                 break;
@@ -1571,7 +1580,7 @@ enum Damped {
 }
 
 /// The damped pass ([`DampedPass`]) at `weight` over `first`, tracked at `slowdown` from the
-/// posture `first` starts at.
+/// posture `first` starts at (`ahead`: that pass, tracked already).
 ///
 /// # Errors
 /// The tracker's, or a cancellation.
@@ -1580,6 +1589,7 @@ fn damped_pass(
     first: &Tracked,
     slowdown: Real,
     weight: Real,
+    ahead: Option<Tracked>,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Damped, PipelineError> {
     if weight == 0.0 {
@@ -1627,22 +1637,30 @@ fn damped_pass(
     progress(Progress::Damping {
         steps: h.targets.len(),
     });
-    let damped = crate::ik::track_while(
-        h.robot,
-        h.shapes,
-        h.targets,
-        &scaled,
-        &settings,
-        &start,
-        |step, _, _| {
-            progress(Progress::Tracked { step });
-            if h.cancel.is_cancelled() {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
-        },
-    )?;
+    let damped = if let Some(damped) = ahead {
+        test_hooks::count_damped_ahead();
+        progress(Progress::Tracked {
+            step: h.targets.len().saturating_sub(1),
+        });
+        damped
+    } else {
+        crate::ik::track_while(
+            h.robot,
+            h.shapes,
+            h.targets,
+            &scaled,
+            &settings,
+            &start,
+            |step, _, _| {
+                progress(Progress::Tracked { step });
+                if h.cancel.is_cancelled() {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
+        )?
+    };
     h.cancel.check()?;
     if let Some(why) = worse_step(first, &damped, far) {
         return Ok(Damped::HeldLess(why));
@@ -1970,6 +1988,61 @@ fn reachable_lag(
     Ok(false)
 }
 
+/// How many threads one job may use: one inside a batch's rayon pool (its jobs already fill
+/// the cores), else the machine's cores.
+pub(crate) fn job_threads() -> usize {
+    if rayon::current_thread_index().is_some() {
+        1
+    } else {
+        std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+    }
+}
+
+/// Counts, on the job's thread, of the passes taken from those run alongside on a spare core
+/// (the slower clocks two at a time, `generate`'s damped pass): the tests check the parallel
+/// paths were taken.
+#[cfg(test)]
+pub(crate) mod test_hooks {
+    use std::cell::Cell;
+
+    thread_local! {
+        static AHEAD: Cell<[usize; 2]> = const { Cell::new([0; 2]) };
+    }
+
+    fn count(which: usize) {
+        AHEAD.with(|c| {
+            let mut v = c.get();
+            v[which] += 1;
+            c.set(v);
+        });
+    }
+
+    pub(crate) fn count_clock_ahead() {
+        count(0);
+    }
+
+    pub(crate) fn count_damped_ahead() {
+        count(1);
+    }
+
+    /// (slower clocks, damped passes) taken from a pass run alongside, on this thread.
+    pub(crate) fn counts() -> [usize; 2] {
+        AHEAD.with(Cell::get)
+    }
+}
+
+#[cfg(not(test))]
+mod test_hooks {
+    #[inline(always)]
+    pub(super) fn count_clock_ahead() {}
+
+    #[inline(always)]
+    pub(super) fn count_damped_ahead() {}
+}
+
+/// A pass of [`track_with_clock`]: the tracked path and its lagging steps.
+type PassResult = Result<(Tracked, usize), PipelineError>;
+
 /// The factor by which `Timing::Auto` slows the tracking clock at each try.
 const SLOWDOWN_STEP: Real = 1.25;
 /// The share of the lagging steps a slower clock must remove to be kept.
@@ -2006,26 +2079,25 @@ fn track_with_clock(
     };
     let lagging =
         |tracked: &Tracked| tracked.lagging(settings.unreachable_distance) + usize::from(end_lag(tracked));
-    let pass =
-        |slowdown: Real, progress: &mut dyn FnMut(Progress<'_>)| -> Result<(Tracked, usize), PipelineError> {
-            progress(Progress::Tracking {
-                steps: targets.len(),
-                slowdown,
-            });
-            let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
-            // Stopped where the job is cancelled.
-            let tracked = crate::ik::track_until(robot, shapes, targets, &scaled, settings, |step| {
-                progress(Progress::Tracked { step });
-                if cancel.is_cancelled() {
-                    std::ops::ControlFlow::Break(())
-                } else {
-                    std::ops::ControlFlow::Continue(())
-                }
-            })?;
-            cancel.check()?;
-            let lagging = lagging(&tracked);
-            Ok((tracked, lagging))
-        };
+    let pass = |slowdown: Real, progress: &mut dyn FnMut(Progress<'_>)| -> PassResult {
+        progress(Progress::Tracking {
+            steps: targets.len(),
+            slowdown,
+        });
+        let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
+        // Stopped where the job is cancelled.
+        let tracked = crate::ik::track_until(robot, shapes, targets, &scaled, settings, |step| {
+            progress(Progress::Tracked { step });
+            if cancel.is_cancelled() {
+                std::ops::ControlFlow::Break(())
+            } else {
+                std::ops::ControlFlow::Continue(())
+            }
+        })?;
+        cancel.check()?;
+        let lagging = lagging(&tracked);
+        Ok((tracked, lagging))
+    };
     // The first pass at the demonstration's clock: the placement search's check of the
     // chosen placement as run where it made one (the same tracker, targets, clock, seeds and
     // shapes: the same result), else tracked here.
@@ -2052,16 +2124,50 @@ fn track_with_clock(
     let worth_it = job.timing.mode == Timing::Auto
         && lagging > 0
         && (end_lag(&best) || reachable_lag(robot, shapes, targets, &best, settings)?);
+    let limit = job.timing.max_slowdown * (1.0 + 1e-12);
+    // Where a core is spare, the passes go two clocks at a time (the second for the next
+    // round; TIAGo++ at twice the human's size tries five clocks).
+    let spare = job_threads() > 1;
+    let mut ahead: Option<(Real, PassResult)> = None;
     while worth_it && lagging > 0 && no_gain < 2 {
         let next = tried * SLOWDOWN_STEP;
-        if next > job.timing.max_slowdown * (1.0 + 1e-12) {
+        if next > limit {
             break;
         }
         progress(Progress::SlowingDown {
             lagging,
             slowdown: next,
         });
-        let (tracked, l) = pass(next, progress)?;
+        let result = match ahead.take() {
+            Some((clock, tracked)) if clock == next => {
+                test_hooks::count_clock_ahead();
+                progress(Progress::Tracking {
+                    steps: targets.len(),
+                    slowdown: next,
+                });
+                if let Some(step) = targets.len().checked_sub(1) {
+                    progress(Progress::Tracked { step });
+                }
+                tracked
+            }
+            _ => {
+                // The clock after this one on a spare core, for the next round: the passes
+                // at the clocks are independent, so the loop's decisions are the same.
+                let after = next * SLOWDOWN_STEP;
+                if spare && after <= limit {
+                    let (tracked, later) = std::thread::scope(|scope| {
+                        let later = scope.spawn(|| pass(after, &mut |_| {}));
+                        let tracked = pass(next, progress);
+                        (tracked, later.join())
+                    });
+                    ahead = Some((after, later.unwrap_or_else(|e| std::panic::resume_unwind(e))));
+                    tracked
+                } else {
+                    pass(next, progress)
+                }
+            }
+        };
+        let (tracked, l) = result?;
         tried = next;
         // A slower clock must remove a tenth of the lag at least: targets out of reach lag
         // at any speed, and a step or two less is not worth a slower trajectory.
@@ -2654,6 +2760,78 @@ mod tests {
         assert!(
             fresh.positions == result.tracked.positions,
             "the reused pass differs"
+        );
+    }
+
+    #[test]
+    fn the_passes_run_alongside_give_what_one_core_gives() {
+        // Two places where a job tracks a pass on a spare core before it knows it needs it:
+        // the slower clocks two at a time, and `generate`'s damped pass beside the first
+        // pair's. Each job against itself run in a one-thread rayon pool (where a job does
+        // everything in turn, as inside a batch): the same bits, and the passes run alongside
+        // were taken (counted on the job's thread).
+        if job_threads() < 2 {
+            panic!("one core here: the passes alongside cannot be tested");
+        }
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        // The bundled pair at 1.6 times the human's size: it lags at its velocity limits and
+        // slows the clock six times (to ×3.8; ×3.05 is kept), out of reach at the end.
+        let dir = tempfile::tempdir().unwrap();
+        let (toml, urdf, name) = BundledRobot::DualAnthro.files();
+        std::fs::write(dir.path().join(format!("{name}.urdf")), urdf).unwrap();
+        let large = dir.path().join("large.toml");
+        std::fs::write(&large, format!("{toml}\n[retarget]\nscale = 1.6\n")).unwrap();
+        let job = Job {
+            robot: RobotSource::File(large),
+            ..Job::default()
+        };
+        let before = test_hooks::counts();
+        let both = run(&job).unwrap();
+        let clocks = test_hooks::counts()[0] - before[0];
+        let single = one.install(|| run(&job)).unwrap();
+        assert!(
+            both.report.robot.slowdown > 2.0,
+            "slowdown ×{}",
+            both.report.robot.slowdown
+        );
+        assert!(clocks >= 2, "{clocks} slower clocks taken from a pass alongside");
+        assert_eq!(both.report.robot.slowdown, single.report.robot.slowdown);
+        assert_same_bits(
+            "the pair at 1.6 times the human's size",
+            (&both.tracked, &both.trajectory),
+            (&single.tracked, &single.trajectory),
+        );
+        // `bench`'s carry to a new goal around a sphere on the bundled Panda pair.
+        let human = human(&Job::default(), &mut |_| {}).unwrap();
+        let skill =
+            crate::skill::Skill::learn(&human.demonstrations, &human.corrected.settings, Vec::new()).unwrap();
+        let pose = |centre: [Real; 3]| ObjectPose { centre, yaw: 0.0 };
+        let carry = GenerateJob {
+            start: Some(pose([0.46, 0.0, 0.86])),
+            goal: Some(pose([0.47, -0.22, 0.86])),
+            scene: Some(
+                crate::scene::Scene::from_toml(
+                    "[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
+                    "test",
+                )
+                .unwrap(),
+            ),
+            ..GenerateJob::new(skill, "bundled", RobotSource::Bundled(BundledRobot::DualPanda))
+        };
+        let before = test_hooks::counts();
+        let both = generate(&carry).unwrap();
+        let damped = test_hooks::counts()[1] - before[1];
+        let single = one.install(|| generate(&carry)).unwrap();
+        assert_eq!(
+            damped, 1,
+            "the damped pass was not taken from the one run alongside"
+        );
+        assert!(both.report.robot.damped_pass.kept);
+        assert_eq!(both.report.robot.damped_pass, single.report.robot.damped_pass);
+        assert_same_bits(
+            "the generated carry around a sphere",
+            (&both.tracked, &both.trajectory),
+            (&single.tracked, &single.trajectory),
         );
     }
 

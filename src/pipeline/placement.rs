@@ -1653,13 +1653,7 @@ fn parallel(n: usize, k: usize, f: impl Fn(usize, &Bound) -> Real + Sync) -> Vec
     use std::sync::atomic::{AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
     let best = Bound::new(k);
-    // Inside a batch's rayon pool the jobs already fill the cores: one thread here.
-    let threads = if rayon::current_thread_index().is_some() {
-        1
-    } else {
-        std::thread::available_parallelism().map_or(1, |p| p.get())
-    }
-    .min(n.max(1));
+    let threads = super::job_threads().min(n.max(1));
     let mut out = vec![Real::INFINITY; n];
     let results: Vec<Vec<(usize, Real)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)

@@ -996,9 +996,12 @@ pub struct StageTimes {
     /// The robot's arm geometry (shoulder points, sampled reach) and collision shapes.
     pub robot_s: Real,
     /// The placement search (0 without one), less its check as run of the chosen placement:
-    /// that is the tracking run's first pass, counted in `tracking_s`.
+    /// that is the tracking run's first pass, counted in `tracking_s`. For `generate`: the
+    /// rollout, the detour and the palm axes' tracking, the first pass with it, and the damped
+    /// pass where it ran alongside the first on a spare core.
     pub placement_s: Real,
-    /// Tracking, with every clock slowdown tried (the first pass too where the search made it).
+    /// Tracking, with every clock slowdown tried (the first pass too where the search made it;
+    /// where a core is spare, two clocks at a time) and the damped passes.
     pub tracking_s: Real,
     /// Timing, the grip at the written samples and the approach.
     pub timing_s: Real,
