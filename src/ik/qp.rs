@@ -105,21 +105,37 @@ impl StepQp {
     }
 
     /// Whether `x` meets the inequalities and bounds within `tol`.
+    ///
+    /// Each row's product `C_r · x` is summed over the columns in order, as the row's dot
+    /// product would be, but four rows at a time down the column-major `C` (contiguous loads;
+    /// the row views' strided walk was a tenth of a generated carry's instructions).
     pub fn within_inequalities(&self, x: &DVector<Real>, tol: Real) -> bool {
         let bounds = x
             .iter()
             .zip(self.lo.iter().zip(self.hi.iter()))
             .all(|(v, (l, h))| *v >= *l - tol && *v <= *h + tol);
-        bounds
-            && (0..self.c.nrows()).all(|r| {
-                self.c
-                    .row(r)
-                    .iter()
-                    .zip(x.iter())
-                    .map(|(a, b)| a * b)
-                    .sum::<Real>()
-                    <= self.d[r] + tol
-            })
+        if !bounds {
+            return false;
+        }
+        let (m, n) = self.c.shape();
+        let c = self.c.as_slice();
+        let mut r0 = 0;
+        while r0 < m {
+            let k = (m - r0).min(4);
+            let mut sums = [0.0; 4];
+            for (j, &xj) in x.iter().enumerate().take(n) {
+                let column = &c[j * m + r0..j * m + r0 + k];
+                for (s, &cij) in sums.iter_mut().zip(column) {
+                    *s += cij * xj;
+                }
+            }
+            // NaN is not within.
+            if !(0..k).all(|i| sums[i] <= self.d[r0 + i] + tol) {
+                return false;
+            }
+            r0 += k;
+        }
+        true
     }
 
     /// Whether the equality rows provably cannot be met within the bounds: a Farkas
@@ -1301,6 +1317,35 @@ mod tests {
             x.gemv(-1.0, &y, &nu, 1.0);
         }
         x.iter().all(|v| v.is_finite()).then_some((x, nu))
+    }
+
+    #[test]
+    fn the_inequality_check_sums_each_row_as_its_dot_product() {
+        // Against the row views' sums in column order (the check as it was written first), to
+        // the bit: with `d` at exactly that sum the row holds at tolerance 0, one ulp below it
+        // it does not. Row counts with every remainder modulo four (the groups of four rows),
+        // none included; products of mixed signs and magnitudes, so that another order of
+        // addition would round otherwise.
+        for m in [0, 1, 3, 4, 5, 8, 11] {
+            let n = 14;
+            let value = |i: usize| ((i * 7919 % 1013) as Real - 506.0) * (1.0 + (i as Real).sin() * 1e-3);
+            let mut qp = StepQp::zeros(n, 0, m);
+            qp.c = DMatrix::from_fn(m, n, |r, j| value(r * n + j) * 10f64.powi((j % 5) as i32 - 2));
+            let x = DVector::from_fn(n, |j, _| value(1000 + j) / 97.0);
+            let plain: Vec<Real> = (0..m)
+                .map(|r| qp.c.row(r).iter().zip(x.iter()).map(|(a, b)| a * b).sum())
+                .collect();
+            assert!(qp.within_inequalities(&x, 0.0) == plain.iter().all(|&p| p <= 1.0));
+            for r in 0..m {
+                qp.d.fill(Real::INFINITY);
+                qp.d[r] = plain[r];
+                assert!(qp.within_inequalities(&x, 0.0), "m {m}, row {r} at its sum");
+                qp.d[r] = plain[r].next_down();
+                assert!(!qp.within_inequalities(&x, 0.0), "m {m}, row {r} one ulp below");
+                qp.d[r] = Real::NAN;
+                assert!(!qp.within_inequalities(&x, 0.0), "m {m}, row {r} against NaN");
+            }
+        }
     }
 
     #[test]

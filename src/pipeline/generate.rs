@@ -507,7 +507,7 @@ fn best_tracking(
         let mut track = |mut first_posture: Option<std::sync::mpsc::Sender<Vec<Real>>>| {
             track_while(robot, shapes, &targets, times, &settings, &start, |_, rec, q| {
                 if let Some(to) = first_posture.take() {
-                    // A damped pass that stopped (cancelled) takes none.
+                    // The damped pass waits for it (a send fails only where it is gone).
                     to.send(q.to_vec()).ok();
                 }
                 let excess =
@@ -553,6 +553,8 @@ fn best_tracking(
                             }
                         },
                     )
+                    // A tracker's error is the damped pass's own to report: `track_and_time`
+                    // tracks it again, as it does without a spare core, and meets it there.
                     .ok()
                 });
                 let tracked = track(Some(to));
