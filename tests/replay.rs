@@ -400,6 +400,116 @@ fn pages_of_the_yumi_and_the_dual_panda_play_in_the_browser() {
     }
 }
 
+/// The `f32` array of the page's data field `key` (base64 of little-endian floats).
+fn page_floats(data: &serde_json::Value, key: &str) -> Vec<f64> {
+    use base64::Engine;
+    let bytes = base64::engine::general_purpose::STANDARD
+        .decode(data[key].as_str().unwrap())
+        .unwrap();
+    bytes
+        .chunks_exact(4)
+        .map(|b| f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+        .collect()
+}
+
+#[test]
+fn a_wrist_the_box_moves_is_joined_to_its_target_on_the_page() {
+    // Baxter's shoulders are much wider than the 0.33 m box: the placed human's wrists (the
+    // targets before the box's width is imposed) are 23.5 cm from the tips' targets at every
+    // step, by `tracking.csv`. The page draws a thin line of the human's colour from each
+    // wrist to its target: at the middle frame, pixels of that colour (lit: its channels keep
+    // the colour's ratios) on the projected segment's middle third, for both arms.
+    let Some(browser) = browser() else { return };
+    let Some(urdf) = common::shared_data("urdf/example_robot_data/baxter/baxter.urdf") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let toml = dir.path().join("baxter.toml");
+    std::fs::write(
+        &toml,
+        format!("name = \"baxter\"\nurdf = {urdf:?}\n[left]\nbase = \"torso\"\ntip = \"left_gripper\"\n[right]\nbase = \"torso\"\ntip = \"right_gripper\"\n"),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let run = retarget(Some(&toml), &out);
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // The wrists' distance from their targets, from the tracking file.
+    let csv = std::fs::read_to_string(out.join("tracking.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let mut moved = Vec::new();
+    for line in lines {
+        let v: Vec<&str> = line.split(',').collect();
+        for side in ["left", "right"] {
+            let at = |prefix: &str| {
+                Vector3::from_fn(|i, _| {
+                    v[col(&format!("{prefix}_{}", ["x", "y", "z"][i]))]
+                        .parse::<f64>()
+                        .unwrap_or(f64::NAN)
+                })
+            };
+            let d = (at(&format!("target_{side}")) - at(&format!("human_{side}_wrist"))).norm();
+            if d.is_finite() {
+                moved.push(d);
+            }
+        }
+    }
+    assert!(
+        moved.len() > 100 && moved.iter().all(|&d| d > 0.1),
+        "the box moves Baxter's wrists by {:?}",
+        moved.iter().copied().fold(f64::INFINITY, f64::min)
+    );
+    let page_path = out.join("replay.html");
+    let data = page_data(&std::fs::read_to_string(&page_path).unwrap());
+    let (human, targets) = (page_floats(&data, "human"), page_floats(&data, "targets"));
+    let frame = data["samples"].as_array().unwrap().len() / 2;
+    let shot = render(&browser, &page_path, &format!("frame={frame}"), dir.path());
+    assert_clean(&shot, frame);
+    let camera: Camera = serde_json::from_value(data["camera"].clone()).unwrap();
+    let (w, h) = (
+        f64::from(WINDOW.0 - PANEL_WIDTH),
+        f64::from(WINDOW.1 - BAR_HEIGHT),
+    );
+    let human_like = |p: [u8; 3]| {
+        let ratio = |a: u8, b: u8| f64::from(a) / f64::from(b.max(1));
+        let [hr, hg, hb] = colors::HUMAN;
+        p[1] >= 60
+            && (ratio(p[0], p[1]) / ratio(hr, hg) - 1.0).abs() < 0.15
+            && (ratio(p[2], p[1]) / ratio(hb, hg) - 1.0).abs() < 0.15
+    };
+    for arm in 0..2 {
+        let point = |a: &[f64], i: usize| Vector3::new(a[i], a[i + 1], a[i + 2]);
+        let wrist = point(&human, frame * 18 + arm * 9 + 6);
+        let target = point(&targets, frame * 6 + arm * 3);
+        assert!(
+            (wrist - target).norm() > 0.1,
+            "arm {arm}: {}",
+            (wrist - target).norm()
+        );
+        // A pixel of the line within 2 px of the projection, at each of five points of the
+        // segment's middle third (the line is 6 mm thick, 1–2 px here).
+        let found = (0..5)
+            .filter(|i| {
+                let p = wrist + (target - wrist) * (1.0 / 3.0 + f64::from(*i) / 12.0);
+                let (x, y, _) = camera.project(&p, w, h).unwrap();
+                (-2..=2).any(|dy: i64| {
+                    (-2..=2).any(|dx: i64| {
+                        let (px, py) = (x.round() as i64 + dx, y.round() as i64 + dy);
+                        px >= 0 && py >= 0 && human_like(shot.pixel(px as usize, py as usize))
+                    })
+                })
+            })
+            .count();
+        assert!(found >= 4, "arm {arm}: the line seen at {found} of 5 points");
+    }
+}
+
 /// The bundled anthropomorphic robot with the motion placed 20 cm forward and 10 cm up of its
 /// shoulders: part of the box lift is out of reach (92 of 403 steps), the rest within (the
 /// test needs both).

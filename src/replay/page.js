@@ -364,6 +364,16 @@
         if (m) put(CYLINDER, m, C.human, true);
       }
       for (let arm = 0; arm < 2; arm++) for (let j = 0; j < 3; j++) put(SPHERE, sphereAt(hp(arm, j), 0.014), C.human, true);
+      // Where the box's width moves a wrist (the placed wrists are the targets before it is
+      // imposed), a thin line from the wrist to its target: what the robot was asked to do.
+      for (let arm = 0; arm < 2; arm++) {
+        const t = point(targets, frame * 6 + arm * 3);
+        const w = hp(arm, 2);
+        if (finite(t) && Math.hypot(t[0] - w[0], t[1] - w[1], t[2] - w[2]) > 0.01) {
+          const m = segment(w, t, 0.003);
+          if (m) put(CYLINDER, m, C.human, true);
+        }
+      }
     }
     // The box between the hands.
     if (D.box_size) {
@@ -443,7 +453,7 @@
     swatch(css(D.colors.right), "right tip"),
     swatch(css(D.colors.target), "tip target"),
     swatch(css(D.colors.unreachable), "target out of reach"),
-    swatch(css(D.colors.human), "corrected human, as placed"),
+    swatch(css(D.colors.human), "corrected human, as placed (thin: a wrist to its target, where the box's width moves it)"),
     swatch(css(D.colors.box), "the box between the hands")
   );
   if ((D.obstacles || []).length)
