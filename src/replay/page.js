@@ -448,14 +448,17 @@
     return d;
   };
   const css = (c) => "rgb(" + c.join(",") + ")";
-  document.getElementById("legend").append(
+  // A generated carry has no human: no entry for it.
+  const entries = [
     swatch(css(D.colors.left), "left tip"),
     swatch(css(D.colors.right), "right tip"),
     swatch(css(D.colors.target), "tip target"),
     swatch(css(D.colors.unreachable), "target out of reach"),
-    swatch(css(D.colors.human), "corrected human, as placed (thin: a wrist to its target, where the box's width moves it)"),
-    swatch(css(D.colors.box), "the box between the hands")
-  );
+  ];
+  if (human.some(Number.isFinite))
+    entries.push(swatch(css(D.colors.human), "corrected human, as placed (thin: a wrist to its target, where the box's width moves it)"));
+  entries.push(swatch(css(D.colors.box), "the box between the hands"));
+  document.getElementById("legend").append(...entries);
   if ((D.obstacles || []).length)
     document.getElementById("legend").append(swatch(css(D.colors.obstacle), "obstacles (" + D.obstacles.map((o) => o.name).join(", ") + ")"));
   const kinds = document.getElementById("kinds");
