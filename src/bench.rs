@@ -306,6 +306,34 @@ fn retarget_figure(figures: &mut Map<String, Value>) -> Result<(), BenchError> {
     Ok(())
 }
 
+/// The figure: `job`'s skill carried 4 s at 100 Hz on the bundled Panda pair to a new
+/// goal with one sphere in the lifted object's way (the README's worked example).
+///
+/// # Errors
+/// None with this scene (its text is fixed); a scene the reader refused, as a skill error.
+pub(crate) fn sphere_carry(
+    job: crate::pipeline::GenerateJob,
+) -> Result<crate::pipeline::GenerateJob, BenchError> {
+    let pose = |c: [f64; 3]| crate::pipeline::ObjectPose { centre: c, yaw: 0.0 };
+    Ok(crate::pipeline::GenerateJob {
+        robot: crate::pipeline::RobotSource::Bundled(crate::robot::BundledRobot::DualPanda),
+        start: Some(pose([0.46, 0.0, 0.86])),
+        goal: Some(pose([0.47, -0.22, 0.86])),
+        scene: Some(
+            crate::scene::Scene::from_toml(
+                "[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
+                "bench",
+            )
+            .map_err(|e| {
+                BenchError::Pipeline(PipelineError::Skill(crate::skill::SkillError::Inconsistent(
+                    e.to_string(),
+                )))
+            })?,
+        ),
+        ..job
+    })
+}
+
 /// Skills: learning the bundled demonstrations' skill (after their correction), and a
 /// generated carry of it on the bundled robot (the demonstrated start and goal at its body,
 /// no files), and one around a sphere on the bundled Panda pair, in milliseconds: medians of 5
@@ -331,26 +359,7 @@ fn generate_figures(figures: &mut Map<String, Value>) -> Result<(), BenchError> 
         black_box(crate::pipeline::generate(&job)?);
         generate.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    // The figure: a 4 s carry at 100 Hz on the bundled Panda pair with one sphere
-    // in the lifted object's way (the README's worked example).
-    let pose = |c: [f64; 3]| crate::pipeline::ObjectPose { centre: c, yaw: 0.0 };
-    let around = crate::pipeline::GenerateJob {
-        robot: crate::pipeline::RobotSource::Bundled(crate::robot::BundledRobot::DualPanda),
-        start: Some(pose([0.46, 0.0, 0.86])),
-        goal: Some(pose([0.47, -0.22, 0.86])),
-        scene: Some(
-            crate::scene::Scene::from_toml(
-                "[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
-                "bench",
-            )
-            .map_err(|e| {
-                BenchError::Pipeline(PipelineError::Skill(crate::skill::SkillError::Inconsistent(
-                    e.to_string(),
-                )))
-            })?,
-        ),
-        ..job
-    };
+    let around = sphere_carry(job)?;
     let mut sphere = Vec::new();
     for _ in 0..5 {
         let t = Instant::now();

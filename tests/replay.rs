@@ -414,22 +414,16 @@ fn page_floats(data: &serde_json::Value, key: &str) -> Vec<f64> {
 
 #[test]
 fn a_wrist_the_box_moves_is_joined_to_its_target_on_the_page() {
-    // Baxter's shoulders are much wider than the 0.33 m box: the placed human's wrists (the
+    // Baxter (its TOML as shipped: base and tips) has shoulders much wider than the 0.33 m box: the placed human's wrists (the
     // targets before the box's width is imposed) are 23.5 cm from the tips' targets at every
     // step, by `tracking.csv`. The page draws a thin line of the human's colour from each
     // wrist to its target: at the middle frame, pixels of that colour (lit: its channels keep
     // the colour's ratios) on the projected segment's middle third, for both arms.
     let Some(browser) = browser() else { return };
-    let Some(urdf) = common::shared_data("urdf/example_robot_data/baxter/baxter.urdf") else {
+    let Some(toml) = common::shared_data("urdf/example_robot_data/baxter/baxter.toml") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let toml = dir.path().join("baxter.toml");
-    std::fs::write(
-        &toml,
-        format!("name = \"baxter\"\nurdf = {urdf:?}\n[left]\nbase = \"torso\"\ntip = \"left_gripper\"\n[right]\nbase = \"torso\"\ntip = \"right_gripper\"\n"),
-    )
-    .unwrap();
     let out = dir.path().join("out");
     let run = retarget(Some(&toml), &out);
     assert_eq!(
@@ -439,22 +433,15 @@ fn a_wrist_the_box_moves_is_joined_to_its_target_on_the_page() {
         String::from_utf8_lossy(&run.stderr)
     );
     // The wrists' distance from their targets, from the tracking file.
-    let csv = std::fs::read_to_string(out.join("tracking.csv")).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (header, rows) = common::csv_rows(&out.join("tracking.csv"));
+    let col = |name: String| header.iter().position(|h| *h == name).unwrap();
     let mut moved = Vec::new();
-    for line in lines {
-        let v: Vec<&str> = line.split(',').collect();
+    for row in &rows {
         for side in ["left", "right"] {
-            let at = |prefix: &str| {
-                Vector3::from_fn(|i, _| {
-                    v[col(&format!("{prefix}_{}", ["x", "y", "z"][i]))]
-                        .parse::<f64>()
-                        .unwrap_or(f64::NAN)
-                })
+            let at = |prefix: String| {
+                Vector3::from_fn(|i, _| row[col(format!("{prefix}_{}", ["x", "y", "z"][i]))])
             };
-            let d = (at(&format!("target_{side}")) - at(&format!("human_{side}_wrist"))).norm();
+            let d = (at(format!("target_{side}")) - at(format!("human_{side}_wrist"))).norm();
             if d.is_finite() {
                 moved.push(d);
             }

@@ -2277,6 +2277,19 @@ mod tests {
         }
     }
 
+    /// The bundled anthropomorphic pair with `extra` appended to its TOML (written into `dir`
+    /// beside its URDF), as a job with default settings.
+    fn bundled_anthro_with(dir: &std::path::Path, extra: &str) -> Job {
+        let (toml, urdf, name) = BundledRobot::DualAnthro.files();
+        std::fs::write(dir.join(format!("{name}.urdf")), urdf).unwrap();
+        let path = dir.join("extra.toml");
+        std::fs::write(&path, format!("{toml}\n{extra}")).unwrap();
+        Job {
+            robot: RobotSource::File(path),
+            ..Job::default()
+        }
+    }
+
     /// `run` once with the tracking's shortcuts (the reuse of trial FKs and distances, the
     /// backtracking's shares failed by the miss's bound) and once without (the reference), and
     /// the shortcuts' counts over the first.
@@ -2312,14 +2325,7 @@ mod tests {
         // `bench`'s miss): its trials are checked against the arm–arm distance and the tips'
         // miss.
         let dir = tempfile::tempdir().unwrap();
-        let (toml, urdf, name) = BundledRobot::DualAnthro.files();
-        std::fs::write(dir.path().join(format!("{name}.urdf")), urdf).unwrap();
-        let far = dir.path().join("far.toml");
-        std::fs::write(&far, format!("{toml}\n[retarget]\noffset = [0.25, 0.0, 0.15]\n")).unwrap();
-        let job = Job {
-            robot: RobotSource::File(far),
-            ..Job::default()
-        };
+        let job = bundled_anthro_with(dir.path(), "[retarget]\noffset = [0.25, 0.0, 0.15]\n");
         let (fast, reference, [reuses, _, bounded, certified]) = with_and_without_shortcuts(|| run(&job));
         assert!(
             reuses > 0 && bounded > 0 && certified > 0,
@@ -2777,14 +2783,7 @@ mod tests {
         // The bundled pair at 1.6 times the human's size: it lags at its velocity limits and
         // slows the clock six times (to ×3.8; ×3.05 is kept), out of reach at the end.
         let dir = tempfile::tempdir().unwrap();
-        let (toml, urdf, name) = BundledRobot::DualAnthro.files();
-        std::fs::write(dir.path().join(format!("{name}.urdf")), urdf).unwrap();
-        let large = dir.path().join("large.toml");
-        std::fs::write(&large, format!("{toml}\n[retarget]\nscale = 1.6\n")).unwrap();
-        let job = Job {
-            robot: RobotSource::File(large),
-            ..Job::default()
-        };
+        let job = bundled_anthro_with(dir.path(), "[retarget]\nscale = 1.6\n");
         let before = test_hooks::counts();
         let both = run(&job).unwrap();
         let clocks = test_hooks::counts()[0] - before[0];
@@ -2805,19 +2804,8 @@ mod tests {
         let human = human(&Job::default(), &mut |_| {}).unwrap();
         let skill =
             crate::skill::Skill::learn(&human.demonstrations, &human.corrected.settings, Vec::new()).unwrap();
-        let pose = |centre: [Real; 3]| ObjectPose { centre, yaw: 0.0 };
-        let carry = GenerateJob {
-            start: Some(pose([0.46, 0.0, 0.86])),
-            goal: Some(pose([0.47, -0.22, 0.86])),
-            scene: Some(
-                crate::scene::Scene::from_toml(
-                    "[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
-                    "test",
-                )
-                .unwrap(),
-            ),
-            ..GenerateJob::new(skill, "bundled", RobotSource::Bundled(BundledRobot::DualPanda))
-        };
+        let carry =
+            crate::bench::sphere_carry(GenerateJob::new(skill, "bundled", RobotSource::default())).unwrap();
         let before = test_hooks::counts();
         let both = generate(&carry).unwrap();
         let damped = test_hooks::counts()[1] - before[1];
