@@ -597,16 +597,21 @@ impl Kkt {
             a.transpose_to(&mut self.y_all);
             chol.solve_mut(&mut self.y_all);
             // S = A Y by hand: nalgebra's `gemm` hands products of this size to matrixmultiply,
-            // which allocates a packing buffer on every call.
-            let (m, nv) = (a.nrows(), a.ncols());
-            for i in 0..m {
-                for j in 0..m {
-                    let mut acc = 0.0;
-                    for c in 0..nv {
-                        acc += a[(i, c)] * self.y_all[(c, j)];
+            // which allocates a packing buffer on every call. Its lower triangle only: the
+            // factorisation and its solves read no other entry (the upper one is left as the
+            // last factor left it). Each entry summed over the columns in order.
+            let m = a.nrows();
+            let nv = a.ncols();
+            if nv > 0 {
+                let (a_all, y_all) = (a.as_slice(), self.y_all.as_slice());
+                for (j, y) in y_all.chunks_exact(nv).enumerate() {
+                    for i in j..m {
+                        let row = a_all[i..].iter().step_by(m);
+                        self.s_all[(i, j)] = row.zip(y).fold(0.0, |acc, (x, y)| acc + x * y);
                     }
-                    self.s_all[(i, j)] = acc;
                 }
+            } else {
+                self.s_all.fill(0.0);
             }
             let schur = Cholesky::new_unchecked(std::mem::replace(&mut self.s_all, DMatrix::zeros(0, 0)));
             ok = is_positive_factor(schur.l_dirty());
