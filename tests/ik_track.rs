@@ -717,3 +717,64 @@ fn where_the_damper_holds_less_a_lighter_one_is_written() {
     let why = d["why"].as_str().unwrap();
     assert!(why.starts_with("at 3e-4, the left tip ends"), "{why}");
 }
+
+#[test]
+fn a_step_started_at_the_prediction_ends_where_it_would_in_fewer_iterations() {
+    // The bundled pair's tips on circles of 8 cm (opposite senses), 2 s at 100 Hz, palms
+    // facing, the box's width held as an equality and a smoothness task, as a job tracks.
+    let robot = robot("dual_anthro.toml");
+    let n = 200;
+    let path = facing(
+        &robot,
+        targets(&robot, n, |s| {
+            let a = std::f64::consts::TAU * s;
+            let c = Vector3::new(0.0, 0.08 * a.sin(), 0.08 * (1.0 - a.cos()));
+            [c, Vector3::new(0.0, -c.y, c.z)]
+        }),
+    );
+    let times: Vec<Real> = (0..n).map(|k| k as Real * 0.01).collect();
+    let run = |start_at_prediction: bool, converged_step: Real| {
+        let settings = TrackSettings {
+            step: StepSettings {
+                posture_weight: 1e-5,
+                smoothness_weight: 1e-3,
+                hold_relative: true,
+                ..StepSettings::default()
+            },
+            iterations: 100,
+            converged_step,
+            start_at_prediction,
+            ..TrackSettings::default()
+        };
+        track(&robot, None, &path, &times, &settings, |_| {}).unwrap()
+    };
+    let iterations = |t: &Tracked| t.steps.iter().map(|s| s.iterations).sum::<usize>();
+    let defaults = TrackSettings::default();
+    let predicted = run(true, defaults.converged_step);
+    let from_last = run(false, defaults.converged_step);
+    // Each step's optimum, to the last digits: from the last step's end, iterated until an
+    // increment moves no joint by more than 1e-13 rad.
+    let reference = run(false, 1e-13);
+    assert!(predicted
+        .steps
+        .iter()
+        .all(|s| s.tip_error.left.max(s.tip_error.right) < 1e-3));
+    // The iterations contract by some 1e-3 each: stopped once an increment is below 1e-6 rad,
+    // a posture is within about 1e-7 rad of the step's optimum (5e-8 rad here, 9e-8 rad on
+    // the bench's carry). Bound 5e-7 rad, 0.5 µm at a 1 m arm's tip.
+    let off = predicted
+        .positions
+        .iter()
+        .zip(&reference.positions)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, Real::max);
+    assert!(off <= 5e-7, "{off} rad from the reference");
+    // Started at the prediction, the first increment is the change of motion, not the whole
+    // motion: some two iterations a step instead of three at the same convergence (bound:
+    // at most 80 % of them).
+    let (p, l) = (iterations(&predicted), iterations(&from_last));
+    assert!(
+        (p as Real) <= 0.8 * l as Real,
+        "{p} iterations started at the prediction, {l} from the last step's end"
+    );
+}

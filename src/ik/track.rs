@@ -10,6 +10,13 @@
 //! `|3Δₙ − Δₙ₋₁| ≤ 2 v dt`; all contain 0, so holding still is always allowed). Interior
 //! velocities are means of two steps, hence within the limits.
 //!
+//! A step's iterations stop once an increment moves no joint by more than
+//! [`TrackSettings::converged_step`] (1e-6 rad: within some 1e-7 rad of the step's optimum).
+//! From the third sample on, after a step that reached its targets, they start at the last
+//! step's motion continued (where the arms and bodies keep their distances there), so that
+//! the first increment is the change of motion, not the whole motion: two or three
+//! iterations a step instead of four.
+//!
 //! A step whose QP has no solution with the relative-position equality is solved again with
 //! that equality as a heavily weighted cost instead, and counted; a step Clarabel cannot solve
 //! at all is recorded with its status, and the joints stay where they are.
@@ -97,6 +104,10 @@ pub struct TrackSettings {
     /// with it yielded straight away, not at full weight first (out of reach the alignment
     /// always drags the tips: the full-weight solve was kept at 2 % of such steps).
     pub yield_out_of_reach: bool,
+    /// From the third sample on, after a step that reached its targets, a step's iterations
+    /// start at the last step's motion continued where that start keeps the distances (see
+    /// `Tracker::start_at_prediction`), not at the last step's end.
+    pub start_at_prediction: bool,
     /// Seeds the first target is solved from besides the rest posture and the middle of the
     /// joint ranges (pseudo-random within the limits, seeded): the lowest residual without
     /// collision wins.
@@ -133,9 +144,16 @@ impl Default for TrackSettings {
             first_iterations: 200,
             unreachable_distance: 0.01,
             relaxed_weight: 100.0,
-            converged_step: 1e-9,
+            // The iterations contract by some 1e-3 each (Gauss–Newton on weighted tasks that
+            // do not all vanish): stopped at an increment below 1e-6, the joints are within
+            // about 1e-7 of each step's optimum (against iterations to 1e-13: 9e-8 rad on the
+            // bench's carry around a sphere, 5e-8 rad in `tests/ik_track.rs`), 0.1 µm at a
+            // 1 m arm's tip; with the step started at the prediction, two or three iterations
+            // a step instead of four. (At 2e-6, 1.7e-6 rad in that test.)
+            converged_step: 1e-6,
             yield_orientation: true,
             yield_out_of_reach: true,
+            start_at_prediction: true,
             random_seeds: 4,
         }
     }
@@ -638,6 +656,9 @@ impl<'a> Tracker<'a> {
             *p = q + carry * d;
         }
         let started = Instant::now();
+        if self.use_prediction && self.last_reached && self.settings.start_at_prediction {
+            self.start_at_prediction()?;
+        }
         // Task priority: where the palm alignment cannot be had, it must not drag the tips.
         // A step that leaves a tip off its target is solved again with the alignment weighted
         // YIELD_SCALE times less, and kept if the tips end closer. Whatever the palms' angle
@@ -693,6 +714,55 @@ impl<'a> Tracker<'a> {
         record.yielded = yielded;
         self.last_yielded = yielded;
         Ok(record)
+    }
+
+    /// Starts the step's iterations at the predicted posture (the last step's motion
+    /// continued, within this step's window and the joints' limits) where the arms and every
+    /// body keep their distances there (less the slack of an increment's check) from each
+    /// other and from the obstacles; else they start at the last step's end, as without it.
+    /// The iterations' first increment is then the change of motion (some 1e-4 rad), not the
+    /// whole motion (some 1e-2 rad): two or three iterations a step instead of four, to the
+    /// same optimum (the cost does not depend on where the iterations start). The posture's
+    /// FK and distances are the first iteration's (taken over as an accepted increment's).
+    /// Called only after a step that reached its targets: out of reach, the last motion is
+    /// the tasks' pull towards the workspace's edge, and starting on it (tried) made the
+    /// joints zig-zag again (`tests/ik_track.rs`: 11.7 s for a 4.0 s demonstration).
+    fn start_at_prediction(&mut self) -> Result<(), TrackError> {
+        let mut moves = false;
+        for (i, qt) in self.q_trial.iter_mut().enumerate() {
+            let (lo, hi) = self.window[i];
+            let (lower, upper, _) = self.braking[i];
+            let q = self.q_start[i];
+            *qt = (q + (self.predicted[i] - q).clamp(lo, hi)).clamp(lower, upper);
+            moves |= *qt != q;
+        }
+        if !moves {
+            return Ok(());
+        }
+        let strict = self.settings.step;
+        self.trial_fk()?;
+        if let Some(shapes) = self.constrained() {
+            self.trial_arm_pairs(shapes);
+            if self
+                .trial_pairs
+                .iter()
+                .any(|p| p.distance < strict.safety_distance - DISTANCE_SLACK)
+            {
+                return Ok(());
+            }
+        }
+        if let Some(shapes) = self.avoiding() {
+            self.trial_obstacle_rows(shapes);
+            if self
+                .trial_obstacles
+                .iter()
+                .any(|o| o.distance < strict.obstacle_distance - DISTANCE_SLACK)
+            {
+                return Ok(());
+            }
+        }
+        self.q.copy_from_slice(&self.q_trial);
+        Ok(())
     }
 
     /// The step solved again from the joints it started from, the alignment weighted by
@@ -1009,6 +1079,11 @@ impl<'a> Tracker<'a> {
     /// [`Self::set_trial`], then FK of `q_trial` into the trial states.
     fn trial_at(&mut self, trial: Real) -> Result<(), TrackError> {
         self.set_trial(trial);
+        self.trial_fk()
+    }
+
+    /// FK of `q_trial` into the trial states (`trial_q` says whose they are).
+    fn trial_fk(&mut self) -> Result<(), TrackError> {
         self.trial_q.copy_from_slice(&self.q_trial);
         let nl = self.robot.left.chain.dof();
         self.robot
@@ -1020,6 +1095,29 @@ impl<'a> Tracker<'a> {
             .chain
             .forward(&self.q_trial[nl..], &mut self.trial_states[1])?;
         Ok(())
+    }
+
+    /// The arm pairs within the influence distance at the trial states, into `trial_pairs`.
+    fn trial_arm_pairs(&mut self, shapes: &CollisionModel) {
+        shapes.arm_pairs(
+            (&self.trial_states[0], &self.trial_states[1]),
+            self.settings.step.influence_distance,
+            &mut self.pair_poses,
+            &mut self.trial_pairs,
+        );
+        self.pairs_q.copy_from_slice(&self.trial_q);
+    }
+
+    /// The bodies' rows near the obstacles at the trial states, into `trial_obstacles`.
+    fn trial_obstacle_rows(&mut self, shapes: &CollisionModel) {
+        shapes.obstacle_rows(
+            (&self.trial_states[0], &self.trial_states[1]),
+            self.time,
+            self.settings.step.obstacle_distance + OBSTACLE_INFLUENCE,
+            &mut self.pair_poses,
+            &mut self.trial_obstacles,
+        );
+        self.obstacles_q.copy_from_slice(&self.trial_q);
     }
 
     fn constrained(&self) -> Option<&'a CollisionModel> {
@@ -1058,13 +1156,7 @@ impl<'a> Tracker<'a> {
             for _ in 0..BACKTRACKS {
                 self.trial_at(trial)?;
                 at = Some(trial);
-                shapes.arm_pairs(
-                    (&self.trial_states[0], &self.trial_states[1]),
-                    strict.influence_distance,
-                    &mut self.pair_poses,
-                    &mut self.trial_pairs,
-                );
-                self.pairs_q.copy_from_slice(&self.trial_q);
+                self.trial_arm_pairs(shapes);
                 let after = self
                     .trial_pairs
                     .iter()
@@ -1091,14 +1183,7 @@ impl<'a> Tracker<'a> {
                     self.trial_at(trial)?;
                     at = Some(trial);
                 }
-                shapes.obstacle_rows(
-                    (&self.trial_states[0], &self.trial_states[1]),
-                    self.time,
-                    strict.obstacle_distance + OBSTACLE_INFLUENCE,
-                    &mut self.pair_poses,
-                    &mut self.trial_obstacles,
-                );
-                self.obstacles_q.copy_from_slice(&self.trial_q);
+                self.trial_obstacle_rows(shapes);
                 let after = self
                     .trial_obstacles
                     .first()

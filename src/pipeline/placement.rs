@@ -1804,6 +1804,10 @@ fn search_settings(job: &TrackSettings) -> TrackSettings {
         // Ranked without the tracking run's safety net, so that a placement where facing must
         // give way ranks below one where it need not.
         yield_orientation: false,
+        // Each step started where the last one ended: started at the prediction, with the
+        // loose convergence above and the box as a heavy cost, TALOS's plain mapping missed
+        // at 69 samples instead of 24 (68 mm against 24 mm at worst) and its placement moved.
+        start_at_prediction: false,
         ..*job
     }
 }
