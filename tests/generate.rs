@@ -583,6 +583,49 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
 }
 
 #[test]
+fn where_the_passes_past_a_moving_sphere_do_not_settle_one_that_keeps_the_margin_is_written() {
+    // The skill queries' carry of the bundled Panda pair past a sphere moving at 0.1 m/s
+    // (`python/skill_queries.py`, "moving sphere"). Each pass meets the sphere at the last
+    // pass's written times and its own timing moves them: here the last written time went
+    // 7.11, 8.30, 7.42 s, and the last pass, meeting the sphere 0.9 s from where it is
+    // written, came within 9 mm of a link (exit 3). A pass whose written samples keep the
+    // margin is written instead. From the files, by hand (the sphere where it is at each
+    // written sample's time): every link and the object keep the scene's 3 cm.
+    let dir = tempfile::tempdir().unwrap();
+    let (skill, toml, robot) = panda_carry(dir.path());
+    let scene = dir.path().join("moving.toml");
+    std::fs::write(
+        &scene,
+        "margin = 0.03\n[[sphere]]\ncenter = [0.5220,0.0460,1.0918]\nradius = 0.04\nvelocity = [0, -0.1, 0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let (code, stderr) = generate(
+        &skill,
+        &out,
+        &[
+            "--robot",
+            toml.to_str().unwrap(),
+            "--obstacles",
+            scene.to_str().unwrap(),
+            "--start",
+            "0.4584,0.0090,0.8557,-0.0281",
+            "--goal",
+            "0.4722,-0.2222,0.8625,-0.0071",
+        ],
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    let at = |t: f64| Vector3::new(0.5220, 0.0460 - 0.1 * t, 1.0918);
+    let c = clearances_to(&out, &robot, at, [0.2, 0.2]);
+    let links = c.iter().map(|c| c.1 - 0.04).fold(f64::INFINITY, f64::min);
+    let object = c.iter().map(|c| c.2 - 0.04).fold(f64::INFINITY, f64::min);
+    assert!(
+        links >= 0.03 && object >= 0.03,
+        "links {links} m, object {object} m"
+    );
+}
+
+#[test]
 fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_named() {
     // The bundled Panda pair's carry of the README's query, plain, then with a 4 cm sphere where
     // the plain carry's object is highest (the top of its lift, from FK of the plain run's

@@ -1297,11 +1297,29 @@ fn run_generate(
     // A moving obstacle is where it is at the written trajectory's time, which the timing
     // (and the clock's slowdown) may stretch: track again with each step meeting the
     // obstacles at its written time, until those times settle (a sample's period).
-    if g.scene
-        .as_ref()
-        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()))
-    {
+    //
+    // The passes need not settle: each pass's timing moves its written times, and so where
+    // the next pass meets the obstacle (the bundled Panda pair's carry across a sphere moving
+    // at 0.1 m/s: the last written time went 7.11, 8.30, 7.42 s, the last pass meeting the
+    // sphere 0.9 s from where it is written, 9 mm from a link). Where they do not, the first
+    // pass whose written samples keep the margin from the obstacles where they are at those
+    // samples' times is written, if any (the report's clearances are computed the same way).
+    if let Some(scene) = g.scene.as_ref().filter(|s| s.obstacles.iter().any(|o| o.moves())) {
+        let holds = |d: &RobotDone| {
+            obstacle_report(
+                &robot,
+                &shapes,
+                scene,
+                g.object_size,
+                detoured.as_ref(),
+                &d.timed.trajectory,
+                &d.approach.trajectory,
+            )
+            .held
+        };
         let mut step_times = written_step_times(times, &done.timed);
+        let mut settled = false;
+        let mut holding = None;
         for _ in 0..MOVING_PASSES {
             let timed_shapes = shapes.clone().with_step_times(step_times.clone());
             let half = RobotHalf {
@@ -1315,11 +1333,19 @@ fn run_generate(
                 .zip(&step_times)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, Real::max);
-            done = again;
             step_times = next;
-            if moved <= 1.0 / rate {
+            settled = moved <= 1.0 / rate;
+            if !settled && holding.is_none() && holds(&again) {
+                holding = Some(again);
+            } else {
+                done = again;
+            }
+            if settled {
                 break;
             }
+        }
+        if let Some(h) = holding.filter(|_| !settled) {
+            done = h;
         }
     }
     let RobotDone {
