@@ -475,16 +475,8 @@ fn best_tracking(
     let start_seeds = seeds(robot, settings.random_seeds);
     let times = &path.trajectory.times;
     // The damped pass alongside the first pair's, where a core is spare and the pass would
-    // be tracked (a moving obstacle is met at the written times, which `track_and_time`
-    // tracks for).
-    let moving = shapes
-        .and_then(CollisionModel::scene)
-        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()));
-    let damped_settings = (super::job_threads() > 1 && job.ik.motion_weight > 0.0 && !moving).then(|| {
-        let mut d = settings;
-        d.step.motion_weight = job.ik.motion_weight;
-        d
-    });
+    // be tracked.
+    let damped_settings = super::damped_beside(job, shapes, &settings);
     let pairs = if axes_given || !facing {
         vec![(geometry.left.tool_axis, geometry.right.tool_axis)]
     } else {
@@ -504,7 +496,7 @@ fn best_tracking(
         let (mut miss, mut beyond) = (0.0, 0);
         let far = settings.unreachable_distance;
         // The posture after the first step goes to the damped pass where it runs alongside.
-        let mut track = |mut first_posture: Option<std::sync::mpsc::Sender<Vec<Real>>>| {
+        let track = |mut first_posture: Option<std::sync::mpsc::Sender<Vec<Real>>>| {
             track_while(robot, shapes, &targets, times, &settings, &start, |_, rec, q| {
                 if let Some(to) = first_posture.take() {
                     // The damped pass waits for it (a send fails only where it is gone).
@@ -524,47 +516,12 @@ fn best_tracking(
                 }
             })
         };
-        let (tracked, damped) = match damped_settings.filter(|_| best.is_none()) {
-            // The first pair is the one chosen where it reaches: its damped pass (the one
-            // `track_and_time` makes, at the demonstration's clock from the first step's
-            // posture) on the spare core meanwhile.
-            Some(damped_settings) => std::thread::scope(|scope| {
-                let (to, from) = std::sync::mpsc::channel();
-                let targets = &targets;
-                let damped = scope.spawn(move || {
-                    let seed = [from.recv().ok()?];
-                    let start = Start {
-                        seeds: &seed,
-                        box_width: crate::ik::approach_width(&damped_settings, targets),
-                        stop: Some(cancel.flag()),
-                    };
-                    track_while(
-                        robot,
-                        shapes,
-                        targets,
-                        times,
-                        &damped_settings,
-                        &start,
-                        |_, _, _| {
-                            if cancel.is_cancelled() {
-                                ControlFlow::Break(())
-                            } else {
-                                ControlFlow::Continue(())
-                            }
-                        },
-                    )
-                    // A tracker's error is the damped pass's own to report: `track_and_time`
-                    // tracks it again, as it does without a spare core, and meets it there.
-                    .ok()
-                });
-                let tracked = track(Some(to));
-                (
-                    tracked,
-                    damped.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
-                )
-            }),
-            None => (track(None), None),
-        };
+        // The first pair is the one chosen where it reaches: its damped pass (the one
+        // `track_and_time` makes, at the demonstration's clock from the first step's posture)
+        // on the spare core meanwhile.
+        let damped_here = damped_settings.as_ref().filter(|_| best.is_none());
+        let (tracked, damped) =
+            super::with_damped_beside(damped_here, robot, shapes, &targets, times, cancel, track);
         let tracked = tracked?;
         if cancel.is_cancelled() {
             break;

@@ -1455,10 +1455,11 @@ pub(crate) fn track_and_time(
     let complete = searched
         .as_ref()
         .is_some_and(|s| !h.targets.is_empty() && s.steps.len() == h.targets.len());
-    let (first, slowdown) = track_with_clock(h, searched, progress)?;
+    let (first, slowdown, beside) = track_with_clock(h, searched, progress)?;
     // The damped pass tracked alongside the search is this one's where the first pass is the
-    // search's (complete, at the demonstration's clock).
-    let mut damped_ahead = damped_ahead.filter(|_| complete && slowdown == 1.0);
+    // search's (complete); else the one tracked alongside the first pass here, if any. Either
+    // is at the demonstration's clock.
+    let mut damped_ahead = if complete { damped_ahead } else { beside }.filter(|_| slowdown == 1.0);
     h.cancel.check()?;
     let grip = |tracked: &Tracked| {
         h.job.human.box_width.map(|width| HeldBox {
@@ -1611,9 +1612,9 @@ fn damped_pass(
     // more (the bundled pair placed 25 cm forward: joint reversals 68 → 60, the trajectory
     // 8.66 → 7.31 s), and a first pass that lagged only where the motion is fast can reach
     // everywhere damped (Baxter with MSRC-12 p19 at scale 0.9: 80 steps out of reach
-    // undamped, none damped). It costs one pass more of a job that misses: the bundled miss
-    // takes 1.5× the job that reaches, TIAGo++ at scale 2 (six passes at slower clocks
-    // before it) 2.1× where it took 1.95×.
+    // undamped, none damped). It costs one pass more of a job that misses, which a spare core
+    // tracks alongside the first pass ([`with_damped_beside`]; the bundled miss: `bench`'s
+    // `miss_ratio` 2.2 → 1.8).
     let far = h.settings.unreachable_distance;
     let n = h.robot.joints().count();
     if first.steps.len() != h.targets.len() || first.positions.len() < n {
@@ -1998,6 +1999,70 @@ pub(crate) fn job_threads() -> usize {
     }
 }
 
+/// The settings of the damped pass ([`damped_pass`] at the job's motion weight) where it can
+/// be tracked alongside the first pass on a spare core: a core is spare, the damper is on,
+/// and no obstacle moves (a moving obstacle is met at the written times, which only
+/// `track_and_time` knows).
+pub(crate) fn damped_beside(
+    job: &Job,
+    shapes: Option<&CollisionModel>,
+    settings: &TrackSettings,
+) -> Option<TrackSettings> {
+    let moving = shapes
+        .and_then(CollisionModel::scene)
+        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()));
+    (job_threads() > 1 && job.ik.motion_weight > 0.0 && !moving).then(|| {
+        let mut d = *settings;
+        d.step.motion_weight = job.ik.motion_weight;
+        d
+    })
+}
+
+/// `first` on this thread and, where `damped` is given, the damped pass of the same targets
+/// and times on another meanwhile: the pass [`damped_pass`] makes at the demonstration's clock,
+/// from the posture `first` sends through the channel it is given (its first sample's; the
+/// damped pass waits for it, and does not start where none comes). The damped pass is `None`
+/// where it did not start or the tracker failed in it: that error is the damped pass's own to
+/// report, and `damped_pass` meets it where it tracks the pass itself.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn with_damped_beside<T>(
+    damped: Option<&TrackSettings>,
+    robot: &DualArm,
+    shapes: Option<&CollisionModel>,
+    targets: &[Option<PerArm<ArmTarget>>],
+    times: &[Real],
+    cancel: &Cancel,
+    first: impl FnOnce(Option<std::sync::mpsc::Sender<Vec<Real>>>) -> T,
+) -> (T, Option<Tracked>) {
+    let Some(settings) = damped else {
+        return (first(None), None);
+    };
+    std::thread::scope(|scope| {
+        let (to, from) = std::sync::mpsc::channel::<Vec<Real>>();
+        let damped = scope.spawn(move || {
+            let seed = [from.recv().ok()?];
+            let start = Start {
+                seeds: &seed,
+                box_width: crate::ik::approach_width(settings, targets),
+                stop: Some(cancel.flag()),
+            };
+            crate::ik::track_while(robot, shapes, targets, times, settings, &start, |_, _, _| {
+                if cancel.is_cancelled() {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            })
+            .ok()
+        });
+        let out = first(Some(to));
+        (
+            out,
+            damped.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
+        )
+    })
+}
+
 /// Counts, on the job's thread, of the passes taken from those run alongside on a spare core
 /// (the slower clocks two at a time, `generate`'s damped pass): the tests check the parallel
 /// paths were taken.
@@ -2052,13 +2117,14 @@ const MIN_LAG_GAIN: Real = 0.1;
 /// lags the human at its velocity limits, where some lagging step is within reach at all
 /// ([`reachable_lag`]). A slow-down is kept only when it reduces the lag by a tenth at least:
 /// targets out of reach lag at any speed, and are not a reason to slow down. Returns the
-/// tracked path and the slow-down. `searched`: the placement search's check of these targets
-/// as run, taken as the first pass.
+/// tracked path, the slow-down and, where the first pass was tracked here and kept, its damped
+/// pass tracked alongside ([`with_damped_beside`]). `searched`: the placement search's check of
+/// these targets as run, taken as the first pass.
 fn track_with_clock(
     h: &RobotHalf<'_>,
     searched: Option<Tracked>,
     progress: &mut dyn FnMut(Progress<'_>),
-) -> Result<(Tracked, Real), PipelineError> {
+) -> Result<(Tracked, Real, Option<Tracked>), PipelineError> {
     let RobotHalf {
         job,
         robot,
@@ -2079,21 +2145,37 @@ fn track_with_clock(
     };
     let lagging =
         |tracked: &Tracked| tracked.lagging(settings.unreachable_distance) + usize::from(end_lag(tracked));
-    let pass = |slowdown: Real, progress: &mut dyn FnMut(Progress<'_>)| -> PassResult {
+    let start_seeds = crate::ik::seeds(robot, settings.random_seeds);
+    let start = Start {
+        seeds: &start_seeds,
+        box_width: crate::ik::approach_width(settings, targets),
+        stop: None,
+    };
+    // A pass at `slowdown`; its first sample's posture goes to `first_posture` (the damped
+    // pass alongside waits for it).
+    let pass = |slowdown: Real,
+                progress: &mut dyn FnMut(Progress<'_>),
+                mut first_posture: Option<std::sync::mpsc::Sender<Vec<Real>>>|
+     -> PassResult {
         progress(Progress::Tracking {
             steps: targets.len(),
             slowdown,
         });
         let scaled: Vec<Real> = times.iter().map(|t| t * slowdown).collect();
         // Stopped where the job is cancelled.
-        let tracked = crate::ik::track_until(robot, shapes, targets, &scaled, settings, |step| {
-            progress(Progress::Tracked { step });
-            if cancel.is_cancelled() {
-                std::ops::ControlFlow::Break(())
-            } else {
-                std::ops::ControlFlow::Continue(())
-            }
-        })?;
+        let tracked =
+            crate::ik::track_while(robot, shapes, targets, &scaled, settings, &start, |step, _, q| {
+                if let Some(to) = first_posture.take() {
+                    // A send fails only where the damped pass is gone.
+                    to.send(q.to_vec()).ok();
+                }
+                progress(Progress::Tracked { step });
+                if cancel.is_cancelled() {
+                    std::ops::ControlFlow::Break(())
+                } else {
+                    std::ops::ControlFlow::Continue(())
+                }
+            })?;
         cancel.check()?;
         let lagging = lagging(&tracked);
         Ok((tracked, lagging))
@@ -2101,6 +2183,7 @@ fn track_with_clock(
     // The first pass at the demonstration's clock: the placement search's check of the
     // chosen placement as run where it made one (the same tracker, targets, clock, seeds and
     // shapes: the same result), else tracked here.
+    let mut damped_ahead = None;
     let (mut best, mut lagging) = match searched {
         Some(tracked) if !targets.is_empty() && tracked.steps.len() == targets.len() => {
             progress(Progress::Tracking {
@@ -2113,7 +2196,17 @@ fn track_with_clock(
             let lagging = lagging(&tracked);
             (tracked, lagging)
         }
-        _ => pass(1.0, progress)?,
+        // Tracked here, with the damped pass of it alongside where a core is spare (taken
+        // where this pass is the one kept).
+        _ => {
+            let damped = damped_beside(job, shapes, settings);
+            let (first, beside) =
+                with_damped_beside(damped.as_ref(), robot, shapes, targets, times, cancel, |to| {
+                    pass(1.0, progress, to)
+                });
+            damped_ahead = beside;
+            first?
+        }
     };
     let (mut slowdown, mut tried) = (1.0, 1.0);
     // Two factors in a row that do not reduce the lag end the search.
@@ -2156,14 +2249,14 @@ fn track_with_clock(
                 let after = next * SLOWDOWN_STEP;
                 if spare && after <= limit {
                     let (tracked, later) = std::thread::scope(|scope| {
-                        let later = scope.spawn(|| pass(after, &mut |_| {}));
-                        let tracked = pass(next, progress);
+                        let later = scope.spawn(|| pass(after, &mut |_| {}, None));
+                        let tracked = pass(next, progress, None);
                         (tracked, later.join())
                     });
                     ahead = Some((after, later.unwrap_or_else(|e| std::panic::resume_unwind(e))));
                     tracked
                 } else {
-                    pass(next, progress)
+                    pass(next, progress, None)
                 }
             }
         };
@@ -2177,7 +2270,8 @@ fn track_with_clock(
             no_gain += 1;
         }
     }
-    Ok((best, slowdown))
+    // The damped pass alongside is of the pass at the demonstration's clock.
+    Ok((best, slowdown, damped_ahead.filter(|_| slowdown == 1.0)))
 }
 
 #[cfg(test)]
@@ -2769,36 +2863,71 @@ mod tests {
         );
     }
 
+    /// What [`the_passes_run_alongside_give_what_one_core_gives`] compares of a job: the
+    /// tracked and written joints, the clock's slowdown and the damped pass's report.
+    type Passes = (Tracked, JointTrajectory, Real, DampedPass);
+
+    /// `job` run as it is and in `one` (a one-thread pool, where it does everything in turn):
+    /// the same bits. Returns the first run's slowdown and damped pass, and the passes it took
+    /// from those run alongside (slower clocks, damped passes).
+    fn alongside_and_in_turn(
+        what: &str,
+        one: &rayon::ThreadPool,
+        job: impl Fn() -> Passes + Send + Sync,
+    ) -> (Real, DampedPass, [usize; 2]) {
+        let before = test_hooks::counts();
+        let both = job();
+        let after = test_hooks::counts();
+        let single = one.install(&job);
+        assert_eq!(both.2, single.2, "{what}: slowdown");
+        assert_eq!(both.3, single.3, "{what}: damped pass");
+        assert_same_bits(what, (&both.0, &both.1), (&single.0, &single.1));
+        (both.2, both.3, [after[0] - before[0], after[1] - before[1]])
+    }
+
     #[test]
     fn the_passes_run_alongside_give_what_one_core_gives() {
-        // Two places where a job tracks a pass on a spare core before it knows it needs it:
-        // the slower clocks two at a time, and `generate`'s damped pass beside the first
-        // pair's. Each job against itself run in a one-thread rayon pool (where a job does
-        // everything in turn, as inside a batch): the same bits, and the passes run alongside
-        // were taken (counted on the job's thread).
+        // Where a job tracks a pass on a spare core before it knows it needs it: the slower
+        // clocks two at a time, the damped pass beside a first pass tracked outside the
+        // placement search, and `generate`'s damped pass beside the first pair's. Each job
+        // against itself run in a one-thread rayon pool (where a job does everything in turn,
+        // as inside a batch): the same bits, and the passes run alongside were taken (counted
+        // on the job's thread).
         if job_threads() < 2 {
             panic!("one core here: the passes alongside cannot be tested");
         }
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let retarget = |extra: &str| {
+            let job = bundled_anthro_with(dir.path(), extra);
+            move || {
+                let r = run(&job).unwrap();
+                (
+                    r.tracked,
+                    r.trajectory,
+                    r.report.robot.slowdown,
+                    r.report.robot.damped_pass,
+                )
+            }
+        };
         // The bundled pair at 1.6 times the human's size: it lags at its velocity limits and
         // slows the clock six times (to ×3.8; ×3.05 is kept), out of reach at the end.
-        let dir = tempfile::tempdir().unwrap();
-        let job = bundled_anthro_with(dir.path(), "[retarget]\nscale = 1.6\n");
-        let before = test_hooks::counts();
-        let both = run(&job).unwrap();
-        let clocks = test_hooks::counts()[0] - before[0];
-        let single = one.install(|| run(&job)).unwrap();
-        assert!(
-            both.report.robot.slowdown > 2.0,
-            "slowdown ×{}",
-            both.report.robot.slowdown
-        );
+        let what = "the pair at 1.6 times the human's size";
+        let (slowdown, _, [clocks, _]) =
+            alongside_and_in_turn(what, &one, retarget("[retarget]\nscale = 1.6\n"));
+        assert!(slowdown > 2.0, "slowdown ×{slowdown}");
         assert!(clocks >= 2, "{clocks} slower clocks taken from a pass alongside");
-        assert_eq!(both.report.robot.slowdown, single.report.robot.slowdown);
-        assert_same_bits(
-            "the pair at 1.6 times the human's size",
-            (&both.tracked, &both.trajectory),
-            (&single.tracked, &single.trajectory),
+        // The bundled pair placed 25 cm forward (no placement search; out of reach all the
+        // way, at the demonstration's clock): the damped pass beside the first pass tracked
+        // here.
+        let what = "the pair placed 25 cm forward";
+        let (slowdown, damped, [_, taken]) =
+            alongside_and_in_turn(what, &one, retarget("[retarget]\noffset = [0.25, 0, 0.15]\n"));
+        assert_eq!(slowdown, 1.0);
+        assert!(damped.kept);
+        assert_eq!(
+            taken, 1,
+            "{what}: the damped pass was not taken from the one run alongside"
         );
         // `bench`'s carry to a new goal around a sphere on the bundled Panda pair.
         let human = human(&Job::default(), &mut |_| {}).unwrap();
@@ -2806,20 +2935,20 @@ mod tests {
             crate::skill::Skill::learn(&human.demonstrations, &human.corrected.settings, Vec::new()).unwrap();
         let carry =
             crate::bench::sphere_carry(GenerateJob::new(skill, "bundled", RobotSource::default())).unwrap();
-        let before = test_hooks::counts();
-        let both = generate(&carry).unwrap();
-        let damped = test_hooks::counts()[1] - before[1];
-        let single = one.install(|| generate(&carry)).unwrap();
+        let what = "the generated carry around a sphere";
+        let (_, damped, [_, taken]) = alongside_and_in_turn(what, &one, || {
+            let r = generate(&carry).unwrap();
+            (
+                r.tracked,
+                r.trajectory,
+                r.report.robot.slowdown,
+                r.report.robot.damped_pass,
+            )
+        });
+        assert!(damped.kept);
         assert_eq!(
-            damped, 1,
-            "the damped pass was not taken from the one run alongside"
-        );
-        assert!(both.report.robot.damped_pass.kept);
-        assert_eq!(both.report.robot.damped_pass, single.report.robot.damped_pass);
-        assert_same_bits(
-            "the generated carry around a sphere",
-            (&both.tracked, &both.trajectory),
-            (&single.tracked, &single.trajectory),
+            taken, 1,
+            "{what}: the damped pass was not taken from the one run alongside"
         );
     }
 

@@ -1001,7 +1001,8 @@ pub struct StageTimes {
     /// pass where it ran alongside the first on a spare core.
     pub placement_s: Real,
     /// Tracking, with every clock slowdown tried (the first pass too where the search made it;
-    /// where a core is spare, two clocks at a time) and the damped passes.
+    /// where a core is spare, two clocks at a time, and the damped pass beside a first pass
+    /// tracked here) and the damped passes.
     pub tracking_s: Real,
     /// Timing, the grip at the written samples and the approach.
     pub timing_s: Real,
