@@ -606,3 +606,41 @@ fn a_miss_reports_the_choice_that_left_the_fewest_steps_out_of_reach() {
         "{off} steps off in the files, the first choice left {given_up}"
     );
 }
+
+#[test]
+fn a_second_choice_that_holds_but_lasts_too_long_gives_way_to_one_more_like_the_demonstration() {
+    // Baxter (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`, the
+    // sixth): the first choice leaves 12 steps out of reach at any clock. The first second
+    // choice that held (the palm axes chosen again with the lag counted: ×0.45 of the mapping,
+    // palms down) was written, its wrists spinning at their velocity limits: the trajectory
+    // lasted 6.93 times the 3.9 s demonstration. A held second choice lasting more than twice
+    // the demonstration no longer ends the search, and the one most like the demonstration is
+    // kept: the motion turned about the vertical, at ×1.77. Checked from the files: exit 0;
+    // trajectory.csv lasts at most twice the recording (its frame count at the Kinect's 30
+    // Hz); report.json names the choice passed over; the targets reached and the box held (FK
+    // of trajectory.csv).
+    let dir = tempfile::tempdir().unwrap();
+    let Some((toml, out, o)) = single_recording(dir.path(), "baxter", 3, 5) else {
+        return;
+    };
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let demo = common::synthetic_demos(&dir.path().join("again"), 3).swap_remove(5);
+    let frames: f64 = std::fs::read_to_string(&demo)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    let demo_duration = (frames - 1.0) / 30.0;
+    let (_, traj) = common::csv_rows(&out.join("trajectory.csv"));
+    let duration = traj[traj.len() - 1][0] - traj[0][0];
+    assert!(
+        duration <= 2.0 * demo_duration,
+        "the trajectory lasts {duration} s for a {demo_duration} s demonstration"
+    );
+    let why = common::report(&out)["robot"]["placement_search"]["why"].to_string();
+    assert!(why.contains("passed over: scale ×0.450"), "{why}");
+    reached_and_held(&out, &DualArm::from_config_file(&toml).unwrap());
+}

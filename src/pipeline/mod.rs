@@ -1139,7 +1139,9 @@ pub fn run_cancellable(
     };
     let mut pass = placed_pass(first, &mut stages, progress)?;
     // Second choices, tried in turn while the run still leaves a tip beyond its unreachable
-    // distance, the first whose verdict holds kept:
+    // distance, the first whose verdict holds kept (where it lasts more than
+    // `SLOW_SECOND_CHOICE` times the demonstration, the later ones are tried too, and the one
+    // most like the demonstration that holds kept):
     // - the mapping kept for its lag (the search ranks at the human's clock), where the slower
     //   clock did not mend it: the grid with the lagging steps excused, without the mapping
     //   (`Lag::Grid`; TIAGo++ s1 #07: the mapping lags at 44 steps at any clock, 7 cm higher
@@ -1181,12 +1183,22 @@ pub fn run_cancellable(
     // Of the second choices that did not hold, the one that left the fewest steps out of
     // reach, where it left fewer than the first.
     let mut fewest: Option<RobotPass> = None;
+    // Of those that held, the one most like the demonstration ([`unlikeness`]): the first that
+    // held ends the search unless it lasts more than `SLOW_SECOND_CHOICE` times the
+    // demonstration.
+    let mut held: Option<RobotPass> = None;
+    // Those that held but were passed over for one more like the demonstration, in words.
+    let mut passed_over: Vec<String> = Vec::new();
     if let Some(search) = &search {
         for k in 0.. {
             // (The mapping kept for its lag is chosen again whatever its run missed: the
             // box between written samples, too.)
             let again = kept_lagging && k == 0;
-            if pass.report.verdict.ok || (pass.report.unreachable_steps == 0 && !again) {
+            let done = match &held {
+                Some(h) => h.report.trajectory.duration_ratio <= SLOW_SECOND_CHOICE,
+                None => pass.report.verdict.ok || (pass.report.unreachable_steps == 0 && !again),
+            };
+            if done {
                 break;
             }
             if k == tries.len() {
@@ -1255,7 +1267,14 @@ pub fn run_cancellable(
             stages.report_s += retry_stages.report_s;
             first_pass_s += second_pass_s;
             if retry.report.verdict.ok {
-                pass = second_choice(&pass, retry);
+                let closer = held.as_ref().is_none_or(|h| unlikeness(&retry) < unlikeness(h));
+                let (kept, passed) = if closer {
+                    (Some(retry), held.take())
+                } else {
+                    (held.take(), Some(retry))
+                };
+                held = kept;
+                passed_over.extend(passed.as_ref().map(held_choice));
             } else if retry.report.unreachable_steps
                 < fewest.as_ref().unwrap_or(&pass).report.unreachable_steps
             {
@@ -1265,7 +1284,23 @@ pub fn run_cancellable(
     }
     // Where no choice held, the one that left the fewest steps out of reach is the miss
     // reported (the first where none left fewer).
-    if let Some(f) = fewest.filter(|_| !pass.report.verdict.ok) {
+    if let Some(h) = held {
+        pass = second_choice(&pass, h);
+        if let Some(q) = pass
+            .report
+            .placement_search
+            .as_mut()
+            .filter(|_| !passed_over.is_empty())
+        {
+            q.why = format!(
+                "{}; a second choice held but lasted more than {SLOW_SECOND_CHOICE}× the demonstration, so \
+                 the later ones were tried too and the one most like the demonstration (height + reach error + \
+                 |ln travel| + |ln duration|, arm lengths) kept; passed over: {}",
+                q.why,
+                passed_over.join(", ")
+            );
+        }
+    } else if let Some(f) = fewest.filter(|_| !pass.report.verdict.ok) {
         pass = second_choice(&pass, f);
     }
     stages.tracking_s += first_pass_s;
@@ -1318,6 +1353,36 @@ const TURN_BUDGET: Real = 8.0;
 /// `retry`, a second choice of placement whose verdict holds where `first`'s did not, with
 /// `first`'s placement in its report (`first_choice`; the seconds and candidates of both
 /// searches counted), and why it deviates.
+/// How unlike the demonstration a pass's written trajectory is: the placement search's fidelity
+/// rank (height + reach error + |ln travel|, in arm lengths) with the time's share, |ln
+/// duration ratio| (a trajectory twice as long counts as a motion twice as large).
+fn unlikeness(p: &RobotPass) -> Real {
+    let time = p.report.trajectory.duration_ratio.ln().abs();
+    p.report.fidelity.as_ref().map_or(Real::INFINITY, |f| {
+        f.height_error + f.reach_error + f.travel_ratio.ln().abs() + time
+    })
+}
+
+/// A second choice that held, in words: its placement, how long its trajectory lasts and
+/// [`unlikeness`].
+fn held_choice(p: &RobotPass) -> String {
+    let ratio = p.report.trajectory.duration_ratio;
+    let unlike = unlikeness(p);
+    // (+ 0.0: no "-0".)
+    let axis = |a: &[Real; 3]| format!("[{}, {}, {}]", a[0] + 0.0, a[1] + 0.0, a[2] + 0.0);
+    match &p.report.placement_search {
+        Some(q) => format!(
+            "scale ×{:.3}, yaw {:+.2} rad, tool axes {} / {} (×{ratio:.2} the demonstration's duration, \
+             unlikeness {unlike:.2})",
+            q.scale_factor,
+            q.yaw,
+            axis(&q.tool_axis.left),
+            axis(&q.tool_axis.right)
+        ),
+        None => format!("a placement (×{ratio:.2} the demonstration's duration, unlikeness {unlike:.2})"),
+    }
+}
+
 fn second_choice(first: &RobotPass, mut retry: RobotPass) -> RobotPass {
     let report = &first.report;
     if let (Some(p), Some(q)) = (&report.placement_search, &mut retry.report.placement_search) {
@@ -2107,6 +2172,14 @@ mod test_hooks {
 
 /// A pass of [`track_with_clock`]: the tracked path and its lagging steps.
 type PassResult = Result<(Tracked, usize), PipelineError>;
+
+/// A second choice of placement that holds but whose trajectory lasts more than this many
+/// times the demonstration does not end the search for one: the later choices are tried too,
+/// and of those that hold the one most like the demonstration ([`unlikeness`]) is kept
+/// (Baxter with `demo --seed 3`'s recording 06: the palm axes chosen again held at ×6.93,
+/// the wrists spinning at their velocity limits; the motion turned about the vertical holds
+/// at ×1.77).
+const SLOW_SECOND_CHOICE: Real = 2.0;
 
 /// The factor by which `Timing::Auto` slows the tracking clock at each try.
 const SLOWDOWN_STEP: Real = 1.25;
