@@ -482,45 +482,6 @@ fn reached_and_held(out: &Path, robot: &DualArm) {
 }
 
 #[test]
-fn a_motion_out_of_reach_at_the_humans_heading_is_turned_about_the_vertical() {
-    // Romeo (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`, the
-    // third): the lift turns the box about the vertical as it rises, and at the human's heading
-    // Romeo's wrists (±0.44 rad of yaw) leave 43 steps out of reach at every placement the
-    // search tries (exit 3). The motion turned about the vertical reaches. Checked from the
-    // files: exit 0; report.json's yaw is one of the turns tried and its first choice's 0; the
-    // placed human in tracking.csv is turned by that yaw (the line from its right shoulder to
-    // its left, seen from above, is the robot's +y turned by the yaw: the body-relative
-    // mapping puts the human's lateral axis on the root's +y); the targets reached and the box
-    // held (by FK of trajectory.csv).
-    let dir = tempfile::tempdir().unwrap();
-    let Some((toml, out, o)) = single_recording(dir.path(), "romeo", 3, 2) else {
-        return;
-    };
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    let p = &report["robot"]["placement_search"];
-    let yaw = p["yaw"].as_f64().unwrap();
-    assert!([0.15, -0.15, 0.3, -0.3].contains(&yaw), "{p}");
-    assert_eq!(p["first_choice"]["yaw"].as_f64(), Some(0.0), "{p}");
-    let (header, steps) = common::csv_rows(&out.join("tracking.csv"));
-    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
-    for s in &steps {
-        let d = |axis: &str| {
-            s[col(&format!("human_left_shoulder_{axis}"))] - s[col(&format!("human_right_shoulder_{axis}"))]
-        };
-        // atan2(−x, y): the angle from +y, counter-clockwise seen from above; rounding of the
-        // placed points only (1e-9 rad).
-        let heading = (-d("x")).atan2(d("y"));
-        assert!(
-            (heading - yaw).abs() < 1e-9,
-            "placed shoulders at {heading} rad, yaw {yaw}"
-        );
-    }
-    reached_and_held(&out, &DualArm::from_config_file(&toml).unwrap());
-}
-
-#[test]
 fn a_grip_lost_between_tracked_postures_is_tracked_again_at_twice_the_rate() {
     // Centauro (base and tips only) on one synthetic recording (`demo --count 10 --seed 1`,
     // the last), placed where the search used to place it (×0.8 of the mapping, 4.9 cm
@@ -608,17 +569,22 @@ fn a_miss_reports_the_choice_that_left_the_fewest_steps_out_of_reach() {
 }
 
 #[test]
-fn a_second_choice_that_holds_but_lasts_too_long_gives_way_to_one_more_like_the_demonstration() {
+fn a_motion_out_of_reach_at_the_humans_heading_is_turned_about_the_vertical() {
     // Baxter (base and tips only) on one synthetic recording (`demo --count 10 --seed 3`, the
-    // sixth): the first choice leaves 12 steps out of reach at any clock. The first second
-    // choice that held (the palm axes chosen again with the lag counted: ×0.45 of the mapping,
-    // palms down) was written, its wrists spinning at their velocity limits: the trajectory
-    // lasted 6.93 times the 3.9 s demonstration. A held second choice lasting more than twice
-    // the demonstration no longer ends the search, and the one most like the demonstration is
-    // kept: the motion turned about the vertical, at ×1.77. Checked from the files: exit 0;
-    // trajectory.csv lasts at most twice the recording (its frame count at the Kinect's 30
-    // Hz); report.json names the choice passed over; the targets reached and the box held (FK
-    // of trajectory.csv).
+    // sixth): at the human's heading the first choice leaves 12 steps out of reach at any
+    // clock. The first second choice that held (the palm axes chosen again with the lag
+    // counted: ×0.45 of the mapping, palms down) was written, its wrists spinning at their
+    // velocity limits: the trajectory lasted 6.93 times the 3.9 s demonstration. A held second
+    // choice lasting more than twice the demonstration no longer ends the search, and the one
+    // most like the demonstration is kept: the motion turned about the vertical, at ×1.77.
+    // (Romeo with the third recording, which tested the turns before, now keeps a grip with
+    // one wrist turned, its rank 0.44 against the turns' 0.63–0.76 at ×2.27–2.46.) Checked
+    // from the files: exit 0; trajectory.csv lasts at most twice the recording (its frame
+    // count at the Kinect's 30 Hz); report.json names the choice passed over, its yaw is one of
+    // the turns tried and its first choice's 0; the placed human in tracking.csv is turned by
+    // that yaw (the line from its right shoulder to its left, seen from above, is the robot's
+    // +y turned by the yaw: the body-relative mapping puts the human's lateral axis on the
+    // root's +y); the targets reached and the box held (FK of trajectory.csv).
     let dir = tempfile::tempdir().unwrap();
     let Some((toml, out, o)) = single_recording(dir.path(), "baxter", 3, 5) else {
         return;
@@ -640,7 +606,26 @@ fn a_second_choice_that_holds_but_lasts_too_long_gives_way_to_one_more_like_the_
         duration <= 2.0 * demo_duration,
         "the trajectory lasts {duration} s for a {demo_duration} s demonstration"
     );
-    let why = common::report(&out)["robot"]["placement_search"]["why"].to_string();
+    let report = common::report(&out);
+    let p = &report["robot"]["placement_search"];
+    let why = p["why"].to_string();
     assert!(why.contains("passed over: scale ×0.450"), "{why}");
+    let yaw = p["yaw"].as_f64().unwrap();
+    assert!([0.15, -0.15, 0.3, -0.3].contains(&yaw), "{p}");
+    assert_eq!(p["first_choice"]["yaw"].as_f64(), Some(0.0), "{p}");
+    let (header, steps) = common::csv_rows(&out.join("tracking.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for s in &steps {
+        let d = |axis: &str| {
+            s[col(&format!("human_left_shoulder_{axis}"))] - s[col(&format!("human_right_shoulder_{axis}"))]
+        };
+        // atan2(−x, y): the angle from +y, counter-clockwise seen from above; rounding of the
+        // placed points only (1e-9 rad).
+        let heading = (-d("x")).atan2(d("y"));
+        assert!(
+            (heading - yaw).abs() < 1e-9,
+            "placed shoulders at {heading} rad, yaw {yaw}"
+        );
+    }
     reached_and_held(&out, &DualArm::from_config_file(&toml).unwrap());
 }

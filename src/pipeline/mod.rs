@@ -1294,8 +1294,9 @@ pub fn run_cancellable(
         {
             q.why = format!(
                 "{}; a second choice held but lasted more than {SLOW_SECOND_CHOICE}× the demonstration, so \
-                 the later ones were tried too and the one most like the demonstration (height + reach error + \
-                 |ln travel| + |ln duration|, arm lengths) kept; passed over: {}",
+                 the later ones were tried too and the one most like the demonstration kept (the least unlikeness: \
+                 height + reach error + |ln travel|, arm lengths, + {TIME_WEIGHT} ln(duration ratio / {SLOW_SECOND_CHOICE}) where \
+                 positive); passed over: {}",
                 q.why,
                 passed_over.join(", ")
             );
@@ -1354,14 +1355,29 @@ const TURN_BUDGET: Real = 8.0;
 /// `first`'s placement in its report (`first_choice`; the seconds and candidates of both
 /// searches counted), and why it deviates.
 /// How unlike the demonstration a pass's written trajectory is: the placement search's fidelity
-/// rank (height + reach error + |ln travel|, in arm lengths) with the time's share, |ln
-/// duration ratio| (a trajectory twice as long counts as a motion twice as large).
+/// rank (height + reach error + |ln travel|, in arm lengths, from the written samples) with
+/// half the log of its duration beyond `SLOW_SECOND_CHOICE` times the demonstration's. Within
+/// that allowance time does not count, and beyond it a doubling of the duration weighs as a
+/// motion √2 times as large: a motion is not shrunk much for speed, nor slowed much for a
+/// little faithfulness. Of the 275 cases tried (11 robots × the bundled lift, MSRC-12 p06, p19,
+/// p21, p22 and 20 single recordings): TIAGo++ with `demo --seed 1`'s recording 07 keeps the
+/// human's size at ×3.19 (rank 0.12, 0.36 with the time) over ×0.7 turned by −0.3 rad at ×1.59
+/// (0.57: with the whole log it would have won, 0.59); Romeo with `--seed 3`'s recording 10
+/// keeps ×2.24 (rank 1.14, 1.20) over a choice at ×4.16 (0.97, 1.33: time not counted, it
+/// would have won).
 fn unlikeness(p: &RobotPass) -> Real {
-    let time = p.report.trajectory.duration_ratio.ln().abs();
+    let time = TIME_WEIGHT
+        * (p.report.trajectory.duration_ratio / SLOW_SECOND_CHOICE)
+            .ln()
+            .max(0.0);
     p.report.fidelity.as_ref().map_or(Real::INFINITY, |f| {
         f.height_error + f.reach_error + f.travel_ratio.ln().abs() + time
     })
 }
+
+/// The weight of [`unlikeness`]'s time: of ln(duration ratio / `SLOW_SECOND_CHOICE`), where
+/// positive.
+const TIME_WEIGHT: Real = 0.5;
 
 /// A second choice that held, in words: its placement, how long its trajectory lasts and
 /// [`unlikeness`].
