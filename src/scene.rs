@@ -254,6 +254,11 @@ struct CapsuleFile {
 }
 
 impl Scene {
+    /// Whether some obstacle moves.
+    pub fn moves(&self) -> bool {
+        self.obstacles.iter().any(Obstacle::moves)
+    }
+
     /// Reads a scene file.
     ///
     /// # Errors
@@ -444,6 +449,10 @@ mod tests {
         let names: Vec<&str> = s.obstacles.iter().map(|o| o.name.as_str()).collect();
         assert_eq!(names, ["sphere 1", "box 1", "pole"]);
         assert!(s.obstacles[2].moves() && !s.obstacles[0].moves());
+        // The scene moves where one of its obstacles does.
+        assert!(s.moves());
+        let still = Scene::from_toml("[[sphere]]\ncenter = [0, 0, 1]\nradius = 0.1\n", "s.toml").unwrap();
+        assert!(!still.moves());
         for (bad, key) in [
             (
                 "[[sphere]]\ncenter = [0, 0, nan]\nradius = 0.1\n",

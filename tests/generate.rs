@@ -51,6 +51,17 @@ fn panda_carry(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf, DualArm) 
 }
 
 /// `report.json` in `out`.
+/// Writes at `path` a scene of one sphere of radius 0.04 m at `centre` (moving at `velocity`
+/// m/s where given), kept 0.03 m from.
+fn sphere_scene(path: &Path, centre: [f64; 3], velocity: Option<[f64; 3]>) {
+    let [x, y, z] = centre;
+    let mut text = format!("margin = 0.03\n[[sphere]]\ncenter = [{x}, {y}, {z}]\nradius = 0.04\n");
+    if let Some([vx, vy, vz]) = velocity {
+        text += &format!("velocity = [{vx}, {vy}, {vz}]\n");
+    }
+    std::fs::write(path, text).unwrap();
+}
+
 fn report_of(out: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
 }
@@ -478,11 +489,7 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
     let scene = dir.path().join("scene.toml");
-    std::fs::write(
-        &scene,
-        "margin = 0.03\n[[sphere]]\ncenter = [0.40, -0.10, 1.15]\nradius = 0.04\n",
-    )
-    .unwrap();
+    sphere_scene(&scene, [0.40, -0.10, 1.15], None);
     let toml = common::root().join("robots/dual_panda.toml");
     let robot = DualArm::from_config_file(&toml).unwrap();
     let query = [
@@ -550,11 +557,7 @@ fn a_carry_goes_around_a_sphere_and_every_link_and_the_object_keep_the_margin() 
     assert_eq!(std::fs::read(out.join("replay.html")).unwrap(), page);
     // A sphere moving at 0.1 m/s across the lifted object's way (from y = 0.2 at t = 0): the
     // same checks with the sphere where it is at each written sample's time.
-    std::fs::write(
-        &scene,
-        "margin = 0.03\n[[sphere]]\ncenter = [0.40, 0.20, 1.15]\nradius = 0.04\nvelocity = [0, -0.1, 0]\n",
-    )
-    .unwrap();
+    sphere_scene(&scene, [0.40, 0.20, 1.15], Some([0.0, -0.1, 0.0]));
     let moving = dir.path().join("moving");
     let (code, stderr) = generate(&skill, &moving, &args);
     assert_eq!(code, Some(0), "{stderr}");
@@ -594,11 +597,7 @@ fn where_the_passes_past_a_moving_sphere_do_not_settle_one_that_keeps_the_margin
     let dir = tempfile::tempdir().unwrap();
     let (skill, toml, robot) = panda_carry(dir.path());
     let scene = dir.path().join("moving.toml");
-    std::fs::write(
-        &scene,
-        "margin = 0.03\n[[sphere]]\ncenter = [0.5220,0.0460,1.0918]\nradius = 0.04\nvelocity = [0, -0.1, 0]\n",
-    )
-    .unwrap();
+    sphere_scene(&scene, [0.5220, 0.0460, 1.0918], Some([0.0, -0.1, 0.0]));
     let out = dir.path().join("out");
     let (code, stderr) = generate(
         &skill,
@@ -653,14 +652,7 @@ fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_name
         .collect();
     let top = *plain_mid.iter().max_by(|a, b| a.z.total_cmp(&b.z)).unwrap();
     let scene = dir.path().join("scene.toml");
-    std::fs::write(
-        &scene,
-        format!(
-            "margin = 0.03\n[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.04\n",
-            top.x, top.y, top.z
-        ),
-    )
-    .unwrap();
+    sphere_scene(&scene, [top.x, top.y, top.z], None);
     let out = dir.path().join("under");
     let mut args = query.to_vec();
     args.extend(["--obstacles", scene.to_str().unwrap()]);
@@ -703,14 +695,7 @@ fn a_sphere_on_the_lifts_top_lowers_the_lift_and_one_at_the_rest_posture_is_name
     let mut st = anthro.right.chain.state();
     anthro.right.chain.forward(&anthro.right.rest, &mut st).unwrap();
     let hand = st.tip_position();
-    std::fs::write(
-        &scene,
-        format!(
-            "margin = 0.03\n[[sphere]]\ncenter = [{}, {}, {}]\nradius = 0.04\n",
-            hand.x, hand.y, hand.z
-        ),
-    )
-    .unwrap();
+    sphere_scene(&scene, [hand.x, hand.y, hand.z], None);
     let at_rest = dir.path().join("at_rest");
     let (code, stderr) = generate(&skill, &at_rest, &["--obstacles", scene.to_str().unwrap()]);
     assert_eq!(code, Some(3), "{stderr}");
@@ -822,11 +807,7 @@ fn the_approach_goes_round_an_obstacle_on_its_straight_line() {
     let dir = tempfile::tempdir().unwrap();
     let skill = learn(dir.path());
     let scene = dir.path().join("scene.toml");
-    std::fs::write(
-        &scene,
-        "margin = 0.03\n[[sphere]]\ncenter = [0.412, -0.215, 1.172]\nradius = 0.04\n",
-    )
-    .unwrap();
+    sphere_scene(&scene, [0.412, -0.215, 1.172], None);
     let toml = common::root().join("robots/dual_panda.toml");
     let robot = DualArm::from_config_file(&toml).unwrap();
     let out = dir.path().join("out");

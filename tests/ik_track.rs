@@ -72,6 +72,17 @@ fn facing(robot: &DualArm, path: Vec<Option<PerArm<ArmTarget>>>) -> Vec<Option<P
         .collect()
 }
 
+/// The step settings of the tests that track a held box with the bundled pair's light
+/// posture spring and the smoothness task.
+fn box_step() -> StepSettings {
+    StepSettings {
+        posture_weight: 1e-5,
+        smoothness_weight: 1e-3,
+        hold_relative: true,
+        ..StepSettings::default()
+    }
+}
+
 fn min_distance(t: &Tracked) -> Real {
     t.steps
         .iter()
@@ -408,12 +419,7 @@ fn out_of_reach_an_alignment_that_gave_way_is_solved_yielded_once() {
     let times: Vec<Real> = (0..n).map(|k| k as Real * 0.02).collect();
     let run = |path: &[Option<PerArm<ArmTarget>>], yield_out_of_reach: bool| {
         let settings = TrackSettings {
-            step: StepSettings {
-                posture_weight: 1e-5,
-                smoothness_weight: 1e-3,
-                hold_relative: true,
-                ..StepSettings::default()
-            },
+            step: box_step(),
             yield_out_of_reach,
             ..TrackSettings::default()
         };
@@ -735,12 +741,7 @@ fn a_step_started_at_the_prediction_ends_where_it_would_in_fewer_iterations() {
     let times: Vec<Real> = (0..n).map(|k| k as Real * 0.01).collect();
     let run = |start_at_prediction: bool, converged_step: Real| {
         let settings = TrackSettings {
-            step: StepSettings {
-                posture_weight: 1e-5,
-                smoothness_weight: 1e-3,
-                hold_relative: true,
-                ..StepSettings::default()
-            },
+            step: box_step(),
             iterations: 100,
             converged_step,
             start_at_prediction,

@@ -1261,19 +1261,21 @@ fn run_generate(
     // sphere 0.9 s from where it is written, 9 mm from a link). Where they do not, the first
     // pass whose written samples keep the margin from the obstacles where they are at those
     // samples' times is written, if any (the report's clearances are computed the same way).
-    if let Some(scene) = g.scene.as_ref().filter(|s| s.obstacles.iter().any(|o| o.moves())) {
-        let holds = |d: &RobotDone| {
-            obstacle_report(
-                &robot,
-                &shapes,
-                scene,
-                g.object_size,
-                detoured.as_ref(),
-                &d.timed.trajectory,
-                &d.approach.trajectory,
-            )
-            .held
-        };
+    // The obstacles' clearances of a timed pass and its approach (each obstacle where it is at
+    // their written times): the moving passes' check and the report's.
+    let clearances = |scene: &Scene, timed: &JointTrajectory, approach: &JointTrajectory| {
+        obstacle_report(
+            &robot,
+            &shapes,
+            scene,
+            g.object_size,
+            detoured.as_ref(),
+            timed,
+            approach,
+        )
+    };
+    if let Some(scene) = g.scene.as_ref().filter(|s| s.moves()) {
+        let holds = |d: &RobotDone| clearances(scene, &d.timed.trajectory, &d.approach.trajectory).held;
         let mut step_times = written_step_times(times, &done.timed);
         let mut settled = false;
         let mut holding = None;
@@ -1350,17 +1352,10 @@ fn run_generate(
             robot_report.trajectory.tracking_rate = rate * track_factor;
             super::report::hints_for_generated(&mut robot_report.verdict);
             let object = object_figures(&robot, &path, &timed.trajectory, &timed.path_times);
-            let obstacles = g.scene.as_ref().map(|scene| {
-                obstacle_report(
-                    &robot,
-                    &shapes,
-                    scene,
-                    g.object_size,
-                    detoured.as_ref(),
-                    &timed.trajectory,
-                    &approach.trajectory,
-                )
-            });
+            let obstacles = g
+                .scene
+                .as_ref()
+                .map(|scene| clearances(scene, &timed.trajectory, &approach.trajectory));
             let n = robot.joints().count();
             let steps = tracked.positions.len() / n.max(1);
             let warm = (steps > 0).then(|| {

@@ -1683,7 +1683,7 @@ fn damped_pass(
     // then kept 7 mm of its 30 mm clearance).
     if h.shapes
         .and_then(CollisionModel::scene)
-        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()))
+        .is_some_and(crate::scene::Scene::moves)
     {
         let why = "a moving obstacle: the passes meet it at the written times they were tracked for, \
                    which a damped pass, timed anew, would change";
@@ -2091,7 +2091,7 @@ pub(crate) fn damped_beside(
 ) -> Option<TrackSettings> {
     let moving = shapes
         .and_then(CollisionModel::scene)
-        .is_some_and(|s| s.obstacles.iter().any(|o| o.moves()));
+        .is_some_and(crate::scene::Scene::moves);
     (job_threads() > 1 && job.ik.motion_weight > 0.0 && !moving).then(|| {
         let mut d = *settings;
         d.step.motion_weight = job.ik.motion_weight;
